@@ -1,0 +1,25 @@
+# The Container task, reachable: a bottle on the middle board of a shelf whose open front faces the robot.
+robot:
+  model: package://sct_drake_models/edan/edan.urdf
+  base_frame: edan_mount
+  mount_frame: wheelchair::arm_mount
+  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, edan_joint_7]
+  end_effector_frame: edan_tcp
+  hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]
+  hand_open: [-0.35, -0.35, -0.35]
+  hand_closed: [0.9, 0.9, 0.9]
+  start_configuration: [-0.241, 0.242, 0.368, 0.022, 1.909, 0.035, -0.705, 1.536]
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
+virtual_walls: true
+time_step: 0.002
+objects:
+  - id: shelf
+    object_class: shelf
+    model: package://sct_drake_models/objects/shelf.sdf
+    pose: {xyz: [0.98, -0.40, 0.0], rpy_deg: [0, 0, 0]}
+    fixed: true
+  - id: container
+    object_class: container
+    model: package://sct_drake_models/objects/container.sdf
+    pose: {xyz: [1.09, -0.40, 0.75], rpy_deg: [0, 0, 0]}

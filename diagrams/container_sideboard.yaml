@@ -1,0 +1,25 @@
+# Fig. 5 of the paper: the hand is close to the bottle, but the shelf's sideboard stands between them.
+robot:
+  model: package://sct_drake_models/edan/edan.urdf
+  base_frame: edan_mount
+  mount_frame: wheelchair::arm_mount
+  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, edan_joint_7]
+  end_effector_frame: edan_tcp
+  hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]
+  hand_open: [-0.35, -0.35, -0.35]
+  hand_closed: [0.9, 0.9, 0.9]
+  start_configuration: [-0.846, 0.278, 0.515, 0.369, 1.822, -0.365, -0.725, 1.665]
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
+virtual_walls: true
+time_step: 0.002
+objects:
+  - id: shelf
+    object_class: shelf
+    model: package://sct_drake_models/objects/shelf.sdf
+    pose: {xyz: [1.20, -0.45, 0.0], rpy_deg: [0, 0, -90]}
+    fixed: true
+  - id: container
+    object_class: container
+    model: package://sct_drake_models/objects/container.sdf
+    pose: {xyz: [1.00, -0.62, 0.75], rpy_deg: [0, 0, 0]}

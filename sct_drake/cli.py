@@ -1,0 +1,120 @@
+"""The ``sct-drake`` command line.
+
+Every subcommand has ``--help``. Exit status 0 on a completed run, 2 on bad input with a one-line
+error naming the problem (never a traceback for a user mistake). Logs go to stderr; ``--json``
+prints one JSON object on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sct_drake.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario
+
+EXIT_BAD_INPUT = 2
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own usage errors: one line, status 2
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _log(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def model_summary(handles) -> dict:
+    """DOFs, joint limits and objects of a built scene."""
+    plant = handles.plant
+    lower, upper = handles.arm_position_limits()
+    arm = []
+    for joint, lo, hi, vel, effort in zip(handles.arm_joints, lower, upper, handles.arm_velocity_limits(), handles.arm_effort_limits()):
+        arm.append({"joint": joint.name(), "lower_rad": float(lo), "upper_rad": float(hi), "velocity_rad_s": float(vel), "effort_nm": float(effort)})
+    return {
+        "robot_dofs": len(handles.arm_joints),
+        "hand_dofs": len(handles.hand_joints),
+        "plant_positions": plant.num_positions(),
+        "arm_joints": arm,
+        "objects": [{"id": o.id, "class": o.object_class, "xyz": list(o.pose.xyz), "fixed": o.fixed} for o in handles.scenario.objects],
+        "virtual_walls": handles.virtual_walls is not None,
+    }
+
+
+def _write_html(meshcat, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(meshcat.StaticHtml())
+
+
+def cmd_demo(args) -> int:
+    from pydrake.geometry import Meshcat, MeshcatParams
+    from pydrake.systems.analysis import Simulator
+
+    from sct_drake.diagram import make_posture_hold_diagram
+
+    scenario = load_scenario(args.scenario)
+    meshcat = Meshcat(MeshcatParams(port=0))
+    _log(f"[1/3] building the diagram of '{args.scenario}'")
+    built = make_posture_hold_diagram(scenario, meshcat=meshcat)
+    handles = built.handles
+    simulator = Simulator(built.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = handles.plant.GetMyContextFromRoot(context)
+    X_start = handles.end_effector_frame.CalcPoseInWorld(plant_context)
+    _log(f"[2/3] simulating {args.duration:.1f} s with the robot holding its start posture")
+    built.visualizer.StartRecording()
+    wall = time.perf_counter()
+    simulator.AdvanceTo(args.duration)
+    wall = time.perf_counter() - wall
+    built.visualizer.StopRecording()
+    built.visualizer.PublishRecording()
+    drift = float(np.linalg.norm(handles.end_effector_frame.CalcPoseInWorld(plant_context).translation() - X_start.translation()))
+    html = Path(args.html)
+    _log(f"[3/3] writing the Meshcat replay to {html}")
+    _write_html(meshcat, html)
+    summary = model_summary(handles)
+    summary.update({"scenario": args.scenario, "sim_time_s": args.duration, "wall_time_s": wall, "realtime_factor": args.duration / wall, "end_effector_drift_m": drift, "html": str(html)})
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"scenario {args.scenario}: {summary['robot_dofs']}-DOF arm, {summary['hand_dofs']} finger joints, {summary['plant_positions']} plant positions")
+    print("arm joint limits (deg):")
+    for joint in summary["arm_joints"]:
+        print(f"  {joint['joint']:<16} [{np.degrees(joint['lower_rad']):7.1f}, {np.degrees(joint['upper_rad']):6.1f}]  "
+              f"{joint['velocity_rad_s']:.1f} rad/s  {joint['effort_nm']:.0f} Nm")
+    print("objects: " + ", ".join(f"{o['id']} ({o['class']})" for o in summary["objects"]))
+    print(f"virtual walls: {'on' if summary['virtual_walls'] else 'off'}")
+    print(f"simulated {args.duration:.1f} s in {wall:.2f} s (realtime factor {summary['realtime_factor']:.1f}); "
+          f"end-effector drift {drift * 1000:.2f} mm")
+    print(f"replay: {html}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
+    demo = commands.add_parser("demo", help="the main job on the default scenario")
+    demo.add_argument("--scenario", default=DEFAULT_SCENARIO, help="scenario name or file (default: %(default)s)")
+    demo.add_argument("--html", default="sct_drake_demo.html", help="where to write the Meshcat replay (default: %(default)s)")
+    demo.add_argument("--duration", type=float, default=3.0, help="simulated seconds (default: %(default)s)")
+    demo.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    demo.set_defaults(run=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except ScenarioError as error:
+        print(f"sct-drake: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

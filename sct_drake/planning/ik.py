@@ -1,0 +1,61 @@
+"""Global inverse kinematics ("conventional IK" of sec. VI-A/VI-C) for start configurations.
+
+Used to place the arm at a sampled activation pose (experiments) and to author the start
+configurations of the scenarios. It is a nonlinear program (Drake's ``InverseKinematics`` solved
+with SNOPT/IPOPT), not the local damped-least-squares IK of the connect step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import Solve
+
+from sct_drake.scene import PlanningModel
+
+POSITION_TOLERANCE_M = 1e-4
+ORIENTATION_TOLERANCE_RAD = 1e-3
+MINIMUM_CLEARANCE_M = 0.005
+
+
+def solve_ik(
+    model: PlanningModel,
+    X_WE: RigidTransform,
+    q_seed: np.ndarray,
+    *,
+    collision_free: bool = True,
+    orientation_tolerance: float = ORIENTATION_TOLERANCE_RAD,
+) -> np.ndarray | None:
+    """Arm joint positions that put the end-effector at ``X_WE``, or None.
+
+    Only the arm joints move; the rest of the plant (hand, objects) stays as in the planning
+    context. With ``collision_free`` the solution keeps ``MINIMUM_CLEARANCE_M`` between every
+    pair the planning model checks. ``q_seed`` (arm joints) is the initial guess and the
+    joint-centering target of the cost.
+    """
+    handles = model.handles
+    plant = model.plant
+    q_full = plant.GetPositions(model.plant_context).copy()
+    ik = InverseKinematics(plant, model.plant_context, with_joint_limits=True)
+    q = ik.q()
+    arm = handles.arm_position_indices
+    frozen = np.setdiff1d(np.arange(plant.num_positions()), arm)
+    prog = ik.get_mutable_prog()
+    prog.AddBoundingBoxConstraint(q_full[frozen], q_full[frozen], q[frozen])
+    ik.AddPositionConstraint(
+        handles.end_effector_frame, [0, 0, 0], plant.world_frame(),
+        X_WE.translation() - POSITION_TOLERANCE_M, X_WE.translation() + POSITION_TOLERANCE_M,
+    )
+    ik.AddOrientationConstraint(
+        plant.world_frame(), X_WE.rotation(), handles.end_effector_frame, RotationMatrix(), orientation_tolerance
+    )
+    if collision_free:
+        ik.AddMinimumDistanceLowerBoundConstraint(MINIMUM_CLEARANCE_M)
+    prog.AddQuadraticErrorCost(np.eye(len(arm)) * 0.01, np.asarray(q_seed), q[arm])
+    guess = q_full.copy()
+    guess[arm] = q_seed
+    result = Solve(prog, guess)
+    if not result.is_success():
+        return None
+    return result.GetSolution(q)[arm]

@@ -1,0 +1,252 @@
+"""Scenarios: what a simulation or a planning model is built from, as data.
+
+A scenario is a YAML file (see ``diagrams/*.yaml``) loaded with Drake's ``yaml_load_typed`` into
+the :class:`Scenario` dataclass below. Tests build scenarios from inline YAML strings with
+:func:`load_scenario_from_string`.
+
+Everything robot-specific (model file, joint names, end-effector frame, hand joints, start
+configuration) is in the scenario; the package hard-codes no joint or link name of the models.
+
+A mistake in a scenario raises :class:`ScenarioError` (a ``ValueError``) with a one-line message
+that names the file and the field.
+"""
+
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.math import RigidTransform, RollPitchYaw
+
+PACKAGE_ROOT = Path(__file__).resolve().parent
+REPOSITORY_ROOT = PACKAGE_ROOT.parent
+MODELS_DIR = REPOSITORY_ROOT / "models"
+DIAGRAMS_DIR = REPOSITORY_ROOT / "diagrams"
+MODELS_PACKAGE_NAME = "sct_drake_models"
+DEFAULT_SCENARIO = "mug_table"
+
+
+class ScenarioError(ValueError):
+    """A scenario (or a model file it names) is malformed; the message names file and field."""
+
+
+@dataclass
+class Pose:
+    """A pose in the world frame.
+
+    Fields:
+        xyz: translation [x, y, z] in metres.
+        rpy_deg: roll, pitch, yaw in degrees (Drake's RollPitchYaw: R = Rz(yaw) Ry(pitch) Rx(roll)).
+    """
+
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def to_rigid_transform(self) -> RigidTransform:
+        return RigidTransform(RollPitchYaw(np.radians(self.rpy_deg)), np.asarray(self.xyz, dtype=float))
+
+
+@dataclass
+class RobotSpec:
+    """The robot, named entirely by the scenario.
+
+    Fields:
+        model: URDF/SDF of the arm and hand (a ``package://sct_drake_models/...`` URI or a path).
+        base_frame: the frame of the robot model that is welded to the mount.
+        mount_frame: the frame it is welded to, ``model_instance_name::frame`` (for instance the
+            wheelchair's arm mount), or ``world``.
+        arm_joints: the arm's joints in order, base to flange (8 on the EDAN-like arm).
+        end_effector_frame: the frame whose pose the shared control commands (the tool centre
+            point of the hand).
+        hand_joints: the finger joints.
+        hand_open: finger joint positions of the open hand (rad), one per hand joint.
+        hand_closed: finger joint positions the closing command drives toward (rad); on an
+            object the fingers stop earlier and squeeze.
+        start_configuration: arm joint positions at the start (rad), one per arm joint, inside
+            the joint limits.
+    """
+
+    model: str = ""
+    base_frame: str = ""
+    mount_frame: str = "world"
+    arm_joints: list[str] = field(default_factory=list)
+    end_effector_frame: str = ""
+    hand_joints: list[str] = field(default_factory=list)
+    hand_open: list[float] = field(default_factory=list)
+    hand_closed: list[float] = field(default_factory=list)
+    start_configuration: list[float] = field(default_factory=list)
+
+
+@dataclass
+class SceneObject:
+    """An object of the scene.
+
+    Fields:
+        id: a unique name; it becomes the model instance name.
+        object_class: a class of the object database (``sct_drake.tasks``), e.g. ``mug``,
+            ``container``, ``drawer_horizontal``, ``drawer_vertical``, ``table``, ``shelf``. Objects
+            whose class has a task template get that task's SCT, placed at their pose.
+        model: URDF/SDF file of the object.
+        pose: the pose of the model frame in the world.
+        fixed: weld the model frame to the world (furniture, the drawer cabinet, the bar);
+            otherwise the object is a free body resting at its pose.
+    """
+
+    id: str = ""
+    object_class: str = ""
+    model: str = ""
+    pose: Pose = field(default_factory=Pose)
+    fixed: bool = False
+
+
+@dataclass
+class Scenario:
+    """A robot on a wheelchair, virtual walls and a scene.
+
+    Fields:
+        robot: the robot (see :class:`RobotSpec`).
+        wheelchair_model: the wheelchair model, welded to the world at its origin; empty for none.
+        virtual_walls_model: collision boxes around the user, welded to the world.
+        virtual_walls: whether the virtual walls are added (to the simulation and the planner).
+        objects: the scene objects (see :class:`SceneObject`).
+        time_step: the discrete time step of the simulation plant (s).
+        contact_model: MultibodyPlantConfig.contact_model (``point`` keeps contact cheap).
+    """
+
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    wheelchair_model: str = ""
+    virtual_walls_model: str = ""
+    virtual_walls: bool = True
+    objects: list[SceneObject] = field(default_factory=list)
+    time_step: float = 0.002
+    contact_model: str = "point"
+    # Where the scenario came from, for error messages (set by the loader).
+    source: str = "<string>"
+
+    def object(self, object_id: str) -> SceneObject:
+        for item in self.objects:
+            if item.id == object_id:
+                return item
+        raise ScenarioError(f"{self.source}: no object with id '{object_id}'")
+
+
+def resolve_model_path(uri: str, *, source: str = "<scenario>", field_name: str = "model") -> Path:
+    """The file behind a ``package://sct_drake_models/...`` URI or a path; raises unless it exists."""
+    if not uri:
+        raise ScenarioError(f"{source}: field '{field_name}' is empty")
+    prefix = f"package://{MODELS_PACKAGE_NAME}/"
+    if uri.startswith("package://"):
+        if not uri.startswith(prefix):
+            raise ScenarioError(f"{source}: field '{field_name}': unknown package in '{uri}' (only {MODELS_PACKAGE_NAME})")
+        path = MODELS_DIR / uri[len(prefix):]
+    else:
+        path = Path(uri)
+        if not path.is_absolute():
+            path = (MODELS_DIR / path) if (MODELS_DIR / path).exists() else path
+    if not path.is_file():
+        raise ScenarioError(f"{source}: field '{field_name}': model file not found: {uri}")
+    return path
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A scenario file path, or the name of a file in ``diagrams/`` without ``.yaml``."""
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise ScenarioError(f"scenario file not found: {name_or_path}")
+        return path
+    candidate = DIAGRAMS_DIR / f"{name_or_path}.yaml"
+    if not candidate.is_file():
+        known = ", ".join(available_scenarios())
+        raise ScenarioError(f"unknown scenario '{name_or_path}' (known: {known})")
+    return candidate
+
+
+def available_scenarios() -> list[str]:
+    return sorted(p.stem for p in DIAGRAMS_DIR.glob("*.yaml"))
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """Loads and validates a scenario by name (``diagrams/<name>.yaml``) or path."""
+    path = scenario_path(name_or_path)
+    return _load(data=path.read_text(), source=str(path))
+
+
+def load_scenario_from_string(data: str, *, source: str = "<string>") -> Scenario:
+    return _load(data=data, source=source)
+
+
+def _load(*, data: str, source: str) -> Scenario:
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=data)
+    except RuntimeError as error:
+        message = str(error).splitlines()[0]
+        if "were unknown to the schema" in message:
+            fields = message.split("[", 1)[1].split("]", 1)[0]
+            message = f"unknown field {fields}"
+        raise ScenarioError(f"{source}: {message}") from None
+    except Exception as error:  # yaml syntax errors, wrong value types
+        first = " ".join(str(error).split()) or type(error).__name__
+        raise ScenarioError(f"{source}: malformed scenario: {first}") from None
+    scenario.source = source
+    validate_scenario(scenario)
+    return scenario
+
+
+def validate_scenario(scenario: Scenario) -> None:
+    """Checks what can be checked without building a plant (joint limits are checked by
+    :func:`sct_drake.scene.check_start_configuration` once the plant exists)."""
+    from sct_drake import tasks  # the object database; tasks knows nothing of scenarios
+
+    source = scenario.source
+    robot = scenario.robot
+    resolve_model_path(robot.model, source=source, field_name="robot.model")
+    for name in ("base_frame", "end_effector_frame"):
+        if not getattr(robot, name):
+            raise ScenarioError(f"{source}: field 'robot.{name}' is empty")
+    if not robot.arm_joints:
+        raise ScenarioError(f"{source}: field 'robot.arm_joints' is empty")
+    if len(robot.start_configuration) != len(robot.arm_joints):
+        raise ScenarioError(
+            f"{source}: field 'robot.start_configuration' has {len(robot.start_configuration)} values "
+            f"for {len(robot.arm_joints)} arm joints"
+        )
+    for name in ("hand_open", "hand_closed"):
+        values = getattr(robot, name)
+        if len(values) != len(robot.hand_joints):
+            raise ScenarioError(f"{source}: field 'robot.{name}' has {len(values)} values for {len(robot.hand_joints)} hand joints")
+    for name in ("start_configuration", "hand_open", "hand_closed"):
+        if not all(math.isfinite(v) for v in getattr(robot, name)):
+            raise ScenarioError(f"{source}: field 'robot.{name}' holds a value that is not finite")
+    if scenario.wheelchair_model:
+        resolve_model_path(scenario.wheelchair_model, source=source, field_name="wheelchair_model")
+    if scenario.virtual_walls:
+        resolve_model_path(scenario.virtual_walls_model, source=source, field_name="virtual_walls_model")
+    if not (scenario.time_step > 0 and math.isfinite(scenario.time_step)):
+        raise ScenarioError(f"{source}: field 'time_step' must be positive, got {scenario.time_step}")
+    seen: set[str] = set()
+    for index, item in enumerate(scenario.objects):
+        where = f"objects[{index}]"
+        if not item.id:
+            raise ScenarioError(f"{source}: field '{where}.id' is empty")
+        if item.id in seen:
+            raise ScenarioError(f"{source}: field '{where}.id': duplicate id '{item.id}'")
+        seen.add(item.id)
+        if item.object_class not in tasks.OBJECT_CLASSES:
+            known = ", ".join(sorted(tasks.OBJECT_CLASSES))
+            raise ScenarioError(f"{source}: field '{where}.object_class': unknown object class '{item.object_class}' (known: {known})")
+        resolve_model_path(item.model, source=source, field_name=f"{where}.model")
+        for name, size in (("xyz", 3), ("rpy_deg", 3)):
+            values = getattr(item.pose, name)
+            if len(values) != size or not all(math.isfinite(v) for v in values):
+                raise ScenarioError(f"{source}: field '{where}.pose.{name}' must be {size} finite numbers")
+
+
+def replace(scenario: Scenario, **changes) -> Scenario:
+    """A copy of ``scenario`` with some fields changed (dataclasses.replace, keeping ``source``)."""
+    copy = dataclasses.replace(scenario, **changes)
+    copy.source = scenario.source
+    return copy

@@ -1,0 +1,317 @@
+"""Builds the MultibodyPlant + SceneGraph of a scenario, for simulation and for planning.
+
+One function, :func:`populate_plant`, adds the robot, the wheelchair, the virtual walls and the
+objects of a :class:`~sct_drake.scenario.Scenario` to a plant, so the simulation plant
+(:func:`add_scene`), the planner's separate plant (:class:`PlanningModel`) and the controller's
+robot-only plant (:func:`make_control_plant`) can never drift apart in geometry.
+
+Collision filters: bodies joined by a joint are filtered by the plant
+(``adjacent_bodies_collision_filters``); the robot model declares filter groups for the wrist and
+hand and for the base column, whose primitives overlap by design; bodies welded to the world
+(wheelchair, walls, furniture) are filtered among themselves by Drake. The planning model also
+filters every pair that does not involve the robot (a mug resting on a table is not a kinematic
+limitation). Contacts between the hand and the object being grasped are *expected contacts*
+(:meth:`SceneHandles.expected_contacts`), which the planner ignores while grasping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role, SceneGraph
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import BodyIndex, Frame, Joint, ModelInstanceIndex
+from pydrake.planning import RobotDiagram, RobotDiagramBuilder
+from pydrake.systems.framework import Context, DiagramBuilder
+
+from sct_drake.scenario import MODELS_DIR, Scenario, ScenarioError, resolve_model_path
+
+
+@dataclass
+class SceneHandles:
+    """What :func:`populate_plant` added, looked up once by the names of the scenario."""
+
+    plant: MultibodyPlant
+    scenario: Scenario
+    robot: ModelInstanceIndex
+    arm_joints: list[Joint]
+    hand_joints: list[Joint]
+    end_effector_frame: Frame
+    objects: dict[str, ModelInstanceIndex]
+    wheelchair: ModelInstanceIndex | None = None
+    virtual_walls: ModelInstanceIndex | None = None
+    arm_position_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    arm_velocity_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    hand_position_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    hand_velocity_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def robot_bodies(self) -> set[BodyIndex]:
+        return set(self.plant.GetBodyIndices(self.robot))
+
+    @property
+    def hand_bodies(self) -> set[BodyIndex]:
+        """The body of the end-effector frame and every body moved by a hand joint."""
+        bodies = {self.end_effector_frame.body().index()}
+        for joint in self.hand_joints:
+            bodies.add(joint.child_body().index())
+        return bodies
+
+    def object_bodies(self, object_id: str) -> set[BodyIndex]:
+        return set(self.plant.GetBodyIndices(self.objects[object_id]))
+
+    def expected_contacts(self, object_id: str) -> frozenset[frozenset[BodyIndex]]:
+        """Body pairs (hand body, object body) that may touch while grasping ``object_id``."""
+        return frozenset(frozenset((hand, body)) for hand in self.hand_bodies for body in self.object_bodies(object_id))
+
+    def body_label(self, body_index: BodyIndex) -> str:
+        """``model_instance::body`` (e.g. ``shelf::sideboard``), for reasons and reports."""
+        body = self.plant.get_body(body_index)
+        return f"{self.plant.GetModelInstanceName(body.model_instance())}::{body.name()}"
+
+    def arm_position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        lower = self.plant.GetPositionLowerLimits()[self.arm_position_indices]
+        upper = self.plant.GetPositionUpperLimits()[self.arm_position_indices]
+        return lower, upper
+
+    def arm_velocity_limits(self) -> np.ndarray:
+        return self.plant.GetVelocityUpperLimits()[self.arm_velocity_indices]
+
+    def arm_effort_limits(self) -> np.ndarray:
+        return np.array([_actuator_of(self.plant, joint).effort_limit() for joint in self.arm_joints])
+
+    def start_positions(self) -> np.ndarray:
+        """The plant's full position vector with the scenario's start configuration and open hand."""
+        return self.plant.GetDefaultPositions()
+
+    def set_arm_positions(self, plant_context: Context, q_arm: np.ndarray) -> None:
+        q = self.plant.GetPositions(plant_context)
+        q[self.arm_position_indices] = q_arm
+        self.plant.SetPositions(plant_context, q)
+
+    def arm_positions(self, plant_context: Context) -> np.ndarray:
+        return self.plant.GetPositions(plant_context)[self.arm_position_indices]
+
+
+def _actuator_of(plant: MultibodyPlant, joint: Joint):
+    for index in plant.GetJointActuatorIndices(joint.model_instance()):
+        actuator = plant.get_joint_actuator(index)
+        if actuator.joint().index() == joint.index():
+            return actuator
+    raise ScenarioError(f"joint '{joint.name()}' has no actuator")
+
+
+def _make_parser(plant: MultibodyPlant, parser: Parser | None = None) -> Parser:
+    parser = parser or Parser(plant)
+    if not parser.package_map().Contains("sct_drake_models"):
+        parser.package_map().AddPackageXml(str(MODELS_DIR / "package.xml"))
+    return parser
+
+
+def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, name: str | None = None) -> ModelInstanceIndex:
+    path = resolve_model_path(uri, source=source, field_name=field_name)
+    try:
+        instances = parser.AddModels(str(path))
+    except Exception as error:  # Drake's parser reports problems as RuntimeError
+        raise ScenarioError(f"{path}: cannot parse model: {' '.join(str(error).split())[:300]}") from None
+    if len(instances) != 1:
+        raise ScenarioError(f"{path}: expected one model, found {len(instances)}")
+    if name is not None:
+        parser.plant().RenameModelInstance(instances[0], name)
+    return instances[0]
+
+
+def _frame(plant: MultibodyPlant, name: str, instance: ModelInstanceIndex, *, source: str, field_name: str) -> Frame:
+    if not plant.HasFrameNamed(name, instance):
+        raise ScenarioError(f"{source}: field '{field_name}': no frame '{name}' in model '{plant.GetModelInstanceName(instance)}'")
+    return plant.GetFrameByName(name, instance)
+
+
+def _joints(plant: MultibodyPlant, names: list[str], instance: ModelInstanceIndex, *, source: str, field_name: str) -> list[Joint]:
+    joints = []
+    for index, name in enumerate(names):
+        if not plant.HasJointNamed(name, instance):
+            raise ScenarioError(f"{source}: field '{field_name}[{index}]': no joint '{name}' in the robot model")
+        joints.append(plant.GetJointByName(name, instance))
+    return joints
+
+
+def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser | None = None, include_objects: bool = True) -> SceneHandles:
+    """Adds the scenario's models to ``plant`` and finalizes it.
+
+    With ``include_objects=False`` only the wheelchair and the robot are added (the controller's
+    model). Raises :class:`ScenarioError` naming the field for unknown joints or frames and for a
+    start configuration outside the joint limits.
+    """
+    source = scenario.source
+    parser = _make_parser(plant, parser)
+    robot_spec = scenario.robot
+
+    wheelchair = None
+    if scenario.wheelchair_model:
+        wheelchair = _add_model(parser, scenario.wheelchair_model, source=source, field_name="wheelchair_model")
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("__model__", wheelchair))
+    walls = None
+    if scenario.virtual_walls and include_objects:
+        walls = _add_model(parser, scenario.virtual_walls_model, source=source, field_name="virtual_walls_model")
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("__model__", walls))
+
+    robot = _add_model(parser, robot_spec.model, source=source, field_name="robot.model")
+    base = _frame(plant, robot_spec.base_frame, robot, source=source, field_name="robot.base_frame")
+    if robot_spec.mount_frame == "world":
+        mount = plant.world_frame()
+    else:
+        instance_name, _, frame_name = robot_spec.mount_frame.partition("::")
+        if not frame_name or not plant.HasModelInstanceNamed(instance_name):
+            raise ScenarioError(f"{source}: field 'robot.mount_frame': '{robot_spec.mount_frame}' is not 'model::frame' of a loaded model")
+        mount = _frame(plant, frame_name, plant.GetModelInstanceByName(instance_name), source=source, field_name="robot.mount_frame")
+    plant.WeldFrames(mount, base)
+
+    arm_joints = _joints(plant, robot_spec.arm_joints, robot, source=source, field_name="robot.arm_joints")
+    hand_joints = _joints(plant, robot_spec.hand_joints, robot, source=source, field_name="robot.hand_joints")
+    end_effector = _frame(plant, robot_spec.end_effector_frame, robot, source=source, field_name="robot.end_effector_frame")
+
+    for field_name, joints, values in (
+        ("robot.start_configuration", arm_joints, robot_spec.start_configuration),
+        ("robot.hand_open", hand_joints, robot_spec.hand_open),
+        ("robot.hand_closed", hand_joints, robot_spec.hand_closed),
+    ):
+        for index, (joint, value) in enumerate(zip(joints, values)):
+            if joint.num_positions() != 1:
+                raise ScenarioError(f"{source}: field '{field_name}[{index}]': joint '{joint.name()}' is not a 1-DOF joint")
+            lower, upper = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
+            if not lower <= value <= upper:
+                raise ScenarioError(
+                    f"{source}: field '{field_name}[{index}]': {value:.4g} rad is outside the limits "
+                    f"[{lower:.4g}, {upper:.4g}] of joint '{joint.name()}'"
+                )
+    for joint, value in zip(arm_joints, robot_spec.start_configuration):
+        joint.set_default_positions([value])
+    for joint, value in zip(hand_joints, robot_spec.hand_open):
+        joint.set_default_positions([value])
+
+    objects: dict[str, ModelInstanceIndex] = {}
+    if include_objects:
+        for index, item in enumerate(scenario.objects):
+            instance = _add_model(parser, item.model, source=source, field_name=f"objects[{index}].model", name=item.id)
+            X_WO = item.pose.to_rigid_transform()
+            if item.fixed:
+                plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("__model__", instance), X_WO)
+            else:
+                bodies = plant.GetBodyIndices(instance)
+                if len(bodies) != 1:
+                    raise ScenarioError(f"{source}: field 'objects[{index}].fixed': a free object must have one body, '{item.id}' has {len(bodies)}")
+                body = plant.get_body(bodies[0])
+                # The model frame of a one-link SDF model is its link frame.
+                plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
+            objects[item.id] = instance
+
+    plant.Finalize()
+    handles = SceneHandles(
+        plant=plant,
+        scenario=scenario,
+        robot=robot,
+        arm_joints=arm_joints,
+        hand_joints=hand_joints,
+        end_effector_frame=end_effector,
+        objects=objects,
+        wheelchair=wheelchair,
+        virtual_walls=walls,
+        arm_position_indices=np.array([j.position_start() for j in arm_joints], dtype=int),
+        arm_velocity_indices=np.array([j.velocity_start() for j in arm_joints], dtype=int),
+        hand_position_indices=np.array([j.position_start() for j in hand_joints], dtype=int),
+        hand_velocity_indices=np.array([j.velocity_start() for j in hand_joints], dtype=int),
+    )
+    for joint in arm_joints + hand_joints:
+        _actuator_of(plant, joint)  # every commanded joint must be actuated
+    return handles
+
+
+def plant_config(scenario: Scenario) -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(
+        time_step=scenario.time_step,
+        contact_model=scenario.contact_model,
+        discrete_contact_approximation="lagged",
+    )
+
+
+def add_scene(builder: DiagramBuilder, scenario: Scenario) -> tuple[SceneHandles, SceneGraph]:
+    """Adds the simulation plant and scene graph of ``scenario`` to ``builder``."""
+    plant, scene_graph = AddMultibodyPlant(plant_config(scenario), builder)
+    plant.set_name("plant")
+    handles = populate_plant(plant, scenario)
+    return handles, scene_graph
+
+
+def make_control_plant(scenario: Scenario) -> SceneHandles:
+    """The robot on its wheelchair, no objects and no walls: the controller's dynamics model."""
+    plant = MultibodyPlant(time_step=0.0)
+    return populate_plant(plant, scenario, include_objects=False)
+
+
+@dataclass
+class Contact:
+    """A penetrating pair found by a collision query."""
+
+    body_a: BodyIndex
+    body_b: BodyIndex
+    depth: float
+
+
+class PlanningModel:
+    """The planner's own plant, scene graph and context, built from the same scenario.
+
+    The simulation's context is never touched: callers copy the current configuration (and the
+    object poses) into :attr:`plant_context` with :meth:`set_positions`. Query objects are
+    evaluated from this one context; nothing is rebuilt per query.
+    """
+
+    def __init__(self, scenario: Scenario):
+        robot_builder = RobotDiagramBuilder(time_step=0.0)
+        self.handles = populate_plant(robot_builder.plant(), scenario, parser=_make_parser(robot_builder.plant(), robot_builder.parser()))
+        self.diagram: RobotDiagram = robot_builder.Build()
+        self.plant: MultibodyPlant = self.diagram.plant()
+        self.scene_graph: SceneGraph = self.diagram.scene_graph()
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
+        self.scene_graph_context = self.scene_graph.GetMyMutableContextFromRoot(self.context)
+        self._query_port = self.scene_graph.get_query_output_port()
+        inspector = self.scene_graph.model_inspector()
+        self._body_of_geometry = {}
+        robot_geometries, other_geometries = [], []
+        for geometry_id in inspector.GetAllGeometryIds(Role.kProximity):
+            body = self.plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
+            self._body_of_geometry[geometry_id] = body.index()
+            (robot_geometries if body.model_instance() == self.handles.robot else other_geometries).append(geometry_id)
+        self.robot_geometry_ids = robot_geometries
+        # Only collisions of the robot are kinematic limitations; skip the other pairs.
+        self.scene_graph.collision_filter_manager(self.scene_graph_context).Apply(
+            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(other_geometries))
+        )
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.handles.scenario
+
+    def set_positions(self, q: np.ndarray) -> None:
+        self.plant.SetPositions(self.plant_context, q)
+
+    def query_object(self):
+        return self._query_port.Eval(self.scene_graph_context)
+
+    def robot_contacts(self, *, ignore: frozenset[frozenset[BodyIndex]] = frozenset()) -> list[Contact]:
+        """Penetrating pairs of the robot with itself, the scene and the walls, less ``ignore``."""
+        contacts = []
+        for pair in self.query_object().ComputePointPairPenetration():
+            body_a = self._body_of_geometry[pair.id_A]
+            body_b = self._body_of_geometry[pair.id_B]
+            if frozenset((body_a, body_b)) in ignore:
+                continue
+            contacts.append(Contact(body_a, body_b, pair.depth))
+        return contacts

@@ -1,0 +1,81 @@
+"""Scenario files: every one loads, and mistakes fail with one line naming the field or file."""
+
+import re
+
+import pytest
+
+from sct_drake.scenario import PACKAGE_ROOT, ScenarioError, available_scenarios, load_scenario, load_scenario_from_string
+from sct_drake.scene import PlanningModel
+
+REQUIRED_SCENARIOS = {"mug_table", "container_shelf", "container_sideboard", "drawer_h", "drawer_v"}
+
+
+def test_required_scenarios_are_shipped():
+    assert REQUIRED_SCENARIOS <= set(available_scenarios())
+
+
+@pytest.mark.parametrize("name", available_scenarios())
+def test_every_scenario_loads_with_an_eight_joint_arm(name):
+    scenario = load_scenario(name)
+    assert len(scenario.robot.arm_joints) == len(scenario.robot.start_configuration) == 8
+    assert scenario.objects
+
+
+def _mug_table_text():
+    with open(load_scenario("mug_table").source) as file:
+        return file.read()
+
+
+def _load_modified(old, new):
+    text = _mug_table_text()
+    assert old in text
+    return load_scenario_from_string(text.replace(old, new, 1), source="bad.yaml")
+
+
+def test_unknown_field_is_named():
+    with pytest.raises(ScenarioError, match=r"bad.yaml: unknown field .*'wheels'"):
+        _load_modified("virtual_walls: true", "virtual_walls: true\nwheels: 4")
+
+
+def test_missing_model_file_is_named():
+    with pytest.raises(ScenarioError, match=r"objects\[1\].model.*not found.*nomug.sdf"):
+        _load_modified("objects/mug.sdf", "objects/nomug.sdf")
+
+
+def test_unknown_object_class_is_named():
+    with pytest.raises(ScenarioError, match=r"objects\[1\].object_class.*'teapot'"):
+        _load_modified("object_class: mug", "object_class: teapot")
+
+
+def test_start_joint_outside_its_limits_is_named_when_the_plant_is_built():
+    scenario = _load_modified("start_configuration: [-0.846,", "start_configuration: [-3.5,")
+    with pytest.raises(ScenarioError, match=r"robot.start_configuration\[0\].*-3.5.*edan_joint_0"):
+        PlanningModel(scenario)
+
+
+def test_wrong_number_of_start_values_is_named():
+    with pytest.raises(ScenarioError, match=r"robot.start_configuration.*7 values for 8"):
+        _load_modified("start_configuration: [-0.846,", "start_configuration: [")
+
+
+def test_unknown_joint_name_is_named():
+    scenario = _load_modified("edan_joint_3,", "edan_joint_33,")
+    with pytest.raises(ScenarioError, match=r"robot.arm_joints\[3\].*edan_joint_33"):
+        PlanningModel(scenario)
+
+
+def test_malformed_yaml_is_one_line():
+    with pytest.raises(ScenarioError) as error:
+        load_scenario_from_string("robot: [1, 2\n", source="broken.yaml")
+    assert "broken.yaml" in str(error.value) and "\n" not in str(error.value)
+
+
+def test_unknown_scenario_name_lists_the_known_ones():
+    with pytest.raises(ScenarioError, match="unknown scenario 'kitchen'.*mug_table"):
+        load_scenario("kitchen")
+
+
+def test_package_hard_codes_no_name_of_the_edan_model():
+    # The robot is whatever the scenario names: no joint, link or frame name of the model in code.
+    offenders = [p.name for p in PACKAGE_ROOT.rglob("*.py") if re.search(r"edan_", p.read_text())]
+    assert offenders == []

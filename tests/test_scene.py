@@ -1,0 +1,102 @@
+"""The scene builder: simulation plant, planning model and control plant from one scenario."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+
+from sct_drake.diagram import make_posture_hold_diagram
+from sct_drake.scenario import available_scenarios, load_scenario
+from sct_drake.scene import make_control_plant
+
+
+@pytest.mark.parametrize("name", available_scenarios())
+def test_start_configuration_is_free_of_collisions(name, planning_models):
+    model = planning_models(name)
+    contacts = model.robot_contacts()
+    assert contacts == [], [(model.handles.body_label(c.body_a), model.handles.body_label(c.body_b)) for c in contacts]
+
+
+def test_planning_model_reports_a_collision_of_the_arm_with_the_virtual_walls(planning_models):
+    model = planning_models("mug_table")
+    saved = model.plant.GetPositions(model.plant_context).copy()
+    try:
+        # Swing the arm about the mount joint towards the user, with the forearm folded in.
+        q = saved.copy()
+        q[model.handles.arm_position_indices[0]] = 1.6
+        model.set_positions(q)
+        labels = {model.handles.body_label(b) for c in model.robot_contacts() for b in (c.body_a, c.body_b)}
+        assert "virtual_walls::virtual_walls" in labels
+    finally:
+        model.set_positions(saved)
+
+
+def test_planning_model_filters_pairs_that_do_not_involve_the_robot(planning_models):
+    scenario = load_scenario("mug_table")
+    sunk = RigidTransform(scenario.object("mug").pose.to_rigid_transform().translation() - [0, 0, 0.01])
+    # In the simulation the sunk mug penetrates the table ...
+    built = make_posture_hold_diagram(scenario)
+    context = built.diagram.CreateDefaultContext()
+    plant = built.handles.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetFreeBodyPose(plant_context, plant.GetBodyByName("mug"), sunk)
+    query = built.scene_graph.get_query_output_port().Eval(built.scene_graph.GetMyContextFromRoot(context))
+    assert len(query.ComputePointPairPenetration()) > 0
+    # ... but the planner reports robot pairs only.
+    model = planning_models("mug_table")
+    saved = model.plant.GetPositions(model.plant_context).copy()
+    try:
+        model.plant.SetFreeBodyPose(model.plant_context, model.plant.GetBodyByName("mug"), sunk)
+        assert model.robot_contacts() == []
+    finally:
+        model.set_positions(saved)
+
+
+def test_expected_contacts_pair_every_hand_body_with_the_object(planning_models):
+    handles = planning_models("mug_table").handles
+    pairs = handles.expected_contacts("mug")
+    hand_labels = {handles.body_label(b) for b in handles.hand_bodies}
+    assert {"edan::edan_palm", "edan::edan_thumb", "edan::edan_finger_a", "edan::edan_finger_b"} <= hand_labels
+    assert len(pairs) == len(handles.hand_bodies) * len(handles.object_bodies("mug"))
+
+
+def test_planning_model_has_its_own_plant_and_context(planning_models):
+    scenario = load_scenario("mug_table")
+    built = make_posture_hold_diagram(scenario)
+    model = planning_models("mug_table")
+    assert model.plant is not built.handles.plant
+    simulation_context = built.diagram.CreateDefaultContext()
+    plant_context = built.handles.plant.GetMyMutableContextFromRoot(simulation_context)
+    before = built.handles.plant.GetPositions(plant_context).copy()
+    q = model.plant.GetPositions(model.plant_context).copy()
+    model.set_positions(q + 0.01)
+    model.set_positions(q)
+    np.testing.assert_array_equal(built.handles.plant.GetPositions(plant_context), before)
+
+
+def test_control_plant_holds_only_the_robot_on_its_wheelchair():
+    control = make_control_plant(load_scenario("mug_table"))
+    assert control.plant.num_positions() == 11  # 8 arm + 3 finger joints
+    assert control.objects == {} and control.virtual_walls is None
+
+
+@pytest.mark.parametrize("name", available_scenarios())
+def test_robot_holds_its_start_posture_for_two_seconds(name):
+    built = make_posture_hold_diagram(load_scenario(name))
+    simulator = Simulator(built.diagram)
+    plant_context = built.handles.plant.GetMyContextFromRoot(simulator.get_context())
+    frame = built.handles.end_effector_frame
+    start = frame.CalcPoseInWorld(plant_context).translation()
+    simulator.AdvanceTo(2.0)
+    assert np.linalg.norm(frame.CalcPoseInWorld(plant_context).translation() - start) < 0.01
+
+
+def test_free_objects_rest_where_the_scenario_puts_them():
+    scenario = load_scenario("mug_table")
+    built = make_posture_hold_diagram(scenario)
+    simulator = Simulator(built.diagram)
+    plant = built.handles.plant
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
+    simulator.AdvanceTo(1.0)
+    mug = plant.GetBodyByName("mug", built.handles.objects["mug"])
+    np.testing.assert_allclose(plant.EvalBodyPoseInWorld(plant_context, mug).translation(), scenario.object("mug").pose.xyz, atol=0.005)
