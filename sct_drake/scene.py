@@ -75,6 +75,15 @@ class SceneHandles:
         body = self.plant.get_body(body_index)
         return f"{self.plant.GetModelInstanceName(body.model_instance())}::{body.name()}"
 
+    def frame_pose(self, plant_context: Context, object_id: str, frame_name: str):
+        """World pose of frame ``frame_name`` of object ``object_id`` (raises ScenarioError)."""
+        instance = self.objects.get(object_id)
+        if instance is None:
+            raise ScenarioError(f"{self.scenario.source}: no object with id '{object_id}'")
+        if not self.plant.HasFrameNamed(frame_name, instance):
+            raise ScenarioError(f"{self.scenario.source}: object '{object_id}' has no frame '{frame_name}'")
+        return self.plant.GetFrameByName(frame_name, instance).CalcPoseInWorld(plant_context)
+
     def arm_position_limits(self) -> tuple[np.ndarray, np.ndarray]:
         lower = self.plant.GetPositionLowerLimits()[self.arm_position_indices]
         upper = self.plant.GetPositionUpperLimits()[self.arm_position_indices]
@@ -301,6 +310,13 @@ class PlanningModel:
 
     def set_positions(self, q: np.ndarray) -> None:
         self.plant.SetPositions(self.plant_context, q)
+
+    def tasks(self):
+        """The scenario's tasks (``sct_drake.tasks.Task`` by object id), placed at the objects'
+        poses in the planning context."""
+        from sct_drake.tasks import tasks_for_scenario
+
+        return tasks_for_scenario(self.scenario, lambda object_id, frame: self.handles.frame_pose(self.plant_context, object_id, frame))
 
     def query_object(self):
         return self._query_port.Eval(self.scene_graph_context)

@@ -1,0 +1,264 @@
+"""Active constraints of an instantiated SCT (paper sec. IV-C).
+
+"The bounds B^w of the TSR define a region in end-effector space. This region is converted to a
+projection function that transforms poses *outside* of the region to poses *on* the region boundary
+... This is straight-forward, as the boundaries of the region are linear" (sec. IV-C). And: "the first
+state is also responsible for guiding the end-effector from the activation pose to T_e1^w'" (the dashed
+line of Fig. 3).
+
+Two constraint types implement the :class:`ActiveConstraint` protocol (``project`` and ``contains``):
+
+* :class:`RegionConstraint` -- the set of EE poses ``{poses(b)[via_index] : b in B^w}`` of a (refined)
+  TSR: SCT state ``j`` constrains the EE to via point ``e_j``. Its projection is the per-coordinate
+  clamp in TSR coordinates.
+* :class:`GuidanceConstraint` -- the straight (slerp) segment from the activation pose to the entry
+  pose, along which the first SCT state guides the EE.
+
+Pure numpy + ``pydrake.math``; no systems.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from sct_drake.interpolation import _relative_axis_angle, slerp_pose
+from sct_drake.tsr import COORDINATE_TOLERANCE, ROTATION_WEIGHT_M_PER_RAD, TaskSpaceRegion, pose_distance
+
+__all__ = [
+    "ActiveConstraint",
+    "RegionConstraint",
+    "GuidanceConstraint",
+    "GUIDANCE_DENSE_SAMPLES",
+    "GUIDANCE_REFINE_SAMPLES",
+    "GUIDANCE_PROGRESS_TOLERANCE",
+]
+
+#: Number of evenly spaced progress values at which :meth:`GuidanceConstraint.progress` first evaluates
+#: the distance, before refining around the best one.
+GUIDANCE_DENSE_SAMPLES = 33
+
+#: Number of samples per refinement round of :meth:`GuidanceConstraint.progress` (each round keeps the
+#: two neighbours of the best sample, shrinking the interval 8-fold).
+GUIDANCE_REFINE_SAMPLES = 17
+
+#: Width of the progress interval at which the refinement stops.
+GUIDANCE_PROGRESS_TOLERANCE = 1e-12
+
+
+@runtime_checkable
+class ActiveConstraint(Protocol):
+    """What the SCT state machine needs from an active constraint (paper sec. III, IV-C)."""
+
+    def project(self, X_0E: RigidTransform) -> RigidTransform:
+        """The allowed pose for a commanded EE pose ``X_0E``; poses already allowed come back unchanged."""
+        ...
+
+    def contains(self, X_0E: RigidTransform, *, tolerance: float = ...) -> bool:
+        """Whether ``X_0E`` is allowed by the constraint."""
+        ...
+
+
+def _check_pose(X, what: str) -> None:
+    if not isinstance(X, RigidTransform):
+        raise ValueError(f"{what} must be a RigidTransform, got {type(X).__name__}")
+
+
+class RegionConstraint:
+    """The active constraint of SCT state ``via_index``: EE poses ``{poses(b)[via_index] : b in B^w}``.
+
+    Args:
+        tsr: the (refined) task space region (paper eqs. (7), (9)).
+        via_index: which via point of the chain the EE is constrained to, 0 for ``e1`` (eq. (4)),
+            ``j - 1`` for ``e_j`` (eq. (8)).
+
+    The projection (sec. IV-C) works in TSR coordinates: the pose of ``w'`` that would put via point
+    ``e_j`` at the commanded pose ``X_0E`` is ``X_0w' = X_0E * inv(X_w'ej)``, with ``X_w'ej`` the product
+    of the offsets up to ``e_j``; its coordinates ``b`` (:meth:`TaskSpaceRegion.coordinates`, angles
+    wrapped into the bounds where possible, not clamped) are clamped per coordinate into ``B^w`` and the
+    result is ``poses(b_clamped)[via_index]``. Since the region's boundaries are linear in TSR
+    coordinates (``x <= x_max``, ``yaw >= yaw_min``, ...), the per-coordinate clamp is the nearest point
+    of the box ``B^w`` in those coordinates, as the paper says; it is not, in general, the nearest pose
+    in SE(3) under :func:`pose_distance`. Poses inside the region are returned unchanged.
+    """
+
+    def __init__(self, tsr: TaskSpaceRegion, via_index: int = 0):
+        if not isinstance(tsr, TaskSpaceRegion):
+            raise ValueError(f"tsr must be a TaskSpaceRegion, got {type(tsr).__name__}")
+        if isinstance(via_index, bool) or not isinstance(via_index, (int, np.integer)):
+            raise ValueError(f"via_index must be an integer, got {via_index!r}")
+        if not (0 <= via_index < tsr.num_via_points):
+            raise ValueError(
+                f"via_index must be in [0, {tsr.num_via_points - 1}] for a TSR with "
+                f"{tsr.num_via_points} via points, got {via_index}"
+            )
+        self._tsr = tsr
+        self._via_index = int(via_index)
+        self._X_w_prime_E = tsr.cumulative_offset(self._via_index)
+        self._X_E_w_prime = self._X_w_prime_E.inverse()
+        bounds = tsr.bounds
+        self._lower = bounds[:, 0].copy()
+        self._upper = bounds[:, 1].copy()
+
+    @property
+    def tsr(self) -> TaskSpaceRegion:
+        return self._tsr
+
+    @property
+    def via_index(self) -> int:
+        return self._via_index
+
+    @property
+    def X_w_prime_E(self) -> RigidTransform:
+        """The cumulative offset ``X_w'ej`` from ``w'`` to the constrained via point (a copy)."""
+        return RigidTransform(self._X_w_prime_E)
+
+    def __repr__(self) -> str:
+        return f"RegionConstraint({self._tsr!r}, via_index={self._via_index})"
+
+    def coordinates(self, X_0E: RigidTransform) -> np.ndarray:
+        """TSR coordinates ``b`` for which via point ``via_index`` is at ``X_0E`` (wrapped, not clamped)."""
+        _check_pose(X_0E, "X_0E")
+        return self._tsr.coordinates(X_0E @ self._X_E_w_prime)
+
+    def contains(self, X_0E: RigidTransform, *, tolerance: float = COORDINATE_TOLERANCE) -> bool:
+        """Whether ``X_0E`` is in the region; ``tolerance`` is per coordinate (metres, radians)."""
+        return self._tsr.contains(self.coordinates(X_0E), tolerance=tolerance)
+
+    def projected_coordinates(self, X_0E: RigidTransform) -> np.ndarray:
+        """The clamped coordinates ``b`` of :meth:`project` (``coordinates(X_0E)`` clamped into ``B^w``)."""
+        return np.clip(self.coordinates(X_0E), self._lower, self._upper)
+
+    def project(self, X_0E: RigidTransform) -> RigidTransform:
+        """The pose of the region for a commanded pose ``X_0E``: clamp in TSR coordinates (sec. IV-C).
+
+        Inside the region (to :data:`COORDINATE_TOLERANCE` per coordinate) ``X_0E`` is returned
+        unchanged (a copy); outside, the result has at least one coordinate on a bound. Idempotent.
+        """
+        b = self.coordinates(X_0E)
+        if self._tsr.contains(b, tolerance=COORDINATE_TOLERANCE):
+            return RigidTransform(X_0E)
+        b_clamped = np.clip(b, self._lower, self._upper)
+        return self._tsr.frame(b_clamped) @ self._X_w_prime_E
+
+
+class GuidanceConstraint:
+    """The guidance of the first SCT state: the slerp segment from ``X_start`` to ``X_goal`` (Fig. 3).
+
+    ``X_start`` is the activation pose and ``X_goal`` the entry pose ``e1_entry`` (step A1, paper sec.
+    V-A). The segment is the one the interpolator follows (:func:`sct_drake.interpolation.slerp_pose`):
+    ``pose_at(s)`` for progress ``s`` in ``[0, 1]``. :meth:`project` maps a commanded pose to the nearest
+    pose on the segment under :func:`pose_distance` with ``rotation_weight``, so the user advances along
+    the dashed line of Fig. 3 (and may move back along it) but cannot leave it.
+    """
+
+    def __init__(
+        self,
+        X_start: RigidTransform,
+        X_goal: RigidTransform,
+        *,
+        rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD,
+    ):
+        _check_pose(X_start, "X_start")
+        _check_pose(X_goal, "X_goal")
+        if not (math.isfinite(rotation_weight) and rotation_weight >= 0.0):
+            raise ValueError(f"rotation_weight must be a finite number >= 0, got {rotation_weight}")
+        self._X_start = RigidTransform(X_start)
+        self._X_goal = RigidTransform(X_goal)
+        self._rotation_weight = float(rotation_weight)
+        # Numpy form of the segment for fast distance evaluation: p(s) = p_a + s (p_b - p_a),
+        # R(s) = R_a AngleAxis(s theta, axis) -- the same geodesic as slerp_pose.
+        self._p_start = X_start.translation().copy()
+        self._p_delta = X_goal.translation() - self._p_start
+        self._R_start = X_start.rotation().matrix().copy()
+        self._angle, self._axis = _relative_axis_angle(self._R_start, X_goal.rotation().matrix())
+        self._length = pose_distance(X_start, X_goal, rotation_weight=self._rotation_weight)
+
+    @property
+    def X_start(self) -> RigidTransform:
+        return RigidTransform(self._X_start)
+
+    @property
+    def X_goal(self) -> RigidTransform:
+        return RigidTransform(self._X_goal)
+
+    @property
+    def rotation_weight(self) -> float:
+        return self._rotation_weight
+
+    def __repr__(self) -> str:
+        return f"GuidanceConstraint(length={self._length:.4g} m, rotation_weight={self._rotation_weight})"
+
+    def pose_at(self, s: float) -> RigidTransform:
+        """The pose at progress ``s`` in ``[0, 1]``: ``slerp_pose(X_start, X_goal, s)``."""
+        return slerp_pose(self._X_start, self._X_goal, s)
+
+    def _squared_distances(self, progress: np.ndarray, X: RigidTransform) -> np.ndarray:
+        """``pose_distance(pose_at(s), X)^2`` for an array of progress values (numpy, vectorized)."""
+        s = np.atleast_1d(np.asarray(progress, dtype=float))
+        positions = self._p_start + s[:, None] * self._p_delta
+        offsets = positions - X.translation()
+        # R(s) = R_a K(s), K(s) = exp(s theta [axis]x) (Rodrigues); relative rotation M = R_X^T R(s).
+        angles = s * self._angle
+        k = self._axis
+        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        rotations = (
+            np.eye(3)[None] + np.sin(angles)[:, None, None] * K + (1.0 - np.cos(angles))[:, None, None] * (K @ K)
+        )
+        M = (X.rotation().matrix().T @ self._R_start) @ rotations
+        sin_angle = 0.5 * np.sqrt(
+            (M[:, 2, 1] - M[:, 1, 2]) ** 2 + (M[:, 0, 2] - M[:, 2, 0]) ** 2 + (M[:, 1, 0] - M[:, 0, 1]) ** 2
+        )
+        cos_angle = 0.5 * (M[:, 0, 0] + M[:, 1, 1] + M[:, 2, 2] - 1.0)
+        angle = np.arctan2(sin_angle, cos_angle)
+        return np.einsum("ki,ki->k", offsets, offsets) + (self._rotation_weight * angle) ** 2
+
+    def progress(self, X: RigidTransform) -> float:
+        """The progress ``s`` in ``[0, 1]`` of the segment pose nearest ``X`` (under :func:`pose_distance`).
+
+        Dense-then-refine: the distance is evaluated at :data:`GUIDANCE_DENSE_SAMPLES` evenly spaced
+        values, then the interval between the neighbours of the best one is re-sampled
+        (:data:`GUIDANCE_REFINE_SAMPLES` points per round) until it is narrower than
+        :data:`GUIDANCE_PROGRESS_TOLERANCE`. The first of equal minima wins. Deterministic.
+
+        Accuracy: comparing squared distances near a minimum loses half the digits, so for a query at
+        distance ``d`` from a segment of length ``L`` the progress is accurate to about
+        ``1e-8 * d / L`` (exact to ~1e-12 for a pose on the segment, which makes :meth:`project`
+        idempotent). A zero-length segment
+        (start == goal) has progress 1 (the goal is reached).
+        """
+        _check_pose(X, "X")
+        if self._length == 0.0:
+            return 1.0
+        grid = np.linspace(0.0, 1.0, GUIDANCE_DENSE_SAMPLES)
+        values = self._squared_distances(grid, X)
+        best = int(np.argmin(values))
+        low = grid[max(best - 1, 0)]
+        high = grid[min(best + 1, grid.size - 1)]
+        best_s, best_value = float(grid[best]), float(values[best])
+
+        # Refine: re-sample the bracket around the best value, shrinking it 8-fold per round.
+        while high - low > GUIDANCE_PROGRESS_TOLERANCE:
+            points = np.linspace(low, high, GUIDANCE_REFINE_SAMPLES)
+            values = self._squared_distances(points, X)
+            index = int(np.argmin(values))
+            if values[index] < best_value:
+                best_s, best_value = float(points[index]), float(values[index])
+            low = points[max(index - 1, 0)]
+            high = points[min(index + 1, points.size - 1)]
+        return float(min(1.0, max(0.0, best_s)))
+
+    def project(self, X: RigidTransform) -> RigidTransform:
+        """The pose on the segment nearest ``X``: ``pose_at(progress(X))``."""
+        return self.pose_at(self.progress(X))
+
+    def distance(self, X: RigidTransform) -> float:
+        """:func:`pose_distance` from ``X`` to the segment."""
+        return pose_distance(X, self.project(X), rotation_weight=self._rotation_weight)
+
+    def contains(self, X: RigidTransform, *, tolerance: float = COORDINATE_TOLERANCE) -> bool:
+        """Whether ``X`` lies on the segment, to ``tolerance`` in :func:`pose_distance` (metres)."""
+        return self.distance(X) <= tolerance

@@ -1,0 +1,218 @@
+"""The one spherical linear interpolator of end-effector poses.
+
+Paper sec. III: the pose that comes out of the active constraints "is provided to a spherical linear
+interpolator, which ensures EE constraints are resolved smoothly and with velocity limits for safety".
+Paper sec. V-A, "Connecting and checking": the EE paths of the feasibility checks are generated "with the
+spherical linear interpolator approach used in SCTs ... to ensure consistency of the paths generated on
+the robot *during* shared control, and those generated *beforehand* in simulation".
+
+So this module is the single implementation that both the planner's connect step
+(:func:`interpolate_path`) and the runtime interpolator LeafSystem (:func:`step_toward`, once per time
+step, with a target that may move) call. Because :func:`interpolate_path` is literally repeated
+:func:`step_toward`, the planner's path and the runtime path from the same start towards the same fixed
+target are the same sequence of poses.
+
+The interpolation between two poses ``X_a`` and ``X_b`` (:func:`slerp_pose`) is
+
+* position: linear, ``p(s) = (1 - s) p_a + s p_b``;
+* orientation: slerp on the shortest arc, ``R(s) = R_a * AngleAxis(s * theta, axis)`` where
+  ``(theta, axis)`` is the axis-angle of ``R_a^T R_b`` with ``theta`` in ``[0, pi]`` (the quaternion
+  double cover ``q`` / ``-q`` is resolved towards the shorter rotation).
+
+Both parts advance at a constant rate in ``s``, so a step of fraction ``s`` moves the position by
+``s * |p_b - p_a|`` and rotates by exactly ``s * theta``. Stepping from an intermediate pose towards the
+same target continues along the same path (the remainder of a geodesic is a geodesic).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
+
+__all__ = [
+    "DEFAULT_MAX_LINEAR_SPEED",
+    "DEFAULT_MAX_ANGULAR_SPEED",
+    "DEFAULT_TIME_STEP",
+    "rotation_angle",
+    "slerp_pose",
+    "step_toward",
+    "interpolate_path",
+]
+
+#: Default translational speed limit of the interpolator, in m/s (a safe speed for an assistive arm
+#: moving close to a person).
+DEFAULT_MAX_LINEAR_SPEED = 0.1
+
+#: Default rotational speed limit of the interpolator, in rad/s.
+DEFAULT_MAX_ANGULAR_SPEED = 0.5
+
+#: Default period of the interpolator, in s (100 Hz, the rate of the runtime interpolator LeafSystem and
+#: the spacing of the planner's connect paths).
+DEFAULT_TIME_STEP = 0.01
+
+_ANGLE_EPSILON = 1e-15
+
+
+def _as_rotation_matrix(rotation) -> np.ndarray:
+    """3x3 numpy matrix from a RotationMatrix, a RigidTransform (its rotation) or a 3x3 array."""
+    if isinstance(rotation, RotationMatrix):
+        return rotation.matrix()
+    if isinstance(rotation, RigidTransform):
+        return rotation.rotation().matrix()
+    matrix = np.asarray(rotation, dtype=float)
+    if matrix.shape != (3, 3):
+        raise ValueError(f"expected a RotationMatrix or a 3x3 array, got shape {matrix.shape}")
+    return matrix
+
+
+def _relative_axis_angle(R_a: np.ndarray, R_b: np.ndarray) -> tuple[float, np.ndarray]:
+    """Axis-angle ``(theta, axis)`` of ``R_a^T R_b`` with ``theta`` in ``[0, pi]`` (shortest arc).
+
+    ``theta = atan2(|v|, (trace - 1) / 2)`` with ``v`` the vee of the skew part, which is accurate near
+    0 and near pi alike. Near pi the axis is taken from the symmetric part.
+    """
+    R_ab = R_a.T @ R_b
+    skew_vector = 0.5 * np.array(
+        [R_ab[2, 1] - R_ab[1, 2], R_ab[0, 2] - R_ab[2, 0], R_ab[1, 0] - R_ab[0, 1]]
+    )
+    sin_theta = float(np.linalg.norm(skew_vector))
+    cos_theta = float(np.clip(0.5 * (np.trace(R_ab) - 1.0), -1.0, 1.0))
+    theta = math.atan2(sin_theta, cos_theta)
+    if theta < _ANGLE_EPSILON:
+        return 0.0, np.array([1.0, 0.0, 0.0])
+    if cos_theta > -0.9:
+        return theta, skew_vector / sin_theta
+    # Near pi: R = cos I + sin [a]x + (1 - cos) a a^T, so a a^T = (sym(R) - cos I) / (1 - cos).
+    outer = (0.5 * (R_ab + R_ab.T) - cos_theta * np.eye(3)) / (1.0 - cos_theta)
+    column = int(np.argmax(np.diag(outer)))
+    axis = outer[:, column] / math.sqrt(max(outer[column, column], 1e-300))
+    axis /= np.linalg.norm(axis)
+    if float(axis @ skew_vector) < 0.0:
+        axis = -axis
+    return theta, axis
+
+
+def rotation_angle(R_a, R_b) -> float:
+    """Angle in ``[0, pi]`` of the relative rotation ``R_a^T R_b`` (the geodesic distance on SO(3)).
+
+    Accepts RotationMatrix, RigidTransform (its rotation is used) or 3x3 arrays.
+    """
+    R_ab = _as_rotation_matrix(R_a).T @ _as_rotation_matrix(R_b)
+    sin_theta = 0.5 * math.sqrt(
+        (R_ab[2, 1] - R_ab[1, 2]) ** 2 + (R_ab[0, 2] - R_ab[2, 0]) ** 2 + (R_ab[1, 0] - R_ab[0, 1]) ** 2
+    )
+    cos_theta = min(1.0, max(-1.0, 0.5 * (R_ab[0, 0] + R_ab[1, 1] + R_ab[2, 2] - 1.0)))
+    return math.atan2(sin_theta, cos_theta)
+
+
+def _check_pose(X, name: str) -> None:
+    if not isinstance(X, RigidTransform):
+        raise ValueError(f"{name} must be a RigidTransform, got {type(X).__name__}")
+
+
+def slerp_pose(X_a: RigidTransform, X_b: RigidTransform, s: float) -> RigidTransform:
+    """The pose at fraction ``s`` in ``[0, 1]`` of the way from ``X_a`` to ``X_b``.
+
+    Position is interpolated linearly; rotation by slerp on the shortest arc (see the module
+    docstring). ``s == 0`` returns ``X_a`` and ``s == 1`` returns ``X_b`` exactly (as copies).
+    """
+    _check_pose(X_a, "X_a")
+    _check_pose(X_b, "X_b")
+    s = float(s)
+    if not (0.0 <= s <= 1.0):
+        raise ValueError(f"interpolation fraction s must lie in [0, 1], got {s}")
+    if s == 0.0:
+        return RigidTransform(X_a)
+    if s == 1.0:
+        return RigidTransform(X_b)
+    p_a = X_a.translation()
+    p_b = X_b.translation()
+    position = (1.0 - s) * p_a + s * p_b
+    R_a = X_a.rotation().matrix()
+    theta, axis = _relative_axis_angle(R_a, X_b.rotation().matrix())
+    if theta == 0.0:
+        rotation = RotationMatrix(X_a.rotation())
+    else:
+        rotation = X_a.rotation() @ RotationMatrix(AngleAxis(s * theta, axis))
+    return RigidTransform(rotation, position)
+
+
+def step_toward(
+    X_current: RigidTransform,
+    X_target: RigidTransform,
+    *,
+    max_linear_step: float,
+    max_angular_step: float,
+) -> RigidTransform:
+    """One velocity-limited interpolator step from ``X_current`` towards ``X_target``.
+
+    Moves along :func:`slerp_pose` ``(X_current, X_target, s)`` by the largest fraction ``s`` for which
+    the translation is at most ``max_linear_step`` (m) *and* the rotation is at most
+    ``max_angular_step`` (rad); both parts move by the same fraction, so the pose stays on the slerp
+    path. If the target is already within both limits, returns the target exactly (a copy).
+    """
+    _check_pose(X_current, "X_current")
+    _check_pose(X_target, "X_target")
+    for name, value in (("max_linear_step", max_linear_step), ("max_angular_step", max_angular_step)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be a positive finite number, got {value}")
+    linear_distance = float(np.linalg.norm(X_target.translation() - X_current.translation()))
+    angular_distance = rotation_angle(X_current.rotation(), X_target.rotation())
+    if linear_distance <= max_linear_step and angular_distance <= max_angular_step:
+        return RigidTransform(X_target)
+    fraction = 1.0
+    if linear_distance > max_linear_step:
+        fraction = min(fraction, max_linear_step / linear_distance)
+    if angular_distance > max_angular_step:
+        fraction = min(fraction, max_angular_step / angular_distance)
+    return slerp_pose(X_current, X_target, fraction)
+
+
+def interpolate_path(
+    X_a: RigidTransform,
+    X_b: RigidTransform,
+    *,
+    max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
+    max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
+    time_step: float = DEFAULT_TIME_STEP,
+) -> list[RigidTransform]:
+    """The poses the runtime interpolator visits going from ``X_a`` to a fixed target ``X_b``.
+
+    This is repeated :func:`step_toward` with ``max_linear_step = max_linear_speed * time_step`` and
+    ``max_angular_step = max_angular_speed * time_step``, starting at ``X_a`` and stopping when the
+    target is reached. ``X_a`` is not included; ``X_b`` is the last element (so the path from a pose to
+    itself is ``[X_b]``). Used by the planner's connect step (paper sec. V-A, "Connecting and
+    checking"), so the checked paths are the ones the robot will follow.
+    """
+    _check_pose(X_a, "X_a")
+    _check_pose(X_b, "X_b")
+    for name, value in (
+        ("max_linear_speed", max_linear_speed),
+        ("max_angular_speed", max_angular_speed),
+        ("time_step", time_step),
+    ):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be a positive finite number, got {value}")
+    max_linear_step = max_linear_speed * time_step
+    max_angular_step = max_angular_speed * time_step
+    linear_distance = float(np.linalg.norm(X_b.translation() - X_a.translation()))
+    angular_distance = rotation_angle(X_a.rotation(), X_b.rotation())
+    expected_steps = math.ceil(max(linear_distance / max_linear_step, angular_distance / max_angular_step))
+    step_limit = expected_steps + 10  # round-off can add one tiny last step; more would be a bug
+    path: list[RigidTransform] = []
+    X_current = X_a
+    while True:
+        X_current = step_toward(
+            X_current, X_b, max_linear_step=max_linear_step, max_angular_step=max_angular_step
+        )
+        path.append(X_current)
+        if X_current.IsExactlyEqualTo(X_b):
+            return path
+        if len(path) > step_limit:
+            raise RuntimeError(
+                f"interpolate_path did not reach the target within {step_limit} steps "
+                f"(expected about {expected_steps})"
+            )

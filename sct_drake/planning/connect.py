@@ -1,0 +1,240 @@
+"""Connecting two end-effector poses and checking the path (paper sec. V-A, "Connecting and checking").
+
+The EE path is the runtime interpolator's slerp path (``sct_drake.interpolation.interpolate_path``,
+the same function and the same speed limits as the interpolator LeafSystem), sampled at
+:data:`CHECK_TIME_STEP` (1 cm / 0.05 rad at the default speeds; the geodesic is the same whatever
+the sampling). The joint path follows it by local inverse kinematics: the Jacobian pseudo-inverse
+with damped least squares (Buss [32]) and, as a secondary task in the null space, joint-limit
+avoidance (the gradient of the squared normalised distance from the joint centres). Only the arm
+joints move; the hand and the objects stay as the caller put them in the planning context.
+
+At every waypoint the path is checked for
+
+* ``joint_limit``: the IK step would leave a joint's limits (the joint is held at its limit, and if
+  the tracking error then exceeds the tolerance, the joint is named);
+* ``unreachable``: the tracking error stays above :data:`POSITION_TOLERANCE_M` /
+  :data:`ROTATION_TOLERANCE_RAD` after :data:`MAX_IK_ITERATIONS` iterations;
+* ``singularity``: the manipulability sqrt(det(J J^T)) drops below :data:`MIN_MANIPULABILITY`;
+* ``collision``: a penetrating pair of the robot (every link and finger) with itself, the scene or the
+  virtual walls, by a SceneGraph query on the planning context; expected contacts (the hand with
+  the target object, on the segments that grasp) are allowed.
+
+Everything runs on one :class:`~sct_drake.scene.PlanningModel` (plant, context, query port built
+once); nothing is allocated per step but small numpy arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path
+from sct_drake.scene import PlanningModel
+
+#: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
+CHECK_TIME_STEP = 0.1
+#: Damping of the least squares (Buss): dq = J^T (J J^T + DAMPING^2 I)^-1 e.
+DAMPING = 0.02
+#: Gain of the joint-limit avoidance in the null space (rad per unit gradient per iteration).
+NULL_SPACE_GAIN = 0.05
+#: Largest joint change of one IK iteration (rad); bigger steps are scaled down.
+MAX_JOINT_STEP = 0.2
+MAX_IK_ITERATIONS = 8
+#: Convergence of one waypoint; above these after MAX_IK_ITERATIONS the pose is unreachable.
+POSITION_TOLERANCE_M = 0.002
+ROTATION_TOLERANCE_RAD = 0.02
+#: Below this the arm is at (or too near) a singularity.
+MIN_MANIPULABILITY = 0.004
+#: A joint within this of its limit counts as at the limit.
+JOINT_LIMIT_MARGIN = 1e-3
+
+
+@dataclass
+class Reason:
+    """Why a path is infeasible: ``kind`` in {collision, joint_limit, unreachable, singularity}."""
+
+    kind: str
+    detail: str
+    bodies: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "detail": self.detail, "bodies": list(self.bodies)}
+
+
+@dataclass
+class ConnectResult:
+    success: bool
+    q_path: list[np.ndarray]  # arm joint positions at every waypoint reached (start excluded)
+    ee_path: list[RigidTransform]
+    reason: Reason | None = None
+    failed_waypoint: int | None = None
+
+    @property
+    def q_end(self) -> np.ndarray | None:
+        return self.q_path[-1] if self.q_path else None
+
+
+def _rotation_error(R_target: np.ndarray, R_current: np.ndarray) -> np.ndarray:
+    """The world-frame rotation vector w with exp(w) R_current = R_target."""
+    R = R_target @ R_current.T
+    cos_angle = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos_angle)
+    axis_sin = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
+    if angle < 1e-9:
+        return axis_sin
+    if np.pi - angle < 1e-6:  # near pi: axis from the symmetric part
+        diagonal = np.sqrt(np.maximum((np.diag(R) + 1.0) / 2.0, 0.0))
+        axis = diagonal * np.sign(np.where(axis_sin == 0, 1.0, axis_sin))
+        return axis * angle
+    return axis_sin * (angle / np.sin(angle))
+
+
+class Connector:
+    """Connects EE poses with local IK and checks the joint path on a planning model."""
+
+    def __init__(
+        self,
+        model: PlanningModel,
+        *,
+        max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
+        max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
+        check_time_step: float = CHECK_TIME_STEP,
+    ):
+        self.model = model
+        self.max_linear_speed = max_linear_speed
+        self.max_angular_speed = max_angular_speed
+        self.check_time_step = check_time_step
+        handles = model.handles
+        self._plant = model.plant
+        self._context = model.plant_context
+        self._frame = handles.end_effector_frame
+        self._world = self._plant.world_frame()
+        self._arm = handles.arm_position_indices
+        self._arm_v = handles.arm_velocity_indices
+        self._lower, self._upper = handles.arm_position_limits()
+        self._centre = (self._lower + self._upper) / 2.0
+        self._range = self._upper - self._lower
+        self._joint_names = [joint.name() for joint in handles.arm_joints]
+        self._q = self._plant.GetPositions(self._context).copy()
+
+    # -- the planning context -----------------------------------------------------------------
+    def set_configuration(self, q_full: np.ndarray) -> None:
+        """Copies a full plant configuration (arm, hand, objects) into the planning context."""
+        self._q = np.array(q_full, dtype=float)
+        self._plant.SetPositions(self._context, self._q)
+
+    def set_arm(self, q_arm: np.ndarray) -> None:
+        self._q[self._arm] = q_arm
+        self._plant.SetPositions(self._context, self._q)
+
+    def arm(self) -> np.ndarray:
+        return self._q[self._arm].copy()
+
+    def end_effector_pose(self, q_arm: np.ndarray | None = None) -> RigidTransform:
+        if q_arm is not None:
+            self.set_arm(q_arm)
+        return self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
+
+    def _jacobian(self) -> np.ndarray:
+        J = self._plant.CalcJacobianSpatialVelocity(
+            self._context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world
+        )
+        return J[:, self._arm_v]
+
+    # -- checks -------------------------------------------------------------------------------
+    def collision_reason(self, allowed=frozenset()) -> Reason | None:
+        contacts = self.model.robot_contacts(ignore=allowed)
+        if not contacts:
+            return None
+        labels = self.model.handles.body_label
+        deepest = max(contacts, key=lambda c: c.depth)
+        bodies = sorted({labels(b) for c in contacts for b in (c.body_a, c.body_b)})
+        return Reason(
+            "collision",
+            f"{labels(deepest.body_a)} penetrates {labels(deepest.body_b)} by {deepest.depth * 1000:.1f} mm",
+            bodies,
+        )
+
+    def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset()) -> Reason | None:
+        """Joint limits, manipulability and collisions of one arm configuration."""
+        self.set_arm(q_arm)
+        outside = np.flatnonzero((q_arm < self._lower - 1e-9) | (q_arm > self._upper + 1e-9))
+        if outside.size:
+            return Reason("joint_limit", f"{self._joint_names[outside[0]]} outside its limits", [])
+        J = self._jacobian()
+        manipulability = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        if manipulability < MIN_MANIPULABILITY:
+            return Reason("singularity", f"manipulability {manipulability:.2g} < {MIN_MANIPULABILITY:g}", [])
+        return self.collision_reason(allowed)
+
+    def solve_local_ik(self, X_target: RigidTransform, q_arm: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
+        """Damped-least-squares IK from ``q_arm`` towards ``X_target``.
+
+        Returns (q, position error, rotation error, joints held at a limit).
+        """
+        q = np.array(q_arm, dtype=float)
+        p_target = X_target.translation()
+        R_target = X_target.rotation().matrix()
+        at_limit = np.zeros(len(q), dtype=bool)
+        position_error = rotation_error = np.inf
+        for _ in range(MAX_IK_ITERATIONS):
+            self.set_arm(q)
+            X = self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
+            error = np.concatenate([_rotation_error(R_target, X.rotation().matrix()), p_target - X.translation()])
+            rotation_error = float(np.linalg.norm(error[:3]))
+            position_error = float(np.linalg.norm(error[3:]))
+            if position_error < POSITION_TOLERANCE_M * 0.25 and rotation_error < ROTATION_TOLERANCE_RAD * 0.25:
+                break
+            J = self._jacobian()
+            JJt = J @ J.T
+            dq = J.T @ np.linalg.solve(JJt + DAMPING**2 * np.eye(6), error)
+            # Secondary task: joint-limit avoidance, projected into the null space of J.
+            gradient = -(q - self._centre) / (self._range / 2.0) ** 2
+            J_pinv = J.T @ np.linalg.solve(JJt + DAMPING**2 * np.eye(6), np.eye(6))
+            dq += NULL_SPACE_GAIN * (gradient - J_pinv @ (J @ gradient))
+            largest = np.max(np.abs(dq))
+            if largest > MAX_JOINT_STEP:
+                dq *= MAX_JOINT_STEP / largest
+            q = q + dq
+            at_limit = (q <= self._lower + JOINT_LIMIT_MARGIN) | (q >= self._upper - JOINT_LIMIT_MARGIN)
+            q = np.clip(q, self._lower, self._upper)
+        else:
+            self.set_arm(q)
+            X = self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
+            rotation_error = float(np.linalg.norm(_rotation_error(R_target, X.rotation().matrix())))
+            position_error = float(np.linalg.norm(p_target - X.translation()))
+        return q, position_error, rotation_error, at_limit
+
+    def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset()) -> ConnectResult:
+        """The EE path from ``X_start`` to ``X_goal`` and its joint path from ``q_start`` (arm).
+
+        ``allowed``: body pairs whose contact is expected on this path (grasping the target).
+        """
+        ee_path = interpolate_path(
+            X_start, X_goal,
+            max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=self.check_time_step,
+        )
+        q = np.array(q_start, dtype=float)
+        q_path: list[np.ndarray] = []
+        for index, X_target in enumerate(ee_path):
+            q, position_error, rotation_error, at_limit = self.solve_local_ik(X_target, q)
+            if position_error > POSITION_TOLERANCE_M or rotation_error > ROTATION_TOLERANCE_RAD:
+                if at_limit.any():
+                    names = [self._joint_names[i] for i in np.flatnonzero(at_limit)]
+                    reason = Reason("joint_limit", f"{', '.join(names)} at its limit; EE {position_error * 1000:.0f} mm off the path", [])
+                else:
+                    J = self._jacobian()
+                    manipulability = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+                    if manipulability < MIN_MANIPULABILITY * 2:
+                        reason = Reason("singularity", f"manipulability {manipulability:.2g}; EE {position_error * 1000:.0f} mm off the path", [])
+                    else:
+                        reason = Reason("unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [])
+                return ConnectResult(False, q_path, ee_path, reason, index)
+            reason = self.check_configuration(q, allowed=allowed)
+            if reason is not None:
+                return ConnectResult(False, q_path, ee_path, reason, index)
+            q_path.append(q.copy())
+        return ConnectResult(True, q_path, ee_path)

@@ -1,0 +1,101 @@
+"""Feasibility checking, steps A1 and A2 of the paper (sec. V-A).
+
+Initialization: the check starts from the activation pose (the current EE pose), not from a TSR
+sample. Step A1 connects the activation pose to the closest entry pose e^1_entry of the TSR
+(``TaskSpaceRegion.closest``); step A2 connects the via points e^1_entry ... e^n_entry of that
+sample (eq. 8) in order. The task is infeasible if either step fails; then shared control is not
+activated and B3-B5 are not run.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from sct_drake.planning.connect import Connector, Reason
+from sct_drake.tasks import Task
+
+
+@dataclass
+class FeasibilityResult:
+    """The outcome of A1-A2.
+
+    ``failed_step`` is "A1" or "A2" (None if feasible), ``failed_via`` the name of the via point
+    the failing connection was heading to, ``reason`` why, and ``joint_path`` the arm joint path
+    found (up to the failure). ``b_entry`` are the TSR coordinates of the entry (step A1's
+    target); ``q_entry`` the arm configuration at the entry, the root of the B3 roadmap.
+    """
+
+    feasible: bool
+    failed_step: str | None
+    failed_via: str | None
+    reason: Reason | None
+    joint_path: list[np.ndarray]
+    b_entry: np.ndarray
+    X_activation: RigidTransform
+    q_entry: np.ndarray | None = None
+    via_q: list[np.ndarray] = field(default_factory=list)
+    time_s: float = 0.0
+
+
+def allowed_contacts(connector: Connector, task: Task, via_index: int):
+    """Expected contacts on the path that ends at via point ``via_index`` (the grasp and after)."""
+    if task.template.via_points[via_index].expected_contact:
+        return connector.model.handles.expected_contacts(task.object_id)
+    return frozenset()
+
+
+def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.ndarray) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
+    """Connects e^1 ... e^n of sample ``b`` (eq. 8) from arm configuration ``q_first`` at e^1.
+
+    Returns (success, joint path, reason, index of the via point it failed heading to, the arm
+    configuration at each via point reached).
+    """
+    poses = task.tsr.poses(b)
+    q = q_first
+    path: list[np.ndarray] = []
+    via_q = [q_first]
+    for index in range(1, len(poses)):
+        result = connector.connect(poses[index - 1], poses[index], q, allowed=allowed_contacts(connector, task, index))
+        path.extend(result.q_path)
+        if not result.success:
+            return False, path, result.reason, index, via_q
+        q = result.q_end
+        via_q.append(q)
+    return True, path, None, None, via_q
+
+
+def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> FeasibilityResult:
+    """Steps A1-A2 from configuration ``q_full`` (the whole plant: arm, hand, objects).
+
+    The configuration is copied into the planning context; the simulation is never touched.
+    """
+    start = time.perf_counter()
+    connector.set_configuration(q_full)
+    q_arm = connector.arm()
+    X_activation = connector.end_effector_pose()
+    names = [via.name for via in task.template.via_points]
+    b_entry = task.tsr.closest(X_activation)
+    entry = task.tsr.poses(b_entry)[0]
+
+    def result(feasible, step, via, reason, path, q_entry=None, via_q=()):
+        return FeasibilityResult(feasible, step, via, reason, path, b_entry, X_activation, q_entry, list(via_q), time.perf_counter() - start)
+
+    # The start itself must be valid (a start in collision is infeasible at A1).
+    reason = connector.check_configuration(q_arm)
+    if reason is not None:
+        return result(False, "A1", names[0], reason, [])
+    # Step A1: activation pose -> closest entry pose.
+    a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed_contacts(connector, task, 0))
+    if not a1.success:
+        return result(False, "A1", names[0], a1.reason, a1.q_path)
+    q_entry = a1.q_end
+    # Step A2: through the chain of offsets of b_entry.
+    ok, path, reason, failed_index, via_q = connect_chain(connector, task, b_entry, q_entry)
+    joint_path = a1.q_path + path
+    if not ok:
+        return result(False, "A2", names[failed_index], reason, joint_path, q_entry, via_q)
+    return result(True, None, None, None, joint_path, q_entry, via_q)

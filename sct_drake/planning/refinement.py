@@ -1,0 +1,221 @@
+"""Constraint refinement, steps B3 and B4 of the paper (sec. V-B).
+
+Step B3 grows a roadmap of TSR coordinate samples from b_entry, the entry of the one path that
+A1-A2 found. A new sample b_i is drawn in the vicinity of a feasible roadmap node (uniformly within
+:attr:`RefinementSettings.step` on every free row, clipped to the template's bounds and to the
+maximum region size around b_entry), then two connections are checked: the node's first offset
+e^1 to e_i^1 (for the root node that is e^1_entry, as in the paper), and the chain e_i^1 ... e_i^n
+(as in A2). If both succeed b_i is feasible and becomes a node that the roadmap grows from;
+otherwise it is infeasible and the roadmap does not grow past it. A node that keeps proposing
+samples too close to existing ones is retired. Growth stops when no node is left, or at the caller's
+bounds on samples and time.
+
+Step B4 turns the roadmap into B_ref: the box, over the free rows, that contains b_entry, has only
+feasible samples at its limits and contains no infeasible sample. "Largest" is decided greedily:
+start from the bounding box of all feasible samples; while an infeasible sample lies inside (limits
+included), cut one free row just inside that sample (to the nearest feasible value between it and
+b_entry) and re-tighten to the feasible samples left; among the possible cuts take the one that
+keeps the largest sum of row widths, each normalised by its sampling step (ties: more feasible
+samples kept). The result holds exactly for the samples it has: no infeasible sample is in B_ref,
+every limit is a feasible sample's coordinate, and B_ref lies inside B.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sct_drake.planning.connect import Connector, Reason
+from sct_drake.planning.feasibility import FeasibilityResult, allowed_contacts, connect_chain
+from sct_drake.tasks import Task
+from sct_drake.tsr import ANGLE_ROWS, TaskSpaceRegion
+
+#: Neighbourhood of a new sample: metres on position rows, radians on angle rows.
+POSITION_STEP_M = 0.03
+ANGLE_STEP_RAD = 0.35
+#: Largest refined region: metres on position rows, radians on angle rows (one full turn).
+MAX_POSITION_SIZE_M = 0.30
+MAX_ANGLE_SIZE_RAD = 2.0 * math.pi
+#: A proposal closer than this (in steps) to an existing sample is skipped ...
+MIN_SAMPLE_SPACING = 0.35
+#: ... and a node whose proposals were skipped this many times is retired.
+MAX_REJECTIONS_PER_NODE = 6
+#: Coordinates closer than this are the same coordinate in B4.
+_TOLERANCE = 1e-9
+
+
+@dataclass
+class RefinementSettings:
+    """Bounds of the roadmap growth (the caller bounds samples and time) and its seed."""
+
+    max_samples: int = 36
+    max_time_s: float = math.inf
+    seed: int = 0
+
+
+@dataclass
+class RoadmapSample:
+    b: np.ndarray
+    feasible: bool
+    parent: int | None
+    reason: Reason | None = None
+    q_first: np.ndarray | None = None  # arm configuration at e^1 of this sample (feasible ones)
+
+
+@dataclass
+class RefinementResult:
+    refined_tsr: TaskSpaceRegion
+    samples: list[RoadmapSample]
+    time_s: float = 0.0
+    free_rows: list[int] = field(default_factory=list)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return self.refined_tsr.bounds
+
+    @property
+    def feasible_samples(self) -> np.ndarray:
+        return np.array([s.b for s in self.samples if s.feasible])
+
+    @property
+    def infeasible_samples(self) -> np.ndarray:
+        return np.array([s.b for s in self.samples if not s.feasible]).reshape(-1, 6)
+
+
+def sampling_steps(bounds: np.ndarray) -> np.ndarray:
+    """The neighbourhood size of every row (0 on fixed rows)."""
+    widths = bounds[:, 1] - bounds[:, 0]
+    step = np.array([POSITION_STEP_M] * 3 + [ANGLE_STEP_RAD] * 3)
+    return np.minimum(step, widths)
+
+
+def max_region_bounds(bounds: np.ndarray, b_entry: np.ndarray) -> np.ndarray:
+    """The template bounds, cut to the maximum region size centred on b_entry where wider."""
+    size = np.array([MAX_POSITION_SIZE_M] * 3 + [MAX_ANGLE_SIZE_RAD] * 3)
+    limited = bounds.copy()
+    wide = (bounds[:, 1] - bounds[:, 0]) > size
+    for row in np.flatnonzero(wide):
+        low = np.clip(b_entry[row] - size[row] / 2, bounds[row, 0], bounds[row, 1] - size[row])
+        limited[row] = [low, low + size[row]]
+    return limited
+
+
+def evaluate_sample(connector: Connector, task: Task, b_from: np.ndarray, q_from: np.ndarray, b: np.ndarray) -> tuple[bool, Reason | None, np.ndarray | None]:
+    """Step B3's two connections: e^1 of ``b_from`` (arm at ``q_from``) to e^1 of ``b``, then b's chain."""
+    first = connector.connect(task.tsr.poses(b_from)[0], task.tsr.poses(b)[0], q_from, allowed=allowed_contacts(connector, task, 0))
+    if not first.success:
+        return False, first.reason, None
+    ok, _, reason, _, _ = connect_chain(connector, task, b, first.q_end)
+    return ok, reason, first.q_end if ok else None
+
+
+def grow_roadmap(connector: Connector, task: Task, feasibility: FeasibilityResult, settings: RefinementSettings) -> list[RoadmapSample]:
+    """Step B3. Deterministic for a seed (the sample sequence depends only on the seed and the
+    outcomes of the checks, which are deterministic)."""
+    start = time.perf_counter()
+    rng = np.random.default_rng(settings.seed)
+    bounds = task.tsr.bounds
+    steps = sampling_steps(bounds)
+    free = np.flatnonzero(steps > 0)
+    region = max_region_bounds(bounds, feasibility.b_entry)
+    samples = [RoadmapSample(feasibility.b_entry.copy(), True, None, q_first=feasibility.q_entry)]
+    if free.size == 0:
+        return samples
+    frontier = [0]
+    rejections = {0: 0}
+    scale = steps[free]
+    while frontier and len(samples) < settings.max_samples + 1 and time.perf_counter() - start < settings.max_time_s:
+        node = frontier[int(rng.integers(len(frontier)))]
+        b = samples[node].b.copy()
+        b[free] += rng.uniform(-1.0, 1.0, free.size) * scale
+        b = np.clip(b, region[:, 0], region[:, 1])
+        existing = np.array([s.b[free] for s in samples])
+        if np.min(np.max(np.abs(existing - b[free]) / scale, axis=1)) < MIN_SAMPLE_SPACING:
+            rejections[node] += 1
+            if rejections[node] >= MAX_REJECTIONS_PER_NODE:
+                frontier.remove(node)
+            continue
+        ok, reason, q_first = evaluate_sample(connector, task, samples[node].b, samples[node].q_first, b)
+        samples.append(RoadmapSample(b, ok, node, reason, q_first))
+        if ok:
+            frontier.append(len(samples) - 1)
+            rejections[len(samples) - 1] = 0
+    return samples
+
+
+def largest_box_without_infeasible(b_entry: np.ndarray, feasible: np.ndarray, infeasible: np.ndarray, free: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Step B4 on the free rows (see the module docstring for how "largest" is decided)."""
+    entry = b_entry[free]
+    points = feasible[:, free]
+    bad = infeasible[:, free] if infeasible.size else np.zeros((0, free.size))
+
+    def tighten(lo, hi):
+        keep = np.all((points >= lo - _TOLERANCE) & (points <= hi + _TOLERANCE), axis=1)
+        kept = points[keep]
+        return kept.min(axis=0), kept.max(axis=0), int(keep.sum())
+
+    lo, hi, _ = tighten(points.min(axis=0), points.max(axis=0))
+    while True:
+        inside = np.flatnonzero(np.all((bad >= lo - _TOLERANCE) & (bad <= hi + _TOLERANCE), axis=1)) if len(bad) else []
+        if len(inside) == 0:
+            return lo, hi
+        best = None
+        for index in inside:
+            p = bad[index]
+            for d in range(free.size):
+                new_lo, new_hi = lo.copy(), hi.copy()
+                if p[d] > entry[d] + _TOLERANCE:
+                    candidates = points[(points[:, d] < p[d] - _TOLERANCE) & (points[:, d] >= lo[d] - _TOLERANCE), d]
+                    if candidates.size == 0:
+                        continue
+                    new_hi[d] = candidates.max()
+                elif p[d] < entry[d] - _TOLERANCE:
+                    candidates = points[(points[:, d] > p[d] + _TOLERANCE) & (points[:, d] <= hi[d] + _TOLERANCE), d]
+                    if candidates.size == 0:
+                        continue
+                    new_lo[d] = candidates.min()
+                else:
+                    continue
+                t_lo, t_hi, count = tighten(new_lo, new_hi)
+                score = (float(np.sum((t_hi - t_lo) / scale)), count)
+                if best is None or score > best[0]:
+                    best = (score, t_lo, t_hi)
+        if best is None:  # an infeasible sample at b_entry itself on every free row: keep the point
+            return entry.copy(), entry.copy()
+        lo, hi = best[1], best[2]
+
+
+def refine(connector: Connector, task: Task, feasibility: FeasibilityResult, settings: RefinementSettings | None = None) -> RefinementResult:
+    """Steps B3-B4: the refined TSR S*_ref = {T_w^0, B_ref ⊆ B, offsets} (eq. 9)."""
+    settings = settings or RefinementSettings()
+    if not feasibility.feasible:
+        raise ValueError("refinement needs a feasible task (steps A1-A2 succeeded)")
+    start = time.perf_counter()
+    samples = grow_roadmap(connector, task, feasibility, settings)
+    bounds = task.tsr.bounds
+    steps = sampling_steps(bounds)
+    free = np.flatnonzero(steps > 0)
+    refined_bounds = bounds.copy()
+    if free.size:
+        feasible = np.array([s.b for s in samples if s.feasible])
+        infeasible = np.array([s.b for s in samples if not s.feasible]).reshape(-1, 6)
+        lo, hi = largest_box_without_infeasible(feasibility.b_entry, feasible, infeasible, free, steps[free])
+        refined_bounds[free, 0] = np.maximum(lo, bounds[free, 0])
+        refined_bounds[free, 1] = np.minimum(hi, bounds[free, 1])
+    refined = task.tsr.refined(refined_bounds)
+    return RefinementResult(refined, samples, time.perf_counter() - start, list(free))
+
+
+__all__ = [
+    "ANGLE_ROWS",
+    "RefinementResult",
+    "RefinementSettings",
+    "RoadmapSample",
+    "evaluate_sample",
+    "grow_roadmap",
+    "largest_box_without_infeasible",
+    "refine",
+]
