@@ -95,6 +95,47 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _format_bounds(bounds) -> list[str]:
+    from sct_drake.tsr import ROW_NAMES
+
+    return [f"  {name:<5} [{lo:8.3f}, {hi:8.3f}]" for name, (lo, hi) in zip(ROW_NAMES, bounds)]
+
+
+def cmd_check(args) -> int:
+    from sct_drake.planning import PlanningSubsystem, RefinementSettings
+
+    scenario = load_scenario(args.scenario)
+    planner = PlanningSubsystem(scenario, settings=RefinementSettings(max_samples=args.samples, seed=args.seed))
+    task = args.task or planner.default_task()
+    if task not in planner.task_ids:
+        raise ScenarioError(f"{scenario.source}: unknown task '{task}' (tasks: {', '.join(planner.task_ids)})")
+    _log(f"checking task '{task}' of '{args.scenario}' from its start configuration")
+    result = planner.plan_from_start(task)
+    report = result.to_json()
+    report["scenario"] = args.scenario
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    timing = report["timing_s"]
+    if result.feasible:
+        print(f"task '{task}': feasible (A1-A2 {timing['feasibility'] * 1000:.1f} ms); refined in "
+              f"{timing['refinement'] * 1000:.1f} ms from {len(result.refinement.samples)} roadmap samples, "
+              f"SCT instantiated in {timing['instantiation'] * 1000:.2f} ms")
+        print("template bounds:")
+        print("\n".join(_format_bounds(result.bounds)))
+        print("refined bounds:")
+        print("\n".join(_format_bounds(result.refinement.bounds)))
+    else:
+        reason = result.reason
+        print(f"task '{task}': infeasible at step {report['failed_step']} (towards via point '{report['failed_via']}'), "
+              f"{timing['feasibility'] * 1000:.1f} ms")
+        print(f"reason: {reason.kind}: {reason.detail}")
+        if reason.bodies:
+            print("bodies: " + ", ".join(reason.bodies))
+        print("shared control stays off")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
@@ -104,6 +145,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration", type=float, default=3.0, help="simulated seconds (default: %(default)s)")
     demo.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     demo.set_defaults(run=cmd_demo)
+    check = commands.add_parser("check", help="feasibility (A1-A2) and refinement (B3-B4) from a scenario's start")
+    check.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
+    check.add_argument("--task", help="the task (an object id); default: the scenario's only task")
+    check.add_argument("--samples", type=int, default=24, help="roadmap samples of the refinement (default: %(default)s)")
+    check.add_argument("--seed", type=int, default=0, help="seed of the refinement (default: %(default)s)")
+    check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    check.set_defaults(run=cmd_check)
     return parser
 
 

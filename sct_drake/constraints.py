@@ -13,6 +13,8 @@ Two constraint types implement the :class:`ActiveConstraint` protocol (``project
   clamp in TSR coordinates.
 * :class:`GuidanceConstraint` -- the straight (slerp) segment from the activation pose to the entry
   pose, along which the first SCT state guides the EE.
+* :class:`SweptRegionConstraint` -- the region of one via point swept along the offset to the next:
+  the constraint of an SCT state that moves between via points.
 
 Pure numpy + ``pydrake.math``; no systems.
 """
@@ -32,6 +34,7 @@ __all__ = [
     "ActiveConstraint",
     "RegionConstraint",
     "GuidanceConstraint",
+    "SweptRegionConstraint",
     "GUIDANCE_DENSE_SAMPLES",
     "GUIDANCE_REFINE_SAMPLES",
     "GUIDANCE_PROGRESS_TOLERANCE",
@@ -262,3 +265,109 @@ class GuidanceConstraint:
     def contains(self, X: RigidTransform, *, tolerance: float = COORDINATE_TOLERANCE) -> bool:
         """Whether ``X`` lies on the segment, to ``tolerance`` in :func:`pose_distance` (metres)."""
         return self.distance(X) <= tolerance
+
+
+#: Progress values at which :class:`SweptRegionConstraint` first evaluates a projection.
+SWEPT_DENSE_SAMPLES = 11
+#: Golden-section iterations that refine the best progress (the bracket shrinks by 0.618 each).
+SWEPT_REFINE_ITERATIONS = 24
+
+
+class SweptRegionConstraint:
+    """The active constraint of an SCT state that moves from via point ``from_via`` to ``to_via``.
+
+    The allowed EE poses are ``{poses(b)[from_via] * slerp(I, X_from_to, s) : b in B^w, s in [0, 1]}``
+    with ``X_from_to`` the offset from ``e_from`` to ``e_to`` (eq. 8): the user moves freely in the
+    (refined) region of ``from_via`` and along the offset to ``to_via``, as the SCT states of the
+    paper do between their via points (sec. IV-C, Fig. 3). With ``to_via == from_via`` it is the
+    :class:`RegionConstraint` of that via point.
+
+    :meth:`project` searches the progress ``s``: for each ``s`` the pose is mapped back to the
+    ``from_via`` point (``X * inv(slerp(I, X_from_to, s))``), projected onto its region by the
+    per-coordinate clamp, and moved forward again; the ``s`` whose result is nearest ``X`` (under
+    :func:`pose_distance`) wins (dense samples, then golden section). Poses inside come back
+    unchanged.
+    """
+
+    def __init__(self, tsr: TaskSpaceRegion, from_via: int, to_via: int, *, rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD):
+        if to_via not in (from_via, from_via + 1):
+            raise ValueError(f"to_via must be from_via or from_via + 1, got from_via={from_via}, to_via={to_via}")
+        self._region = RegionConstraint(tsr, from_via)
+        if not (0 <= to_via < tsr.num_via_points):
+            raise ValueError(f"to_via must be in [0, {tsr.num_via_points - 1}], got {to_via}")
+        self._from_via = int(from_via)
+        self._to_via = int(to_via)
+        self._rotation_weight = float(rotation_weight)
+        self._offset = RigidTransform() if to_via == from_via else tsr.offsets[to_via]
+        self._identity = RigidTransform()
+
+    @property
+    def tsr(self) -> TaskSpaceRegion:
+        return self._region.tsr
+
+    @property
+    def from_via(self) -> int:
+        return self._from_via
+
+    @property
+    def to_via(self) -> int:
+        return self._to_via
+
+    def __repr__(self) -> str:
+        return f"SweptRegionConstraint({self.tsr!r}, from_via={self._from_via}, to_via={self._to_via})"
+
+    def _step(self, s: float) -> RigidTransform:
+        return slerp_pose(self._identity, self._offset, s)
+
+    def _candidate(self, X: RigidTransform, s: float) -> tuple[float, np.ndarray, RigidTransform]:
+        step = self._step(s)
+        X_from = X @ step.inverse()
+        b = self._region.projected_coordinates(X_from)
+        projected = self.tsr.frame(b) @ self._region.X_w_prime_E @ step
+        return pose_distance(X, projected, rotation_weight=self._rotation_weight), b, projected
+
+    def _search(self, X: RigidTransform) -> tuple[float, float, np.ndarray, RigidTransform]:
+        """(distance, s, b, projected pose) of the best progress."""
+        _check_pose(X, "X")
+        if self._to_via == self._from_via:
+            distance, b, projected = self._candidate(X, 0.0)
+            return distance, 0.0, b, projected
+        grid = np.linspace(0.0, 1.0, SWEPT_DENSE_SAMPLES)
+        results = [self._candidate(X, float(s)) for s in grid]
+        best = int(np.argmin([r[0] for r in results]))
+        best_s, best_result = float(grid[best]), results[best]
+        low, high = float(grid[max(best - 1, 0)]), float(grid[min(best + 1, grid.size - 1)])
+        ratio = (math.sqrt(5.0) - 1.0) / 2.0
+        for _ in range(SWEPT_REFINE_ITERATIONS):
+            if best_result[0] == 0.0:
+                break
+            a = high - ratio * (high - low)
+            c = low + ratio * (high - low)
+            result_a, result_c = self._candidate(X, a), self._candidate(X, c)
+            if result_a[0] <= result_c[0]:
+                high = c
+                if result_a[0] < best_result[0]:
+                    best_s, best_result = a, result_a
+            else:
+                low = a
+                if result_c[0] < best_result[0]:
+                    best_s, best_result = c, result_c
+        return best_result[0], best_s, best_result[1], best_result[2]
+
+    def progress(self, X: RigidTransform) -> float:
+        """The progress ``s`` in ``[0, 1]`` along the offset of the projection of ``X``."""
+        return self._search(X)[1]
+
+    def projected_coordinates(self, X: RigidTransform) -> np.ndarray:
+        """The TSR coordinates ``b`` of the projection of ``X``."""
+        return self._search(X)[2]
+
+    def project(self, X: RigidTransform) -> RigidTransform:
+        """The allowed pose nearest ``X`` (``X`` itself, unchanged, when it is allowed)."""
+        distance, _, _, projected = self._search(X)
+        if distance <= COORDINATE_TOLERANCE:
+            return RigidTransform(X)
+        return projected
+
+    def contains(self, X: RigidTransform, *, tolerance: float = COORDINATE_TOLERANCE) -> bool:
+        return self._search(X)[0] <= tolerance

@@ -25,6 +25,7 @@ once); nothing is allocated per step but small numpy arrays.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,16 +81,15 @@ class ConnectResult:
 def _rotation_error(R_target: np.ndarray, R_current: np.ndarray) -> np.ndarray:
     """The world-frame rotation vector w with exp(w) R_current = R_target."""
     R = R_target @ R_current.T
-    cos_angle = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos_angle)
-    axis_sin = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
+    axis_sin = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cos_angle = min(max(0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0), -1.0), 1.0)
+    angle = math.acos(cos_angle)
     if angle < 1e-9:
         return axis_sin
-    if np.pi - angle < 1e-6:  # near pi: axis from the symmetric part
+    if math.pi - angle < 1e-6:  # near pi: the axis from the symmetric part
         diagonal = np.sqrt(np.maximum((np.diag(R) + 1.0) / 2.0, 0.0))
-        axis = diagonal * np.sign(np.where(axis_sin == 0, 1.0, axis_sin))
-        return axis * angle
-    return axis_sin * (angle / np.sin(angle))
+        return diagonal * np.sign(np.where(axis_sin == 0, 1.0, axis_sin)) * angle
+    return axis_sin * (angle / math.sin(angle))
 
 
 class Connector:
@@ -117,6 +117,11 @@ class Connector:
         self._lower, self._upper = handles.arm_position_limits()
         self._centre = (self._lower + self._upper) / 2.0
         self._range = self._upper - self._lower
+        self._inverse_half_range_squared = 1.0 / (self._range / 2.0) ** 2
+        self._damping_identity = DAMPING**2 * np.eye(6)
+        self._no_limit = np.zeros(len(self._arm), dtype=bool)
+        # (q, X, J) where solve_local_ik last stopped, valid while the context holds that q.
+        self._kinematics_cache = None
         self._joint_names = [joint.name() for joint in handles.arm_joints]
         self._q = self._plant.GetPositions(self._context).copy()
 
@@ -125,6 +130,7 @@ class Connector:
         """Copies a full plant configuration (arm, hand, objects) into the planning context."""
         self._q = np.array(q_full, dtype=float)
         self._plant.SetPositions(self._context, self._q)
+        self._kinematics_cache = None  # the hand or the objects may have moved
 
     def set_arm(self, q_arm: np.ndarray) -> None:
         self._q[self._arm] = q_arm
@@ -158,55 +164,63 @@ class Connector:
             bodies,
         )
 
-    def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset()) -> Reason | None:
-        """Joint limits, manipulability and collisions of one arm configuration."""
+    def manipulability(self, J: np.ndarray) -> float:
+        return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+
+    def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset(), jacobian: np.ndarray | None = None) -> Reason | None:
+        """Joint limits, manipulability and collisions of one arm configuration.
+
+        ``jacobian``: the EE Jacobian at ``q_arm`` if the caller has it (saves recomputing it).
+        """
         self.set_arm(q_arm)
         outside = np.flatnonzero((q_arm < self._lower - 1e-9) | (q_arm > self._upper + 1e-9))
         if outside.size:
             return Reason("joint_limit", f"{self._joint_names[outside[0]]} outside its limits", [])
-        J = self._jacobian()
-        manipulability = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        manipulability = self.manipulability(self._jacobian() if jacobian is None else jacobian)
         if manipulability < MIN_MANIPULABILITY:
             return Reason("singularity", f"manipulability {manipulability:.2g} < {MIN_MANIPULABILITY:g}", [])
         return self.collision_reason(allowed)
 
-    def solve_local_ik(self, X_target: RigidTransform, q_arm: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
+    def solve_local_ik(self, X_target: RigidTransform, q_arm: np.ndarray):
         """Damped-least-squares IK from ``q_arm`` towards ``X_target``.
 
-        Returns (q, position error, rotation error, joints held at a limit).
+        One iteration: dq = J^T (J J^T + damping^2 I)^-1 (e - k J g) + k g, which is the damped
+        pseudo-inverse step on the pose error e plus the joint-limit avoidance gradient g projected
+        into the (damped) null space of J. Returns (q, position error, rotation error, joints held
+        at a limit, the Jacobian at q); the plant context is left at q.
         """
         q = np.array(q_arm, dtype=float)
         p_target = X_target.translation()
         R_target = X_target.rotation().matrix()
-        at_limit = np.zeros(len(q), dtype=bool)
-        position_error = rotation_error = np.inf
-        for _ in range(MAX_IK_ITERATIONS):
-            self.set_arm(q)
-            X = self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
-            error = np.concatenate([_rotation_error(R_target, X.rotation().matrix()), p_target - X.translation()])
-            rotation_error = float(np.linalg.norm(error[:3]))
-            position_error = float(np.linalg.norm(error[3:]))
-            if position_error < POSITION_TOLERANCE_M * 0.25 and rotation_error < ROTATION_TOLERANCE_RAD * 0.25:
+        at_limit = self._no_limit
+        converged_position = POSITION_TOLERANCE_M * 0.5
+        converged_rotation = ROTATION_TOLERANCE_RAD * 0.5
+        for iteration in range(MAX_IK_ITERATIONS + 1):
+            cached = self._kinematics_cache
+            if iteration == 0 and cached is not None and np.array_equal(cached[0], q):
+                X, J = cached[1], cached[2]  # the previous waypoint ended here
+            else:
+                self.set_arm(q)
+                X = self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
+                J = self._jacobian()
+            error = np.empty(6)
+            error[:3] = _rotation_error(R_target, X.rotation().matrix())
+            error[3:] = p_target - X.translation()
+            rotation_error = math.sqrt(error[:3] @ error[:3])
+            position_error = math.sqrt(error[3:] @ error[3:])
+            if (position_error < converged_position and rotation_error < converged_rotation) or iteration == MAX_IK_ITERATIONS:
                 break
-            J = self._jacobian()
-            JJt = J @ J.T
-            dq = J.T @ np.linalg.solve(JJt + DAMPING**2 * np.eye(6), error)
-            # Secondary task: joint-limit avoidance, projected into the null space of J.
-            gradient = -(q - self._centre) / (self._range / 2.0) ** 2
-            J_pinv = J.T @ np.linalg.solve(JJt + DAMPING**2 * np.eye(6), np.eye(6))
-            dq += NULL_SPACE_GAIN * (gradient - J_pinv @ (J @ gradient))
+            gradient = (self._centre - q) * self._inverse_half_range_squared
+            dq = J.T @ np.linalg.solve(J @ J.T + self._damping_identity, error - NULL_SPACE_GAIN * (J @ gradient))
+            dq += NULL_SPACE_GAIN * gradient
             largest = np.max(np.abs(dq))
             if largest > MAX_JOINT_STEP:
                 dq *= MAX_JOINT_STEP / largest
-            q = q + dq
+            q += dq
             at_limit = (q <= self._lower + JOINT_LIMIT_MARGIN) | (q >= self._upper - JOINT_LIMIT_MARGIN)
-            q = np.clip(q, self._lower, self._upper)
-        else:
-            self.set_arm(q)
-            X = self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
-            rotation_error = float(np.linalg.norm(_rotation_error(R_target, X.rotation().matrix())))
-            position_error = float(np.linalg.norm(p_target - X.translation()))
-        return q, position_error, rotation_error, at_limit
+            np.clip(q, self._lower, self._upper, out=q)
+        self._kinematics_cache = (q.copy(), X, J)
+        return q, position_error, rotation_error, at_limit, J
 
     def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset()) -> ConnectResult:
         """The EE path from ``X_start`` to ``X_goal`` and its joint path from ``q_start`` (arm).
@@ -220,20 +234,19 @@ class Connector:
         q = np.array(q_start, dtype=float)
         q_path: list[np.ndarray] = []
         for index, X_target in enumerate(ee_path):
-            q, position_error, rotation_error, at_limit = self.solve_local_ik(X_target, q)
+            q, position_error, rotation_error, at_limit, J = self.solve_local_ik(X_target, q)
             if position_error > POSITION_TOLERANCE_M or rotation_error > ROTATION_TOLERANCE_RAD:
                 if at_limit.any():
                     names = [self._joint_names[i] for i in np.flatnonzero(at_limit)]
                     reason = Reason("joint_limit", f"{', '.join(names)} at its limit; EE {position_error * 1000:.0f} mm off the path", [])
                 else:
-                    J = self._jacobian()
-                    manipulability = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+                    manipulability = self.manipulability(J)
                     if manipulability < MIN_MANIPULABILITY * 2:
                         reason = Reason("singularity", f"manipulability {manipulability:.2g}; EE {position_error * 1000:.0f} mm off the path", [])
                     else:
                         reason = Reason("unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [])
                 return ConnectResult(False, q_path, ee_path, reason, index)
-            reason = self.check_configuration(q, allowed=allowed)
+            reason = self.check_configuration(q, allowed=allowed, jacobian=J)
             if reason is not None:
                 return ConnectResult(False, q_path, ee_path, reason, index)
             q_path.append(q.copy())
