@@ -319,6 +319,16 @@ class SweptRegionConstraint:
     def _step(self, s: float) -> RigidTransform:
         return slerp_pose(self._identity, self._offset, s)
 
+    def pose_at(self, b, s: float) -> RigidTransform:
+        """The allowed pose at TSR coordinates ``b`` (clipped into the bounds) and progress ``s``."""
+        b = self.tsr.clip(b)
+        return self.tsr.frame(b) @ self._region.X_w_prime_E @ self._step(min(max(float(s), 0.0), 1.0))
+
+    @property
+    def length(self) -> float:
+        """Length of the offset path (metres of translation; radians weighed as in pose_distance)."""
+        return pose_distance(self._identity, self._offset, rotation_weight=self._rotation_weight)
+
     def _candidate(self, X: RigidTransform, s: float) -> tuple[float, np.ndarray, RigidTransform]:
         step = self._step(s)
         X_from = X @ step.inverse()

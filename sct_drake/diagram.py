@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role, SceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
@@ -54,3 +56,109 @@ def make_posture_hold_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     diagram = builder.Build()
     diagram.set_name(f"posture_hold[{scenario.source}]")
     return BuiltDiagram(diagram=diagram, handles=handles, scene_graph=scene_graph, visualizer=visualizer)
+
+
+@dataclass
+class SharedControlDiagram:
+    """What :func:`MakeSharedControlDiagram` built, with handles to its parts."""
+
+    diagram: Diagram
+    handles: SceneHandles
+    scene_graph: SceneGraph
+    planner: object
+    state_machine: object
+    interpolator: object
+    joystick: object
+    source: object | None
+    visualizer: MeshcatVisualizer | None = None
+
+    def initialize(self, root_context) -> None:
+        """Starts the interpolator and the commanded pose at the measured EE pose."""
+        plant_context = self.handles.plant.GetMyContextFromRoot(root_context)
+        X = self.handles.end_effector_frame.CalcPoseInWorld(plant_context)
+        self.interpolator.set_pose(self.interpolator.GetMyMutableContextFromRoot(root_context), X)
+        self.state_machine.set_command(self.state_machine.GetMyMutableContextFromRoot(root_context), X)
+
+
+def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, source: str = "automaton", task: str | None = None,
+                             planner=None, script=None) -> SharedControlDiagram:
+    """The shared-control system of the paper as one Drake diagram.
+
+    joystick source -> Joystick -> SharedControlStateMachine (planning subsystem on its own
+    plant) -> SlerpInterpolator -> CartesianImpedanceController (+ HandController) -> plant.
+
+    ``source``: ``automaton`` (the Automaton drives the joystick toward ``task``), ``scripted``
+    (``script = (times, axes, buttons)``), ``keyboard`` or ``gamepad`` (through ``meshcat``), or
+    ``none`` (the joystick inputs are left to the caller, exported as ``joystick_axes`` and
+    ``joystick_buttons``).
+    """
+    from sct_drake.planning import PlanningSubsystem
+    from sct_drake.systems.actuation import RobotActuation
+    from sct_drake.systems.automaton import Automaton
+    from sct_drake.systems.hand import HandController
+    from sct_drake.systems.impedance import CartesianImpedanceController
+    from sct_drake.systems.interpolator import SlerpInterpolator
+    from sct_drake.systems.joystick import Joystick
+    from sct_drake.systems.joystick_sources import MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource, ScriptedJoystickSource
+    from sct_drake.systems.shared_control import SharedControlStateMachine
+
+    builder = DiagramBuilder()
+    handles, scene_graph = add_scene(builder, scenario)
+    plant = handles.plant
+    control = make_control_plant(scenario)
+    planner = planner or PlanningSubsystem(scenario)
+    start_context = control.plant.CreateDefaultContext()
+    X_start = control.end_effector_frame.CalcPoseInWorld(start_context)
+
+    joystick = builder.AddNamedSystem("joystick", Joystick())
+    fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, initial_pose=X_start))
+    interpolator = builder.AddNamedSystem("interpolator", SlerpInterpolator(initial_pose=X_start))
+    impedance = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
+    hand = builder.AddNamedSystem("hand_controller", HandController(control))
+    actuation = builder.AddNamedSystem("robot_actuation", RobotActuation(handles))
+    posture = builder.AddNamedSystem("nullspace_posture", ConstantVectorSource(np.array(scenario.robot.start_configuration)))
+
+    source_system = None
+    if source == "automaton":
+        source_system = builder.AddNamedSystem("automaton", Automaton(planner, task or planner.default_task()))
+        builder.Connect(fsm.GetOutputPort("status"), source_system.GetInputPort("status"))
+        builder.Connect(plant.get_state_output_port(), source_system.GetInputPort("plant_state"))
+    elif source == "scripted":
+        times, axes, buttons = script
+        source_system = builder.AddNamedSystem("scripted_joystick", ScriptedJoystickSource(times, axes, buttons))
+    elif source == "keyboard":
+        source_system = builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(meshcat))
+    elif source == "gamepad":
+        source_system = builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(meshcat))
+    elif source != "none":
+        raise ValueError(f"unknown joystick source '{source}'")
+    if source_system is not None:
+        builder.Connect(source_system.GetOutputPort("axes"), joystick.GetInputPort("axes"))
+        builder.Connect(source_system.GetOutputPort("buttons"), joystick.GetInputPort("buttons"))
+    else:
+        builder.ExportInput(joystick.GetInputPort("axes"), "joystick_axes")
+        builder.ExportInput(joystick.GetInputPort("buttons"), "joystick_buttons")
+
+    builder.Connect(joystick.GetOutputPort("axes"), fsm.GetInputPort("joystick_axes"))
+    builder.Connect(joystick.GetOutputPort("twist"), fsm.GetInputPort("joystick_twist"))
+    builder.Connect(joystick.GetOutputPort("abort"), fsm.GetInputPort("abort"))
+    builder.Connect(plant.get_state_output_port(), fsm.GetInputPort("plant_state"))
+    builder.Connect(hand.GetOutputPort("hand_state"), fsm.GetInputPort("hand_state"))
+    builder.Connect(fsm.GetOutputPort("commanded_pose"), interpolator.GetInputPort("commanded_pose"))
+    builder.Connect(fsm.GetOutputPort("hand_command"), hand.GetInputPort("hand_command"))
+    robot_state = plant.get_state_output_port(handles.robot)
+    builder.Connect(robot_state, impedance.GetInputPort("robot_state"))
+    builder.Connect(robot_state, hand.GetInputPort("robot_state"))
+    builder.Connect(interpolator.GetOutputPort("pose"), impedance.GetInputPort("desired_pose"))
+    builder.Connect(posture.get_output_port(), impedance.GetInputPort("nullspace_posture"))
+    builder.Connect(impedance.GetOutputPort("arm_torques"), actuation.GetInputPort("arm_torques"))
+    builder.Connect(hand.GetOutputPort("finger_torques"), actuation.GetInputPort("finger_torques"))
+    builder.Connect(actuation.GetOutputPort("actuation"), plant.get_actuation_input_port(handles.robot))
+    for name in ("reason", "status", "mode", "commanded_pose"):
+        builder.ExportOutput(fsm.GetOutputPort(name), name)
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    visualizer = add_visualization(builder, scene_graph, meshcat) if meshcat is not None else None
+    diagram = builder.Build()
+    diagram.set_name("shared_control")
+    return SharedControlDiagram(diagram, handles, scene_graph, planner, fsm, interpolator, joystick, source_system, visualizer)

@@ -73,6 +73,11 @@ class PlanningSubsystem:
         """The tasks placed at the objects' poses in the planning context."""
         return self.model.tasks()
 
+    def tasks_at(self, q_full: np.ndarray):
+        """The tasks placed where the objects are in configuration ``q_full``."""
+        self.connector.set_configuration(q_full)
+        return self.model.tasks()
+
     def plan(self, task_id: str, q_full: np.ndarray, *, settings: RefinementSettings | None = None) -> PlanResult:
         """A1-A2, then (if feasible) B3-B4 and B5, from the full plant configuration ``q_full``."""
         if task_id not in self.task_ids:

@@ -1,0 +1,64 @@
+"""The Automaton (paper sec. VI, ref. [30]): completes an SCT by issuing joystick commands.
+
+It is the experiments' unbiased driver: it only moves the joystick, never commands poses. In
+default mode it translates the EE toward the nearest entry pose of its task until the state
+machine activates (or refuses) the task; in active mode it pushes the progress axis forward, so
+the SCT's constraints guide the EE through its states; after completion or a refusal it lets go.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from sct_drake.systems.joystick import NUM_BUTTONS
+
+#: Joystick deflection per metre of position error in default mode (saturates at 1).
+APPROACH_GAIN = 12.0
+
+
+class Automaton(LeafSystem):
+    """Joystick commands that complete the task ``task_id``.
+
+    .. pydrake_system::
+
+        name: Automaton
+        input_ports:
+        - status
+        - plant_state
+        output_ports:
+        - axes
+        - buttons
+    """
+
+    def __init__(self, planner, task_id: str):
+        super().__init__()
+        self._planner = planner
+        self._task_id = task_id
+        plant = planner.model.plant
+        self._plant = plant
+        self._context = plant.CreateDefaultContext()
+        self._frame = planner.model.handles.end_effector_frame
+        self._nq = plant.num_positions()
+        self._status_port = self.DeclareAbstractInputPort("status", AbstractValue.Make({}))
+        self._state_port = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
+        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
+
+    def _calc_axes(self, context: Context, output: BasicVector) -> None:
+        status = self._status_port.Eval(context)
+        axes = np.zeros(3)
+        if status.get("mode") == "ACTIVE":
+            axes[0] = 1.0
+        elif status.get("mode") == "DEFAULT" and not status.get("completed") and status.get("reason") is None:
+            q = self._state_port.Eval(context)[: self._nq]
+            self._plant.SetPositions(self._context, q)
+            X = self._frame.CalcPoseInWorld(self._context)
+            task = self._planner.tasks_at(q)[self._task_id]
+            entry = task.tsr.poses(task.tsr.closest(X))[0]
+            axes = np.clip(APPROACH_GAIN * (entry.translation() - X.translation()), -1.0, 1.0)
+        output.SetFromVector(axes)
+
+    def _calc_buttons(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(np.zeros(NUM_BUTTONS))

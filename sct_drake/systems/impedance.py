@@ -1,0 +1,89 @@
+"""Cartesian impedance controller with null-space posture stiffness (paper sec. III, [14])."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from sct_drake.planning.connect import _rotation_error
+from sct_drake.scene import SceneHandles
+
+#: Cartesian stiffness: translation (N/m) and rotation (Nm/rad); damping ratio of both.
+TRANSLATIONAL_STIFFNESS = 800.0
+ROTATIONAL_STIFFNESS = 40.0
+DAMPING_RATIO = 0.9
+#: Null-space posture stiffness (Nm/rad) and damping (Nm s/rad).
+NULL_SPACE_STIFFNESS = 8.0
+NULL_SPACE_DAMPING = 2.0
+#: Joint damping of the whole arm (Nm s/rad), on top of the Cartesian damping.
+JOINT_DAMPING = 1.0
+
+
+class CartesianImpedanceController(LeafSystem):
+    """Arm torques from a Cartesian spring-damper at the EE, null-space posture stiffness and
+    gravity compensation of the whole arm:
+
+        tau = g(q) + J^T (K e - D J v) + N^T (K_n (q_n - q) - D_n v) - d v,
+
+    with e the pose error (rotation vector, position) in the world, J the EE's spatial Jacobian
+    w.r.t. the arm joints, D = 2 zeta sqrt(K Lambda_ii) from the task-space inertia
+    Lambda = (J M^-1 J^T)^-1, and N = I - J^T (M^-1 J^T Lambda)^T the dynamically consistent
+    null-space projector, which keeps the posture task from disturbing the EE. Torques are clipped
+    to the actuators' effort limits. The dynamics come from the controller's own robot-only plant
+    (``make_control_plant``), one context built once.
+
+    .. pydrake_system::
+
+        name: CartesianImpedanceController
+        input_ports:
+        - robot_state
+        - desired_pose
+        - nullspace_posture
+        output_ports:
+        - arm_torques
+    """
+
+    def __init__(self, control: SceneHandles):
+        super().__init__()
+        plant = control.plant
+        self._plant = plant
+        self._context = plant.CreateDefaultContext()
+        self._frame = control.end_effector_frame
+        self._world = plant.world_frame()
+        self._nq = plant.num_positions()
+        self._arm_q = control.arm_position_indices
+        self._arm_v = control.arm_velocity_indices
+        self.effort_limits = control.arm_effort_limits()
+        n = len(self._arm_v)
+        self._state_port = self.DeclareVectorInputPort("robot_state", plant.num_positions() + plant.num_velocities())
+        self._pose_port = self.DeclareAbstractInputPort("desired_pose", AbstractValue.Make(RigidTransform()))
+        self._posture_port = self.DeclareVectorInputPort("nullspace_posture", n)
+        self.DeclareVectorOutputPort("arm_torques", n, self._calc_torques)
+        self._stiffness = np.array([ROTATIONAL_STIFFNESS] * 3 + [TRANSLATIONAL_STIFFNESS] * 3)
+
+    def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> np.ndarray:
+        plant, context = self._plant, self._context
+        q, v = x[: self._nq], x[self._nq:]
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, v)
+        X = plant.CalcRelativeTransform(context, self._world, self._frame)
+        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world)[:, self._arm_v]
+        M = plant.CalcMassMatrix(context)[np.ix_(self._arm_v, self._arm_v)]
+        gravity = -plant.CalcGravityGeneralizedForces(context)[self._arm_v]
+        v_arm = v[self._arm_v]
+        error = np.concatenate([_rotation_error(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
+        M_inv_Jt = np.linalg.solve(M, J.T)
+        task_inertia = np.linalg.inv(J @ M_inv_Jt + 1e-6 * np.eye(6))
+        damping = 2.0 * DAMPING_RATIO * np.sqrt(self._stiffness * np.maximum(np.diag(task_inertia), 1e-6))
+        tau_task = J.T @ (self._stiffness * error - damping * (J @ v_arm))
+        dynamically_consistent_inverse = M_inv_Jt @ task_inertia  # J-bar
+        null_projector = np.eye(len(v_arm)) - J.T @ dynamically_consistent_inverse.T
+        tau_null = null_projector @ (NULL_SPACE_STIFFNESS * (q_posture - q[self._arm_q]) - NULL_SPACE_DAMPING * v_arm)
+        tau = gravity + tau_task + tau_null - JOINT_DAMPING * v_arm
+        return np.clip(tau, -self.effort_limits, self.effort_limits)
+
+    def _calc_torques(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(self.compute(self._state_port.Eval(context), self._pose_port.Eval(context), self._posture_port.Eval(context)))

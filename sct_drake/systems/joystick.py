@@ -1,0 +1,88 @@
+"""The user's low-dimensional interface: a 3-axis joystick with buttons (paper sec. III)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
+
+DEAD_ZONE = 0.1
+PERIOD = 0.01
+TRANSLATION = 0
+ROTATION = 1
+#: Button order of the ``buttons`` input.
+MODE_SWITCH_BUTTON = 0
+ABORT_BUTTON = 1
+NUM_BUTTONS = 2
+
+
+def apply_dead_zone(axes: np.ndarray, dead_zone: float = DEAD_ZONE) -> np.ndarray:
+    """Axes inside the dead zone read 0; outside, rescaled so full deflection is still 1."""
+    axes = np.clip(np.asarray(axes, dtype=float), -1.0, 1.0)
+    magnitude = np.maximum(np.abs(axes) - dead_zone, 0.0) / (1.0 - dead_zone)
+    return np.sign(axes) * magnitude
+
+
+class Joystick(LeafSystem):
+    """3 axes and buttons in; the user's command out.
+
+    ``axes`` (3, each in [-1, 1]) pass a dead zone and are rescaled (``axes`` output). In the
+    default mode of shared control they command an EE twist (``twist``: angular then linear, world
+    frame, at most ``max_angular_speed`` / ``max_linear_speed``): translations, or rotations about
+    the EE after the mode-switch button is pressed (``control_mode``: 0 translation, 1 rotation;
+    each rising edge of ``buttons[0]`` toggles it, sec. III's mode switches). ``abort`` is
+    ``buttons[1]``.
+
+    .. pydrake_system::
+
+        name: Joystick
+        input_ports:
+        - axes
+        - buttons
+        output_ports:
+        - axes
+        - twist
+        - control_mode
+        - abort
+    """
+
+    def __init__(self, *, max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED, max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED, dead_zone: float = DEAD_ZONE):
+        super().__init__()
+        self.max_linear_speed = max_linear_speed
+        self.max_angular_speed = max_angular_speed
+        self.dead_zone = dead_zone
+        self._axes_port = self.DeclareVectorInputPort("axes", 3)
+        self._buttons_port = self.DeclareVectorInputPort("buttons", NUM_BUTTONS)
+        self._mode_index = self.DeclareDiscreteState(np.array([TRANSLATION, 0.0]))  # mode, last switch button
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
+        self.DeclareVectorOutputPort("twist", 6, self._calc_twist)
+        self.DeclareVectorOutputPort("control_mode", 1, self._calc_mode, prerequisites_of_calc={self.discrete_state_ticket(self._mode_index)})
+        self.DeclareVectorOutputPort("abort", 1, self._calc_abort)
+        self.DeclarePeriodicDiscreteUpdateEvent(PERIOD, 0.0, self._update)
+
+    def _calc_axes(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(apply_dead_zone(self._axes_port.Eval(context), self.dead_zone))
+
+    def _calc_twist(self, context: Context, output: BasicVector) -> None:
+        axes = apply_dead_zone(self._axes_port.Eval(context), self.dead_zone)
+        mode = context.get_discrete_state(self._mode_index).get_value()[0]
+        twist = np.zeros(6)
+        if mode == ROTATION:
+            twist[:3] = axes * self.max_angular_speed
+        else:
+            twist[3:] = axes * self.max_linear_speed
+        output.SetFromVector(twist)
+
+    def _calc_mode(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector([context.get_discrete_state(self._mode_index).get_value()[0]])
+
+    def _calc_abort(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector([1.0 if self._buttons_port.Eval(context)[ABORT_BUTTON] >= 0.5 else 0.0])
+
+    def _update(self, context: Context, discrete_state) -> None:
+        mode, last = context.get_discrete_state(self._mode_index).get_value()
+        pressed = 1.0 if self._buttons_port.Eval(context)[MODE_SWITCH_BUTTON] >= 0.5 else 0.0
+        if pressed and not last:
+            mode = ROTATION if mode == TRANSLATION else TRANSLATION
+        discrete_state.get_mutable_vector(self._mode_index).SetFromVector([mode, pressed])

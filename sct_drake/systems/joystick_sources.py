@@ -1,0 +1,160 @@
+"""Where joystick input comes from: a script, Meshcat keyboard keys, or a gamepad in the browser.
+
+Each source outputs ``axes`` (3) and ``buttons`` (2: mode switch, abort) for the
+:class:`~sct_drake.systems.joystick.Joystick`. A source that stops sending gives a zero command:
+a script after its last sample, the keyboard when no key was pressed for ``hold_time``, a gamepad
+that is disconnected.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from sct_drake.systems.joystick import NUM_BUTTONS
+
+
+class ScriptedJoystickSource(LeafSystem):
+    """A time series of axes and buttons, held from each sample time to the next (zero-order
+    hold); zero after ``times[-1] + hold_time``.
+
+    .. pydrake_system::
+
+        name: ScriptedJoystickSource
+        output_ports:
+        - axes
+        - buttons
+    """
+
+    def __init__(self, times, axes, buttons=None, *, hold_time: float = 0.1):
+        super().__init__()
+        self._times = np.asarray(times, dtype=float)
+        self._axes = np.asarray(axes, dtype=float).reshape(len(self._times), 3)
+        self._buttons = np.zeros((len(self._times), NUM_BUTTONS)) if buttons is None else np.asarray(buttons, dtype=float).reshape(len(self._times), NUM_BUTTONS)
+        if len(self._times) and np.any(np.diff(self._times) <= 0):
+            raise ValueError("ScriptedJoystickSource: times must increase")
+        self._hold = hold_time
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
+        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
+
+    def _sample(self, t: float) -> int | None:
+        if not len(self._times) or t < self._times[0] or t > self._times[-1] + self._hold:
+            return None
+        return int(np.searchsorted(self._times, t, side="right") - 1)
+
+    def _calc_axes(self, context: Context, output: BasicVector) -> None:
+        index = self._sample(context.get_time())
+        output.SetFromVector(np.zeros(3) if index is None else self._axes[index])
+
+    def _calc_buttons(self, context: Context, output: BasicVector) -> None:
+        index = self._sample(context.get_time())
+        output.SetFromVector(np.zeros(NUM_BUTTONS) if index is None else self._buttons[index])
+
+
+#: Default keys: (axis, direction) for each, plus the mode switch and the abort button.
+DEFAULT_KEYS = {
+    "KeyW": (0, +1.0), "KeyS": (0, -1.0),
+    "KeyA": (1, +1.0), "KeyD": (1, -1.0),
+    "KeyE": (2, +1.0), "KeyQ": (2, -1.0),
+}
+MODE_SWITCH_KEY = "KeyM"
+ABORT_KEY = "KeyX"
+
+
+class MeshcatKeyboardJoystickSource(LeafSystem):
+    """Keyboard keys in the Meshcat browser page as a joystick.
+
+    Meshcat counts key presses (``Meshcat.AddButton(name, keycode)``); each press of an axis key
+    deflects its axis fully for ``hold_time``, and the mode switch and abort keys are pressed for
+    ``hold_time``. The press counts and the time of the last press per key are discrete state,
+    polled every ``period``.
+
+    .. pydrake_system::
+
+        name: MeshcatKeyboardJoystickSource
+        output_ports:
+        - axes
+        - buttons
+    """
+
+    def __init__(self, meshcat, *, keys: dict | None = None, hold_time: float = 0.3, period: float = 0.02):
+        super().__init__()
+        self._meshcat = meshcat
+        self._keys = dict(keys or DEFAULT_KEYS)
+        self._names = list(self._keys) + [MODE_SWITCH_KEY, ABORT_KEY]
+        for key in self._names:
+            meshcat.AddButton(f"joystick {key}", key)
+        self._hold = hold_time
+        n = len(self._names)
+        # [click counts (n), time of the last new click per key (n)]
+        self._index = self.DeclareDiscreteState(np.concatenate([np.zeros(n), np.full(n, -np.inf)]))
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes, prerequisites_of_calc={self.discrete_state_ticket(self._index)})
+        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons, prerequisites_of_calc={self.discrete_state_ticket(self._index)})
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._poll)
+
+    def _active(self, context: Context) -> np.ndarray:
+        n = len(self._names)
+        last = context.get_discrete_state(self._index).get_value()[n:]
+        return context.get_time() - last <= self._hold
+
+    def _calc_axes(self, context: Context, output: BasicVector) -> None:
+        active = self._active(context)
+        axes = np.zeros(3)
+        for key, on in zip(self._names, active):
+            if on and key in self._keys:
+                axis, direction = self._keys[key]
+                axes[axis] += direction
+        output.SetFromVector(np.clip(axes, -1.0, 1.0))
+
+    def _calc_buttons(self, context: Context, output: BasicVector) -> None:
+        active = self._active(context)
+        output.SetFromVector([float(active[-2]), float(active[-1])])
+
+    def _poll(self, context: Context, discrete_state) -> None:
+        n = len(self._names)
+        values = context.get_discrete_state(self._index).get_value().copy()
+        for i, key in enumerate(self._names):
+            clicks = self._meshcat.GetButtonClicks(f"joystick {key}")
+            if clicks > values[i]:
+                values[i] = clicks
+                values[n + i] = context.get_time()
+        discrete_state.get_mutable_vector(self._index).SetFromVector(values)
+
+
+class MeshcatGamepadJoystickSource(LeafSystem):
+    """A gamepad, through the browser's Gamepad API (``Meshcat.GetGamepad``).
+
+    Axes 0, 1 and 3 (left stick x/y, right stick y: the usual layout) drive the three joystick axes;
+    button 0 is the mode switch, button 1 abort. A disconnected gamepad gives zeros.
+
+    .. pydrake_system::
+
+        name: MeshcatGamepadJoystickSource
+        output_ports:
+        - axes
+        - buttons
+    """
+
+    AXES = (0, 1, 3)
+    SIGNS = (1.0, -1.0, -1.0)
+
+    def __init__(self, meshcat):
+        super().__init__()
+        self._meshcat = meshcat
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
+        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
+
+    def _calc_axes(self, context: Context, output: BasicVector) -> None:
+        gamepad = self._meshcat.GetGamepad()
+        axes = np.zeros(3)
+        if gamepad.index is not None and len(gamepad.axes) > max(self.AXES):
+            axes = np.array([sign * gamepad.axes[i] for i, sign in zip(self.AXES, self.SIGNS)])
+        output.SetFromVector(axes)
+
+    def _calc_buttons(self, context: Context, output: BasicVector) -> None:
+        gamepad = self._meshcat.GetGamepad()
+        buttons = np.zeros(NUM_BUTTONS)
+        if gamepad.index is not None:
+            pressed = list(gamepad.button_values)[:NUM_BUTTONS]
+            buttons[: len(pressed)] = [1.0 if value >= 0.5 else 0.0 for value in pressed]
+        output.SetFromVector(buttons)

@@ -1,0 +1,286 @@
+"""The SCT state machine: default mode, feasibility-checked activation, active constraints.
+
+Paper sec. III and V: in the default mode the user's joystick twist is integrated into the
+commanded EE pose. When the EE comes within a task's activation distance of an object with an
+SCT, the planning subsystem runs A1-A2 (and, if feasible, B3-B5) on a copy of the current
+configuration in its own planning context. An infeasible task leaves the machine in default mode
+with the reason on the ``reason`` port, and it is not asked again until the EE has moved
+:data:`RETRY_DISTANCE_M` or an object has moved. A feasible task activates its refined SCT.
+
+Active mode. The three joystick axes drive the task coordinates of the current state, so the
+commanded pose satisfies the state's active constraint by construction (and is projected onto it
+once more): axis 0 is the progress toward the state's target via point (the user sets the speed,
+forward or back; the first state guides along the dashed line of Fig. 3), axes 1 and 2 move the
+first and second free rows of the refined TSR. Transitions fire when the measured EE is within the
+template's tolerance of the state's target via-point frame (after full progress), or on hand
+closure / opening; the abort button returns to default mode. After the last state the task is
+complete and the machine returns to default mode, the hand as the last state left it.
+
+The mode is an Enum in abstract state, changed only in the periodic unrestricted update. The
+instantiated SCTs (planner results, immutable) are kept in a list owned by the system; the state
+refers to them by index, so copying the state stays cheap.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, rotation_angle
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.systems.hand import HAND_CLOSED, HAND_OPEN
+
+PERIOD = 0.02
+#: After a refusal, ask again only when the EE has moved this far (m) or an object has moved.
+RETRY_DISTANCE_M = 0.05
+#: Speed of the free TSR rows at full deflection: metres/s on positions, radians/s on angles.
+FREE_ROW_POSITION_SPEED = 0.05
+FREE_ROW_ANGLE_SPEED = 0.3
+
+
+class Mode(enum.Enum):
+    DEFAULT = 0
+    ACTIVE = 1
+
+
+@dataclass(frozen=True)
+class MachineState:
+    """The abstract state of :class:`SharedControlStateMachine` (immutable; replaced in updates)."""
+
+    mode: Mode = Mode.DEFAULT
+    X_command: RigidTransform = field(default_factory=RigidTransform)
+    hand_closed: bool = False
+    sct_index: int = -1  # into SharedControlStateMachine.scts
+    state_index: int = 0
+    b: tuple = ()
+    progress: float = 0.0
+    reason: dict | None = None
+    refused: tuple = ()  # ((task_id, EE position, object positions), ...)
+    activations: int = 0
+    completed: int = 0
+    visited: tuple = ()  # SCT state names, in order
+    done_tasks: tuple = ()  # tasks completed: not offered again
+    last_plan: dict | None = None
+
+
+def integrate_twist(X: RigidTransform, twist: np.ndarray, dt: float) -> RigidTransform:
+    """The pose after applying a world-frame twist (angular about the EE origin, then linear) for dt."""
+    angle = float(np.linalg.norm(twist[:3])) * dt
+    R = X.rotation()
+    if angle > 0:
+        axis = twist[:3] / np.linalg.norm(twist[:3])
+        from pydrake.common.eigen_geometry import AngleAxis
+
+        R = RotationMatrix(AngleAxis(angle, axis)) @ R
+    return RigidTransform(R, X.translation() + twist[3:] * dt)
+
+
+class SharedControlStateMachine(LeafSystem):
+    """The SCT finite state machine (sec. III) with feasibility checks before activation (sec. V).
+
+    .. pydrake_system::
+
+        name: SharedControlStateMachine
+        input_ports:
+        - joystick_axes
+        - joystick_twist
+        - abort
+        - plant_state
+        - hand_state
+        output_ports:
+        - commanded_pose
+        - hand_command
+        - mode
+        - reason
+        - status
+    """
+
+    def __init__(self, planner: PlanningSubsystem, *, initial_pose: RigidTransform = RigidTransform(),
+                 max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED, max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
+                 period: float = PERIOD):
+        super().__init__()
+        self.planner = planner
+        self.period = period
+        self.max_linear_speed = max_linear_speed
+        self.max_angular_speed = max_angular_speed
+        self.scts: list = []  # instantiated SCTs, append-only
+        self.plans: list = []  # every PlanResult, append-only (for reports)
+        model = planner.model
+        self._plant = model.plant
+        self._context = self._plant.CreateDefaultContext()  # FK of the measured state; not the planner's context
+        self._handles = model.handles
+        self._nq = self._plant.num_positions()
+        self._axes_port = self.DeclareVectorInputPort("joystick_axes", 3)
+        self._twist_port = self.DeclareVectorInputPort("joystick_twist", 6)
+        self._abort_port = self.DeclareVectorInputPort("abort", 1)
+        self._state_port = self.DeclareVectorInputPort("plant_state", self._plant.num_positions() + self._plant.num_velocities())
+        self._hand_port = self.DeclareVectorInputPort("hand_state", 1)
+        self._index = self.DeclareAbstractState(AbstractValue.Make(MachineState(X_command=RigidTransform(initial_pose))))
+        ticket = {self.abstract_state_ticket(self._index)}
+        self.DeclareAbstractOutputPort("commanded_pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("hand_command", 1, self._calc_hand, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("mode", 1, self._calc_mode, prerequisites_of_calc=ticket)
+        self.DeclareAbstractOutputPort("reason", lambda: AbstractValue.Make(None), self._calc_reason, prerequisites_of_calc=ticket)
+        self.DeclareAbstractOutputPort("status", lambda: AbstractValue.Make({}), self._calc_status, prerequisites_of_calc=ticket)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    # -- state access ---------------------------------------------------------------------------
+    def machine_state(self, context: Context) -> MachineState:
+        return context.get_abstract_state(self._index).get_value()
+
+    def set_machine_state(self, context: Context, state: MachineState) -> None:
+        context.get_mutable_abstract_state(self._index).set_value(state)
+
+    def set_command(self, context: Context, X: RigidTransform) -> None:
+        self.set_machine_state(context, replace(self.machine_state(context), X_command=RigidTransform(X)))
+
+    def active_state(self, state: MachineState):
+        """The instantiated SCT state (``ActiveState``) the machine is in, or None."""
+        if state.mode is not Mode.ACTIVE:
+            return None
+        return self.scts[state.sct_index].states[state.state_index]
+
+    # -- outputs --------------------------------------------------------------------------------
+    def _calc_pose(self, context, output) -> None:
+        output.set_value(self.machine_state(context).X_command)
+
+    def _calc_hand(self, context, output: BasicVector) -> None:
+        output.SetFromVector([1.0 if self.machine_state(context).hand_closed else 0.0])
+
+    def _calc_mode(self, context, output: BasicVector) -> None:
+        output.SetFromVector([self.machine_state(context).mode.value])
+
+    def _calc_reason(self, context, output) -> None:
+        output.set_value(self.machine_state(context).reason)
+
+    def _calc_status(self, context, output) -> None:
+        state = self.machine_state(context)
+        status = {"mode": state.mode.name, "activations": state.activations, "completed": state.completed,
+                  "visited": list(state.visited), "reason": state.reason, "sct_state": None, "task": None,
+                  "target": None, "progress": state.progress}
+        active = self.active_state(state)
+        if active is not None:
+            sct = self.scts[state.sct_index]
+            status.update(sct_state=active.name, task=sct.task.object_id, target=self._target(sct, state))
+        output.set_value(status)
+
+    # -- the machine ----------------------------------------------------------------------------
+    def _measured(self, context: Context) -> tuple[np.ndarray, RigidTransform]:
+        x = self._state_port.Eval(context)
+        q = x[: self._nq].copy()
+        self._plant.SetPositions(self._context, q)
+        return q, self._handles.end_effector_frame.CalcPoseInWorld(self._context)
+
+    def _object_positions(self) -> np.ndarray:
+        positions = [self._plant.GetFrameByName("__model__", instance).CalcPoseInWorld(self._context).translation()
+                     for instance in self._handles.objects.values()]
+        return np.array(positions).reshape(-1, 3)
+
+    def _target(self, sct, state: MachineState) -> RigidTransform:
+        active = sct.states[state.state_index]
+        if active.template.constraint == "guidance":
+            return active.constraint.X_goal
+        return sct.tsr.poses(np.array(state.b))[active.template.to_via]
+
+    def _command_for(self, sct, state: MachineState) -> RigidTransform:
+        active = sct.states[state.state_index]
+        if active.template.constraint == "guidance":
+            return active.constraint.pose_at(state.progress)
+        return active.constraint.pose_at(np.array(state.b), state.progress)
+
+    def _update(self, context: Context, full_state) -> None:
+        state = self.machine_state(context)
+        q, X_measured = self._measured(context)
+        if state.mode is Mode.ACTIVE and self._abort_port.Eval(context)[0] >= 0.5:
+            state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",))
+        elif state.mode is Mode.DEFAULT:
+            state = self._default_step(context, state, q, X_measured)
+        else:
+            state = self._active_step(context, state, X_measured)
+        full_state.get_mutable_abstract_state(self._index).set_value(state)
+
+    def _default_step(self, context, state: MachineState, q: np.ndarray, X_measured: RigidTransform) -> MachineState:
+        X_command = integrate_twist(state.X_command, self._twist_port.Eval(context), self.period)
+        state = replace(state, X_command=X_command)
+        objects = self._object_positions()
+        for task_id, task in self.planner.tasks_at(q).items():
+            if task_id in state.done_tasks:
+                continue
+            if task.tsr.distance(X_measured) > task.template.activation_distance:
+                continue
+            if self._refused_here(state, task_id, X_measured, objects):
+                continue
+            result = self.planner.plan(task_id, q)
+            self.plans.append(result)
+            summary = result.to_json()
+            if not result.feasible:
+                refused = tuple(r for r in state.refused if r[0] != task_id) + ((task_id, X_measured.translation().copy(), objects),)
+                return replace(state, reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]}, refused=refused, last_plan=summary)
+            self.scts.append(result.sct)
+            first = result.sct.states[0]
+            activated = replace(state, mode=Mode.ACTIVE, sct_index=len(self.scts) - 1, state_index=0, b=tuple(result.sct.b_entry),
+                                progress=0.0, reason=None, activations=state.activations + 1, visited=state.visited + (first.name,),
+                                hand_closed=first.template.hand == "closed", last_plan=summary)
+            return replace(activated, X_command=self._command_for(result.sct, activated))
+        return state
+
+    def _refused_here(self, state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> bool:
+        for refused_task, position, refused_objects in state.refused:
+            if refused_task != task_id:
+                continue
+            moved = np.linalg.norm(X_measured.translation() - position) >= RETRY_DISTANCE_M
+            scene_changed = refused_objects.shape != objects.shape or np.max(np.abs(refused_objects - objects), initial=0.0) > 1e-3
+            return not (moved or scene_changed)
+        return False
+
+    def _active_step(self, context, state: MachineState, X_measured: RigidTransform) -> MachineState:
+        sct = self.scts[state.sct_index]
+        active = sct.states[state.state_index]
+        axes = self._axes_port.Eval(context)
+        # Axis 0: progress toward the target via point, at the user's speed.
+        if active.template.constraint == "guidance":
+            X_start, X_goal = active.constraint.X_start, active.constraint.X_goal
+            length = max(float(np.linalg.norm(X_goal.translation() - X_start.translation())) / self.max_linear_speed,
+                         rotation_angle(X_start.rotation(), X_goal.rotation()) / self.max_angular_speed)
+        else:
+            length = active.constraint.length / self.max_linear_speed
+        progress = 1.0 if length <= 1e-9 else min(max(state.progress + axes[0] * self.period / length, 0.0), 1.0)
+        b = np.array(state.b)
+        if active.template.constraint == "region":
+            widths = sct.tsr.bounds[:, 1] - sct.tsr.bounds[:, 0]
+            free = np.flatnonzero(widths > 0)
+            speeds = np.where(free < 3, FREE_ROW_POSITION_SPEED, FREE_ROW_ANGLE_SPEED)
+            for axis, row, speed in zip(axes[1:3], free[:2], speeds[:2]):
+                b[row] += axis * speed * self.period
+            b = sct.tsr.clip(b)
+        state = replace(state, progress=progress, b=tuple(b), hand_closed=active.template.hand == "closed")
+        state = replace(state, X_command=active.constraint.project(self._command_for(sct, state)))
+        if not self._transition_fired(sct, state, X_measured, context):
+            return state
+        if state.state_index + 1 == len(sct.states):
+            return replace(state, mode=Mode.DEFAULT, completed=state.completed + 1, visited=state.visited + ("completed",),
+                           done_tasks=state.done_tasks + (sct.task.object_id,))
+        following = replace(state, state_index=state.state_index + 1, progress=0.0)
+        following = replace(following, visited=state.visited + (sct.states[following.state_index].name,),
+                            hand_closed=sct.states[following.state_index].template.hand == "closed")
+        return replace(following, X_command=self._command_for(sct, following))
+
+    def _transition_fired(self, sct, state: MachineState, X_measured: RigidTransform, context: Context) -> bool:
+        template = sct.states[state.state_index].template
+        hand = self._hand_port.Eval(context)[0]
+        if template.until == "hand_closed":
+            return hand == HAND_CLOSED
+        if template.until == "hand_open":
+            return hand == HAND_OPEN
+        if state.progress < 1.0:
+            return False
+        target = self._target(sct, state)
+        position_error = float(np.linalg.norm(target.translation() - X_measured.translation()))
+        rotation_error = rotation_angle(target.rotation(), X_measured.rotation())
+        return position_error <= sct.task.template.position_tolerance and rotation_error <= sct.task.template.rotation_tolerance
