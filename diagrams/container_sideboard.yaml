@@ -8,6 +8,7 @@ robot:
   hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]
   hand_open: [-0.35, -0.35, -0.35]
   hand_closed: [0.9, 0.9, 0.9]
+  hand_squeeze: [4.0, 2.0, 2.0]
   start_configuration: [-0.846, 0.278, 0.515, 0.369, 1.822, -0.365, -0.725, 1.665]
 wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
 virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf

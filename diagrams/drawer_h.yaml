@@ -8,6 +8,7 @@ robot:
   hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]
   hand_open: [-0.35, -0.35, -0.35]
   hand_closed: [0.9, 0.9, 0.9]
+  hand_squeeze: [4.0, 2.0, 2.0]
   start_configuration: [-0.846, 0.381, 1.064, 0.7, 1.86, -0.068, -1.189, 2.567]
 wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
 virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf

@@ -8,6 +8,7 @@ robot:
   hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]
   hand_open: [-0.35, -0.35, -0.35]
   hand_closed: [0.9, 0.9, 0.9]
+  hand_squeeze: [4.0, 2.0, 2.0]
   start_configuration: [-0.846, 0.847, 0.536, 0.106, 1.892, 0.12, -0.863, 1.438]
 wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
 virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf

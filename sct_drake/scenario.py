@@ -67,6 +67,9 @@ class RobotSpec:
             object the fingers stop earlier and squeeze.
         start_configuration: arm joint positions at the start (rad), one per arm joint, inside
             the joint limits.
+        hand_squeeze: the torque limit of each finger's closing PD (Nm), one per hand joint:
+            the squeeze on a grasped object. Opposing fingers balance (a thumb facing two fingers
+            squeezes twice as hard as each of them).
     """
 
     model: str = ""
@@ -78,6 +81,7 @@ class RobotSpec:
     hand_open: list[float] = field(default_factory=list)
     hand_closed: list[float] = field(default_factory=list)
     start_configuration: list[float] = field(default_factory=list)
+    hand_squeeze: list[float] = field(default_factory=list)
 
 
 @dataclass
@@ -214,11 +218,11 @@ def validate_scenario(scenario: Scenario) -> None:
             f"{source}: field 'robot.start_configuration' has {len(robot.start_configuration)} values "
             f"for {len(robot.arm_joints)} arm joints"
         )
-    for name in ("hand_open", "hand_closed"):
+    for name in ("hand_open", "hand_closed", "hand_squeeze"):
         values = getattr(robot, name)
         if len(values) != len(robot.hand_joints):
             raise ScenarioError(f"{source}: field 'robot.{name}' has {len(values)} values for {len(robot.hand_joints)} hand joints")
-    for name in ("start_configuration", "hand_open", "hand_closed"):
+    for name in ("start_configuration", "hand_open", "hand_closed", "hand_squeeze"):
         if not all(math.isfinite(v) for v in getattr(robot, name)):
             raise ScenarioError(f"{source}: field 'robot.{name}' holds a value that is not finite")
     if scenario.wheelchair_model:

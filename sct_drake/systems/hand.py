@@ -14,10 +14,10 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.scene import SceneHandles
 
-#: PD gains of the finger joints (Nm/rad, Nm s/rad) and the squeeze torque limit (Nm).
+#: PD gains of the finger joints (Nm/rad, Nm s/rad); the squeeze torque limits are the
+#: scenario's ``robot.hand_squeeze``.
 FINGER_STIFFNESS = 6.0
 FINGER_DAMPING = 0.15
-SQUEEZE_TORQUE = 3.0
 #: The hand is settled when every finger moves slower than this (rad/s) ...
 SETTLED_SPEED = 0.05
 #: ... for this long (s).
@@ -58,6 +58,7 @@ class HandController(LeafSystem):
         self._hand_v = control.hand_velocity_indices
         self._open = np.array(control.scenario.robot.hand_open)
         self._closed = np.array(control.scenario.robot.hand_closed)
+        self._squeeze = np.array(control.scenario.robot.hand_squeeze)
         self._command_port = self.DeclareVectorInputPort("hand_command", 1)
         self._state_port = self.DeclareVectorInputPort("robot_state", plant.num_positions() + plant.num_velocities())
         # discrete state: [latest command, time settled on it, reported hand state]
@@ -76,7 +77,7 @@ class HandController(LeafSystem):
         gravity = -self._plant.CalcGravityGeneralizedForces(self._plant_context)[self._hand_v]
         command = self._command_port.Eval(context)[0]
         tau = FINGER_STIFFNESS * (self.targets(command) - q[self._hand_q]) - FINGER_DAMPING * v[self._hand_v]
-        output.SetFromVector(gravity + np.clip(tau, -SQUEEZE_TORQUE, SQUEEZE_TORQUE))
+        output.SetFromVector(gravity + np.clip(tau, -self._squeeze, self._squeeze))
 
     def _calc_hand_state(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector([context.get_discrete_state(self._settle_index).get_value()[2]])
