@@ -13,7 +13,7 @@ robot:
 wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
 virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
-time_step: 0.002
+time_step: 0.004
 objects:
   - id: drawer
     object_class: drawer_horizontal

@@ -136,6 +136,34 @@ def cmd_check(args) -> int:
     return 0
 
 
+# The tasks of ``sct-drake bench`` (sct_drake.experiments.bench.TASKS; kept here so that building
+# the parser does not import the planner).
+BENCH_TASKS = ("mug", "container", "drawer_h")
+BENCH_DEFAULT_TRIALS = 20
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def cmd_bench(args) -> int:
+    from sct_drake.experiments.bench import format_table, run_bench
+
+    _log(f"bench: {args.trials} infeasible + {args.trials} feasible trials per task, tasks {', '.join(args.tasks)}, seed {args.seed}")
+    report = run_bench(args.trials, seed=args.seed, tasks=args.tasks, samples=args.samples, baseline=not args.no_baseline, log=_log)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(format_table(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
@@ -152,6 +180,16 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--seed", type=int, default=0, help="seed of the refinement (default: %(default)s)")
     check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     check.set_defaults(run=cmd_check)
+    bench = commands.add_parser("bench", help="computation times of A1-B5 (Table II) and the Drake baseline")
+    bench.add_argument("--trials", type=_positive_int, default=BENCH_DEFAULT_TRIALS,
+                       help="infeasible and feasible trials per task (default: %(default)s)")
+    bench.add_argument("--tasks", nargs="+", choices=BENCH_TASKS, default=list(BENCH_TASKS), metavar="TASK",
+                       help=f"tasks to run ({', '.join(BENCH_TASKS)}; default: all)")
+    bench.add_argument("--seed", type=int, default=0, help="seed of the draws and the refinement (default: %(default)s)")
+    bench.add_argument("--samples", type=_positive_int, default=24, help="roadmap samples of the refinement (default: %(default)s)")
+    bench.add_argument("--no-baseline", action="store_true", help="skip the Drake DiffIK + collision checker baseline")
+    bench.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    bench.set_defaults(run=cmd_bench)
     return parser
 
 

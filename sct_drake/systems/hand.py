@@ -23,6 +23,8 @@ SETTLED_SPEED = 0.05
 #: ... for this long (s).
 SETTLE_TIME = 0.3
 PERIOD = 0.01
+#: The finger PD is digital: torques computed every CONTROL_PERIOD and held in between.
+CONTROL_PERIOD = 0.004
 
 HAND_MOVING = 0
 HAND_OPEN = 1
@@ -63,7 +65,9 @@ class HandController(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("robot_state", plant.num_positions() + plant.num_velocities())
         # discrete state: [latest command, time settled on it, reported hand state]
         self._settle_index = self.DeclareDiscreteState(np.array([0.0, 0.0, HAND_MOVING]))
-        self.DeclareVectorOutputPort("finger_torques", len(self._hand_q), self._calc_torques)
+        self._torque_index = self.DeclareDiscreteState(len(self._hand_q))
+        self.DeclareVectorOutputPort("finger_torques", len(self._hand_q), self._calc_torques, prerequisites_of_calc={self.discrete_state_ticket(self._torque_index)})
+        self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD, 0.0, self._update_torques)
         self.DeclareVectorOutputPort("hand_state", 1, self._calc_hand_state, prerequisites_of_calc={self.discrete_state_ticket(self._settle_index)})
         self.DeclarePeriodicDiscreteUpdateEvent(PERIOD, 0.0, self._update)
 
@@ -71,13 +75,20 @@ class HandController(LeafSystem):
         return self._closed if command >= 0.5 else self._open
 
     def _calc_torques(self, context: Context, output: BasicVector) -> None:
-        x = self._state_port.Eval(context)
+        output.SetFromVector(context.get_discrete_state(self._torque_index).get_value())
+
+    def compute_torques(self, x: np.ndarray, command: float) -> np.ndarray:
+        """Finger torques for robot state ``x`` and ``command``: gravity compensation plus the
+        torque-limited PD toward the commanded positions."""
         q, v = x[: self._nq], x[self._nq:]
         self._plant.SetPositions(self._plant_context, q)
         gravity = -self._plant.CalcGravityGeneralizedForces(self._plant_context)[self._hand_v]
-        command = self._command_port.Eval(context)[0]
         tau = FINGER_STIFFNESS * (self.targets(command) - q[self._hand_q]) - FINGER_DAMPING * v[self._hand_v]
-        output.SetFromVector(gravity + np.clip(tau, -self._squeeze, self._squeeze))
+        return gravity + np.clip(tau, -self._squeeze, self._squeeze)
+
+    def _update_torques(self, context: Context, discrete_state) -> None:
+        torques = self.compute_torques(self._state_port.Eval(context), self._command_port.Eval(context)[0])
+        discrete_state.get_mutable_vector(self._torque_index).SetFromVector(torques)
 
     def _calc_hand_state(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector([context.get_discrete_state(self._settle_index).get_value()[2]])

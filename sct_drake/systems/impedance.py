@@ -20,6 +20,8 @@ NULL_SPACE_STIFFNESS = 8.0
 NULL_SPACE_DAMPING = 2.0
 #: Joint damping of the whole arm (Nm s/rad), on top of the Cartesian damping.
 JOINT_DAMPING = 1.0
+#: The controller is digital: torques are computed every PERIOD and held in between.
+PERIOD = 0.004
 
 
 class CartesianImpedanceController(LeafSystem):
@@ -32,7 +34,8 @@ class CartesianImpedanceController(LeafSystem):
     w.r.t. the arm joints, D = 2 zeta sqrt(K Lambda_ii) from the task-space inertia
     Lambda = (J M^-1 J^T)^-1, and N = I - J^T (M^-1 J^T Lambda)^T the dynamically consistent
     null-space projector, which keeps the posture task from disturbing the EE. Torques are clipped
-    to the actuators' effort limits. The dynamics come from the controller's own robot-only plant
+    to the actuators' effort limits. Digital: computed every :data:`PERIOD` in a discrete update and
+    held in between (the first period holds zero torque until the first update at t = 0). The dynamics come from the controller's own robot-only plant
     (``make_control_plant``), one context built once.
 
     .. pydrake_system::
@@ -61,7 +64,9 @@ class CartesianImpedanceController(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("robot_state", plant.num_positions() + plant.num_velocities())
         self._pose_port = self.DeclareAbstractInputPort("desired_pose", AbstractValue.Make(RigidTransform()))
         self._posture_port = self.DeclareVectorInputPort("nullspace_posture", n)
-        self.DeclareVectorOutputPort("arm_torques", n, self._calc_torques)
+        self._torque_index = self.DeclareDiscreteState(n)
+        self.DeclareVectorOutputPort("arm_torques", n, self._calc_torques, prerequisites_of_calc={self.discrete_state_ticket(self._torque_index)})
+        self.DeclarePeriodicDiscreteUpdateEvent(PERIOD, 0.0, self._update)
         self._stiffness = np.array([ROTATIONAL_STIFFNESS] * 3 + [TRANSLATIONAL_STIFFNESS] * 3)
 
     def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> np.ndarray:
@@ -85,5 +90,9 @@ class CartesianImpedanceController(LeafSystem):
         tau = gravity + tau_task + tau_null - JOINT_DAMPING * v_arm
         return np.clip(tau, -self.effort_limits, self.effort_limits)
 
+    def _update(self, context: Context, discrete_state) -> None:
+        torques = self.compute(self._state_port.Eval(context), self._pose_port.Eval(context), self._posture_port.Eval(context))
+        discrete_state.get_mutable_vector(self._torque_index).SetFromVector(torques)
+
     def _calc_torques(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self.compute(self._state_port.Eval(context), self._pose_port.Eval(context), self._posture_port.Eval(context)))
+        output.SetFromVector(context.get_discrete_state(self._torque_index).get_value())

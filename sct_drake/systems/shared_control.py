@@ -61,12 +61,11 @@ class MachineState:
     b: tuple = ()
     progress: float = 0.0
     reason: dict | None = None
-    refused: tuple = ()  # ((task_id, EE position, object positions), ...)
+    refused: tuple = ()  # ((task_id, EE position, object positions), ...); positions as tuples
     activations: int = 0
     completed: int = 0
     visited: tuple = ()  # SCT state names, in order
     done_tasks: tuple = ()  # tasks completed: not offered again
-    last_plan: dict | None = None
 
 
 def integrate_twist(X: RigidTransform, twist: np.ndarray, dt: float) -> RigidTransform:
@@ -220,13 +219,13 @@ class SharedControlStateMachine(LeafSystem):
             self.plans.append(result)
             summary = result.to_json()
             if not result.feasible:
-                refused = tuple(r for r in state.refused if r[0] != task_id) + ((task_id, X_measured.translation().copy(), objects),)
-                return replace(state, reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]}, refused=refused, last_plan=summary)
+                refused = tuple(r for r in state.refused if r[0] != task_id) + ((task_id, tuple(X_measured.translation()), tuple(map(tuple, objects))),)
+                return replace(state, reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]}, refused=refused)
             self.scts.append(result.sct)
             first = result.sct.states[0]
             activated = replace(state, mode=Mode.ACTIVE, sct_index=len(self.scts) - 1, state_index=0, b=tuple(result.sct.b_entry),
                                 progress=0.0, reason=None, activations=state.activations + 1, visited=state.visited + (first.name,),
-                                hand_closed=first.template.hand == "closed", last_plan=summary)
+                                hand_closed=first.template.hand == "closed")
             return replace(activated, X_command=self._command_for(result.sct, activated))
         return state
 
@@ -234,7 +233,8 @@ class SharedControlStateMachine(LeafSystem):
         for refused_task, position, refused_objects in state.refused:
             if refused_task != task_id:
                 continue
-            moved = np.linalg.norm(X_measured.translation() - position) >= RETRY_DISTANCE_M
+            refused_objects = np.array(refused_objects).reshape(-1, 3)
+            moved = np.linalg.norm(X_measured.translation() - np.array(position)) >= RETRY_DISTANCE_M
             scene_changed = refused_objects.shape != objects.shape or np.max(np.abs(refused_objects - objects), initial=0.0) > 1e-3
             return not (moved or scene_changed)
         return False
@@ -260,7 +260,9 @@ class SharedControlStateMachine(LeafSystem):
                 b[row] += axis * speed * self.period
             b = sct.tsr.clip(b)
         state = replace(state, progress=progress, b=tuple(b), hand_closed=active.template.hand == "closed")
-        state = replace(state, X_command=active.constraint.project(self._command_for(sct, state)))
+        # The command is built in the state's task coordinates, so it satisfies the active
+        # constraint by construction (the projection of sec. IV-C would return it unchanged).
+        state = replace(state, X_command=self._command_for(sct, state))
         if not self._transition_fired(sct, state, X_measured, context):
             return state
         if state.state_index + 1 == len(sct.states):
