@@ -164,6 +164,71 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_simulate(args) -> int:
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from sct_drake.simulation import run_simulation
+
+    scenario = load_scenario(args.scenario)
+    meshcat = Meshcat(MeshcatParams(port=0)) if args.html else None
+    _log(f"simulating '{args.scenario}': the Automaton drives the joystick")
+
+    def progress(t, status):
+        if abs(t * 10 - round(t * 10)) < 1e-6 and round(t * 10) % 10 == 0:
+            _log(f"  t = {t:4.1f} s  mode {status['mode']:<7} state {status['sct_state'] or '-'}")
+
+    report = run_simulation(scenario, name=args.scenario, task=args.task, meshcat=meshcat, time_limit=args.time_limit, progress=progress)
+    if args.html:
+        _write_html(meshcat, Path(args.html))
+        _log(f"replay written to {args.html}")
+    result = report.to_json()
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"task '{report.task}' of '{args.scenario}': activated {report.activated}, feasible {report.feasible}, success {report.success}")
+    print("states: " + " -> ".join(report.states) if report.states else "states: none (shared control stayed off)")
+    if report.reason:
+        print(f"reason: {report.reason['kind']}: {report.reason['detail']} ({', '.join(report.reason['bodies'])})")
+    for key in ("lift_height_m", "drawer_opening_m", "hand_released"):
+        if key in report.details:
+            print(f"{key}: {report.details[key]}")
+    print(f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f}")
+    return 0
+
+
+def diagram_svg(scenario_name: str) -> tuple[str, str]:
+    """(normalized Graphviz source, its sha256) of the shared-control diagram of a scenario."""
+    import hashlib
+
+    from sct_drake.diagram import MakeSharedControlDiagram
+
+    built = MakeSharedControlDiagram(load_scenario(scenario_name), source="none")
+    lines = built.diagram.GetGraphvizString(max_depth=1).splitlines()
+    # Drake lists edges in an unspecified order; sort the edge lines so the source is stable.
+    edges = sorted(line for line in lines if "->" in line)
+    body = [line for line in lines if "->" not in line]
+    source = "\n".join(body[:-1] + edges + body[-1:]) + "\n"
+    return source, hashlib.sha256(source.encode()).hexdigest()
+
+
+def cmd_diagram(args) -> int:
+    import shutil
+    import subprocess
+
+    from sct_drake.scenario import DIAGRAMS_DIR, scenario_path
+
+    name = scenario_path(args.scenario).stem
+    source, digest = diagram_svg(args.scenario)
+    dot = shutil.which("dot")
+    if dot is None:
+        raise ScenarioError("Graphviz 'dot' is not installed (apt-get install graphviz)")
+    svg = subprocess.run([dot, "-Tsvg"], input=source, capture_output=True, text=True, check=True).stdout
+    out = Path(args.out) if args.out else DIAGRAMS_DIR / f"{name}.svg"
+    out.write_text(svg.replace("<svg ", f"<!-- sct-drake diagram source sha256: {digest} -->\n<svg ", 1))
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
@@ -180,6 +245,17 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--seed", type=int, default=0, help="seed of the refinement (default: %(default)s)")
     check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     check.set_defaults(run=cmd_check)
+    simulate = commands.add_parser("simulate", help="closed-loop simulation in which the Automaton drives the joystick")
+    simulate.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
+    simulate.add_argument("--task", help="the task (an object id); default: the scenario's only task")
+    simulate.add_argument("--time-limit", type=float, default=40.0, help="simulated seconds at most (default: %(default)s)")
+    simulate.add_argument("--html", help="write a Meshcat replay here")
+    simulate.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    simulate.set_defaults(run=cmd_simulate)
+    diagram = commands.add_parser("diagram", help="write the shared-control diagram's Graphviz as diagrams/<scenario>.svg")
+    diagram.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
+    diagram.add_argument("--out", help="where to write the SVG (default: diagrams/<scenario>.svg)")
+    diagram.set_defaults(run=cmd_diagram)
     bench = commands.add_parser("bench", help="computation times of A1-B5 (Table II) and the Drake baseline")
     bench.add_argument("--trials", type=_positive_int, default=BENCH_DEFAULT_TRIALS,
                        help="infeasible and feasible trials per task (default: %(default)s)")

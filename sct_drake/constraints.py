@@ -269,8 +269,9 @@ class GuidanceConstraint:
 
 #: Progress values at which :class:`SweptRegionConstraint` first evaluates a projection.
 SWEPT_DENSE_SAMPLES = 11
-#: Golden-section iterations that refine the best progress (the bracket shrinks by 0.618 each).
-SWEPT_REFINE_ITERATIONS = 24
+#: Golden-section iterations that refine the best progress (the bracket shrinks by 0.618 each,
+#: to about 1e-13 after 60: a pose inside comes back within COORDINATE_TOLERANCE).
+SWEPT_REFINE_ITERATIONS = 60
 
 
 class SweptRegionConstraint:
@@ -349,7 +350,7 @@ class SweptRegionConstraint:
         low, high = float(grid[max(best - 1, 0)]), float(grid[min(best + 1, grid.size - 1)])
         ratio = (math.sqrt(5.0) - 1.0) / 2.0
         for _ in range(SWEPT_REFINE_ITERATIONS):
-            if best_result[0] == 0.0:
+            if best_result[0] == 0.0 or high - low < 1e-13:
                 break
             a = high - ratio * (high - low)
             c = low + ratio * (high - low)

@@ -53,6 +53,10 @@ CLASS_TEMPLATES: dict[str, str] = {
 }
 
 CONSTRAINT_KINDS = ("guidance", "region")
+#: How a simulation judges the task done: ``lift`` (the object rose ``height_m`` and stayed up for
+#: ``hold_s``), ``open`` (the object's sliding joint opened ``distance_m`` and the hand let go),
+#: ``reach`` (the SCT's last transition fired: the EE reached the final via point).
+SUCCESS_KINDS = ("lift", "open", "reach")
 HAND_COMMANDS = ("open", "closed")
 TRANSITION_KINDS = ("near", "hand_closed", "hand_open")
 
@@ -107,6 +111,14 @@ class _BoundsSpec:
 
 
 @dataclass
+class _SuccessSpec:
+    kind: str = "reach"
+    height_m: float = 0.05
+    hold_s: float = 2.0
+    distance_m: float = 0.10
+
+
+@dataclass
 class _TemplateSpec:
     name: str = ""
     description: str = ""
@@ -116,6 +128,7 @@ class _TemplateSpec:
     states: list[_StateSpec] = field(default_factory=list)
     transition_tolerance: _ToleranceSpec = field(default_factory=_ToleranceSpec)
     activation_distance_m: float = 0.25
+    success: _SuccessSpec = field(default_factory=_SuccessSpec)
 
 
 # --- validated templates ------------------------------------------------------------------------
@@ -165,6 +178,7 @@ class TaskTemplate:
     rotation_tolerance: float
     activation_distance: float
     source: str
+    success: dict = field(default_factory=lambda: {"kind": "reach"})
 
     @property
     def offsets(self) -> list[RigidTransform]:
@@ -260,6 +274,12 @@ def parse_template(data: str, *, source: str = "<string>") -> TaskTemplate:
             _fail(source, f"transition_tolerance.{name}", f"must be positive, got {value}")
     if not (math.isfinite(spec.activation_distance_m) and spec.activation_distance_m > 0):
         _fail(source, "activation_distance_m", f"must be positive, got {spec.activation_distance_m}")
+    if spec.success.kind not in SUCCESS_KINDS:
+        _fail(source, "success.kind", f"unknown success kind '{spec.success.kind}' (known: {', '.join(SUCCESS_KINDS)})")
+    for name in ("height_m", "hold_s", "distance_m"):
+        value = getattr(spec.success, name)
+        if not (math.isfinite(value) and value >= 0):
+            _fail(source, f"success.{name}", f"must be a number >= 0, got {value}")
     return TaskTemplate(
         name=spec.name,
         description=spec.description,
@@ -271,6 +291,7 @@ def parse_template(data: str, *, source: str = "<string>") -> TaskTemplate:
         rotation_tolerance=float(tolerance.rotation_rad),
         activation_distance=float(spec.activation_distance_m),
         source=source,
+        success={"kind": spec.success.kind, "height_m": spec.success.height_m, "hold_s": spec.success.hold_s, "distance_m": spec.success.distance_m},
     )
 
 

@@ -117,13 +117,6 @@ def test_poses_inside_move_by_less_than_a_micrometre(constraint, fractions):
     assert constraint.contains(X, tolerance=1e-6)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="package bug: SweptRegionConstraint._search stops its golden-section search over the progress s "
-    "with a bracket of ~1e-6; when the offset runs along a fixed TSR row (the mug's entry -> pre_grasp "
-    "moves along w' x, fixed at 0) the residual |ds| * |offset| ~ 3e-8 m exceeds COORDINATE_TOLERANCE "
-    "(1e-9), so poses inside are moved and contains() is False for them",
-)
 @SETTINGS
 @given(constraint=swept_strategy(), fractions=fractions_strategy)
 @example(constraint=_mug_pre_grasp(), fractions=[0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.37])

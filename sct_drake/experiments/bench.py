@@ -322,7 +322,9 @@ def task_cells(run: TaskRun, trials: int) -> dict:
     infeasible = summarize([t.timing_s["feasibility"] for t in run.infeasible], target_n=trials)
     infeasible["failed_steps"] = _counts(t.failed_step for t in run.infeasible)
     infeasible["reasons"] = _counts(t.reason_kind for t in run.infeasible)
+    # Starts already in collision (or singular) fail A1 at once; the rest had a path to check.
     infeasible["start_invalid"] = sum(not t.start_valid for t in run.infeasible)
+    infeasible["valid_start_median_s"] = _median([t.timing_s["feasibility"] for t in run.infeasible if t.start_valid])
     feasible = summarize([t.timing_s["feasibility"] + t.timing_s["refinement"] for t in run.feasible], target_n=trials)
     feasible["a1_a2_median_s"] = _median([t.timing_s["feasibility"] for t in run.feasible])
     feasible["b3_b4_median_s"] = _median([t.timing_s["refinement"] for t in run.feasible])
@@ -651,6 +653,8 @@ def format_table(report: dict) -> str:
             f"{TASKS[key].label}: {d['draws']} draws (cap {d['max_draws']}), {d['ik_failures']} IK failures; "
             f"infeasible {d['infeasible']} ({steps}; {reasons}; start invalid {inf['start_invalid']}), feasible {d['feasible']}"
         )
+        if inf["n"]:
+            lines.append(f"  infeasible from a valid start: A1-A2 median {_ms(inf['valid_start_median_s'])} ms")
         feas = report[key][STEP_FEASIBLE]
         if feas["n"]:
             lines.append(

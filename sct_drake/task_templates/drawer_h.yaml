@@ -28,3 +28,5 @@ states:
   - {name: retreat, constraint: region, from_via: open, to_via: post_release, hand: open, until: near}
 transition_tolerance: {position_m: 0.02, rotation_rad: 0.15}
 activation_distance_m: 0.25
+# Task success in simulation: the drawer opened at least distance_m, and the hand let go.
+success: {kind: open, distance_m: 0.10}

@@ -24,3 +24,5 @@ states:
   - {name: pull, constraint: region, from_via: grasp, to_via: post_grasp, hand: closed, until: near}
 transition_tolerance: {position_m: 0.02, rotation_rad: 0.15}
 activation_distance_m: 0.25
+# Task success in simulation: the EE reached the pulled post-grasp frame within the tolerances.
+success: {kind: reach}

@@ -27,3 +27,5 @@ states:
   - {name: lift, constraint: region, from_via: grasp, to_via: post_grasp, hand: closed, until: near}
 transition_tolerance: {position_m: 0.02, rotation_rad: 0.15}
 activation_distance_m: 0.25
+# Task success in simulation: the object lifted at least height_m and held for hold_s.
+success: {kind: lift, height_m: 0.05, hold_s: 2.0}

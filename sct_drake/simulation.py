@@ -1,0 +1,152 @@
+"""Closed-loop simulation of a scenario: the Automaton drives the joystick through a task.
+
+:func:`run_simulation` builds the shared-control diagram, simulates until the task is complete
+and its success can be judged (or the task was refused, or a time limit), and reports what
+happened: whether the SCT was activated, the feasibility prediction, the SCT states visited, the
+task's success by the template's criterion, and the realtime factor.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from pydrake.multibody.tree import PrismaticJoint
+from pydrake.systems.analysis import Simulator
+
+from sct_drake.diagram import MakeSharedControlDiagram
+from sct_drake.scenario import Scenario
+from sct_drake.systems.hand import HAND_OPEN
+
+#: Simulated seconds between checks of the task's progress.
+CHECK_INTERVAL_S = 0.1
+#: How long a refused task is watched before the run ends (s).
+AFTER_REFUSAL_S = 1.0
+DEFAULT_TIME_LIMIT_S = 40.0
+
+
+@dataclass
+class SimulationReport:
+    """The JSON of ``sct-drake simulate`` (shared/DESIGN.md), with task details."""
+
+    scenario: str
+    task: str
+    activated: bool
+    feasible: bool | None
+    success: bool
+    states: list[str]
+    sim_time_s: float
+    wall_time_s: float
+    realtime_factor: float
+    reason: dict | None
+    details: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def _object_height(plant, context, instance) -> float:
+    return float(plant.GetFrameByName("__model__", instance).CalcPoseInWorld(context).translation()[2])
+
+
+def _slide_joint(plant, instance):
+    for index in plant.GetJointIndices(instance):
+        joint = plant.get_joint(index)
+        if isinstance(joint, PrismaticJoint):
+            return joint
+    return None
+
+
+def _hand_touches(handles, contact_results, object_id: str) -> bool:
+    plant = handles.plant
+    hand = handles.hand_bodies
+    target = handles.object_bodies(object_id)
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        pair = {info.bodyA_index(), info.bodyB_index()}
+        if pair & hand and pair & target:
+            return True
+    return False
+
+
+def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,
+                   planner=None, progress=None) -> SimulationReport:
+    """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
+
+    With ``meshcat`` the run is recorded for a replay (publish it with the returned
+    visualizer-less report's caller: ``meshcat.StaticHtml()`` after this returns).
+    ``progress(sim_time, status)`` is called at every check.
+    """
+    built = MakeSharedControlDiagram(scenario, meshcat, source="automaton", task=task, planner=planner)
+    task = task or built.planner.default_task()
+    template = built.planner.tasks()[task].template
+    success_spec = template.success
+    simulator = Simulator(built.diagram)
+    root = simulator.get_mutable_context()
+    built.initialize(root)
+    plant = built.handles.plant
+    plant_context = plant.GetMyContextFromRoot(root)
+    instance = built.handles.objects[task]
+    start_height = _object_height(plant, plant_context, instance)
+    slide = _slide_joint(plant, instance)
+    status_port = built.diagram.GetOutputPort("status")
+    contact_port = built.diagram.GetOutputPort("contact_results")
+    if built.visualizer is not None:
+        built.visualizer.StartRecording()
+    wall = time.perf_counter()
+    completed_at = refused_at = None
+    lift_minimum = np.inf
+    max_opening = 0.0
+    status = status_port.Eval(root)
+    t = 0.0
+    while t < time_limit - 1e-9:
+        t = min(t + CHECK_INTERVAL_S, time_limit)
+        simulator.AdvanceTo(t)
+        status = status_port.Eval(root)
+        if progress is not None:
+            progress(t, status)
+        if slide is not None:
+            max_opening = max(max_opening, slide.get_translation(plant_context))
+        if status["completed"] and completed_at is None:
+            completed_at = t
+        if status["reason"] is not None and not status["activations"] and refused_at is None:
+            refused_at = t
+        if completed_at is not None:
+            if success_spec["kind"] == "lift":
+                lift_minimum = min(lift_minimum, _object_height(plant, plant_context, instance) - start_height)
+                if t - completed_at >= success_spec["hold_s"] - 1e-9:
+                    break
+            elif success_spec["kind"] == "open":
+                if t - completed_at >= 0.5:
+                    break
+            else:
+                break
+        if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S:
+            break
+    wall = time.perf_counter() - wall
+    if built.visualizer is not None:
+        built.visualizer.StopRecording()
+        built.visualizer.PublishRecording()
+    fsm = built.state_machine
+    plans = fsm.plans
+    completed = completed_at is not None
+    details = {"completed": completed, "plans": [plan.to_json() for plan in plans]}
+    success = False
+    if completed and success_spec["kind"] == "lift":
+        details["lift_height_m"] = float(lift_minimum)
+        success = bool(lift_minimum >= success_spec["height_m"])
+    elif completed and success_spec["kind"] == "open":
+        hand_state = built.diagram.GetSubsystemByName("hand_controller").GetOutputPort("hand_state").Eval(
+            built.diagram.GetSubsystemByName("hand_controller").GetMyContextFromRoot(root))[0]
+        released = hand_state == HAND_OPEN and not _hand_touches(built.handles, contact_port.Eval(root), task)
+        details.update(drawer_opening_m=float(max_opening), hand_released=bool(released))
+        success = bool(max_opening >= success_spec["distance_m"] and released)
+    elif completed:
+        success = True
+    feasible = plans[0].feasible if plans else None
+    return SimulationReport(
+        scenario=name or scenario.source, task=task, activated=bool(status["activations"]), feasible=feasible, success=success,
+        states=list(status["visited"]), sim_time_s=float(t), wall_time_s=float(wall), realtime_factor=float(t / wall) if wall > 0 else float("inf"),
+        reason=plans[0].to_json()["reason"] if plans and not plans[0].feasible else None, details=details,
+    )

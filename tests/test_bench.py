@@ -1,0 +1,163 @@
+"""``sct-drake bench`` (Table II): the JSON shape, the draws of sec. VI-C, the Drake baseline."""
+
+import contextlib
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from sct_drake import cli
+from sct_drake.experiments import bench
+from sct_drake.experiments.bench import PULL_BACK_M, STEPS, TASKS, DrakeBaselineConnector, TaskBench
+
+
+@pytest.fixture(scope="module")
+def small_report():
+    """``sct-drake bench --trials 2 --tasks mug --json``, run once for the module."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = cli.main(["bench", "--trials", "2", "--tasks", "mug", "--json"])
+    assert status == 0
+    return json.loads(out.getvalue()), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def mug_bench():
+    return TaskBench(TASKS["mug"])
+
+
+def test_small_run_has_the_json_shape_of_the_contract(small_report):
+    report, log = small_report
+    assert set(report) == {"mug", "baseline", "draws", "settings"}
+    assert set(report["mug"]) == set(STEPS)
+    for step, cell in report["mug"].items():
+        assert {"mean_s", "std_s", "median_s", "n"} <= set(cell), step
+        assert cell["n"] == 2 and not cell["short"], step
+        assert cell["mean_s"] > 0 and cell["median_s"] > 0 and cell["min_s"] > 0 and cell["std_s"] >= 0, step
+        assert cell["min_s"] <= cell["median_s"] <= cell["max_s"], step
+        assert cell["min_s"] <= cell["mean_s"] <= cell["max_s"], step
+    # A1-B4 includes A1-A2 and B3-B4 of the same trials.
+    feasible = report["mug"]["A1-B4 (feasible)"]
+    assert feasible["a1_a2_median_s"] < feasible["median_s"] and feasible["b3_b4_median_s"] < feasible["median_s"]
+    infeasible = report["mug"]["A1-A2 (infeasible)"]
+    assert sum(infeasible["failed_steps"].values()) == 2 and sum(infeasible["reasons"].values()) == 2
+    draws = report["draws"]["mug"]
+    assert draws["infeasible"] == 2 and draws["feasible"] == 2 and draws["draws"] <= draws["max_draws"] == 80
+    assert "[mug] draw 0:" in log  # progress goes to stderr
+
+
+def test_baseline_ratio_is_reported(small_report):
+    report, _ = small_report
+    baseline = report["baseline"]
+    mug = baseline["tasks"]["mug"]
+    assert mug["n"] == 4  # the A1 + A2 chains of the 2 infeasible and 2 feasible trials
+    assert mug["ours"]["n"] == mug["drake"]["n"] == 4
+    assert mug["ours"]["median_s"] > 0 and mug["drake"]["median_s"] > 0
+    assert mug["ratio_median"] > 0 and mug["ratio_of_medians"] > 0 and mug["per_waypoint"]["ratio_median"] > 0
+    assert 0.0 <= mug["agreement"] <= 1.0
+    assert baseline["ratio_median"] == pytest.approx(mug["ratio_median"])
+
+
+def test_draws_are_deterministic_for_a_seed(mug_bench):
+    def first(seed, count=4):
+        draws = mug_bench.draws(seed)
+        return [next(draws) for _ in range(count)]
+
+    a, b = first(7), first(7)
+    for x, y in zip(a, b):
+        assert x.index == y.index
+        np.testing.assert_array_equal(x.b, y.b)
+        np.testing.assert_array_equal(x.rpy, y.rpy)
+        assert x.pull_back_m == y.pull_back_m
+        assert x.X_WE.IsExactlyEqualTo(y.X_WE)
+        assert (x.q_arm is None) == (y.q_arm is None)
+        if x.q_arm is not None:
+            np.testing.assert_allclose(x.q_arm, y.q_arm, rtol=0, atol=1e-12)
+    c = first(8)
+    assert not np.array_equal(a[0].b, c[0].b)
+
+
+def test_draws_follow_sec_vi_c(mug_bench):
+    rng = mug_bench.rng(0)
+    limits = np.array(TASKS["mug"].rpy_range)
+    tsr = mug_bench.task.tsr
+    for index in range(5):
+        draw = mug_bench.draw(rng, index)
+        assert tsr.contains(draw.b)
+        assert PULL_BACK_M[0] <= draw.pull_back_m <= PULL_BACK_M[1]
+        assert np.all(np.abs(draw.rpy) <= limits)
+        poses = tsr.poses(draw.b)
+        entry = poses[0]
+        approach = poses[1].translation() - entry.translation()
+        approach /= np.linalg.norm(approach)
+        # Pulled back along the approach axis, before the entry.
+        offset = entry.translation() - draw.X_WE.translation()
+        np.testing.assert_allclose(offset, draw.pull_back_m * approach, atol=1e-12)
+        # Orientation: the entry's, perturbed in the EE frame.
+        R_relative = entry.rotation().inverse() @ draw.X_WE.rotation()
+        np.testing.assert_allclose(R_relative.matrix(), RotationMatrix(RollPitchYaw(draw.rpy)).matrix(), atol=1e-12)
+        if draw.q_arm is not None:  # global IK put the EE there
+            X = mug_bench.planner.connector.end_effector_pose(draw.q_arm)
+            assert np.linalg.norm(X.translation() - draw.X_WE.translation()) < 1e-3
+
+
+def test_baseline_collision_checker_has_the_planning_models_geometry(mug_bench):
+    baseline = DrakeBaselineConnector(mug_bench.scenario, mug_bench.planner.connector)
+    model = mug_bench.model
+    lower, upper = model.handles.arm_position_limits()
+    rng = np.random.default_rng(1)
+    verdicts = []
+    for _ in range(60):
+        q = mug_bench.full_configuration(rng.uniform(lower, upper))
+        model.set_positions(q)
+        verdicts.append((not model.robot_contacts(), baseline.collision_free(q)))
+    assert all(ours == theirs for ours, theirs in verdicts)
+    assert any(ours for ours, _ in verdicts) and not all(ours for ours, _ in verdicts)  # both kinds seen
+    # The expected contacts of the grasp are switched on and off again.
+    allowed = model.handles.expected_contacts("mug")
+    pair = sorted(next(iter(allowed)))
+    baseline._set_allowed(allowed)
+    assert baseline.checker.IsCollisionFilteredBetween(pair[0], pair[1])
+    baseline._set_allowed(frozenset())
+    assert not baseline.checker.IsCollisionFilteredBetween(pair[0], pair[1])
+
+
+def test_summarize_cells():
+    cell = bench.summarize([0.3, 0.1, 0.2], target_n=4)
+    assert cell["n"] == 3 and cell["short"] and cell["median_s"] == pytest.approx(0.2)
+    assert cell["mean_s"] == pytest.approx(0.2) and cell["std_s"] == pytest.approx(0.1)
+    empty = bench.summarize([], target_n=2)
+    assert empty["n"] == 0 and empty["median_s"] is None and empty["short"]
+
+
+def test_cli_knows_the_bench_tasks():
+    assert cli.BENCH_TASKS == tuple(TASKS)
+    assert cli.BENCH_DEFAULT_TRIALS == bench.DEFAULT_TRIALS
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--trials", "0"], "argument --trials: must be >= 1, got 0"),
+        (["--trials", "-3"], "argument --trials: must be >= 1, got -3"),
+        (["--trials", "many"], "argument --trials: invalid int value: 'many'"),
+        (["--tasks", "cup"], "argument --tasks: invalid choice: 'cup'"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
+    run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "bench", *arguments], capture_output=True, text=True)
+    assert run.returncode == 2
+    lines = [line for line in run.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in run.stderr
+    assert run.stdout == ""
+
+
+def test_text_table_of_all_tasks_shows_the_paper_beside_ours(capsys):
+    assert cli.main(["bench", "--trials", "2"]) == 0
+    text = capsys.readouterr().out
+    for label in ("Mug", "Container", "Drawer-H", "paper", "430 ± 160", "2860 ± 1040", "80 ± 30", "Baseline"):
+        assert label in text
