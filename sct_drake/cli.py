@@ -203,7 +203,13 @@ def diagram_svg(scenario_name: str) -> tuple[str, str]:
     from sct_drake.diagram import MakeSharedControlDiagram
 
     built = MakeSharedControlDiagram(load_scenario(scenario_name), source="none")
-    lines = built.diagram.GetGraphvizString(max_depth=1).splitlines()
+    import re
+
+    text = built.diagram.GetGraphvizString(max_depth=1)
+    # Drake names nodes by process-wide system ids; number them in order of appearance instead.
+    ids: dict[str, str] = {}
+    text = re.sub(r"(?<=[s_r])\d+", lambda m: ids.setdefault(m.group(0), str(len(ids))), text)
+    lines = text.splitlines()
     # Drake lists edges in an unspecified order; sort the edge lines so the source is stable.
     edges = sorted(line for line in lines if "->" in line)
     body = [line for line in lines if "->" not in line]

@@ -27,9 +27,12 @@ index in :data:`TASKS`, and every draw consumes the same numbers whatever its ou
 draws of a task do not depend on the other tasks run or on the planner's results.
 
 Measured steps (per task; cells hold ``mean_s``, ``std_s`` (sample std), ``median_s``, ``n``, and
-``min_s``, ``max_s``, ``target_n``, ``short``):
+``min_s``, ``max_s``, ``target_n``, ``short``). Once a task's feasible cell is full, further draws
+are only classified by A1-A2 (B3-B5 would be thrown away):
 
-* ``A1-A2 (infeasible)``: ``timing_s['feasibility']`` of the infeasible trials;
+* ``A1-A2 (infeasible)``: ``timing_s['feasibility']`` of the infeasible trials (also: counts by
+  failed step and reason kind, ``start_invalid``, the starts that IK put in collision or at a
+  singularity, which fail A1 at once, and ``valid_start_median_s``, the median of the others);
 * ``A1-B4 (feasible)``: ``feasibility + refinement`` of the feasible trials;
 * ``B5 (feasible)``: ``timing_s['instantiation']`` of the feasible trials.
 
@@ -62,6 +65,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from pydrake.common import Parallelism
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.inverse_kinematics import (
     DifferentialInverseKinematicsParameters,
@@ -376,6 +380,7 @@ class DrakeBaselineConnector:
             edge_step_size=like.max_linear_speed * like.check_time_step,
             env_collision_padding=0.0,
             self_collision_padding=0.0,
+            implicit_context_parallelism=Parallelism(1),  # one thread checks, one context
         )
         self.plant = self.checker.plant()
         self._root_context = self.checker.model().CreateDefaultContext()
@@ -561,7 +566,7 @@ def run_bench(
     """Table II (and the baseline comparison) as the JSON dict of ``sct-drake bench``."""
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    keys = list(tasks) if tasks else list(TASKS)
+    keys = list(dict.fromkeys(tasks)) if tasks else list(TASKS)
     for key in keys:
         if key not in TASKS:
             raise ScenarioError(f"unknown bench task '{key}' (tasks: {', '.join(TASKS)})")
