@@ -40,6 +40,8 @@ __all__ = [
     "slerp_pose",
     "step_toward",
     "interpolate_path",
+    "interpolate_path_arrays",
+    "path_fractions",
 ]
 
 #: Default translational speed limit of the interpolator, in m/s (a safe speed for an assistive arm
@@ -171,21 +173,40 @@ def step_toward(
     return slerp_pose(X_current, X_target, fraction)
 
 
-def interpolate_path(
+def path_fractions(X_a: RigidTransform, X_b: RigidTransform, *, max_linear_step: float, max_angular_step: float) -> np.ndarray:
+    """The slerp fractions ``s`` of the poses that repeated :func:`step_toward` visits.
+
+    Every step moves the same fraction ``c = min(max_linear_step / d_linear, max_angular_step /
+    d_angular)`` of the whole geodesic (both remainders shrink in proportion, so the same limit
+    binds throughout), until the remainder is within both limits and the next step lands on the
+    target: ``s = c, 2c, ..., m c, 1`` with ``m = ceil(1/c) - 1``.
+    """
+    linear_distance = float(np.linalg.norm(X_b.translation() - X_a.translation()))
+    angular_distance = rotation_angle(X_a.rotation(), X_b.rotation())
+    fractions = []
+    if linear_distance > max_linear_step:
+        fractions.append(max_linear_step / linear_distance)
+    if angular_distance > max_angular_step:
+        fractions.append(max_angular_step / angular_distance)
+    if not fractions:
+        return np.ones(1)
+    c = min(fractions)
+    m = max(math.ceil(1.0 / c - 1e-9) - 1, 0)
+    return np.append(np.arange(1, m + 1) * c, 1.0)
+
+
+def interpolate_path_arrays(
     X_a: RigidTransform,
     X_b: RigidTransform,
     *,
     max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
     max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
     time_step: float = DEFAULT_TIME_STEP,
-) -> list[RigidTransform]:
-    """The poses the runtime interpolator visits going from ``X_a`` to a fixed target ``X_b``.
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`interpolate_path` as numpy arrays: positions (n, 3) and rotation matrices (n, 3, 3).
 
-    This is repeated :func:`step_toward` with ``max_linear_step = max_linear_speed * time_step`` and
-    ``max_angular_step = max_angular_speed * time_step``, starting at ``X_a`` and stopping when the
-    target is reached. ``X_a`` is not included; ``X_b`` is the last element (so the path from a pose to
-    itself is ``[X_b]``). Used by the planner's connect step (paper sec. V-A, "Connecting and
-    checking"), so the checked paths are the ones the robot will follow.
+    Computed in closed form (:func:`path_fractions` on the geodesic of :func:`slerp_pose`), all
+    waypoints at once; the last is ``X_b`` exactly.
     """
     _check_pose(X_a, "X_a")
     _check_pose(X_b, "X_b")
@@ -196,23 +217,40 @@ def interpolate_path(
     ):
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be a positive finite number, got {value}")
-    max_linear_step = max_linear_speed * time_step
-    max_angular_step = max_angular_speed * time_step
-    linear_distance = float(np.linalg.norm(X_b.translation() - X_a.translation()))
-    angular_distance = rotation_angle(X_a.rotation(), X_b.rotation())
-    expected_steps = math.ceil(max(linear_distance / max_linear_step, angular_distance / max_angular_step))
-    step_limit = expected_steps + 10  # round-off can add one tiny last step; more would be a bug
-    path: list[RigidTransform] = []
-    X_current = X_a
-    while True:
-        X_current = step_toward(
-            X_current, X_b, max_linear_step=max_linear_step, max_angular_step=max_angular_step
-        )
-        path.append(X_current)
-        if X_current.IsExactlyEqualTo(X_b):
-            return path
-        if len(path) > step_limit:
-            raise RuntimeError(
-                f"interpolate_path did not reach the target within {step_limit} steps "
-                f"(expected about {expected_steps})"
-            )
+    s = path_fractions(X_a, X_b, max_linear_step=max_linear_speed * time_step, max_angular_step=max_angular_speed * time_step)
+    p_a, p_b = X_a.translation(), X_b.translation()
+    positions = p_a[None, :] + s[:, None] * (p_b - p_a)[None, :]
+    R_a, R_b = X_a.rotation().matrix(), X_b.rotation().matrix()
+    theta, axis = _relative_axis_angle(R_a, R_b)
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    angles = s * theta
+    steps = np.eye(3)[None] + np.sin(angles)[:, None, None] * K + (1.0 - np.cos(angles))[:, None, None] * (K @ K)
+    rotations = R_a[None] @ steps
+    positions[-1] = p_b
+    rotations[-1] = R_b
+    return positions, rotations
+
+
+def interpolate_path(
+    X_a: RigidTransform,
+    X_b: RigidTransform,
+    *,
+    max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
+    max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
+    time_step: float = DEFAULT_TIME_STEP,
+) -> list[RigidTransform]:
+    """The poses the runtime interpolator visits going from ``X_a`` to a fixed target ``X_b``.
+
+    These are the poses of repeated :func:`step_toward` with ``max_linear_step = max_linear_speed *
+    time_step`` and ``max_angular_step = max_angular_speed * time_step``, starting at ``X_a`` and
+    stopping when the target is reached, computed in closed form (:func:`path_fractions`). ``X_a`` is
+    not included; ``X_b`` is the last element (so the path from a pose to itself is ``[X_b]``). Used
+    by the planner's connect step (paper sec. V-A, "Connecting and checking"), so the checked paths
+    are the ones the robot will follow.
+    """
+    positions, rotations = interpolate_path_arrays(
+        X_a, X_b, max_linear_speed=max_linear_speed, max_angular_speed=max_angular_speed, time_step=time_step
+    )
+    path = [RigidTransform(RotationMatrix(R), p) for R, p in zip(rotations[:-1], positions[:-1])]
+    path.append(RigidTransform(X_b))
+    return path

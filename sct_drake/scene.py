@@ -66,9 +66,17 @@ class SceneHandles:
     def object_bodies(self, object_id: str) -> set[BodyIndex]:
         return set(self.plant.GetBodyIndices(self.objects[object_id]))
 
-    def expected_contacts(self, object_id: str) -> frozenset[frozenset[BodyIndex]]:
-        """Body pairs (hand body, object body) that may touch while grasping ``object_id``."""
-        return frozenset(frozenset((hand, body)) for hand in self.hand_bodies for body in self.object_bodies(object_id))
+    def expected_contacts(self, object_id: str, frame_name: str | None = None) -> frozenset[frozenset[BodyIndex]]:
+        """Body pairs (hand body, object body) that may touch while grasping ``object_id``.
+
+        With ``frame_name`` (the task's object frame) only the body carrying that frame is the
+        grasped body (the drawer, not its cabinet); otherwise every body of the object.
+        """
+        if frame_name is None:
+            bodies = self.object_bodies(object_id)
+        else:
+            bodies = {self.plant.GetFrameByName(frame_name, self.objects[object_id]).body().index()}
+        return frozenset(frozenset((hand, body)) for hand in self.hand_bodies for body in bodies)
 
     def body_label(self, body_index: BodyIndex) -> str:
         """``model_instance::body`` (e.g. ``shelf::sideboard``), for reasons and reports."""
@@ -323,8 +331,11 @@ class PlanningModel:
 
     def robot_contacts(self, *, ignore: frozenset[frozenset[BodyIndex]] = frozenset()) -> list[Contact]:
         """Penetrating pairs of the robot with itself, the scene and the walls, less ``ignore``."""
+        query = self.query_object()
+        if not query.HasCollisions():
+            return []
         contacts = []
-        for pair in self.query_object().ComputePointPairPenetration():
+        for pair in query.ComputePointPairPenetration():
             body_a = self._body_of_geometry[pair.id_A]
             body_b = self._body_of_geometry[pair.id_B]
             if frozenset((body_a, body_b)) in ignore:

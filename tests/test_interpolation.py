@@ -217,3 +217,26 @@ def test_interpolate_path_from_a_pose_to_itself_is_just_that_pose():
     X = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.1, 0.2, 0.3])
     path = interpolate_path(X, X)
     assert len(path) == 1 and path[0].IsExactlyEqualTo(X)
+
+
+def _random_pose(rng):
+    from pydrake.math import RollPitchYaw
+
+    return RigidTransform(RollPitchYaw(*rng.uniform(-3, 3, 3)), rng.uniform(-1, 1, 3))
+
+
+@given(st.integers(min_value=0, max_value=10_000))
+@settings(max_examples=60, deadline=None)
+def test_closed_form_path_is_the_repeated_step_toward_path(seed):
+    # The planner's path (closed form) and the runtime interpolator's (one step_toward per period)
+    # visit the same poses.
+    rng = np.random.default_rng(seed)
+    X_a, X_b = _random_pose(rng), _random_pose(rng)
+    path = interpolate_path(X_a, X_b, max_linear_speed=0.1, max_angular_speed=0.5, time_step=0.1)
+    X, stepped = X_a, []
+    while not X.IsExactlyEqualTo(X_b):
+        X = step_toward(X, X_b, max_linear_step=0.01, max_angular_step=0.05)
+        stepped.append(X)
+    assert len(stepped) == len(path)
+    for a, b in zip(stepped, path):
+        np.testing.assert_allclose(a.GetAsMatrix4(), b.GetAsMatrix4(), atol=1e-12)

@@ -1,6 +1,6 @@
 """``sct-drake bench``: the computation-time benchmark of the paper (sec. VI-C, Table II).
 
-For each task (Mug on ``mug_table``, Container on ``container_shelf``, Drawer-H on ``drawer_h``)
+For each task (Mug on ``mug_table``, Container on ``container_shelf``, Drawer-H on ``drawer_h_side``, whose cabinet far to the right adds the kinematic limitations the paper added on purpose)
 start configurations are drawn as in sec. VI-C and the planner (:meth:`PlanningSubsystem.plan`)
 is run from each, until N infeasible and N feasible trials are collected (N = ``--trials``) or
 ``MAX_DRAWS_PER_TRIAL * N`` draws are spent (the cell is then reported short).
@@ -113,7 +113,7 @@ class BenchTaskSpec:
 TASKS: dict[str, BenchTaskSpec] = {
     "mug": BenchTaskSpec("mug", "Mug", "mug_table", (0.8, 0.2, 0.3)),
     "container": BenchTaskSpec("container", "Container", "container_shelf", (0.8, 0.2, 0.3)),
-    "drawer_h": BenchTaskSpec("drawer_h", "Drawer-H", "drawer_h", (0.3, 1.58, 0.3)),
+    "drawer_h": BenchTaskSpec("drawer_h", "Drawer-H", "drawer_h_side", (0.3, 1.58, 0.3)),
 }
 
 #: Table II of the paper: (mean, std) in seconds over 20 trials.

@@ -29,10 +29,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path
+from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path_arrays
 from sct_drake.scene import PlanningModel
 
 #: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
@@ -69,9 +69,15 @@ class Reason:
 class ConnectResult:
     success: bool
     q_path: list[np.ndarray]  # arm joint positions at every waypoint reached (start excluded)
-    ee_path: list[RigidTransform]
+    positions: np.ndarray  # EE waypoint positions (n, 3) ...
+    rotations: np.ndarray  # ... and rotation matrices (n, 3, 3)
     reason: Reason | None = None
     failed_waypoint: int | None = None
+
+    @property
+    def ee_path(self) -> list[RigidTransform]:
+        """The EE waypoints (the interpolator's path) as poses."""
+        return [RigidTransform(RotationMatrix(R), p) for R, p in zip(self.rotations, self.positions)]
 
     @property
     def q_end(self) -> np.ndarray | None:
@@ -79,17 +85,19 @@ class ConnectResult:
 
 
 def _rotation_error(R_target: np.ndarray, R_current: np.ndarray) -> np.ndarray:
-    """The world-frame rotation vector w with exp(w) R_current = R_target."""
-    R = R_target @ R_current.T
-    axis_sin = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    cos_angle = min(max(0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0), -1.0), 1.0)
+    """The world-frame rotation vector w with exp(w) R_current = R_target (axis * angle)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (R_target @ R_current.T).ravel().tolist()
+    x, y, z = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+    cos_angle = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
     angle = math.acos(cos_angle)
     if angle < 1e-9:
-        return axis_sin
-    if math.pi - angle < 1e-6:  # near pi: the axis from the symmetric part
-        diagonal = np.sqrt(np.maximum((np.diag(R) + 1.0) / 2.0, 0.0))
-        return diagonal * np.sign(np.where(axis_sin == 0, 1.0, axis_sin)) * angle
-    return axis_sin * (angle / math.sin(angle))
+        return np.array([x, y, z])
+    if math.pi - angle < 1e-6:  # near pi: the axis from the diagonal, signs from the skew part
+        axis = [math.sqrt(max((d + 1.0) / 2.0, 0.0)) for d in (r00, r11, r22)]
+        signs = [1.0 if v >= 0 else -1.0 for v in (x, y, z)]
+        return np.array([a * sgn * angle for a, sgn in zip(axis, signs)])
+    scale = angle / math.sin(angle)
+    return np.array([x * scale, y * scale, z * scale])
 
 
 class Connector:
@@ -173,16 +181,17 @@ class Connector:
         ``jacobian``: the EE Jacobian at ``q_arm`` if the caller has it (saves recomputing it).
         """
         self.set_arm(q_arm)
-        outside = np.flatnonzero((q_arm < self._lower - 1e-9) | (q_arm > self._upper + 1e-9))
-        if outside.size:
+        if (q_arm < self._lower - 1e-9).any() or (q_arm > self._upper + 1e-9).any():
+            outside = np.flatnonzero((q_arm < self._lower - 1e-9) | (q_arm > self._upper + 1e-9))
             return Reason("joint_limit", f"{self._joint_names[outside[0]]} outside its limits", [])
         manipulability = self.manipulability(self._jacobian() if jacobian is None else jacobian)
         if manipulability < MIN_MANIPULABILITY:
             return Reason("singularity", f"manipulability {manipulability:.2g} < {MIN_MANIPULABILITY:g}", [])
         return self.collision_reason(allowed)
 
-    def solve_local_ik(self, X_target: RigidTransform, q_arm: np.ndarray):
-        """Damped-least-squares IK from ``q_arm`` towards ``X_target``.
+    def solve_local_ik(self, X_target, q_arm: np.ndarray):
+        """Damped-least-squares IK from ``q_arm`` towards ``X_target`` (a RigidTransform or a
+        ``(position, rotation matrix)`` pair).
 
         One iteration: dq = J^T (J J^T + damping^2 I)^-1 (e - k J g) + k g, which is the damped
         pseudo-inverse step on the pose error e plus the joint-limit avoidance gradient g projected
@@ -190,8 +199,10 @@ class Connector:
         at a limit, the Jacobian at q); the plant context is left at q.
         """
         q = np.array(q_arm, dtype=float)
-        p_target = X_target.translation()
-        R_target = X_target.rotation().matrix()
+        if isinstance(X_target, RigidTransform):
+            p_target, R_target = X_target.translation(), X_target.rotation().matrix()
+        else:  # (position, rotation matrix) arrays
+            p_target, R_target = X_target
         at_limit = self._no_limit
         converged_position = POSITION_TOLERANCE_M * 0.5
         converged_rotation = ROTATION_TOLERANCE_RAD * 0.5
@@ -213,7 +224,7 @@ class Connector:
             gradient = (self._centre - q) * self._inverse_half_range_squared
             dq = J.T @ np.linalg.solve(J @ J.T + self._damping_identity, error - NULL_SPACE_GAIN * (J @ gradient))
             dq += NULL_SPACE_GAIN * gradient
-            largest = np.max(np.abs(dq))
+            largest = abs(dq).max()
             if largest > MAX_JOINT_STEP:
                 dq *= MAX_JOINT_STEP / largest
             q += dq
@@ -227,14 +238,14 @@ class Connector:
 
         ``allowed``: body pairs whose contact is expected on this path (grasping the target).
         """
-        ee_path = interpolate_path(
+        positions, rotations = interpolate_path_arrays(
             X_start, X_goal,
             max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=self.check_time_step,
         )
         q = np.array(q_start, dtype=float)
         q_path: list[np.ndarray] = []
-        for index, X_target in enumerate(ee_path):
-            q, position_error, rotation_error, at_limit, J = self.solve_local_ik(X_target, q)
+        for index in range(len(positions)):
+            q, position_error, rotation_error, at_limit, J = self.solve_local_ik((positions[index], rotations[index]), q)
             if position_error > POSITION_TOLERANCE_M or rotation_error > ROTATION_TOLERANCE_RAD:
                 if at_limit.any():
                     names = [self._joint_names[i] for i in np.flatnonzero(at_limit)]
@@ -245,9 +256,9 @@ class Connector:
                         reason = Reason("singularity", f"manipulability {manipulability:.2g}; EE {position_error * 1000:.0f} mm off the path", [])
                     else:
                         reason = Reason("unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [])
-                return ConnectResult(False, q_path, ee_path, reason, index)
+                return ConnectResult(False, q_path, positions, rotations, reason, index)
             reason = self.check_configuration(q, allowed=allowed, jacobian=J)
             if reason is not None:
-                return ConnectResult(False, q_path, ee_path, reason, index)
+                return ConnectResult(False, q_path, positions, rotations, reason, index)
             q_path.append(q.copy())
-        return ConnectResult(True, q_path, ee_path)
+        return ConnectResult(True, q_path, positions, rotations)

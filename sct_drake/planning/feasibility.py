@@ -44,7 +44,7 @@ class FeasibilityResult:
 def allowed_contacts(connector: Connector, task: Task, via_index: int):
     """Expected contacts on the path that ends at via point ``via_index`` (the grasp and after)."""
     if task.template.via_points[via_index].expected_contact:
-        return connector.model.handles.expected_contacts(task.object_id)
+        return connector.model.handles.expected_contacts(task.object_id, task.template.object_frame)
     return frozenset()
 
 

@@ -1,0 +1,22 @@
+# The Drawer-H task with the cabinet far to the right: joint limits and reach cut the region (bench, Table II).
+robot:
+  model: package://sct_drake_models/edan/edan.urdf
+  base_frame: edan_mount
+  mount_frame: wheelchair::arm_mount
+  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, edan_joint_7]
+  end_effector_frame: edan_tcp
+  hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]
+  hand_open: [-0.35, -0.35, -0.35]
+  hand_closed: [0.9, 0.9, 0.9]
+  hand_squeeze: [4.0, 2.0, 2.0]
+  start_configuration: [0.169, -0.902, 0.987, 0.069, 1.599, 2.35, 1.117, 0.342]
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
+virtual_walls: true
+time_step: 0.004
+objects:
+  - id: drawer
+    object_class: drawer_horizontal
+    model: package://sct_drake_models/objects/drawer_cabinet.sdf
+    pose: {xyz: [1.08, -0.75, 0.0], rpy_deg: [0, 0, 0]}
+    fixed: true

@@ -1,0 +1,154 @@
+"""CartesianImpedanceController alone: the numbers from ``compute(x, X_desired, q_posture)`` on the
+controller's robot-only plant, then the digital update that puts them on the output port."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.analysis import Simulator
+
+from sct_drake.scenario import load_scenario
+from sct_drake.scene import make_control_plant
+from sct_drake.systems.impedance import (
+    PERIOD,
+    ROTATIONAL_STIFFNESS,
+    TRANSLATIONAL_STIFFNESS,
+    CartesianImpedanceController,
+)
+
+
+class Setup:
+    def __init__(self):
+        self.control = make_control_plant(load_scenario("mug_table"))
+        self.controller = CartesianImpedanceController(self.control)
+        self.plant = self.control.plant
+        self.context = self.plant.CreateDefaultContext()
+        self.arm_q = self.control.arm_position_indices
+        self.arm_v = self.control.arm_velocity_indices
+
+    def at(self, q: np.ndarray, v: np.ndarray | None = None):
+        """Sets the test's plant context; returns (x, EE pose, J_arm, M_arm, gravity torques of the arm)."""
+        v = np.zeros(self.plant.num_velocities()) if v is None else v
+        self.plant.SetPositions(self.context, q)
+        self.plant.SetVelocities(self.context, v)
+        frame = self.control.end_effector_frame
+        X = frame.CalcPoseInWorld(self.context)
+        world = self.plant.world_frame()
+        J = self.plant.CalcJacobianSpatialVelocity(self.context, JacobianWrtVariable.kV, frame, np.zeros(3), world, world)[:, self.arm_v]
+        M = self.plant.CalcMassMatrix(self.context)[np.ix_(self.arm_v, self.arm_v)]
+        gravity = -self.plant.CalcGravityGeneralizedForces(self.context)[self.arm_v]
+        return np.concatenate([q, v]), X, J, M, gravity
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return Setup()
+
+
+def test_at_the_desired_pose_at_rest_it_outputs_gravity_compensation(setup):
+    q = setup.plant.GetDefaultPositions()
+    x, X, _, _, gravity = setup.at(q)
+    tau = setup.controller.compute(x, X, q[setup.arm_q])
+    np.testing.assert_allclose(tau, gravity, atol=1e-9)
+    assert np.linalg.norm(gravity) > 10.0  # the arm is not weightless
+
+
+def test_a_position_error_along_x_adds_a_cartesian_spring_force_toward_the_target(setup):
+    q = setup.plant.GetDefaultPositions()
+    x, X, J, M, gravity = setup.at(q)
+    offset = 0.01
+    X_desired = RigidTransform(X.rotation(), X.translation() + [offset, 0.0, 0.0])
+    tau = setup.controller.compute(x, X_desired, q[setup.arm_q])
+    # At rest on the posture, the only term besides gravity is J^T K e, e = (0, 0, 0, offset, 0, 0).
+    wrench = np.array([0.0, 0.0, 0.0, TRANSLATIONAL_STIFFNESS * offset, 0.0, 0.0])
+    np.testing.assert_allclose(tau - gravity, J.T @ wrench, atol=1e-9)
+    # The EE accelerates toward the target: J M^-1 (tau - g) has a positive x component, the
+    # largest of the linear components.
+    acceleration = J @ np.linalg.solve(M, tau - gravity)
+    linear = acceleration[3:]
+    assert linear[0] > 0.1
+    assert linear[0] > np.max(np.abs(linear[1:]))
+
+
+def test_a_rotation_error_adds_a_cartesian_spring_torque_about_the_error_axis(setup):
+    q = setup.plant.GetDefaultPositions()
+    x, X, J, M, gravity = setup.at(q)
+    angle = 0.05
+    X_desired = RigidTransform(RollPitchYaw(0.0, 0.0, angle).ToRotationMatrix() @ X.rotation(), X.translation())
+    tau = setup.controller.compute(x, X_desired, q[setup.arm_q])
+    wrench = np.array([0.0, 0.0, ROTATIONAL_STIFFNESS * angle, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(tau - gravity, J.T @ wrench, atol=1e-7)
+    assert (J @ np.linalg.solve(M, tau - gravity))[2] > 0  # angular acceleration about +z
+
+
+def test_a_posture_error_changes_the_torques_without_accelerating_the_ee(setup):
+    q = setup.plant.GetDefaultPositions()
+    x, X, J, M, gravity = setup.at(q)
+    q_posture = q[setup.arm_q].copy()
+    q_posture[[0, 2, 4]] += [0.2, -0.15, 0.1]
+    tau = setup.controller.compute(x, X, q_posture)
+    change = tau - gravity
+    assert np.linalg.norm(change) > 0.1
+    # Dynamically consistent null space: J M^-1 N^T(...) = 0 at rest.
+    acceleration = J @ np.linalg.solve(M, change)
+    assert np.linalg.norm(acceleration) < 1e-4
+    # The posture torque it replaces (unprojected) would accelerate the EE.
+    raw = 8.0 * (q_posture - q[setup.arm_q])
+    assert np.linalg.norm(J @ np.linalg.solve(M, raw)) > 1e-2
+
+
+def test_joint_velocity_is_damped(setup):
+    q = setup.plant.GetDefaultPositions()
+    v = np.zeros(setup.plant.num_velocities())
+    v[setup.arm_v[3]] = 0.3
+    x, X, _, _, gravity = setup.at(q, v)
+    tau = setup.controller.compute(x, X, q[setup.arm_q])
+    # Damping removes power: (tau - g) . v < 0.
+    assert float((tau - gravity) @ v[setup.arm_v]) < -0.01
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(
+    fractions=st.lists(st.floats(0.0, 1.0), min_size=11, max_size=11),
+    speeds=st.lists(st.floats(-1.0, 1.0), min_size=11, max_size=11),
+    rpy=st.tuples(*(st.floats(-3.1, 3.1) for _ in range(3))),
+    position=st.tuples(*(st.floats(-1.5, 1.5) for _ in range(3))),
+    posture=st.lists(st.floats(-2.0, 2.0), min_size=8, max_size=8),
+)
+def test_torques_stay_within_the_effort_limits_for_any_state_and_desired_pose(setup, fractions, speeds, rpy, position, posture):
+    plant = setup.plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    q = lower + np.array(fractions) * (upper - lower)
+    v = np.array(speeds) * plant.GetVelocityUpperLimits()
+    X_desired = RigidTransform(RollPitchYaw(*rpy), list(position))
+    tau = setup.controller.compute(np.concatenate([q, v]), X_desired, np.array(posture))
+    limits = setup.controller.effort_limits
+    assert np.all(np.isfinite(tau))
+    assert np.all(np.abs(tau) <= limits + 1e-12)
+    np.testing.assert_array_equal(limits, setup.control.arm_effort_limits())
+
+
+def test_the_periodic_update_puts_the_computed_torques_on_the_output(setup):
+    controller = setup.controller
+    q = setup.plant.GetDefaultPositions()
+    x, X, _, _, _ = setup.at(q)
+    X_desired = RigidTransform(X.rotation(), X.translation() + [0.0, 0.02, -0.01])
+    q_posture = q[setup.arm_q] + 0.1
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("robot_state").FixValue(context, x)
+    controller.GetInputPort("desired_pose").FixValue(context, X_desired)
+    controller.GetInputPort("nullspace_posture").FixValue(context, q_posture)
+    output = controller.GetOutputPort("arm_torques")
+    np.testing.assert_array_equal(output.Eval(context), np.zeros(8))  # digital: zero until the first update
+    expected = controller.compute(x, X_desired, q_posture)
+    simulator = Simulator(controller, context)
+    simulator.AdvanceTo(0.5 * PERIOD)  # the update at t = 0
+    np.testing.assert_allclose(output.Eval(context), expected, atol=1e-12)
+    # Held between updates: a new input shows up only at the next period.
+    controller.GetInputPort("desired_pose").FixValue(context, X)
+    simulator.AdvanceTo(0.9 * PERIOD)
+    np.testing.assert_allclose(output.Eval(context), expected, atol=1e-12)
+    simulator.AdvanceTo(1.5 * PERIOD)
+    np.testing.assert_allclose(output.Eval(context), controller.compute(x, X, q_posture), atol=1e-12)

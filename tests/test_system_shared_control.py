@@ -1,0 +1,284 @@
+"""SharedControlStateMachine alone: inputs fixed (plant state from the planning plant, joystick
+twist and axes, abort, hand state), the periodic unrestricted update driven by a Simulator on the
+system alone. One PlanningSubsystem per scenario for the module."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.analysis import Simulator
+
+from sct_drake.constraints import GuidanceConstraint, SweptRegionConstraint
+from sct_drake.interpolation import rotation_angle
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.scenario import load_scenario
+from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
+from sct_drake.systems.shared_control import PERIOD, RETRY_DISTANCE_M, Mode, SharedControlStateMachine
+
+
+@pytest.fixture(scope="module")
+def mug_planner():
+    return PlanningSubsystem(load_scenario("mug_table"))
+
+
+@pytest.fixture(scope="module")
+def sideboard_planner():
+    return PlanningSubsystem(load_scenario("container_sideboard"))
+
+
+class Machine:
+    """A SharedControlStateMachine alone in a Simulator, its inputs fixed and changeable."""
+
+    def __init__(self, planner: PlanningSubsystem, fsm: SharedControlStateMachine | None = None, q=None):
+        self.planner = planner
+        self.plant = planner.model.plant
+        self.handles = planner.model.handles
+        self.q_start = self.plant.GetDefaultPositions()
+        self.X_start = self.ee_pose(self.q_start)
+        self.fsm = fsm or SharedControlStateMachine(planner, initial_pose=self.X_start)
+        self.context = self.fsm.CreateDefaultContext()
+        self.set_inputs(q=self.q_start if q is None else q, axes=np.zeros(3), twist=np.zeros(6), abort=0.0, hand_state=HAND_MOVING)
+        self.simulator = Simulator(self.fsm, self.context)
+        self.updates = 0
+
+    def ee_pose(self, q) -> RigidTransform:
+        context = self.plant.CreateDefaultContext()
+        self.plant.SetPositions(context, q)
+        return self.handles.end_effector_frame.CalcPoseInWorld(context)
+
+    def set_inputs(self, *, q=None, axes=None, twist=None, abort=None, hand_state=None) -> None:
+        fsm, context = self.fsm, self.context
+        if q is not None:
+            fsm.GetInputPort("plant_state").FixValue(context, np.concatenate([q, np.zeros(self.plant.num_velocities())]))
+        if axes is not None:
+            fsm.GetInputPort("joystick_axes").FixValue(context, np.asarray(axes, dtype=float))
+        if twist is not None:
+            fsm.GetInputPort("joystick_twist").FixValue(context, np.asarray(twist, dtype=float))
+        if abort is not None:
+            fsm.GetInputPort("abort").FixValue(context, [float(abort)])
+        if hand_state is not None:
+            fsm.GetInputPort("hand_state").FixValue(context, [float(hand_state)])
+
+    def step(self, n: int = 1):
+        for _ in range(n):
+            self.updates += 1
+            # Updates at 0, T, 2T, ...: advancing to (k - 1/2) T has run exactly k of them.
+            self.simulator.AdvanceTo((self.updates - 0.5) * self.fsm.period)
+        return self.state()
+
+    def state(self):
+        return self.fsm.machine_state(self.context)
+
+    def output(self, name):
+        return self.fsm.GetOutputPort(name).Eval(self.context)
+
+
+def _with_object_moved(planner, object_id: str, offset) -> np.ndarray:
+    """The start configuration with a free object translated by ``offset``."""
+    plant = planner.model.plant
+    context = plant.CreateDefaultContext()
+    body = plant.get_body(plant.GetBodyIndices(planner.model.handles.objects[object_id])[0])
+    X = plant.GetFreeBodyPose(context, body)
+    plant.SetFreeBodyPose(context, body, RigidTransform(X.rotation(), X.translation() + np.asarray(offset)))
+    return plant.GetPositions(context)
+
+
+def _assert_same_pose(X_a, X_b, atol=1e-12):
+    np.testing.assert_allclose(X_a.GetAsMatrix4(), X_b.GetAsMatrix4(), atol=atol)
+
+
+# -- start and activation -------------------------------------------------------------------------
+def test_the_machine_starts_in_default_mode_at_the_initial_pose(mug_planner):
+    machine = Machine(mug_planner)
+    assert machine.state().mode is Mode.DEFAULT
+    assert machine.output("mode")[0] == Mode.DEFAULT.value
+    assert machine.output("reason") is None
+    assert machine.output("hand_command")[0] == 0.0
+    _assert_same_pose(machine.output("commanded_pose"), machine.X_start)
+
+
+def test_near_the_mug_one_update_activates_its_task_at_the_activation_pose(mug_planner):
+    machine = Machine(mug_planner)
+    state = machine.step()
+    assert state.mode is Mode.ACTIVE
+    assert machine.output("mode")[0] == Mode.ACTIVE.value
+    assert len(machine.fsm.plans) == 1 and machine.fsm.plans[0].feasible
+    status = machine.output("status")
+    assert status["task"] == "mug" and status["sct_state"] == "approach" and status["activations"] == 1
+    assert list(state.visited) == ["approach"]
+    sct = machine.fsm.scts[state.sct_index]
+    # The first state's guidance starts at the activation pose, which is where the EE is.
+    _assert_same_pose(sct.X_activation, machine.X_start, atol=1e-9)
+    _assert_same_pose(machine.output("commanded_pose"), sct.X_activation)
+    assert machine.output("hand_command")[0] == 0.0  # approach: open hand
+    _assert_same_pose(status["target"], sct.states[0].constraint.X_goal)
+
+
+def test_axis_zero_advances_along_the_approach_guidance_at_the_user_speed(mug_planner):
+    machine = Machine(mug_planner)
+    machine.step()
+    sct = machine.fsm.scts[machine.state().sct_index]
+    guidance = sct.states[0].constraint
+    X_a, X_b = guidance.X_start, guidance.X_goal
+    duration = max(np.linalg.norm(X_b.translation() - X_a.translation()) / machine.fsm.max_linear_speed,
+                   rotation_angle(X_a.rotation(), X_b.rotation()) / machine.fsm.max_angular_speed)
+    machine.set_inputs(axes=[0.5, 0.0, 0.0])
+    state = machine.step(3)
+    assert math.isclose(state.progress, 3 * 0.5 * PERIOD / duration, rel_tol=1e-12)
+    _assert_same_pose(state.X_command, guidance.pose_at(state.progress))
+    # Pulling back moves back along the guidance, not past its start.
+    machine.set_inputs(axes=[-1.0, 0.0, 0.0])
+    state = machine.step(5)
+    assert state.progress == 0.0
+    _assert_same_pose(state.X_command, X_a)
+
+
+# -- refusal and retry ----------------------------------------------------------------------------
+def test_behind_the_sideboard_the_task_is_refused_with_a_reason_that_names_the_sideboard(sideboard_planner):
+    machine = Machine(sideboard_planner)
+    state = machine.step()
+    assert state.mode is Mode.DEFAULT
+    reason = machine.output("reason")
+    assert reason["task"] == "container" and reason["failed_step"] == "A1"
+    assert reason["kind"] == "collision"
+    assert "shelf::sideboard" in reason["bodies"] and "sideboard" in reason["detail"]
+    assert machine.output("status")["reason"] == reason
+    assert len(machine.fsm.plans) == 1
+
+
+def test_a_refused_task_is_not_planned_again_from_the_same_pose(sideboard_planner):
+    machine = Machine(sideboard_planner)
+    machine.step()
+    state = machine.step(3)
+    assert len(machine.fsm.plans) == 1
+    assert state.mode is Mode.DEFAULT and state.reason is not None
+
+
+def test_moving_the_ee_beyond_the_retry_distance_asks_the_planner_again(sideboard_planner):
+    machine = Machine(sideboard_planner)
+    machine.step()
+    arm = machine.handles.arm_position_indices
+    task = sideboard_planner.tasks_at(machine.q_start)["container"]
+
+    def moved(delta):
+        q = machine.q_start.copy()
+        q[arm[0]] += delta
+        X = machine.ee_pose(q)
+        return q, float(np.linalg.norm(X.translation() - machine.X_start.translation())), task.tsr.distance(X)
+
+    q_near, distance_near, _ = moved(0.03)
+    assert distance_near < RETRY_DISTANCE_M
+    machine.set_inputs(q=q_near)
+    machine.step(2)
+    assert len(machine.fsm.plans) == 1
+    q_far, distance_far, tsr_distance = moved(0.1)
+    assert distance_far > RETRY_DISTANCE_M and tsr_distance < task.template.activation_distance
+    machine.set_inputs(q=q_far)
+    machine.step()
+    assert len(machine.fsm.plans) == 2
+
+
+def test_a_moved_object_asks_the_planner_again(sideboard_planner):
+    machine = Machine(sideboard_planner)
+    machine.step()
+    machine.set_inputs(q=_with_object_moved(sideboard_planner, "container", [0.0, 0.0, 0.005]))
+    machine.step()
+    assert len(machine.fsm.plans) == 2
+
+
+# -- default mode ---------------------------------------------------------------------------------
+def test_default_mode_integrates_the_linear_twist_into_the_commanded_pose(mug_planner):
+    q_far = _with_object_moved(mug_planner, "mug", [0.0, 1.5, 0.0])  # no task in reach
+    machine = Machine(mug_planner, q=q_far)
+    v = np.array([0.1, -0.05, 0.02])
+    machine.set_inputs(twist=np.concatenate([np.zeros(3), v]))
+    state = machine.step(4)
+    assert state.mode is Mode.DEFAULT and len(machine.fsm.plans) == 0
+    np.testing.assert_allclose(state.X_command.translation(), machine.X_start.translation() + 4 * PERIOD * v, atol=1e-12)
+    assert rotation_angle(state.X_command.rotation(), machine.X_start.rotation()) < 1e-12
+
+
+def test_default_mode_integrates_the_angular_twist_about_the_ee(mug_planner):
+    q_far = _with_object_moved(mug_planner, "mug", [0.0, 1.5, 0.0])
+    machine = Machine(mug_planner, q=q_far)
+    machine.set_inputs(twist=[0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    state = machine.step(4)
+    expected = RollPitchYaw(0.0, 0.0, 4 * PERIOD * 0.5).ToRotationMatrix() @ machine.X_start.rotation()
+    assert rotation_angle(state.X_command.rotation(), expected) < 1e-9
+    np.testing.assert_allclose(state.X_command.translation(), machine.X_start.translation(), atol=1e-12)
+
+
+# -- active mode: abort and hand transitions ------------------------------------------------------
+def test_the_abort_button_returns_to_default_mode(mug_planner):
+    machine = Machine(mug_planner)
+    machine.step()
+    X_active = machine.state().X_command
+    machine.set_inputs(abort=1.0)
+    state = machine.step()
+    assert state.mode is Mode.DEFAULT
+    assert machine.output("mode")[0] == Mode.DEFAULT.value
+    assert state.visited[-1] == "aborted" and state.completed == 0
+    _assert_same_pose(state.X_command, X_active)
+
+
+def test_the_abort_button_is_ignored_in_default_mode(mug_planner):
+    q_far = _with_object_moved(mug_planner, "mug", [0.0, 1.5, 0.0])
+    machine = Machine(mug_planner, q=q_far)
+    machine.set_inputs(abort=1.0, twist=[0, 0, 0, 0.1, 0, 0])
+    state = machine.step(2)
+    assert state.mode is Mode.DEFAULT and "aborted" not in state.visited
+    np.testing.assert_allclose(state.X_command.translation()[0], machine.X_start.translation()[0] + 2 * PERIOD * 0.1, atol=1e-12)
+
+
+def test_the_close_hand_state_waits_for_hand_closed_then_moves_on(mug_planner):
+    machine = Machine(mug_planner)
+    machine.step()
+    sct = machine.fsm.scts[machine.state().sct_index]
+    close = sct.state_names.index("close_hand")
+    machine.fsm.set_machine_state(machine.context, replace(machine.state(), state_index=close, progress=0.0))
+    for hand_state in (HAND_MOVING, HAND_OPEN):
+        machine.set_inputs(hand_state=hand_state)
+        state = machine.step()
+        assert state.mode is Mode.ACTIVE and state.state_index == close, hand_state
+        assert machine.output("hand_command")[0] == 1.0
+    machine.set_inputs(hand_state=HAND_CLOSED)
+    state = machine.step()
+    assert sct.state_names[state.state_index] == "lift"
+    assert state.visited[-1] == "lift" and state.progress == 0.0
+    assert machine.output("hand_command")[0] == 1.0
+    assert machine.output("status")["sct_state"] == "lift"
+    _assert_same_pose(state.X_command, sct.states[state.state_index].constraint.pose_at(np.array(state.b), 0.0))
+
+
+# -- active mode: the command satisfies the active constraint -------------------------------------
+@pytest.fixture(scope="module")
+def activated(mug_planner):
+    """A machine activated on the mug once; the examples restart from its state."""
+    machine = Machine(mug_planner)
+    machine.step()
+    assert machine.state().mode is Mode.ACTIVE
+    return machine.fsm, machine.state()
+
+
+axes_strategy = st.lists(st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3))), min_size=1, max_size=8)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(state_index=st.integers(0, 4), progress=st.floats(0.0, 1.0), axes_sequence=axes_strategy)
+def test_in_active_mode_the_commanded_pose_always_satisfies_the_active_constraint(mug_planner, activated, state_index, progress, axes_sequence):
+    fsm, state = activated
+    machine = Machine(mug_planner, fsm=fsm)
+    fsm.set_machine_state(machine.context, replace(state, state_index=state_index, progress=progress))
+    for axes in axes_sequence:
+        machine.set_inputs(axes=axes)
+        state_now = machine.step()
+        assert state_now.mode is Mode.ACTIVE
+        active = fsm.active_state(state_now)
+        assert isinstance(active.constraint, (GuidanceConstraint, SweptRegionConstraint))
+        X = machine.output("commanded_pose")
+        assert active.constraint.contains(X, tolerance=1e-6), (active.name, axes)
+        assert 0.0 <= state_now.progress <= 1.0
