@@ -196,6 +196,36 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+# The experiments of ``sct-drake sweep`` (sct_drake.experiments.sweep.EXPERIMENTS / DEFAULT_TRIALS;
+# kept here so that building the parser does not import the planner).
+SWEEP_EXPERIMENTS = ("drawer-v", "mug")
+SWEEP_DEFAULT_TRIALS = {"drawer-v": 400, "mug": 20}
+
+
+def cmd_sweep(args) -> int:
+    from sct_drake.experiments.sweep import default_out, format_metrics, run_sweep
+
+    trials = args.trials if args.trials is not None else SWEEP_DEFAULT_TRIALS[args.experiment]
+    out = Path(args.out) if args.out else default_out(args.experiment)
+    if args.scheduler and args.workers != 1:
+        _log(f"sweep: --workers {args.workers} is ignored with --scheduler (the cluster has its own workers)")
+    try:
+        report = run_sweep(args.experiment, trials, workers=args.workers, scheduler=args.scheduler, out=out, seed=args.seed, log=_log)
+    except KeyboardInterrupt:
+        return 130
+    for error in report["errors"]:
+        _log(f"sweep: trial {error['trial_id']} failed to run: {error['error']}")
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(format_metrics(args.experiment, report))
+        print(f"rows: {report['csv']}; metrics: {report['metrics']}" + "".join(f"; plot: {p}" for p in report["plots"]))
+    if report["errors"]:
+        _log(f"sweep: {len(report['errors'])} trials raised and are not recorded; rerun the same command to retry them")
+        return 1
+    return 0
+
+
 def diagram_svg(scenario_name: str) -> tuple[str, str]:
     """(normalized Graphviz source, its sha256) of the shared-control diagram of a scenario."""
     import hashlib
@@ -272,6 +302,16 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--no-baseline", action="store_true", help="skip the Drake DiffIK + collision checker baseline")
     bench.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     bench.set_defaults(run=cmd_bench)
+    sweep = commands.add_parser("sweep", help="activation sweeps: prediction vs ground truth (Table I, Fig. 8, Fig. 9)")
+    sweep.add_argument("experiment", choices=SWEEP_EXPERIMENTS, help="drawer-v (sec. VI-A, Fig. 8) or mug (sec. VI-B, Fig. 9)")
+    sweep.add_argument("--trials", type=_positive_int,
+                       help="trials (default: " + ", ".join(f"{k} {v}" for k, v in SWEEP_DEFAULT_TRIALS.items()) + ")")
+    sweep.add_argument("--workers", type=_positive_int, default=1, help="local worker processes (default: %(default)s)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler instead (needs sct-drake[dask])")
+    sweep.add_argument("--out", help="output directory, resumed if it holds a trials.csv (default: results/<experiment>/)")
+    sweep.add_argument("--seed", type=int, default=0, help="seed of the trial draws (default: %(default)s)")
+    sweep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    sweep.set_defaults(run=cmd_sweep)
     return parser
 
 

@@ -81,7 +81,7 @@ class SharedControlDiagram:
 
 
 def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, source: str = "automaton", task: str | None = None,
-                             planner=None, script=None) -> SharedControlDiagram:
+                             planner=None, script=None, activation: str = "checked") -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
     joystick source -> Joystick -> SharedControlStateMachine (planning subsystem on its own
@@ -90,7 +90,9 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     ``source``: ``automaton`` (the Automaton drives the joystick toward ``task``), ``scripted``
     (``script = (times, axes, buttons)``), ``keyboard`` or ``gamepad`` (through ``meshcat``), or
     ``none`` (the joystick inputs are left to the caller, exported as ``joystick_axes`` and
-    ``joystick_buttons``).
+    ``joystick_buttons``). ``activation``: ``checked`` (the paper's framework: only feasible tasks
+    are activated) or ``always`` (the evaluation's ground truth: every task is activated with its
+    template SCT, A1-A2 only predict).
     """
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.systems.actuation import RobotActuation
@@ -111,7 +113,7 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     X_start = control.end_effector_frame.CalcPoseInWorld(start_context)
 
     joystick = builder.AddNamedSystem("joystick", Joystick())
-    fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, initial_pose=X_start))
+    fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, initial_pose=X_start, activation=activation))
     interpolator = builder.AddNamedSystem("interpolator", SlerpInterpolator(initial_pose=X_start))
     impedance = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
     hand = builder.AddNamedSystem("hand_controller", HandController(control))

@@ -58,6 +58,19 @@ def _slide_joint(plant, instance):
     return None
 
 
+def unexpected_contacts(handles, contact_results, allowed) -> list[str]:
+    """Labels of contact pairs that involve the robot (with itself, the scene or the virtual walls)
+    and are not ``allowed`` (the expected contacts of the hand with the grasped body)."""
+    robot = handles.robot_bodies
+    found = []
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        a, b = info.bodyA_index(), info.bodyB_index()
+        if (a in robot or b in robot) and frozenset((a, b)) not in allowed:
+            found.append(f"{handles.body_label(a)} / {handles.body_label(b)}")
+    return sorted(set(found))
+
+
 def _hand_touches(handles, contact_results, object_id: str) -> bool:
     plant = handles.plant
     hand = handles.hand_bodies
@@ -71,14 +84,18 @@ def _hand_touches(handles, contact_results, object_id: str) -> bool:
 
 
 def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,
-                   planner=None, progress=None) -> SimulationReport:
+                   planner=None, progress=None, activation: str = "checked", check_interval: float = CHECK_INTERVAL_S,
+                   stop_on_collision: bool = False) -> SimulationReport:
     """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
 
     With ``meshcat`` the run is recorded for a replay (publish it with the returned
     visualizer-less report's caller: ``meshcat.StaticHtml()`` after this returns).
-    ``progress(sim_time, status)`` is called at every check.
+    ``progress(sim_time, status)`` is called at every check. ``activation`` as in
+    :func:`MakeSharedControlDiagram`. Every ``check_interval`` the contacts of the robot are
+    watched: the first unexpected one (anything but the hand on the grasped body) is recorded in
+    ``details["collision"]`` (and ends the run with ``stop_on_collision``).
     """
-    built = MakeSharedControlDiagram(scenario, meshcat, source="automaton", task=task, planner=planner)
+    built = MakeSharedControlDiagram(scenario, meshcat, source="automaton", task=task, planner=planner, activation=activation)
     task = task or built.planner.default_task()
     template = built.planner.tasks()[task].template
     success_spec = template.success
@@ -94,6 +111,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     contact_port = built.diagram.GetOutputPort("contact_results")
     if built.visualizer is not None:
         built.visualizer.StartRecording()
+    allowed = built.handles.expected_contacts(task, template.object_frame)
+    collision = None
     wall = time.perf_counter()
     completed_at = refused_at = None
     lift_minimum = np.inf
@@ -101,9 +120,15 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     status = status_port.Eval(root)
     t = 0.0
     while t < time_limit - 1e-9:
-        t = min(t + CHECK_INTERVAL_S, time_limit)
+        t = min(t + check_interval, time_limit)
         simulator.AdvanceTo(t)
         status = status_port.Eval(root)
+        if collision is None:
+            pairs = unexpected_contacts(built.handles, contact_port.Eval(root), allowed)
+            if pairs:
+                collision = {"time_s": float(t), "pairs": pairs}
+                if stop_on_collision:
+                    break
         if progress is not None:
             progress(t, status)
         if slide is not None:
@@ -131,7 +156,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     fsm = built.state_machine
     plans = fsm.plans
     completed = completed_at is not None
-    details = {"completed": completed, "plans": [plan.to_json() for plan in plans]}
+    details = {"completed": completed, "plans": [plan.to_json() for plan in plans], "collision": collision,
+               "stuck_in": None if completed or not status["activations"] else status["sct_state"]}
     success = False
     if completed and success_spec["kind"] == "lift":
         details["lift_height_m"] = float(lift_minimum)

@@ -4,6 +4,7 @@ periodic unrestricted update is driven by a Simulator on the system alone."""
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -172,3 +173,22 @@ def test_set_pose_restarts_at_rest_at_the_given_pose():
     stepper.command(RigidTransform(X_new.rotation(), [1.0, 0.5, 0.0]))
     X_next = stepper.step()
     assert _moved(X_new, X_next)[0] <= DEFAULT_LINEAR_ACCELERATION * DEFAULT_PERIOD + 1e-12
+
+
+@pytest.mark.xfail(strict=True, reason="package bug: the ramps bound the speed magnitude only, not the velocity; a command "
+                   "that jumps behind the moving pose reverses it from +0.1 to -0.1 m/s in one period (20 m/s^2, "
+                   "50 times DEFAULT_LINEAR_ACCELERATION)")
+def test_a_reversed_command_reverses_the_motion_with_bounded_acceleration():
+    period, a = DEFAULT_PERIOD, DEFAULT_LINEAR_ACCELERATION
+    stepper = Stepper(SlerpInterpolator())
+    stepper.command(RigidTransform([1.0, 0.0, 0.0]))
+    for _ in range(40):  # cruising at the maximum speed
+        stepper.step()
+    previous = stepper.pose()
+    velocity = np.array([stepper.speeds()[0], 0.0, 0.0])
+    stepper.command(RigidTransform([-1.0, 0.0, 0.0]))
+    for _ in range(5):
+        X = stepper.step()
+        new_velocity = (X.translation() - previous.translation()) / period
+        assert np.linalg.norm(new_velocity - velocity) <= a * period + 1e-9
+        previous, velocity = X, new_velocity

@@ -155,8 +155,8 @@ def test_a_held_mode_button_at_start_toggles_once_in_a_simulation():
     joystick = Joystick()
     context = _joystick_context(joystick, np.zeros(3), buttons=[1.0, 0.0])
     simulator = Simulator(joystick, context)
-    simulator.AdvanceTo(20.5 * PERIOD)  # 21 periodic updates, the button held throughout
-    assert _mode(joystick, context) == ROTATION
+    simulator.AdvanceTo(19.5 * PERIOD)  # 20 periodic updates, the button held throughout
+    assert _mode(joystick, context) == ROTATION  # one toggle (a level trigger would give 20)
 
 
 def test_abort_output_follows_the_abort_button():
@@ -284,6 +284,21 @@ def test_a_second_press_of_a_key_extends_its_deflection(meshcat):
     simulator.AdvanceTo(0.105)  # seen at 0.1
     simulator.AdvanceTo(0.19)  # past 0.02 + hold, within 0.1 + hold
     np.testing.assert_array_equal(source.GetOutputPort("axes").Eval(context), [0.0, 1.0, 0.0])
+
+
+@pytest.mark.xfail(strict=True, reason="package bug: MeshcatKeyboardJoystickSource's outputs depend on the context "
+                   "time but declare only the discrete state as prerequisite, so a cached 'pressed' value outlives "
+                   "hold_time until the next poll rewrites the state")
+def test_the_keyboard_axes_return_to_zero_after_hold_time_even_between_polls(meshcat):
+    meshcat.DeleteAddedControls()
+    source = MeshcatKeyboardJoystickSource(meshcat, hold_time=0.05, period=0.5)  # slow polling
+    context = source.CreateDefaultContext()
+    simulator = Simulator(source, context)
+    _press(meshcat, "KeyW")
+    simulator.AdvanceTo(0.01)  # the poll at t = 0 saw the press
+    np.testing.assert_array_equal(source.GetOutputPort("axes").Eval(context), [1.0, 0.0, 0.0])
+    simulator.AdvanceTo(0.3)  # hold_time is over; the next poll is at 0.5
+    np.testing.assert_array_equal(source.GetOutputPort("axes").Eval(context), np.zeros(3))
 
 
 # -- gamepad source -------------------------------------------------------------------------------------

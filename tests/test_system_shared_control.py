@@ -267,7 +267,7 @@ def activated(mug_planner):
 axes_strategy = st.lists(st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3))), min_size=1, max_size=8)
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(state_index=st.integers(0, 4), progress=st.floats(0.0, 1.0), axes_sequence=axes_strategy)
 def test_in_active_mode_the_commanded_pose_always_satisfies_the_active_constraint(mug_planner, activated, state_index, progress, axes_sequence):
     fsm, state = activated
@@ -282,3 +282,56 @@ def test_in_active_mode_the_commanded_pose_always_satisfies_the_active_constrain
         X = machine.output("commanded_pose")
         assert active.constraint.contains(X, tolerance=1e-6), (active.name, axes)
         assert 0.0 <= state_now.progress <= 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="package bug: an abort is not remembered like a refusal, so the next update "
+                   "(one PERIOD later) plans and activates the same task again from the same pose, even with the "
+                   "abort button still held; abort is ineffective within the activation distance")
+def test_after_an_abort_the_task_is_not_activated_again_from_the_same_pose(mug_planner):
+    machine = Machine(mug_planner)
+    machine.step()
+    machine.set_inputs(abort=1.0)
+    machine.step()
+    state = machine.step(3)  # the abort button still held
+    assert state.mode is Mode.DEFAULT
+    assert len(machine.fsm.plans) == 1
+
+
+def test_after_a_refusal_the_user_keeps_driving_in_default_mode(sideboard_planner):
+    machine = Machine(sideboard_planner)
+    machine.step()
+    X_refused = machine.state().X_command
+    v = np.array([-0.1, 0.0, 0.05])
+    machine.set_inputs(twist=np.concatenate([np.zeros(3), v]))
+    state = machine.step(3)
+    assert state.mode is Mode.DEFAULT and state.reason is not None
+    np.testing.assert_allclose(state.X_command.translation(), X_refused.translation() + 3 * PERIOD * v, atol=1e-12)
+
+
+# -- inside the shared-control diagram ------------------------------------------------------------
+def test_in_the_diagram_the_mug_task_activates_and_axis_zero_moves_the_ee_toward_the_entry(mug_planner):
+    from sct_drake.diagram import MakeSharedControlDiagram
+
+    built = MakeSharedControlDiagram(load_scenario("mug_table"), source="none", planner=mug_planner)
+    diagram = built.diagram
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    diagram.GetInputPort("joystick_axes").FixValue(root, np.zeros(3))
+    diagram.GetInputPort("joystick_buttons").FixValue(root, np.zeros(2))
+    built.initialize(root)
+    simulator.AdvanceTo(0.1)
+    status = diagram.GetOutputPort("status").Eval(root)
+    assert status["mode"] == "ACTIVE" and status["sct_state"] == "approach" and status["progress"] == 0.0
+    entry = status["target"].translation()
+    plant_context = built.handles.plant.GetMyContextFromRoot(root)
+    start_distance = np.linalg.norm(built.handles.end_effector_frame.CalcPoseInWorld(plant_context).translation() - entry)
+    diagram.GetInputPort("joystick_axes").FixValue(root, np.array([1.0, 0.0, 0.0]))
+    simulator.AdvanceTo(0.5)
+    status = diagram.GetOutputPort("status").Eval(root)
+    assert status["mode"] == "ACTIVE" and status["progress"] > 0.1
+    distance = np.linalg.norm(built.handles.end_effector_frame.CalcPoseInWorld(plant_context).translation() - entry)
+    # The command is on the guidance at the progress made; the EE follows it (behind the
+    # interpolator's ramp and the impedance).
+    _assert_same_pose(diagram.GetOutputPort("commanded_pose").Eval(root),
+                      built.state_machine.scts[-1].states[0].constraint.pose_at(status["progress"]))
+    assert distance < start_distance - 0.005

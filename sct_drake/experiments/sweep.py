@@ -42,9 +42,12 @@ sweep, stay in the file and are counted as ``ignored_rows``).
 Metrics (the paper's, sec. VI-A; positive = predicted to fail, ground truth = ``failed``):
 accuracy = correct predictions / trials; recall = true positives / ground-truth failures;
 precision = true positives / predicted failures; ``failure_share`` = failures / trials; a zero
-denominator gives ``None`` (JSON null). Written to ``OUT/metrics.json`` together with the counts
-(trials, failed, predicted_fail, tp, fp, tn, fn), per-group metrics (drawer-v: per ``cell_x``;
-mug: per ``start``), mean timings and Table I's values of the paper.
+denominator gives ``None`` (JSON null). A row whose ``valid`` column is false (the trial found no
+start configuration by IK, so no SCT was activated and nothing was predicted) stays in the CSV
+but is not a trial of the metrics or the plots; the report counts such rows as ``invalid``.
+Written to ``OUT/metrics.json`` together with the counts (trials, failed, predicted_fail, tp, fp,
+tn, fn), per-group metrics (drawer-v: per ``cell_x``; mug: per ``start``), mean timings, the
+reasons' counts and Table I's values of the paper.
 
 Plots (matplotlib, the ``plots`` extra; drawn with the Agg canvas, pyplot is never imported):
 drawer-v -> ``OUT/fig8_heatmaps.png``: left, the ground-truth success rate (%) per (y, z) cell
@@ -58,6 +61,7 @@ configuration.
 from __future__ import annotations
 
 import concurrent.futures as cf
+from concurrent.futures.process import BrokenProcessPool
 import csv
 import io
 import json
@@ -205,6 +209,20 @@ def compute_metrics(rows: Iterable[dict]) -> dict:
     }
 
 
+def valid_rows(rows: Iterable[dict]) -> list[dict]:
+    """The rows that are trials of the metrics: all but those whose ``valid`` column is false
+    (a trial that found no start configuration: no SCT was activated, nothing was predicted)."""
+    kept = []
+    for row in rows:
+        try:
+            valid = parse_bool(row.get("valid", True))
+        except ValueError:
+            valid = True
+        if valid is not False:
+            kept.append(row)
+    return kept
+
+
 def _group_key(experiment: str) -> str:
     return "cell_x" if experiment == "drawer-v" else "start"
 
@@ -240,14 +258,18 @@ def format_metrics(experiment: str, report: dict) -> str:
     paper = PAPER_TABLE_I[experiment]
     lines = [
         "Table I: effectiveness of the infeasibility prediction (positive = predicted to fail)",
-        f"{'':<24}{'trials(failed)':<16}{'accuracy':>9}{'recall':>9}{'precision':>10}",
-        f"{'ours (' + experiment + ')':<24}{str(report['trials']) + '(' + str(report['failed']) + ')':<16}"
+        f"{'':<30}{'trials(failed)':<16}{'accuracy':>9}{'recall':>9}{'precision':>10}",
+        f"{'ours (' + experiment + ')':<30}{str(report['trials']) + '(' + str(report['failed']) + ')':<16}"
         f"{fmt(report['accuracy']):>9}{fmt(report['recall']):>9}{fmt(report['precision']):>10}",
-        f"{'paper: ' + paper['label']:<24}{str(paper['trials']) + '(' + str(paper['failed']) + ')':<16}"
+        f"{'paper: ' + paper['label']:<30}{str(paper['trials']) + '(' + str(paper['failed']) + ')':<16}"
         f"{fmt(paper['accuracy']):>9}{fmt(paper['recall']):>9}{fmt(paper['precision']):>10}",
         f"confusion: TP {report['tp']}  FP {report['fp']}  TN {report['tn']}  FN {report['fn']}; "
         f"failure share {fmt(report['failure_share'])}",
     ]
+    if report.get("invalid"):
+        lines.append(f"not counted: {report['invalid']} trials without a start configuration (valid = False)")
+    if report.get("errors"):
+        lines.append(f"not recorded: {len(report['errors'])} trials raised (a rerun retries them)")
     groups = report.get("groups", {})
     if len(groups.get("metrics", {})) > 1:
         for name, m in groups["metrics"].items():
@@ -512,7 +534,7 @@ def _run_local(specs, trial_function, workers, handle_result, handle_error, log)
                 spec = futures[future]
                 try:
                     result = future.result()
-                except cf.process.BrokenProcessPool:
+                except BrokenProcessPool:
                     broken.append(spec)
                     continue
                 except Exception as error:  # noqa: BLE001 - a trial's bug must not stop the sweep
@@ -618,8 +640,7 @@ def run_sweep(
         raise ScenarioError(f"--workers must be >= 1, got {workers}")
     emit = log or (lambda message: print(message, file=sys.stderr, flush=True))
     out_dir = prepare_out(default_out(experiment) if out is None else out)
-    if scheduler is not None:
-        _connect_dask  # noqa: B018 - imported lazily below; fail early if dask is missing
+    if scheduler is not None:  # fail before any work if dask is missing
         try:
             import dask.distributed  # noqa: F401
         except ImportError:
@@ -686,16 +707,18 @@ def run_sweep(
         raise
     bar.close()
 
-    rows = [row for row in trial_log.rows if row["trial_id"] in wanted]
+    recorded_rows = [row for row in trial_log.rows if row["trial_id"] in wanted]
+    rows = valid_rows(recorded_rows)
     report = {"experiment": experiment, "seed": seed}
     report.update(metrics_report(experiment, rows))
+    report["invalid"] = len(recorded_rows) - len(rows)
     report.update({
         "specs": len(specs),
         "ran": ran,
         "resumed": resumed,
-        "ignored_rows": len(trial_log.rows) - len(rows),
+        "ignored_rows": len(trial_log.rows) - len(recorded_rows),
         "errors": errors,
-        "complete": len(rows) == len(specs),
+        "complete": len(recorded_rows) == len(specs),
         "out": str(out_dir),
         "csv": str(trial_log.path),
         "plots": [],
@@ -714,13 +737,13 @@ def run_sweep(
 # plots
 
 
-def _figure(width: float, height: float, ncols: int):
+def _figure(width: float, height: float, ncols: int, projection: str | None = None):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, ncols, squeeze=False)[0]
+    axes = [fig.add_subplot(1, ncols, i + 1, projection=projection) for i in range(ncols)]
     return fig, axes
 
 
@@ -795,43 +818,64 @@ def _fmt(x) -> str:
 
 
 def plot_fig9(rows: Sequence[dict], path: Path) -> Path:
-    """Fig. 9-like scatter: activation offsets, marker = prediction, colour = ground truth."""
-    import numpy as np
+    """Fig. 9-like scatter: activation offsets, marker = prediction, colour = ground truth.
 
-    names = ("activation_dx", "activation_dy", "activation_dz")
-    offsets = np.array([[_float(row.get(n)) if _float(row.get(n)) is not None else np.nan for n in names] for row in rows], dtype=float)
-    usable = ~np.isnan(offsets).all(axis=0) if len(rows) else np.zeros(3, bool)
-    if usable.sum() >= 2:
-        spread = np.where(usable, np.nan_to_num(np.nanstd(offsets, axis=0), nan=0.0), -1.0)
-        a, b = sorted(np.argsort(spread)[::-1][:2])
-        axis_names = (names[a], names[b])
-        xy = offsets[:, [a, b]] * 100.0  # cm
-        units = "cm"
-    else:  # no offsets recorded: trial index vs nothing
-        axis_names = ("trial", "")
-        xy = np.column_stack([np.arange(len(rows)), np.zeros(len(rows))])
-        units = ""
+    A 3D scatter when the offsets vary along all three axes, otherwise a 2D one over the two axes
+    along which they vary most. Points that coincide are spread sideways a little so that none
+    hides another.
+    """
+    import numpy as np
+    from matplotlib.lines import Line2D
+
+    names = ("dx", "dy", "dz")
+    offsets = np.array([[np.nan if _float(row.get(f"activation_{n}")) is None else _float(row.get(f"activation_{n}")) for n in names]
+                        for row in rows], dtype=float).reshape(len(rows), 3)
+    spread = np.nan_to_num(np.nanstd(np.where(np.isnan(offsets).all(axis=0), 0.0, offsets), axis=0), nan=0.0) if len(rows) else np.zeros(3)
+    if (spread > 1e-9).sum() == 3:
+        axes_used = [0, 1, 2]
+    elif (~np.isnan(offsets).all(axis=0)).sum() >= 2:
+        axes_used = sorted(np.argsort(-spread, kind="stable")[:2])
+    else:
+        axes_used = []
+    if axes_used:
+        points = np.nan_to_num(offsets[:, axes_used]) * 100.0  # cm
+        labels = [f"activation offset {names[i]} (cm)" for i in axes_used]
+    else:  # no offsets recorded: the trials in order
+        points = np.column_stack([np.arange(len(rows), dtype=float), np.zeros(len(rows))])
+        labels = ["trial", ""]
+    three_d = points.shape[1] == 3
     starts = sorted({str(row.get("start", "") or "-") for row in rows})
-    fig, axes = _figure(4.2 * len(starts) + 0.8, 4.2, len(starts))
+    fig, axes = _figure(4.8 * len(starts) + 0.8, 4.8, len(starts), projection="3d" if three_d else None)
+    delta = 0.04 * (float(np.ptp(points[:, 0])) or 1.0) if len(rows) else 0.0
     for ax, start in zip(axes, starts):
         index = [k for k, row in enumerate(rows) if str(row.get("start", "") or "-") == start]
+        groups: dict[tuple, list[int]] = {}
         for k in index:
-            failed = parse_bool(rows[k].get("failed"))
-            predicted = parse_bool(rows[k].get("predicted_fail"))
-            ax.scatter(xy[k, 0], xy[k, 1], marker="x" if predicted else "o", s=60,
-                       c="tab:red" if failed else "tab:green", facecolors=None if predicted else "none",
-                       edgecolors=None if predicted else ("tab:red" if failed else "tab:green"), linewidths=1.8)
+            groups.setdefault(tuple(np.round(points[k], 6)), []).append(k)
+        for members in groups.values():
+            for j, k in enumerate(members):
+                p = points[k].copy()
+                p[0] += (j - (len(members) - 1) / 2) * delta
+                failed = parse_bool(rows[k].get("failed"))
+                predicted = parse_bool(rows[k].get("predicted_fail"))
+                color = "tab:red" if failed else "tab:green"
+                if predicted:
+                    ax.scatter(*p, marker="x", s=60, color=color, linewidths=1.8)
+                else:
+                    ax.scatter(*p, marker="o", s=60, facecolors="none", edgecolors=color, linewidths=1.8)
         m = compute_metrics([rows[k] for k in index])
         ax.set_title(f"start '{start}': {m['trials']} trials, {m['failed']} failed\n"
                      f"acc {_fmt(m['accuracy'])} recall {_fmt(m['recall'])} prec {_fmt(m['precision'])}", fontsize=9)
-        ax.set_xlabel(f"{axis_names[0].replace('activation_', 'activation offset ')} ({units})" if units else axis_names[0])
-        ax.set_ylabel(f"{axis_names[1].replace('activation_', 'activation offset ')} ({units})" if units else "")
-        ax.grid(True, alpha=0.3)
-        ax.set_aspect("equal", adjustable="datalim")
-    from matplotlib.lines import Line2D
-
+        ax.set_xlabel(labels[0], fontsize=8)
+        ax.set_ylabel(labels[1], fontsize=8)
+        if three_d:
+            ax.set_zlabel(labels[2], fontsize=8)
+            ax.view_init(elev=25, azim=-60)
+        else:
+            ax.grid(True, alpha=0.3)
+            ax.set_aspect("equal", adjustable="datalim")
     handles = [
-        Line2D([], [], ls="", marker="o", mfc="none", mec="tab:green", label="success, predicted success"),
+        Line2D([], [], ls="", marker="o", mfc="none", mec="tab:green", label="success, predicted success (TN)"),
         Line2D([], [], ls="", marker="o", mfc="none", mec="tab:red", label="failure, predicted success (FN)"),
         Line2D([], [], ls="", marker="x", color="tab:green", label="success, predicted failure (FP)"),
         Line2D([], [], ls="", marker="x", color="tab:red", label="failure, predicted failure (TP)"),

@@ -78,8 +78,14 @@ class PlanningSubsystem:
         self.connector.set_configuration(q_full)
         return self.model.tasks()
 
-    def plan(self, task_id: str, q_full: np.ndarray, *, settings: RefinementSettings | None = None) -> PlanResult:
-        """A1-A2, then (if feasible) B3-B4 and B5, from the full plant configuration ``q_full``."""
+    def plan(self, task_id: str, q_full: np.ndarray, *, settings: RefinementSettings | None = None,
+             refine_region: bool = True, instantiate_infeasible: bool = False) -> PlanResult:
+        """A1-A2, then (if feasible) B3-B4 and B5, from the full plant configuration ``q_full``.
+
+        For the ground truth of the evaluation (sec. VI-A: "an SCT was activated" whatever the
+        prediction) ``refine_region=False, instantiate_infeasible=True`` runs only A1-A2 and
+        instantiates the SCT from the template's (unrefined) TSR in every case.
+        """
         if task_id not in self.task_ids:
             raise ScenarioError(f"{self.model.scenario.source}: unknown task '{task_id}' (tasks: {', '.join(self.task_ids)})")
         self.connector.set_configuration(q_full)
@@ -87,11 +93,12 @@ class PlanningSubsystem:
         feasibility = check_feasibility(self.connector, task, q_full)
         timing = {"feasibility": feasibility.time_s, "refinement": None, "instantiation": None}
         refinement = sct = None
-        if feasibility.feasible:
+        if feasibility.feasible and refine_region:
             refinement = refine(self.connector, task, feasibility, settings or self.settings)
             timing["refinement"] = refinement.time_s
+        if feasibility.feasible or instantiate_infeasible:
             start = time.perf_counter()
-            sct = instantiate(task, refinement.refined_tsr, feasibility)
+            sct = instantiate(task, refinement.refined_tsr if refinement else task.tsr, feasibility)  # step B5
             timing["instantiation"] = time.perf_counter() - start
         return PlanResult(task_id, feasibility, refinement, sct, task.tsr.bounds, timing)
 

@@ -5,15 +5,22 @@ the same function and the same speed limits as the interpolator LeafSystem), sam
 :data:`CHECK_TIME_STEP` (1 cm / 0.05 rad at the default speeds; the geodesic is the same whatever
 the sampling). The joint path follows it by local inverse kinematics: the Jacobian pseudo-inverse
 with damped least squares (Buss [32]) and, as a secondary task in the null space, joint-limit
-avoidance (the gradient of the squared normalised distance from the joint centres). Only the arm
+avoidance. The secondary task models the runtime controller's null space, so that the kinematic
+prediction follows the joint path the robot will take (the paper's explanation of its false
+positives, sec. VI-D): an attraction to a posture (the activation configuration, which is the
+impedance controller's null-space posture) plus a repulsion from the joint limits within
+:data:`LIMIT_MARGIN_FRACTION` of their range. Only the arm
 joints move; the hand and the objects stay as the caller put them in the planning context.
 
 At every waypoint the path is checked for
 
 * ``joint_limit``: the IK step would leave a joint's limits (the joint is held at its limit, and if
   the tracking error then exceeds the tolerance, the joint is named);
-* ``unreachable``: the tracking error stays above :data:`POSITION_TOLERANCE_M` /
-  :data:`ROTATION_TOLERANCE_RAD` after :data:`MAX_IK_ITERATIONS` iterations;
+* ``unreachable``: the tracking error at the goal (the via point) stays above
+  :data:`POSITION_TOLERANCE_M` / :data:`ROTATION_TOLERANCE_RAD` after :data:`MAX_IK_ITERATIONS`
+  iterations (the SCT's transition tolerances: what the task needs), or on the way it exceeds
+  :data:`MAX_PATH_DEVIATION_M` / :data:`MAX_PATH_DEVIATION_RAD` (the impedance controller, too,
+  lags a path it cannot follow exactly and still reaches the via point);
 * ``singularity``: the manipulability sqrt(det(J J^T)) drops below :data:`MIN_MANIPULABILITY`;
 * ``collision``: a penetrating pair of the robot (every link and finger) with itself, the scene or the
   virtual walls, by a SceneGraph query on the planning context; expected contacts (the hand with
@@ -39,14 +46,23 @@ from sct_drake.scene import PlanningModel
 CHECK_TIME_STEP = 0.1
 #: Damping of the least squares (Buss): dq = J^T (J J^T + DAMPING^2 I)^-1 e.
 DAMPING = 0.02
-#: Gain of the joint-limit avoidance in the null space (rad per unit gradient per iteration).
-NULL_SPACE_GAIN = 0.05
+#: Gains of the null-space task per IK iteration: posture attraction (1/iteration) and joint-limit
+#: repulsion inside the margin (1/iteration); the margin as a fraction of each joint's range.
+NULL_SPACE_GAIN = 0.1
+LIMIT_REPULSION_GAIN = 0.5
+LIMIT_MARGIN_FRACTION = 0.08
 #: Largest joint change of one IK iteration (rad); bigger steps are scaled down.
 MAX_JOINT_STEP = 0.2
 MAX_IK_ITERATIONS = 8
-#: Convergence of one waypoint; above these after MAX_IK_ITERATIONS the pose is unreachable.
-POSITION_TOLERANCE_M = 0.002
-ROTATION_TOLERANCE_RAD = 0.02
+#: The IK iterates until the waypoint is tracked this well ...
+CONVERGED_POSITION_M = 0.001
+CONVERGED_ROTATION_RAD = 0.01
+#: ... and the path fails when the error at its goal stays above these (the SCT transition
+#: tolerances) or the error on the way exceeds the deviations below.
+POSITION_TOLERANCE_M = 0.02
+ROTATION_TOLERANCE_RAD = 0.15
+MAX_PATH_DEVIATION_M = 0.05
+MAX_PATH_DEVIATION_RAD = 0.3
 #: Below this the arm is at (or too near) a singularity.
 MIN_MANIPULABILITY = 0.004
 #: A joint within this of its limit counts as at the limit.
@@ -125,7 +141,8 @@ class Connector:
         self._lower, self._upper = handles.arm_position_limits()
         self._centre = (self._lower + self._upper) / 2.0
         self._range = self._upper - self._lower
-        self._inverse_half_range_squared = 1.0 / (self._range / 2.0) ** 2
+        self._margin = LIMIT_MARGIN_FRACTION * self._range
+        self._posture = self._centre.copy()
         self._damping_identity = DAMPING**2 * np.eye(6)
         self._no_limit = np.zeros(len(self._arm), dtype=bool)
         # (q, X, J) where solve_local_ik last stopped, valid while the context holds that q.
@@ -172,6 +189,18 @@ class Connector:
             bodies,
         )
 
+    def set_posture(self, q_posture: np.ndarray | None) -> None:
+        """The posture the null-space task attracts to (None: the joint centres)."""
+        self._posture = self._centre.copy() if q_posture is None else np.array(q_posture, dtype=float)
+
+    def null_space_gradient(self, q: np.ndarray) -> np.ndarray:
+        """The secondary task's joint step: toward the posture, and away from limits nearby."""
+        step = NULL_SPACE_GAIN * (self._posture - q)
+        low = self._lower + self._margin - q  # > 0 inside the lower margin
+        high = q - (self._upper - self._margin)  # > 0 inside the upper margin
+        step += LIMIT_REPULSION_GAIN * (np.maximum(low, 0.0) - np.maximum(high, 0.0))
+        return step
+
     def manipulability(self, J: np.ndarray) -> float:
         return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
@@ -204,8 +233,8 @@ class Connector:
         else:  # (position, rotation matrix) arrays
             p_target, R_target = X_target
         at_limit = self._no_limit
-        converged_position = POSITION_TOLERANCE_M * 0.5
-        converged_rotation = ROTATION_TOLERANCE_RAD * 0.5
+        converged_position = CONVERGED_POSITION_M
+        converged_rotation = CONVERGED_ROTATION_RAD
         for iteration in range(MAX_IK_ITERATIONS + 1):
             cached = self._kinematics_cache
             if iteration == 0 and cached is not None and np.array_equal(cached[0], q):
@@ -221,9 +250,9 @@ class Connector:
             position_error = math.sqrt(error[3:] @ error[3:])
             if (position_error < converged_position and rotation_error < converged_rotation) or iteration == MAX_IK_ITERATIONS:
                 break
-            gradient = (self._centre - q) * self._inverse_half_range_squared
-            dq = J.T @ np.linalg.solve(J @ J.T + self._damping_identity, error - NULL_SPACE_GAIN * (J @ gradient))
-            dq += NULL_SPACE_GAIN * gradient
+            gradient = self.null_space_gradient(q)
+            dq = J.T @ np.linalg.solve(J @ J.T + self._damping_identity, error - J @ gradient)
+            dq += gradient
             largest = abs(dq).max()
             if largest > MAX_JOINT_STEP:
                 dq *= MAX_JOINT_STEP / largest
@@ -246,7 +275,10 @@ class Connector:
         q_path: list[np.ndarray] = []
         for index in range(len(positions)):
             q, position_error, rotation_error, at_limit, J = self.solve_local_ik((positions[index], rotations[index]), q)
-            if position_error > POSITION_TOLERANCE_M or rotation_error > ROTATION_TOLERANCE_RAD:
+            last = index == len(positions) - 1
+            position_limit = POSITION_TOLERANCE_M if last else MAX_PATH_DEVIATION_M
+            rotation_limit = ROTATION_TOLERANCE_RAD if last else MAX_PATH_DEVIATION_RAD
+            if position_error > position_limit or rotation_error > rotation_limit:
                 if at_limit.any():
                     names = [self._joint_names[i] for i in np.flatnonzero(at_limit)]
                     reason = Reason("joint_limit", f"{', '.join(names)} at its limit; EE {position_error * 1000:.0f} mm off the path", [])

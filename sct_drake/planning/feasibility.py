@@ -76,6 +76,8 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     start = time.perf_counter()
     connector.set_configuration(q_full)
     q_arm = connector.arm()
+    # The controller's null space holds the activation posture; the IK's secondary task does too.
+    connector.set_posture(q_arm)
     X_activation = connector.end_effector_pose()
     names = [via.name for via in task.template.via_points]
     b_entry = task.tsr.closest(X_activation)

@@ -100,11 +100,14 @@ class SharedControlStateMachine(LeafSystem):
         - status
     """
 
-    def __init__(self, planner: PlanningSubsystem, *, initial_pose: RigidTransform = RigidTransform(),
+    def __init__(self, planner: PlanningSubsystem, *, initial_pose: RigidTransform = RigidTransform(), activation: str = "checked",
                  max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED, max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
                  period: float = PERIOD):
         super().__init__()
+        if activation not in ("checked", "always"):
+            raise ValueError(f"activation must be 'checked' or 'always', got '{activation}'")
         self.planner = planner
+        self.activation = activation
         self.period = period
         self.max_linear_speed = max_linear_speed
         self.max_angular_speed = max_angular_speed
@@ -215,10 +218,13 @@ class SharedControlStateMachine(LeafSystem):
                 continue
             if self._refused_here(state, task_id, X_measured, objects):
                 continue
-            result = self.planner.plan(task_id, q)
+            if self.activation == "always":  # ground truth of the evaluation: A1-A2 only predicts
+                result = self.planner.plan(task_id, q, refine_region=False, instantiate_infeasible=True)
+            else:
+                result = self.planner.plan(task_id, q)
             self.plans.append(result)
             summary = result.to_json()
-            if not result.feasible:
+            if result.sct is None:
                 refused = tuple(r for r in state.refused if r[0] != task_id) + ((task_id, tuple(X_measured.translation()), tuple(map(tuple, objects))),)
                 return replace(state, reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]}, refused=refused)
             self.scts.append(result.sct)

@@ -1,0 +1,215 @@
+"""One trial of the paper's evaluation (sec. VI-A, VI-B): a prediction and its ground truth.
+
+A trial places the target, samples an activation pose, puts the arm there by IK, records the
+prediction of steps A1-A2 from that configuration, and then, whatever the prediction (as in the
+paper), activates the task's SCT and lets the Automaton drive it in the full dynamic simulation
+with contact. Ground truth failure:
+
+* Drawer-V (sec. VI-A): a collision of the robot with itself, the scene or the virtual walls
+  (the hand on the grasped body aside), or the EE not reaching a transition frame within the
+  template's tolerances (0.02 m, 0.15 rad) within :data:`TIME_LIMIT_S`;
+* Mug (sec. VI-B): the mug not grasped and lifted, "regardless of any minor self-collision".
+
+The sweep frame of Drawer-V (Fig. 8B, "with respect to the arm origin"): the origin at the robot's
+base frame, y forward (world +x), z up, x to the right (world -y); x = -0.15 m puts the bar 0.15 m
+toward the user.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from sct_drake.scenario import Pose, load_scenario, replace
+from sct_drake.scene import PlanningModel
+
+#: Simulated seconds a trial may take to complete its SCT.
+TIME_LIMIT_S = 25.0
+#: IK attempts (fresh activation samples) before a trial gives up on a configuration.
+MAX_IK_ATTEMPTS = 20
+#: Sec. VI-A orientation tolerances around the mean (roll, pitch, yaw), rad.
+DRAWER_V_RPY_RANGE = (0.4, 1.15, 1.5)
+#: The Drawer-V grid in the sweep frame (m): bar positions.
+DRAWER_V_X = (0.0, -0.15)
+DRAWER_V_Y = (0.40, 0.60, 0.80, 1.00, 1.20)
+DRAWER_V_Z = (-0.20, 0.10, 0.40, 0.70, 1.00)
+#: Mug (sec. VI-B): activation position offsets (m) around the nominal activation pose.
+MUG_OFFSETS = ((0.0, 0.0, 0.0), (-0.06, 0.0, 0.0), (0.0, -0.06, 0.0), (0.0, 0.06, 0.0), (0.0, 0.0, 0.06),
+               (-0.06, -0.06, 0.0), (-0.06, 0.06, 0.0), (0.0, 0.0, -0.04), (-0.06, 0.0, 0.06), (0.04, 0.0, 0.04))
+#: Mug start configurations: the scenario's (good manipulability in the task direction) and one
+#: with the elbow near its limit and the arm swung toward the user's virtual walls.
+MUG_NEAR_LIMIT_CHANGES = {1: 1.35, 4: 2.05}
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    experiment: str  # "drawer-v" or "mug"
+    trial_id: str
+    seed: int
+    scenario: str
+    object_xyz: tuple
+    cell: tuple  # the grid cell, for heatmaps: (x, y, z) of the sweep frame / the activation offset
+    start: str = ""  # mug: "good" or "near_limit"
+    activation_offset: tuple = ()
+
+
+def sweep_frame(model: PlanningModel) -> RigidTransform:
+    """The Drawer-V sweep frame in the world (see the module docstring)."""
+    handles = model.handles
+    base = model.plant.GetFrameByName(handles.scenario.robot.base_frame, handles.robot)
+    X_WB = base.CalcPoseInWorld(model.plant.CreateDefaultContext())
+    R = RotationMatrix(np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))  # columns: x right, y forward, z up
+    return RigidTransform(R, X_WB.translation())
+
+
+def reachable_cells(scenario: str = "drawer_v", *, attempts: int = 8, seed: int = 0) -> list[tuple]:
+    """The grid cells where IK puts the arm at some sampled activation pose (the others have no
+    start configuration, so no trial)."""
+    model = PlanningModel(load_scenario(scenario))
+    X_WF = sweep_frame(model)
+    cells = []
+    for cell in [(x, y, z) for x in DRAWER_V_X for y in DRAWER_V_Y for z in DRAWER_V_Z]:
+        spec = TrialSpec("drawer-v", "probe", seed, scenario, tuple(X_WF @ np.array(cell)), cell)
+        probe = PlanningModel(_scenario_for(spec))
+        _, q = _draw_start(spec, probe, np.random.default_rng(seed), attempts=attempts)
+        if q is not None:
+            cells.append(cell)
+    return cells
+
+
+def drawer_v_specs(n_trials: int = 400, seed: int = 0, *, scenario: str = "drawer_v") -> list[TrialSpec]:
+    """The sec. VI-A grid (x at 0 and -0.15 m, a yz grid): trials spread evenly over the cells
+    where the arm can be placed at an activation pose (:func:`reachable_cells`)."""
+    model = PlanningModel(load_scenario(scenario))
+    X_WF = sweep_frame(model)
+    cells = reachable_cells(scenario, seed=seed)
+    specs = []
+    for k in range(int(n_trials)):
+        cell = cells[k % len(cells)]
+        repeat = k // len(cells)
+        xyz = X_WF @ np.array(cell)
+        specs.append(TrialSpec("drawer-v", f"x{cell[0]:+.2f}_y{cell[1]:.2f}_z{cell[2]:.2f}_k{repeat}", int(seed) * 100_000 + k,
+                               scenario, tuple(float(v) for v in xyz), cell))
+    return specs
+
+
+def mug_specs(n_trials: int = 20, seed: int = 0, *, scenario: str = "mug_table") -> list[TrialSpec]:
+    """Sec. VI-B: half from the scenario's start ("good"), half from a start near a joint limit
+    and the virtual walls ("near_limit"), with varied activation positions and a fixed orientation."""
+    mug = load_scenario(scenario)
+    xyz = next(o.pose.xyz for o in mug.objects if o.object_class == "mug")
+    specs = []
+    for k in range(int(n_trials)):
+        start = "good" if k % 2 == 0 else "near_limit"
+        offset = MUG_OFFSETS[(k // 2) % len(MUG_OFFSETS)]
+        specs.append(TrialSpec("mug", f"{start}_{k // 2:02d}", int(seed) * 100_000 + k, scenario, tuple(xyz), offset, start, offset))
+    return specs
+
+
+def activation_pose(X_entry: RigidTransform, rpy: np.ndarray, *, pull_back_m: float = 0.0, approach: np.ndarray | None = None) -> RigidTransform:
+    """An activation pose drawn around an entry pose: the orientation perturbed by ``rpy`` in the
+    EE frame, the position pulled back by ``pull_back_m`` along ``approach`` (default: the EE's z)."""
+    direction = X_entry.rotation().matrix()[:, 2] if approach is None else np.asarray(approach)
+    R = X_entry.rotation() @ RotationMatrix(RollPitchYaw(np.asarray(rpy, dtype=float)))
+    return RigidTransform(R, X_entry.translation() - pull_back_m * direction)
+
+
+def _scenario_for(spec: TrialSpec, q_arm=None):
+    scenario = load_scenario(spec.scenario)
+    objects = [dataclasses.replace(o, pose=Pose(list(spec.object_xyz), list(o.pose.rpy_deg))) if o.object_class in ("drawer_vertical", "mug") else o
+               for o in scenario.objects]
+    scenario = replace(scenario, objects=objects)
+    if q_arm is not None:
+        scenario = replace(scenario, robot=dataclasses.replace(scenario.robot, start_configuration=[float(v) for v in q_arm]))
+    return scenario
+
+
+def _draw_start(spec: TrialSpec, model: PlanningModel, rng: np.random.Generator, *, attempts: int = MAX_IK_ATTEMPTS):
+    """(activation pose, arm configuration) by the experiment's rule, or (None, None)."""
+    from sct_drake.planning.ik import solve_ik
+
+    task = next(iter(model.tasks().values()))
+    q_default = model.plant.GetDefaultPositions()
+    q_seed = q_default[model.handles.arm_position_indices].copy()
+    if spec.experiment == "mug":
+        plant_context = model.plant.CreateDefaultContext()
+        X_nominal = model.handles.end_effector_frame.CalcPoseInWorld(plant_context)
+        if spec.start == "near_limit":
+            for index, value in MUG_NEAR_LIMIT_CHANGES.items():
+                q_seed[index] = value
+        X = RigidTransform(X_nominal.rotation(), X_nominal.translation() + np.array(spec.activation_offset))
+        model.set_positions(q_default)
+        q = solve_ik(model, X, q_seed, collision_free=True)
+        return (X, q) if q is not None else (None, None)
+    for _ in range(attempts):
+        b = task.tsr.sample(rng)  # EE position uniform in the first offset's bounds
+        X = activation_pose(task.tsr.poses(b)[0], rng.uniform(-np.array(DRAWER_V_RPY_RANGE), DRAWER_V_RPY_RANGE))
+        model.set_positions(q_default)
+        q = solve_ik(model, X, q_seed, collision_free=True)
+        if q is not None:
+            return X, q
+    return None, None
+
+
+def _pose_string(X: RigidTransform) -> str:
+    return json.dumps({"xyz": np.round(X.translation(), 5).tolist(), "rpy": np.round(RollPitchYaw(X.rotation()).vector(), 5).tolist()})
+
+
+def run_trial(spec: TrialSpec) -> dict:
+    """Runs one trial and returns its CSV row (see the module docstring for ground truth)."""
+    from sct_drake.simulation import run_simulation
+
+    started = time.perf_counter()
+    rng = np.random.default_rng(spec.seed)
+    model = PlanningModel(_scenario_for(spec))
+    X_activation, q_arm = _draw_start(spec, model, rng)
+    row = {"trial_id": spec.trial_id, "experiment": spec.experiment, "seed": spec.seed, "scenario": spec.scenario,
+           "cell_x": spec.cell[0], "cell_y": spec.cell[1], "cell_z": spec.cell[2], "start": spec.start,
+           "object_xyz": json.dumps([round(v, 5) for v in spec.object_xyz])}
+    if q_arm is None:
+        row.update(valid=False, predicted_fail=True, prediction_step="", prediction_reason="no IK solution for the activation pose",
+                   failed=True, ground_truth_reason="no start configuration", activation_pose="", start_configuration="",
+                   time_prediction_s=0.0, time_simulation_s=0.0, sim_time_s=0.0, states="", wall_time_s=time.perf_counter() - started)
+        return row
+    scenario = _scenario_for(spec, q_arm)
+    from sct_drake.planning import PlanningSubsystem
+
+    planner = PlanningSubsystem(scenario)
+    task_id = planner.default_task()
+    q_full = planner.model.plant.GetDefaultPositions()
+    t = time.perf_counter()
+    prediction = planner.plan(task_id, q_full, refine_region=False)  # steps A1-A2 only
+    time_prediction = time.perf_counter() - t
+    report = run_simulation(scenario, name=spec.scenario, task=task_id, planner=planner, activation="always",
+                            time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=spec.experiment == "drawer-v")
+    details = report.details
+    if spec.experiment == "mug":
+        failed = not report.success
+        reason = "" if not failed else ("not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}")
+    else:
+        collision = details.get("collision")
+        failed = collision is not None or not details.get("completed")
+        reason = (f"collision: {', '.join(collision['pairs'])}" if collision else
+                  "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s")
+    f = prediction.feasibility
+    row.update(
+        valid=True,
+        predicted_fail=not f.feasible,
+        prediction_step=f.failed_step or "",
+        prediction_reason="" if f.reason is None else f"{f.reason.kind}: {f.reason.detail} [{', '.join(f.reason.bodies)}]",
+        failed=bool(failed),
+        ground_truth_reason=reason,
+        activation_pose=_pose_string(X_activation),
+        start_configuration=json.dumps(np.round(q_arm, 5).tolist()),
+        time_prediction_s=time_prediction,
+        time_simulation_s=report.wall_time_s,
+        sim_time_s=report.sim_time_s,
+        states=" > ".join(report.states),
+        wall_time_s=time.perf_counter() - started,
+    )
+    return row

@@ -1,0 +1,339 @@
+"""``sct-drake sweep`` (Table I, Fig. 8, Fig. 9): scheduling, recording, resuming, metrics, plots.
+
+All but the last test inject the fast fake trials of ``tests/sweep_fakes.py`` (module-level, so the
+spawned worker processes can import them); the last runs the real trials (marked slow).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import importlib.util
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import sweep_fakes
+from sweep_fakes import make_specs, outcome
+
+from sct_drake import cli
+from sct_drake.experiments import sweep
+from sct_drake.experiments.sweep import compute_metrics, run_sweep
+from sct_drake.scenario import ScenarioError
+
+HERE = Path(__file__).resolve().parent
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def read_rows(out: Path) -> list[dict]:
+    with open(out / "trials.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def assert_each_once(out: Path, specs) -> list[dict]:
+    rows = read_rows(out)
+    ids = [row["trial_id"] for row in rows]
+    assert sorted(ids) == sorted(spec.trial_id for spec in specs)
+    assert len(ids) == len(set(ids))
+    return rows
+
+
+def expected_metrics(ks) -> dict:
+    rows = [dict(zip(("predicted_fail", "failed"), outcome(k))) for k in ks]
+    return compute_metrics(rows)
+
+
+def quiet(**kwargs):
+    return dict(log=lambda message: None, progress=False, **kwargs)
+
+
+# ------------------------------------------------------------------------------------------------
+# metrics
+
+
+def test_metrics_match_hand_computed_values_of_table_i_real_robot():
+    # The paper's real-robot row, 20(9), accuracy 0.80, recall 0.89, precision 0.73, is TP 8 FP 3 TN 8 FN 1.
+    rows = ([{"predicted_fail": "True", "failed": "True"}] * 8 + [{"predicted_fail": "True", "failed": "False"}] * 3
+            + [{"predicted_fail": "False", "failed": "False"}] * 8 + [{"predicted_fail": "False", "failed": "True"}])
+    m = compute_metrics(rows)
+    assert (m["trials"], m["failed"], m["predicted_fail"]) == (20, 9, 11)
+    assert (m["tp"], m["fp"], m["tn"], m["fn"]) == (8, 3, 8, 1)
+    assert m["accuracy"] == pytest.approx(16 / 20)
+    assert m["recall"] == pytest.approx(8 / 9)
+    assert m["precision"] == pytest.approx(8 / 11)
+    assert m["failure_share"] == pytest.approx(9 / 20)
+    assert round(m["recall"], 2) == 0.89 and round(m["precision"], 2) == 0.73
+
+
+def test_metrics_zero_denominators_are_none():
+    none_failed = compute_metrics([{"predicted_fail": False, "failed": False}] * 3)
+    assert none_failed["accuracy"] == 1.0 and none_failed["recall"] is None and none_failed["precision"] is None
+    assert none_failed["failure_share"] == 0.0
+    # every trial failed, none predicted: recall 0, precision undefined
+    missed = compute_metrics([{"predicted_fail": "0", "failed": "1"}] * 2)
+    assert missed["accuracy"] == 0.0 and missed["recall"] == 0.0 and missed["precision"] is None
+    empty = compute_metrics([])
+    assert empty["trials"] == 0 and all(empty[k] is None for k in ("accuracy", "recall", "precision", "failure_share"))
+    with pytest.raises(ValueError, match="booleans"):
+        compute_metrics([{"predicted_fail": "", "failed": True}])
+
+
+def test_rows_marked_invalid_are_not_trials_of_the_metrics():
+    rows = [{"predicted_fail": "True", "failed": "True", "valid": "False"},
+            {"predicted_fail": "True", "failed": "False", "valid": "True"},
+            {"predicted_fail": "False", "failed": "False"}]
+    kept = sweep.valid_rows(rows)
+    assert kept == rows[1:]
+    m = compute_metrics(kept)
+    assert (m["trials"], m["tp"], m["fp"], m["tn"]) == (2, 0, 1, 1) and m["precision"] == 0.0 and m["recall"] is None
+
+
+# ------------------------------------------------------------------------------------------------
+# running, recording, resuming
+
+
+def test_two_workers_record_every_trial_once_with_metrics_and_heatmap(tmp_path):
+    specs = make_specs(8, sleep_s=0.25)
+    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, **quiet())
+    rows = assert_each_once(tmp_path, specs)
+    assert len({row["pid"] for row in rows}) == 2  # both worker processes ran trials
+    assert os.getpid() not in {int(row["pid"]) for row in rows}
+    # the spec's inputs are added to the rows
+    row = next(r for r in rows if r["trial_id"] == specs[3].trial_id)
+    assert float(row["cell_x"]) == specs[3].cell[0] and float(row["object_y"]) == specs[3].object_xyz[1]
+    assert row["sweep_seed"] == "0" and row["note"] == 'a "quoted", comma-laden\nvalue'
+    want = expected_metrics(range(8))
+    for key in ("trials", "failed", "tp", "fp", "tn", "fn", "accuracy", "recall", "precision"):
+        assert report[key] == want[key], key
+    assert report["complete"] and report["ran"] == 8 and report["resumed"] == 0 and report["errors"] == []
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    assert on_disk["accuracy"] == want["accuracy"] and on_disk["paper"]["trials"] == 447
+    assert set(on_disk["groups"]["metrics"]) == {"0.0", "-0.15"}
+    png = tmp_path / "fig8_heatmaps.png"
+    assert report["plots"] == [str(png)] and png.stat().st_size > 5000 and png.read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_interrupted_sweep_resumes_without_duplicates(tmp_path):
+    specs = make_specs(10)
+    stop_after = 3
+
+    def stop(row, done, total):
+        if done == stop_after:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, on_result=stop, **quiet())
+    first = read_rows(tmp_path)
+    assert len(first) == stop_after
+    seen = []
+    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial,
+                       on_result=lambda row, done, total: seen.append(row["trial_id"]), **quiet())
+    assert report["resumed"] == stop_after and report["ran"] == len(specs) - stop_after
+    assert not set(seen) & {row["trial_id"] for row in first}
+    assert_each_once(tmp_path, specs)
+    assert report["trials"] == len(specs) and report["complete"]
+    # a third run has nothing to do
+    again = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, **quiet())
+    assert again["ran"] == 0 and again["resumed"] == len(specs) and again["accuracy"] == report["accuracy"]
+    assert_each_once(tmp_path, specs)
+
+
+def test_keyboard_interrupt_inside_a_worker_stops_the_sweep(tmp_path):
+    specs = make_specs(8)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.interrupting_trial, **quiet())
+    recorded = {row["trial_id"] for row in read_rows(tmp_path)} if (tmp_path / "trials.csv").exists() else set()
+    assert specs[5].trial_id not in recorded
+    run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, **quiet())
+    assert_each_once(tmp_path, specs)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_signal_to_a_sweep_process_then_rerun(tmp_path, signum):
+    n = 16
+    process = subprocess.Popen([sys.executable, str(HERE / "sweep_fakes.py"), str(tmp_path), str(n)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    csv_path = tmp_path / "trials.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and process.poll() is None:
+        if csv_path.exists() and csv_path.read_text().count("\n") >= 4:  # header + >= 3 rows (plus the multi-line notes)
+            break
+        time.sleep(0.05)
+    assert process.poll() is None, process.communicate()
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=30)
+    assert process.returncode == 130, err
+    assert "interrupted:" in err and "rerun" in err
+    recorded = read_rows(tmp_path)
+    assert 1 <= len(recorded) < n
+    specs = make_specs(n, sleep_s=0.15)
+    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+    assert report["resumed"] == len(recorded) and report["complete"]
+    assert_each_once(tmp_path, specs)
+
+
+def test_truncated_last_line_and_bad_rows_are_repaired(tmp_path):
+    specs = make_specs(6)
+    run_sweep("drawer-v", workers=1, out=tmp_path, specs=specs[:3], trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+    csv_path = tmp_path / "trials.csv"
+    text = csv_path.read_text()
+    lines = text.splitlines(keepends=True)
+    header = lines[0]
+    # a duplicated row (the first data record again) and a line cut by a kill
+    first_record = next(csv.reader(io.StringIO(text.split("\n", 1)[1], newline="")))
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow(first_record)
+    csv_path.write_text(text + buffer.getvalue() + f"{specs[3].trial_id},drawer-v,10")
+    logs = []
+    report = run_sweep("drawer-v", workers=1, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False,
+                       log=logs.append, progress=False)
+    assert any("repaired" in line and "truncated" in line for line in logs)
+    assert report["resumed"] == 3 and report["ran"] == 3
+    assert_each_once(tmp_path, specs)
+    assert csv_path.read_text().startswith(header) and csv_path.read_text().endswith("\n")
+    # a CSV cut inside its header only
+    csv_path.write_text("trial_id,experi")
+    report = run_sweep("drawer-v", workers=1, out=tmp_path, specs=specs[:2], trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+    assert report["resumed"] == 0 and report["ran"] == 2
+    assert_each_once(tmp_path, specs[:2])
+
+
+def test_a_crashed_worker_is_replaced_and_its_trial_rerun(tmp_path):
+    specs = make_specs(6, marker=str(tmp_path / "crashed"))
+    logs = []
+    report = run_sweep("drawer-v", workers=2, out=tmp_path / "out", specs=specs, trial_function=sweep_fakes.crash_once_trial,
+                       plots=False, log=logs.append, progress=True, progress_stream=io.StringIO())
+    assert (tmp_path / "crashed").exists()
+    assert report["complete"] and report["errors"] == []
+    assert_each_once(tmp_path / "out", specs)
+
+
+def test_a_raising_trial_is_reported_not_recorded_and_retried_on_rerun(tmp_path):
+    specs = make_specs(5)
+    stream = io.StringIO()
+    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.raising_trial, plots=False,
+                       log=lambda m: None, progress=True, progress_stream=stream)
+    assert [e["trial_id"] for e in report["errors"]] == [specs[2].trial_id] and "boom" in report["errors"][0]["error"]
+    assert not report["complete"] and report["trials"] == 4
+    assert "[5/5]" in stream.getvalue() and "errors 1" in stream.getvalue()
+    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+    assert report["ran"] == 1 and report["complete"]
+    assert_each_once(tmp_path, specs)
+    # a row without the ground truth is an error too
+    report = run_sweep("drawer-v", workers=1, out=tmp_path / "bad", specs=specs[:2], trial_function=sweep_fakes.bad_row_trial,
+                       plots=False, **quiet())
+    assert [e["trial_id"] for e in report["errors"]] == [specs[1].trial_id] and "failed" in report["errors"][0]["error"]
+
+
+def test_resume_refuses_another_seed_or_experiment(tmp_path):
+    specs = make_specs(2)
+    run_sweep("drawer-v", out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+    with pytest.raises(ScenarioError, match="--seed 0"):
+        run_sweep("drawer-v", out=tmp_path, seed=1, specs=specs, trial_function=sweep_fakes.fake_trial, **quiet())
+    with pytest.raises(ScenarioError, match="'drawer-v' trials"):
+        run_sweep("mug", out=tmp_path, specs=make_specs(2, "mug"), trial_function=sweep_fakes.fake_trial, **quiet())
+    # a spec list that lost some trials: the extra rows stay in the CSV but out of the metrics
+    report = run_sweep("drawer-v", out=tmp_path, specs=specs[:1], trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+    assert report["trials"] == 1 and report["ignored_rows"] == 1
+
+
+def test_mug_sweep_writes_fig9(tmp_path):
+    specs = make_specs(12, "mug")
+    report = run_sweep("mug", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, **quiet())
+    png = tmp_path / "fig9_mug.png"
+    assert report["plots"] == [str(png)] and png.stat().st_size > 5000 and png.read_bytes()[:8] == PNG_SIGNATURE
+    assert set(report["groups"]["metrics"]) == {"near_limit", "good"}
+    rows = read_rows(tmp_path)
+    assert {row["start"] for row in rows} == {"near_limit", "good"} and all(row["activation_dx"] for row in rows)
+
+
+def test_dask_scheduler(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        specs = make_specs(6)
+        report = run_sweep("drawer-v", scheduler=cluster.scheduler_address, out=tmp_path, specs=specs,
+                           trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+    assert report["complete"] and report["accuracy"] == expected_metrics(range(6))["accuracy"]
+    assert_each_once(tmp_path, specs)
+
+
+# ------------------------------------------------------------------------------------------------
+# the command line
+
+
+def run_cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            status = cli.main(argv)
+        except SystemExit as exit_:
+            status = exit_.code
+    return status, out.getvalue(), err.getvalue()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["sweep", "drawer-h"], "invalid choice"),
+    (["sweep", "drawer-v", "--trials", "0"], "must be >= 1"),
+    (["sweep", "mug", "--workers", "0"], "must be >= 1"),
+    (["sweep", "mug", "--trials", "many"], "invalid int value"),
+])
+def test_cli_bad_arguments_exit_2_in_one_line(argv, message):
+    status, out, err = run_cli(argv)
+    assert status == 2 and out == ""
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_out_that_is_a_file_exits_2(tmp_path):
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    status, out, err = run_cli(["sweep", "mug", "--out", str(target), "--json"])
+    assert status == 2 and out == "" and err.strip() == f"sct-drake: error: --out '{target}' is a file, not a directory"
+
+
+def test_cli_scheduler_without_dask_exits_2(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import fails as if not installed
+    status, out, err = run_cli(["sweep", "mug", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path)])
+    assert status == 2 and out == "" and "pip install 'sct-drake[dask]'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_json_with_fake_trials(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "default_trial_function", lambda: sweep_fakes.fake_trial)
+    monkeypatch.setattr(sweep, "default_specs", lambda experiment, n, seed: make_specs(n, experiment))
+    status, out, err = run_cli(["sweep", "mug", "--trials", "6", "--workers", "2", "--out", str(tmp_path), "--json"])
+    assert status == 0, err
+    report = json.loads(out)
+    assert {"trials", "failed", "accuracy", "recall", "precision", "out", "csv", "plots"} <= set(report)
+    want = expected_metrics(range(6))
+    assert (report["trials"], report["failed"], report["accuracy"], report["recall"], report["precision"]) == (
+        6, want["failed"], want["accuracy"], want["recall"], want["precision"])
+    assert report["out"] == str(tmp_path) and Path(report["csv"]).exists() and all(Path(p).exists() for p in report["plots"])
+    assert "sweep mug: 6 trials" in err and "[6/6]" in err
+    status, out, err = run_cli(["sweep", "mug", "--trials", "6", "--out", str(tmp_path)])
+    assert status == 0 and "Table I" in out and "Real robot" in out and "0.73" in out
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("sct_drake.experiments.trial") is None, reason="sct_drake/experiments/trial.py not written yet")
+def test_real_drawer_v_sweep_of_4_trials_on_2_workers(tmp_path):
+    command = [sys.executable, "-m", "sct_drake.cli", "sweep", "drawer-v", "--trials", "4", "--workers", "2",
+               "--out", str(tmp_path), "--json"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=1200)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout)
+    assert report["specs"] >= 4 and report["complete"] and report["errors"] == []
+    assert 0 <= report["failed"] <= report["trials"] and report["trials"] + report["invalid"] == report["specs"]
+    for key in ("accuracy", "recall", "precision"):
+        assert report[key] is None or 0.0 <= report[key] <= 1.0
+    rows = read_rows(tmp_path)
+    assert len(rows) == report["specs"] == len({row["trial_id"] for row in rows})
+    required = {"trial_id", "experiment", "seed", "cell_x", "cell_y", "cell_z", "predicted_fail", "prediction_reason", "failed",
+                "ground_truth_reason", "time_prediction_s", "time_simulation_s"}
+    assert required <= set(rows[0])
+    if report["trials"]:
+        assert (tmp_path / "fig8_heatmaps.png").stat().st_size > 0
