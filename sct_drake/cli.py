@@ -52,33 +52,34 @@ def _write_html(meshcat, path: Path) -> None:
 
 
 def cmd_demo(args) -> int:
-    from pydrake.geometry import Meshcat, MeshcatParams
+    from sct_drake.demo import format_summary, run_demo
+
+    summary = run_demo(Path(args.html), log=_log)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(format_summary(summary))
+    return 0
+
+
+def cmd_model(args) -> int:
+    """The model summary of a scenario (DOFs, joint limits, objects) and a short posture hold."""
     from pydrake.systems.analysis import Simulator
 
     from sct_drake.diagram import make_posture_hold_diagram
 
     scenario = load_scenario(args.scenario)
-    meshcat = Meshcat(MeshcatParams(port=0))
-    _log(f"[1/3] building the diagram of '{args.scenario}'")
-    built = make_posture_hold_diagram(scenario, meshcat=meshcat)
+    built = make_posture_hold_diagram(scenario)
     handles = built.handles
     simulator = Simulator(built.diagram)
-    context = simulator.get_mutable_context()
-    plant_context = handles.plant.GetMyContextFromRoot(context)
+    plant_context = handles.plant.GetMyContextFromRoot(simulator.get_context())
     X_start = handles.end_effector_frame.CalcPoseInWorld(plant_context)
-    _log(f"[2/3] simulating {args.duration:.1f} s with the robot holding its start posture")
-    built.visualizer.StartRecording()
     wall = time.perf_counter()
     simulator.AdvanceTo(args.duration)
     wall = time.perf_counter() - wall
-    built.visualizer.StopRecording()
-    built.visualizer.PublishRecording()
     drift = float(np.linalg.norm(handles.end_effector_frame.CalcPoseInWorld(plant_context).translation() - X_start.translation()))
-    html = Path(args.html)
-    _log(f"[3/3] writing the Meshcat replay to {html}")
-    _write_html(meshcat, html)
     summary = model_summary(handles)
-    summary.update({"scenario": args.scenario, "sim_time_s": args.duration, "wall_time_s": wall, "realtime_factor": args.duration / wall, "end_effector_drift_m": drift, "html": str(html)})
+    summary.update({"scenario": args.scenario, "sim_time_s": args.duration, "wall_time_s": wall, "end_effector_drift_m": drift})
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -89,9 +90,7 @@ def cmd_demo(args) -> int:
               f"{joint['velocity_rad_s']:.1f} rad/s  {joint['effort_nm']:.0f} Nm")
     print("objects: " + ", ".join(f"{o['id']} ({o['class']})" for o in summary["objects"]))
     print(f"virtual walls: {'on' if summary['virtual_walls'] else 'off'}")
-    print(f"simulated {args.duration:.1f} s in {wall:.2f} s (realtime factor {summary['realtime_factor']:.1f}); "
-          f"end-effector drift {drift * 1000:.2f} mm")
-    print(f"replay: {html}")
+    print(f"held the start posture for {args.duration:.1f} s: end-effector drift {drift * 1000:.2f} mm")
     return 0
 
 
@@ -268,12 +267,15 @@ def cmd_diagram(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
-    demo = commands.add_parser("demo", help="the main job on the default scenario")
-    demo.add_argument("--scenario", default=DEFAULT_SCENARIO, help="scenario name or file (default: %(default)s)")
+    demo = commands.add_parser("demo", help="the main job: the mug story and the refusal of Fig. 5, with Meshcat replays")
     demo.add_argument("--html", default="sct_drake_demo.html", help="where to write the Meshcat replay (default: %(default)s)")
-    demo.add_argument("--duration", type=float, default=3.0, help="simulated seconds (default: %(default)s)")
     demo.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     demo.set_defaults(run=cmd_demo)
+    model = commands.add_parser("model", help="model summary of a scenario (DOFs, joint limits, objects) and a posture hold")
+    model.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="scenario name or file (default: %(default)s)")
+    model.add_argument("--duration", type=float, default=2.0, help="simulated seconds (default: %(default)s)")
+    model.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    model.set_defaults(run=cmd_model)
     check = commands.add_parser("check", help="feasibility (A1-A2) and refinement (B3-B4) from a scenario's start")
     check.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
     check.add_argument("--task", help="the task (an object id); default: the scenario's only task")

@@ -41,9 +41,13 @@ class SimulationReport:
     realtime_factor: float
     reason: dict | None
     details: dict = field(default_factory=dict)
+    #: The planner's results (``PlanResult``) of every activation request; not in the JSON.
+    plan_results: list = field(default_factory=list, repr=False)
 
     def to_json(self) -> dict:
-        return asdict(self)
+        result = asdict(self)
+        result.pop("plan_results")
+        return result
 
 
 def _object_height(plant, context, instance) -> float:
@@ -175,4 +179,5 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         scenario=name or scenario.source, task=task, activated=bool(status["activations"]), feasible=feasible, success=success,
         states=list(status["visited"]), sim_time_s=float(t), wall_time_s=float(wall), realtime_factor=float(t / wall) if wall > 0 else float("inf"),
         reason=plans[0].to_json()["reason"] if plans and not plans[0].feasible else None, details=details,
+        plan_results=list(plans),
     )

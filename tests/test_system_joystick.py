@@ -286,9 +286,6 @@ def test_a_second_press_of_a_key_extends_its_deflection(meshcat):
     np.testing.assert_array_equal(source.GetOutputPort("axes").Eval(context), [0.0, 1.0, 0.0])
 
 
-@pytest.mark.xfail(strict=True, reason="package bug: MeshcatKeyboardJoystickSource's outputs depend on the context "
-                   "time but declare only the discrete state as prerequisite, so a cached 'pressed' value outlives "
-                   "hold_time until the next poll rewrites the state")
 def test_the_keyboard_axes_return_to_zero_after_hold_time_even_between_polls(meshcat):
     meshcat.DeleteAddedControls()
     source = MeshcatKeyboardJoystickSource(meshcat, hold_time=0.05, period=0.5)  # slow polling

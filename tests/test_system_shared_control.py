@@ -284,9 +284,6 @@ def test_in_active_mode_the_commanded_pose_always_satisfies_the_active_constrain
         assert 0.0 <= state_now.progress <= 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="package bug: an abort is not remembered like a refusal, so the next update "
-                   "(one PERIOD later) plans and activates the same task again from the same pose, even with the "
-                   "abort button still held; abort is ineffective within the activation distance")
 def test_after_an_abort_the_task_is_not_activated_again_from_the_same_pose(mug_planner):
     machine = Machine(mug_planner)
     machine.step()

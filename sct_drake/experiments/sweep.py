@@ -664,6 +664,9 @@ def run_sweep(
                                 f"use the same seed to resume or another --out")
     recorded = trial_log.recorded_ids
     wanted = set(ids)
+    if recorded - wanted:
+        emit(f"note: {len(recorded - wanted)} rows of {trial_log.path} are not trials of this sweep's spec list "
+             f"(another --trials, or changed specs); they stay in the file but out of the metrics")
     pending = [spec for spec in specs if spec.trial_id not in recorded]
     resumed = len(specs) - len(pending)
     where = f"dask scheduler {scheduler}" if scheduler else f"{workers} local worker process{'es' if workers > 1 else ''}"
@@ -803,8 +806,9 @@ def plot_fig8(rows: Sequence[dict], path: Path) -> Path:
         ax.set_ylabel("bar z (m)")
         ax.set_title(title)
     for (i, j), (n, fp, fn) in labels.items():
-        left.text(j, i, str(n), ha="center", va="center", fontsize=8)
-        right.text(j, i, f"{correct[i, j]:.0f}\nFP{fp} FN{fn}", ha="center", va="center", fontsize=6.5, color="white")
+        left.text(j, i, str(n), ha="center", va="center", fontsize=8, color="white" if not 15 <= success[i, j] <= 85 else "black")
+        right.text(j, i, f"{correct[i, j]:.0f}\nFP{fp} FN{fn}", ha="center", va="center", fontsize=6.5,
+                   color="white" if correct[i, j] < 60 else "black")
     m = compute_metrics(rows)
     agg = ", ".join(f"{x:g}" for x in xs) if xs else "-"
     fig.suptitle(f"Drawer-V sweep: {m['trials']} trials ({m['failed']} failed), aggregated over x = {agg} m; "

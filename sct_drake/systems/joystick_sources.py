@@ -88,8 +88,10 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
         n = len(self._names)
         # [click counts (n), time of the last new click per key (n)]
         self._index = self.DeclareDiscreteState(np.concatenate([np.zeros(n), np.full(n, -np.inf)]))
-        self.DeclareVectorOutputPort("axes", 3, self._calc_axes, prerequisites_of_calc={self.discrete_state_ticket(self._index)})
-        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons, prerequisites_of_calc={self.discrete_state_ticket(self._index)})
+        # The outputs depend on the time since the last press, so time is a prerequisite too.
+        tickets = {self.discrete_state_ticket(self._index), self.time_ticket()}
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes, prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons, prerequisites_of_calc=tickets)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._poll)
 
     def _active(self, context: Context) -> np.ndarray:

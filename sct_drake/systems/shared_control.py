@@ -200,7 +200,11 @@ class SharedControlStateMachine(LeafSystem):
         state = self.machine_state(context)
         q, X_measured = self._measured(context)
         if state.mode is Mode.ACTIVE and self._abort_port.Eval(context)[0] >= 0.5:
-            state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",))
+            # Remembered like a refusal: not offered again until the EE moved or the scene changed.
+            task_id = self.scts[state.sct_index].task.object_id
+            refused = tuple(r for r in state.refused if r[0] != task_id) + (
+                (task_id, tuple(X_measured.translation()), tuple(map(tuple, self._object_positions()))),)
+            state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",), refused=refused)
         elif state.mode is Mode.DEFAULT:
             state = self._default_step(context, state, q, X_measured)
         else:

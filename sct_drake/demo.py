@@ -1,0 +1,131 @@
+"""``sct-drake demo``: the default story of the paper, end to end.
+
+1. ``mug_table``: the arm starts back from the mug; the Automaton drives the EE toward it in the
+   default mode; within the activation distance the planning subsystem checks feasibility
+   (A1-A2), refines the TSR (B3-B4) and instantiates the refined SCT (B5); the Automaton then
+   completes the SCT: the hand grasps and lifts the mug, in the dynamic simulation with contact.
+2. ``container_sideboard`` (Fig. 5): the hand is near the bottle, but the shelf's sideboard is in
+   the way: activation is refused, and the reason (the step, the collision pair) is reported.
+
+The mug story is recorded as a self-contained Meshcat replay (HTML), with the TSR samples, the
+refined constraints (Fig. 6) and the planned path drawn in; the refusal gets a second replay in
+which the bodies of the reason are highlighted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatParams
+from pydrake.math import RigidTransform
+
+from sct_drake import visualization
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.planning.ik import solve_ik
+from sct_drake.scenario import Scenario, load_scenario, replace
+from sct_drake.scene import PlanningModel
+from sct_drake.simulation import run_simulation
+
+#: How far back (along the approach) and up the demo's arm starts from the scenario's start (m).
+APPROACH_BACK_M = 0.12
+APPROACH_UP_M = 0.05
+
+
+def backed_off(scenario: Scenario) -> Scenario:
+    """The scenario with the arm started back from its start pose, out of activation distance."""
+    model = PlanningModel(scenario)
+    X = model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context)
+    approach = X.rotation().matrix()[:, 2]
+    target = RigidTransform(X.rotation(), X.translation() - APPROACH_BACK_M * approach + [0.0, 0.0, APPROACH_UP_M])
+    q = solve_ik(model, target, np.array(scenario.robot.start_configuration), collision_free=True)
+    if q is None:
+        return scenario
+    return replace(scenario, robot=dataclasses.replace(scenario.robot, start_configuration=[float(v) for v in q]))
+
+
+def _ee_positions(planner: PlanningSubsystem, joint_path) -> np.ndarray:
+    connector = planner.connector
+    return np.array([connector.end_effector_pose(q).translation() for q in joint_path]).reshape(-1, 3)
+
+
+def run_demo(html: Path, *, log=print) -> dict:
+    summary: dict = {}
+    # 1. Mug: approach, activation with feasibility checks and refinement, grasp and lift.
+    scenario = backed_off(load_scenario("mug_table"))
+    meshcat = Meshcat(MeshcatParams(port=0))
+    planner = PlanningSubsystem(scenario)
+    log("[1/4] mug_table: the Automaton drives the EE toward the mug in default mode")
+    last = {"state": None}
+
+    def progress(t, status):
+        state = status["sct_state"] or status["mode"]
+        if state != last["state"]:
+            log(f"      t = {t:4.1f} s  {status['mode']:<7} {status['sct_state'] or ''}")
+            last["state"] = state
+
+    report = run_simulation(scenario, name="mug_table", meshcat=meshcat, planner=planner, progress=progress)
+    log("[2/4] drawing the TSR, the refined constraints and the planned path")
+    if report.plan_results:
+        plan = report.plan_results[0]
+        task = planner.tasks()[plan.task_id]
+        visualization.draw_tsr_samples(meshcat, task.tsr)
+        if plan.refinement is not None:
+            visualization.draw_refined_constraints(meshcat, plan.refinement.refined_tsr)
+        visualization.draw_path(meshcat, _ee_positions(planner, plan.feasibility.joint_path))
+        summary["mug"] = {"feasible": plan.feasible, "bounds": plan.bounds.tolist(),
+                          "refined_bounds": plan.refinement.bounds.tolist() if plan.refinement else None,
+                          "timing_s": plan.timing_s}
+    summary.setdefault("mug", {}).update(activated=report.activated, success=report.success, states=report.states,
+                                         lift_height_m=report.details.get("lift_height_m"), realtime_factor=report.realtime_factor)
+    visualization.show_status(meshcat, f"mug: {'feasible' if report.feasible else 'infeasible'}, SCT {' > '.join(report.states)}")
+    html.parent.mkdir(parents=True, exist_ok=True)
+    html.write_text(meshcat.StaticHtml())
+    summary["html"] = str(html)
+
+    # 2. Container behind the sideboard: refused, with its reason.
+    log("[3/4] container_sideboard: the hand is near the bottle, behind the shelf's sideboard")
+    sideboard = load_scenario("container_sideboard")
+    meshcat_2 = Meshcat(MeshcatParams(port=0))
+    refusal = run_simulation(sideboard, name="container_sideboard", meshcat=meshcat_2)
+    reason = refusal.reason
+    if reason:
+        visualization.highlight_bodies(meshcat_2, reason["bodies"])
+    plan = refusal.plan_results[0] if refusal.plan_results else None
+    visualization.show_status(meshcat_2, f"container: shared control off ({reason['kind'] if reason else 'no reason'})")
+    refusal_html = html.with_name(html.stem + "_sideboard" + html.suffix)
+    refusal_html.write_text(meshcat_2.StaticHtml())
+    log(f"[4/4] replays written: {html} and {refusal_html}")
+    summary["sideboard"] = {"activated": refusal.activated, "feasible": refusal.feasible, "reason": reason,
+                            "failed_step": plan.feasibility.failed_step if plan else None,
+                            "timing_s": plan.timing_s if plan else None, "html": str(refusal_html)}
+    return summary
+
+
+def format_summary(summary: dict) -> str:
+    from sct_drake.tsr import ROW_NAMES
+
+    mug, side = summary["mug"], summary["sideboard"]
+    lines = ["== Mug on the table (mug_table)"]
+    if "timing_s" in mug:
+        t = mug["timing_s"]
+        lines.append(f"feasibility (A1-A2): {'feasible' if mug['feasible'] else 'infeasible'} in {t['feasibility'] * 1000:.1f} ms; "
+                     f"refinement (B3-B4) {t['refinement'] * 1000:.1f} ms; instantiation (B5) {t['instantiation'] * 1000:.2f} ms")
+        lines.append("refined bounds (template -> refined):")
+        for name, (lo, hi), (rlo, rhi) in zip(ROW_NAMES, mug["bounds"], mug["refined_bounds"]):
+            if hi > lo:
+                lines.append(f"  {name:<5} [{lo:7.3f}, {hi:7.3f}] -> [{rlo:7.3f}, {rhi:7.3f}]")
+    lines.append(f"SCT: {' > '.join(mug['states'])}")
+    lift = mug.get("lift_height_m")
+    lines.append(f"success: {mug['success']}" + (f" (mug lifted {lift * 100:.1f} cm and held 2 s)" if lift is not None else "")
+                 + f"; realtime factor {mug['realtime_factor']:.1f}")
+    lines.append("== Bottle behind the sideboard (container_sideboard, Fig. 5)")
+    reason = side["reason"]
+    lines.append(f"activated: {side['activated']}; feasible: {side['feasible']} (failed step {side['failed_step']}, "
+                 f"{side['timing_s']['feasibility'] * 1000:.1f} ms)" if side["timing_s"] else f"activated: {side['activated']}")
+    if reason:
+        lines.append(f"reason: {reason['kind']}: {reason['detail']}")
+        lines.append(f"bodies: {', '.join(reason['bodies'])}")
+    lines.append(f"replays: {summary['html']} and {side['html']}")
+    return "\n".join(lines)
