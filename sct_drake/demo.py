@@ -79,6 +79,7 @@ def run_demo(html: Path, *, log=print) -> dict:
                           "timing_s": plan.timing_s}
     summary.setdefault("mug", {}).update(activated=report.activated, success=report.success, states=report.states,
                                          lift_height_m=report.details.get("lift_height_m"), realtime_factor=report.realtime_factor)
+    visualization.frame_scene(meshcat)
     visualization.show_status(meshcat, f"mug: {'feasible' if report.feasible else 'infeasible'}, SCT {' > '.join(report.states)}")
     html.parent.mkdir(parents=True, exist_ok=True)
     html.write_text(meshcat.StaticHtml())
@@ -93,6 +94,7 @@ def run_demo(html: Path, *, log=print) -> dict:
     if reason:
         visualization.highlight_bodies(meshcat_2, reason["bodies"])
     plan = refusal.plan_results[0] if refusal.plan_results else None
+    visualization.frame_scene(meshcat_2, target=(0.9, -0.6, 0.85))
     visualization.show_status(meshcat_2, f"container: shared control off ({reason['kind'] if reason else 'no reason'})")
     refusal_html = html.with_name(html.stem + "_sideboard" + html.suffix)
     refusal_html.write_text(meshcat_2.StaticHtml())

@@ -75,6 +75,11 @@ def highlight_bodies(meshcat: Meshcat, labels: list[str], *, prefix: str = "illu
         meshcat.SetProperty(f"/drake/{prefix}/{model}/{body}", "color", [HIGHLIGHT_COLOR.r(), HIGHLIGHT_COLOR.g(), HIGHLIGHT_COLOR.b(), 1.0])
 
 
+def frame_scene(meshcat: Meshcat, target=(0.75, -0.45, 0.75), camera=(-0.35, -2.1, 1.55)) -> None:
+    """Points the Meshcat camera at the workspace in front of the wheelchair."""
+    meshcat.SetCameraPose(np.asarray(camera, dtype=float), np.asarray(target, dtype=float))
+
+
 def show_status(meshcat: Meshcat, text: str, *, previous: list | None = None) -> None:
     """Shows ``text`` as a control in the Meshcat page (removing the previous one, if given)."""
     if previous:

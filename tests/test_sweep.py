@@ -99,7 +99,7 @@ def test_rows_marked_invalid_are_not_trials_of_the_metrics():
 
 
 def test_two_workers_record_every_trial_once_with_metrics_and_heatmap(tmp_path):
-    specs = make_specs(8, sleep_s=0.25)
+    specs = make_specs(8, sleep_s=0.35)
     report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, **quiet())
     rows = assert_each_once(tmp_path, specs)
     assert len({row["pid"] for row in rows}) == 2  # both worker processes ran trials

@@ -434,7 +434,7 @@ class Progress:
         self.enabled = enabled
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.start = time.perf_counter()
-        self.failed = self.predicted = self.errors = 0
+        self.failed = self.predicted = self.errors = self.invalid = 0
         self._step = max(1, total // 20)
         self._open_line = False
 
@@ -442,6 +442,8 @@ class Progress:
         self.done += 1
         if row is None:
             self.errors += 1
+        elif not valid_rows([row]):
+            self.invalid += 1
         else:
             self.failed += bool(parse_bool(row.get("failed")))
             self.predicted += bool(parse_bool(row.get("predicted_fail")))
@@ -455,7 +457,8 @@ class Progress:
         rate = f"{elapsed / run:.1f} s/trial" if run else "-"
         eta = _hms(elapsed / run * (self.total - self.done)) if run else "-"
         text = (f"[{self.done}/{self.total}] {pct:3.0f}%  {rate}  elapsed {_hms(elapsed)}  eta {eta}  "
-                f"failed {self.failed}  predicted-fail {self.predicted}" + (f"  errors {self.errors}" if self.errors else ""))
+                f"failed {self.failed}  predicted-fail {self.predicted}" + (f"  invalid {self.invalid}" if self.invalid else "")
+                + (f"  errors {self.errors}" if self.errors else ""))
         if self.tty:
             self.stream.write("\r" + text + "\033[K")
             self._open_line = True
@@ -566,13 +569,12 @@ def _connect_dask(address: str):
         raise ScenarioError(f"cannot connect to the Dask scheduler at '{address}': {error}") from None
 
 
-def _run_dask(specs, trial_function, address, handle_result, handle_error, log) -> None:
+def _run_dask(specs, trial_function, client, handle_result, handle_error, log) -> None:
     from dask.distributed import as_completed
 
-    client = _connect_dask(address)
     futures = {}
     try:
-        log(f"dask: scheduler {address}, {len(client.scheduler_info().get('workers', {}))} workers")
+        log(f"dask: scheduler {client.scheduler.address}, {len(client.scheduler_info().get('workers', {}))} workers")
         for spec in specs:
             future = client.submit(trial_function, spec, pure=False, key=f"sct-trial-{spec.trial_id}-{time.time_ns()}")
             futures[future.key] = (future, spec)
@@ -587,8 +589,6 @@ def _run_dask(specs, trial_function, address, handle_result, handle_error, log) 
     except BaseException:
         client.cancel([f for f, _ in futures.values()], force=True)
         raise
-    finally:
-        client.close()
 
 
 def prepare_out(out: str | os.PathLike) -> Path:
@@ -640,16 +640,22 @@ def run_sweep(
         raise ScenarioError(f"--workers must be >= 1, got {workers}")
     emit = log or (lambda message: print(message, file=sys.stderr, flush=True))
     out_dir = prepare_out(default_out(experiment) if out is None else out)
-    if scheduler is not None:  # fail before any work if dask is missing
-        try:
-            import dask.distributed  # noqa: F401
-        except ImportError:
-            raise ScenarioError("--scheduler needs dask.distributed: pip install 'sct-drake[dask]'") from None
+    client = _connect_dask(scheduler) if scheduler is not None else None  # fail before any work
+    try:
+        return _run_sweep(experiment, int(n_trials), int(workers), client, scheduler, out_dir, seed, specs, trial_function,
+                          plots, emit, progress, progress_stream, on_result)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run_sweep(experiment, n_trials, workers, client, scheduler, out_dir, seed, specs, trial_function, plots, emit, progress,
+               progress_stream, on_result) -> dict:
     if specs is None:
-        specs = default_specs(experiment, int(n_trials), seed)
+        specs = default_specs(experiment, n_trials, seed)
     specs = list(specs)
     ids = [spec.trial_id for spec in specs]
-    duplicates = sorted({i for i in ids if ids.count(i) > 1}) if len(set(ids)) != len(ids) else []
+    duplicates = sorted(i for i, count in Counter(ids).items() if count > 1)
     if duplicates:
         raise ValueError(f"duplicated trial ids in the spec list: {', '.join(duplicates[:5])}")
     if trial_function is None:
@@ -699,10 +705,10 @@ def run_sweep(
     try:
         with _SigtermAsInterrupt():
             if pending:
-                if scheduler is not None:
-                    _run_dask(pending, trial_function, scheduler, handle_result, handle_error, bar.message)
+                if client is not None:
+                    _run_dask(pending, trial_function, client, handle_result, handle_error, bar.message)
                 else:
-                    _run_local(pending, trial_function, int(workers), handle_result, handle_error, bar.message)
+                    _run_local(pending, trial_function, workers, handle_result, handle_error, bar.message)
     except KeyboardInterrupt:
         bar.close()
         emit(f"interrupted: {len(wanted & trial_log.recorded_ids)} of {len(specs)} trials are in {trial_log.path}; "
