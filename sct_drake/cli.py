@@ -264,6 +264,13 @@ def cmd_diagram(args) -> int:
     return 0
 
 
+def cmd_teleop(args) -> int:
+    from sct_drake.teleop import run_teleop
+
+    run_teleop(load_scenario(args.scenario), port=args.port, duration=args.duration, log=lambda m: print(m, flush=True))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
@@ -290,6 +297,11 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--html", help="write a Meshcat replay here")
     simulate.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     simulate.set_defaults(run=cmd_simulate)
+    teleop = commands.add_parser("teleop", help="interactive shared control in the browser (keyboard and gamepad)")
+    teleop.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
+    teleop.add_argument("--port", type=int, default=0, help="Meshcat port (default: any free port)")
+    teleop.add_argument("--duration", type=float, help="stop after this many wall-clock seconds (default: until Ctrl-C)")
+    teleop.set_defaults(run=cmd_teleop)
     diagram = commands.add_parser("diagram", help="write the shared-control diagram's Graphviz as diagrams/<scenario>.svg")
     diagram.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
     diagram.add_argument("--out", help="where to write the SVG (default: diagrams/<scenario>.svg)")

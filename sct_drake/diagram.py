@@ -88,7 +88,8 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     plant) -> SlerpInterpolator -> CartesianImpedanceController (+ HandController) -> plant.
 
     ``source``: ``automaton`` (the Automaton drives the joystick toward ``task``), ``scripted``
-    (``script = (times, axes, buttons)``), ``keyboard`` or ``gamepad`` (through ``meshcat``), or
+    (``script = (times, axes, buttons)``), ``keyboard``, ``gamepad`` or ``keyboard+gamepad`` (through
+    ``meshcat``), or
     ``none`` (the joystick inputs are left to the caller, exported as ``joystick_axes`` and
     ``joystick_buttons``). ``activation``: ``checked`` (the paper's framework: only feasible tasks
     are activated) or ``always`` (the evaluation's ground truth: every task is activated with its
@@ -101,7 +102,7 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     from sct_drake.systems.impedance import CartesianImpedanceController
     from sct_drake.systems.interpolator import SlerpInterpolator
     from sct_drake.systems.joystick import Joystick
-    from sct_drake.systems.joystick_sources import MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource, ScriptedJoystickSource
+    from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource, ScriptedJoystickSource
     from sct_drake.systems.shared_control import SharedControlStateMachine
 
     builder = DiagramBuilder()
@@ -132,6 +133,13 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
         source_system = builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(meshcat))
     elif source == "gamepad":
         source_system = builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(meshcat))
+    elif source == "keyboard+gamepad":
+        keyboard = builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(meshcat))
+        gamepad = builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(meshcat))
+        source_system = builder.AddNamedSystem("joystick_mixer", JoystickMixer())
+        for suffix, part in (("a", keyboard), ("b", gamepad)):
+            builder.Connect(part.GetOutputPort("axes"), source_system.GetInputPort(f"axes_{suffix}"))
+            builder.Connect(part.GetOutputPort("buttons"), source_system.GetInputPort(f"buttons_{suffix}"))
     elif source != "none":
         raise ValueError(f"unknown joystick source '{source}'")
     if source_system is not None:

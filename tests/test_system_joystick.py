@@ -6,7 +6,7 @@ that feeds the server the msgpack message a browser would send (``{"type": "butt
 for a key press, ``{"type": "gamepad", "gamepad": {...}}`` for the Gamepad API).
 """
 
-import struct
+from meshcat_input import press_key, set_gamepad
 
 import numpy as np
 import pytest
@@ -36,37 +36,12 @@ from sct_drake.systems.joystick_sources import (
 
 
 # -- helpers ------------------------------------------------------------------------------------
-def _msgpack(value) -> bytes:
-    """The msgpack encoding of the small messages a Meshcat browser sends (no msgpack package)."""
-    if value is None:
-        return b"\xc0"
-    if isinstance(value, bool):
-        return b"\xc3" if value else b"\xc2"
-    if isinstance(value, int):
-        assert 0 <= value < 128
-        return bytes([value])
-    if isinstance(value, float):
-        return b"\xcb" + struct.pack(">d", value)
-    if isinstance(value, str):
-        data = value.encode()
-        assert len(data) < 256
-        return (bytes([0xA0 | len(data)]) if len(data) < 32 else b"\xd9" + bytes([len(data)])) + data
-    if isinstance(value, (list, tuple)):
-        assert len(value) < 16
-        return bytes([0x90 | len(value)]) + b"".join(_msgpack(item) for item in value)
-    if isinstance(value, dict):
-        assert len(value) < 16
-        return bytes([0x80 | len(value)]) + b"".join(_msgpack(k) + _msgpack(v) for k, v in value.items())
-    raise TypeError(type(value))
-
-
 def _press(meshcat: Meshcat, key: str) -> None:
-    meshcat._InjectWebsocketMessage(_msgpack({"type": "button", "name": f"joystick {key}"}))
+    press_key(meshcat, key)
 
 
 def _set_gamepad(meshcat: Meshcat, axes, buttons) -> None:
-    gamepad = {"index": 0, "button_values": [float(b) for b in buttons], "axes": [float(a) for a in axes]}
-    meshcat._InjectWebsocketMessage(_msgpack({"type": "gamepad", "name": "", "gamepad": gamepad}))
+    set_gamepad(meshcat, axes, buttons)
 
 
 def _joystick_context(joystick: Joystick, axes, buttons=(0.0, 0.0)):

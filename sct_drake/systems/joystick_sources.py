@@ -160,3 +160,36 @@ class MeshcatGamepadJoystickSource(LeafSystem):
             pressed = list(gamepad.button_values)[:NUM_BUTTONS]
             buttons[: len(pressed)] = [1.0 if value >= 0.5 else 0.0 for value in pressed]
         output.SetFromVector(buttons)
+
+
+class JoystickMixer(LeafSystem):
+    """Two joystick sources as one: axes summed (clipped to [-1, 1]), buttons pressed if pressed
+    on either (keyboard and gamepad together in teleoperation).
+
+    .. pydrake_system::
+
+        name: JoystickMixer
+        input_ports:
+        - axes_a
+        - buttons_a
+        - axes_b
+        - buttons_b
+        output_ports:
+        - axes
+        - buttons
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._axes = [self.DeclareVectorInputPort("axes_a", 3), None]
+        self._buttons = [self.DeclareVectorInputPort("buttons_a", NUM_BUTTONS), None]
+        self._axes[1] = self.DeclareVectorInputPort("axes_b", 3)
+        self._buttons[1] = self.DeclareVectorInputPort("buttons_b", NUM_BUTTONS)
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
+        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
+
+    def _calc_axes(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(np.clip(self._axes[0].Eval(context) + self._axes[1].Eval(context), -1.0, 1.0))
+
+    def _calc_buttons(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(np.maximum(self._buttons[0].Eval(context), self._buttons[1].Eval(context)))

@@ -1,0 +1,37 @@
+"""Drives a Meshcat server as a browser would, through Drake's testing hook
+``Meshcat._InjectWebsocketMessage`` (msgpack messages; no msgpack package needed)."""
+
+import struct
+
+
+def msgpack(value) -> bytes:
+    """The msgpack encoding of the small messages a Meshcat browser sends (no msgpack package)."""
+    if value is None:
+        return b"\xc0"
+    if isinstance(value, bool):
+        return b"\xc3" if value else b"\xc2"
+    if isinstance(value, int):
+        assert 0 <= value < 128
+        return bytes([value])
+    if isinstance(value, float):
+        return b"\xcb" + struct.pack(">d", value)
+    if isinstance(value, str):
+        data = value.encode()
+        assert len(data) < 256
+        return (bytes([0xA0 | len(data)]) if len(data) < 32 else b"\xd9" + bytes([len(data)])) + data
+    if isinstance(value, (list, tuple)):
+        assert len(value) < 16
+        return bytes([0x90 | len(value)]) + b"".join(msgpack(item) for item in value)
+    if isinstance(value, dict):
+        assert len(value) < 16
+        return bytes([0x80 | len(value)]) + b"".join(msgpack(k) + msgpack(v) for k, v in value.items())
+    raise TypeError(type(value))
+
+
+def press_key(meshcat, key: str) -> None:
+    meshcat._InjectWebsocketMessage(msgpack({"type": "button", "name": f"joystick {key}"}))
+
+
+def set_gamepad(meshcat, axes, buttons) -> None:
+    gamepad = {"index": 0, "button_values": [float(b) for b in buttons], "axes": [float(a) for a in axes]}
+    meshcat._InjectWebsocketMessage(msgpack({"type": "gamepad", "name": "", "gamepad": gamepad}))
