@@ -329,6 +329,19 @@ class PlanningModel:
     def query_object(self):
         return self._query_port.Eval(self.scene_graph_context)
 
+    def robot_near_misses(self, clearance: float, *, exclude: set[BodyIndex] = frozenset(),
+                          exempt: frozenset[frozenset[BodyIndex]] = frozenset()) -> list[Contact]:
+        """Pairs of the robot closer than ``clearance`` (depth = clearance - distance), except
+        pairs with a body in ``exclude`` and the pairs in ``exempt``."""
+        contacts = []
+        for pair in self.query_object().ComputeSignedDistancePairwiseClosestPoints(clearance):
+            body_a = self._body_of_geometry[pair.id_A]
+            body_b = self._body_of_geometry[pair.id_B]
+            if body_a in exclude or body_b in exclude or pair.distance >= clearance or frozenset((body_a, body_b)) in exempt:
+                continue
+            contacts.append(Contact(body_a, body_b, clearance - pair.distance))
+        return contacts
+
     def robot_contacts(self, *, ignore: frozenset[frozenset[BodyIndex]] = frozenset()) -> list[Contact]:
         """Penetrating pairs of the robot with itself, the scene and the walls, less ``ignore``."""
         query = self.query_object()

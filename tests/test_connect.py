@@ -120,7 +120,9 @@ def test_start_near_a_joint_limit_driven_into_it_fails_as_joint_limit_naming_the
     assert not result.success
     assert result.reason.kind == "joint_limit"
     assert "edan_joint_4" in result.reason.detail
-    assert result.failed_waypoint < 5  # within the first 5 cm
+    # The elbow stops at its limit at once; the path fails when the EE lags it by more than
+    # MAX_PATH_DEVIATION_M (5 cm), before the goal 10 cm away.
+    assert result.failed_waypoint < 9
     assert all(q[elbow] <= upper[elbow] for q in result.q_path)
     # Away from the shoulder the elbow extends, away from its limit: the same start is fine.
     X_away = RigidTransform(X_start.rotation(), X_start.translation() - 0.10 * towards_shoulder)

@@ -2,9 +2,10 @@
 
 Each notebook is executed with nbclient in a kernel of the interpreter running the tests, with
 ``SCT_DRAKE_NOTEBOOK_QUICK=1`` (the notebooks shrink their loops) and ``MPLBACKEND=Agg``, in a
-temporary working directory (also ``TMPDIR``, for what they write). Besides "no cell raised", every notebook must print what it is about
-(``EXPECTED_OUTPUT``), and its matplotlib figures must render (under Agg ``plt.show()`` shows
-nothing, so the test appends a cell that draws every open figure and counts them).
+temporary working directory that is also ``TMPDIR`` (for the files they write). Besides "no cell
+raised", every notebook must print what it is about (``EXPECTED_OUTPUT``), and its matplotlib
+figures must render (under Agg ``plt.show()`` shows nothing, so the test appends a cell that draws
+every open figure and counts them).
 """
 
 from __future__ import annotations
@@ -48,10 +49,8 @@ def _is_this_interpreter(argv0: str) -> bool:
     bare = {"python", f"python{sys.version_info[0]}", f"python{sys.version_info[0]}.{sys.version_info[1]}"}
     if argv0 in bare:
         return True
-    try:
-        return Path(argv0).resolve() == Path(sys.executable).resolve()
-    except OSError:
-        return False
+    # Not resolved: a venv's python is a symlink to the base interpreter, which lacks the venv's packages.
+    return os.path.abspath(argv0) == os.path.abspath(sys.executable)
 
 
 @pytest.fixture(scope="session")

@@ -31,7 +31,7 @@ from sct_drake.scene import PlanningModel
 #: Simulated seconds a trial may take to complete its SCT.
 TIME_LIMIT_S = 25.0
 #: IK attempts (fresh activation samples) before a trial gives up on a configuration.
-MAX_IK_ATTEMPTS = 20
+MAX_IK_ATTEMPTS = 60
 #: Sec. VI-A orientation tolerances around the mean (roll, pitch, yaw), rad.
 DRAWER_V_RPY_RANGE = (0.4, 1.15, 1.5)
 #: The Drawer-V grid in the sweep frame (m): bar positions.
@@ -68,16 +68,17 @@ def sweep_frame(model: PlanningModel) -> RigidTransform:
 
 
 def reachable_cells(scenario: str = "drawer_v", *, attempts: int = 8, seed: int = 0) -> list[tuple]:
-    """The grid cells where IK puts the arm at some sampled activation pose (the others have no
-    start configuration, so no trial)."""
+    """The grid cells where IK reliably puts the arm at a sampled activation pose (two probes of
+    ``attempts`` samples both succeed); the others have no start configuration, so no trial."""
     model = PlanningModel(load_scenario(scenario))
     X_WF = sweep_frame(model)
     cells = []
     for cell in [(x, y, z) for x in DRAWER_V_X for y in DRAWER_V_Y for z in DRAWER_V_Z]:
         spec = TrialSpec("drawer-v", "probe", seed, scenario, tuple(X_WF @ np.array(cell)), cell)
         probe = PlanningModel(_scenario_for(spec))
-        _, q = _draw_start(spec, probe, np.random.default_rng(seed), attempts=attempts)
-        if q is not None:
+        # Reachable when two independent probes both find a start configuration.
+        found = [_draw_start(spec, probe, np.random.default_rng([seed, k]), attempts=attempts)[1] is not None for k in range(2)]
+        if all(found):
             cells.append(cell)
     return cells
 

@@ -65,6 +65,11 @@ MAX_PATH_DEVIATION_M = 0.05
 MAX_PATH_DEVIATION_RAD = 0.3
 #: Below this the arm is at (or too near) a singularity.
 MIN_MANIPULABILITY = 0.004
+#: Clearance the arm links (not the hand, which must come close to what it grasps) keep from
+#: everything on the planned path: the impedance-controlled arm swings a little wider than the
+#: kinematic path, so a near miss in the plan is a collision of the robot (sec. VI-D). Pairs
+#: already that close where planning starts are exempt (they are penetration-checked only).
+ARM_CLEARANCE_M = 0.015
 #: A joint within this of its limit counts as at the limit.
 JOINT_LIMIT_MARGIN = 1e-3
 
@@ -126,11 +131,13 @@ class Connector:
         max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
         max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
         check_time_step: float = CHECK_TIME_STEP,
+        arm_clearance: float = ARM_CLEARANCE_M,
     ):
         self.model = model
         self.max_linear_speed = max_linear_speed
         self.max_angular_speed = max_angular_speed
         self.check_time_step = check_time_step
+        self.arm_clearance = arm_clearance
         handles = model.handles
         self._plant = model.plant
         self._context = model.plant_context
@@ -148,6 +155,8 @@ class Connector:
         # (q, X, J) where solve_local_ik last stopped, valid while the context holds that q.
         self._kinematics_cache = None
         self._joint_names = [joint.name() for joint in handles.arm_joints]
+        self._hand_bodies = handles.hand_bodies
+        self._near_at_start = frozenset()
         self._q = self._plant.GetPositions(self._context).copy()
 
     # -- the planning context -----------------------------------------------------------------
@@ -156,6 +165,9 @@ class Connector:
         self._q = np.array(q_full, dtype=float)
         self._plant.SetPositions(self._context, self._q)
         self._kinematics_cache = None  # the hand or the objects may have moved
+        # Pairs already within the clearance here (the arm's base by its mount, say) are exempt.
+        self._near_at_start = frozenset(frozenset((c.body_a, c.body_b)) for c in self.model.robot_near_misses(
+            self.arm_clearance, exclude=self._hand_bodies)) if self.arm_clearance > 0 else frozenset()
 
     def set_arm(self, q_arm: np.ndarray) -> None:
         self._q[self._arm] = q_arm
@@ -176,11 +188,18 @@ class Connector:
         return J[:, self._arm_v]
 
     # -- checks -------------------------------------------------------------------------------
-    def collision_reason(self, allowed=frozenset()) -> Reason | None:
+    def collision_reason(self, allowed=frozenset(), *, clearance: float = 0.0) -> Reason | None:
         contacts = self.model.robot_contacts(ignore=allowed)
+        labels = self.model.handles.body_label
+        if not contacts and clearance > 0:
+            near = self.model.robot_near_misses(clearance, exclude=self._hand_bodies, exempt=self._near_at_start)
+            if near:
+                closest = max(near, key=lambda c: c.depth)
+                bodies = sorted({labels(b) for c in near for b in (c.body_a, c.body_b)})
+                return Reason("collision", f"{labels(closest.body_a)} within {(clearance - closest.depth) * 1000:.1f} mm of "
+                              f"{labels(closest.body_b)} (arm clearance {clearance * 1000:.0f} mm)", bodies)
         if not contacts:
             return None
-        labels = self.model.handles.body_label
         deepest = max(contacts, key=lambda c: c.depth)
         bodies = sorted({labels(b) for c in contacts for b in (c.body_a, c.body_b)})
         return Reason(
@@ -204,7 +223,8 @@ class Connector:
     def manipulability(self, J: np.ndarray) -> float:
         return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
-    def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset(), jacobian: np.ndarray | None = None) -> Reason | None:
+    def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset(), jacobian: np.ndarray | None = None,
+                            clearance: float = 0.0) -> Reason | None:
         """Joint limits, manipulability and collisions of one arm configuration.
 
         ``jacobian``: the EE Jacobian at ``q_arm`` if the caller has it (saves recomputing it).
@@ -216,7 +236,7 @@ class Connector:
         manipulability = self.manipulability(self._jacobian() if jacobian is None else jacobian)
         if manipulability < MIN_MANIPULABILITY:
             return Reason("singularity", f"manipulability {manipulability:.2g} < {MIN_MANIPULABILITY:g}", [])
-        return self.collision_reason(allowed)
+        return self.collision_reason(allowed, clearance=clearance)
 
     def solve_local_ik(self, X_target, q_arm: np.ndarray):
         """Damped-least-squares IK from ``q_arm`` towards ``X_target`` (a RigidTransform or a
@@ -289,7 +309,7 @@ class Connector:
                     else:
                         reason = Reason("unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [])
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
-            reason = self.check_configuration(q, allowed=allowed, jacobian=J)
+            reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance)
             if reason is not None:
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
             q_path.append(q.copy())
