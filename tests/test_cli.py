@@ -9,24 +9,27 @@ import pytest
 from sct_drake.cli import main
 
 
-def test_demo_prints_a_model_summary_and_writes_a_meshcat_replay(tmp_path, capsys):
-    html = tmp_path / "replay.html"
-    assert main(["demo", "--html", str(html), "--duration", "0.5", "--json"]) == 0
+def test_model_prints_the_summary_and_holds_the_start_posture(capsys):
+    assert main(["model", "mug_table", "--duration", "0.5", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["robot_dofs"] == 8 and summary["hand_dofs"] == 3
     assert len(summary["arm_joints"]) == 8
     assert {o["id"] for o in summary["objects"]} == {"table", "mug"}
     assert summary["end_effector_drift_m"] < 0.01
-    text = html.read_text()
-    assert "<html" in text.lower() and "meshcat" in text.lower() and len(text) > 100_000
+
+
+def test_every_subcommand_has_help():
+    for command in ("demo", "model", "check", "simulate", "teleop", "diagram", "bench", "sweep"):
+        run = subprocess.run([sys.executable, "-m", "sct_drake.cli", command, "--help"], capture_output=True, text=True)
+        assert run.returncode == 0 and "usage: sct-drake " + command in run.stdout
 
 
 @pytest.mark.parametrize(
     "arguments, message",
     [
-        (["demo", "--scenario", "kitchen"], "unknown scenario 'kitchen'"),
-        (["demo", "--scenario", "missing.yaml"], "scenario file not found: missing.yaml"),
-        (["demo", "--duration", "abc"], "invalid float value"),
+        (["model", "kitchen"], "unknown scenario 'kitchen'"),
+        (["simulate", "missing.yaml"], "scenario file not found: missing.yaml"),
+        (["model", "--duration", "abc"], "invalid float value"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
@@ -39,6 +42,6 @@ def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
 def test_malformed_scenario_file_is_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("robot:\n  model: package://sct_drake_models/edan/edan.urdf\ncolour: red\n")
-    run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "demo", "--scenario", str(bad)], capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "model", str(bad)], capture_output=True, text=True)
     assert run.returncode == 2
     assert run.stderr.strip().count("\n") == 0 and "bad.yaml" in run.stderr and "colour" in run.stderr
