@@ -65,11 +65,14 @@ MAX_PATH_DEVIATION_M = 0.05
 MAX_PATH_DEVIATION_RAD = 0.3
 #: Below this the arm is at (or too near) a singularity.
 MIN_MANIPULABILITY = 0.004
-#: Clearance the arm links (not the hand, which must come close to what it grasps) keep from
+#: Clearance the arm links from the upper arm on (not the hand, which must come close to what it
+#: grasps, nor the base column, which hardly deviates) keep from
 #: everything on the planned path: the impedance-controlled arm swings a little wider than the
 #: kinematic path, so a near miss in the plan is a collision of the robot (sec. VI-D). Pairs
 #: already that close where planning starts are exempt (they are penetration-checked only).
 ARM_CLEARANCE_M = 0.015
+#: The first arm joint whose body (and the bodies after it, but the hand) keeps the clearance.
+CLEARANCE_FROM_JOINT = 3
 #: A joint within this of its limit counts as at the limit.
 JOINT_LIMIT_MARGIN = 1e-3
 
@@ -156,6 +159,10 @@ class Connector:
         self._kinematics_cache = None
         self._joint_names = [joint.name() for joint in handles.arm_joints]
         self._hand_bodies = handles.hand_bodies
+        # The clearance applies from the upper arm on: the base column (the bodies of the first
+        # CLEARANCE_FROM_JOINT arm joints) hardly deviates from the plan, the hand must come close.
+        clearance_bodies = {joint.child_body().index() for joint in handles.arm_joints[CLEARANCE_FROM_JOINT:]} - self._hand_bodies
+        self._no_clearance = handles.robot_bodies - clearance_bodies
         self._near_at_start = frozenset()
         self._q = self._plant.GetPositions(self._context).copy()
 
@@ -167,7 +174,7 @@ class Connector:
         self._kinematics_cache = None  # the hand or the objects may have moved
         # Pairs already within the clearance here (the arm's base by its mount, say) are exempt.
         self._near_at_start = frozenset(frozenset((c.body_a, c.body_b)) for c in self.model.robot_near_misses(
-            self.arm_clearance, exclude=self._hand_bodies)) if self.arm_clearance > 0 else frozenset()
+            self.arm_clearance, exclude=self._no_clearance)) if self.arm_clearance > 0 else frozenset()
 
     def set_arm(self, q_arm: np.ndarray) -> None:
         self._q[self._arm] = q_arm
@@ -192,7 +199,7 @@ class Connector:
         contacts = self.model.robot_contacts(ignore=allowed)
         labels = self.model.handles.body_label
         if not contacts and clearance > 0:
-            near = self.model.robot_near_misses(clearance, exclude=self._hand_bodies, exempt=self._near_at_start)
+            near = self.model.robot_near_misses(clearance, exclude=self._no_clearance, exempt=self._near_at_start)
             if near:
                 closest = max(near, key=lambda c: c.depth)
                 bodies = sorted({labels(b) for c in near for b in (c.body_a, c.body_b)})
