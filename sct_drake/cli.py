@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sct_drake.planning.refinement import RefinementSettings
 from sct_drake.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario
 
 EXIT_BAD_INPUT = 2
@@ -286,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     check = commands.add_parser("check", help="feasibility (A1-A2) and refinement (B3-B4) from a scenario's start")
     check.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
     check.add_argument("--task", help="the task (an object id); default: the scenario's only task")
-    check.add_argument("--samples", type=int, default=24, help="roadmap samples of the refinement (default: %(default)s)")
+    check.add_argument("--samples", type=_positive_int, default=RefinementSettings.max_samples, help="roadmap samples of the refinement (default: %(default)s)")
     check.add_argument("--seed", type=int, default=0, help="seed of the refinement (default: %(default)s)")
     check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     check.set_defaults(run=cmd_check)
@@ -312,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--tasks", nargs="+", choices=BENCH_TASKS, default=list(BENCH_TASKS), metavar="TASK",
                        help=f"tasks to run ({', '.join(BENCH_TASKS)}; default: all)")
     bench.add_argument("--seed", type=int, default=0, help="seed of the draws and the refinement (default: %(default)s)")
-    bench.add_argument("--samples", type=_positive_int, default=24, help="roadmap samples of the refinement (default: %(default)s)")
+    bench.add_argument("--samples", type=_positive_int, default=RefinementSettings.max_samples, help="roadmap samples of the refinement (default: %(default)s)")
     bench.add_argument("--no-baseline", action="store_true", help="skip the Drake DiffIK + collision checker baseline")
     bench.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     bench.set_defaults(run=cmd_bench)

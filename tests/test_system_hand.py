@@ -134,12 +134,13 @@ def test_a_closing_command_reports_moving_until_the_fingers_have_been_still_for_
 
 def test_moving_fingers_keep_the_hand_state_moving(setup):
     speeds = np.array([0.0, 2.0 * SETTLED_SPEED, 0.0])
-    stepper = HandStepper(setup, 1.0, setup.state(setup.closed, speeds))
+    on_the_way = setup.closed - 0.2  # not yet at the closed targets
+    stepper = HandStepper(setup, 1.0, setup.state(on_the_way, speeds))
     stepper.advance(3.0 * SETTLE_TIME)
     assert stepper.hand_state() == HAND_MOVING
     # They stop: settled SETTLE_TIME later.
     t = stepper.context.get_time()
-    stepper.set(x=setup.state(setup.closed, 0.25 * speeds))  # slower than SETTLED_SPEED
+    stepper.set(x=setup.state(on_the_way, 0.25 * speeds))  # slower than SETTLED_SPEED
     stepper.advance(t + SETTLE_TIME - 1.5 * PERIOD)
     assert stepper.hand_state() == HAND_MOVING
     stepper.advance(t + SETTLE_TIME + 1.5 * PERIOD)
@@ -199,3 +200,12 @@ def test_closed_loop_the_hand_closes_and_reports_closed_while_the_arm_holds_its_
     assert hand.GetOutputPort("hand_state").Eval(hand_context)[0] == HAND_CLOSED
     X = handles.end_effector_frame.CalcPoseInWorld(plant_context)
     assert np.linalg.norm(X.translation() - X_start.translation()) < 2e-3
+
+
+def test_fingers_at_their_targets_count_as_settled_even_while_they_vibrate(setup):
+    # A hand closing on nothing (the Drawer-V bar has no geometry) reaches its targets and may
+    # keep a small limit cycle there: it is closed.
+    vibrating = np.array([0.2, -0.15, 0.1])
+    stepper = HandStepper(setup, 1.0, setup.state(setup.closed + 0.005, vibrating))
+    stepper.advance(SETTLE_TIME + 1.5 * PERIOD)
+    assert stepper.hand_state() == HAND_CLOSED

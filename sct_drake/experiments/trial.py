@@ -31,7 +31,7 @@ from sct_drake.scene import PlanningModel
 #: Simulated seconds a trial may take to complete its SCT.
 TIME_LIMIT_S = 25.0
 #: IK attempts (fresh activation samples) before a trial gives up on a configuration.
-MAX_IK_ATTEMPTS = 60
+MAX_IK_ATTEMPTS = 240
 #: Sec. VI-A orientation tolerances around the mean (roll, pitch, yaw), rad.
 DRAWER_V_RPY_RANGE = (0.4, 1.15, 1.5)
 #: The Drawer-V grid in the sweep frame (m): bar positions.

@@ -51,7 +51,7 @@ _TOLERANCE = 1e-9
 class RefinementSettings:
     """Bounds of the roadmap growth (the caller bounds samples and time) and its seed."""
 
-    max_samples: int = 24
+    max_samples: int = 16
     max_time_s: float = math.inf
     seed: int = 0
 

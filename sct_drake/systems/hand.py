@@ -20,6 +20,8 @@ FINGER_STIFFNESS = 6.0
 FINGER_DAMPING = 0.15
 #: The hand is settled when every finger moves slower than this (rad/s) ...
 SETTLED_SPEED = 0.05
+#: ... or sits within this of its target (rad; a hand closing on nothing) ...
+AT_TARGET_RAD = 0.02
 #: ... for this long (s).
 SETTLE_TIME = 0.3
 PERIOD = 0.01
@@ -37,7 +39,8 @@ class HandController(LeafSystem):
     ``hand_command``: 0 open, 1 closed. ``finger_torques``: one per hand joint, in the order of
     the scenario's ``hand_joints``, with gravity compensation of the fingers. ``hand_state``:
     :data:`HAND_MOVING`, :data:`HAND_OPEN` or :data:`HAND_CLOSED` (settled on the latest command
-    for :data:`SETTLE_TIME`); on an object the closed hand settles before its target positions.
+    for :data:`SETTLE_TIME`: every finger still, or at its target); on an object the closed hand
+    settles before its target positions.
 
     .. pydrake_system::
 
@@ -96,10 +99,12 @@ class HandController(LeafSystem):
     def _update(self, context: Context, discrete_state) -> None:
         command = 1.0 if self._command_port.Eval(context)[0] >= 0.5 else 0.0
         latest, settled_for, _ = context.get_discrete_state(self._settle_index).get_value()
-        v = self._state_port.Eval(context)[self._nq:][self._hand_v]
+        x = self._state_port.Eval(context)
+        v = x[self._nq:][self._hand_v]
+        at_target = np.max(np.abs(x[: self._nq][self._hand_q] - self.targets(command))) < AT_TARGET_RAD
         if command != latest:
             settled_for = 0.0
-        elif np.max(np.abs(v)) < SETTLED_SPEED:
+        elif np.max(np.abs(v)) < SETTLED_SPEED or at_target:
             settled_for += PERIOD
         else:
             settled_for = 0.0
