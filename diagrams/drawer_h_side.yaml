@@ -9,7 +9,7 @@ robot:
   hand_open: [-0.35, -0.35, -0.35]
   hand_closed: [0.9, 0.9, 0.9]
   hand_squeeze: [4.0, 2.0, 2.0]
-  start_configuration: [0.169, -0.902, 0.987, 0.069, 1.599, 2.35, 1.117, 0.342]
+  start_configuration: [0.068, -1.078, 1.102, 0.335, 1.385, 2.047, 0.947, 0.411]
 wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
 virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
@@ -18,5 +18,5 @@ objects:
   - id: drawer
     object_class: drawer_horizontal
     model: package://sct_drake_models/objects/drawer_cabinet.sdf
-    pose: {xyz: [1.08, -0.75, 0.0], rpy_deg: [0, 0, 0]}
+    pose: {xyz: [1.08, -0.85, 0.0], rpy_deg: [0, 0, 0]}
     fixed: true

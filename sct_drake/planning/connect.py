@@ -8,9 +8,9 @@ with damped least squares (Buss [32]) and, as a secondary task in the null space
 avoidance. The secondary task models the runtime controller's null space, so that the kinematic
 prediction follows the joint path the robot will take (the paper's explanation of its false
 positives, sec. VI-D): an attraction to a posture (the activation configuration, which is the
-impedance controller's null-space posture), and optionally a repulsion from the joint limits within
-:data:`LIMIT_MARGIN_FRACTION` of their range (off by default: the controller has none, and a
-predictor that avoids limits the robot runs into predicts successes that fail). Only the arm
+impedance controller's null-space posture) and a repulsion from the joint limits within
+:data:`LIMIT_MARGIN_FRACTION` of their range (the 8-DOF arm's redundancy, which the dynamic robot
+exploits as well: without it the predictor reports joint limits that the robot avoids). Only the arm
 joints move; the hand and the objects stay as the caller put them in the planning context.
 
 At every waypoint the path is checked for
@@ -50,7 +50,7 @@ DAMPING = 0.02
 #: Gains of the null-space task per IK iteration: posture attraction (1/iteration) and joint-limit
 #: repulsion inside the margin (1/iteration); the margin as a fraction of each joint's range.
 NULL_SPACE_GAIN = 0.1
-LIMIT_REPULSION_GAIN = 0.0  # off by default: the impedance controller has no limit avoidance either
+LIMIT_REPULSION_GAIN = 0.5
 LIMIT_MARGIN_FRACTION = 0.08
 #: Largest joint change of one IK iteration (rad); bigger steps are scaled down.
 MAX_JOINT_STEP = 0.2
