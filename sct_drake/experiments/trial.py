@@ -42,8 +42,10 @@ DRAWER_V_Z = (-0.20, 0.10, 0.40, 0.70, 1.00)
 MUG_OFFSETS = ((0.0, 0.0, 0.0), (-0.06, 0.0, 0.0), (0.0, -0.06, 0.0), (0.0, 0.06, 0.0), (0.0, 0.0, 0.06),
                (-0.06, -0.06, 0.0), (-0.06, 0.06, 0.0), (0.0, 0.0, -0.04), (-0.06, 0.0, 0.06), (0.04, 0.0, 0.04))
 #: Mug start configurations: the scenario's (good manipulability in the task direction) and one
-#: with the elbow near its limit and the arm swung toward the user's virtual walls.
-MUG_NEAR_LIMIT_CHANGES = {1: 1.35, 4: 2.05}
+#: found by IK for the same activation pose with the shoulder pitch (arm joint 2) held 0.08 rad
+#: from its upper limit, the column swung back beside the wheelchair: the IK of every
+#: near-limit trial starts from it and is drawn toward it.
+MUG_NEAR_LIMIT_SEED = (-2.42, 2.09, 2.01, 2.48, 1.30, 0.01, -0.75, -0.99)
 
 
 @dataclass(frozen=True)
@@ -141,8 +143,7 @@ def _draw_start(spec: TrialSpec, model: PlanningModel, rng: np.random.Generator,
         plant_context = model.plant.CreateDefaultContext()
         X_nominal = model.handles.end_effector_frame.CalcPoseInWorld(plant_context)
         if spec.start == "near_limit":
-            for index, value in MUG_NEAR_LIMIT_CHANGES.items():
-                q_seed[index] = value
+            q_seed = np.array(MUG_NEAR_LIMIT_SEED)
         X = RigidTransform(X_nominal.rotation(), X_nominal.translation() + np.array(spec.activation_offset))
         model.set_positions(q_default)
         q = solve_ik(model, X, q_seed, collision_free=True)

@@ -26,13 +26,15 @@ def solve_ik(
     *,
     collision_free: bool = True,
     orientation_tolerance: float = ORIENTATION_TOLERANCE_RAD,
+    fixed: dict[int, float] | None = None,
 ) -> np.ndarray | None:
     """Arm joint positions that put the end-effector at ``X_WE``, or None.
 
     Only the arm joints move; the rest of the plant (hand, objects) stays as in the planning
     context. With ``collision_free`` the solution keeps ``MINIMUM_CLEARANCE_M`` between every
     pair the planning model checks. ``q_seed`` (arm joints) is the initial guess and the
-    joint-centering target of the cost.
+    joint-centering target of the cost. ``fixed``: arm joints (index in the scenario's
+    ``arm_joints``) held at given values.
     """
     handles = model.handles
     plant = model.plant
@@ -43,6 +45,8 @@ def solve_ik(
     frozen = np.setdiff1d(np.arange(plant.num_positions()), arm)
     prog = ik.get_mutable_prog()
     prog.AddBoundingBoxConstraint(q_full[frozen], q_full[frozen], q[frozen])
+    for index, value in (fixed or {}).items():
+        prog.AddBoundingBoxConstraint(value, value, q[arm[index]])
     ik.AddPositionConstraint(
         handles.end_effector_frame, [0, 0, 0], plant.world_frame(),
         X_WE.translation() - POSITION_TOLERANCE_M, X_WE.translation() + POSITION_TOLERANCE_M,
@@ -55,6 +59,8 @@ def solve_ik(
     prog.AddQuadraticErrorCost(np.eye(len(arm)) * 0.01, np.asarray(q_seed), q[arm])
     guess = q_full.copy()
     guess[arm] = q_seed
+    for index, value in (fixed or {}).items():
+        guess[arm[index]] = value
     result = Solve(prog, guess)
     if not result.is_success():
         return None
