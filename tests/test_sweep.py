@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import importlib.util
 import io
 import json
 import os
@@ -254,7 +253,7 @@ def test_mug_sweep_writes_fig9(tmp_path):
 
 
 def test_dask_scheduler(tmp_path):
-    distributed = pytest.importorskip("dask.distributed")
+    import dask.distributed as distributed  # in the dev extra: CI runs this
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         specs = make_specs(6)
         report = run_sweep("drawer-v", scheduler=cluster.scheduler_address, out=tmp_path, specs=specs,
@@ -319,7 +318,6 @@ def test_cli_json_with_fake_trials(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(importlib.util.find_spec("sct_drake.experiments.trial") is None, reason="sct_drake/experiments/trial.py not written yet")
 def test_real_drawer_v_sweep_of_4_trials_on_2_workers(tmp_path):
     command = [sys.executable, "-m", "sct_drake.cli", "sweep", "drawer-v", "--trials", "4", "--workers", "2",
                "--out", str(tmp_path), "--json"]
