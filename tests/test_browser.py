@@ -14,7 +14,10 @@ pytestmark = pytest.mark.slow
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                   "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--disable-dev-shm-usage", "--window-size=1200,800", "--virtual-time-budget=10000"]
+                  "--disable-sync", "--disable-dev-shm-usage", "--window-size=1200,800",
+                  # Screenshot once the page has loaded, at the latest after 15 s. (A virtual-time
+                  # budget never runs out on Meshcat's animated WebGL page: Chromium hangs.)
+                  "--timeout=15000"]
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +34,7 @@ def _screenshot(html: Path, png: Path) -> np.ndarray:
     assert CHROMIUM, "Chromium is not installed (.ci/run installs Debian's chromium)"
     with tempfile.TemporaryDirectory() as profile:
         subprocess.run([CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--screenshot={png}", html.as_uri()],
-                       capture_output=True, timeout=180)
+                       capture_output=True, timeout=120)
     assert png.is_file(), "Chromium wrote no screenshot"
     return matplotlib.image.imread(str(png))[:, :, :3]
 
