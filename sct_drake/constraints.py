@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sct_drake.interpolation import _relative_axis_angle, slerp_pose
+from sct_drake.interpolation import _relative_axis_angle, axis_angle_rotations, slerp_pose
 from sct_drake.tsr import COORDINATE_TOLERANCE, ROTATION_WEIGHT_M_PER_RAD, TaskSpaceRegion, pose_distance
 
 __all__ = [
@@ -206,11 +206,7 @@ class GuidanceConstraint:
         offsets = positions - X.translation()
         # R(s) = R_a K(s), K(s) = exp(s theta [axis]x) (Rodrigues); relative rotation M = R_X^T R(s).
         angles = s * self._angle
-        k = self._axis
-        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        rotations = (
-            np.eye(3)[None] + np.sin(angles)[:, None, None] * K + (1.0 - np.cos(angles))[:, None, None] * (K @ K)
-        )
+        rotations = axis_angle_rotations(self._axis, angles)
         M = (X.rotation().matrix().T @ self._R_start) @ rotations
         sin_angle = 0.5 * np.sqrt(
             (M[:, 2, 1] - M[:, 1, 2]) ** 2 + (M[:, 0, 2] - M[:, 2, 0]) ** 2 + (M[:, 1, 0] - M[:, 0, 1]) ** 2

@@ -36,7 +36,9 @@ __all__ = [
     "DEFAULT_MAX_LINEAR_SPEED",
     "DEFAULT_MAX_ANGULAR_SPEED",
     "DEFAULT_TIME_STEP",
+    "axis_angle_rotations",
     "rotation_angle",
+    "rotation_vector",
     "slerp_pose",
     "step_toward",
     "interpolate_path",
@@ -108,6 +110,32 @@ def rotation_angle(R_a, R_b) -> float:
     )
     cos_theta = min(1.0, max(-1.0, 0.5 * (R_ab[0, 0] + R_ab[1, 1] + R_ab[2, 2] - 1.0)))
     return math.atan2(sin_theta, cos_theta)
+
+
+def axis_angle_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) about one unit ``axis`` by each of ``angles`` (Rodrigues)."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    angles = np.asarray(angles, dtype=float)
+    return np.eye(3)[None] + np.sin(angles)[:, None, None] * K + (1.0 - np.cos(angles))[:, None, None] * (K @ K)
+
+
+def rotation_vector(R_target: np.ndarray, R_current: np.ndarray) -> np.ndarray:
+    """The world-frame rotation vector w (axis * angle) with exp(w) R_current = R_target.
+
+    The orientation error of the planner's IK and of the impedance controller.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (R_target @ R_current.T).ravel().tolist()
+    x, y, z = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+    cos_angle = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
+    angle = math.acos(cos_angle)
+    if angle < 1e-9:
+        return np.array([x, y, z])
+    if math.pi - angle < 1e-6:  # near pi: the axis from the diagonal, signs from the skew part
+        axis = [math.sqrt(max((d + 1.0) / 2.0, 0.0)) for d in (r00, r11, r22)]
+        signs = [1.0 if v >= 0 else -1.0 for v in (x, y, z)]
+        return np.array([a * sgn * angle for a, sgn in zip(axis, signs)])
+    scale = angle / math.sin(angle)
+    return np.array([x * scale, y * scale, z * scale])
 
 
 def _check_pose(X, name: str) -> None:
@@ -222,10 +250,7 @@ def interpolate_path_arrays(
     positions = p_a[None, :] + s[:, None] * (p_b - p_a)[None, :]
     R_a, R_b = X_a.rotation().matrix(), X_b.rotation().matrix()
     theta, axis = _relative_axis_angle(R_a, R_b)
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    angles = s * theta
-    steps = np.eye(3)[None] + np.sin(angles)[:, None, None] * K + (1.0 - np.cos(angles))[:, None, None] * (K @ K)
-    rotations = R_a[None] @ steps
+    rotations = R_a[None] @ axis_angle_rotations(axis, s * theta)
     positions[-1] = p_b
     rotations[-1] = R_b
     return positions, rotations

@@ -62,29 +62,25 @@ def _slide_joint(plant, instance):
     return None
 
 
+def _contact_pairs(contact_results):
+    """(body A, body B) of every point contact."""
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        yield info.bodyA_index(), info.bodyB_index()
+
+
 def unexpected_contacts(handles, contact_results, allowed) -> list[str]:
     """Labels of contact pairs that involve the robot (with itself, the scene or the virtual walls)
     and are not ``allowed`` (the expected contacts of the hand with the grasped body)."""
     robot = handles.robot_bodies
-    found = []
-    for i in range(contact_results.num_point_pair_contacts()):
-        info = contact_results.point_pair_contact_info(i)
-        a, b = info.bodyA_index(), info.bodyB_index()
-        if (a in robot or b in robot) and frozenset((a, b)) not in allowed:
-            found.append(f"{handles.body_label(a)} / {handles.body_label(b)}")
-    return sorted(set(found))
+    found = {f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
+             if (a in robot or b in robot) and frozenset((a, b)) not in allowed}
+    return sorted(found)
 
 
 def _hand_touches(handles, contact_results, object_id: str) -> bool:
-    plant = handles.plant
-    hand = handles.hand_bodies
-    target = handles.object_bodies(object_id)
-    for i in range(contact_results.num_point_pair_contacts()):
-        info = contact_results.point_pair_contact_info(i)
-        pair = {info.bodyA_index(), info.bodyB_index()}
-        if pair & hand and pair & target:
-            return True
-    return False
+    hand, target = handles.hand_bodies, handles.object_bodies(object_id)
+    return any({a, b} & hand and {a, b} & target for a, b in _contact_pairs(contact_results))
 
 
 def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,

@@ -15,7 +15,7 @@ from pydrake.systems.primitives import ConstantValueSource
 from pydrake.common.value import Value
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 
-from sct_drake.scenario import MODELS_DIR, load_scenario
+from sct_drake.scenario import MODELS_DIR
 
 MODEL_FILES = sorted(p for p in MODELS_DIR.rglob("*") if p.suffix in (".sdf", ".urdf"))
 

@@ -66,7 +66,7 @@ from typing import Callable
 
 import numpy as np
 from pydrake.common import Parallelism
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import (
     DifferentialInverseKinematicsParameters,
     DifferentialInverseKinematicsStatus,
@@ -75,6 +75,7 @@ from pydrake.multibody.inverse_kinematics import (
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
+from sct_drake.experiments.trial import activation_pose
 from sct_drake.interpolation import interpolate_path
 from sct_drake.planning import PlanningSubsystem, RefinementSettings
 from sct_drake.planning.connect import (
@@ -221,9 +222,8 @@ class TaskBench:
         X_entry = poses[0]
         approach = poses[1].translation() - X_entry.translation()
         norm = float(np.linalg.norm(approach))
-        approach = approach / norm if norm > 1e-9 else X_entry.rotation().matrix()[:, 2]
-        R_WE = X_entry.rotation() @ RotationMatrix(RollPitchYaw(rpy))  # perturbation in the EE frame
-        return RigidTransform(R_WE, X_entry.translation() - pull_back_m * approach)
+        approach = approach / norm if norm > 1e-9 else None  # None: along the EE's z
+        return activation_pose(X_entry, rpy, pull_back_m=pull_back_m, approach=approach)
 
     def draw(self, rng: np.random.Generator, index: int) -> Draw:
         b = self.task.tsr.sample(rng)

@@ -40,7 +40,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path_arrays
+from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path_arrays, rotation_vector
 from sct_drake.scene import PlanningModel
 
 #: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
@@ -107,22 +107,6 @@ class ConnectResult:
     @property
     def q_end(self) -> np.ndarray | None:
         return self.q_path[-1] if self.q_path else None
-
-
-def _rotation_error(R_target: np.ndarray, R_current: np.ndarray) -> np.ndarray:
-    """The world-frame rotation vector w with exp(w) R_current = R_target (axis * angle)."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (R_target @ R_current.T).ravel().tolist()
-    x, y, z = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
-    cos_angle = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
-    angle = math.acos(cos_angle)
-    if angle < 1e-9:
-        return np.array([x, y, z])
-    if math.pi - angle < 1e-6:  # near pi: the axis from the diagonal, signs from the skew part
-        axis = [math.sqrt(max((d + 1.0) / 2.0, 0.0)) for d in (r00, r11, r22)]
-        signs = [1.0 if v >= 0 else -1.0 for v in (x, y, z)]
-        return np.array([a * sgn * angle for a, sgn in zip(axis, signs)])
-    scale = angle / math.sin(angle)
-    return np.array([x * scale, y * scale, z * scale])
 
 
 class Connector:
@@ -272,7 +256,7 @@ class Connector:
                 X = self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
                 J = self._jacobian()
             error = np.empty(6)
-            error[:3] = _rotation_error(R_target, X.rotation().matrix())
+            error[:3] = rotation_vector(R_target, X.rotation().matrix())
             error[3:] = p_target - X.translation()
             rotation_error = math.sqrt(error[:3] @ error[:3])
             position_error = math.sqrt(error[3:] @ error[3:])

@@ -8,7 +8,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from sct_drake.planning.connect import _rotation_error
+from sct_drake.interpolation import rotation_vector
 from sct_drake.scene import SceneHandles
 
 #: Cartesian stiffness: translation (N/m) and rotation (Nm/rad); damping ratio of both.
@@ -79,7 +79,7 @@ class CartesianImpedanceController(LeafSystem):
         M = plant.CalcMassMatrix(context)[np.ix_(self._arm_v, self._arm_v)]
         gravity = -plant.CalcGravityGeneralizedForces(context)[self._arm_v]
         v_arm = v[self._arm_v]
-        error = np.concatenate([_rotation_error(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
+        error = np.concatenate([rotation_vector(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
         M_inv_Jt = np.linalg.solve(M, J.T)
         task_inertia = np.linalg.inv(J @ M_inv_Jt + 1e-6 * np.eye(6))
         damping = 2.0 * DAMPING_RATIO * np.sqrt(self._stiffness * np.maximum(np.diag(task_inertia), 1e-6))

@@ -24,7 +24,6 @@ refers to them by index, so copying the state stays cheap.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -66,6 +65,12 @@ class MachineState:
     completed: int = 0
     visited: tuple = ()  # SCT state names, in order
     done_tasks: tuple = ()  # tasks completed: not offered again
+
+
+def _refusals_with(state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> tuple:
+    """``state.refused`` with ``task_id`` (re)recorded at the EE position and object positions now."""
+    record = (task_id, tuple(X_measured.translation()), tuple(map(tuple, objects)))
+    return tuple(r for r in state.refused if r[0] != task_id) + (record,)
 
 
 def integrate_twist(X: RigidTransform, twist: np.ndarray, dt: float) -> RigidTransform:
@@ -202,9 +207,8 @@ class SharedControlStateMachine(LeafSystem):
         if state.mode is Mode.ACTIVE and self._abort_port.Eval(context)[0] >= 0.5:
             # Remembered like a refusal: not offered again until the EE moved or the scene changed.
             task_id = self.scts[state.sct_index].task.object_id
-            refused = tuple(r for r in state.refused if r[0] != task_id) + (
-                (task_id, tuple(X_measured.translation()), tuple(map(tuple, self._object_positions()))),)
-            state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",), refused=refused)
+            state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",),
+                            refused=_refusals_with(state, task_id, X_measured, self._object_positions()))
         elif state.mode is Mode.DEFAULT:
             state = self._default_step(context, state, q, X_measured)
         else:
@@ -229,8 +233,8 @@ class SharedControlStateMachine(LeafSystem):
             self.plans.append(result)
             summary = result.to_json()
             if result.sct is None:
-                refused = tuple(r for r in state.refused if r[0] != task_id) + ((task_id, tuple(X_measured.translation()), tuple(map(tuple, objects))),)
-                return replace(state, reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]}, refused=refused)
+                return replace(state, reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]},
+                               refused=_refusals_with(state, task_id, X_measured, objects))
             self.scts.append(result.sct)
             first = result.sct.states[0]
             activated = replace(state, mode=Mode.ACTIVE, sct_index=len(self.scts) - 1, state_index=0, b=tuple(result.sct.b_entry),
