@@ -69,12 +69,14 @@ def _contact_pairs(contact_results):
         yield info.bodyA_index(), info.bodyB_index()
 
 
-def unexpected_contacts(handles, contact_results, allowed) -> list[str]:
+def unexpected_contacts(handles, contact_results, allowed, *, ignore_self_collision: bool = False) -> list[str]:
     """Labels of contact pairs that involve the robot (with itself, the scene or the virtual walls)
-    and are not ``allowed`` (the expected contacts of the hand with the grasped body)."""
+    and are not ``allowed`` (the expected contacts of the hand with the grasped body); with
+    ``ignore_self_collision`` the robot's contacts with itself are left out."""
     robot = handles.robot_bodies
     found = {f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
-             if (a in robot or b in robot) and frozenset((a, b)) not in allowed}
+             if (a in robot or b in robot) and frozenset((a, b)) not in allowed
+             and not (ignore_self_collision and a in robot and b in robot)}
     return sorted(found)
 
 
@@ -85,7 +87,7 @@ def _hand_touches(handles, contact_results, object_id: str) -> bool:
 
 def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,
                    planner=None, progress=None, activation: str = "checked", check_interval: float = CHECK_INTERVAL_S,
-                   stop_on_collision: bool = False) -> SimulationReport:
+                   stop_on_collision: bool = False, ignore_self_collision: bool = False) -> SimulationReport:
     """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
 
     With ``meshcat`` the run is recorded for a replay (publish it with the returned
@@ -93,7 +95,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     ``progress(sim_time, status)`` is called at every check. ``activation`` as in
     :func:`MakeSharedControlDiagram`. Every ``check_interval`` the contacts of the robot are
     watched: the first unexpected one (anything but the hand on the grasped body) is recorded in
-    ``details["collision"]`` (and ends the run with ``stop_on_collision``).
+    ``details["collision"]`` (and ends the run with ``stop_on_collision``); with
+    ``ignore_self_collision`` the robot touching itself is not watched.
     """
     built = MakeSharedControlDiagram(scenario, meshcat, source="automaton", task=task, planner=planner, activation=activation)
     task = task or built.planner.default_task()
@@ -124,7 +127,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         simulator.AdvanceTo(t)
         status = status_port.Eval(root)
         if collision is None:
-            pairs = unexpected_contacts(built.handles, contact_port.Eval(root), allowed)
+            pairs = unexpected_contacts(built.handles, contact_port.Eval(root), allowed, ignore_self_collision=ignore_self_collision)
             if pairs:
                 collision = {"time_s": float(t), "pairs": pairs}
                 if stop_on_collision:

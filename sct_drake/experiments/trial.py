@@ -8,7 +8,9 @@ with contact. Ground truth failure:
 * Drawer-V (sec. VI-A): a collision of the robot with itself, the scene or the virtual walls
   (the hand on the grasped body aside), or the EE not reaching a transition frame within the
   template's tolerances (0.02 m, 0.15 rad) within :data:`TIME_LIMIT_S`;
-* Mug (sec. VI-B): the mug not grasped and lifted, "regardless of any minor self-collision".
+* Mug (sec. VI-B): the mug not grasped and lifted, or the robot touching the virtual walls or the
+  scene (the hand on the mug aside; the real robot stops at its virtual walls), "regardless of any
+  minor self-collision".
 
 The sweep frame of Drawer-V (Fig. 8B, "with respect to the arm origin"): the origin at the robot's
 base frame, y forward (world +x), z up, x to the right (world -y); x = -0.15 m puts the bar 0.15 m
@@ -39,13 +41,16 @@ DRAWER_V_X = (0.0, -0.15)
 DRAWER_V_Y = (0.40, 0.60, 0.80, 1.00, 1.20)
 DRAWER_V_Z = (-0.20, 0.10, 0.40, 0.70, 1.00)
 #: Mug (sec. VI-B): activation position offsets (m) around the nominal activation pose.
-MUG_OFFSETS = ((0.0, 0.0, 0.0), (-0.06, 0.0, 0.0), (0.0, -0.06, 0.0), (0.0, 0.06, 0.0), (0.0, 0.0, 0.06),
-               (-0.06, -0.06, 0.0), (-0.06, 0.06, 0.0), (0.0, 0.0, -0.04), (-0.06, 0.0, 0.06), (0.04, 0.0, 0.04))
+MUG_OFFSETS = ((0.0, 0.0, 0.0), (-0.09, 0.0, 0.0), (0.0, -0.09, 0.0), (0.0, 0.09, 0.0), (0.0, 0.0, 0.09),
+               (-0.09, -0.09, 0.0), (-0.09, 0.09, 0.0), (0.0, 0.0, -0.06), (-0.09, 0.0, 0.09), (0.06, 0.0, 0.06))
+#: Mug: IK restarts from guesses around the start (normal spread, rad) where the first stalls.
+MUG_IK_RESTARTS = 12
+MUG_IK_RESTART_SPREAD_RAD = 0.3
 #: Mug start configurations: the scenario's (good manipulability in the task direction) and one
 #: found by IK for the same activation pose with the shoulder pitch (arm joint 2) held 0.08 rad
 #: from its upper limit, the column swung back beside the wheelchair: the IK of every
 #: near-limit trial starts from it and is drawn toward it.
-MUG_NEAR_LIMIT_SEED = (-2.42, 2.09, 2.01, 2.48, 1.30, 0.01, -0.75, -0.99)
+MUG_NEAR_LIMIT_SEED = (-0.206, 1.045, 1.873, 1.207, -2.010, -0.088, 1.136, 0.499)
 
 
 @dataclass(frozen=True)
@@ -145,9 +150,15 @@ def _draw_start(spec: TrialSpec, model: PlanningModel, rng: np.random.Generator,
         if spec.start == "near_limit":
             q_seed = np.array(MUG_NEAR_LIMIT_SEED)
         X = RigidTransform(X_nominal.rotation(), X_nominal.translation() + np.array(spec.activation_offset))
-        model.set_positions(q_default)
-        q = solve_ik(model, X, q_seed, collision_free=True)
-        return (X, q) if q is not None else (None, None)
+        # The arm as if driven there from the start: the solution nearest the start (the cost's
+        # target); restarts from guesses around it where the solver stalls in a local minimum.
+        for attempt in range(MUG_IK_RESTARTS + 1):
+            guess = q_seed if attempt == 0 else q_seed + rng.normal(0.0, MUG_IK_RESTART_SPREAD_RAD, len(q_seed))
+            model.set_positions(q_default)
+            q = solve_ik(model, X, q_seed, collision_free=True, initial_guess=guess)
+            if q is not None:
+                return X, q
+        return None, None
     for _ in range(attempts):
         b = task.tsr.sample(rng)  # EE position uniform in the first offset's bounds
         X = activation_pose(task.tsr.poses(b)[0], rng.uniform(-np.array(DRAWER_V_RPY_RANGE), DRAWER_V_RPY_RANGE))
@@ -187,14 +198,18 @@ def run_trial(spec: TrialSpec) -> dict:
     t = time.perf_counter()
     prediction = planner.plan(task_id, q_full, refine_region=False)  # steps A1-A2 only
     time_prediction = time.perf_counter() - t
+    mug = spec.experiment == "mug"
     report = run_simulation(scenario, name=spec.scenario, task=task_id, planner=planner, activation="always",
-                            time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=spec.experiment == "drawer-v")
+                            time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=True, ignore_self_collision=mug)
     details = report.details
-    if spec.experiment == "mug":
-        failed = not report.success
-        reason = "" if not failed else ("not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}")
+    collision = details.get("collision")
+    if mug:
+        # Sec. VI-B: grasped and lifted, "regardless of any minor self-collision" (not watched);
+        # touching the virtual walls or the scene (the hand on the mug aside) stops the real robot.
+        failed = collision is not None or not report.success
+        reason = (f"collision: {', '.join(collision['pairs'])}" if collision else "" if report.success else
+                  "not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}")
     else:
-        collision = details.get("collision")
         failed = collision is not None or not details.get("completed")
         reason = (f"collision: {', '.join(collision['pairs'])}" if collision else
                   "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s")

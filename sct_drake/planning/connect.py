@@ -72,6 +72,11 @@ MIN_MANIPULABILITY = 0.004
 #: kinematic path, so a near miss in the plan is a collision of the robot (sec. VI-D). Pairs
 #: already that close where planning starts are exempt (they are penetration-checked only).
 ARM_CLEARANCE_M = 0.0  # off: 0.015 m turned 8 correct Drawer-V predictions into false positives for 1 caught failure
+#: Where the kinematic path of the arm (the hand and the mount lever aside) passes this close to anything, the
+#: feasibility check (steps A1-A2) verifies the segment on the controller's own path
+#: (:class:`~sct_drake.planning.rollout.ControllerRollout`): there the null-space drift of the
+#: impedance-controlled arm, a few millimetres, decides (sec. VI-D).
+VERIFY_NEAR_M = 0.02
 #: The first arm joint whose body (and the bodies after it, but the hand) keeps the clearance.
 CLEARANCE_FROM_JOINT = 3
 #: A joint within this of its limit counts as at the limit.
@@ -150,6 +155,11 @@ class Connector:
         self._no_clearance = handles.robot_bodies - clearance_bodies
         self._near_at_start = frozenset()
         self._q = self._plant.GetPositions(self._context).copy()
+        self._rollout = None  # built on first use (the controller's plant)
+        # Not watched for VERIFY_NEAR_M: the hand (it must come near what it grasps) and the mount
+        # lever, the first arm joint's body, which always sits millimetres from its post.
+        self._not_verified = self._hand_bodies | {handles.arm_joints[0].child_body().index()}
+        self._hand_q = handles.hand_position_indices
 
     # -- the planning context -----------------------------------------------------------------
     def set_configuration(self, q_full: np.ndarray) -> None:
@@ -274,10 +284,13 @@ class Connector:
         self._kinematics_cache = (q.copy(), X, J)
         return q, position_error, rotation_error, at_limit, J
 
-    def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset()) -> ConnectResult:
+    def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset(),
+                verify_near: float = 0.0) -> ConnectResult:
         """The EE path from ``X_start`` to ``X_goal`` and its joint path from ``q_start`` (arm).
 
         ``allowed``: body pairs whose contact is expected on this path (grasping the target).
+        ``verify_near`` > 0: where the arm (the hand aside) passes that close to anything, the
+        path is checked again on the controller's rollout (:meth:`verify_on_controller_path`).
         """
         positions, rotations = interpolate_path_arrays(
             X_start, X_goal,
@@ -285,6 +298,7 @@ class Connector:
         )
         q = np.array(q_start, dtype=float)
         q_path: list[np.ndarray] = []
+        near = False
         for index in range(len(positions)):
             q, position_error, rotation_error, at_limit, J = self.solve_local_ik((positions[index], rotations[index]), q)
             last = index == len(positions) - 1
@@ -304,5 +318,36 @@ class Connector:
             reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance)
             if reason is not None:
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
+            if verify_near > 0 and not near:
+                near = bool(self.model.robot_near_misses(verify_near, exclude=self._not_verified, exempt=allowed))
             q_path.append(q.copy())
+        if near:
+            reason = self.verify_on_controller_path(X_start, X_goal, q_start, allowed=allowed)
+            if reason is not None:
+                return ConnectResult(False, q_path, positions, rotations, reason, len(positions) - 1)
         return ConnectResult(True, q_path, positions, rotations)
+
+    def verify_on_controller_path(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *,
+                                  allowed=frozenset()) -> Reason | None:
+        """Checks the arm's path under the impedance controller (sec. VI-D): the rollout's
+        configurations for collisions, and its EE at the end against the transition tolerances."""
+        from sct_drake.planning.rollout import ControllerRollout
+
+        if self._rollout is None:
+            self._rollout = ControllerRollout(self.model.handles.scenario, max_linear_speed=self.max_linear_speed,
+                                              max_angular_speed=self.max_angular_speed)
+        configurations, (position_error, rotation_error) = self._rollout.run(
+            X_start, X_goal, q_start, self._q[self._hand_q], self._posture)
+        self._kinematics_cache = None  # the context is about to hold the rollout's configurations
+        reason = None
+        for q in configurations:
+            self.set_arm(q)
+            reason = self.collision_reason(allowed)
+            if reason is not None:
+                reason = Reason(reason.kind, f"{reason.detail} on the controller's path", reason.bodies)
+                break
+        if reason is None and (position_error > POSITION_TOLERANCE_M or rotation_error > ROTATION_TOLERANCE_RAD):
+            reason = Reason("unreachable", f"the controller's EE ends {position_error * 1000:.0f} mm / {rotation_error:.2f} rad "
+                            "from the via point", [])
+        self.set_arm(q_start)
+        return reason

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sct_drake.planning.connect import Connector, Reason
+from sct_drake.planning.connect import VERIFY_NEAR_M, Connector, Reason
 from sct_drake.tasks import Task
 
 
@@ -48,8 +48,10 @@ def allowed_contacts(connector: Connector, task: Task, via_index: int):
     return frozenset()
 
 
-def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.ndarray) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
-    """Connects e^1 ... e^n of sample ``b`` (eq. 8) from arm configuration ``q_first`` at e^1.
+def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.ndarray, *,
+                  verify_near: float = 0.0) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
+    """Connects e^1 ... e^n of sample ``b`` (eq. 8) from arm configuration ``q_first`` at e^1
+    (``verify_near`` as in :meth:`Connector.connect`).
 
     Returns (success, joint path, reason, index of the via point it failed heading to, the arm
     configuration at each via point reached).
@@ -59,7 +61,7 @@ def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.n
     path: list[np.ndarray] = []
     via_q = [q_first]
     for index in range(1, len(poses)):
-        result = connector.connect(poses[index - 1], poses[index], q, allowed=allowed_contacts(connector, task, index))
+        result = connector.connect(poses[index - 1], poses[index], q, allowed=allowed_contacts(connector, task, index), verify_near=verify_near)
         path.extend(result.q_path)
         if not result.success:
             return False, path, result.reason, index, via_q
@@ -91,12 +93,13 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     if reason is not None:
         return result(False, "A1", names[0], reason, [])
     # Step A1: activation pose -> closest entry pose.
-    a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed_contacts(connector, task, 0))
+    # Segments that pass near an obstacle are verified on the controller's path (VERIFY_NEAR_M).
+    a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed_contacts(connector, task, 0), verify_near=VERIFY_NEAR_M)
     if not a1.success:
         return result(False, "A1", names[0], a1.reason, a1.q_path)
     q_entry = a1.q_end
     # Step A2: through the chain of offsets of b_entry.
-    ok, path, reason, failed_index, via_q = connect_chain(connector, task, b_entry, q_entry)
+    ok, path, reason, failed_index, via_q = connect_chain(connector, task, b_entry, q_entry, verify_near=VERIFY_NEAR_M)
     joint_path = a1.q_path + path
     if not ok:
         return result(False, "A2", names[failed_index], reason, joint_path, q_entry, via_q)

@@ -27,6 +27,7 @@ def solve_ik(
     collision_free: bool = True,
     orientation_tolerance: float = ORIENTATION_TOLERANCE_RAD,
     fixed: dict[int, float] | None = None,
+    initial_guess: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """Arm joint positions that put the end-effector at ``X_WE``, or None.
 
@@ -34,7 +35,8 @@ def solve_ik(
     context. With ``collision_free`` the solution keeps ``MINIMUM_CLEARANCE_M`` between every
     pair the planning model checks. ``q_seed`` (arm joints) is the initial guess and the
     joint-centering target of the cost. ``fixed``: arm joints (index in the scenario's
-    ``arm_joints``) held at given values.
+    ``arm_joints``) held at given values. ``initial_guess`` (arm joints): where the solver
+    starts, if not at ``q_seed`` (a restart from elsewhere keeps the cost's target).
     """
     handles = model.handles
     plant = model.plant
@@ -58,7 +60,7 @@ def solve_ik(
         ik.AddMinimumDistanceLowerBoundConstraint(MINIMUM_CLEARANCE_M)
     prog.AddQuadraticErrorCost(np.eye(len(arm)) * 0.01, np.asarray(q_seed), q[arm])
     guess = q_full.copy()
-    guess[arm] = q_seed
+    guess[arm] = q_seed if initial_guess is None else initial_guess
     for index, value in (fixed or {}).items():
         guess[arm[index]] = value
     result = Solve(prog, guess)

@@ -1,0 +1,94 @@
+"""The impedance controller replayed on the robot's dynamics, without contact (paper sec. VI-D).
+
+The kinematic connect step (``connect.py``) follows the EE path with damped least squares and a
+model of the null space. The paper explains its prediction errors by that kinematic model
+against the controller's null-space motion: the robot's joints drift where the dynamics, not a
+pseudo-inverse, put them. Near an obstacle those few millimetres decide. A :class:`ControllerRollout`
+closes that gap where it matters: it runs the runtime's own control law
+(``CartesianImpedanceController.compute``, same gains, same 4 ms zero-order hold) on the robot-only
+control plant (``make_control_plant``: the controller's dynamics model) behind a desired pose that
+moves along the interpolator's slerp path at its speed limits, and integrates the arm's forward
+dynamics (semi-implicit Euler at the controller period; the URDF joint damping implicitly; joint
+limits as stops). Contact is not simulated: the caller checks the rolled-out configurations for
+collisions on the planning model.
+
+Everything (plant, contexts, controller) is built once per planner; a rollout allocates only small
+numpy arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path_arrays
+from sct_drake.scenario import Scenario
+from sct_drake.scene import make_control_plant
+from sct_drake.systems.impedance import PERIOD, CartesianImpedanceController
+
+#: After the desired pose reaches the goal, the rollout goes on this long (s) for the EE to settle.
+SETTLE_TIME_S = 0.6
+
+
+class ControllerRollout:
+    """Rolls the impedance-controlled arm along an EE path (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, *, max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
+                 max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED):
+        self.control = make_control_plant(scenario)
+        self.controller = CartesianImpedanceController(self.control)
+        self.max_linear_speed = max_linear_speed
+        self.max_angular_speed = max_angular_speed
+        plant = self.control.plant
+        self._plant = plant
+        self._context = plant.CreateDefaultContext()
+        self._arm_q = self.control.arm_position_indices
+        self._arm_v = self.control.arm_velocity_indices
+        self._lower, self._upper = self.control.arm_position_limits()
+        self._damping = np.array([joint.default_damping() for joint in self.control.arm_joints])
+        self._nq = plant.num_positions()
+
+    def run(self, X_start: RigidTransform, X_goal: RigidTransform, q_arm: np.ndarray, q_hand: np.ndarray,
+            posture: np.ndarray, *, every: int = 5) -> tuple[np.ndarray, np.ndarray]:
+        """Arm configurations every ``every`` controller periods from ``q_arm`` (at rest) while the
+        desired pose moves from ``X_start`` to ``X_goal`` and then holds; and the final EE error
+        (position m, rotation rad). ``q_hand``: the fingers, held still."""
+        plant, context = self._plant, self._context
+        positions, rotations = interpolate_path_arrays(
+            X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=PERIOD
+        )
+        steps = len(positions) + int(round(SETTLE_TIME_S / PERIOD))
+        x = np.zeros(self._nq + plant.num_velocities())
+        q_full = plant.GetDefaultPositions()
+        q_full[self._arm_q] = q_arm
+        q_full[self.control.hand_position_indices] = q_hand
+        x[: self._nq] = q_full
+        q = np.array(q_arm, dtype=float)
+        v = np.zeros(len(q))
+        out = [q.copy()]
+        implicit = self._damping * PERIOD
+        for step in range(steps):
+            k = min(step, len(positions) - 1)
+            X_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k])
+            x[self._arm_q] = q
+            x[self._nq + self._arm_v] = v
+            tau = self.controller.compute(x, X_desired, posture)  # the runtime law, held for one period
+            plant.SetPositions(context, x[: self._nq])
+            plant.SetVelocities(context, x[self._nq:])
+            M = plant.CalcMassMatrix(context)[np.ix_(self._arm_v, self._arm_v)]
+            bias = plant.CalcBiasTerm(context)[self._arm_v] - plant.CalcGravityGeneralizedForces(context)[self._arm_v]
+            # (M + h D) v+ = M v + h (tau - bias - D v) + h D v = M v + h (tau - bias): implicit joint damping.
+            v = np.linalg.solve(M + np.diag(implicit), M @ v + PERIOD * (tau - bias))
+            q = q + PERIOD * v
+            below, above = q < self._lower, q > self._upper
+            if below.any() or above.any():  # the joint stops
+                q = np.clip(q, self._lower, self._upper)
+                v[below | above] = 0.0
+            if (step + 1) % every == 0 or step == steps - 1:
+                out.append(q.copy())
+        x[self._arm_q] = q
+        plant.SetPositions(context, x[: self._nq])
+        X = plant.CalcRelativeTransform(context, plant.world_frame(), self.control.end_effector_frame)
+        position_error = float(np.linalg.norm(X_goal.translation() - X.translation()))
+        rotation_error = float(X_goal.rotation().InvertAndCompose(X.rotation()).ToAngleAxis().angle())
+        return np.array(out), np.array([position_error, rotation_error])
