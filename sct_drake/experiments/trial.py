@@ -46,10 +46,13 @@ MUG_OFFSETS = ((0.0, 0.0, 0.0), (-0.09, 0.0, 0.0), (0.0, -0.09, 0.0), (0.0, 0.09
 #: Mug: IK restarts from guesses around the start (normal spread, rad) where the first stalls.
 MUG_IK_RESTARTS = 12
 MUG_IK_RESTART_SPREAD_RAD = 0.3
-#: Mug start configurations: the scenario's (good manipulability in the task direction) and one
-#: found by IK for the same activation pose with the shoulder pitch (arm joint 2) held 0.08 rad
-#: from its upper limit, the column swung back beside the wheelchair: the IK of every
-#: near-limit trial starts from it and is drawn toward it.
+#: Mug start configurations (sec. VI-B), both at the same activation pose: the scenario's
+#: ("good": clear of everything but its own mount, manipulability 0.107) and one between a joint
+#: limit and the virtual walls ("near_limit": the elbow, arm joint 4, 0.084 rad from its lower
+#: limit, the upper arm 5 mm from the torso wall; manipulability 0.119, so it is the wall and the
+#: limit that set it apart). It was found by a search over random IK seeds for configurations
+#: within 4 cm of the walls and 0.3 rad of a limit. The IK of every near-limit trial starts from it
+#: and is drawn toward it, as the arm driven from there to the activation pose would be.
 MUG_NEAR_LIMIT_SEED = (-0.206, 1.045, 1.873, 1.207, -2.010, -0.088, 1.136, 0.499)
 
 

@@ -27,6 +27,14 @@ At every waypoint the path is checked for
   virtual walls, by a SceneGraph query on the planning context; expected contacts (the hand with
   the target object, on the segments that grasp) are allowed.
 
+The kinematic model cannot follow the controller's null-space drift exactly (a few millimetres
+over a segment, which the paper blames for its false negatives). Where that matters, near an
+obstacle, the feasibility check (steps A1-A2) asks for more: a segment whose kinematic path
+brings the arm within :data:`VERIFY_NEAR_M` of anything is checked again on the path the impedance
+controller itself takes (:meth:`Connector.verify_on_controller_path`, a rollout of the runtime
+control law on the robot's dynamics, ``rollout.py``). Paths clear of everything skip it, so the
+constraint refinement (B3-B4), which connects many samples, stays kinematic.
+
 Everything runs on one :class:`~sct_drake.scene.PlanningModel` (plant, context, query port built
 once); nothing is allocated per step but small numpy arrays.
 """
@@ -40,7 +48,13 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path_arrays, rotation_vector
+from sct_drake.interpolation import (
+    DEFAULT_MAX_ANGULAR_SPEED,
+    DEFAULT_MAX_LINEAR_SPEED,
+    interpolate_path_arrays,
+    rotation_vector,
+)
+from sct_drake.planning.rollout import ControllerRollout
 from sct_drake.scene import PlanningModel
 
 #: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
@@ -330,14 +344,15 @@ class Connector:
     def verify_on_controller_path(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *,
                                   allowed=frozenset()) -> Reason | None:
         """Checks the arm's path under the impedance controller (sec. VI-D): the rollout's
-        configurations for collisions, and its EE at the end against the transition tolerances."""
-        from sct_drake.planning.rollout import ControllerRollout
-
+        configurations for collisions. Reaching the via point stays the kinematic check's call:
+        the rollout settles for a fixed time, while the Automaton goes on pushing until the EE is
+        there (judging the rollout's EE error against the tolerances turned three successful
+        Drawer-V trials into false positives)."""
         if self._rollout is None:
             self._rollout = ControllerRollout(self.model.handles.scenario, max_linear_speed=self.max_linear_speed,
                                               max_angular_speed=self.max_angular_speed)
-        configurations, (position_error, rotation_error) = self._rollout.run(
-            X_start, X_goal, q_start, self._q[self._hand_q], self._posture)
+        q_before = self.arm()
+        configurations, _ = self._rollout.run(X_start, X_goal, q_start, self._q[self._hand_q], self._posture)
         self._kinematics_cache = None  # the context is about to hold the rollout's configurations
         reason = None
         for q in configurations:
@@ -346,8 +361,5 @@ class Connector:
             if reason is not None:
                 reason = Reason(reason.kind, f"{reason.detail} on the controller's path", reason.bodies)
                 break
-        if reason is None and (position_error > POSITION_TOLERANCE_M or rotation_error > ROTATION_TOLERANCE_RAD):
-            reason = Reason("unreachable", f"the controller's EE ends {position_error * 1000:.0f} mm / {rotation_error:.2f} rad "
-                            "from the via point", [])
-        self.set_arm(q_start)
+        self.set_arm(q_before)
         return reason

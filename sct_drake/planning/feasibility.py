@@ -4,7 +4,9 @@ Initialization: the check starts from the activation pose (the current EE pose),
 sample. Step A1 connects the activation pose to the closest entry pose e^1_entry of the TSR
 (``TaskSpaceRegion.closest``); step A2 connects the via points e^1_entry ... e^n_entry of that
 sample (eq. 8) in order. The task is infeasible if either step fails; then shared control is not
-activated and B3-B5 are not run.
+activated and B3-B5 are not run. Segments whose kinematic path brings the arm within
+``VERIFY_NEAR_M`` of an obstacle are also checked on the impedance controller's own path
+(``Connector.verify_on_controller_path``; sec. VI-D's kinematic-versus-controller gap).
 """
 
 from __future__ import annotations

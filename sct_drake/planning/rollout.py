@@ -21,7 +21,11 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, interpolate_path_arrays
+from sct_drake.interpolation import (
+    DEFAULT_MAX_ANGULAR_SPEED,
+    DEFAULT_MAX_LINEAR_SPEED,
+    interpolate_path_arrays,
+)
 from sct_drake.scenario import Scenario
 from sct_drake.scene import make_control_plant
 from sct_drake.systems.impedance import PERIOD, CartesianImpedanceController
@@ -57,7 +61,7 @@ class ControllerRollout:
         positions, rotations = interpolate_path_arrays(
             X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=PERIOD
         )
-        steps = len(positions) + int(round(SETTLE_TIME_S / PERIOD))
+        steps = len(positions) + round(SETTLE_TIME_S / PERIOD)
         x = np.zeros(self._nq + plant.num_velocities())
         q_full = plant.GetDefaultPositions()
         q_full[self._arm_q] = q_arm

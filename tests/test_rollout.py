@@ -1,0 +1,131 @@
+"""The controller rollout (sec. VI-D) and its use by the feasibility check: where the kinematic
+path passes near an obstacle, the impedance controller's own path decides."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+
+from sct_drake.experiments import trial
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.planning.connect import (
+    POSITION_TOLERANCE_M,
+    ROTATION_TOLERANCE_RAD,
+    VERIFY_NEAR_M,
+    Connector,
+)
+from sct_drake.planning.feasibility import allowed_contacts
+from sct_drake.planning.rollout import ControllerRollout
+from sct_drake.scenario import load_scenario
+from sct_drake.scene import PlanningModel
+
+
+@pytest.fixture(scope="module")
+def mug_table():
+    scenario = load_scenario("mug_table")
+    model = PlanningModel(scenario)
+    connector = Connector(model)
+    q_full = model.plant.GetDefaultPositions()
+    connector.set_configuration(q_full)
+    rollout = ControllerRollout(scenario)
+    return model, connector, rollout, q_full
+
+
+def _rolled_pose(rollout, q_arm, q_hand):
+    plant = rollout.control.plant
+    context = plant.CreateDefaultContext()
+    q = plant.GetDefaultPositions()
+    q[rollout.control.arm_position_indices] = q_arm
+    q[rollout.control.hand_position_indices] = q_hand
+    plant.SetPositions(context, q)
+    return rollout.control.end_effector_frame.CalcPoseInWorld(context)
+
+
+def test_rollout_holding_the_start_pose_stays_at_the_start(mug_table):
+    model, connector, rollout, q_full = mug_table
+    q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
+    X = connector.end_effector_pose()
+    configurations, (position_error, rotation_error) = rollout.run(X, X, q_arm, q_hand, q_arm)
+    assert len(configurations) > 10
+    assert np.abs(configurations - q_arm).max() < 2e-3
+    assert position_error < 1e-3 and rotation_error < 1e-2
+
+
+def test_rollout_follows_a_10_cm_move_to_within_the_transition_tolerances(mug_table):
+    model, connector, rollout, q_full = mug_table
+    q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
+    X = connector.end_effector_pose()
+    X_goal = RigidTransform(X.rotation(), X.translation() + [0.10, 0.0, -0.03])
+    configurations, (position_error, rotation_error) = rollout.run(X, X_goal, q_arm, q_hand, q_arm)
+    assert position_error < POSITION_TOLERANCE_M and rotation_error < ROTATION_TOLERANCE_RAD
+    X_end = _rolled_pose(rollout, configurations[-1], q_hand)
+    assert np.linalg.norm(X_end.translation() - X_goal.translation()) == pytest.approx(position_error, abs=1e-9)
+    # the EE moves along the path: half way through, it is between start and goal
+    X_mid = _rolled_pose(rollout, configurations[len(configurations) // 3], q_hand)
+    assert X.translation()[0] + 0.01 < X_mid.translation()[0] < X_goal.translation()[0]
+
+
+def test_rollout_toward_an_unreachable_goal_stops_joints_at_their_limits_and_reports_the_error(mug_table):
+    model, connector, rollout, q_full = mug_table
+    q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
+    X = connector.end_effector_pose()
+    X_goal = RigidTransform(X.rotation(), X.translation() + [0.9, 0.0, 0.0])  # far beyond the reach
+    configurations, (position_error, _) = rollout.run(X, X_goal, q_arm, q_hand, q_arm)
+    lower, upper = model.handles.arm_position_limits()
+    assert (configurations >= lower - 1e-12).all() and (configurations <= upper + 1e-12).all()
+    assert position_error > 0.2
+
+
+def test_a_path_clear_of_everything_is_not_rolled_out(mug_table):
+    model, _, _, q_full = mug_table
+    connector = Connector(model)
+    connector.set_configuration(q_full)
+    X = connector.end_effector_pose()
+    X_goal = RigidTransform(X.rotation(), X.translation() + [0.0, 0.0, 0.08])  # straight up, away from the table
+    result = connector.connect(X, X_goal, connector.arm(), verify_near=VERIFY_NEAR_M)
+    assert result.success and connector._rollout is None
+
+
+@pytest.fixture(scope="module")
+def elbow_by_the_walls():
+    """The mug sweep's first near-limit trial: the elbow 5 mm from the virtual walls at activation."""
+    spec = {s.trial_id: s for s in trial.mug_specs(20)}["near_limit_00"]
+    model = PlanningModel(trial._scenario_for(spec))
+    _, q_arm = trial._draw_start(spec, model, np.random.default_rng(spec.seed))
+    assert q_arm is not None
+    return spec, PlanningSubsystem(trial._scenario_for(spec, q_arm))
+
+
+def test_the_controller_path_catches_the_elbow_grazing_the_walls_that_the_kinematic_path_misses(elbow_by_the_walls):
+    _, planner = elbow_by_the_walls
+    task = planner.tasks()[planner.default_task()]
+    connector = planner.connector
+    connector.set_configuration(planner.model.plant.GetDefaultPositions())
+    q_activation = connector.arm()
+    connector.set_posture(q_activation)
+    X_activation = connector.end_effector_pose()
+    entry = task.tsr.poses(task.tsr.closest(X_activation))[0]
+    allowed = allowed_contacts(connector, task, 0)
+    kinematic = connector.connect(X_activation, entry, q_activation, allowed=allowed)
+    assert kinematic.success
+    verified = connector.connect(X_activation, entry, q_activation, allowed=allowed, verify_near=VERIFY_NEAR_M)
+    assert not verified.success and verified.reason.kind == "collision"
+    assert "controller's path" in verified.reason.detail
+    assert "virtual_walls::virtual_walls" in verified.reason.bodies
+    assert any(body.startswith("edan::edan_link_") for body in verified.reason.bodies)
+
+
+def test_the_feasibility_check_reports_the_controller_path_collision_at_step_a1(elbow_by_the_walls):
+    _, planner = elbow_by_the_walls
+    result = planner.plan(planner.default_task(), planner.model.plant.GetDefaultPositions(), refine_region=False).feasibility
+    assert not result.feasible and result.failed_step == "A1" and "controller's path" in result.reason.detail
+
+
+@pytest.mark.slow
+def test_mug_trials_ground_truth_elbow_on_the_walls_fails_and_the_good_start_lifts_the_mug():
+    specs = {s.trial_id: s for s in trial.mug_specs(20)}
+    bad = trial.run_trial(specs["near_limit_00"])
+    assert bad["valid"] and bad["failed"] and bad["predicted_fail"]
+    assert "virtual_walls" in bad["ground_truth_reason"] and "edan_link" in bad["ground_truth_reason"]
+    good = trial.run_trial(specs["good_00"])
+    assert good["valid"] and not good["failed"] and not good["predicted_fail"]
+    assert good["states"].endswith("completed")
