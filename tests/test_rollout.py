@@ -75,14 +75,29 @@ def test_rollout_toward_an_unreachable_goal_stops_joints_at_their_limits_and_rep
     assert position_error > 0.2
 
 
-def test_a_path_clear_of_everything_is_not_rolled_out(mug_table):
+def test_a_path_clear_of_everything_is_not_near_and_the_feasibility_check_rolls_nothing_out(mug_table):
     model, _, _, q_full = mug_table
     connector = Connector(model)
     connector.set_configuration(q_full)
     X = connector.end_effector_pose()
     X_goal = RigidTransform(X.rotation(), X.translation() + [0.0, 0.0, 0.08])  # straight up, away from the table
-    result = connector.connect(X, X_goal, connector.arm(), verify_near=VERIFY_NEAR_M)
-    assert result.success and connector._rollout is None
+    result = connector.connect(X, X_goal, connector.arm())
+    assert result.success and not connector.passes_near(result.q_path, VERIFY_NEAR_M)
+    planner = PlanningSubsystem(load_scenario("mug_table"))
+    assert planner.plan(planner.default_task(), q_full, refine_region=False).feasibility.feasible
+    assert planner.connector._rollout is None
+
+
+def test_passes_near_sees_the_upper_arm_by_the_wall_but_not_the_hand_or_the_mount_lever(elbow_by_the_walls):
+    _, planner = elbow_by_the_walls
+    connector = planner.connector
+    connector.set_configuration(planner.model.plant.GetDefaultPositions())
+    q = connector.arm()
+    assert connector.passes_near([q], 0.02)  # upper arm 5 mm from the torso wall
+    assert not connector.passes_near([q], 0.004)  # the IK kept 5 mm of clearance
+    good = PlanningSubsystem(load_scenario("mug_table")).connector
+    good.set_configuration(good.model.plant.GetDefaultPositions())
+    assert not good.passes_near([good.arm()], 0.02)  # only its mount lever (5 mm from the wheel) is that near
 
 
 @pytest.fixture(scope="module")
@@ -106,12 +121,12 @@ def test_the_controller_path_catches_the_elbow_grazing_the_walls_that_the_kinema
     entry = task.tsr.poses(task.tsr.closest(X_activation))[0]
     allowed = allowed_contacts(connector, task, 0)
     kinematic = connector.connect(X_activation, entry, q_activation, allowed=allowed)
-    assert kinematic.success
-    verified = connector.connect(X_activation, entry, q_activation, allowed=allowed, verify_near=VERIFY_NEAR_M)
-    assert not verified.success and verified.reason.kind == "collision"
-    assert "controller's path" in verified.reason.detail
-    assert "virtual_walls::virtual_walls" in verified.reason.bodies
-    assert any(body.startswith("edan::edan_link_") for body in verified.reason.bodies)
+    assert kinematic.success and connector.passes_near(kinematic.q_path, VERIFY_NEAR_M, allowed=allowed)
+    verified = connector.verify_on_controller_path(X_activation, entry, q_activation, allowed=allowed)
+    assert verified is not None and verified.kind == "collision"
+    assert "controller's path" in verified.detail
+    assert "virtual_walls::virtual_walls" in verified.bodies
+    assert any(body.startswith("edan::edan_link_") for body in verified.bodies)
 
 
 def test_the_feasibility_check_reports_the_controller_path_collision_at_step_a1(elbow_by_the_walls):

@@ -29,11 +29,13 @@ At every waypoint the path is checked for
 
 The kinematic model cannot follow the controller's null-space drift exactly (a few millimetres
 over a segment, which the paper blames for its false negatives). Where that matters, near an
-obstacle, the feasibility check (steps A1-A2) asks for more: a segment whose kinematic path
-brings the arm within :data:`VERIFY_NEAR_M` of anything is checked again on the path the impedance
-controller itself takes (:meth:`Connector.verify_on_controller_path`, a rollout of the runtime
-control law on the robot's dynamics, ``rollout.py``). Paths clear of everything skip it, so the
-constraint refinement (B3-B4), which connects many samples, stays kinematic.
+obstacle, the feasibility check (steps A1-A2, ``feasibility.py``) asks for more: once the whole
+kinematic chain has passed, each segment whose joint path brings the arm within
+:data:`VERIFY_NEAR_M` of anything (:meth:`Connector.passes_near`) is checked again on the path the
+impedance controller itself takes (:meth:`Connector.verify_on_controller_path`, a rollout of the
+runtime control law on the robot's dynamics, ``rollout.py``). Infeasible chains and paths clear of
+everything skip it, and the constraint refinement (B3-B4), which connects many samples, stays
+kinematic.
 
 Everything runs on one :class:`~sct_drake.scene.PlanningModel` (plant, context, query port built
 once); nothing is allocated per step but small numpy arrays.
@@ -86,11 +88,13 @@ MIN_MANIPULABILITY = 0.004
 #: kinematic path, so a near miss in the plan is a collision of the robot (sec. VI-D). Pairs
 #: already that close where planning starts are exempt (they are penetration-checked only).
 ARM_CLEARANCE_M = 0.0  # off: 0.015 m turned 8 correct Drawer-V predictions into false positives for 1 caught failure
-#: Where the kinematic path of the arm (the hand and the mount lever aside) passes this close to anything, the
+#: Where the kinematic path of the arm (shoulder to forearm: see ``Connector.__init__``) passes this close to anything, the
 #: feasibility check (steps A1-A2) verifies the segment on the controller's own path
 #: (:class:`~sct_drake.planning.rollout.ControllerRollout`): there the null-space drift of the
 #: impedance-controlled arm, a few millimetres, decides (sec. VI-D).
 VERIFY_NEAR_M = 0.02
+#: The last arm joints whose bodies (the wrist) are not watched for VERIFY_NEAR_M.
+VERIFY_WRIST_JOINTS = 2
 #: The first arm joint whose body (and the bodies after it, but the hand) keeps the clearance.
 CLEARANCE_FROM_JOINT = 3
 #: A joint within this of its limit counts as at the limit.
@@ -170,9 +174,12 @@ class Connector:
         self._near_at_start = frozenset()
         self._q = self._plant.GetPositions(self._context).copy()
         self._rollout = None  # built on first use (the controller's plant)
-        # Not watched for VERIFY_NEAR_M: the hand (it must come near what it grasps) and the mount
-        # lever, the first arm joint's body, which always sits millimetres from its post.
-        self._not_verified = self._hand_bodies | {handles.arm_joints[0].child_body().index()}
+        # Watched for VERIFY_NEAR_M: the arm from the shoulder to the forearm, the bodies that
+        # drift in the controller's null space. Not the hand and the wrist (VERIFY_WRIST_JOINTS),
+        # which follow the controlled EE and must come near what the hand grasps, nor the mount
+        # lever (the first arm joint's body), which always sits millimetres from its post.
+        wrist = {joint.child_body().index() for joint in handles.arm_joints[len(handles.arm_joints) - VERIFY_WRIST_JOINTS:]}
+        self._not_verified = self._hand_bodies | wrist | {handles.arm_joints[0].child_body().index()}
         self._hand_q = handles.hand_position_indices
 
     # -- the planning context -----------------------------------------------------------------
@@ -298,13 +305,10 @@ class Connector:
         self._kinematics_cache = (q.copy(), X, J)
         return q, position_error, rotation_error, at_limit, J
 
-    def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset(),
-                verify_near: float = 0.0) -> ConnectResult:
+    def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset()) -> ConnectResult:
         """The EE path from ``X_start`` to ``X_goal`` and its joint path from ``q_start`` (arm).
 
         ``allowed``: body pairs whose contact is expected on this path (grasping the target).
-        ``verify_near`` > 0: where the arm (the hand aside) passes that close to anything, the
-        path is checked again on the controller's rollout (:meth:`verify_on_controller_path`).
         """
         positions, rotations = interpolate_path_arrays(
             X_start, X_goal,
@@ -312,7 +316,6 @@ class Connector:
         )
         q = np.array(q_start, dtype=float)
         q_path: list[np.ndarray] = []
-        near = False
         for index in range(len(positions)):
             q, position_error, rotation_error, at_limit, J = self.solve_local_ik((positions[index], rotations[index]), q)
             last = index == len(positions) - 1
@@ -332,14 +335,18 @@ class Connector:
             reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance)
             if reason is not None:
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
-            if verify_near > 0 and not near:
-                near = bool(self.model.robot_near_misses(verify_near, exclude=self._not_verified, exempt=allowed))
             q_path.append(q.copy())
-        if near:
-            reason = self.verify_on_controller_path(X_start, X_goal, q_start, allowed=allowed)
-            if reason is not None:
-                return ConnectResult(False, q_path, positions, rotations, reason, len(positions) - 1)
         return ConnectResult(True, q_path, positions, rotations)
+
+    def passes_near(self, q_path: list[np.ndarray], distance: float, *, allowed=frozenset()) -> bool:
+        """Whether the arm from the shoulder to the forearm comes within ``distance`` of anything
+        (but the pairs in ``allowed``) on the joint path ``q_path``."""
+        self._kinematics_cache = None
+        for q in q_path:
+            self.set_arm(q)
+            if self.model.robot_near_misses(distance, exclude=self._not_verified, exempt=allowed):
+                return True
+        return False
 
     def verify_on_controller_path(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *,
                                   allowed=frozenset()) -> Reason | None:

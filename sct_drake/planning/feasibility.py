@@ -4,8 +4,8 @@ Initialization: the check starts from the activation pose (the current EE pose),
 sample. Step A1 connects the activation pose to the closest entry pose e^1_entry of the TSR
 (``TaskSpaceRegion.closest``); step A2 connects the via points e^1_entry ... e^n_entry of that
 sample (eq. 8) in order. The task is infeasible if either step fails; then shared control is not
-activated and B3-B5 are not run. Segments whose kinematic path brings the arm within
-``VERIFY_NEAR_M`` of an obstacle are also checked on the impedance controller's own path
+activated and B3-B5 are not run. Once both pass, the segments whose kinematic path brings the arm within
+``VERIFY_NEAR_M`` of an obstacle are checked again on the impedance controller's own path
 (``Connector.verify_on_controller_path``; sec. VI-D's kinematic-versus-controller gap).
 """
 
@@ -43,6 +43,19 @@ class FeasibilityResult:
     time_s: float = 0.0
 
 
+@dataclass
+class Segment:
+    """One connection of the chain: EE poses, the arm configuration it starts from, the contacts
+    it allows, its kinematic joint path, and the index of the via point it heads to."""
+
+    X_start: RigidTransform
+    X_goal: RigidTransform
+    q_start: np.ndarray
+    allowed: frozenset
+    q_path: list[np.ndarray]
+    via_index: int
+
+
 def allowed_contacts(connector: Connector, task: Task, via_index: int):
     """Expected contacts on the path that ends at via point ``via_index`` (the grasp and after)."""
     if task.template.via_points[via_index].expected_contact:
@@ -51,19 +64,22 @@ def allowed_contacts(connector: Connector, task: Task, via_index: int):
 
 
 def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.ndarray, *,
-                  verify_near: float = 0.0) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
-    """Connects e^1 ... e^n of sample ``b`` (eq. 8) from arm configuration ``q_first`` at e^1
-    (``verify_near`` as in :meth:`Connector.connect`).
+                  segments: list | None = None) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
+    """Connects e^1 ... e^n of sample ``b`` (eq. 8) from arm configuration ``q_first`` at e^1.
 
     Returns (success, joint path, reason, index of the via point it failed heading to, the arm
-    configuration at each via point reached).
+    configuration at each via point reached). ``segments``: a list that receives a
+    :class:`Segment` per connection made.
     """
     poses = task.tsr.poses(b)
     q = q_first
     path: list[np.ndarray] = []
     via_q = [q_first]
     for index in range(1, len(poses)):
-        result = connector.connect(poses[index - 1], poses[index], q, allowed=allowed_contacts(connector, task, index), verify_near=verify_near)
+        allowed = allowed_contacts(connector, task, index)
+        result = connector.connect(poses[index - 1], poses[index], q, allowed=allowed)
+        if segments is not None:
+            segments.append(Segment(poses[index - 1], poses[index], q, allowed, result.q_path, index))
         path.extend(result.q_path)
         if not result.success:
             return False, path, result.reason, index, via_q
@@ -95,14 +111,23 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     if reason is not None:
         return result(False, "A1", names[0], reason, [])
     # Step A1: activation pose -> closest entry pose.
-    # Segments that pass near an obstacle are verified on the controller's path (VERIFY_NEAR_M).
-    a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed_contacts(connector, task, 0), verify_near=VERIFY_NEAR_M)
+    allowed = allowed_contacts(connector, task, 0)
+    a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed)
     if not a1.success:
         return result(False, "A1", names[0], a1.reason, a1.q_path)
     q_entry = a1.q_end
     # Step A2: through the chain of offsets of b_entry.
-    ok, path, reason, failed_index, via_q = connect_chain(connector, task, b_entry, q_entry, verify_near=VERIFY_NEAR_M)
+    segments = [Segment(X_activation, entry, q_arm, allowed, a1.q_path, 0)]
+    ok, path, reason, failed_index, via_q = connect_chain(connector, task, b_entry, q_entry, segments=segments)
     joint_path = a1.q_path + path
     if not ok:
         return result(False, "A2", names[failed_index], reason, joint_path, q_entry, via_q)
+    # The kinematic chain passed: segments that bring the arm near an obstacle are checked again
+    # on the impedance controller's own path (sec. VI-D; connect.VERIFY_NEAR_M).
+    for segment in segments:
+        if connector.passes_near(segment.q_path, VERIFY_NEAR_M, allowed=segment.allowed):
+            reason = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed)
+            if reason is not None:
+                step = "A1" if segment.via_index == 0 else "A2"
+                return result(False, step, names[segment.via_index], reason, joint_path, q_entry, via_q)
     return result(True, None, None, None, joint_path, q_entry, via_q)
