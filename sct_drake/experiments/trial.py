@@ -148,17 +148,28 @@ def _draw_start(spec: TrialSpec, model: PlanningModel, rng: np.random.Generator,
     q_default = model.plant.GetDefaultPositions()
     q_seed = q_default[model.handles.arm_position_indices].copy()
     if spec.experiment == "mug":
+        from sct_drake.planning.connect import Connector
+
         plant_context = model.plant.CreateDefaultContext()
         X_nominal = model.handles.end_effector_frame.CalcPoseInWorld(plant_context)
         if spec.start == "near_limit":
             q_seed = np.array(MUG_NEAR_LIMIT_SEED)
         X = RigidTransform(X_nominal.rotation(), X_nominal.translation() + np.array(spec.activation_offset))
-        # The arm as if driven there from the start: the solution nearest the start (the cost's
-        # target); restarts from guesses around it where the solver stalls in a local minimum.
+        # The arm as if driven there from the start (sec. VI-B: the experimenter drives the EE from
+        # the seed configuration to the activation pose): the connect step's joint path from the
+        # start, then the IK polishes the pose, drawn toward where the drive ended.
+        q_full = q_default.copy()
+        q_full[model.handles.arm_position_indices] = q_seed
+        connector = Connector(model)
+        connector.set_configuration(q_full)
+        connector.set_posture(q_seed)
+        drive = connector.connect(connector.end_effector_pose(), X, q_seed)
+        q_driven = drive.q_end if drive.success else q_seed
+        # Restarts from guesses around it where the solver stalls in a local minimum.
         for attempt in range(MUG_IK_RESTARTS + 1):
-            guess = q_seed if attempt == 0 else q_seed + rng.normal(0.0, MUG_IK_RESTART_SPREAD_RAD, len(q_seed))
+            guess = q_driven if attempt == 0 else q_driven + rng.normal(0.0, MUG_IK_RESTART_SPREAD_RAD, len(q_driven))
             model.set_positions(q_default)
-            q = solve_ik(model, X, q_seed, collision_free=True, initial_guess=guess)
+            q = solve_ik(model, X, q_driven, collision_free=True, initial_guess=guess)
             if q is not None:
                 return X, q
         return None, None

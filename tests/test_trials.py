@@ -1,0 +1,52 @@
+"""The mug trials' start configurations (sec. VI-B): every activation pose of the sweep gets one,
+reached as if driven there from its start."""
+
+import numpy as np
+import pytest
+
+from sct_drake.experiments import trial
+from sct_drake.scene import PlanningModel
+
+
+@pytest.fixture(scope="module")
+def mug_starts():
+    starts = {}
+    for spec in trial.mug_specs(20):
+        model = PlanningModel(trial._scenario_for(spec))
+        X, q = trial._draw_start(spec, model, np.random.default_rng(spec.seed))
+        starts[spec.trial_id] = (spec, model, X, q)
+    return starts
+
+
+def test_mug_sweep_has_20_trials_from_two_starts_at_10_activation_positions():
+    specs = trial.mug_specs(20)
+    assert len(specs) == 20 and len({s.trial_id for s in specs}) == 20
+    for start in ("good", "near_limit"):
+        offsets = {s.activation_offset for s in specs if s.start == start}
+        assert len(offsets) == 10
+
+
+def test_every_mug_activation_pose_gets_a_collision_free_start_that_puts_the_ee_there(mug_starts):
+    for trial_id, (spec, model, X, q) in mug_starts.items():
+        assert q is not None, trial_id
+        q_full = model.plant.GetDefaultPositions()
+        q_full[model.handles.arm_position_indices] = q
+        model.set_positions(q_full)
+        X_q = model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context)
+        assert np.linalg.norm(X_q.translation() - X.translation()) < 1e-3, trial_id
+        assert not model.robot_contacts(), trial_id
+        lower, upper = model.handles.arm_position_limits()
+        assert ((q >= lower - 1e-9) & (q <= upper + 1e-9)).all(), trial_id
+
+
+def test_near_limit_starts_keep_the_elbow_near_its_limit_and_start_at_the_seed_itself(mug_starts):
+    seed = np.array(trial.MUG_NEAR_LIMIT_SEED)
+    near = {spec.trial_id: (spec, q) for spec, _, _, q in mug_starts.values() if spec.start == "near_limit"}
+    assert len(near) == 10
+    lower, _ = next(iter(mug_starts.values()))[1].handles.arm_position_limits()
+    for trial_id, (_, q) in near.items():
+        assert q[4] - lower[4] < 0.6, trial_id  # the elbow stays bent toward its lower limit
+    # the nominal activation pose is the seed's own EE pose: no drive, the seed itself
+    assert np.abs(near["near_limit_00"][1] - seed).max() < 1e-3
+    # most starts stay in the seed's branch (the others: the drive from the seed hits the torso wall)
+    assert sum(np.abs(q - seed).max() < 1.0 for _, q in near.values()) >= 5
