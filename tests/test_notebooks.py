@@ -31,7 +31,7 @@ EXPECTED_OUTPUT = {
     "02_feasibility_checks": ["feasible False", "failed step A1", "shelf::sideboard", "task 'container': feasible True", "StaticHtml:"],
     "03_constraint_refinement": ["refined [", "of the refined region's connect", "Meshcat:"],
     "04_shared_control_simulation": ["success True", "states: approach > pre_grasp > grasp > close_hand > lift", "realtime factor", "replay:"],
-    "05_evaluation": ["Table II", "Table I", "confusion:", "image/png"],  # the sweep's heatmap PNG
+    "05_evaluation": ["Table II", "Table I", "confusion:", "start = near_limit", "image/png"],  # the sweeps' PNGs
 }
 
 #: How many matplotlib figures each notebook leaves open (and the appended cell renders).
