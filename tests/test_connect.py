@@ -99,7 +99,28 @@ def test_target_out_of_reach_fails_as_unreachable(mug_table):
     result = connector.connect(X_start, X_goal, q_arm)
     assert not result.success
     assert result.reason.kind == "unreachable", result.reason
-    assert "off the path" in result.reason.detail
+    assert "beyond the arm's reach of 1.00 m" in result.reason.detail
+
+
+def test_target_straight_ahead_out_of_reach_is_unreachable_not_a_singularity(mug_table):
+    connector, q_arm, X_start = _start(mug_table)
+    # 0.6 m ahead: the arm stretches toward it and its manipulability drops below the threshold
+    # before the tracking error grows; the reason the user needs is the distance, not the singularity.
+    X_goal = RigidTransform(X_start.rotation(), X_start.translation() + [0.6, 0.0, 0.0])
+    result = connector.connect(X_start, X_goal, q_arm)
+    assert not result.success and result.reason.kind == "unreachable", result.reason
+    assert "m from the shoulder" in result.reason.detail
+
+
+def test_a_reachable_goal_is_never_beyond_reach_and_the_straight_arm_is_a_singularity(mug_table):
+    model, connector, q_full = mug_table
+    connector.set_configuration(q_full)
+    X_start = connector.end_effector_pose()
+    assert connector.beyond_reach(X_start.translation()) is None
+    assert connector.beyond_reach(X_start.translation() + [0.0, 0.0, 0.05]) is None
+    straight = np.zeros(len(model.handles.arm_joints))  # every arm joint at zero: the arm stretched straight up
+    reason = connector.check_configuration(straight)
+    assert reason is not None and reason.kind == "singularity", reason
 
 
 def test_start_near_a_joint_limit_driven_into_it_fails_as_joint_limit_naming_the_joint(mug_table):

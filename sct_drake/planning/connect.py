@@ -82,6 +82,9 @@ MAX_PATH_DEVIATION_M = 0.05
 MAX_PATH_DEVIATION_RAD = 0.3
 #: Below this the arm is at (or too near) a singularity.
 MIN_MANIPULABILITY = 0.004
+#: The arm joint at the shoulder: a goal farther from it than the stretched arm reaches is
+#: ``unreachable`` (the arm would stretch into a singularity on the way, which is not the reason).
+SHOULDER_JOINT = 2
 #: Clearance the arm links from the upper arm on (not the hand, which must come close to what it
 #: grasps, nor the base column, which hardly deviates) keep from
 #: everything on the planned path: the impedance-controlled arm swings a little wider than the
@@ -166,6 +169,13 @@ class Connector:
         # (q, X, J) where solve_local_ik last stopped, valid while the context holds that q.
         self._kinematics_cache = None
         self._joint_names = [joint.name() for joint in handles.arm_joints]
+        # The stretched arm's reach from the shoulder (all arm joints at zero: the arm straight).
+        self._shoulder = handles.arm_joints[SHOULDER_JOINT].frame_on_child()
+        scratch = self._plant.CreateDefaultContext()
+        q_zero = self._plant.GetPositions(scratch)
+        q_zero[self._arm] = 0.0
+        self._plant.SetPositions(scratch, q_zero)
+        self._reach = float(np.linalg.norm(self._plant.CalcRelativeTransform(scratch, self._shoulder, self._frame).translation()))
         self._hand_bodies = handles.hand_bodies
         # The clearance applies from the upper arm on: the base column (the bodies of the first
         # CLEARANCE_FROM_JOINT arm joints) hardly deviates from the plan, the hand must come close.
@@ -242,6 +252,15 @@ class Connector:
         high = q - (self._upper - self._margin)  # > 0 inside the upper margin
         step += LIMIT_REPULSION_GAIN * (np.maximum(low, 0.0) - np.maximum(high, 0.0))
         return step
+
+    def beyond_reach(self, p_goal: np.ndarray) -> Reason | None:
+        """``unreachable`` if ``p_goal`` lies farther from the shoulder (where the arm is now) than
+        the stretched arm reaches; else None."""
+        p_shoulder = self._plant.CalcRelativeTransform(self._context, self._world, self._shoulder).translation()
+        distance = float(np.linalg.norm(np.asarray(p_goal) - p_shoulder))
+        if distance <= self._reach:
+            return None
+        return Reason("unreachable", f"the goal is {distance:.2f} m from the shoulder, beyond the arm's reach of {self._reach:.2f} m", [])
 
     def manipulability(self, J: np.ndarray) -> float:
         return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
@@ -327,12 +346,17 @@ class Connector:
                     reason = Reason("joint_limit", f"{', '.join(names)} at its limit; EE {position_error * 1000:.0f} mm off the path", [])
                 else:
                     manipulability = self.manipulability(J)
-                    if manipulability < MIN_MANIPULABILITY * 2:
+                    beyond = self.beyond_reach(positions[-1])
+                    if beyond is not None:
+                        reason = beyond
+                    elif manipulability < MIN_MANIPULABILITY * 2:
                         reason = Reason("singularity", f"manipulability {manipulability:.2g}; EE {position_error * 1000:.0f} mm off the path", [])
                     else:
                         reason = Reason("unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [])
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
             reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance)
+            if reason is not None and reason.kind == "singularity":
+                reason = self.beyond_reach(positions[-1]) or reason  # stretched toward a goal out of reach
             if reason is not None:
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
             q_path.append(q.copy())
