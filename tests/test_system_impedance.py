@@ -152,3 +152,35 @@ def test_the_periodic_update_puts_the_computed_torques_on_the_output(setup):
     np.testing.assert_allclose(output.Eval(context), expected, atol=1e-12)
     simulator.AdvanceTo(1.5 * PERIOD)
     np.testing.assert_allclose(output.Eval(context), controller.compute(x, X, q_posture), atol=1e-12)
+
+
+def test_damping_is_scaled_where_its_digital_loop_would_flip_sign_every_period_and_left_alone_elsewhere():
+    from sct_drake.systems.impedance import MAX_DISCRETE_DAMPING
+
+    control = make_control_plant(load_scenario("drawer_v"))
+    controller = CartesianImpedanceController(control)
+    q = control.plant.GetDefaultPositions()
+    # A Drawer-V trial's arm near the wrist singularity (joint 6 at 0.12 rad): unscaled, the held
+    # damping makes PERIOD * lambda_max(M^-1 B) > 2, so the torques chattered and the trial stalled.
+    q[control.arm_position_indices] = [-0.87, 1.09, 0.08, -0.02, 1.88, -0.79, 0.12, 1.62]
+    assert controller.damping_rate(q) > 2.0
+    nv = control.plant.num_velocities()
+    v = np.zeros(nv)
+    v[control.arm_velocity_indices] = np.random.default_rng(0).normal(0.0, 0.05, len(control.arm_velocity_indices))
+    X = control.end_effector_frame.CalcPoseInWorld(_context_at(control, q))
+    posture = q[control.arm_position_indices]
+    rest = controller.compute(np.concatenate([q, np.zeros(nv)]), X, posture)
+    moving = controller.compute(np.concatenate([q, v]), X, posture)
+    # The velocity feedback actually applied, -B_s v, has PERIOD * lambda_max(M^-1 B_s) = MAX_DISCRETE_DAMPING.
+    _, _, M, _, _, B, rate = controller._terms(q, v)
+    applied = rest - moving
+    expected = (MAX_DISCRETE_DAMPING / rate) * (B @ v[control.arm_velocity_indices])
+    np.testing.assert_allclose(applied, expected, atol=1e-6)
+    # At an ordinary configuration (the scenario's start) the damping is the designed one.
+    assert controller.damping_rate(control.plant.GetDefaultPositions()) < MAX_DISCRETE_DAMPING
+
+
+def _context_at(control, q):
+    context = control.plant.CreateDefaultContext()
+    control.plant.SetPositions(context, q)
+    return context

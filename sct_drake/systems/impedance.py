@@ -22,6 +22,11 @@ NULL_SPACE_DAMPING = 2.0
 JOINT_DAMPING = 1.0
 #: The controller is digital: torques are computed every PERIOD and held in between.
 PERIOD = 0.004
+#: Largest PERIOD * lambda_max(M^-1 B) of the velocity feedback B (Cartesian, null-space and joint
+#: damping in joint space): explicit damping held for one period is stable below 2, and near a
+#: singularity the task-space inertia (hence the Cartesian damping) grows without bound. Above
+#: this the damping is scaled down to it.
+MAX_DISCRETE_DAMPING = 1.0
 
 
 class CartesianImpedanceController(LeafSystem):
@@ -33,7 +38,10 @@ class CartesianImpedanceController(LeafSystem):
     with e the pose error (rotation vector, position) in the world, J the EE's spatial Jacobian
     w.r.t. the arm joints, D = 2 zeta sqrt(K Lambda_ii) from the task-space inertia
     Lambda = (J M^-1 J^T)^-1, and N = I - J^T (M^-1 J^T Lambda)^T the dynamically consistent
-    null-space projector, which keeps the posture task from disturbing the EE. Torques are clipped
+    null-space projector, which keeps the posture task from disturbing the EE. The three damping
+    terms together, -B v in joint space, are scaled down where PERIOD * lambda_max(M^-1 B) exceeds
+    :data:`MAX_DISCRETE_DAMPING` (near a singularity Lambda, hence D, grows without bound, and the
+    damping held over one period would flip sign every period: measured as a chattering stall). Torques are clipped
     to the actuators' effort limits. Digital: computed every :data:`PERIOD` in a discrete update and
     held in between (the first period holds zero torque until the first update at t = 0). The dynamics come from the controller's own robot-only plant
     (``make_control_plant``), one context built once.
@@ -70,25 +78,39 @@ class CartesianImpedanceController(LeafSystem):
         self._stiffness = np.array([ROTATIONAL_STIFFNESS] * 3 + [TRANSLATIONAL_STIFFNESS] * 3)
 
     def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> np.ndarray:
-        plant, context = self._plant, self._context
         q, v = x[: self._nq], x[self._nq:]
+        X, J, M, gravity, null_projector, B, rate = self._terms(q, v)
+        v_arm = v[self._arm_v]
+        error = np.concatenate([rotation_vector(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
+        scale = MAX_DISCRETE_DAMPING / rate if rate > MAX_DISCRETE_DAMPING else 1.0
+        tau_task = J.T @ (self._stiffness * error)
+        tau_null = null_projector @ (NULL_SPACE_STIFFNESS * (q_posture - q[self._arm_q]))
+        tau = gravity + tau_task + tau_null - scale * (B @ v_arm)
+        return np.clip(tau, -self.effort_limits, self.effort_limits)
+
+    def damping_rate(self, q: np.ndarray) -> float:
+        """PERIOD * lambda_max(M^-1 B) of the unscaled velocity feedback at ``q`` (the whole
+        control plant's positions): above :data:`MAX_DISCRETE_DAMPING` the controller scales it."""
+        return self._terms(q, np.zeros(self._plant.num_velocities()))[-1]
+
+    def _terms(self, q: np.ndarray, v: np.ndarray):
+        """(X, J, M, gravity torques, null-space projector, joint-space damping B, its rate)."""
+        plant, context = self._plant, self._context
         plant.SetPositions(context, q)
         plant.SetVelocities(context, v)
         X = plant.CalcRelativeTransform(context, self._world, self._frame)
         J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world)[:, self._arm_v]
         M = plant.CalcMassMatrix(context)[np.ix_(self._arm_v, self._arm_v)]
         gravity = -plant.CalcGravityGeneralizedForces(context)[self._arm_v]
-        v_arm = v[self._arm_v]
-        error = np.concatenate([rotation_vector(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
         M_inv_Jt = np.linalg.solve(M, J.T)
         task_inertia = np.linalg.inv(J @ M_inv_Jt + 1e-6 * np.eye(6))
         damping = 2.0 * DAMPING_RATIO * np.sqrt(self._stiffness * np.maximum(np.diag(task_inertia), 1e-6))
-        tau_task = J.T @ (self._stiffness * error - damping * (J @ v_arm))
         dynamically_consistent_inverse = M_inv_Jt @ task_inertia  # J-bar
-        null_projector = np.eye(len(v_arm)) - J.T @ dynamically_consistent_inverse.T
-        tau_null = null_projector @ (NULL_SPACE_STIFFNESS * (q_posture - q[self._arm_q]) - NULL_SPACE_DAMPING * v_arm)
-        tau = gravity + tau_task + tau_null - JOINT_DAMPING * v_arm
-        return np.clip(tau, -self.effort_limits, self.effort_limits)
+        null_projector = np.eye(len(self._arm_v)) - J.T @ dynamically_consistent_inverse.T
+        # The velocity feedback in joint space, tau_damping = -B v, kept stable at the ZOH period.
+        B = J.T @ (damping[:, None] * J) + NULL_SPACE_DAMPING * null_projector + JOINT_DAMPING * np.eye(len(self._arm_v))
+        rate = PERIOD * float(np.max(np.linalg.eigvals(np.linalg.solve(M, B)).real))
+        return X, J, M, gravity, null_projector, B, rate
 
     def _update(self, context: Context, discrete_state) -> None:
         torques = self.compute(self._state_port.Eval(context), self._pose_port.Eval(context), self._posture_port.Eval(context))
