@@ -79,7 +79,7 @@ class CartesianImpedanceController(LeafSystem):
 
     def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> np.ndarray:
         q, v = x[: self._nq], x[self._nq:]
-        X, J, M, gravity, null_projector, B, rate = self._terms(q, v)
+        X, J, _, gravity, null_projector, B, rate = self._terms(q, v)
         v_arm = v[self._arm_v]
         error = np.concatenate([rotation_vector(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
         scale = MAX_DISCRETE_DAMPING / rate if rate > MAX_DISCRETE_DAMPING else 1.0
