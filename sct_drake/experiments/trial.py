@@ -217,16 +217,16 @@ def run_trial(spec: TrialSpec) -> dict:
                             time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=True, ignore_self_collision=mug)
     details = report.details
     collision = details.get("collision")
-    if mug:
-        # Sec. VI-B: grasped and lifted, "regardless of any minor self-collision" (not watched);
-        # touching the virtual walls or the scene (the hand on the mug aside) stops the real robot.
-        failed = collision is not None or not report.success
-        reason = (f"collision: {', '.join(collision['pairs'])}" if collision else "" if report.success else
-                  "not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}")
+    # Mug (sec. VI-B): "regardless of any minor self-collision" (not watched); touching the virtual
+    # walls or the scene (the hand on the mug aside) stops the real robot, as in Drawer-V.
+    if collision is not None:
+        failed, reason = True, f"collision: {', '.join(collision['pairs'])}"
+    elif mug:  # grasped and lifted
+        failed = not report.success
+        reason = "" if report.success else "not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}"
     else:
-        failed = collision is not None or not details.get("completed")
-        reason = (f"collision: {', '.join(collision['pairs'])}" if collision else
-                  "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s")
+        failed = not details.get("completed")
+        reason = "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s"
     f = prediction.feasibility
     row.update(
         valid=True,

@@ -76,11 +76,11 @@ class ControllerRollout:
             X_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k])
             x[self._arm_q] = q
             x[self._nq + self._arm_v] = v
-            tau = self.controller.compute(x, X_desired, posture)  # the runtime law, held for one period
+            # The runtime law, held for one period, and the arm's M and gravity torques at x.
+            tau, M, gravity = self.controller.torques_and_dynamics(x, X_desired, posture)
             plant.SetPositions(context, x[: self._nq])
             plant.SetVelocities(context, x[self._nq:])
-            M = plant.CalcMassMatrix(context)[np.ix_(self._arm_v, self._arm_v)]
-            bias = plant.CalcBiasTerm(context)[self._arm_v] - plant.CalcGravityGeneralizedForces(context)[self._arm_v]
+            bias = plant.CalcBiasTerm(context)[self._arm_v] + gravity  # C v - tau_g
             # (M + h D) v+ = M v + h (tau - bias - D v) + h D v = M v + h (tau - bias): implicit joint damping.
             v = np.linalg.solve(M + np.diag(implicit), M @ v + PERIOD * (tau - bias))
             q = q + PERIOD * v

@@ -78,15 +78,20 @@ class CartesianImpedanceController(LeafSystem):
         self._stiffness = np.array([ROTATIONAL_STIFFNESS] * 3 + [TRANSLATIONAL_STIFFNESS] * 3)
 
     def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> np.ndarray:
+        return self.torques_and_dynamics(x, X_desired, q_posture)[0]
+
+    def torques_and_dynamics(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray):
+        """(the torques of :meth:`compute`, the arm's mass matrix, its gravity-compensating torques)
+        at state ``x``: the rollout integrates the arm with the same M and g (computed once)."""
         q, v = x[: self._nq], x[self._nq:]
-        X, J, _, gravity, null_projector, B, rate = self._terms(q, v)
+        X, J, M, gravity, null_projector, B, rate = self._terms(q, v)
         v_arm = v[self._arm_v]
         error = np.concatenate([rotation_vector(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
         scale = MAX_DISCRETE_DAMPING / rate if rate > MAX_DISCRETE_DAMPING else 1.0
         tau_task = J.T @ (self._stiffness * error)
         tau_null = null_projector @ (NULL_SPACE_STIFFNESS * (q_posture - q[self._arm_q]))
         tau = gravity + tau_task + tau_null - scale * (B @ v_arm)
-        return np.clip(tau, -self.effort_limits, self.effort_limits)
+        return np.clip(tau, -self.effort_limits, self.effort_limits), M, gravity
 
     def damping_rate(self, q: np.ndarray) -> float:
         """PERIOD * lambda_max(M^-1 B) of the unscaled velocity feedback at ``q`` (the whole
