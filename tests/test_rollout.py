@@ -3,6 +3,8 @@ path passes near an obstacle, the impedance controller's own path decides."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydrake.math import RigidTransform
 
 from sct_drake.experiments import trial
@@ -10,7 +12,7 @@ from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.connect import VERIFY_NEAR_M, Connector
 from sct_drake.planning.feasibility import allowed_contacts
 from sct_drake.planning.model import PlanningModel
-from sct_drake.planning.rollout import ControllerRollout
+from sct_drake.planning.rollout import ControllerRollout, semi_implicit_step
 from sct_drake.scenario import load_scenario
 from sct_drake.settings import Tolerances
 
@@ -41,9 +43,36 @@ def test_rollout_holding_the_start_pose_stays_at_the_start(mug_table):
     q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
     X = connector.end_effector_pose()
     configurations, (position_error, rotation_error) = rollout.run(X, X, q_arm, q_hand, q_arm)
-    assert len(configurations) > 10
     assert np.abs(configurations - q_arm).max() < 2e-3
     assert position_error < 1e-3 and rotation_error < 1e-2
+
+
+def test_a_rollout_at_rest_behind_a_still_goal_ends_before_its_settle_time(mug_table):
+    model, connector, rollout, q_full = mug_table
+    q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
+    X = connector.end_effector_pose()
+    X_goal = RigidTransform(X.rotation(), X.translation() + [0.05, 0.0, 0.0])
+    every = 5
+    short, _ = rollout.run(X, X_goal, q_arm, q_hand, q_arm, every=every, settle_s=0.6)
+    long, error = rollout.run(X, X_goal, q_arm, q_hand, q_arm, every=every, settle_s=20.0)
+    settle_samples = 20.0 / (rollout.law.period * every)
+    assert len(long) < len(short) + settle_samples / 2  # it stopped once at rest, long before 20 s
+    assert Tolerances().at_goal(*error)
+
+
+def test_the_stop_callback_ends_the_rollout_at_the_configuration_it_flags(mug_table):
+    model, connector, rollout, q_full = mug_table
+    q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
+    X = connector.end_effector_pose()
+    X_goal = RigidTransform(X.rotation(), X.translation() + [0.10, 0.0, 0.0])
+    seen = []
+
+    def stop(q):
+        seen.append(q.copy())
+        return len(seen) == 7
+
+    configurations, _ = rollout.run(X, X_goal, q_arm, q_hand, q_arm, stop=stop)
+    assert len(configurations) == 7 and np.array_equal(configurations[-1], seen[-1])
 
 
 def test_rollout_follows_a_10_cm_move_to_within_the_transition_tolerances(mug_table):
@@ -140,3 +169,38 @@ def test_mug_trials_ground_truth_elbow_on_the_walls_fails_and_the_good_start_lif
     good = trial.run_trial(specs["good_00"])
     assert good["valid"] and not good["failed"] and not good["predicted_fail"]
     assert good["states"].endswith("completed")
+
+
+@st.composite
+def _stepped_systems(draw):
+    n = draw(st.integers(2, 8))
+    entries = st.floats(-1.0, 1.0, allow_nan=False)
+    L = np.array(draw(st.lists(entries, min_size=n * n, max_size=n * n))).reshape(n, n)
+    A = L @ L.T + 0.1 * np.eye(n)  # a mass matrix plus damping: symmetric positive definite
+    rhs = np.array(draw(st.lists(st.floats(-5.0, 5.0, allow_nan=False), min_size=n, max_size=n)))
+    lower = -np.ones(n)
+    upper = np.ones(n)
+    q = np.array(draw(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=n, max_size=n)))
+    return A, rhs, q, lower, upper
+
+
+@settings(max_examples=200, deadline=None)
+@given(_stepped_systems())
+def test_a_joint_stop_keeps_every_joint_in_its_limits_and_the_free_joints_on_their_dynamics(system):
+    A, rhs, q, lower, upper = system
+    period = 0.1
+    q_next, v = semi_implicit_step(A, rhs, q, period, lower, upper)
+    assert (q_next >= lower).all() and (q_next <= upper).all()
+    unconstrained = q + period * np.linalg.solve(A, rhs)
+    if ((unconstrained >= lower) & (unconstrained <= upper)).all():
+        assert np.allclose(A @ v, rhs) and np.allclose(q_next, unconstrained)
+        return
+    # the stopped joints are at rest on a limit; the impulse acted on their rows only: the free
+    # joints' rows of A v = rhs hold with the stopped joints' landing velocities
+    stopped = v == 0.0
+    on_limit = np.isclose(q_next, lower) | np.isclose(q_next, upper)
+    assert stopped.any() and on_limit[stopped].all()
+    v_landing = v.copy()
+    v_landing[stopped] = (q_next[stopped] - q[stopped]) / period
+    free = ~stopped
+    assert np.allclose((A @ v_landing - rhs)[free], 0.0, atol=1e-7)

@@ -84,6 +84,8 @@ ARM_CLEARANCE_M = 0.0  # off: 0.015 m turned 8 correct Drawer-V predictions into
 VERIFY_NEAR_M = 0.02
 #: A joint within this of its limit counts as at the limit.
 JOINT_LIMIT_MARGIN = 1e-3
+#: Values per joint before the shoulder (the mount joints) on the grid of the reach pre-check.
+SHOULDER_GRID = 64
 
 
 def chain_reach(handles, from_joint=None) -> float:
@@ -186,6 +188,7 @@ class Connector:
         # otherwise be discretised into 1e8 waypoints first).
         self._whole_reach = chain_reach(handles, handles.arm_joints[0])
         self._p_base = handles.arm_joints[0].frame_on_parent().CalcPoseInWorld(self._plant.CreateDefaultContext()).translation()
+        self._shoulder_positions = self._reachable_shoulder_positions(handles)
         self._hand_bodies = handles.hand_bodies
         # The clearance applies from the upper arm on (the bodies after the shoulder joint): the
         # base column hardly deviates from the plan, the hand must come close.
@@ -264,6 +267,39 @@ class Connector:
         high = q - (self._upper - self._margin)  # > 0 inside the upper margin
         step += LIMIT_REPULSION_GAIN * (np.maximum(low, 0.0) - np.maximum(high, 0.0))
         return step
+
+    def _reachable_shoulder_positions(self, handles) -> np.ndarray | None:
+        """Where the shoulder can be: its origin over a grid of the joints before it (the mount
+        joints; :data:`SHOULDER_GRID` values each across their limits) with a bound on the
+        distance between grid points, as ``(positions, slack)``; None when more than two joints
+        come before the shoulder (the pre-check of :meth:`out_of_reach` is then skipped)."""
+        before = handles.arm_joints[: handles.arm_joints.index(handles.shoulder_joint)]
+        context = self._plant.CreateDefaultContext()
+        if len(before) > 2:
+            return None
+        grids = [np.linspace(self._lower[k], self._upper[k], SHOULDER_GRID) for k in range(len(before))]
+        positions = []
+        for values in (np.array(np.meshgrid(*grids)).reshape(len(before), -1).T if before else [np.zeros(0)]):
+            q = self._plant.GetDefaultPositions()
+            q[self._arm[: len(before)]] = values
+            self._plant.SetPositions(context, q)
+            positions.append(self._plant.CalcRelativeTransform(context, self._world, self._shoulder).translation())
+        positions = np.array(positions)
+        # Between two grid points the shoulder is nearer to them than half the largest step.
+        steps = [np.linalg.norm(np.diff(positions, axis=0), axis=1).max()] if len(positions) > 1 else [0.0]
+        return positions, float(max(steps)) / 2.0
+
+    def out_of_reach(self, p_goal: np.ndarray) -> Reason | None:
+        """``unreachable`` if ``p_goal`` lies beyond the arm's reach from every position the
+        shoulder can take (a pre-check of A1-A2 on the via points, before any path is built:
+        no configuration of the arm reaches it); else None."""
+        if self._shoulder_positions is None:
+            return None
+        positions, slack = self._shoulder_positions
+        distance = float(np.min(np.linalg.norm(positions - np.asarray(p_goal), axis=1))) - slack
+        if distance <= self._reach + self.tolerances.transition_position_m:
+            return None
+        return Reason("unreachable", f"the goal is {distance:.2f} m from the shoulder, beyond the arm's reach of {self._reach:.2f} m", [])
 
     def beyond_reach(self, p_goal: np.ndarray) -> Reason | None:
         """``unreachable`` if ``p_goal`` lies farther from the shoulder (where the arm is now) than
@@ -386,6 +422,15 @@ class Connector:
             q_path.append(q.copy())
         return ConnectResult(True, q_path, positions, rotations)
 
+    def rides_limit(self, q_path: list[np.ndarray]) -> bool:
+        """Whether a joint of the joint path ``q_path`` comes within :data:`JOINT_LIMIT_MARGIN` of
+        its limit: there the damped least squares slide along the limit while the impedance
+        controller's arm stops at it, so the kinematic verdict is marginal (``feasibility``)."""
+        if not q_path:
+            return False
+        path = np.asarray(q_path)
+        return bool(((path <= self._lower + JOINT_LIMIT_MARGIN) | (path >= self._upper - JOINT_LIMIT_MARGIN)).any())
+
     def passes_near(self, q_path: list[np.ndarray], distance: float, *, allowed=frozenset()) -> bool:
         """Whether the arm from the shoulder to the forearm comes within ``distance`` of anything
         (but the pairs in ``allowed``) on the joint path ``q_path``."""
@@ -410,15 +455,18 @@ class Connector:
             self._rollout = ControllerRollout(self.model.handles.scenario, speeds=self.speeds)
         q_before = self.arm()
         extra = {} if settle_s is None else {"settle_s": settle_s}
-        configurations, error = self._rollout.run(X_start, X_goal, q_start, self._q[self._hand_q], self._posture, **extra)
         self._kinematics_cache = None  # the context is about to hold the rollout's configurations
-        reason = None
-        for q in configurations:
+        found = []
+
+        def collides(q):  # checked as the rollout goes: it ends at the first collision
             self.set_arm(q)
             reason = self.collision_reason(allowed)
             if reason is not None:
-                reason = Reason(reason.kind, f"{reason.detail} on the controller's path", reason.bodies)
-                break
+                found.append(Reason(reason.kind, f"{reason.detail} on the controller's path", reason.bodies))
+            return reason is not None
+
+        configurations, error = self._rollout.run(X_start, X_goal, q_start, self._q[self._hand_q], self._posture, stop=collides, **extra)
+        reason = found[0] if found else None
         if reason is None and tolerances is not None and not tolerances.at_goal(float(error[0]), float(error[1])):
             reason = Reason("unreachable", f"EE {error[0] * 1000:.0f} mm / {error[1]:.2f} rad from the via point on the controller's path", [])
         self.set_arm(q_before)

@@ -37,7 +37,7 @@ CONFIRM_DEVIATION_M = 0.06
 CONFIRM_MANIPULABILITY_FRACTION = 0.5
 #: How long the confirming rollout holds the desired pose at each via point (s): the Automaton
 #: pushes on until the EE is there.
-CONFIRM_SETTLE_S = 1.5
+CONFIRM_SETTLE_S = 4.0
 
 
 @dataclass
@@ -176,6 +176,11 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     reason = connector.check_configuration(q_arm)
     if reason is not None:
         return result(False, "A1", names[0], reason, [])
+    # A via point that no posture of the arm reaches fails at once (no path is built toward it).
+    for index, pose in enumerate(poses):
+        reason = connector.out_of_reach(pose.translation())
+        if reason is not None:
+            return result(False, "A1" if index == 0 else "A2", names[index], reason, [])
     # Step A1: activation pose -> closest entry pose.
     allowed = allowed_contacts(connector, task, 0)
     a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed, tolerances=task.tolerances)
@@ -201,10 +206,16 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     decided_by = "kinematic" if ok else "controller"
     # The kinematic chain passed: segments that bring the arm near an obstacle are checked again
     # on the impedance controller's own path (sec. VI-D; connect.VERIFY_NEAR_M).
+    # A segment whose kinematic path rides a joint limit is marginal too: the controller's arm
+    # stops at the limit where the IK slid along it, so its rollout must also reach the via point.
     for segment in segments:
-        if connector.passes_near(segment.q_path, VERIFY_NEAR_M, allowed=segment.allowed):
+        reason = None
+        if connector.rides_limit(segment.q_path):
+            reason, _ = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed,
+                                                            settle_s=CONFIRM_SETTLE_S, tolerances=task.tolerances)
+        elif connector.passes_near(segment.q_path, VERIFY_NEAR_M, allowed=segment.allowed):
             reason = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed)
-            if reason is not None:
-                step = "A1" if segment.via_index == 0 else "A2"
-                return result(False, step, names[segment.via_index], reason, joint_path, q_entry, via_q, decided_by="controller")
+        if reason is not None:
+            step = "A1" if segment.via_index == 0 else "A2"
+            return result(False, step, names[segment.via_index], reason, joint_path, q_entry, via_q, decided_by="controller")
     return result(True, None, None, None, joint_path, q_entry, via_q, decided_by=decided_by)

@@ -31,6 +31,42 @@ from sct_drake.so3 import rotation_angle
 
 #: After the desired pose reaches the goal, the rollout goes on this long (s) for the EE to settle.
 SETTLE_TIME_S = 0.6
+#: While settling, the arm counts as at rest (the rollout ends early) when no joint moves faster
+#: than this (rad/s): held for the longest settle of the planner (4 s) it moves the EE of a 1 m
+#: arm by under a millimetre.
+REST_SPEED_RAD_S = 2e-4
+
+
+def semi_implicit_step(A: np.ndarray, rhs: np.ndarray, q: np.ndarray, period: float, lower: np.ndarray,
+                       upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One step ``A v+ = rhs``, ``q+ = q + period v+`` with the joint stops as the plant has
+    them: a joint that would pass its limit stops on it by an inelastic impulse acting on its own
+    coordinate only, and the other joints' velocities are solved with it (their rows of
+    ``A v+ = rhs`` hold exactly); a stopped joint's velocity is zero after the step. Clipping the
+    velocity alone would drop the reaction that the stop exerts on the rest of the arm."""
+    v = np.linalg.solve(A, rhs)
+    q_next = q + period * v
+    stopped = (q_next < lower) | (q_next > upper)
+    if not stopped.any():
+        return q_next, v
+    # The stopped set grows until the re-solved free joints stay inside (at most one pass per joint).
+    target = np.clip(q_next, lower, upper)
+    while True:
+        v_stop = (target[stopped] - q[stopped]) / period
+        free = ~stopped
+        v = v.copy()
+        v[stopped] = v_stop
+        if free.any():
+            v[free] = np.linalg.solve(A[np.ix_(free, free)], rhs[free] - A[np.ix_(free, stopped)] @ v_stop)
+        q_next = q + period * v
+        passing = free & ((q_next < lower) | (q_next > upper))
+        if not passing.any():
+            break
+        stopped = stopped | passing
+        target = np.where(passing, np.clip(q_next, lower, upper), target)
+    q_next = np.clip(q_next, lower, upper)  # rounding only
+    v[stopped] = 0.0
+    return q_next, v
 
 
 class ControllerRollout:
@@ -52,11 +88,13 @@ class ControllerRollout:
         self._nq = plant.num_positions()
 
     def run(self, X_start: RigidTransform, X_goal: RigidTransform, q_arm: np.ndarray, q_hand: np.ndarray,
-            posture: np.ndarray, *, every: int = 5, settle_s: float = SETTLE_TIME_S) -> tuple[np.ndarray, np.ndarray]:
+            posture: np.ndarray, *, every: int = 5, settle_s: float = SETTLE_TIME_S, stop=None) -> tuple[np.ndarray, np.ndarray]:
         """Arm configurations every ``every`` controller periods from ``q_arm`` (at rest) while the
         desired pose moves from ``X_start`` to ``X_goal`` and then holds; and the final EE error
         (position m, rotation rad). ``q_hand``: the fingers, held still; ``settle_s``: how long the
-        desired pose holds at the goal."""
+        desired pose holds at the goal (at most: once the arm is at rest, :data:`REST_SPEED_RAD_S`,
+        it would stay there). ``stop(q) -> bool``, called on every configuration returned, ends
+        the rollout early (for instance at the first collision)."""
         plant, context = self._plant, self._context
         period = self.law.period
         positions, rotations = interpolate_path_arrays(
@@ -71,6 +109,8 @@ class ControllerRollout:
         q = np.array(q_arm, dtype=float)
         v = np.zeros(len(q))
         out = [q.copy()]
+        if stop is not None and stop(q):
+            steps = 0  # the start itself ends it
         implicit = self._damping * period
         for step in range(steps):
             k = min(step, len(positions) - 1)
@@ -81,14 +121,13 @@ class ControllerRollout:
             tau, M, gravity = self.law.torques_and_dynamics(context, x, X_desired, posture)
             bias = plant.CalcBiasTerm(context)[self._arm_v] + gravity  # C v - tau_g
             # (M + h D) v+ = M v + h (tau - bias - D v) + h D v = M v + h (tau - bias): implicit joint damping.
-            v = np.linalg.solve(M + np.diag(implicit), M @ v + period * (tau - bias))
-            q = q + period * v
-            below, above = q < self._lower, q > self._upper
-            if below.any() or above.any():  # the joint stops
-                q = np.clip(q, self._lower, self._upper)
-                v[below | above] = 0.0
+            q, v = semi_implicit_step(M + np.diag(implicit), M @ v + period * (tau - bias), q, period, self._lower, self._upper)
             if (step + 1) % every == 0 or step == steps - 1:
                 out.append(q.copy())
+                if stop is not None and stop(q):
+                    break
+                if step >= len(positions) and np.abs(v).max() < REST_SPEED_RAD_S:
+                    break  # at rest behind a desired pose that no longer moves
         x[self._arm_q] = q
         plant.SetPositions(context, x[: self._nq])
         X = plant.CalcRelativeTransform(context, plant.world_frame(), self.control.end_effector_frame)
