@@ -26,6 +26,7 @@ from sct_drake.systems.hand import HandController
 from sct_drake.systems.impedance import CartesianImpedanceController
 from sct_drake.systems.interpolator import SlerpInterpolator
 from sct_drake.systems.joystick import Joystick
+from sct_drake.systems.obstacle_driver import ObstacleDriver
 from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource, ScriptedJoystickSource
 from sct_drake.systems.posture import JointPostureController
 from sct_drake.systems.recording import JoystickRecorder
@@ -52,6 +53,19 @@ def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat:
     return visualizer
 
 
+def add_obstacle_driver(builder: DiagramBuilder, handles: SceneHandles) -> ObstacleDriver | None:
+    """The scenario's moving obstacles (``sct_drake.obstacles``) driven along their waypoints
+    through the plant's applied spatial forces; None for a scenario without obstacles."""
+    if not handles.obstacles:
+        return None
+    plant = handles.plant
+    driver = builder.AddNamedSystem("obstacle_driver", ObstacleDriver(handles))
+    builder.Connect(plant.get_body_poses_output_port(), driver.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(), driver.GetInputPort("body_spatial_velocities"))
+    builder.Connect(driver.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
+    return driver
+
+
 def make_posture_hold_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltDiagram:
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
@@ -65,6 +79,7 @@ def make_posture_hold_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     builder.Connect(plant.get_state_output_port(handles.robot), controller.GetInputPort("robot_state"))
     builder.Connect(desired.get_output_port(), controller.GetInputPort("desired_positions"))
     builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(handles.robot))
+    add_obstacle_driver(builder, handles)
     visualizer = add_visualization(builder, scene_graph, meshcat) if meshcat is not None else None
     diagram = builder.Build()
     diagram.set_name(f"posture_hold[{scenario.source}]")
@@ -99,7 +114,7 @@ class SharedControlDiagram:
 
 def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, source: str = "automaton", task: str | None = None,
                              planner=None, script=None, activation: str = "checked", record=None,
-                             refinement: str | None = None, key_labels: dict | None = None) -> SharedControlDiagram:
+                             refinement: str | None = None, key_labels: dict | None = None, recheck: bool | None = None) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
     joystick source -> Joystick -> SharedControlStateMachine (planning subsystem on its own
@@ -116,7 +131,9 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     (``t,axis0,axis1,axis2,mode,abort``), replayable with ``source="scripted"``. ``refinement``:
     the state machine's refinement policy (``synchronous``, ``deferred``, ``background``; default
     the scenario's ``control.state_machine.refinement``); ``background`` builds a second planner,
-    with a model of its own, for the worker. ``key_labels``: ``{key code: label}``, the names of
+    with a model of its own, for the worker (and one more for the re-checks). ``recheck``: re-check
+    the active task as the scene changes (default the scenario's ``control.state_machine.recheck``;
+    ``sct_drake.systems.recheck``). ``key_labels``: ``{key code: label}``, the names of
     the keyboard's controls in the Meshcat page (default: ``joystick KeyW`` ...).
     """
     scenario = resolve_start_pose(scenario)
@@ -133,9 +150,15 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     machine_settings = scenario.control.state_machine
     if refinement is not None:
         machine_settings = dataclasses.replace(machine_settings, refinement=refinement)
-    worker = PlanningSubsystem(scenario, settings=planner.settings) if machine_settings.refinement == "background" else None
+    if recheck is not None:
+        machine_settings = dataclasses.replace(machine_settings, recheck=bool(recheck))
+    background = machine_settings.refinement == "background"
+    worker = PlanningSubsystem(scenario, settings=planner.settings) if background else None
+    rechecks_in_worker = background and machine_settings.recheck and activation == "checked"
+    recheck_worker = PlanningSubsystem(scenario, settings=planner.settings) if rechecks_in_worker else None
     fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, handles, initial_pose=X_start, activation=activation,
-                                                                             settings=machine_settings, worker_planner=worker))
+                                                                             settings=machine_settings, worker_planner=worker,
+                                                                             recheck_planner=recheck_worker))
     speeds = scenario.control.speeds
     interpolator = builder.AddNamedSystem("interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed,
                                                                             max_angular_speed=speeds.max_angular_speed))
@@ -191,6 +214,7 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.Connect(impedance.GetOutputPort("arm_torques"), actuation.GetInputPort("arm_torques"))
     builder.Connect(hand.GetOutputPort("finger_torques"), actuation.GetInputPort("finger_torques"))
     builder.Connect(actuation.GetOutputPort("actuation"), plant.get_actuation_input_port(handles.robot))
+    add_obstacle_driver(builder, handles)
     for name in ("reason", "status", "mode", "commanded_pose"):
         builder.ExportOutput(fsm.GetOutputPort(name), name)
     builder.ExportOutput(plant.get_state_output_port(), "plant_state")

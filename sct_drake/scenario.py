@@ -22,6 +22,7 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.errors import SctDrakeError, read_text_file
+from sct_drake.obstacles import ObstacleSpec, validate_obstacles
 from sct_drake.settings import ControlSettings, validate_control_settings
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
@@ -166,6 +167,7 @@ class Scenario:
         virtual_walls_model: collision boxes around the user, welded to the world.
         virtual_walls: whether the virtual walls are added (to the simulation and the planner).
         objects: the scene objects (see :class:`SceneObject`).
+        obstacles: moving obstacles played back in simulated time (``sct_drake.obstacles``).
         time_step: the discrete time step of the simulation plant (s), in (0, 0.05].
         contact_model: MultibodyPlantConfig.contact_model, one of ``point`` (keeps contact cheap),
             ``hydroelastic``, ``hydroelastic_with_fallback``.
@@ -182,6 +184,7 @@ class Scenario:
     virtual_walls_model: str = ""
     virtual_walls: bool = True
     objects: list[SceneObject] = field(default_factory=list)
+    obstacles: list[ObstacleSpec] = field(default_factory=list)
     time_step: float = 0.002
     contact_model: str = "point"
     control: ControlSettings = field(default_factory=ControlSettings)
@@ -391,6 +394,7 @@ def validate_scenario(scenario: Scenario) -> None:
             raise ScenarioError(f"{source}: field '{where}.object_class': unknown object class '{item.object_class}' (known: {known})")
         resolve_model_path(item.model, source=source, field_name=f"{where}.model", packages=packages)
         _check_pose(item.pose, source=source, where=f"{where}.pose")
+    validate_obstacles(scenario)
 
 
 def _check_pose(pose: Pose, *, source: str, where: str) -> None:

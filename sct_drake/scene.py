@@ -30,6 +30,7 @@ from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, Mo
 from pydrake.systems.framework import Context, DiagramBuilder
 
 from sct_drake.meshes import loadable_model
+from sct_drake.obstacles import add_obstacles
 from sct_drake.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
 
 
@@ -46,6 +47,8 @@ class SceneHandles:
     objects: dict[str, ModelInstanceIndex]
     wheelchair: ModelInstanceIndex | None = None
     virtual_walls: ModelInstanceIndex | None = None
+    #: The moving obstacles (``sct_drake.obstacles``), by id.
+    obstacles: dict[str, ModelInstanceIndex] = field(default_factory=dict)
     arm_position_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     arm_velocity_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     hand_position_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
@@ -66,6 +69,11 @@ class SceneHandles:
         for joint in self.hand_joints:
             bodies.add(joint.child_body().index())
         return bodies
+
+    @property
+    def obstacle_bodies(self) -> set[BodyIndex]:
+        """The bodies of the moving obstacles (``sct_drake.obstacles``)."""
+        return {body for instance in self.obstacles.values() for body in self.plant.GetBodyIndices(instance)}
 
     def object_bodies(self, object_id: str) -> set[BodyIndex]:
         return set(self.plant.GetBodyIndices(self.objects[object_id]))
@@ -295,6 +303,8 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
                 # The model frame of a one-link SDF model is its link frame.
                 plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
             objects[item.id] = instance
+    obstacles = add_obstacles(plant, scenario, lambda uri, field_name, name: _add_model(
+        parser, uri, source=source, field_name=field_name, packages=packages, name=name)) if include_objects else {}
 
     plant.Finalize()
     handles = SceneHandles(
@@ -307,6 +317,7 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
         objects=objects,
         wheelchair=wheelchair,
         virtual_walls=walls,
+        obstacles=obstacles,
         arm_position_indices=np.array([j.position_start() for j in arm_joints], dtype=int),
         arm_velocity_indices=np.array([j.velocity_start() for j in arm_joints], dtype=int),
         hand_position_indices=np.array([j.position_start() for j in hand_joints], dtype=int),

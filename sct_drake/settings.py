@@ -126,6 +126,16 @@ class StateMachineSettings:
             path of A1-A2, the refined region in force ``refinement_delay_s`` of simulated time
             later: deterministic; the default) or ``background`` (a worker thread; teleop).
         refinement_delay_s (s): the ``deferred`` policy's delay, about what B3-B4 take.
+        recheck: re-check an active task while the scene changes (``sct_drake.systems.recheck``):
+            A1-A2 again for the states to come every ``recheck_period_s`` and whenever an object
+            or obstacle moved ``recheck_move_m``; a failing re-check pauses the SCT (the commanded
+            pose holds) until one passes. Only with checked activation (never in the evaluation's
+            ground truth, which activates every task). ``simulate --no-recheck`` turns it off.
+        recheck_delay_s (s): with the ``deferred`` refinement policy, a re-check's verdict comes
+            into force this much simulated time after it was asked (deterministic; about what
+            it takes); with ``background`` it runs in a worker thread and takes the wall time it takes.
+        recheck_horizon_s (s), recheck_margin_m (m): moving obstacles are kept this clearance from
+            the remaining path where they are and where they will be within the horizon.
     """
 
     period: float = 0.02
@@ -134,6 +144,12 @@ class StateMachineSettings:
     free_row_angle_speed: float = 0.3
     refinement: str = "deferred"
     refinement_delay_s: float = 0.1
+    recheck: bool = True
+    recheck_period_s: float = 0.2
+    recheck_move_m: float = 0.01
+    recheck_delay_s: float = 0.05
+    recheck_horizon_s: float = 1.0
+    recheck_margin_m: float = 0.02
 
 
 @dataclass
@@ -155,7 +171,8 @@ class ControlSettings:
 
 #: Fields that may be zero (the others must be positive).
 _MAY_BE_ZERO = {"null_space_stiffness", "null_space_damping", "joint_damping", "finger_damping", "at_target_rad", "settled_speed",
-                "settle_time", "retry_distance_m", "refinement_delay_s"}
+                "settle_time", "retry_distance_m", "refinement_delay_s",
+                "recheck", "recheck_delay_s", "recheck_horizon_s", "recheck_margin_m"}
 #: Fields that are names, with their values.
 _CHOICES = {"refinement": ("synchronous", "deferred", "background")}
 

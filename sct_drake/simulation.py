@@ -60,6 +60,12 @@ class SimulationReport:
     refinement_ready_s: float | None = None
     #: The state machine's update wall time, {p50, p99, max} in ms.
     update_ms: dict | None = None
+    #: Re-checks while active (``sct_drake.systems.recheck``): ``count``, ``pauses``, ``resumes``,
+    #: ``reanchored``, ``paused_s``, ``max_ms``, ``last``; None with re-checks off.
+    rechecks: dict | None = None
+    #: Contacts of the robot with the moving obstacles: ``obstacle_checks`` (checks at which one
+    #: touched the robot), ``first`` ({time_s, pairs} or None). Empty without obstacles.
+    contacts: dict = field(default_factory=dict)
     details: dict = field(default_factory=dict)
     #: The planner's results (``PlanResult``) of every activation request; not in the JSON.
     plan_results: list = field(default_factory=list, repr=False)
@@ -98,6 +104,13 @@ def unexpected_contacts(handles, contact_results, allowed, *, ignore_self_collis
              if (a in robot or b in robot) and frozenset((a, b)) not in allowed
              and not (ignore_self_collision and a in robot and b in robot)}
     return sorted(found)
+
+
+def obstacle_contacts(handles, contact_results) -> list[str]:
+    """Labels of the contact pairs of the robot with a moving obstacle (``sct_drake.obstacles``)."""
+    robot, obstacles = handles.robot_bodies, handles.obstacle_bodies
+    return sorted({f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
+                   if (a in robot and b in obstacles) or (b in robot and a in obstacles)})
 
 
 def diagram_faults(diagram, root_context) -> dict:
@@ -145,13 +158,15 @@ def _hand_touches(handles, contact_results, object_id: str) -> bool:
 def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,
                    planner=None, progress=None, activation: str = "checked", check_interval: float = CHECK_INTERVAL_S,
                    stop_on_collision: bool = False, ignore_self_collision: bool = False, joystick=None,
-                   refinement: str | None = None) -> SimulationReport:
+                   refinement: str | None = None, recheck: bool | None = None) -> SimulationReport:
     """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
 
     ``joystick``: a recording ``(times, axes, buttons)`` (``sct_drake.systems.recording``) that
     drives the joystick instead of the Automaton; the run then ends at the latest
     :data:`AFTER_RECORDING_S` after the recording's last sample. ``refinement``: the state
-    machine's refinement policy (see :func:`MakeSharedControlDiagram`).
+    machine's refinement policy and ``recheck`` whether the active task is re-checked as the scene
+    changes (see :func:`MakeSharedControlDiagram`; ``simulate --no-recheck`` is ``recheck=False``).
+    Robot contacts with moving obstacles are counted at every check (``contacts``).
 
     With ``meshcat`` the run is recorded for a replay (publish it with the returned
     visualizer-less report's caller: ``meshcat.StaticHtml()`` after this returns).
@@ -163,11 +178,11 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     """
     if joystick is not None:
         built = MakeSharedControlDiagram(scenario, meshcat, source="scripted", script=joystick, task=task, planner=planner,
-                                         activation=activation, refinement=refinement)
+                                         activation=activation, refinement=refinement, recheck=recheck)
         time_limit = min(time_limit, float(joystick[0][-1]) + AFTER_RECORDING_S)
     else:
         built = MakeSharedControlDiagram(scenario, meshcat, source="automaton", task=task, planner=planner, activation=activation,
-                                         refinement=refinement)
+                                         refinement=refinement, recheck=recheck)
     task = task or built.planner.default_task()
     template = built.planner.tasks()[task].template
     success_spec = template.success
@@ -185,6 +200,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         built.visualizer.StartRecording()
     allowed = built.handles.expected_contacts(task, template.object_frame)
     collision = None
+    obstacle_bodies = built.handles.obstacle_bodies
+    contacts = {"obstacle_checks": 0, "first": None} if obstacle_bodies else {}
     wall = time.perf_counter()
     completed_at = refused_at = None
     lift_minimum = np.inf
@@ -196,6 +213,11 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         t = min(t + check_interval, time_limit)
         simulator.AdvanceTo(t)
         status = status_port.Eval(root)
+        if obstacle_bodies:
+            touching = obstacle_contacts(built.handles, contact_port.Eval(root))
+            if touching:
+                contacts["obstacle_checks"] += 1
+                contacts["first"] = contacts["first"] or {"time_s": float(t), "pairs": touching}
         if collision is None:
             pairs = unexpected_contacts(built.handles, contact_port.Eval(root), allowed, ignore_self_collision=ignore_self_collision)
             if pairs:
@@ -255,6 +277,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         states=list(status["visited"]), sim_time_s=float(t), wall_time_s=float(wall), realtime_factor=float(t / wall) if wall > 0 else float("inf"),
         reason=plans[0].to_json()["reason"] if plans and not plans[0].feasible else None,
         faults=diagram_faults(built.diagram, root), grasp=grasp, activation_latency_s=status["activation_latency_s"],
-        refinement_ready_s=status["refinement_ready_s"], update_ms=status["update_ms"], details=details,
+        refinement_ready_s=status["refinement_ready_s"], update_ms=status["update_ms"], rechecks=status.get("rechecks"), contacts=contacts,
+        details=details,
         plan_results=list(plans),
     )

@@ -19,6 +19,7 @@ from sct_drake.planning.feasibility import FeasibilityResult, check_feasibility
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.instantiation import SharedControlTemplate, instantiate
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.recheck import RecheckResult, recheck
 from sct_drake.planning.refinement import RefinementResult, RefinementSettings, refine
 from sct_drake.scenario import Scenario, ScenarioError
 from sct_drake.tasks import tasks_for_scenario
@@ -153,6 +154,14 @@ class PlanningSubsystem:
         self.connector.set_configuration(q_full)
         self.connector.set_posture(np.asarray(q_full)[self.model.handles.arm_position_indices])  # as A1-A2 did
         return self._refined(narrow.task_id, self.tasks()[narrow.task_id], narrow.feasibility, settings, narrow.timing_s)
+
+    def recheck(self, sct, state_index: int, b, q_full: np.ndarray, *, v_full: np.ndarray | None = None, margin_m: float = 0.0,
+                horizon_s: float = 0.0) -> RecheckResult:
+        """A1-A2 again for the states of the active ``sct`` from ``state_index`` on, from ``q_full``
+        with the objects and obstacles where they are in it (``sct_drake.planning.recheck``)."""
+        self.connector.set_configuration(q_full)
+        task = self.tasks()[sct.task.object_id]  # placed where the object is now
+        return recheck(self.connector, task, sct, state_index, b, q_full, v_full=v_full, margin_m=margin_m, horizon_s=horizon_s)
 
     def plan_from_start(self, task_id: str | None = None) -> PlanResult:
         """:meth:`plan` from the scenario's start configuration."""

@@ -43,6 +43,15 @@ class Planner(Protocol):
         """B3-B5 for a feasible narrow plan made from ``q_full`` (what :meth:`plan` gives at once)."""
         ...
 
+    def recheck(self, sct: object, state_index: int, b, q_full: np.ndarray, *, v_full: np.ndarray | None = None,
+                margin_m: float = 0.0, horizon_s: float = 0.0) -> PlanOutcome:
+        """A1-A2 again, while ``sct`` is active in state ``state_index`` at TSR sample ``b``, for
+        the states still to come from ``q_full`` (velocities ``v_full``) with the objects and
+        obstacles where they are in it: a result with ``feasible``, ``to_json()`` and ``sct`` (the
+        SCT re-anchored at its object's new place, or None). Moving obstacles keep ``margin_m``
+        clearance where they are and will be within ``horizon_s``."""
+        ...
+
     def tasks_at(self, q_full: np.ndarray) -> Mapping[str, Task]:
         """The tasks placed where the objects are in configuration ``q_full`` (no side effect on
         the planner's planning context)."""

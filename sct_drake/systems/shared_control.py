@@ -14,7 +14,9 @@ forward or back; the first state guides along the dashed line of Fig. 3), axes 1
 first and second free rows of the refined TSR. Transitions fire when the measured EE is within the
 template's tolerance of the state's target via-point frame (after full progress), or on hand
 closure / opening; the abort button returns to default mode. After the last state the task is
-complete and the machine returns to default mode, the hand as the last state left it.
+complete and the machine returns to default mode, the hand as the last state left it. While a
+task is active it is re-checked as the scene changes (``sct_drake.systems.recheck``): a failing
+re-check pauses it (the commanded pose holds) until a later one passes.
 
 All run-time state is in the Context: one abstract state value, :class:`MachineState` (the mode
 as an Enum, the commanded pose, the instantiated SCT of the active task, and every plan result),
@@ -50,6 +52,7 @@ from sct_drake.settings import SpeedLimits, StateMachineSettings
 from sct_drake.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
 from sct_drake.systems.planner import Planner
+from sct_drake.systems.recheck import Rechecker, RecheckState
 
 
 class Mode(enum.Enum):
@@ -85,6 +88,7 @@ class MachineState:
     refinement_ready_s: float | None = None  # from the last activation to its refined region
     update_histogram: tuple = ()  # wall time of the updates (activation.record_update_time)
     update_max_ms: float = 0.0
+    recheck: RecheckState = field(default_factory=RecheckState)  # re-checks while active (sct_drake.systems.recheck)
 
     def __deepcopy__(self, memo) -> "MachineState":
         return self  # an immutable value: copies share it
@@ -132,12 +136,13 @@ class SharedControlStateMachine(LeafSystem):
 
     def __init__(self, planner: Planner, handles: SceneHandles, *, initial_pose: RigidTransform = RigidTransform(),
                  activation: str = "checked", settings: StateMachineSettings | None = None, speeds: SpeedLimits | None = None,
-                 worker_planner: Planner | None = None):
+                 worker_planner: Planner | None = None, recheck_planner: Planner | None = None):
         """``handles``: the plant whose state arrives on ``plant_state`` (its kinematics only: a
         scratch context of it is made here). ``settings`` and ``speeds`` default to the scenario's
         ``control.state_machine`` and ``control.speeds``; ``settings.refinement`` chooses how the
         refined region reaches an activated SCT (``sct_drake.systems.activation``); the
-        ``background`` policy refines on ``worker_planner``, a planner with a model of its own."""
+        ``background`` policy refines on ``worker_planner``, a planner with a model of its own, and
+        re-checks (``settings.recheck``, with checked activation only) on ``recheck_planner``."""
         super().__init__()
         if activation not in ("checked", "always"):
             raise ValueError(f"activation must be 'checked' or 'always', got '{activation}'")
@@ -149,6 +154,8 @@ class SharedControlStateMachine(LeafSystem):
         self.period = self.settings.period
         self._activation = ActivationPolicy(planner, self.settings.refinement, delay_s=self.settings.refinement_delay_s,
                                             worker_planner=worker_planner)
+        self._rechecker = Rechecker(planner, self.settings, worker_planner=recheck_planner) if (
+            self.settings.recheck and activation == "checked") else None
         self.max_linear_speed = speeds.max_linear_speed
         self.max_angular_speed = speeds.max_angular_speed
         # The largest twist the Joystick commands (its full deflection); beyond is a bad sample.
@@ -222,7 +229,8 @@ class SharedControlStateMachine(LeafSystem):
             sct = state.sct
             status.update(sct_state=active.name, task=sct.task.object_id, target=self._target(sct, state))
         status.update(activation_latency_s=state.activation_latency_s, refinement_ready_s=state.refinement_ready_s,
-                      refinement_pending=state.pending is not None, update_ms=update_time_summary(state.update_histogram, state.update_max_ms))
+                      refinement_pending=state.pending is not None, update_ms=update_time_summary(state.update_histogram, state.update_max_ms),
+                      paused=state.recheck.paused, rechecks=state.recheck.summary(context.get_time()) if self._rechecker else None)
         output.set_value(status)
 
     # -- the machine ----------------------------------------------------------------------------
@@ -294,15 +302,25 @@ class SharedControlStateMachine(LeafSystem):
             faults.append(STATE_NONFINITE)
             return self._with_faults(state, faults)
         q, X_measured = self._measured(context)
+        now, rechecker = context.get_time(), self._rechecker
         if state.mode is Mode.ACTIVE and abort:
             # Remembered like a refusal: not offered again until the EE moved or the scene changed.
             task_id = state.sct.task.object_id
             state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",),
                             refused=_refusals_with(state, task_id, X_measured, self._object_positions()))
+            state = replace(state, recheck=rechecker.ended(now, state.recheck)) if rechecker else state
         elif state.mode is Mode.DEFAULT:
-            state = self._default_step(twist, state, q, X_measured, context.get_time())
+            state = self._default_step(twist, state, q, X_measured, now)
+            if state.mode is Mode.ACTIVE and rechecker:
+                state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._plant, self._context, self._handles, state), state.recheck))
         else:
-            state = self._active_step(axes, hand, state, X_measured)
+            if rechecker:  # the verdicts in force, a re-check asked when due; never waits
+                state = rechecker.step(state, now=now, q_full=q, v_full=self._state_port.Eval(context)[self._nq:],
+                                       positions=rechecker.watched(self._plant, self._context, self._handles, state))
+            if state.recheck.paused is None:  # paused: the commanded pose holds, no transition fires
+                state = self._active_step(axes, hand, state, X_measured)
+            if state.mode is Mode.DEFAULT and rechecker:
+                state = replace(state, recheck=rechecker.ended(now, state.recheck))
         return self._with_faults(state, faults)
 
     @staticmethod
