@@ -1,0 +1,368 @@
+"""Fallback on refusal: where near the hand the task *would* be feasible (paper sec. VI-D, VII).
+
+The paper's future work: "fallback options with global solutions in case a task is unfeasible", a
+search "bidirectionally between the goal and the start" (sec. VI-D), and better explanations
+(sec. VII). :func:`suggest_activation_pose` looks, after a refusal, for an activation pose
+
+* near the user's current EE pose ``X_cur``: within ``radius_m`` (default
+  :data:`DEFAULT_RADIUS_M`, 0.3 m) under the metric of :func:`sct_drake.tsr.pose_distance`,
+  ``sqrt(|p - p_cur|^2 + (w * angle(R_cur^T R))^2)`` with ``w`` =
+  :data:`~sct_drake.tsr.ROTATION_WEIGHT_M_PER_RAD` (0.1 m per rad: a turn of 0.5 rad counts as
+  5 cm), the metric by which A1 picks its entry pose; and within the task's activation distance, so
+  that arriving there makes the state machine check the task again;
+* that the arm reaches from its current configuration in the default mode: one connect (the
+  connect step of sec. V-A, slerp path, damped-least-squares IK with the current configuration
+  as the null-space posture, every link collision-checked) from the current configuration; a
+  start already in contact (the palm in the table) may leave that contact but not push deeper
+  into it (:data:`START_CONTACT_SLACK_M`);
+* from whose configuration at the end of that connect the task passes A1-A2
+  (:func:`~sct_drake.planning.feasibility.check_feasibility`, the layered verdict included): the
+  suggestion is *this* re-check's configuration, so a returned suggestion is feasible by
+  construction.
+
+Candidates come from both sides (sec. VI-D "bidirectionally between the goal and the start"):
+
+* the task side (:func:`task_side_candidates`): the entry sample A1 refused (``closest(X_cur)``)
+  and :data:`TASK_SAMPLES` samples ``b`` of the TSR (seeded); for each, the configuration at the
+  entry pose e^1(b) by local IK from the current configuration, the chain e^1 ... e^n (A2's
+  connect, through the grasp) checked from there, and then a *backward* connect from e^1 toward
+  ``X_cur``: the poses on that path before it fails (less :data:`BACKWARD_BACKOFF` waypoints)
+  that lie within the radius are candidates;
+* the user side (:func:`user_side_candidates`): ``X_cur`` moved by :data:`USER_SHELLS_M` along
+  :data:`USER_DIRECTIONS` unit directions (the 26 neighbours of a grid cell), with the hand's
+  orientation kept or turned half-way toward the refused entry pose's.
+
+All candidates are tried in order of their distance to ``X_cur`` (the smallest displacement
+first; ties by generation order), each first through the cheap kinematic screen (the reach
+connect, then A1 and A2's kinematic connects, a few milliseconds) and, if that passes, through
+the full A1-A2 check (tens to hundreds of milliseconds: the controller-path verification). The
+first candidate that passes is returned. Candidates whose kinematic A1-A2 fails only marginally
+(:func:`~sct_drake.planning.feasibility.marginal`: the controller layer may still pass them) are
+fully checked in a second pass, in the same order, only if no clean one passed: on the bench
+they rarely pass (Drawer-H: none of 30), and a full check costs as much as twenty screens. The search is deterministic for a seed: it stops after
+:data:`MAX_FULL_CHECKS` full checks or when all candidates are tried; ``budget_s`` (wall clock,
+default 3 s) is a safety cap, and a result cut by it says so (``budget_hit``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from sct_drake.planning.connect import Connector
+from sct_drake.planning.feasibility import allowed_contacts, check_feasibility, connect_chain, marginal
+from sct_drake.so3 import rotation_angle
+from sct_drake.interpolation import slerp_pose
+from sct_drake.tasks import Task
+from sct_drake.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
+
+#: Default search radius (m, under the pose metric of the module docstring).
+DEFAULT_RADIUS_M = 0.3
+#: Wall-clock cap of one search (s); the issue's budget is 1 s median, 3 s at most.
+DEFAULT_BUDGET_S = 3.0
+#: TSR samples of the task side (besides the refused entry sample).
+TASK_SAMPLES = 12
+#: Waypoints of a backward connect kept clear of where it failed.
+BACKWARD_BACKOFF = 2
+#: Every how many waypoints of a backward path a candidate is taken (the last clear one always).
+BACKWARD_STRIDE = 3
+#: User-side shells (m) and directions: the 26 neighbours of a grid cell, normalised.
+USER_SHELLS_M = (0.03, 0.06, 0.1, 0.15, 0.2, 0.25, 0.3)
+USER_DIRECTIONS = tuple(np.array(d) / np.linalg.norm(d) for d in itertools.product((-1, 0, 1), repeat=3) if any(d))
+#: Full A1-A2 checks at most per search (the deterministic budget).
+MAX_FULL_CHECKS = 10
+#: Local IK calls (each up to the connector's iterations) to put the arm at a task-side entry pose.
+ENTRY_IK_CALLS = 6
+#: A reach from a start in contact may not push a contact present at the start deeper than this (m).
+START_CONTACT_SLACK_M = 0.001
+#: Candidates (reached poses) this close (pose metric, m) to one already fully checked are skipped:
+#: a failed full check rules out its neighbourhood, so the checks spread over the region.
+NEIGHBOURHOOD_M = 0.03
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    """An activation pose from which the task is feasible: the EE pose ``xyz`` (m, world =
+    wheelchair frame) and ``rpy`` (rad, Drake's RollPitchYaw) reached at arm configuration ``q``;
+    ``displacement_m`` and ``rotation_rad`` from the current EE pose, ``offset_xyz`` the
+    displacement vector (world frame); ``distance_m`` the pose metric; ``time_s`` the search's
+    wall time; ``source``: ``task`` (on a backward path) or ``user`` (around the hand)."""
+
+    xyz: tuple
+    rpy: tuple
+    q: tuple
+    displacement_m: float
+    rotation_rad: float
+    time_s: float
+    offset_xyz: tuple = (0.0, 0.0, 0.0)
+    distance_m: float = 0.0
+    source: str = "user"
+
+    @property
+    def pose(self) -> RigidTransform:
+        return RigidTransform(RollPitchYaw(np.array(self.rpy)), np.array(self.xyz))
+
+    def to_json(self) -> dict:
+        return {"xyz": list(self.xyz), "rpy": list(self.rpy), "q": list(self.q), "displacement_m": self.displacement_m,
+                "rotation_rad": self.rotation_rad, "time_s": self.time_s, "offset_xyz": list(self.offset_xyz),
+                "distance_m": self.distance_m, "source": self.source}
+
+
+@dataclass(frozen=True)
+class FallbackResult:
+    """:func:`suggest_activation_pose`'s answer: a :class:`Suggestion`, or None and ``reason``."""
+
+    suggestion: Suggestion | None
+    reason: str | None
+    time_s: float
+    candidates: int = 0
+    screened: int = 0
+    full_checks: int = 0
+    budget_hit: bool = False
+
+
+@dataclass(frozen=True)
+class Candidate:
+    X: RigidTransform
+    distance: float
+    source: str
+    order: int
+
+
+def _rotation_toward(R_from: RotationMatrix, R_to: RotationMatrix, fraction: float) -> RotationMatrix:
+    return slerp_pose(RigidTransform(R_from), RigidTransform(R_to), fraction).rotation()
+
+
+def user_side_candidates(X_cur: RigidTransform, R_entry: RotationMatrix, radius_m: float) -> list[tuple[RigidTransform, str]]:
+    """``X_cur`` moved along :data:`USER_DIRECTIONS` by :data:`USER_SHELLS_M` (within the radius),
+    with the orientation kept or turned half-way toward ``R_entry``; also ``X_cur`` itself turned."""
+    rotations = [X_cur.rotation(), _rotation_toward(X_cur.rotation(), R_entry, 0.5)]
+    found = [(RigidTransform(rotations[1], X_cur.translation()), "user")]
+    for shell in USER_SHELLS_M:
+        if shell > radius_m:
+            break
+        for direction in USER_DIRECTIONS:
+            for R in rotations:
+                found.append((RigidTransform(R, X_cur.translation() + shell * direction), "user"))
+    return found
+
+
+def _entry_configuration(connector: Connector, X_entry: RigidTransform, q_arm: np.ndarray, task: Task) -> np.ndarray | None:
+    """An arm configuration at ``X_entry`` by local IK from ``q_arm`` (collision-free), or None."""
+    q = np.array(q_arm, dtype=float)
+    tolerances = task.tolerances
+    for _ in range(ENTRY_IK_CALLS):
+        q, position_error, rotation_error, _, _ = connector.solve_local_ik(X_entry, q, tolerances)
+        if tolerances.converged(position_error, rotation_error):
+            break
+    else:
+        if not tolerances.at_goal(position_error, rotation_error):
+            return None
+    return q if connector.check_configuration(q) is None else None
+
+
+def task_side_candidates(connector: Connector, task: Task, X_cur: RigidTransform, q_arm: np.ndarray, b_list: list[np.ndarray],
+                         radius_m: float, rotation_weight: float, deadline: float) -> tuple[list[tuple[RigidTransform, str]], int]:
+    """Poses on backward connects from entry poses whose chain (through the grasp) passes, toward
+    ``X_cur``, within the radius (the module docstring), and how many entries' chains passed."""
+    found = []
+    passed = 0
+    for b in b_list:
+        if time.perf_counter() > deadline:
+            break
+        poses = task.tsr.poses(b)
+        q_entry = _entry_configuration(connector, poses[0], q_arm, task)
+        if q_entry is None:
+            continue
+        connector.set_posture(q_entry)
+        ok, *_ = connect_chain(connector, task, b, q_entry)  # A2's connects: the grasp configurations
+        if not ok:
+            continue
+        passed += 1
+        back = connector.connect(poses[0], X_cur, q_entry, allowed=allowed_contacts(connector, task, 0))
+        path = back.ee_path
+        clear = len(path) if back.success else max((back.failed_waypoint or 0) - BACKWARD_BACKOFF, 0)
+        on_path = [path[index] for index in sorted(set(range(0, clear, BACKWARD_STRIDE)) | {clear - 1}) if index >= 0]
+        for X in [poses[0]] + on_path:
+            if pose_distance(X_cur, X, rotation_weight=rotation_weight) <= radius_m:
+                found.append((X, "task"))
+    return found, passed
+
+
+class _StartContacts:
+    """Pairs in contact at the current configuration, and how deep: a reach may leave them."""
+
+    def __init__(self, connector: Connector):
+        self.connector = connector
+        contacts = connector.model.robot_contacts()
+        self.depth = {}
+        for c in contacts:
+            key = frozenset((c.body_a, c.body_b))
+            self.depth[key] = max(self.depth.get(key, 0.0), c.depth)
+        self.allowed = frozenset(self.depth)
+
+    def deeper(self, q_path) -> bool:
+        """Whether a pair in contact at the start gets deeper than it was on ``q_path``."""
+        if not self.depth:
+            return False
+        for q in q_path:
+            self.connector.set_arm(q)
+            for c in self.connector.model.robot_contacts():
+                key = frozenset((c.body_a, c.body_b))
+                if key in self.depth and c.depth > self.depth[key] + START_CONTACT_SLACK_M:
+                    return True
+        return False
+
+
+def _kinematic_screen(connector: Connector, task: Task, q_arm: np.ndarray, X: RigidTransform, b: np.ndarray) -> str:
+    """A1 and A2's kinematic connects from ``q_arm`` (EE at ``X``, its closest entry sample
+    ``b``): ``clean`` (they pass), ``marginal`` (they fail within the margins of the layered
+    verdict, which the controller layer may overturn) or ``fail``."""
+    connector.set_posture(q_arm)
+    poses = task.tsr.poses(b)
+    if connector.check_configuration(q_arm) is not None:
+        return "fail"
+    a1 = connector.connect(X, poses[0], q_arm, allowed=allowed_contacts(connector, task, 0), tolerances=task.tolerances)
+    if not a1.success:
+        return "marginal" if marginal(a1.reason) else "fail"
+    ok, _, reason, _, _ = connect_chain(connector, task, b, a1.q_end)
+    return "clean" if ok else "marginal" if marginal(reason) else "fail"
+
+
+def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray, *, radius_m: float = DEFAULT_RADIUS_M,
+                            budget_s: float = DEFAULT_BUDGET_S, seed: int = 0, max_full_checks: int = MAX_FULL_CHECKS,
+                            rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD) -> FallbackResult:
+    """The nearest activation pose within ``radius_m`` of the EE at ``q_full`` from which ``task``
+    passes A1-A2 and which the arm reaches from ``q_full`` in default mode (module docstring).
+
+    ``connector``: the planner's (its planning context is overwritten; the simulation's never
+    touched); ``task``: placed where the objects are in ``q_full``."""
+    if not (np.isfinite(radius_m) and radius_m > 0):
+        raise ValueError(f"radius_m must be a finite number > 0, got {radius_m}")
+    if not (np.isfinite(budget_s) and budget_s > 0):
+        raise ValueError(f"budget_s must be a finite number of seconds > 0, got {budget_s}")
+    start = time.perf_counter()
+    deadline = start + budget_s
+    q_full = np.array(q_full, dtype=float)
+    connector.set_configuration(q_full)
+    q_cur = connector.arm()
+    X_cur = connector.end_effector_pose()
+    contacts = _StartContacts(connector)
+    b_refused = task.tsr.closest(X_cur, rotation_weight=rotation_weight)
+    R_entry = task.tsr.poses(b_refused)[0].rotation()
+    rng = np.random.default_rng(seed)
+    b_list = [b_refused] + [task.tsr.sample(rng) for _ in range(TASK_SAMPLES)]
+    connector.set_posture(q_cur)
+    raw, chains_passed = task_side_candidates(connector, task, X_cur, q_cur, b_list, radius_m, rotation_weight, deadline)
+    raw += user_side_candidates(X_cur, R_entry, radius_m)
+    candidates = []
+    for order, (X, source) in enumerate(raw):
+        distance = pose_distance(X_cur, X, rotation_weight=rotation_weight)
+        if distance <= radius_m:
+            candidates.append(Candidate(X, distance, source, order))
+    candidates.sort(key=lambda c: (round(c.distance, 6), c.order))
+    screened = full = 0
+    budget_hit = False
+    checked: list[RigidTransform] = []  # poses of the full checks made
+
+    def near_checked(X) -> bool:
+        return any(pose_distance(X, Y, rotation_weight=rotation_weight) < NEIGHBOURHOOD_M for Y in checked)
+
+    def result(suggestion, reason):
+        return FallbackResult(suggestion, reason, time.perf_counter() - start, len(candidates), screened, full, budget_hit)
+
+    deferred: list[tuple[Candidate, np.ndarray, RigidTransform, float]] = []  # marginal screens, for the second pass
+
+    def full_check(candidate: Candidate, q_arm: np.ndarray, X_there: RigidTransform, distance: float) -> Suggestion | None:
+        """The suggestion's own A1-A2 check, from its configuration: the one returned."""
+        nonlocal full
+        full += 1
+        checked.append(X_there)
+        q_there = q_full.copy()
+        q_there[connector.model.handles.arm_position_indices] = q_arm
+        if not check_feasibility(connector, task, q_there).feasible:
+            return None
+        offset = X_there.translation() - X_cur.translation()
+        return Suggestion(
+            xyz=tuple(float(v) for v in X_there.translation()),
+            rpy=tuple(float(v) for v in RollPitchYaw(X_there.rotation()).vector()),
+            q=tuple(float(v) for v in q_arm),
+            displacement_m=float(np.linalg.norm(offset)),
+            rotation_rad=float(rotation_angle(X_cur.rotation(), X_there.rotation())),
+            time_s=time.perf_counter() - start,
+            offset_xyz=tuple(float(v) for v in offset),
+            distance_m=float(distance),
+            source=candidate.source,
+        )
+
+    # First pass: in order of distance, a full check for each candidate whose kinematic screen is clean.
+    for candidate in candidates:
+        if time.perf_counter() > deadline:
+            budget_hit = True
+            break
+        if full >= max_full_checks:
+            break
+        if near_checked(candidate.X):
+            continue
+        screened += 1
+        # Reach it from where the arm is, in default mode (the null space holds the current posture).
+        connector.set_configuration(q_full)
+        connector.set_posture(q_cur)
+        reach = connector.connect(X_cur, candidate.X, q_cur, allowed=contacts.allowed)
+        if not reach.success or contacts.deeper(reach.q_path):
+            continue
+        q_arm = reach.q_end if reach.q_path else q_cur
+        X_there = connector.end_effector_pose(q_arm)
+        distance = pose_distance(X_cur, X_there, rotation_weight=rotation_weight)
+        if distance > radius_m or near_checked(X_there):
+            continue
+        b = task.tsr.closest(X_there)  # A1's entry from there
+        if pose_distance(X_there, task.tsr.poses(b)[0]) > task.template.activation_distance:
+            continue  # arriving there would not make the state machine check the task again
+        verdict = _kinematic_screen(connector, task, q_arm, X_there, b)
+        if verdict == "marginal":
+            deferred.append((candidate, q_arm, X_there, distance))
+        if verdict != "clean":
+            continue
+        suggestion = full_check(candidate, q_arm, X_there, distance)
+        if suggestion is not None:
+            return result(suggestion, None)
+    # Second pass: the marginal ones (the controller layer may pass them), in order of distance.
+    for candidate, q_arm, X_there, distance in deferred:
+        if time.perf_counter() > deadline:
+            budget_hit = True
+            break
+        if full >= max_full_checks:
+            break
+        if near_checked(X_there):
+            continue
+        suggestion = full_check(candidate, q_arm, X_there, distance)
+        if suggestion is not None:
+            return result(suggestion, None)
+    tried = f"{screened} of {len(candidates)} candidates tried, {full} fully checked"
+    if chains_passed == 0:
+        tried += f"; no entry of the {len(b_list)} sampled from the task's region passed A2 from an arm configuration there"
+    if budget_hit:
+        return result(None, f"no feasible activation pose found within {radius_m:.2f} m before the time budget of {budget_s:.1f} s ({tried})")
+    return result(None, f"no activation pose within {radius_m:.2f} m of the hand is both reachable from here and feasible ({tried})")
+
+
+def suggestion_in_words(suggestion: Suggestion, *, threshold_m: float = 0.01) -> str:
+    """The suggestion as a phrase in the wheelchair's frame (= the world frame, in which the
+    wheelchair stands at the origin facing +x: +x forward, +y left, +z up), e.g. "12 cm to the
+    left and 5 cm lower, the hand turned 20°"; components under ``threshold_m`` are left out."""
+    dx, dy, dz = suggestion.offset_xyz
+    parts = []
+    for value, positive, negative in ((dy, "to the left", "to the right"), (dx, "further forward", "further back"), (dz, "higher", "lower")):
+        if abs(value) >= threshold_m:
+            parts.append(f"{abs(value) * 100:.0f} cm {positive if value > 0 else negative}")
+    turned = np.degrees(suggestion.rotation_rad)
+    if turned >= 5.0:
+        parts.append(f"the hand turned {turned:.0f}°")
+    if not parts:
+        return "where the hand is now (within 1 cm)"
+    return ", ".join(parts[:-1]) + (" and " if len(parts) > 1 else "") + parts[-1]
