@@ -184,3 +184,62 @@ def _context_at(control, q):
     context = control.plant.CreateDefaultContext()
     control.plant.SetPositions(context, q)
     return context
+
+
+def _reference_torques(setup, x, X_desired, q_posture, gains):
+    """The law as the module docstring writes it, with the eigenvalues of M^-1 B every period."""
+    plant, nq = setup.plant, setup.plant.num_positions()
+    q, v = x[:nq], x[nq:]
+    _, X, J, M, gravity = setup.at(q, v)
+    K = np.array([gains.rotational_stiffness] * 3 + [gains.translational_stiffness] * 3)
+    M_inv_Jt = np.linalg.solve(M, J.T)
+    task_inertia = np.linalg.inv(J @ M_inv_Jt + 1e-6 * np.eye(6))
+    D = 2.0 * gains.damping_ratio * np.sqrt(K * np.maximum(np.diag(task_inertia), 1e-6))
+    N = np.eye(len(setup.arm_v)) - J.T @ (M_inv_Jt @ task_inertia).T
+    B = J.T @ (D[:, None] * J) + gains.null_space_damping * N + gains.joint_damping * np.eye(len(setup.arm_v))
+    rate = gains.period * float(np.max(np.linalg.eigvals(np.linalg.solve(M, B)).real))
+    scale = gains.max_discrete_damping / rate if rate > gains.max_discrete_damping else 1.0
+    R_error = X_desired.rotation().matrix() @ X.rotation().matrix().T
+    angle = np.arccos(np.clip(0.5 * (np.trace(R_error) - 1.0), -1.0, 1.0))
+    skew = 0.5 * np.array([R_error[2, 1] - R_error[1, 2], R_error[0, 2] - R_error[2, 0], R_error[1, 0] - R_error[0, 1]])
+    rotation_error = skew * (angle / np.sin(angle)) if angle > 1e-9 else skew
+    error = np.concatenate([rotation_error, X_desired.translation() - X.translation()])
+    tau = gravity + J.T @ (K * error) + N @ (gains.null_space_stiffness * (q_posture - q[setup.arm_q])) - scale * (B @ v[setup.arm_v])
+    limits = setup.controller.effort_limits
+    return np.clip(tau, -limits, limits), rate
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(
+    fractions=st.lists(st.floats(0.0, 1.0), min_size=11, max_size=11),
+    speeds=st.lists(st.floats(-0.3, 0.3), min_size=11, max_size=11),
+    offset=st.tuples(*(st.floats(-0.05, 0.05) for _ in range(3))),
+    rpy=st.tuples(*(st.floats(-0.5, 0.5) for _ in range(3))),
+)
+def test_the_rate_bound_is_above_the_damping_rate_and_the_torques_are_those_with_the_eigenvalues_every_period(setup, fractions, speeds, offset, rpy):
+    plant, law = setup.plant, setup.controller.law
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    q = lower + np.array(fractions) * (upper - lower)
+    v = np.array(speeds) * plant.GetVelocityUpperLimits()
+    x, X, _, _, _ = setup.at(q, v)
+    X_desired = RigidTransform(RollPitchYaw(*rpy).ToRotationMatrix() @ X.rotation(), X.translation() + np.array(offset))
+    q_posture = setup.control.scenario.robot.start_configuration
+    expected, rate = _reference_torques(setup, x, X_desired, np.array(q_posture), law.gains)
+    _, _, _, _, M_inv, _, S = law._dynamics(setup.controller._scratch, x)
+    assert law.rate_bound(M_inv, S) >= rate * (1.0 - 1e-9)
+    np.testing.assert_allclose(setup.controller.compute(x, X_desired, np.array(q_posture)), expected, rtol=1e-9, atol=1e-8)
+
+
+def test_near_the_wrist_singularity_the_bound_is_above_the_limit_and_the_eigenvalues_decide():
+    control = make_control_plant(load_scenario("drawer_v"))
+    law = CartesianImpedanceController(control).law
+    q = control.plant.GetDefaultPositions()
+    q[control.arm_position_indices] = [-0.87, 1.09, 0.08, -0.02, 1.88, -0.79, 0.12, 1.62]
+    x = np.concatenate([q, np.zeros(control.plant.num_velocities())])
+    _, _, _, _, M_inv, _, S = law._dynamics(law.create_context(), x)
+    assert law.rate_bound(M_inv, S) > MAX_DISCRETE_DAMPING
+    # At the scenario's start the bound alone decides (no eigenvalues), and it is within 1.3x.
+    x[: len(q)] = control.plant.GetDefaultPositions()
+    _, _, _, _, M_inv, _, S = law._dynamics(law.create_context(), x)
+    bound, rate = law.rate_bound(M_inv, S), law.damping_rate(law.create_context(), x[: len(q)])
+    assert rate <= bound <= min(1.3 * rate, MAX_DISCRETE_DAMPING)

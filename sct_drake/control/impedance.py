@@ -18,6 +18,20 @@ near a singularity Lambda, hence D, grows without bound, and the damping held ov
 would flip sign every period (measured as a chattering stall). Torques are clipped to the
 actuators' effort limits.
 
+The eigenvalues of ``M^-1 B`` are needed only where they could exceed the limit. Every period a
+cheap upper bound of ``lambda_max`` is checked first (:meth:`CartesianImpedanceLaw.rate_bound`):
+with ``M = L L^T``, ``M^-1 B`` is similar to ``L^-1 B L^-T = L^-1 S L^-T + d_n (I - Q) L^-1 L^-T``
+where ``S = J^T D J + d I`` and ``Q = L^-1 J^T Lambda J L^-T`` has its eigenvalues in [0, 1), so
+
+    max Re lambda(M^-1 B) <= ||L^-1 B L^-T||_2 <= lambda_max(M^-1 S) + |d_n| lambda_max(M^-1)
+                          <= tr((M^-1 S)^8)^(1/8) + |d_n| tr(M^-8)^(1/8)
+
+(both matrices have real eigenvalues, being similar to symmetric ones; the 8-th power trace
+overestimates a lambda_max by at most n^(1/8), 1.3 for 8 joints). Where the bound is below the
+limit the scale is 1 without any eigenvalue computation, exactly as the eigenvalues would have
+decided; elsewhere the eigenvalues decide. The torques are thus the same as with the
+eigenvalues computed every period (to rounding: ``M^-1`` is one inverse reused, not two solves).
+
 The law is evaluated on the controller's robot-only plant (``make_control_plant``) in a plant
 context that the caller owns (:meth:`CartesianImpedanceLaw.create_context`): every call sets the
 context's positions and velocities first, so no result depends on what the context held before.
@@ -35,21 +49,47 @@ from sct_drake.settings import ImpedanceGains
 from sct_drake.so3 import rotation_vector
 
 
+def _as_slice(indices: np.ndarray):
+    """A slice for contiguous indices (a numpy view, no copy), else the index array."""
+    indices = np.asarray(indices, dtype=int)
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices
+
+
+#: The bound must stay this far below the limit to skip the eigenvalues (rounding of the bound).
+_BOUND_MARGIN = 1e-6
+
+
 class CartesianImpedanceLaw:
     """The impedance law (module docstring) of one robot with one set of gains."""
 
     def __init__(self, control: SceneHandles, gains: ImpedanceGains | None = None):
-        self.gains = gains or ImpedanceGains()
+        self.gains = gains = gains or ImpedanceGains()
         plant = control.plant
         self.plant = plant
         self._frame = control.end_effector_frame
         self._world = plant.world_frame()
-        self._nq = plant.num_positions()
+        self._nq = nq = plant.num_positions()
         self.arm_velocity_indices = control.arm_velocity_indices
         self.arm_position_indices = control.arm_position_indices
         self.effort_limits = control.arm_effort_limits()
-        self._stiffness = np.array([self.gains.rotational_stiffness] * 3 + [self.gains.translational_stiffness] * 3)
-        self._identity = np.eye(len(self.arm_velocity_indices))
+        self._lower_limits = -self.effort_limits
+        self._stiffness = np.array([gains.rotational_stiffness] * 3 + [gains.translational_stiffness] * 3)
+        n = len(self.arm_velocity_indices)
+        self._identity = np.eye(n)
+        # Indexing made once: slices (views) where the arm's joints are contiguous, as they are in
+        # the scenarios' robots.
+        self._arm_v = _as_slice(self.arm_velocity_indices)
+        self._arm_q = _as_slice(self.arm_position_indices)
+        self._arm_v_in_x = _as_slice(nq + np.asarray(self.arm_velocity_indices, dtype=int))
+        self._arm_vv = (self._arm_v, self._arm_v) if isinstance(self._arm_v, slice) else np.ix_(self.arm_velocity_indices, self.arm_velocity_indices)
+        self._origin = np.zeros(3)
+        self._task_regularization = 1e-6 * np.eye(6)
+        self._damping_gain = 2.0 * gains.damping_ratio
+        self._joint_damping = gains.joint_damping * self._identity
+        self._skip_below = gains.max_discrete_damping * (1.0 - _BOUND_MARGIN)
+        self._powers = np.empty((2, n, n))  # M^-1 S and M^-1, for rate_bound
 
     @property
     def period(self) -> float:
@@ -65,17 +105,22 @@ class CartesianImpedanceLaw:
 
     def torques_and_dynamics(self, context: Context, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray):
         """(the arm torques, the arm's mass matrix, its gravity-compensating torques) at state
-        ``x``: the rollout integrates the arm with the same M and g (computed once)."""
-        q, v = x[: self._nq], x[self._nq:]
-        X, J, M, gravity, null_projector, B, rate = self._terms(context, q, v)
-        v_arm = v[self.arm_velocity_indices]
-        error = np.concatenate([rotation_vector(X_desired.rotation().matrix(), X.rotation().matrix()), X_desired.translation() - X.translation()])
-        limit = self.gains.max_discrete_damping
-        scale = limit / rate if rate > limit else 1.0
-        tau_task = J.T @ (self._stiffness * error)
-        tau_null = null_projector @ (self.gains.null_space_stiffness * (q_posture - q[self.arm_position_indices]))
-        tau = gravity + tau_task + tau_null - scale * (B @ v_arm)
-        return np.clip(tau, -self.effort_limits, self.effort_limits), M, gravity
+        ``x``: the rollout integrates the arm with the same M and g (computed once). The context
+        is left at ``x`` (positions and velocities), for the caller's further dynamics."""
+        X, J, M, gravity, M_inv, null_projector, S = self._dynamics(context, x)
+        v_arm = x[self._arm_v_in_x]
+        posture_torque = self.gains.null_space_stiffness * (q_posture - x[self._arm_q])
+        if self.rate_bound(M_inv, S) <= self._skip_below:  # scale 1: -B v = -S v - d_n N v
+            tau_feedback = null_projector @ (posture_torque - self.gains.null_space_damping * v_arm) - S @ v_arm
+        else:
+            B = self._damping(null_projector, S)
+            rate, limit = self._rate(M_inv, B), self.gains.max_discrete_damping
+            scale = limit / rate if rate > limit else 1.0
+            tau_feedback = null_projector @ posture_torque - scale * (B @ v_arm)
+        T, T_desired = X.GetAsMatrix4(), X_desired.GetAsMatrix4()
+        error = np.concatenate([rotation_vector(T_desired[:3, :3], T[:3, :3]), T_desired[:3, 3] - T[:3, 3]])
+        tau = gravity + J.T @ (self._stiffness * error) + tau_feedback
+        return np.minimum(np.maximum(tau, self._lower_limits), self.effort_limits), M, gravity
 
     def hold_torques(self, context: Context, x: np.ndarray) -> np.ndarray:
         """The gravity-compensating hold at state ``x``: ``g(q) - d v`` (the joint damping only),
@@ -92,21 +137,43 @@ class CartesianImpedanceLaw:
         control plant's positions): above ``gains.max_discrete_damping`` the law scales it."""
         return self._terms(context, q, np.zeros(self.plant.num_velocities()))[-1]
 
+    def rate_bound(self, M_inv: np.ndarray, S: np.ndarray) -> float:
+        """An upper bound of :meth:`damping_rate` from ``M^-1`` and ``S = J^T D J + d I`` (module
+        docstring): ``period * (tr((M^-1 S)^8)^(1/8) + |d_n| tr(M^-8)^(1/8))``."""
+        powers = self._powers
+        np.matmul(M_inv, S, out=powers[0])
+        powers[1] = M_inv
+        squares = powers @ powers
+        fourth = squares @ squares
+        traces = np.einsum("kij,kji->k", fourth, fourth)  # tr(X^8) = sum of lambda^8
+        return self.gains.period * (float(traces[0]) ** 0.125 + abs(self.gains.null_space_damping) * float(traces[1]) ** 0.125)
+
+    def _rate(self, M_inv: np.ndarray, B: np.ndarray) -> float:
+        return self.gains.period * float(np.max(np.linalg.eigvals(M_inv @ B).real))
+
+    def _damping(self, null_projector: np.ndarray, S: np.ndarray) -> np.ndarray:
+        """The velocity feedback in joint space, tau_damping = -B v: ``B = S + d_n N``."""
+        return S + self.gains.null_space_damping * null_projector
+
     def _terms(self, context: Context, q: np.ndarray, v: np.ndarray):
         """(X, J, M, gravity torques, null-space projector, joint-space damping B, its rate)."""
-        plant, gains, arm_v = self.plant, self.gains, self.arm_velocity_indices
-        plant.SetPositions(context, q)
-        plant.SetVelocities(context, v)
+        X, J, M, gravity, M_inv, null_projector, S = self._dynamics(context, np.concatenate([q, v]))
+        B = self._damping(null_projector, S)
+        return X, J, M, gravity, null_projector, B, self._rate(M_inv, B)
+
+    def _dynamics(self, context: Context, x: np.ndarray):
+        """(X, J, M, gravity torques, M^-1, null-space projector N, the damping's part
+        S = J^T D J + d I) at state ``x``."""
+        plant, arm_v = self.plant, self._arm_v
+        plant.SetPositionsAndVelocities(context, x)
         X = plant.CalcRelativeTransform(context, self._world, self._frame)
-        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world)[:, arm_v]
-        M = plant.CalcMassMatrix(context)[np.ix_(arm_v, arm_v)]
+        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, self._origin, self._world, self._world)[:, arm_v]
+        M = plant.CalcMassMatrix(context)[self._arm_vv]
         gravity = -plant.CalcGravityGeneralizedForces(context)[arm_v]
-        M_inv_Jt = np.linalg.solve(M, J.T)
-        task_inertia = np.linalg.inv(J @ M_inv_Jt + 1e-6 * np.eye(6))
-        damping = 2.0 * gains.damping_ratio * np.sqrt(self._stiffness * np.maximum(np.diag(task_inertia), 1e-6))
+        M_inv = np.linalg.inv(M)
+        M_inv_Jt = M_inv @ J.T
+        task_inertia = np.linalg.inv(J @ M_inv_Jt + self._task_regularization)
+        damping = self._damping_gain * np.sqrt(self._stiffness * np.maximum(np.diag(task_inertia), 1e-6))
         dynamically_consistent_inverse = M_inv_Jt @ task_inertia  # J-bar
         null_projector = self._identity - J.T @ dynamically_consistent_inverse.T
-        # The velocity feedback in joint space, tau_damping = -B v, kept stable at the ZOH period.
-        B = J.T @ (damping[:, None] * J) + gains.null_space_damping * null_projector + gains.joint_damping * self._identity
-        rate = gains.period * float(np.max(np.linalg.eigvals(np.linalg.solve(M, B)).real))
-        return X, J, M, gravity, null_projector, B, rate
+        return X, J, M, gravity, M_inv, null_projector, J.T @ (damping[:, None] * J) + self._joint_damping
