@@ -1,7 +1,7 @@
 # The Mug task with a person's forearm reaching across the approach (issue 15: re-check while
 # active). The hand starts 0.30 m back from the entry, so the SCT activates 0.25 m from it and the
-# approach is long; about 1 s after the activation a forearm crosses the approach line halfway,
-# at 0.1 m/s from the right, and leaves to the left. With re-check (the default) the arm stops
+# approach is long; from the start a forearm moves across at 0.1 m/s from the right, its fingers
+# reach the hand's path at 1.8 s (the SCT is active from 1.2 s) halfway along the approach, and leaves to the left. With re-check (the default) the arm stops
 # before it and goes on after it left; `sct-drake simulate mug_table_crossing --no-recheck` is
 # the counterfactual, in which the hand runs into it.
 robot:
@@ -37,7 +37,6 @@ objects:
 obstacles:
   - id: forearm
     model: package://sct_drake_models/objects/forearm.sdf
-    pose: {xyz: [0.85, -0.80, 0.80], rpy_deg: [0, 0, 90]}
+    pose: {xyz: [0.85, -0.90, 0.80], rpy_deg: [0, 0, 90]}
     waypoints:
-      - {t: 1.0, xyz: [0.85, -0.80, 0.80], rpy_deg: [0, 0, 90]}
       - {t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 90]}

@@ -195,7 +195,7 @@ def cmd_simulate(args) -> int:
             _log(f"  t = {t:4.1f} s  mode {status['mode']:<7} state {status['sct_state'] or '-'}")
 
     report = run_simulation(scenario, name=args.scenario, task=task, meshcat=meshcat, time_limit=args.time_limit, progress=progress,
-                            joystick=recording, planner=planner, refinement=args.refinement)
+                            joystick=recording, planner=planner, refinement=args.refinement, recheck=False if args.no_recheck else None)
     if args.html:
         _write_html(meshcat, Path(args.html))
         _log(f"replay written to {args.html}")
@@ -210,6 +210,10 @@ def cmd_simulate(args) -> int:
     for key in ("lift_height_m", "drawer_opening_m", "hand_released"):
         if key in report.details:
             print(f"{key}: {report.details[key]}")
+    if report.rechecks and report.rechecks["pauses"]:
+        print(f"re-checks: {report.rechecks['count']}, paused {report.rechecks['pauses']} time(s) for {report.rechecks['paused_s']:.1f} s")
+    if report.contacts.get("obstacle_checks"):
+        print(f"the robot touched a moving obstacle at {report.contacts['first']['time_s']:.1f} s: {', '.join(report.contacts['first']['pairs'])}")
     if report.faults:
         print("faults (bad input samples, taken as no command): " + ", ".join(f"{k} {v}" for k, v in report.faults.items()))
     print(f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f}")
@@ -335,6 +339,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help="how the refined region reaches an activated SCT: deferred (deterministic, a fixed simulated delay; "
                                "the scenario's default), background (a worker thread: the wall time it takes, as in teleop), "
                                "synchronous (B3-B5 inside the activation)")
+    simulate.add_argument("--no-recheck", action="store_true",
+                          help="do not re-check the active task as the scene changes (the counterfactual of sct_drake.systems.recheck)")
     simulate.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     simulate.set_defaults(run=cmd_simulate)
     teleop = commands.add_parser("teleop", help="interactive shared control in the browser (keyboard and gamepad)")

@@ -182,6 +182,12 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
     reason = status.get("reason")
     visited = list(status.get("visited") or ())
     latency = status.get("activation_latency_s")
+    if status.get("mode") == "ACTIVE" and status.get("paused"):
+        paused = status["paused"]
+        task = status.get("task") or task
+        why = describe_reason(paused.get("reason") or {}, None, handles, via=paused.get("failed_via"))
+        return Caption(f"PAUSED: {task} task, state '{status.get('sct_state')}': the arm holds",
+                       f"re-check failed: {why}; it goes on when a re-check passes (or abort)", "paused")
     if status.get("mode") == "ACTIVE":
         task = status.get("task") or task
         parts = [f"A1-A2 feasible: activated in {latency * 1e3:.0f} ms" if latency is not None else "activated"]

@@ -251,7 +251,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         built.visualizer.PublishRecording()
     plans = built.plans(root)
     completed = completed_at is not None
-    details = {"completed": completed, "plans": [plan.to_json() for plan in plans], "collision": collision,
+    details = {"completed": completed, "completed_at_s": completed_at, "plans": [plan.to_json() for plan in plans], "collision": collision,
                "stuck_in": None if completed or not status["activations"] else status["sct_state"]}
     success = False
     grasp = None

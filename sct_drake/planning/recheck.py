@@ -99,12 +99,14 @@ def obstacle_clearance_reason(connector: Connector, q_path: list[np.ndarray], v_
     if not obstacles or not q_path:
         return None
     plant, context = model.plant, model.plant_context
+    q_base = plant.GetPositions(context).copy()
     placements = _obstacle_placements(model, v_full, horizon_s)
     label = model.handles.body_label
     reason = None
     for dt, placement in placements:
         for body, X in placement:
             plant.SetFreeBodyPose(context, body, X)
+        connector.set_configuration(plant.GetPositions(context))  # the connector keeps the full configuration
         for q in q_path:
             connector.set_arm(q)
             near = [c for c in model.robot_near_misses(max(margin_m, 1e-6)) if (c.body_a in obstacles) != (c.body_b in obstacles)]
@@ -120,8 +122,7 @@ def obstacle_clearance_reason(connector: Connector, q_path: list[np.ndarray], v_
                 break
         if reason is not None:
             break
-    for body, X in placements[0][1]:  # the obstacles back where they are
-        plant.SetFreeBodyPose(context, body, X)
+    connector.set_configuration(q_base)  # the obstacles back where they are
     return reason
 
 
@@ -129,10 +130,14 @@ def recheck_remaining(connector: Connector, task: Task, b: np.ndarray, first_via
                       v_full: np.ndarray | None = None, margin_m: float = 0.0, horizon_s: float = 0.0) -> tuple[bool, str | None, Reason | None]:
     """A1-A2 for the via points ``first_via`` ... of sample ``b`` from configuration ``q_full``
     (module docstring): ``(feasible, failed via point name, reason)``."""
-    connector.set_configuration(q_full)
-    q_arm = connector.arm()
-    connector.set_posture(q_arm)
     handles = connector.model.handles
+    connector.set_configuration(q_full)
+    # A measured joint a hair past its limit (the plant's limits are stiff springs, a push
+    # reaches them) is at its limit: the configuration to plan from.
+    lower, upper = handles.arm_position_limits()
+    q_arm = np.clip(connector.arm(), lower, upper)
+    connector.set_arm(q_arm)
+    connector.set_posture(q_arm)
     held = handles.expected_contacts(task.object_id, task.template.object_frame) if grasped else frozenset()
     names = [via.name for via in task.template.via_points]
     obstacle_labels = {handles.body_label(body) for body in handles.obstacle_bodies}

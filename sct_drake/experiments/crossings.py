@@ -1,0 +1,113 @@
+"""Randomized crossings (issue 15): a forearm crosses the mug approach while the task is active,
+with and without re-checks.
+
+Run: ``python -m sct_drake.experiments.crossings [--trials 20] [--seed 0] [--json]``.
+
+Each trial is ``diagrams/mug_table_crossing.yaml`` with the forearm's crossing drawn from
+``np.random.default_rng(seed)``: its start time, as the time ``arrive_s`` ~ U(1.4, 2.4) s at
+which its fingertips reach the hand's path (the SCT is activated at about 1.2 s, the hand is
+then about 0.1 m before the crossing), a height ``z`` ~ U(0.78, 0.86) m (the approach line runs
+from 0.88 m down to 0.785 m; the hand is about 0.1 m tall) and a speed ~ U(0.05, 0.10) m/s; it
+crosses the approach line 0.85 m in front of the wheelchair, from the right to the left
+(y = +0.20 m). A forearm that arrives after the hand has passed the crossing meets the robot's
+own forearm, which a stop cannot protect: the draws leave that case out. Every trial is simulated twice, with re-checks (the default) and with
+``recheck=False`` (``simulate --no-recheck``), driven by the Automaton.
+
+Per run: ``collision`` (the robot touched the forearm at some check, every 0.1 s), ``success``
+(the mug grasped and lifted), ``completed_after_s`` (the task's completion minus the time the
+forearm's last end passed the approach line), ``pauses`` and ``paused_s``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from sct_drake.obstacles import ObstaclePose, ObstacleSpec, Waypoint
+from sct_drake.scenario import load_scenario, replace
+
+SCENARIO = "mug_table_crossing"
+CROSSING_X = 0.85
+Y_END = 0.20
+#: Where the forearm's fingertips (0.22 m ahead of its model frame) meet the hand's path, and the
+#: approach line's y; its far end is 0.15 m behind its model frame.
+PATH_Y, TIP_M = -0.50, 0.22
+APPROACH_Y = -0.44
+TAIL_M = 0.15
+ARRIVE_S = (1.4, 2.4)
+HEIGHT_M = (0.78, 0.86)
+SPEED_M_S = (0.05, 0.10)
+
+
+def crossing_draws(trials: int, seed: int) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    draws = []
+    for k in range(trials):
+        arrive, z, speed = float(rng.uniform(*ARRIVE_S)), float(rng.uniform(*HEIGHT_M)), float(rng.uniform(*SPEED_M_S))
+        draws.append({"trial": k, "arrive_s": arrive, "z": z, "speed": speed, "y_start": PATH_Y - TIP_M - speed * arrive})
+    return draws
+
+
+def crossing_scenario(base, draw: dict):
+    """``base`` with its forearm crossing as ``draw`` says."""
+    rpy = [0.0, 0.0, 90.0]
+    start = [CROSSING_X, draw["y_start"], draw["z"]]
+    end_t = (Y_END - draw["y_start"]) / draw["speed"]
+    forearm = ObstacleSpec(id="forearm", model=base.obstacles[0].model, pose=ObstaclePose(xyz=start, rpy_deg=rpy),
+                           waypoints=[Waypoint(t=end_t, xyz=[CROSSING_X, Y_END, draw["z"]], rpy_deg=rpy)])
+    return replace(base, obstacles=[forearm])
+
+
+def left_at(draw: dict) -> float:
+    """When the forearm's far end passed the approach line (s)."""
+    return (APPROACH_Y + TAIL_M - draw["y_start"]) / draw["speed"]
+
+
+def run_crossing(draw: dict, *, recheck: bool, time_limit: float = 40.0) -> dict:
+    from sct_drake.simulation import run_simulation
+
+    scenario = crossing_scenario(load_scenario(SCENARIO), draw)
+    report = run_simulation(scenario, name=SCENARIO, recheck=recheck, time_limit=time_limit)
+    completed_at = report.details.get("completed_at_s")
+    rechecks = report.rechecks or {}
+    return draw | {"recheck": recheck, "collision": bool(report.contacts.get("obstacle_checks")), "success": report.success,
+                   "first_contact_s": (report.contacts.get("first") or {}).get("time_s"),
+                   "completed_after_s": None if completed_at is None else completed_at - left_at(draw),
+                   "pauses": rechecks.get("pauses", 0), "paused_s": rechecks.get("paused_s", 0.0), "wall_time_s": report.wall_time_s}
+
+
+def summarize(rows: list[dict]) -> dict:
+    n = len(rows)
+    after = [r for r in rows if r["success"] and r["completed_after_s"] is not None and r["completed_after_s"] >= 0]
+    return {"trials": n, "collisions": sum(r["collision"] for r in rows), "successes": sum(r["success"] for r in rows),
+            "completed_after_it_left": len(after), "completed_after_it_left_fraction": len(after) / n if n else None,
+            "paused_trials": sum(r["pauses"] > 0 for r in rows),
+            "mean_paused_s": float(np.mean([r["paused_s"] for r in rows])) if rows else None}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sct_drake.experiments.crossings", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", help="write every run as JSON lines here")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    rows = {True: [], False: []}
+    for draw in crossing_draws(args.trials, args.seed):
+        for recheck in (True, False):
+            row = run_crossing(draw, recheck=recheck)
+            rows[recheck].append(row)
+            print(json.dumps(row), file=sys.stderr, flush=True)
+            if args.out:
+                with open(args.out, "a") as out:
+                    out.write(json.dumps(row) + "\n")
+    result = {"seed": args.seed, "recheck": summarize(rows[True]), "no_recheck": summarize(rows[False])}
+    print(json.dumps(result) if args.json else json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
