@@ -132,6 +132,11 @@ def cmd_check(args) -> int:
     result = planner.plan_from_start(task)
     report = result.to_json()
     report["scenario"] = args.scenario
+    fallback = None
+    if args.suggest:
+        fallback = _suggestion(planner, task, result, args)
+        report["suggestion"] = fallback.suggestion.to_json() if fallback and fallback.suggestion else None
+        report["suggestion_reason"] = "feasible from here: no suggestion needed" if fallback is None else fallback.reason
     if args.json:
         print(json.dumps(report))
         return 0
@@ -152,7 +157,37 @@ def cmd_check(args) -> int:
         if reason.bodies:
             print("bodies: " + ", ".join(reason.bodies))
         print("shared control stays off")
+        if fallback is not None:
+            _print_suggestion(fallback, args.radius)
     return 0
+
+
+def _suggestion(planner, task: str, result, args):
+    """The fallback search of issue 16 on a refusal (None when the task is feasible)."""
+    from sct_drake.planning.fallback import suggest_activation_pose
+
+    if result.feasible:
+        return None
+    _log(f"searching activation poses within {args.radius:.2f} m from which '{task}' is feasible")
+    return suggest_activation_pose(planner.connector, planner.tasks()[task], planner.model.plant.GetDefaultPositions(),
+                                   radius_m=args.radius, seed=args.seed)
+
+
+def _print_suggestion(fallback, radius: float) -> None:
+    from sct_drake.planning.fallback import describe_result
+
+    print("\n".join(describe_result(fallback)))
+
+
+def _radius(text: str) -> float:
+    """argparse type of ``--radius``: a distance in (0, 2] m."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid float value: '{text}'") from None
+    if not (np.isfinite(value) and 0 < value <= 2.0):
+        raise argparse.ArgumentTypeError(f"must be a distance in (0, 2] m, got {text}")
+    return value
 
 
 # The tasks of ``sct-drake bench`` (sct_drake.experiments.bench.TASKS; kept here so that building
@@ -326,6 +361,10 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--task", type=options.nonempty, help="the task (an object id); default: the scenario's only task")
     check.add_argument("--samples", type=options.positive_int, default=RefinementSettings.max_samples, help="roadmap samples of the refinement (default: %(default)s)")
     check.add_argument("--seed", type=options.seed, default=0, help="seed of the refinement (default: %(default)s)")
+    check.add_argument("--suggest", action="store_true",
+                       help="on a refusal, search nearby activation poses from which the task is feasible (JSON: suggestion, suggestion_reason)")
+    check.add_argument("--radius", type=_radius, default=0.3,
+                       help="--suggest: search radius in m, position and 0.1 m per rad of rotation (default: %(default)s)")
     check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     check.set_defaults(run=cmd_check)
     simulate = commands.add_parser("simulate", help="closed-loop simulation in which the Automaton drives the joystick")

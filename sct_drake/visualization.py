@@ -8,6 +8,8 @@
 * :func:`draw_path`: the planned EE path (the connect waypoints of A1-A2) as a yellow tube;
 * :func:`highlight_bodies`: the bodies of an infeasible reason drawn red, live or from a time of a
   recorded replay on; :func:`collision_point` and :func:`mark_point`: the colliding point;
+* :func:`draw_suggestion`: the fallback's suggestion on a refusal (issue 16): a translucent ghost
+  of the hand at the suggested configuration and an arrow from the hand to it;
 * :func:`frame_task`: the camera on the task's object;
 * :func:`show_status`: the SCT state and the feasibility status as Meshcat controls (labelled
   buttons, one per line; Drake's Meshcat has no text geometry, and a StaticHtml replay has no
@@ -28,7 +30,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, Rgba, Role, Sphere
+from pydrake.geometry import Cylinder, Meshcat, MeshcatCone, MeshcatParams, Rgba, Role, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake.tsr import TaskSpaceRegion
@@ -38,6 +40,8 @@ REFINED_COLOR = Rgba(0.0, 0.75, 0.3, 1.0)  # green: not the red of a refusal, no
 PATH_COLOR = Rgba(1.0, 0.8, 0.0, 1.0)
 HIGHLIGHT_COLOR = Rgba(1.0, 0.0, 0.0, 1.0)
 POINT_COLOR = Rgba(1.0, 0.0, 1.0, 1.0)
+GHOST_COLOR = Rgba(0.2, 0.85, 1.0, 0.35)  # the suggested hand: translucent cyan
+ARROW_COLOR = Rgba(0.2, 0.85, 1.0, 1.0)
 #: The node under a body's Meshcat path that holds the red copies of its geometry.
 HIGHLIGHT_NODE = "sct_drake_highlight"
 #: Environment variable with a ``web_url_pattern`` for Meshcat behind a proxy (``{host}``, ``{port}``).
@@ -184,6 +188,49 @@ def mark_point(meshcat: Meshcat, p_W, *, path: str = "explanation/collision_poin
     meshcat.SetTransform(f"{path}/pin", RigidTransform(p_W + [0.0, 0.0, 0.06]))
     for node in ("ball", "pin"):
         _set_visible(meshcat, f"/drake/{path}/{node}", True, time_s)
+
+
+def draw_suggestion(meshcat: Meshcat, model, q_full: np.ndarray, q_arm, *, path: str = "explanation/suggestion",
+                    time_s: float | None = None) -> None:
+    """The fallback's suggestion (``sct_drake.planning.fallback``): a translucent ghost of the
+    hand (the illustration geometry of every hand body, or of the EE's body if the robot has no
+    hand) at arm configuration ``q_arm`` (the suggestion's ``q``), and an arrow from the hand
+    where it is in ``q_full`` to the suggested EE position. ``model``: a ``PlanningModel`` of the
+    scenario (a context of its own; the planner's is not touched). ``time_s``: shown from this
+    time of a recording on (publish it again afterwards). The demo and teleop call it."""
+    plant, handles = model.plant, model.handles
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(q_full, dtype=float))
+    p_from = handles.end_effector_frame.CalcPoseInWorld(context).translation()
+    handles.set_arm_positions(context, np.asarray(q_arm, dtype=float))
+    p_to = handles.end_effector_frame.CalcPoseInWorld(context).translation()
+    inspector = model.scene_graph.model_inspector()
+    bodies = sorted(handles.hand_bodies) or [handles.end_effector_frame.body().index()]
+    meshcat.Delete(path)
+    nodes = []
+    for body_index in bodies:
+        body = plant.get_body(body_index)
+        X_WB = plant.EvalBodyPoseInWorld(context, body)
+        for k, geometry in enumerate(inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(body_index), Role.kIllustration)):
+            node = f"{path}/ghost/{body.name()}_{k}"
+            meshcat.SetObject(node, inspector.GetShape(geometry), GHOST_COLOR)
+            meshcat.SetTransform(node, X_WB @ inspector.GetPoseInFrame(geometry))
+            nodes.append(node)
+    length = float(np.linalg.norm(p_to - p_from))
+    if length > 0.01:  # the arrow: a shaft from the hand and a cone whose tip is at the suggestion
+        direction = (p_to - p_from) / length
+        head = min(0.04, 0.5 * length)
+        x = np.cross(direction, [1.0, 0.0, 0.0] if abs(direction[0]) < 0.9 else [0.0, 1.0, 0.0])
+        x /= np.linalg.norm(x)
+        R = RotationMatrix(np.column_stack([x, np.cross(direction, x), direction]))
+        meshcat.SetObject(f"{path}/arrow/shaft", Cylinder(0.004, length - head), ARROW_COLOR)
+        meshcat.SetTransform(f"{path}/arrow/shaft", RigidTransform(R, p_from + direction * (length - head) / 2.0))
+        R_tip = RotationMatrix(np.column_stack([x, -np.cross(direction, x), -direction]))  # the cone opens along its +z
+        meshcat.SetObject(f"{path}/arrow/head", MeshcatCone(head, 0.012, 0.012), ARROW_COLOR)
+        meshcat.SetTransform(f"{path}/arrow/head", RigidTransform(R_tip, p_to))
+        nodes += [f"{path}/arrow/shaft", f"{path}/arrow/head"]
+    for node in nodes:
+        _set_visible(meshcat, f"/drake/{node}", True, time_s)
 
 
 def ee_positions(model, q_full: np.ndarray, joint_path) -> np.ndarray:

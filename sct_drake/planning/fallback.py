@@ -29,8 +29,8 @@ Candidates come from both sides (sec. VI-D "bidirectionally between the goal and
   ``X_cur``: the poses on that path before it fails (less :data:`BACKWARD_BACKOFF` waypoints)
   that lie within the radius are candidates;
 * the user side (:func:`user_side_candidates`): ``X_cur`` moved by :data:`USER_SHELLS_M` along
-  :data:`USER_DIRECTIONS` unit directions (the 26 neighbours of a grid cell), with the hand's
-  orientation kept or turned half-way toward the refused entry pose's.
+  :data:`USER_DIRECTIONS` (14: the faces and corners of a cube), with the hand's orientation kept
+  or turned half-way toward the refused entry pose's.
 
 All candidates are tried in order of their distance to ``X_cur`` (the smallest displacement
 first; ties by generation order), each first through the cheap kinematic screen (the reach
@@ -38,8 +38,10 @@ connect, then A1 and A2's kinematic connects, a few milliseconds) and, if that p
 the full A1-A2 check (tens to hundreds of milliseconds: the controller-path verification). The
 first candidate that passes is returned. Candidates whose kinematic A1-A2 fails only marginally
 (:func:`~sct_drake.planning.feasibility.marginal`: the controller layer may still pass them) are
-fully checked in a second pass, in the same order, only if no clean one passed: on the bench
-they rarely pass (Drawer-H: none of 30), and a full check costs as much as twenty screens. The search is deterministic for a seed: it stops after
+fully checked as they come only for the first :data:`MARGINAL_FIRST_PASS`, the rest in a second
+pass, in the same order, if no clean one passed: the controller layer passes them for Container's
+starts and hardly ever for Drawer-H's (none of 30), and a full check costs as much as twenty
+screens. The search is deterministic for a seed: it stops after
 :data:`MAX_FULL_CHECKS` full checks or when all candidates are tried; ``budget_s`` (wall clock,
 default 3 s) is a safety cap, and a result cut by it says so (``budget_hit``).
 """
@@ -70,9 +72,13 @@ TASK_SAMPLES = 12
 BACKWARD_BACKOFF = 2
 #: Every how many waypoints of a backward path a candidate is taken (the last clear one always).
 BACKWARD_STRIDE = 3
-#: User-side shells (m) and directions: the 26 neighbours of a grid cell, normalised.
+#: User-side shells (m) and directions: the 6 faces and 8 corners of a cube, normalised.
 USER_SHELLS_M = (0.03, 0.06, 0.1, 0.15, 0.2, 0.25, 0.3)
-USER_DIRECTIONS = tuple(np.array(d) / np.linalg.norm(d) for d in itertools.product((-1, 0, 1), repeat=3) if any(d))
+USER_DIRECTIONS = tuple(np.array(d) / np.linalg.norm(d) for d in itertools.product((-1, 0, 1), repeat=3)
+                        if sum(map(abs, d)) in (1, 3))
+#: Marginal screens (see the module docstring) fully checked in the first pass at most: the
+#: controller layer passes them for some tasks (Container) and hardly ever for others (Drawer-H).
+MARGINAL_FIRST_PASS = 3
 #: Full A1-A2 checks at most per search (the deterministic budget).
 MAX_FULL_CHECKS = 10
 #: Local IK calls (each up to the connector's iterations) to put the arm at a task-side entry pose.
@@ -140,8 +146,9 @@ def _rotation_toward(R_from: RotationMatrix, R_to: RotationMatrix, fraction: flo
 def user_side_candidates(X_cur: RigidTransform, R_entry: RotationMatrix, radius_m: float) -> list[tuple[RigidTransform, str]]:
     """``X_cur`` moved along :data:`USER_DIRECTIONS` by :data:`USER_SHELLS_M` (within the radius),
     with the orientation kept or turned half-way toward ``R_entry``; also ``X_cur`` itself turned."""
-    rotations = [X_cur.rotation(), _rotation_toward(X_cur.rotation(), R_entry, 0.5)]
-    found = [(RigidTransform(rotations[1], X_cur.translation()), "user")]
+    turned = _rotation_toward(X_cur.rotation(), R_entry, 0.5)
+    rotations = [X_cur.rotation()] + ([turned] if rotation_angle(X_cur.rotation(), turned) > 0.05 else [])
+    found = [(RigidTransform(turned, X_cur.translation()), "user")] if len(rotations) == 2 else []
     for shell in USER_SHELLS_M:
         if shell > radius_m:
             break
@@ -299,7 +306,9 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
             source=candidate.source,
         )
 
-    # First pass: in order of distance, a full check for each candidate whose kinematic screen is clean.
+    # First pass: in order of distance, a full check for each candidate whose kinematic screen is
+    # clean (and for the first MARGINAL_FIRST_PASS marginal ones).
+    marginal_tries = 0
     for candidate in candidates:
         if time.perf_counter() > deadline:
             budget_hit = True
@@ -324,9 +333,12 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
         if pose_distance(X_there, task.tsr.poses(b)[0]) > task.template.activation_distance:
             continue  # arriving there would not make the state machine check the task again
         verdict = _kinematic_screen(connector, task, q_arm, X_there, b)
-        if verdict == "marginal":
+        if verdict == "marginal" and marginal_tries < MARGINAL_FIRST_PASS:
+            marginal_tries += 1
+        elif verdict == "marginal":
             deferred.append((candidate, q_arm, X_there, distance))
-        if verdict != "clean":
+            continue
+        elif verdict != "clean":
             continue
         suggestion = full_check(candidate, q_arm, X_there, distance)
         if suggestion is not None:
@@ -347,8 +359,8 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
     if chains_passed == 0:
         tried += f"; no entry of the {len(b_list)} sampled from the task's region passed A2 from an arm configuration there"
     if budget_hit:
-        return result(None, f"no feasible activation pose found within {radius_m:.2f} m before the time budget of {budget_s:.1f} s ({tried})")
-    return result(None, f"no activation pose within {radius_m:.2f} m of the hand is both reachable from here and feasible ({tried})")
+        return result(None, f"no feasible activation pose found within {radius_m:g} m before the time budget of {budget_s:.1f} s ({tried})")
+    return result(None, f"no activation pose within {radius_m:g} m of the hand is both reachable from here and feasible ({tried})")
 
 
 def suggestion_in_words(suggestion: Suggestion, *, threshold_m: float = 0.01) -> str:
@@ -366,3 +378,15 @@ def suggestion_in_words(suggestion: Suggestion, *, threshold_m: float = 0.01) ->
     if not parts:
         return "where the hand is now (within 1 cm)"
     return ", ".join(parts[:-1]) + (" and " if len(parts) > 1 else "") + parts[-1]
+
+
+def describe_result(result: FallbackResult) -> list[str]:
+    """The lines ``sct-drake check --suggest`` prints for a search's result."""
+    s = result.suggestion
+    if s is None:
+        return [f"no suggestion: {result.reason} (searched {result.time_s:.2f} s)"]
+    return [f"suggestion: feasible from {suggestion_in_words(s)} (directions as seen from the wheelchair: forward +x, left +y, "
+            f"up +z of the world frame, where the wheelchair stands)",
+            f"  move the hand {s.displacement_m * 100:.1f} cm and turn it {np.degrees(s.rotation_rad):.0f} deg, to xyz "
+            f"[{', '.join(f'{v:.3f}' for v in s.xyz)}] m, rpy [{', '.join(f'{v:.3f}' for v in s.rpy)}] rad; reachable from here "
+            f"in default mode, A1-A2 re-checked from there; found in {s.time_s:.2f} s"]

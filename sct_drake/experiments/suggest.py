@@ -1,0 +1,141 @@
+"""``sct-drake suggest-bench``: the fallback search on the bench's infeasible starts (issue 16).
+
+For each task of the bench (:data:`~sct_drake.experiments.bench.TASKS`: Mug on ``mug_table``,
+Container on ``container_shelf``, Drawer-H on ``drawer_h_side``) the bench's draws of sec. VI-C
+(:meth:`TaskBench.draws`, the same seeds and streams as ``sct-drake bench``) are classified by
+A1-A2 until ``trials`` infeasible starts are collected: the bench's infeasible trials. On each,
+:func:`~sct_drake.planning.fallback.suggest_activation_pose` runs (radius 0.3 m, seed = the
+bench's seed); where it suggests a pose, a closed-loop simulation (``run_simulation``: the
+Automaton, the full dynamic simulation with contact) starts at the suggestion's configuration
+(the scenario's ``start_configuration`` set to it, the hand open and the objects at their
+defaults) with the task checked and activated there, and the task's success criterion decides.
+
+Reported per task and over all: ``starts``; ``suggested`` and ``suggested_share`` (a suggestion
+within the radius; the issue's floor 70%); ``simulated_success`` and ``success_share`` (of the
+suggestions, the share whose simulation succeeded; floor 90%); ``search_time_s`` (median, max;
+floor: median 1 s), and each start's row.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from sct_drake.experiments.bench import TASKS, TaskBench
+from sct_drake.experiments.statistics import median
+from sct_drake.planning.fallback import DEFAULT_RADIUS_M, suggest_activation_pose
+from sct_drake.planning.feasibility import check_feasibility
+from sct_drake.scenario import ScenarioError, replace
+
+#: Simulated seconds a suggestion's run may take.
+SIMULATION_TIME_LIMIT_S = 30.0
+#: The issue's floors.
+FLOOR_SUGGESTED = 0.7
+FLOOR_SUCCESS = 0.9
+FLOOR_MEDIAN_S = 1.0
+
+
+def _no_log(message: str) -> None:
+    pass
+
+
+def infeasible_starts(bench: TaskBench, trials: int, seed: int, *, max_draws: int = 2000):
+    """The first ``trials`` draws of ``seed`` that A1-A2 refuses: [(draw, q_full, feasibility)]."""
+    found = []
+    for draw in bench.draws(seed):
+        if len(found) >= trials or draw.index >= max_draws:
+            break
+        if draw.q_arm is None:
+            continue
+        q_full = bench.full_configuration(draw.q_arm)
+        feasibility = check_feasibility(bench.planner.connector, bench.task, q_full)
+        if not feasibility.feasible:
+            found.append((draw, q_full, feasibility))
+    return found
+
+
+def simulate_from(bench: TaskBench, q_arm, *, time_limit: float = SIMULATION_TIME_LIMIT_S):
+    """The closed-loop run of the bench's task from arm configuration ``q_arm`` (a scenario whose
+    start is ``q_arm``): the ``SimulationReport``."""
+    from sct_drake.simulation import run_simulation
+
+    robot = dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None)
+    scenario = replace(bench.scenario, robot=robot)
+    return run_simulation(scenario, name=bench.spec.scenario, task=bench.task_id, time_limit=time_limit)
+
+
+def run_suggest_bench(trials: int = 20, *, seed: int = 0, tasks: list[str] | None = None, radius_m: float = DEFAULT_RADIUS_M,
+                      simulate: bool = True, log: Callable[[str], None] = _no_log) -> dict:
+    """The measurement of the module docstring as a JSON dict."""
+    if trials < 1:
+        raise ValueError(f"trials must be >= 1, got {trials}")
+    keys = list(dict.fromkeys(tasks)) if tasks else list(TASKS)
+    for key in keys:
+        if key not in TASKS:
+            raise ScenarioError(f"unknown bench task '{key}' (tasks: {', '.join(TASKS)})")
+    report: dict = {"tasks": {}, "settings": {"trials": trials, "seed": seed, "radius_m": radius_m, "simulate": simulate,
+                                              "simulation_time_limit_s": SIMULATION_TIME_LIMIT_S}}
+    everything = []
+    for key in keys:
+        bench = TaskBench(TASKS[key])
+        rows = []
+        for draw, q_full, refused in infeasible_starts(bench, trials, seed):
+            result = suggest_activation_pose(bench.planner.connector, bench.task, q_full, radius_m=radius_m, seed=seed)
+            s = result.suggestion
+            row = {"draw": draw.index, "refused": f"{refused.failed_step} {refused.reason.kind}", "suggested": s is not None,
+                   "search_time_s": result.time_s, "candidates": result.candidates, "full_checks": result.full_checks,
+                   "reason": result.reason, "budget_hit": result.budget_hit}
+            if s is not None:
+                row.update(displacement_m=s.displacement_m, rotation_rad=s.rotation_rad, source=s.source)
+                if simulate:
+                    started = time.perf_counter()
+                    sim = simulate_from(bench, np.array(s.q))
+                    row.update(simulated=True, success=bool(sim.success), activated=bool(sim.activated), states=sim.states,
+                               sim_wall_s=time.perf_counter() - started)
+            rows.append(row)
+            log(f"[{key}] draw {draw.index} ({row['refused']}): "
+                + (f"suggestion {s.displacement_m * 100:.0f} cm / {np.degrees(s.rotation_rad):.0f} deg ({s.source}) in {result.time_s:.2f} s"
+                   + (f", simulation {'succeeded' if row['success'] else 'failed'} ({' > '.join(row['states'])})" if simulate else "")
+                   if s is not None else f"none in {result.time_s:.2f} s: {result.reason}"))
+        report["tasks"][key] = summary(rows)
+        report["tasks"][key]["rows"] = rows
+        everything += rows
+    report["overall"] = summary(everything)
+    return report
+
+
+def summary(rows: list[dict]) -> dict:
+    suggested = [r for r in rows if r["suggested"]]
+    simulated = [r for r in suggested if r.get("simulated")]
+    succeeded = [r for r in simulated if r["success"]]
+    times = [r["search_time_s"] for r in rows]
+    return {
+        "starts": len(rows),
+        "suggested": len(suggested),
+        "suggested_share": len(suggested) / len(rows) if rows else None,
+        "simulated": len(simulated),
+        "simulated_success": len(succeeded),
+        "success_share": len(succeeded) / len(simulated) if simulated else None,
+        "search_time_s": {"median": median(times), "max": max(times) if times else None},
+        "displacement_m_median": median([r["displacement_m"] for r in suggested]),
+    }
+
+
+def _share(value) -> str:
+    return "-" if value is None else f"{value * 100:.0f}%"
+
+
+def format_table(report: dict) -> str:
+    lines = ["| task | infeasible starts | suggestion within 0.3 m | simulation from it succeeds | search time median / max (s) | median displacement (cm) |",
+             "|---|---|---|---|---|---|"]
+    for key, cell in list(report["tasks"].items()) + [("all", report["overall"])]:
+        label = TASKS[key].label if key in TASKS else "all"
+        t = cell["search_time_s"]
+        d = cell["displacement_m_median"]
+        lines.append(f"| {label} | {cell['starts']} | {cell['suggested']} ({_share(cell['suggested_share'])}) | "
+                     f"{cell['simulated_success']}/{cell['simulated']} ({_share(cell['success_share'])}) | "
+                     f"{t['median']:.2f} / {t['max']:.2f} | {'-' if d is None else f'{d * 100:.0f}'} |")
+    return "\n".join(lines)
