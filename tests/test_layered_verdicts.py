@@ -10,7 +10,7 @@ import pytest
 from sct_drake.experiments import trial
 from sct_drake.planning import PlanningSubsystem, Reason
 from sct_drake.planning.connect import MIN_MANIPULABILITY
-from sct_drake.planning.feasibility import CONFIRM_DEVIATION_M, CONFIRM_PENETRATION_M, marginal
+from sct_drake.planning.feasibility import CONFIRM_DEVIATION_M, CONFIRM_PENETRATION_M, Margins, check_feasibility, marginal
 from sct_drake.planning.model import PlanningModel
 from sct_drake.scenario import load_scenario
 
@@ -52,3 +52,55 @@ def test_a_marginal_kinematic_refusal_the_controller_passes_is_feasible_decided_
     result = planner.plan(planner.default_task(), planner.model.plant.GetDefaultPositions(), refine_region=False)
     kinematic = result.feasibility
     assert kinematic.feasible and kinematic.decided_by == "controller", kinematic.reason
+
+
+@pytest.mark.parametrize("reason", [Reason("collision", "", [], 0.3), Reason("joint_limit", "", [], 0.5),
+                                    Reason("singularity", "", [], 1e-6)])
+def test_the_study_s_margins_confirm_every_measured_failure_and_the_kinematic_margins_none(reason):
+    assert marginal(reason, Margins.every_measured())
+    assert not marginal(reason, Margins.kinematic_only())
+    assert not marginal(Reason("unreachable", "beyond the reach", []), Margins.every_measured())  # no measure
+
+
+def _drawer_v_start(trial_id, object_xyz, cell, q_arm):
+    spec = trial.TrialSpec("drawer-v", trial_id, 0, "drawer_v", object_xyz, cell)
+    return PlanningSubsystem(trial._scenario_for(spec, np.array(q_arm)))
+
+
+def test_a_kinematic_path_riding_a_joint_limit_is_refused_when_the_controller_s_arm_stops_short():
+    # Seed 2 of the Drawer-V sweep, x 0 y 0.80 z 0.40 (k3): the IK slides along a joint limit to
+    # the entry; the simulated robot's joint stops there and its EE never reaches the entry
+    # ("no transition from approach within 25 s"). The kinematic layer alone passed it.
+    planner = _drawer_v_start("x+0.00_y0.80_z0.40_k3", (0.85, -0.4, 0.92), (0.0, 0.8, 0.4),
+                              [-1.05088, 0.82234, 0.91977, 0.15324, 1.75658, -1.04502, -1.74482, 2.33232])
+    task = planner.tasks()[planner.default_task()]
+    q_full = planner.model.plant.GetDefaultPositions()
+    result = check_feasibility(planner.connector, task, q_full)
+    assert not result.feasible and result.decided_by == "controller" and result.failed_step == "A1"
+    assert result.reason.kind == "unreachable" and "controller's path" in result.reason.detail
+    assert planner.connector.rides_limit(result.joint_path)
+
+
+def test_the_kinematic_reason_is_kept_where_the_controller_layer_decided():
+    # Seed 2, x 0 y 0.60 z -0.20 (k0): refused kinematically at a joint limit close to passing;
+    # the confirming rollout (the joint stopped at its limit, the rest of the arm pushed on) gets
+    # there, and the simulated robot completed the task.
+    planner = _drawer_v_start("x+0.00_y0.60_z-0.20_k0", (0.65, -0.4, 0.32), (0.0, 0.6, -0.2),
+                              [-0.85796, 1.14585, 1.90628, -0.01632, 1.71628, 0.05381, -1.53374, 1.15388])
+    task = planner.tasks()[planner.default_task()]
+    q_full = planner.model.plant.GetDefaultPositions()
+    layered = check_feasibility(planner.connector, task, q_full)
+    alone = check_feasibility(planner.connector, task, q_full, margins=Margins.kinematic_only())
+    assert not alone.feasible and alone.decided_by == "kinematic" and marginal(alone.reason)
+    assert layered.feasible and layered.decided_by == "controller"
+    assert layered.kinematic_reason is not None and layered.kinematic_reason.kind == alone.reason.kind
+
+
+def test_a_goal_no_shoulder_position_brings_within_reach_is_refused_before_any_path():
+    planner = PlanningSubsystem(load_scenario("mug_table"))
+    connector = planner.connector
+    connector.set_configuration(planner.model.plant.GetDefaultPositions())
+    far = connector.end_effector_pose().translation() + np.array([3.0, 0.0, 0.0])
+    reason = connector.out_of_reach(far)
+    assert reason is not None and reason.kind == "unreachable" and reason.measure is None
+    assert connector.out_of_reach(connector.end_effector_pose().translation()) is None

@@ -63,19 +63,45 @@ class FeasibilityResult:
     #: Which layer decided: ``kinematic`` (the connect step) or ``controller`` (a marginal
     #: kinematic failure confirmed, or a near-obstacle segment refused, on the controller's path).
     decided_by: str = "kinematic"
+    #: The kinematic layer's failure where the controller layer then decided (else None).
+    kinematic_reason: Reason | None = None
 
 
-def marginal(reason: Reason | None) -> bool:
+@dataclass(frozen=True)
+class Margins:
+    """How close to passing a kinematic failure must be to be confirmed on the controller's path
+    (the layered verdicts of the module docstring): a penetration of at most ``penetration_m``, a
+    joint at its limit or a tracking failure with the EE at most ``deviation_m`` off the path, a
+    manipulability of at least ``manipulability_fraction`` of the floor. The defaults are the
+    module's ``CONFIRM_*`` values (chosen by the study in the README, Table I)."""
+
+    penetration_m: float = CONFIRM_PENETRATION_M
+    deviation_m: float = CONFIRM_DEVIATION_M
+    manipulability_fraction: float = CONFIRM_MANIPULABILITY_FRACTION
+
+    @classmethod
+    def every_measured(cls) -> "Margins":
+        """Confirm every failure that has a measure (the threshold study's setting)."""
+        return cls(np.inf, np.inf, 0.0)
+
+    @classmethod
+    def kinematic_only(cls) -> "Margins":
+        """Confirm nothing: the kinematic layer alone decides refusals."""
+        return cls(-1.0, -1.0, np.inf)
+
+
+def marginal(reason: Reason | None, margins: Margins | None = None) -> bool:
     """Whether a kinematic failure is close enough to passing to be confirmed on the controller's
-    path (the margins of the module docstring); a failure without a measure is clear."""
+    path (``margins``, default :class:`Margins`); a failure without a measure is clear."""
+    margins = margins or Margins()
     if reason is None or reason.measure is None:
         return False
     if reason.kind == "collision":
-        return reason.measure <= CONFIRM_PENETRATION_M
+        return reason.measure <= margins.penetration_m
     if reason.kind in ("joint_limit", "unreachable"):
-        return reason.measure <= CONFIRM_DEVIATION_M
+        return reason.measure <= margins.deviation_m
     if reason.kind == "singularity":
-        return reason.measure >= CONFIRM_MANIPULABILITY_FRACTION * MIN_MANIPULABILITY
+        return reason.measure >= margins.manipulability_fraction * MIN_MANIPULABILITY
     return False
 
 
@@ -138,10 +164,11 @@ def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.n
     return True, path, None, None, via_q
 
 
-def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> FeasibilityResult:
+def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, margins: Margins | None = None) -> FeasibilityResult:
     """Steps A1-A2 from configuration ``q_full`` (the whole plant: arm, hand, objects).
 
     The configuration is copied into the planning context; the simulation is never touched.
+    ``margins``: which kinematic failures the controller layer confirms (default :class:`Margins`).
     """
     start = time.perf_counter()
     connector.set_configuration(q_full)
@@ -154,20 +181,21 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     poses = task.tsr.poses(b_entry)  # e^1_entry ... e^n_entry (eq. 8)
     entry = poses[0]
 
-    def result(feasible, step, via, reason, path, q_entry=None, via_q=(), decided_by="kinematic"):
+    def result(feasible, step, via, reason, path, q_entry=None, via_q=(), decided_by="kinematic", kinematic_reason=None):
         return FeasibilityResult(feasible, step, via, reason, path, b_entry, X_activation, q_entry, list(via_q), time.perf_counter() - start,
-                                 decided_by)
+                                 decided_by, kinematic_reason)
 
-    def confirm(first_via: int, q_from, kinematic_path, via_q_before):
+    def confirm(first_via: int, q_from, kinematic_path, via_q_before, kinematic_reason):
         """The controller layer from segment ``first_via`` (0: A1) to the last via point."""
         starts = [X_activation] + poses[:-1]
         chain = [(starts[k], poses[k], allowed_contacts(connector, task, k), k) for k in range(first_via, len(poses))]
         reason, failed, ends = confirm_on_controller_path(connector, task, chain, q_from)
         if reason is not None:
-            return result(False, "A1" if failed == 0 else "A2", names[failed], reason, kinematic_path, decided_by="controller")
+            return result(False, "A1" if failed == 0 else "A2", names[failed], reason, kinematic_path, decided_by="controller",
+                          kinematic_reason=kinematic_reason)
         via_q = list(via_q_before) + ends
         q_entry = ends[0] if first_via == 0 else via_q_before[0]
-        return result(True, None, None, None, kinematic_path + ends, q_entry, via_q, decided_by="controller")
+        return result(True, None, None, None, kinematic_path + ends, q_entry, via_q, decided_by="controller", kinematic_reason=kinematic_reason)
 
     # A task that closes the hand needs a hand (a robot with no hand joints cannot grasp).
     if not connector.model.handles.hand_joints and any(state.until == "hand_closed" for state in task.template.states):
@@ -185,17 +213,18 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     allowed = allowed_contacts(connector, task, 0)
     a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed, tolerances=task.tolerances)
     if not a1.success:
-        if marginal(a1.reason):  # the layered verdict: ask the controller before refusing
-            return confirm(0, q_arm, a1.q_path, [])
+        if marginal(a1.reason, margins):  # the layered verdict: ask the controller before refusing
+            return confirm(0, q_arm, a1.q_path, [], a1.reason)
         return result(False, "A1", names[0], a1.reason, a1.q_path)
     q_entry = a1.q_end
     # Step A2: through the chain of offsets of b_entry.
     segments = [Segment(X_activation, entry, q_arm, allowed, a1.q_path, 0)]
     ok, path, reason, failed_index, via_q = connect_chain(connector, task, b_entry, q_entry, segments=segments)
     joint_path = a1.q_path + path
+    kinematic_reason = None if ok else reason
     if not ok:
-        if marginal(reason):
-            confirmed = confirm(failed_index, via_q[-1], joint_path, via_q)
+        if marginal(reason, margins):
+            confirmed = confirm(failed_index, via_q[-1], joint_path, via_q, reason)
             if not confirmed.feasible:
                 return confirmed
             # The controller passed the rest; the kinematic segments before it are verified below.
@@ -217,5 +246,6 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
             reason = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed)
         if reason is not None:
             step = "A1" if segment.via_index == 0 else "A2"
-            return result(False, step, names[segment.via_index], reason, joint_path, q_entry, via_q, decided_by="controller")
-    return result(True, None, None, None, joint_path, q_entry, via_q, decided_by=decided_by)
+            return result(False, step, names[segment.via_index], reason, joint_path, q_entry, via_q, decided_by="controller",
+                          kinematic_reason=kinematic_reason)
+    return result(True, None, None, None, joint_path, q_entry, via_q, decided_by=decided_by, kinematic_reason=kinematic_reason)
