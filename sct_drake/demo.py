@@ -6,6 +6,16 @@
    completes the SCT: the hand grasps and lifts the mug, in the dynamic simulation with contact.
 2. ``container_sideboard`` (Fig. 5): the hand is near the bottle, but the shelf's sideboard is in
    the way: activation is refused, and the reason (the step, the collision pair) is reported.
+3. The fallback on refusal (issue 16, sec. VI-D's future work,
+   ``sct_drake.planning.fallback``): for the sideboard, a search for a nearby activation pose from
+   which the task would be feasible. In this scene there is none (the bottle's shelf opens to the
+   side, toward entries the arm cannot reach with the hand turned; from every other side the
+   sideboard is in the way), and the story says so. Then ``mug_table`` from a refused start (the
+   bench's first infeasible draw: the palm would touch the table): the search suggests a pose a
+   few centimetres away, the replay shows it as a ghost hand with an arrow from the refused hand,
+   and the run that starts there (the suggestion's configuration as the scenario's start: the
+   Automaton cannot yet be told to drive to a suggestion in default mode) is activated and
+   completed.
 
 The mug story is recorded as a self-contained Meshcat replay (HTML), with the TSR samples, the
 refined constraints (Fig. 6) and the planned path drawn in; the refusal gets a second replay in
@@ -23,9 +33,10 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
 
-from sct_drake import visualization
-from sct_drake.explanation import WatchedPlanner
+from sct_drake import options, visualization
+from sct_drake.explanation import Caption, WatchedPlanner
 from sct_drake.planning import PlanningSubsystem
+from sct_drake.planning.fallback import suggest_activation_pose, suggestion_in_words
 from sct_drake.planning.ik import resolve_start_pose, solve_ik
 from sct_drake.scenario import Scenario, load_scenario, replace
 from sct_drake.planning.model import PlanningModel
@@ -56,11 +67,14 @@ def _object_position(planner, task_id: str) -> np.ndarray:
     return planner.tasks()[task_id].tsr.X_0w.translation()
 
 
-def _narrated_run(scenario: Scenario, name: str, title: str, legend: list[str], *, log=None):
-    """Simulates ``scenario`` with the Automaton, recording Meshcat and the captions of every check."""
+def _narrated_run(scenario: Scenario, name: str, title: str, legend: list[str], *, log=None, first: Caption | None = None):
+    """Simulates ``scenario`` with the Automaton, recording Meshcat and the captions of every check
+    (``first``: a caption shown before them)."""
     meshcat = Meshcat(MeshcatParams(port=0))
     planner = WatchedPlanner(PlanningSubsystem(scenario))
     narration = Narration(title=title, legend=legend)
+    if first is not None:
+        narration.say(0.0, first)
     handles = planner.model.handles
     last = {"state": None}
 
@@ -80,14 +94,15 @@ def _refusal_time(narration: Narration) -> float | None:
 
 
 def run_demo(html: Path, *, log=print) -> dict:
+    suggestion_html = options.check_output_file(html.with_name(html.stem + "_suggestion" + html.suffix), "--html (the third replay)")
     summary: dict = {}
     # 1. Mug: approach, activation with feasibility checks and refinement, grasp and lift.
     scenario = backed_off(load_scenario("mug_table"))
-    log("[1/4] mug_table: the Automaton drives the EE toward the mug in default mode")
+    log("[1/6] mug_table: the Automaton drives the EE toward the mug in default mode")
     legend = ["blue dots: entry poses sampled from the mug's TSR", "green lines: the refined constraints (Fig. 6)",
               "yellow line: the path planned by A1-A2"]
     meshcat, planner, narration, report = _narrated_run(scenario, "mug_table", "mug_table: grasp and lift the mug", legend, log=log)
-    log("[2/4] drawing the TSR, the refined constraints and the planned path")
+    log("[2/6] drawing the TSR, the refined constraints and the planned path")
     if report.plan_results:
         plan = report.plan_results[0]  # with the refined region, once it came into force
         visualization.draw_plan(meshcat, planner, plan, np.array(planner.requests[0][0]))
@@ -102,7 +117,7 @@ def run_demo(html: Path, *, log=print) -> dict:
     summary["html"] = str(html)
 
     # 2. Container behind the sideboard: refused, with its reason.
-    log("[3/4] container_sideboard: the hand is near the bottle, behind the shelf's sideboard")
+    log("[3/6] container_sideboard: the hand is near the bottle, behind the shelf's sideboard")
     sideboard = load_scenario("container_sideboard")
     legend = ["red: the bodies of the reason; magenta pin: where they meet", "yellow line: the path A1 planned, up to the failure",
               "blue dots: entry poses sampled from the container's TSR"]
@@ -113,15 +128,61 @@ def run_demo(html: Path, *, log=print) -> dict:
     if plan is not None:
         visualization.draw_plan(meshcat_2, planner_2, plan, np.array(planner_2.requests[0][0]), time_s=_refusal_time(narration_2))
         meshcat_2.PublishRecording()  # with the highlight's keys
+    explanation = narration_2.entries[-1].caption.detail if narration_2.entries else None
+    fallback = None
+    if plan is not None and not plan.feasible:
+        log("[4/6] the fallback: is there a pose nearby from which the bottle could be grasped?")
+        q_refused = np.array(planner_2.requests[0][0])
+        fallback = suggest_activation_pose(planner_2.connector, planner_2.tasks()[refusal.task], q_refused)
+        words = f"feasible from {suggestion_in_words(fallback.suggestion)}" if fallback.suggestion else f"no suggestion: {fallback.reason}"
+        log(f"      {words}")
+        if fallback.suggestion is not None:
+            visualization.draw_suggestion(meshcat_2, planner_2.model, q_refused, fallback.suggestion.q, time_s=_refusal_time(narration_2))
+            meshcat_2.PublishRecording()
+        narration_2.say((_refusal_time(narration_2) or 0.0) + 0.5, Caption("Default mode: the fallback searched nearby", words))
     visualization.frame_task(meshcat_2, _object_position(planner_2, refusal.task))
     refusal_html = html.with_name(html.stem + "_sideboard" + html.suffix)
     refusal_html.write_text(with_overlay(meshcat_2.StaticHtml(), narration_2))
-    log(f"[4/4] replays written: {html} and {refusal_html}")
     summary["sideboard"] = {"activated": refusal.activated, "feasible": refusal.feasible, "reason": reason,
-                            "failed_step": plan.feasibility.failed_step if plan else None,
-                            "explanation": narration_2.entries[-1].caption.detail if narration_2.entries else None,
-                            "timing_s": plan.timing_s if plan else None, "html": str(refusal_html)}
+                            "failed_step": plan.feasibility.failed_step if plan else None, "explanation": explanation,
+                            "timing_s": plan.timing_s if plan else None, "html": str(refusal_html),
+                            "suggestion": fallback.suggestion.to_json() if fallback and fallback.suggestion else None,
+                            "suggestion_reason": fallback.reason if fallback else None}
+    summary["suggestion"] = _suggestion_story(suggestion_html, log=log)
+    log(f"[6/6] replays written: {html}, {refusal_html} and {suggestion_html}")
     return summary
+
+
+def _suggestion_story(html: Path, *, log=print) -> dict:
+    """Part 3's second half: a refused Mug start, the suggestion, the run from it (module docstring)."""
+    from sct_drake.experiments.bench import TASKS, TaskBench
+    from sct_drake.experiments.suggest import infeasible_starts
+
+    log("[5/6] mug_table from a refused start: the search suggests where to put the hand instead")
+    bench = TaskBench(TASKS["mug"])
+    connector = bench.planner.connector
+    connector.set_configuration(bench.q_default)
+    draw, q_refused, refused = next((d, q, f) for d, q, f in infeasible_starts(bench, 5, 0) if connector.check_configuration(d.q_arm) is None)
+    fallback = suggest_activation_pose(connector, bench.task, q_refused)
+    story = {"refused": {"failed_step": refused.failed_step, "reason": refused.reason.to_dict(), "draw": draw.index},
+             "suggestion": fallback.suggestion.to_json() if fallback.suggestion else None, "suggestion_reason": fallback.reason}
+    if fallback.suggestion is None:
+        log(f"      no suggestion: {fallback.reason}")
+        return story
+    s = fallback.suggestion
+    words = suggestion_in_words(s)
+    log(f"      refused at {refused.failed_step} ({refused.reason.detail}); feasible from {words}; the run starts there")
+    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=list(s.q), start_pose=None))
+    legend = ["cyan ghost: the suggested hand; arrow: from the refused hand to it", "blue dots: entry poses sampled from the mug's TSR"]
+    first = Caption(f"Refused at {refused.failed_step}; suggestion: feasible from {words}", "The run starts at the suggestion")
+    meshcat, planner, narration, report = _narrated_run(scenario, "mug_table", "mug_table: refused, a suggestion, and the task from there",
+                                                        legend, log=log, first=first)
+    visualization.draw_suggestion(meshcat, planner.model, q_refused, s.q)
+    visualization.draw_tsr_samples(meshcat, planner.tasks()[report.task].tsr)
+    visualization.frame_task(meshcat, _object_position(planner, report.task))
+    html.write_text(with_overlay(meshcat.StaticHtml(), narration))
+    story.update(activated=report.activated, success=report.success, states=report.states, html=str(html), words=words)
+    return story
 
 
 def format_summary(summary: dict) -> str:
@@ -150,5 +211,16 @@ def format_summary(summary: dict) -> str:
         lines.append(f"bodies: {', '.join(reason['bodies'])}")
     if side.get("explanation"):
         lines.append(f"in words: {side['explanation']}")
-    lines.append(f"replays: {summary['html']} and {side['html']}")
+    if side.get("suggestion_reason") or side.get("suggestion"):
+        lines.append(f"fallback: {side['suggestion_reason'] or 'a suggestion exists'}")
+    story = summary.get("suggestion") or {}
+    if story:
+        lines.append("== Refused, then a suggestion (mug_table from the bench's first refused start)")
+        lines.append(f"refused at {story['refused']['failed_step']}: {story['refused']['reason']['detail']}")
+        if story.get("suggestion"):
+            lines.append(f"suggestion: feasible from {story['words']}; from there: activated {story['activated']}, "
+                         f"success {story['success']} ({' > '.join(story['states'])})")
+        else:
+            lines.append(f"no suggestion: {story['suggestion_reason']}")
+    lines.append(f"replays: {summary['html']}, {side['html']}" + (f" and {story['html']}" if story.get("html") else ""))
     return "\n".join(lines)
