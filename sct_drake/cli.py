@@ -158,7 +158,9 @@ def cmd_check(args) -> int:
             print("bodies: " + ", ".join(reason.bodies))
         print("shared control stays off")
         if fallback is not None:
-            _print_suggestion(fallback, args.radius)
+            from sct_drake.planning.fallback import describe_result
+
+            print("\n".join(describe_result(fallback)))
     return 0
 
 
@@ -171,12 +173,6 @@ def _suggestion(planner, task: str, result, args):
     _log(f"searching activation poses within {args.radius:.2f} m from which '{task}' is feasible")
     return suggest_activation_pose(planner.connector, planner.tasks()[task], planner.model.plant.GetDefaultPositions(),
                                    radius_m=args.radius, seed=args.seed)
-
-
-def _print_suggestion(fallback, radius: float) -> None:
-    from sct_drake.planning.fallback import describe_result
-
-    print("\n".join(describe_result(fallback)))
 
 
 def _radius(text: str) -> float:
@@ -201,6 +197,12 @@ def cmd_bench(args) -> int:
 
     for task in args.tasks:  # another robot's scenarios: an unknown one is refused before anything is printed
         scenario_path(TASKS[task].scenario + args.scenario_suffix)
+    if args.suggest:  # issue 16: the fallback search on the bench's infeasible starts (sct_drake.experiments.suggest)
+        from sct_drake.experiments.suggest import format_table as suggest_table, run_suggest_bench
+
+        report = run_suggest_bench(args.trials, seed=args.seed, tasks=args.tasks, log=_log)
+        print(json.dumps(report) if args.json else suggest_table(report))
+        return 0
     _log(f"bench: {args.trials} infeasible + {args.trials} feasible trials per task, tasks {', '.join(args.tasks)}, seed {args.seed}")
     report = run_bench(args.trials, seed=args.seed, tasks=args.tasks, samples=args.samples, baseline=not args.no_baseline, log=_log,
                        scenario_suffix=args.scenario_suffix)
@@ -405,6 +407,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--no-baseline", action="store_true", help="skip the Drake DiffIK + collision checker baseline")
     bench.add_argument("--scenario-suffix", default="", metavar="SUFFIX",
                        help="run the tasks on their scenarios with this suffix, e.g. _jaco2 for the JACO2 (mug_table_jaco2, ...)")
+    bench.add_argument("--suggest", action="store_true", help="instead: the fallback search (check --suggest) on the infeasible "
+                       "starts, each suggestion simulated closed-loop (share suggested, share succeeded, search times)")
     bench.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     bench.set_defaults(run=cmd_bench)
     sweep = commands.add_parser("sweep", help="activation sweeps: prediction vs ground truth (Table I, Fig. 8, Fig. 9)")
