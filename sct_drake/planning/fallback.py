@@ -38,7 +38,7 @@ connect, then A1 and A2's kinematic connects, a few milliseconds) and, if that p
 the full A1-A2 check (tens to hundreds of milliseconds: the controller-path verification). The
 first candidate that passes is returned. Candidates whose kinematic A1-A2 fails only marginally
 (:func:`~sct_drake.planning.feasibility.marginal`: the controller layer may still pass them) are
-fully checked as they come only for the first :data:`MARGINAL_FIRST_PASS`, the rest in a second
+fully checked as they come only for the first one (:data:`MARGINAL_FIRST_PASS`), the rest in a second
 pass, in the same order, if no clean one passed: the controller layer passes them for Container's
 starts and hardly ever for Drawer-H's (none of 30), and a full check costs as much as twenty
 screens. The search is deterministic for a seed: it stops after
@@ -78,7 +78,7 @@ USER_DIRECTIONS = tuple(np.array(d) / np.linalg.norm(d) for d in itertools.produ
                         if sum(map(abs, d)) in (1, 3))
 #: Marginal screens (see the module docstring) fully checked in the first pass at most: the
 #: controller layer passes them for some tasks (Container) and hardly ever for others (Drawer-H).
-MARGINAL_FIRST_PASS = 3
+MARGINAL_FIRST_PASS = 1
 #: Full A1-A2 checks at most per search (the deterministic budget).
 MAX_FULL_CHECKS = 10
 #: Local IK calls (each up to the connector's iterations) to put the arm at a task-side entry pose.
