@@ -161,3 +161,15 @@ def test_a_bad_radius_is_one_line_and_status_2(radius):
 def test_a_simulation_from_a_suggestion_completes_the_task(mug_bench, mug_refusals, mug_suggestions):
     report = simulate_from(mug_bench, np.array(mug_suggestions[0].suggestion.q))
     assert report.activated and report.success, report.states
+
+
+def test_draw_suggestion_puts_a_ghost_hand_and_an_arrow_in_meshcat(mug_bench, mug_refusals, mug_suggestions):
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from sct_drake import visualization
+
+    meshcat = Meshcat(MeshcatParams(port=0))
+    (_, q_full, _), result = mug_refusals[0], mug_suggestions[0]
+    visualization.draw_suggestion(meshcat, mug_bench.model, q_full, result.suggestion.q)
+    assert meshcat.HasPath("/drake/explanation/suggestion/ghost")
+    assert meshcat.HasPath("/drake/explanation/suggestion/arrow/head") == (result.suggestion.displacement_m > 0.01)
