@@ -166,6 +166,8 @@ def describe_reason(reason, failed_step: str | None = None, handles=None, *, via
         text = f"the hand cannot reach {target} from here ({detail})"
     elif kind == "singularity":
         text = f"the arm would pass through a singular posture ({detail})"
+    elif kind == "hand_aperture":
+        text = f"the object does not fit in the open hand ({detail})"
     else:
         text = detail or kind or "no reason given"
     return f"{failed_step}: {text}" if failed_step else text

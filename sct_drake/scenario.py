@@ -83,18 +83,21 @@ class RobotSpec:
         arm_joints: the arm's joints in order, base to flange (8 on the EDAN-like arm).
         end_effector_frame: the frame whose pose the shared control commands (the tool centre
             point of the hand).
-        hand_joints: the finger joints.
-        hand_open: finger joint positions of the open hand (rad), one per hand joint.
-        hand_closed: finger joint positions the closing command drives toward (rad); on an
+        hand_joints: the commanded finger joints, revolute or prismatic, any count (may be
+            empty: no hand). A joint that ``<mimic>``s one of them follows it (a coupler
+            constraint; discrete SAP plants and continuous ones honour it) and is not listed.
+        hand_open: finger joint positions of the open hand (rad, or m for a prismatic finger),
+            one per hand joint.
+        hand_closed: finger joint positions the closing command drives toward (rad or m); on an
             object the fingers stop earlier and squeeze.
         start_configuration: arm joint positions at the start (rad), one per arm joint, inside
             the joint limits; or empty, with ``start_pose``.
         start_pose: instead of ``start_configuration``, the tool centre point's pose in the world
             at the start ({xyz, rpy_deg}); the configuration is solved by collision-free IK when
             the scenario is built (deterministic; no solution is a one-line error).
-        hand_squeeze: the torque limit of each finger's closing PD (Nm), one per hand joint:
-            the squeeze on a grasped object. Opposing fingers balance (a thumb facing two fingers
-            squeezes twice as hard as each of them).
+        hand_squeeze: the torque limit of each finger's closing PD (Nm, or N for a prismatic
+            finger), one per hand joint: the squeeze on a grasped object. Opposing fingers
+            balance (a thumb facing two fingers squeezes twice as hard as each of them).
         packages: ``{name: directory}`` added to the parser's package map, so a vendor's model
             that refers to ``package://<name>/...`` loads as shipped (the directory holds the
             package's ``package.xml``, or is its root; relative to the scenario file);
@@ -110,6 +113,9 @@ class RobotSpec:
             controller-path verification of sec. VI-D); default none.
         mount_joints: joints whose bodies sit by design millimetres from their mount (not watched
             either); default none.
+        hand_aperture_m: how wide an object the open hand takes (m); a task whose grasped part
+            is wider is refused before activation (reason ``hand_aperture``). Default: measured
+            from the model (``sct_drake.planning.grasp.hand_aperture``).
 
     Arm and hand joints without an actuator in the model (a URDF without ``<transmission>``) get
     one with the effort limit of the joint's ``<limit effort>``; a joint with no effort limit is
@@ -133,6 +139,7 @@ class RobotSpec:
     wrist_joints: list[str] = field(default_factory=list)
     mount_joints: list[str] = field(default_factory=list)
     start_pose: Pose | None = None
+    hand_aperture_m: float | None = None
 
 
 @dataclass
@@ -366,6 +373,8 @@ def validate_scenario(scenario: Scenario) -> None:
     for name in ("start_configuration", "hand_open", "hand_closed", "hand_squeeze"):
         if not all(math.isfinite(v) for v in getattr(robot, name)):
             raise ScenarioError(f"{source}: field 'robot.{name}' holds a value that is not finite")
+    if robot.hand_aperture_m is not None and not (math.isfinite(robot.hand_aperture_m) and robot.hand_aperture_m > 0):
+        raise ScenarioError(f"{source}: field 'robot.hand_aperture_m' must be a positive number of metres, got {robot.hand_aperture_m}")
     for index, value in enumerate(robot.hand_squeeze):
         if value < 0:
             raise ScenarioError(f"{source}: field 'robot.hand_squeeze[{index}]' must be >= 0 (a torque or force limit), got {value}")

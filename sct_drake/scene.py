@@ -26,12 +26,24 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, ModelInstanceIndex
+from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, ModelInstanceIndex, PrismaticJoint
 from pydrake.systems.framework import Context, DiagramBuilder
 
 from sct_drake.meshes import loadable_model
 from sct_drake.obstacles import add_obstacles
 from sct_drake.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
+
+
+@dataclass
+class HandMimic:
+    """A finger joint that follows a hand joint (URDF ``<mimic>``): ``q = multiplier * q_leader +
+    offset``, held by a coupler constraint of the plant; it has no command of its own."""
+
+    joint: Joint
+    #: The index of the joint it follows in ``SceneHandles.hand_joints``.
+    leader: int
+    multiplier: float = 1.0
+    offset: float = 0.0
 
 
 @dataclass
@@ -57,6 +69,8 @@ class SceneHandles:
     shoulder_joint: Joint | None = None
     wrist_joints: list[Joint] = field(default_factory=list)
     mount_joints: list[Joint] = field(default_factory=list)
+    #: Finger joints that ``<mimic>`` a hand joint (not commanded; they follow it).
+    hand_mimics: list[HandMimic] = field(default_factory=list)
 
     @property
     def robot_bodies(self) -> set[BodyIndex]:
@@ -64,9 +78,10 @@ class SceneHandles:
 
     @property
     def hand_bodies(self) -> set[BodyIndex]:
-        """The body of the end-effector frame and every body moved by a hand joint."""
+        """The body of the end-effector frame and every body moved by a hand joint (or a joint
+        that mimics one)."""
         bodies = {self.end_effector_frame.body().index()}
-        for joint in self.hand_joints:
+        for joint in self.hand_joints + [mimic.joint for mimic in self.hand_mimics]:
             bodies.add(joint.child_body().index())
         return bodies
 
@@ -134,6 +149,46 @@ def _actuator_of(plant: MultibodyPlant, joint: Joint):
         if actuator.joint().index() == joint.index():
             return actuator
     raise ScenarioError(f"joint '{joint.name()}' has no actuator")
+
+
+def actuator_effort_limit(plant: MultibodyPlant, joint: Joint) -> float:
+    """The effort limit of the actuator of ``joint`` (Nm for a revolute joint, N for a prismatic one)."""
+    return float(_actuator_of(plant, joint).effort_limit())
+
+
+def _mimics_in_model(path) -> dict[str, tuple[str, float, float]]:
+    """``{joint: (the joint it mimics, multiplier, offset)}`` of the URDF's ``<mimic>`` elements."""
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError):
+        return {}
+    mimics = {}
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        if mimic is not None and mimic.get("joint"):
+            mimics[joint.get("name")] = (mimic.get("joint"), float(mimic.get("multiplier", 1.0)), float(mimic.get("offset", 0.0)))
+    return mimics
+
+
+def _hand_mimics(plant: MultibodyPlant, robot, hand_joints: list[Joint], model_path, *, source: str) -> list[HandMimic]:
+    """The joints that mimic a hand joint; a hand joint that is itself a mimic is an error (list
+    the joint it follows instead). A mimic's own actuator (a transmission on it) is removed: the
+    coupler constraint moves it."""
+    names = [joint.name() for joint in hand_joints]
+    found = []
+    for follower, (leader, multiplier, offset) in _mimics_in_model(model_path).items():
+        if follower in names:
+            raise ScenarioError(f"{source}: field 'robot.hand_joints[{names.index(follower)}]': joint '{follower}' mimics '{leader}' "
+                                f"(<mimic>): list '{leader}' only, '{follower}' follows it")
+        if leader in names and plant.HasJointNamed(follower, robot):
+            joint = plant.GetJointByName(follower, robot)
+            for index in plant.GetJointActuatorIndices(robot):
+                if plant.get_joint_actuator(index).joint().index() == joint.index():
+                    plant.RemoveJointActuator(plant.get_joint_actuator(index))
+            found.append(HandMimic(joint, names.index(leader), multiplier, offset))
+    return found
 
 
 def make_parser(plant: MultibodyPlant, parser: Parser | None = None) -> Parser:
@@ -262,8 +317,9 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
             if joint.name() not in robot_spec.arm_joints:
                 raise ScenarioError(f"{source}: field '{field_name}': joint '{joint.name()}' is not one of robot.arm_joints")
         roles[field_name] = joints
-    _add_missing_actuators(plant, arm_joints + hand_joints, resolve_model_path(robot_spec.model, source=source, field_name="robot.model",
-                                                                                 packages=packages), source=source)
+    model_path = resolve_model_path(robot_spec.model, source=source, field_name="robot.model", packages=packages)
+    hand_mimics = _hand_mimics(plant, robot, hand_joints, model_path, source=source)
+    _add_missing_actuators(plant, arm_joints + hand_joints, model_path, source=source)
 
     for field_name, joints, values in (
         ("robot.start_configuration", arm_joints, robot_spec.start_configuration),
@@ -275,8 +331,9 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
                 raise ScenarioError(f"{source}: field '{field_name}[{index}]': joint '{joint.name()}' is not a 1-DOF joint")
             lower, upper = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
             if not lower <= value <= upper:
+                unit = "m" if isinstance(joint, PrismaticJoint) else "rad"
                 raise ScenarioError(
-                    f"{source}: field '{field_name}[{index}]': {value:.4g} rad is outside the limits "
+                    f"{source}: field '{field_name}[{index}]': {value:.4g} {unit} is outside the limits "
                     f"[{lower:.4g}, {upper:.4g}] of joint '{joint.name()}'"
                 )
     for joint, value in zip(arm_joints, robot_spec.start_configuration):
@@ -287,6 +344,8 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
             joint.set_default_positions([0.5 * (lower + upper) if np.isfinite(lower + upper) else 0.0])
     for joint, value in zip(hand_joints, robot_spec.hand_open):
         joint.set_default_positions([value])
+    for mimic in hand_mimics:  # where the coupler constraint holds them
+        mimic.joint.set_default_positions([mimic.multiplier * robot_spec.hand_open[mimic.leader] + mimic.offset])
 
     objects: dict[str, ModelInstanceIndex] = {}
     if include_objects:
@@ -325,6 +384,7 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
         shoulder_joint=(roles["robot.shoulder_joint"] or arm_joints)[0],
         wrist_joints=roles["robot.wrist_joints"],
         mount_joints=roles["robot.mount_joints"],
+        hand_mimics=hand_mimics,
     )
     for joint in arm_joints + hand_joints:
         _actuator_of(plant, joint)  # every commanded joint must be actuated

@@ -12,6 +12,11 @@ same objects, so the planner's model of the controller cannot drift from the con
 * :class:`ImpedanceGains`: the Cartesian impedance controller ([14]) and its digital period.
 * :class:`HandGains`: the fingers' torque-limited PD and the "settled" test.
 * :class:`StateMachineSettings`: the SCT state machine's period and active-mode speeds.
+
+The stiffness and damping fields of :class:`ImpedanceGains` and :class:`HandGains` default to
+``None``: derived from the robot's own effort limits and inertia when its controller is built
+(``sct_drake.control.gains``, whose docstring gives the formulas), so one arm's constants are not
+another's. A number in the scenario's ``control`` block overrides the derived value.
 """
 
 
@@ -74,17 +79,20 @@ class ImpedanceGains:
             Cartesian spring-damper at the EE.
         null_space_stiffness (Nm/rad), null_space_damping (Nm s/rad): the posture task.
         joint_damping (Nm s/rad): on every arm joint, on top of the Cartesian damping.
+        The five stiffness and damping fields: ``None`` (the default) derives them from the robot
+        (``sct_drake.control.gains.impedance_gains_for``; 803 N/m, 40 Nm/rad, 8 Nm/rad,
+        2 Nm s/rad and 1 Nm s/rad on the EDAN-like arm).
         period (s): the controller is digital, torques computed every period and held.
         max_discrete_damping: largest ``period * lambda_max(M^-1 B)`` of the velocity feedback
             before it is scaled down (explicit damping held one period is stable below 2).
     """
 
-    translational_stiffness: float = 800.0
-    rotational_stiffness: float = 40.0
+    translational_stiffness: float | None = None
+    rotational_stiffness: float | None = None
     damping_ratio: float = 0.9
-    null_space_stiffness: float = 8.0
-    null_space_damping: float = 2.0
-    joint_damping: float = 1.0
+    null_space_stiffness: float | None = None
+    null_space_damping: float | None = None
+    joint_damping: float | None = None
     period: float = 0.004
     max_discrete_damping: float = 1.0
 
@@ -93,20 +101,26 @@ class ImpedanceGains:
 class HandGains:
     """The hand's finger PD and its "settled" test (see ``sct_drake.control.hand``).
 
+    Units follow the finger joints: rad for revolute fingers, m for prismatic ones (then the
+    stiffness is in N/m, the damping in N s/m, the speed in m/s).
+
     Fields:
-        finger_stiffness (Nm/rad), finger_damping (Nm s/rad): the PD toward open or closed; its
-            torque is limited by the scenario's ``robot.hand_squeeze``.
+        finger_stiffness (Nm/rad or N/m), finger_damping (Nm s/rad or N s/m): the PD toward open
+            or closed; its torque (force) is limited by the scenario's ``robot.hand_squeeze``.
         control_period (s): the PD is digital, computed every period and held.
-        settled_speed (rad/s), at_target_rad, settle_time (s), period (s): the hand is settled when
-            every finger moves slower than ``settled_speed`` or sits within ``at_target_rad`` of its
-            target for ``settle_time``, checked every ``period``.
+        settled_speed (rad/s or m/s), at_target_rad (rad or m), settle_time (s), period (s): the
+            hand is settled when every finger moves slower than ``settled_speed`` or sits within
+            ``at_target_rad`` of its target for ``settle_time``, checked every ``period``.
+        The four fields of the PD and the settle test (not the times): ``None`` (the default)
+        derives them per finger from the hand (``sct_drake.control.gains.finger_gains_for``;
+        6 Nm/rad, 0.15 Nm s/rad, 0.05 rad/s and 0.02 rad on the EDAN-like hand).
     """
 
-    finger_stiffness: float = 6.0
-    finger_damping: float = 0.15
+    finger_stiffness: float | None = None
+    finger_damping: float | None = None
     control_period: float = 0.004
-    settled_speed: float = 0.05
-    at_target_rad: float = 0.02
+    settled_speed: float | None = None
+    at_target_rad: float | None = None
     settle_time: float = 0.3
     period: float = 0.01
 
@@ -179,12 +193,14 @@ _CHOICES = {"refinement": ("synchronous", "deferred", "background")}
 
 def validate_control_settings(settings: ControlSettings, *, source: str) -> None:
     """Raises :class:`SctDrakeError` naming ``control.<part>.<field>`` for a value that is not a
-    finite number, negative, or zero where it must be positive."""
+    finite number, negative, or zero where it must be positive (``None``: derived, accepted)."""
     for part in fields(settings):
         values = getattr(settings, part.name)
         for item in fields(values):
             value = getattr(values, item.name)
             where = f"control.{part.name}.{item.name}"
+            if value is None:  # derived from the robot
+                continue
             if item.name in _CHOICES:
                 if value not in _CHOICES[item.name]:
                     raise SctDrakeError(f"{source}: field '{where}' must be one of {', '.join(_CHOICES[item.name])}, got '{value}'")

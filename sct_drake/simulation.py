@@ -135,12 +135,20 @@ def hand_normal_force(handles, contact_results, object_id: str) -> float:
 
 
 def grasp_closure(handles, plant_context) -> list[float]:
-    """Per hand joint, the fraction of the way from ``hand_open`` to ``hand_closed`` it has moved."""
-    q = handles.plant.GetPositions(plant_context)[handles.hand_position_indices]
+    """Per hand joint, the fraction of the way from ``hand_open`` to ``hand_closed`` it has moved
+    (radians or metres alike), then per finger joint that ``<mimic>``s one (its open and closed
+    positions those of the joint it follows, mapped by the mimic): a mimic whose constraint did
+    not hold it did not close."""
+    q = handles.plant.GetPositions(plant_context)
     robot = handles.scenario.robot
     opened, closed = np.array(robot.hand_open, dtype=float), np.array(robot.hand_closed, dtype=float)
+    positions = list(q[handles.hand_position_indices])
+    for mimic in handles.hand_mimics:
+        positions.append(q[mimic.joint.position_start()])
+        opened = np.append(opened, mimic.multiplier * opened[mimic.leader] + mimic.offset)
+        closed = np.append(closed, mimic.multiplier * closed[mimic.leader] + mimic.offset)
     span = np.where(np.abs(closed - opened) > 1e-12, closed - opened, 1.0)
-    return [float(v) for v in (q - opened) / span]
+    return [float(v) for v in (np.array(positions) - opened) / span]
 
 
 def grasp_is_real(closure: list[float], normal_force: float, weight: float) -> bool:
@@ -148,6 +156,12 @@ def grasp_is_real(closure: list[float], normal_force: float, weight: float) -> b
     way) and squeezed it (a mean normal force of at least MIN_GRASP_FORCE_PER_WEIGHT times its
     weight): an object wedged in an open hand, or resting on a finger, is no grasp."""
     return all(c >= MIN_GRASP_CLOSURE for c in closure) and normal_force >= MIN_GRASP_FORCE_PER_WEIGHT * weight
+
+
+def lift_succeeded(lift_height: float, height_m: float, closure: list[float], normal_force: float, weight: float) -> bool:
+    """A lift task's success: the object stayed at least ``height_m`` up and the grasp was real
+    (:func:`grasp_is_real`): an object carried wedged in an open hand is no success."""
+    return bool(lift_height >= height_m and grasp_is_real(closure, normal_force, weight))
 
 
 def _hand_touches(handles, contact_results, object_id: str) -> bool:
@@ -260,9 +274,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         weight = float(plant.CalcTotalMass(plant_context, [instance]) * np.linalg.norm(plant.gravity_field().gravity_vector()))
         grasp = {"closure": grasp_closure(built.handles, plant_context), "normal_force_N": float(np.mean(held_forces)) if held_forces else 0.0,
                  "object_weight_N": weight}
-        gripped = grasp_is_real(grasp["closure"], grasp["normal_force_N"], weight)
-        details["grasped"] = bool(gripped)
-        success = bool(lift_minimum >= success_spec["height_m"] and gripped)
+        details["grasped"] = grasp_is_real(grasp["closure"], grasp["normal_force_N"], weight)
+        success = lift_succeeded(lift_minimum, success_spec["height_m"], grasp["closure"], grasp["normal_force_N"], weight)
     elif completed and success_spec["kind"] == "open":
         hand_state = built.diagram.GetSubsystemByName("hand_controller").GetOutputPort("hand_state").Eval(
             built.diagram.GetSubsystemByName("hand_controller").GetMyContextFromRoot(root))[0]

@@ -30,7 +30,8 @@ def _mug_with(control_yaml: str):
 def test_a_scenario_without_a_control_block_has_the_documented_defaults():
     scenario = load_scenario("mug_table")
     assert scenario.control == ControlSettings()
-    assert scenario.control.impedance.translational_stiffness == 800.0 and scenario.control.tolerances.transition_position_m == 0.02
+    # Stiffness and damping left to the robot (sct_drake.control.gains), the rest as documented.
+    assert scenario.control.impedance.translational_stiffness is None and scenario.control.tolerances.transition_position_m == 0.02
 
 
 def test_control_overrides_reach_the_controller_the_rollout_the_connector_and_the_state_machine():
@@ -136,7 +137,17 @@ def test_the_state_machine_runs_on_any_planner_of_the_protocol():
 
 
 def test_default_gains_are_the_numbers_the_figures_were_measured_with():
-    # The README's figures were measured with these; a change must re-measure them.
-    assert (ImpedanceGains().translational_stiffness, ImpedanceGains().rotational_stiffness, ImpedanceGains().damping_ratio) == (800.0, 40.0, 0.9)
-    assert (HandGains().finger_stiffness, HandGains().settle_time) == (6.0, 0.3)
+    # The README's figures were measured with these (800 N/m, 40 Nm/rad, 8 Nm/rad, 2 and 1 Nm s/rad;
+    # 6 Nm/rad, 0.15 Nm s/rad on the fingers): derived from the EDAN-like arm, they stay within 0.5 %.
+    from sct_drake.control.gains import finger_gains_for, impedance_gains_for
+
+    control = make_control_plant(load_scenario("mug_table"))
+    arm = impedance_gains_for(control, ImpedanceGains())
+    derived = (arm.translational_stiffness, arm.rotational_stiffness, arm.null_space_stiffness, arm.null_space_damping, arm.joint_damping)
+    np.testing.assert_allclose(derived, (800.0, 40.0, 8.0, 2.0, 1.0), rtol=5e-3)
+    assert ImpedanceGains().damping_ratio == 0.9
+    fingers = finger_gains_for(control, HandGains())
+    np.testing.assert_allclose(fingers.stiffness, 6.0, rtol=5e-3)
+    np.testing.assert_allclose(fingers.damping, 0.15, rtol=5e-3)
+    assert HandGains().settle_time == 0.3
     assert math.isclose(Tolerances().path_deviation_rad, 0.3)

@@ -11,15 +11,19 @@ from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 from sct_drake.scenario import load_scenario
 from sct_drake.scene import add_scene, make_control_plant
 from sct_drake.systems.actuation import RobotActuation
+from sct_drake.control.gains import finger_gains_for
 from sct_drake.settings import HandGains
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, HandController
 
 GAINS = HandGains()  # the defaults, which mug_table keeps
 CONTROL_PERIOD = GAINS.control_period
-FINGER_STIFFNESS = GAINS.finger_stiffness
 PERIOD = GAINS.period
 SETTLE_TIME = GAINS.settle_time
-SETTLED_SPEED = GAINS.settled_speed
+# The PD and the settle test derived from the EDAN-like hand (control.gains): 6 Nm/rad, 0.15 Nm s/rad, 0.05 rad/s.
+FINGERS = finger_gains_for(make_control_plant(load_scenario("mug_table")), GAINS)
+FINGER_STIFFNESS = float(FINGERS.stiffness[0])
+FINGER_DAMPING = float(FINGERS.damping[0])
+SETTLED_SPEED = float(FINGERS.settled_speed[0])
 from sct_drake.systems.impedance import CartesianImpedanceController
 
 
@@ -98,7 +102,7 @@ def test_near_the_target_the_finger_torque_is_the_unsaturated_pd(setup):
     speeds = np.array([0.4, 0.0, -0.2])
     x = setup.state(fingers, speeds)
     tau = setup.hand.compute_torques(x, 1.0)
-    expected = FINGER_STIFFNESS * (setup.closed - fingers) - 0.15 * speeds
+    expected = FINGER_STIFFNESS * (setup.closed - fingers) - FINGER_DAMPING * speeds
     assert np.all(np.abs(expected) < setup.squeeze)
     np.testing.assert_allclose(tau - setup.gravity(x), expected, atol=1e-12)
 

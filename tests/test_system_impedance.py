@@ -11,10 +11,12 @@ from pydrake.systems.analysis import Simulator
 
 from sct_drake.scenario import load_scenario
 from sct_drake.scene import make_control_plant
+from sct_drake.control.gains import impedance_gains_for
 from sct_drake.settings import ImpedanceGains
 from sct_drake.systems.impedance import CartesianImpedanceController
 
-GAINS = ImpedanceGains()  # the defaults, which mug_table and drawer_v keep
+# The defaults, which mug_table and drawer_v keep: derived from the EDAN-like arm (control.gains).
+GAINS = impedance_gains_for(make_control_plant(load_scenario("mug_table")), ImpedanceGains())
 PERIOD = GAINS.period
 ROTATIONAL_STIFFNESS = GAINS.rotational_stiffness
 TRANSLATIONAL_STIFFNESS = GAINS.translational_stiffness

@@ -1,4 +1,10 @@
-"""The three-fingered hand's control law: a torque-limited PD per finger, and when it has settled.
+"""The hand's control law: a torque-limited PD per finger, and when it has settled.
+
+Any hand: revolute fingers (torques in Nm) or prismatic ones (forces in N), any count, fingers
+that ``<mimic>`` a commanded one (they follow by the plant's coupler constraint; their gravity
+load is compensated through the joint they follow), or none. The gains are per finger, in the
+finger's units, from the scenario's ``control.hand`` or derived from the hand
+(``sct_drake.control.gains.finger_gains_for``).
 
 Grasps are held by friction contact, not by a weld: the fingers close under the PD toward
 ``hand_closed`` and, blocked by the object, keep squeezing it with their saturated torque (the
@@ -16,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import Context
 
+from sct_drake.control.gains import finger_gains_for
 from sct_drake.scene import SceneHandles
 from sct_drake.settings import HandGains
 
@@ -29,6 +36,8 @@ class FingerLaw:
 
     def __init__(self, control: SceneHandles, gains: HandGains | None = None):
         self.gains = gains or HandGains()
+        #: Per finger: stiffness, damping, settled speed, at-target distance (the finger's units).
+        self.finger_gains = finger_gains_for(control, self.gains)
         self.plant = control.plant
         self._nq = self.plant.num_positions()
         self.hand_position_indices = control.hand_position_indices
@@ -37,6 +46,8 @@ class FingerLaw:
         self._open = np.array(robot.hand_open, dtype=float)
         self._closed = np.array(robot.hand_closed, dtype=float)
         self._squeeze = np.array(robot.hand_squeeze, dtype=float)
+        # Gravity on a mimicking finger loads the joint it follows (virtual work: times the multiplier).
+        self._mimics = [(mimic.leader, mimic.joint.velocity_start(), mimic.multiplier) for mimic in control.hand_mimics]
 
     @property
     def num_fingers(self) -> int:
@@ -54,9 +65,12 @@ class FingerLaw:
         torque-limited PD toward the commanded positions."""
         q, v = x[: self._nq], x[self._nq:]
         self.plant.SetPositions(context, q)
-        gravity = -self.plant.CalcGravityGeneralizedForces(context)[self.hand_velocity_indices]
-        gains = self.gains
-        tau = gains.finger_stiffness * (self.targets(command) - q[self.hand_position_indices]) - gains.finger_damping * v[self.hand_velocity_indices]
+        generalized = -self.plant.CalcGravityGeneralizedForces(context)
+        gravity = generalized[self.hand_velocity_indices]
+        for leader, follower, multiplier in self._mimics:
+            gravity[leader] += multiplier * generalized[follower]
+        gains = self.finger_gains
+        tau = gains.stiffness * (self.targets(command) - q[self.hand_position_indices]) - gains.damping * v[self.hand_velocity_indices]
         return gravity + np.clip(tau, -self._squeeze, self._squeeze)
 
     def settle_step(self, latest: float, settled_for: float, command: float, x: np.ndarray) -> tuple[float, float, int]:
@@ -67,10 +81,11 @@ class FingerLaw:
         if self.num_fingers == 0:  # no hand: it is always where it was told to be
             return command, settled_for + gains.period, HAND_CLOSED if command else HAND_OPEN
         v = x[self._nq:][self.hand_velocity_indices]
-        at_target = np.max(np.abs(x[: self._nq][self.hand_position_indices] - self.targets(command))) < gains.at_target_rad
+        finger = self.finger_gains
+        at_target = np.all(np.abs(x[: self._nq][self.hand_position_indices] - self.targets(command)) < finger.at_target)
         if command != latest:
             settled_for = 0.0
-        elif np.max(np.abs(v)) < gains.settled_speed or at_target:
+        elif np.all(np.abs(v) < finger.settled_speed) or at_target:
             settled_for += gains.period
         else:
             settled_for = 0.0

@@ -44,6 +44,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context
 
+from sct_drake.control.gains import impedance_gains_for
 from sct_drake.scene import SceneHandles
 from sct_drake.settings import ImpedanceGains
 from sct_drake.so3 import rotation_vector
@@ -65,7 +66,7 @@ class CartesianImpedanceLaw:
     """The impedance law (module docstring) of one robot with one set of gains."""
 
     def __init__(self, control: SceneHandles, gains: ImpedanceGains | None = None):
-        self.gains = gains = gains or ImpedanceGains()
+        self.gains = gains = impedance_gains_for(control, gains)  # None fields: derived from the robot
         plant = control.plant
         self.plant = plant
         self._frame = control.end_effector_frame

@@ -17,7 +17,8 @@ segment and every one after it are rolled out in turn (each from where the previ
 their configurations collision-checked and their EE required within the transition tolerance
 after :data:`CONFIRM_SETTLE_S`. If they pass, the task is feasible and the result says
 ``decided_by = "controller"``. A clear failure (a deep collision, beyond the arm's reach, a start
-in collision, no hand) is refused at once by the kinematic layer.
+in collision, no hand, an object wider than the open hand: ``hand_aperture``) is refused at
+once by the kinematic layer.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from sct_drake.planning.connect import MIN_MANIPULABILITY, VERIFY_NEAR_M, Connector, Reason
+from sct_drake.planning.grasp import aperture_reason
 from sct_drake.tasks import Task
 
 #: A kinematic failure within these margins is confirmed on the controller's path (module docstring).
@@ -172,6 +174,10 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray) -> F
     # A task that closes the hand needs a hand (a robot with no hand joints cannot grasp).
     if not connector.model.handles.hand_joints and any(state.until == "hand_closed" for state in task.template.states):
         return result(False, "A1", names[0], Reason("no_hand", f"the {task.template.name} task grasps, and the robot has no hand joints"), [])
+    # An object wider than the open hand cannot be grasped by any path (``planning.grasp``).
+    reason = aperture_reason(connector.model, task, poses)
+    if reason is not None:
+        return result(False, "A1", names[0], reason, [])
     # The start itself must be valid (a start in collision is infeasible at A1).
     reason = connector.check_configuration(q_arm)
     if reason is not None:

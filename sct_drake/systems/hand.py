@@ -19,13 +19,15 @@ class HandController(LeafSystem):
     """Opens and closes the fingers on command; reports when the hand has settled.
 
     ``hand_command``: 0 open, 1 closed. ``finger_torques``: one per hand joint, in the order of
-    the scenario's ``hand_joints``, with gravity compensation of the fingers, computed every
-    ``gains.control_period`` and held. ``hand_state``: :data:`HAND_MOVING`, :data:`HAND_OPEN` or
-    :data:`HAND_CLOSED` (settled on the latest command for ``gains.settle_time``: every finger
-    still, or at its target), updated every ``gains.period``. Gains: the scenario's
-    ``control.hand``. A hand command that is not finite or not in [0, 1] is no command (the
-    latest valid command stands); a non-finite robot state gives zero finger torques and holds
-    the settle test; both are counted on ``faults``.
+    the scenario's ``hand_joints`` (Nm, or N for a prismatic finger; none for a joint that
+    ``<mimic>``s one: the plant's coupler constraint moves it), with gravity compensation of the
+    fingers, computed every ``gains.control_period`` and held. ``hand_state``:
+    :data:`HAND_MOVING`, :data:`HAND_OPEN` or :data:`HAND_CLOSED` (settled on the latest command
+    for ``gains.settle_time``: every finger still, or at its target), updated every
+    ``gains.period``. Gains: the scenario's ``control.hand``, per finger where it leaves them out
+    (``sct_drake.control.gains``). A hand command that is not finite or not in [0, 1] is no
+    command (the latest valid command stands); a non-finite robot state gives zero finger torques
+    and holds the settle test; both are counted on ``faults``.
 
     .. pydrake_system::
 
