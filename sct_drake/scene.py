@@ -184,7 +184,7 @@ def _hand_mimics(plant: MultibodyPlant, robot, hand_joints: list[Joint], model_p
                                 f"(<mimic>): list '{leader}' only, '{follower}' follows it")
         if leader in names and plant.HasJointNamed(follower, robot):
             joint = plant.GetJointByName(follower, robot)
-            for index in plant.GetJointActuatorIndices(robot):
+            for index in plant.GetJointActuatorIndices():  # (per model instance only once finalized)
                 if plant.get_joint_actuator(index).joint().index() == joint.index():
                     plant.RemoveJointActuator(plant.get_joint_actuator(index))
             found.append(HandMimic(joint, names.index(leader), multiplier, offset))

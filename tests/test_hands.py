@@ -281,3 +281,23 @@ def test_default_finger_gains_follow_the_squeeze_the_travel_and_the_joint_type(t
                              HandGains())
     np.testing.assert_allclose(mimic.stiffness, 1.875 * 20.0 / TRAVEL_M)
     assert finger_gains_for(light, HandGains(finger_stiffness=50.0, settled_speed=0.01)).stiffness.tolist() == [50.0, 50.0]
+
+
+def test_a_transmission_on_a_mimic_finger_is_dropped_so_it_is_never_driven_on_its_own(tmp_path):
+    package = tmp_path / "acme_gripper"
+    (package / "urdf").mkdir(parents=True)
+    (package / "package.xml").write_text((GRIPPER / "package.xml").read_text())
+    urdf = (GRIPPER / "urdf" / "acme_gripper_mimic.urdf").read_text().replace("</robot>", """  <transmission name="right_transmission">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="acme_finger_right_joint"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="acme_finger_right_actuator"/>
+  </transmission>
+</robot>""")
+    (package / "urdf" / "acme_gripper_mimic.urdf").write_text(urdf)
+    scenario = gripper_scenario(tmp_path, mimic=True)
+    text = Path(scenario.source).read_text().replace(f"acme_gripper: {GRIPPER}", f"acme_gripper: {package}")
+    Path(scenario.source).write_text(text)
+    control = make_control_plant(load_scenario(scenario.source))
+    plant = control.plant
+    assert sorted(plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(control.robot)) == ["acme_finger_left_joint", "acme_lift"]
+    assert RobotActuation(control).GetOutputPort("actuation").size() == 2
