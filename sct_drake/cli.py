@@ -18,6 +18,7 @@ import numpy as np
 
 from sct_drake import options
 from sct_drake.errors import SctDrakeError
+from sct_drake.experiments.crossings import add_arguments as add_crossings_arguments
 from sct_drake.planning.refinement import RefinementSettings
 from sct_drake.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
 
@@ -424,6 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/")
     sweep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     sweep.set_defaults(run=cmd_sweep)
+    add_crossings_arguments(commands.add_parser("crossings", help="randomized forearm crossings of the mug approach, with and without re-checks (issue 15)"))
     return parser
 
 

@@ -128,6 +128,8 @@ def files(tmp_path_factory):
         else:
             (root / name / "trials.csv").write_text(text)
     (root / "locked").mkdir()
+    (root / "other_crossings.jsonl").write_text('{"trial": 0, "arrive_s": 9.0, "z": 0.8, "speed": 0.1, "y_start": -1.0, "recheck": true}\n')
+    (root / "not_crossings.jsonl").write_text('{"trial_id": "good_00"}\n')
     (root / "metrics_is_dir" / "metrics.json").mkdir(parents=True)
     (root / "plot_is_dir" / "fig9_mug.png").mkdir(parents=True)
     return root
@@ -321,6 +323,13 @@ CASES = [
      "unknown host 'no-such-host.invalid'"),
     ("sweep-scheduler-silent", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:{busy}", "--out", "{tmp}/sched"],
      "is not a Dask scheduler (it accepted the connection but sent no Dask handshake in time)"),
+    # --- crossings
+    ("crossings-trials-zero", ["crossings", "--trials", "0"], "argument --trials: must be >= 1, got 0"),
+    ("crossings-seed-negative", ["crossings", "--seed", "-3"], "argument --seed: must be >= 0, got -3"),
+    ("crossings-out-missing-dir", ["crossings", "--out", "{tmp}/no_such_dir/rows.jsonl"], "no_such_dir' does not exist"),
+    ("crossings-out-is-dir", ["crossings", "--out", "{tmp}/a_dir"], "is a directory, not a file"),
+    ("crossings-out-other-draws", ["crossings", "--out", "{tmp}/other_crossings.jsonl"], "line 1: trial 0 is another draw (another seed?)"),
+    ("crossings-out-not-crossings", ["crossings", "--out", "{tmp}/not_crossings.jsonl"], "line 1: not a row of this command"),
 ]
 
 #: Cases run as a real command in a process of their own.
@@ -354,7 +363,7 @@ class WorkStarted(AssertionError):
 def tripwires(monkeypatch):
     """The heavy entry points of every subcommand raise WorkStarted."""
     from sct_drake import demo, diagram, simulation, teleop
-    from sct_drake.experiments import bench, runner, sweep
+    from sct_drake.experiments import bench, crossings, runner, sweep
     from sct_drake.planning import PlanningSubsystem
 
     def trip(name):
@@ -367,6 +376,7 @@ def tripwires(monkeypatch):
     monkeypatch.setattr(demo, "run_demo", trip("run_demo"))
     monkeypatch.setattr(teleop, "run_teleop", trip("run_teleop"))
     monkeypatch.setattr(bench, "run_bench", trip("run_bench"))
+    monkeypatch.setattr(crossings, "run_crossing", trip("a crossing"))
     monkeypatch.setattr(sweep, "default_specs", trip("drawing the sweep specs"))
     monkeypatch.setattr(sweep, "default_trial_function", trip("a sweep trial"))
     monkeypatch.setattr(PlanningSubsystem, "plan_from_start", trip("planning"))
@@ -422,7 +432,7 @@ def test_bad_input_as_a_command(case_id, argv, message, values, subprocess_resul
 def test_the_table_covers_every_subcommand_with_at_least_100_cases():
     assert len(CASES) >= 100
     commands = {case[1][0] for case in CASES if case[1]}
-    assert {"demo", "model", "check", "simulate", "teleop", "bench", "sweep", "diagram"} <= commands
+    assert {"demo", "model", "check", "simulate", "teleop", "bench", "sweep", "diagram", "crossings"} <= commands
 
 
 def test_an_output_path_is_checked_by_trying_and_leaves_nothing_behind(tmp_path):

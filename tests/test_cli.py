@@ -22,7 +22,7 @@ def test_model_prints_the_summary_and_holds_the_start_posture(capsys):
 
 
 def test_every_subcommand_has_help():
-    for command in ("demo", "model", "check", "simulate", "teleop", "diagram", "bench", "sweep"):
+    for command in ("demo", "model", "check", "simulate", "teleop", "diagram", "bench", "sweep", "crossings"):
         run = subprocess.run([sys.executable, "-m", "sct_drake.cli", command, "--help"], capture_output=True, text=True)
         assert run.returncode == 0 and "usage: sct-drake " + command in run.stdout
 

@@ -1,7 +1,11 @@
 """Randomized crossings (issue 15): a forearm crosses the mug approach while the task is active,
 with and without re-checks.
 
-Run: ``python -m sct_drake.experiments.crossings [--trials 20] [--seed 0] [--json]``.
+Run: ``sct-drake crossings [--trials 20] [--seed 0] [--out FILE.jsonl] [--json]`` (or ``python -m
+sct_drake.experiments.crossings`` with the same options). With ``--out`` every run is appended to
+the file as one JSON line when it ends, and a command that finds runs of the same draws there
+(same seed) does not run them again: an interrupted comparison resumes where it stopped. A file
+whose rows are not this seed's draws is refused (one line, exit status 2).
 
 Each trial is ``diagrams/mug_table_crossing.yaml`` with the forearm's crossing drawn from
 ``np.random.default_rng(seed)``: its start time, as the time ``arrive_s`` ~ U(1.4, 2.4) s at
@@ -23,9 +27,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
+from sct_drake import options
+from sct_drake.errors import OptionError
 from sct_drake.obstacles import ObstaclePose, ObstacleSpec, Waypoint
 from sct_drake.scenario import load_scenario, replace
 
@@ -88,25 +95,71 @@ def summarize(rows: list[dict]) -> dict:
             "mean_paused_s": float(np.mean([r["paused_s"] for r in rows])) if rows else None}
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sct_drake.experiments.crossings", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", help="write every run as JSON lines here")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args(argv)
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of ``sct-drake crossings`` (and of ``python -m sct_drake.experiments.crossings``)."""
+    parser.add_argument("--trials", type=options.trial_count, default=20, help="randomized crossings (default: %(default)s)")
+    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the draws (default: %(default)s)")
+    parser.add_argument("--out", type=options.output_file, metavar="FILE.jsonl",
+                        help="append every run here as a JSON line; the runs already there are not run again (resume)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.set_defaults(run=run)
+    return parser
+
+
+def done_runs(path: Path | None, draws: list[dict]) -> dict:
+    """``{(trial, recheck): row}`` of the runs already in ``path`` (resume); :class:`OptionError`
+    when a row's draw is not ``draws``' (another seed). A last line cut off mid-write is removed from the file (its run is run again)."""
+    if path is None or not path.exists():
+        return {}
+    done = {}
+    lines = path.read_text().splitlines()
+    for number, line in enumerate(lines, 1):
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            if number == len(lines):  # cut off while written: dropped from the file, run again
+                path.write_text("".join(kept + "\n" for kept in lines[:-1]))
+                break
+            raise OptionError(f"--out '{path}' line {number}: not a JSON row of this command") from None
+        trial = row.get("trial") if isinstance(row, dict) else None
+        if not isinstance(trial, int) or trial < 0 or "recheck" not in row:
+            raise OptionError(f"--out '{path}' line {number}: not a row of this command (no trial and recheck)")
+        if trial < len(draws) and any(row.get(key) != value for key, value in draws[trial].items()):
+            raise OptionError(f"--out '{path}' line {number}: trial {trial} is another draw (another seed?); choose another file")
+        if trial < len(draws):
+            done[(trial, bool(row["recheck"]))] = row
+    return done
+
+
+def run(args) -> int:
+    draws = crossing_draws(args.trials, args.seed)
+    out = Path(args.out) if args.out else None
+    done = done_runs(out, draws)
+    if done:
+        print(f"crossings: {len(done)} of {2 * len(draws)} runs already in {out}; running the others", file=sys.stderr, flush=True)
     rows = {True: [], False: []}
-    for draw in crossing_draws(args.trials, args.seed):
+    for draw in draws:
         for recheck in (True, False):
-            row = run_crossing(draw, recheck=recheck)
+            row = done.get((draw["trial"], recheck))
+            if row is None:
+                row = run_crossing(draw, recheck=recheck)
+                print(json.dumps(row), file=sys.stderr, flush=True)
+                if out:
+                    with open(out, "a") as stream:
+                        stream.write(json.dumps(row) + "\n")
             rows[recheck].append(row)
-            print(json.dumps(row), file=sys.stderr, flush=True)
-            if args.out:
-                with open(args.out, "a") as out:
-                    out.write(json.dumps(row) + "\n")
     result = {"seed": args.seed, "recheck": summarize(rows[True]), "no_recheck": summarize(rows[False])}
     print(json.dumps(result) if args.json else json.dumps(result, indent=1))
     return 0
+
+
+def main(argv=None) -> int:
+    parser = add_arguments(argparse.ArgumentParser(prog="python -m sct_drake.experiments.crossings", description=__doc__.split("\n\n")[0]))
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except OptionError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
 
 
 if __name__ == "__main__":
