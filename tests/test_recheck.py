@@ -108,6 +108,55 @@ def _with_forearm(planner, xyz, v_y=0.0):
     return plant.GetPositions(context), v
 
 
+class RefusingPlanner:
+    """The mug_table_crossing planner, whose activation checks refuse while ``blocked`` (the
+    forearm in the way); ``plans`` counts the requests."""
+
+    def __init__(self, planner):
+        self._planner, self.blocked, self.plans = planner, True, 0
+
+    def plan(self, task_id, q_full, **kwargs):
+        self.plans += 1
+        return Refusal() if self.blocked else self._planner.plan(task_id, q_full, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self._planner, name)
+
+
+@dataclass
+class Refusal:
+    sct: object = None
+    feasible: bool = False
+
+    def to_json(self):
+        return {"feasible": False, "failed_step": "A1", "reason": {"kind": "collision", "detail": "edan::edan_hand penetrates forearm::forearm",
+                                                                    "bodies": ["forearm::forearm"]}}
+
+
+def test_a_task_refused_for_an_obstacle_is_asked_again_once_the_obstacle_moved_more_than_a_centimetre(crossing_planner):
+    planner = RefusingPlanner(crossing_planner)
+    handles = crossing_planner.model.handles
+    near_mug = load_scenario("mug_table").robot.start_configuration  # within the activation distance
+
+    def scene(forearm_xyz):
+        q = _with_forearm(crossing_planner, forearm_xyz)[0]
+        q[handles.arm_position_indices] = near_mug
+        return q
+
+    machine = Machine(crossing_planner, fsm=SharedControlStateMachine(planner, handles), q=scene([0.85, -0.62, 0.83]))
+    refused = machine.step()
+    assert refused.mode is Mode.DEFAULT and refused.reason["bodies"] == ["forearm::forearm"] and planner.plans == 1
+    machine.set_inputs(q=scene([0.85, -0.615, 0.83]))  # 5 mm: the same scene
+    assert machine.step(3).mode is Mode.DEFAULT and planner.plans == 1
+    machine.set_inputs(q=scene([0.85, -0.605, 0.83]))  # 15 mm from the refusal
+    assert machine.step().mode is Mode.DEFAULT and planner.plans == 2  # refused again, now remembered here
+    assert machine.step(3).mode is Mode.DEFAULT and planner.plans == 2
+    planner.blocked = False  # it left: the next move of more than 1 cm asks again, and the task activates
+    machine.set_inputs(q=scene([0.85, -0.95, 0.83]))
+    activated = machine.step()
+    assert planner.plans == 3 and activated.mode is Mode.ACTIVE and activated.reason is None
+
+
 def test_the_recheck_sees_the_obstacle_where_it_is_and_where_it_will_be(crossing_planner):
     q_far, v = _with_forearm(crossing_planner, [0.85, -0.95, 0.83])
     sct = crossing_planner.plan("mug", q_far, narrow=True).sct

@@ -189,10 +189,13 @@ def test_moving_the_ee_beyond_the_retry_distance_asks_the_planner_again(sideboar
     assert len(machine.plans()) == 2
 
 
-def test_a_moved_object_asks_the_planner_again(sideboard_planner):
+def test_an_object_moved_more_than_a_centimetre_asks_the_planner_again(sideboard_planner):
     machine = Machine(sideboard_planner)
     machine.step()
-    machine.set_inputs(q=_with_object_moved(sideboard_planner, "container", [0.0, 0.0, 0.005]))
+    machine.set_inputs(q=_with_object_moved(sideboard_planner, "container", [0.0, 0.0, 0.005]))  # settling, not a new scene
+    machine.step()
+    assert len(machine.plans()) == 1
+    machine.set_inputs(q=_with_object_moved(sideboard_planner, "container", [0.0, 0.0, 0.015]))
     machine.step()
     assert len(machine.plans()) == 2
 

@@ -5,7 +5,9 @@ commanded EE pose. When the EE comes within a task's activation distance of an o
 SCT, the planning subsystem runs A1-A2 (and, if feasible, B3-B5) on a copy of the current
 configuration in its own planning context. An infeasible task leaves the machine in default mode
 with the reason on the ``reason`` port, and it is not asked again until the EE has moved
-``settings.retry_distance_m`` or an object has moved. A feasible task activates its refined SCT.
+``settings.retry_distance_m`` or an object or a moving obstacle has moved more than
+``settings.recheck_move_m`` (1 cm, the re-checks' trigger): a task refused because an obstacle
+blocked it is asked again once the obstacle moved. A feasible task activates its refined SCT.
 
 Active mode. The three joystick axes drive the task coordinates of the current state, so the
 commanded pose satisfies the state's active constraint by construction (and is projected onto it
@@ -76,7 +78,7 @@ class MachineState:
     b: tuple = ()
     progress: float = 0.0
     reason: dict | None = None
-    refused: tuple = ()  # ((task_id, EE position, object positions), ...); positions as tuples
+    refused: tuple = ()  # ((task_id, EE position, object and obstacle positions), ...); positions as tuples
     activations: int = 0
     completed: int = 0
     visited: tuple = ()  # SCT state names, in order
@@ -95,7 +97,7 @@ class MachineState:
 
 
 def _refusals_with(state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> tuple:
-    """``state.refused`` with ``task_id`` (re)recorded at the EE position and object positions now."""
+    """``state.refused`` with ``task_id`` (re)recorded at the EE position and object and obstacle positions now."""
     record = (task_id, tuple(X_measured.translation()), tuple(map(tuple, objects)))
     return tuple(r for r in state.refused if r[0] != task_id) + (record,)
 
@@ -240,10 +242,11 @@ class SharedControlStateMachine(LeafSystem):
         self._plant.SetPositions(self._context, q)
         return q, self._handles.end_effector_frame.CalcPoseInWorld(self._context)
 
-    def _object_positions(self) -> np.ndarray:
-        """Object origins in the scratch context (set by :meth:`_measured` in the same update)."""
+    def _scene_positions(self) -> np.ndarray:
+        """Object and obstacle origins in the scratch context (set by :meth:`_measured` in the same update)."""
+        instances = list(self._handles.objects.values()) + list(self._handles.obstacles.values())
         positions = [self._plant.GetFrameByName("__model__", instance).CalcPoseInWorld(self._context).translation()
-                     for instance in self._handles.objects.values()]
+                     for instance in instances]
         return np.array(positions).reshape(-1, 3)
 
     def _target(self, sct, state: MachineState) -> RigidTransform:
@@ -307,7 +310,7 @@ class SharedControlStateMachine(LeafSystem):
             # Remembered like a refusal: not offered again until the EE moved or the scene changed.
             task_id = state.sct.task.object_id
             state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",),
-                            refused=_refusals_with(state, task_id, X_measured, self._object_positions()))
+                            refused=_refusals_with(state, task_id, X_measured, self._scene_positions()))
             state = replace(state, recheck=rechecker.ended(now, state.recheck)) if rechecker else state
         elif state.mode is Mode.DEFAULT:
             state = self._default_step(twist, state, q, X_measured, now)
@@ -332,7 +335,7 @@ class SharedControlStateMachine(LeafSystem):
     def _default_step(self, twist: np.ndarray, state: MachineState, q: np.ndarray, X_measured: RigidTransform, now: float) -> MachineState:
         X_command = integrate_twist(state.X_command, twist, self.period)
         state = replace(state, X_command=X_command)
-        objects = self._object_positions()
+        objects = self._scene_positions()
         for task_id, task in self.planner.tasks_at(q).items():
             if task_id in state.done_tasks:
                 continue
@@ -366,7 +369,8 @@ class SharedControlStateMachine(LeafSystem):
                 continue
             refused_objects = np.array(refused_objects).reshape(-1, 3)
             moved = np.linalg.norm(X_measured.translation() - np.array(position)) >= self.settings.retry_distance_m
-            scene_changed = refused_objects.shape != objects.shape or np.max(np.abs(refused_objects - objects), initial=0.0) > 1e-3
+            scene_changed = refused_objects.shape != objects.shape or np.max(
+                np.linalg.norm(refused_objects - objects, axis=1), initial=0.0) > self.settings.recheck_move_m
             return not (moved or scene_changed)
         return False
 
