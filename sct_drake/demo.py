@@ -149,6 +149,7 @@ def run_demo(html: Path, *, log=print) -> dict:
                             "suggestion": fallback.suggestion.to_json() if fallback and fallback.suggestion else None,
                             "suggestion_reason": fallback.reason if fallback else None}
     summary["suggestion"] = _suggestion_story(suggestion_html, log=log)
+    summary["crossing"] = _crossing_story(html.with_name(html.stem + "_crossing" + html.suffix), log=log)
     log(f"[6/6] replays written: {html}, {refusal_html} and {suggestion_html}")
     return summary
 
@@ -182,6 +183,29 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
     visualization.frame_task(meshcat, _object_position(planner, report.task))
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
     story.update(activated=report.activated, success=report.success, states=report.states, html=str(html), words=words)
+    return story
+
+
+def _crossing_story(html: Path, *, log=print) -> dict:
+    """Issue 15: ``mug_table_crossing``, a person's forearm crosses the mug approach while the task is
+    active; a re-check fails, the SCT pauses with the reason on screen (the arm holds), resumes once
+    the forearm has left, and the task is completed. Its replay goes to ``html``."""
+    options.check_output_file(html, "--html (the crossing's replay)")
+    log("[+] mug_table_crossing: a forearm crosses the approach while the task is active (re-checks at 5 Hz)")
+    legend = ["the forearm crosses at 0.1 m/s; the caption says PAUSED while a re-check fails", "blue dots: entry poses sampled from the mug's TSR"]
+    meshcat, planner, narration, report = _narrated_run(load_scenario("mug_table_crossing"), "mug_table_crossing",
+                                                        "mug_table_crossing: paused for the forearm, resumed after it left", legend, log=log)
+    visualization.draw_tsr_samples(meshcat, planner.tasks()[report.task].tsr)
+    visualization.frame_task(meshcat, _object_position(planner, report.task))
+    html.write_text(with_overlay(meshcat.StaticHtml(), narration))
+    rechecks = report.rechecks or {}
+    paused = next((entry.caption for entry in narration.entries if entry.caption.kind == "paused"), None)
+    story = {"activated": report.activated, "success": report.success, "states": report.states, "pauses": rechecks.get("pauses", 0),
+             "resumes": rechecks.get("resumes", 0), "paused_s": rechecks.get("paused_s", 0.0), "rechecks": rechecks.get("count", 0),
+             "pause_caption": paused.detail if paused else None, "robot_obstacle_contacts": report.contacts.get("obstacle_checks", 0),
+             "completed_at_s": report.details.get("completed_at_s"), "html": str(html)}
+    log(f"      paused {story['pauses']} time(s) for {story['paused_s']:.1f} s ({story['pause_caption']}); resumed {story['resumes']}; "
+        f"success {story['success']}, {story['robot_obstacle_contacts']} contacts with the forearm; replay {html}")
     return story
 
 

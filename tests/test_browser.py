@@ -149,6 +149,13 @@ def test_mug_replay_page_says_the_mode_the_states_and_the_completion(demo_run):
         assert said in text
 
 
+def test_crossing_replay_page_says_the_pause_its_reason_and_the_completion(demo_run):
+    _, html = demo_run
+    text = _overlay_text(html.with_name("replay_crossing.html"))
+    for said in ("PAUSED: mug task, state 'approach': the arm holds", "re-check failed: the hand", "DEFAULT: the mug task was completed"):
+        assert said in text
+
+
 def test_teleop_snapshot_mid_task_shows_the_refined_constraints(tmp_path):
     from pydrake.geometry import Meshcat, MeshcatParams
 
