@@ -141,8 +141,9 @@ class StateMachineSettings:
             later: deterministic; the default) or ``background`` (a worker thread; teleop).
         refinement_delay_s (s): the ``deferred`` policy's delay, about what B3-B4 take.
         recheck: re-check an active task while the scene changes (``sct_drake.systems.recheck``):
-            A1-A2 again for the states to come every ``recheck_period_s`` and whenever an object
-            or obstacle moved ``recheck_move_m``; a failing re-check pauses the SCT (the commanded
+            A1-A2 again for the states to come whenever an object or obstacle moved
+            ``recheck_move_m`` and, if ``recheck_periodic`` (default: when the scene has obstacles,
+            which move by themselves) or while paused, every ``recheck_period_s``; a failing re-check pauses the SCT (the commanded
             pose holds) until one passes. Only with checked activation (never in the evaluation's
             ground truth, which activates every task). ``simulate --no-recheck`` turns it off.
         recheck_delay_s (s): with the ``deferred`` refinement policy, a re-check's verdict comes
@@ -160,6 +161,7 @@ class StateMachineSettings:
     refinement_delay_s: float = 0.1
     recheck: bool = True
     recheck_period_s: float = 0.2
+    recheck_periodic: bool | None = None
     recheck_move_m: float = 0.01
     recheck_delay_s: float = 0.05
     recheck_horizon_s: float = 1.0

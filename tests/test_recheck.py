@@ -53,7 +53,7 @@ def _machine(planner, **settings):
 
 def test_a_failing_recheck_pauses_the_sct_the_command_holds_and_a_passing_one_resumes_it(mug_planner):
     planner = BlockablePlanner(mug_planner)
-    machine = _machine(planner, recheck_period_s=0.2, recheck_delay_s=0.04)
+    machine = _machine(planner, recheck_period_s=0.2, recheck_delay_s=0.04, recheck_periodic=True)
     assert machine.step().mode is Mode.ACTIVE
     machine.set_inputs(axes=[1.0, 0.0, 0.0])
     moving = machine.step(3)
@@ -74,7 +74,7 @@ def test_a_failing_recheck_pauses_the_sct_the_command_holds_and_a_passing_one_re
 def test_the_abort_button_ends_a_paused_task(mug_planner):
     planner = BlockablePlanner(mug_planner)
     planner.blocked = True
-    machine = _machine(planner, recheck_period_s=0.2, recheck_delay_s=0.0)
+    machine = _machine(planner, recheck_period_s=0.2, recheck_delay_s=0.0, recheck_periodic=True)
     machine.step(15)
     assert machine.state().recheck.paused is not None
     machine.set_inputs(abort=1.0)

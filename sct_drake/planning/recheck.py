@@ -169,6 +169,13 @@ def recheck_remaining(connector: Connector, task: Task, b: np.ndarray, first_via
     return True, None, None
 
 
+def handled(sct: SharedControlTemplate, state_index: int) -> bool:
+    """Whether the task has grasped its object by state ``state_index`` (the hand closed in it or
+    before it): from then on the object moves because the task moves it (a drawer pulled open, a
+    mug lifted, then released), so it is neither watched for moves nor the place of the rest."""
+    return any(state.template.hand == "closed" for state in sct.states[: state_index + 1])
+
+
 def recheck(connector: Connector, task: Task, sct: SharedControlTemplate, state_index: int, b, q_full: np.ndarray, *,
             v_full=None, margin_m: float = 0.0, horizon_s: float = 0.0) -> RecheckResult:
     """The re-check of the active ``sct`` in state ``state_index`` at sample ``b``, with ``task``
@@ -177,12 +184,12 @@ def recheck(connector: Connector, task: Task, sct: SharedControlTemplate, state_
     state = sct.states[state_index].template
     first_via = state.to_via
     grasped = state.hand == "closed"
-    if grasped:  # the object is in the hand: the rest of the task stays where the SCT was placed
+    if handled(sct, state_index):  # the task moves its object on purpose: the rest stays where the SCT was placed
         task = sct.task
     moved = float(np.linalg.norm(task.tsr.X_0w.translation() - sct.tsr.X_0w.translation()))
     ok, failed_via, reason = recheck_remaining(connector, task, b, first_via, q_full, grasped=grasped, v_full=v_full,
                                                margin_m=margin_m, horizon_s=horizon_s)
-    anchored = reanchored(sct, task) if ok and not grasped and moved > task.tolerances.transition_position_m else None
+    anchored = reanchored(sct, task) if ok and not handled(sct, state_index) and moved > task.tolerances.transition_position_m else None
     return RecheckResult(task.object_id, ok, failed_via, reason, time.perf_counter() - start, moved, anchored)
 
 

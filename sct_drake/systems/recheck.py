@@ -3,10 +3,14 @@ obstacles"), for :class:`~sct_drake.systems.shared_control.SharedControlStateMac
 
 While a task is active, A1-A2 run again for the states still to come (``Planner.recheck``; the
 planning side in ``sct_drake.planning.recheck``) from the measured configuration, with the
-objects and obstacles where they are: every ``recheck_period_s`` (5 Hz by default) and whenever
-an object or obstacle moved more than ``recheck_move_m`` (1 cm) since the last request. The
-grasped object moves with the hand on purpose: once the current state's hand is closed it is
-not watched for moves (and the planner expects its contacts with the hand).
+objects and obstacles where they are: whenever an object or obstacle moved more than
+``recheck_move_m`` (1 cm) since the last request, and, in a scene with obstacles (things that
+move by themselves) or while paused, every ``recheck_period_s`` (5 Hz by default). A scene of
+objects alone changes only when something pushes them, which the move trigger sees: there the
+periodic re-checks would cost the loop for nothing. The
+task's own object moves on purpose once grasped (lifted, a drawer pulled open, then released):
+from the state whose hand closes on it to the end of the task it is not watched for moves, and
+the rest of the task stays where the SCT was placed (``planning.recheck.handled``).
 
 The verdict never blocks the loop, as the refinement does not (``sct_drake.systems.activation``,
 whose policies it follows): with ``background`` the re-check runs in a worker thread on a
@@ -32,6 +36,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from sct_drake.planning.recheck import handled
 from sct_drake.systems.activation import POLICIES
 
 
@@ -103,12 +108,17 @@ class Rechecker:
         self.delay_s = 0.0 if policy == "synchronous" else settings.recheck_delay_s
         self.margin_m, self.horizon_s = settings.recheck_margin_m, settings.recheck_horizon_s
         self._worker = worker_planner
+        self.settings_periodic = settings.recheck_periodic
+        # Until watched() has seen the scene (None: periodic when the scene has obstacles).
+        self._periodic = True if settings.recheck_periodic is None else settings.recheck_periodic
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sct-recheck") if policy == "background" else None
 
     def watched(self, plant, context, handles, state) -> tuple:
         """``((id, xyz), ...)`` of the objects and obstacles in ``context``, less the grasped object."""
         sct = state.sct
-        grasped = sct.task.object_id if sct.states[state.state_index].template.hand == "closed" else None
+        grasped = sct.task.object_id if handled(sct, state.state_index) else None
+        if self.settings_periodic is None:
+            self._periodic = bool(handles.obstacles)
         instances = list(handles.objects.items()) + list(handles.obstacles.items())
         return tuple((name, tuple(plant.GetFrameByName("__model__", instance).CalcPoseInWorld(context).translation()))
                      for name, instance in instances if name != grasped)
@@ -151,7 +161,8 @@ class Rechecker:
                 if not stale:
                     state, rechecks = self._apply(state, rechecks, verdict, now)
         moved = _moved(rechecks.positions, positions)
-        if rechecks.pending is None and (now - rechecks.asked_at >= self.period_s - 1e-9 or moved > self.move_m):
+        due = self._periodic and now - rechecks.asked_at >= self.period_s - 1e-9
+        if rechecks.pending is None and (due or moved > self.move_m or rechecks.paused is not None and now - rechecks.asked_at >= self.period_s - 1e-9):
             rechecks = replace(rechecks, pending=self._ask(state, q_full, v_full, now), asked_at=now, positions=positions,
                                count=rechecks.count + 1)
         return replace(state, recheck=rechecks)
