@@ -118,6 +118,9 @@ class RefusingPlanner:
     def tasks_at(self, q_full):
         return self._tasks
 
+    def recheck(self, sct, state_index, b, q_full, *, v_full=None, margin_m=0.0, horizon_s=0.0):
+        raise AssertionError("a refused task is never re-checked")
+
 
 def test_the_state_machine_runs_on_any_planner_of_the_protocol():
     model = PlanningModel(load_scenario("mug_table"))
