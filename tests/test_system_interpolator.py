@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.interpolation import rotation_angle
+from sct_drake.interpolation import rotation_angle, step_toward
 from sct_drake.systems.interpolator import (
     DEFAULT_ANGULAR_ACCELERATION,
     DEFAULT_LINEAR_ACCELERATION,
@@ -192,3 +192,13 @@ def test_a_reversed_command_reverses_the_motion_with_bounded_acceleration():
         new_velocity = (X.translation() - previous.translation()) / period
         assert np.linalg.norm(new_velocity - velocity) <= a * period + 1e-9
         previous, velocity = X, new_velocity
+
+
+@settings(max_examples=60, deadline=None)
+@given(start=pose_strategy, target=pose_strategy, linear=st.floats(1e-4, 0.2), angular=st.floats(1e-3, 1.0))
+def test_a_step_is_step_toward_and_reports_how_far_it_moved(start, target, linear, angular):
+    X_next, moved_linear, moved_angular = SlerpInterpolator.step(start, target, linear, angular)
+    expected = step_toward(start, target, max_linear_step=linear, max_angular_step=angular)
+    np.testing.assert_array_equal(X_next.GetAsMatrix4(), expected.GetAsMatrix4())
+    assert moved_linear == pytest.approx(np.linalg.norm(expected.translation() - start.translation()), rel=1e-9, abs=1e-12)
+    assert moved_angular == pytest.approx(rotation_angle(start.rotation(), expected.rotation()), rel=1e-7, abs=1e-7)

@@ -28,14 +28,11 @@ class RobotActuation(LeafSystem):
         arm = {joint.index(): i for i, joint in enumerate(handles.arm_joints)}
         hand = {joint.index(): i for i, joint in enumerate(handles.hand_joints)}
         actuators = [plant.get_joint_actuator(index) for index in plant.GetJointActuatorIndices(handles.robot)]
-        self._sources = []  # (0 arm / 1 hand, index) per actuator
-        for actuator in actuators:
-            joint = actuator.joint().index()
-            self._sources.append((0, arm[joint]) if joint in arm else (1, hand[joint]))
+        # Per actuator, its torque's index in [arm_torques, finger_torques] (one gather per step).
+        self._order = np.array([arm[joint] if joint in arm else len(arm) + hand[joint] for joint in (a.joint().index() for a in actuators)], dtype=int)
         self._arm_port = self.DeclareVectorInputPort("arm_torques", len(arm))
         self._hand_port = self.DeclareVectorInputPort("finger_torques", len(hand))
         self.DeclareVectorOutputPort("actuation", len(actuators), self._calc)
 
     def _calc(self, context: Context, output: BasicVector) -> None:
-        parts = (self._arm_port.Eval(context), self._hand_port.Eval(context))
-        output.SetFromVector(np.array([parts[source][index] for source, index in self._sources]))
+        output.SetFromVector(np.concatenate((self._arm_port.Eval(context), self._hand_port.Eval(context)))[self._order])

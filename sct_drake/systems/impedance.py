@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.control.impedance import CartesianImpedanceLaw
 from sct_drake.faults import COMMAND_NONFINITE, STATE_NONFINITE, TORQUE_NONFINITE, all_finite, counts_dict, pose_is_finite
@@ -54,7 +54,8 @@ class CartesianImpedanceController(LeafSystem):
         self._pose_port = self.DeclareAbstractInputPort("desired_pose", AbstractValue.Make(RigidTransform()))
         self._posture_port = self.DeclareVectorInputPort("nullspace_posture", n)
         self._torque_index = self.DeclareDiscreteState(n)
-        self.DeclareVectorOutputPort("arm_torques", n, self._calc_torques, prerequisites_of_calc={self.discrete_state_ticket(self._torque_index)})
+        # The held torques straight from the discrete state (Drake copies them: no Python call per step).
+        self.DeclareStateOutputPort("arm_torques", self._torque_index)
         self._fault_index = self.DeclareDiscreteState(len(self.FAULT_KINDS))
         self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults,
                                        prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)})
@@ -89,6 +90,3 @@ class CartesianImpedanceController(LeafSystem):
 
     def _calc_faults(self, context: Context, output) -> None:
         output.set_value(counts_dict(context.get_discrete_state(self._fault_index).get_value(), self.FAULT_KINDS))
-
-    def _calc_torques(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._torque_index).get_value())

@@ -7,10 +7,10 @@ import math
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.faults import COMMAND_NONFINITE, counts_dict, pose_is_finite
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, rotation_angle, step_toward
+from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, rotation_angle, slerp_pose
 
 #: Accelerations of the speed ramps (m/s^2, rad/s^2): the interpolator starts and stops smoothly.
 DEFAULT_LINEAR_ACCELERATION = 0.4
@@ -21,8 +21,9 @@ DEFAULT_PERIOD = 0.01
 class SlerpInterpolator(LeafSystem):
     """Tracks the commanded EE pose by spherical linear interpolation with velocity limits.
 
-    Every ``period`` the pose moves along ``sct_drake.interpolation.step_toward`` (the same slerp
-    the planner's connect step uses) by at most ``linear_speed * period`` and
+    Every ``period`` the pose moves as ``sct_drake.interpolation.step_toward`` moves it (along
+    ``slerp_pose``, the same slerp the planner's connect step uses; :meth:`step` is that step
+    with the two distances computed once) by at most ``linear_speed * period`` and
     ``angular_speed * period``, where the two speeds ramp up and down with bounded acceleration
     (a trapezoidal profile: ``v <= sqrt(2 a d)`` near the target) and never exceed
     ``max_linear_speed`` / ``max_angular_speed``. State: the interpolated pose (abstract) and the
@@ -59,8 +60,9 @@ class SlerpInterpolator(LeafSystem):
         self._command_port = self.DeclareAbstractInputPort("commanded_pose", AbstractValue.Make(RigidTransform()))
         self._pose_index = self.DeclareAbstractState(AbstractValue.Make(RigidTransform(initial_pose)))
         self._speed_index = self.DeclareDiscreteState(2)  # linear, angular
-        self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose, prerequisites_of_calc={self.abstract_state_ticket(self._pose_index)})
-        self.DeclareVectorOutputPort("speeds", 2, self._calc_speeds, prerequisites_of_calc={self.discrete_state_ticket(self._speed_index)})
+        # Outputs straight from the state (Drake copies it: no Python call per step).
+        self.DeclareStateOutputPort("pose", self._pose_index)
+        self.DeclareStateOutputPort("speeds", self._speed_index)
         self._fault_index = self.DeclareDiscreteState(1)  # command_nonfinite
         self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults,
                                        prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)})
@@ -71,25 +73,36 @@ class SlerpInterpolator(LeafSystem):
         context.get_mutable_abstract_state(self._pose_index).set_value(RigidTransform(X))
         context.get_mutable_discrete_state(self._speed_index).SetFromVector(np.zeros(2))
 
-    def _calc_pose(self, context: Context, output) -> None:
-        output.set_value(context.get_abstract_state(self._pose_index).get_value())
-
-    def _calc_speeds(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._speed_index).get_value())
-
     def _calc_faults(self, context: Context, output) -> None:
         output.set_value(counts_dict(context.get_discrete_state(self._fault_index).get_value(), (COMMAND_NONFINITE,)))
 
     def next_speeds(self, X: RigidTransform, target: RigidTransform, speeds: np.ndarray) -> tuple[float, float]:
         """The speed limits of the next step: ramps with bounded acceleration, capped by the
         stopping distance and by the maximum speeds."""
-        linear_distance = float(np.linalg.norm(target.translation() - X.translation()))
-        angular_distance = rotation_angle(X.rotation(), target.rotation())
+        return self._next_speeds(*_distances(X, target), speeds)
+
+    def _next_speeds(self, linear_distance: float, angular_distance: float, speeds: np.ndarray) -> tuple[float, float]:
         linear = min(self.max_linear_speed, speeds[0] + self.linear_acceleration * self.period,
                      math.sqrt(2.0 * self.linear_acceleration * linear_distance))
         angular = min(self.max_angular_speed, speeds[1] + self.angular_acceleration * self.period,
                       math.sqrt(2.0 * self.angular_acceleration * angular_distance))
         return linear, angular
+
+    @staticmethod
+    def step(X: RigidTransform, target: RigidTransform, max_linear_step: float, max_angular_step: float,
+             distances: tuple[float, float] | None = None) -> tuple[RigidTransform, float, float]:
+        """``step_toward(X, target, ...)`` and how far it moved (m, rad): the largest slerp fraction
+        within both steps, or the target itself when it is within both. ``distances``: the
+        (linear, angular) distance from ``X`` to ``target`` if known."""
+        linear_distance, angular_distance = distances if distances is not None else _distances(X, target)
+        if linear_distance <= max_linear_step and angular_distance <= max_angular_step:
+            return RigidTransform(target), linear_distance, angular_distance
+        fraction = 1.0
+        if linear_distance > max_linear_step:
+            fraction = min(fraction, max_linear_step / linear_distance)
+        if angular_distance > max_angular_step:
+            fraction = min(fraction, max_angular_step / angular_distance)
+        return slerp_pose(X, target, fraction), fraction * linear_distance, fraction * angular_distance
 
     def _update(self, context: Context, state) -> None:
         X = context.get_abstract_state(self._pose_index).get_value()
@@ -100,12 +113,14 @@ class SlerpInterpolator(LeafSystem):
             state.get_mutable_discrete_state(self._speed_index).SetFromVector(np.zeros(2))
             return
         speeds = context.get_discrete_state(self._speed_index).get_value()
-        linear, angular = self.next_speeds(X, target, speeds)
+        distances = _distances(X, target)
+        linear, angular = self._next_speeds(*distances, speeds)
         # A floor keeps the last millimetres from taking forever; it stays far below the limits.
-        step_linear = max(linear, 1e-3) * self.period
-        step_angular = max(angular, 1e-2) * self.period
-        X_next = step_toward(X, target, max_linear_step=step_linear, max_angular_step=step_angular)
-        moved_linear = float(np.linalg.norm(X_next.translation() - X.translation())) / self.period
-        moved_angular = rotation_angle(X.rotation(), X_next.rotation()) / self.period
+        X_next, moved_linear, moved_angular = self.step(X, target, max(linear, 1e-3) * self.period, max(angular, 1e-2) * self.period, distances)
         state.get_mutable_abstract_state(self._pose_index).set_value(X_next)
-        state.get_mutable_discrete_state(self._speed_index).SetFromVector([moved_linear, moved_angular])
+        state.get_mutable_discrete_state(self._speed_index).SetFromVector([moved_linear / self.period, moved_angular / self.period])
+
+
+def _distances(X: RigidTransform, target: RigidTransform) -> tuple[float, float]:
+    """(linear m, angular rad) distance between two poses."""
+    return float(np.linalg.norm(target.translation() - X.translation())), rotation_angle(X.rotation(), target.rotation())
