@@ -157,10 +157,16 @@ def test_a_bad_radius_is_one_line_and_status_2(radius):
     assert len(err.strip().splitlines()) == 1 and "--radius" in err
 
 
-@pytest.mark.slow
-def test_a_simulation_from_a_suggestion_completes_the_task(mug_bench, mug_refusals, mug_suggestions):
-    report = simulate_from(mug_bench, np.array(mug_suggestions[0].suggestion.q))
-    assert report.activated and report.success, report.states
+def test_a_simulation_from_a_suggestion_completes_the_task(tmp_path, mug_bench, mug_refusals, mug_suggestions):
+    """The scenario whose start is the suggestion's configuration, written to a file: the task is
+    checked, activated there and completed (the closed loop with contact)."""
+    path = _refused_mug_scenario(tmp_path, mug_suggestions[0].suggestion.q)
+    status, out, err = run_cli(["simulate", str(path), "--json"])
+    assert status == 0, err
+    report = json.loads(out)
+    assert report["activated"] and report["success"], report["states"]
+    in_memory = simulate_from(mug_bench, np.array(mug_suggestions[1].suggestion.q))  # a start in the table, moved out
+    assert in_memory.activated and in_memory.success, in_memory.states
 
 
 def test_draw_suggestion_puts_a_ghost_hand_and_an_arrow_in_meshcat(mug_bench, mug_refusals, mug_suggestions):
