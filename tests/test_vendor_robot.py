@@ -9,7 +9,7 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.planning.connect import chain_reach
+from sct_drake.planning.reach import chain_reach
 from sct_drake.scenario import ScenarioError, load_scenario
 from sct_drake.scene import make_control_plant
 

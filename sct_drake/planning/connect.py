@@ -53,6 +53,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from sct_drake.interpolation import interpolate_path_arrays
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.reach import ShoulderReach, chain_reach
 from sct_drake.planning.rollout import ControllerRollout
 from sct_drake.settings import SpeedLimits, Tolerances
 from sct_drake.so3 import rotation_vector
@@ -84,23 +85,6 @@ ARM_CLEARANCE_M = 0.0  # off: 0.015 m turned 8 correct Drawer-V predictions into
 VERIFY_NEAR_M = 0.02
 #: A joint within this of its limit counts as at the limit.
 JOINT_LIMIT_MARGIN = 1e-3
-#: Values per joint before the shoulder (the mount joints) on the grid of the reach pre-check.
-SHOULDER_GRID = 64
-
-
-def chain_reach(handles, from_joint=None) -> float:
-    """The sum of the distances between consecutive joint origins from ``from_joint`` (default the
-    shoulder joint, ``robot.shoulder_joint``) to the tool centre point: how far the arm reaches
-    from there (the length of the stretched chain; link lengths do not depend on the
-    configuration)."""
-    plant = handles.plant
-    context = plant.CreateDefaultContext()
-    joints = handles.arm_joints[handles.arm_joints.index(from_joint or handles.shoulder_joint):]
-    points = [joint.frame_on_child().CalcPoseInWorld(context).translation() for joint in joints]
-    points.append(handles.end_effector_frame.CalcPoseInWorld(context).translation())
-    return float(np.sum(np.linalg.norm(np.diff(np.array(points), axis=0), axis=1)))
-
-
 @dataclass
 class Reason:
     """Why a path is infeasible: ``kind`` in {collision, joint_limit, unreachable, singularity}, or
@@ -188,7 +172,7 @@ class Connector:
         # otherwise be discretised into 1e8 waypoints first).
         self._whole_reach = chain_reach(handles, handles.arm_joints[0])
         self._p_base = handles.arm_joints[0].frame_on_parent().CalcPoseInWorld(self._plant.CreateDefaultContext()).translation()
-        self._shoulder_positions = self._reachable_shoulder_positions(handles)
+        self._shoulder_reach = ShoulderReach(handles)
         self._hand_bodies = handles.hand_bodies
         # The clearance applies from the upper arm on (the bodies after the shoulder joint): the
         # base column hardly deviates from the plan, the hand must come close.
@@ -268,36 +252,11 @@ class Connector:
         step += LIMIT_REPULSION_GAIN * (np.maximum(low, 0.0) - np.maximum(high, 0.0))
         return step
 
-    def _reachable_shoulder_positions(self, handles) -> np.ndarray | None:
-        """Where the shoulder can be: its origin over a grid of the joints before it (the mount
-        joints; :data:`SHOULDER_GRID` values each across their limits) with a bound on the
-        distance between grid points, as ``(positions, slack)``; None when more than two joints
-        come before the shoulder (the pre-check of :meth:`out_of_reach` is then skipped)."""
-        before = handles.arm_joints[: handles.arm_joints.index(handles.shoulder_joint)]
-        context = self._plant.CreateDefaultContext()
-        if len(before) > 2:
-            return None
-        grids = [np.linspace(self._lower[k], self._upper[k], SHOULDER_GRID) for k in range(len(before))]
-        positions = []
-        for values in (np.array(np.meshgrid(*grids)).reshape(len(before), -1).T if before else [np.zeros(0)]):
-            q = self._plant.GetDefaultPositions()
-            q[self._arm[: len(before)]] = values
-            self._plant.SetPositions(context, q)
-            positions.append(self._plant.CalcRelativeTransform(context, self._world, self._shoulder).translation())
-        positions = np.array(positions)
-        # Between two grid points the shoulder is nearer to them than half the largest step.
-        steps = [np.linalg.norm(np.diff(positions, axis=0), axis=1).max()] if len(positions) > 1 else [0.0]
-        return positions, float(max(steps)) / 2.0
-
     def out_of_reach(self, p_goal: np.ndarray) -> Reason | None:
-        """``unreachable`` if ``p_goal`` lies beyond the arm's reach from every position the
-        shoulder can take (a pre-check of A1-A2 on the via points, before any path is built:
-        no configuration of the arm reaches it); else None."""
-        if self._shoulder_positions is None:
-            return None
-        positions, slack = self._shoulder_positions
-        distance = float(np.min(np.linalg.norm(positions - np.asarray(p_goal), axis=1))) - slack
-        if distance <= self._reach + self.tolerances.transition_position_m:
+        """``unreachable`` if no posture of the arm reaches ``p_goal`` (:class:`~sct_drake.planning.reach.ShoulderReach`):
+        the pre-check of A1-A2 on the via points, before any path is built; else None."""
+        distance = self._shoulder_reach.distance_beyond(p_goal, self._reach + self.tolerances.transition_position_m)
+        if distance is None:
             return None
         return Reason("unreachable", f"the goal is {distance:.2f} m from the shoulder, beyond the arm's reach of {self._reach:.2f} m", [])
 

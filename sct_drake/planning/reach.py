@@ -1,0 +1,64 @@
+"""How far the arm reaches (the reasons ``unreachable`` of :mod:`sct_drake.planning.connect`).
+
+:func:`chain_reach` is the length of the stretched chain from a joint on; :class:`ShoulderReach`
+the places its shoulder can take, so that a goal no posture reaches is refused before any path is
+built toward it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Values per joint before the shoulder (the mount joints) on the grid of :class:`ShoulderReach`.
+SHOULDER_GRID = 64
+
+
+def chain_reach(handles, from_joint=None) -> float:
+    """The sum of the distances between consecutive joint origins from ``from_joint`` (default the
+    shoulder joint, ``robot.shoulder_joint``) to the tool centre point: how far the arm reaches
+    from there (the length of the stretched chain; link lengths do not depend on the
+    configuration)."""
+    plant = handles.plant
+    context = plant.CreateDefaultContext()
+    joints = handles.arm_joints[handles.arm_joints.index(from_joint or handles.shoulder_joint):]
+    points = [joint.frame_on_child().CalcPoseInWorld(context).translation() for joint in joints]
+    points.append(handles.end_effector_frame.CalcPoseInWorld(context).translation())
+    return float(np.sum(np.linalg.norm(np.diff(np.array(points), axis=0), axis=1)))
+
+
+class ShoulderReach:
+    """Where the shoulder can be: its origin over a grid of the joints before it (the mount
+    joints, :data:`SHOULDER_GRID` values each across their limits, the rest of the plant at its
+    defaults), with half the largest step between grid points as slack (the shoulder between two
+    grid points is nearer to one of them than that). With more than two joints before the
+    shoulder the grid would be large: :meth:`distance_beyond` then never refuses."""
+
+    def __init__(self, handles):
+        plant = handles.plant
+        before = handles.arm_joints[: handles.arm_joints.index(handles.shoulder_joint)]
+        self.positions = None
+        self.slack = 0.0
+        if len(before) > 2:
+            return
+        lower, upper = handles.arm_position_limits()
+        context = plant.CreateDefaultContext()
+        shoulder = handles.shoulder_joint.frame_on_child()
+        grids = [np.linspace(lower[k], upper[k], SHOULDER_GRID) for k in range(len(before))]
+        values = np.array(np.meshgrid(*grids)).reshape(len(before), -1).T if before else np.zeros((1, 0))
+        positions = []
+        for row in values:
+            q = plant.GetDefaultPositions()
+            q[handles.arm_position_indices[: len(before)]] = row
+            plant.SetPositions(context, q)
+            positions.append(plant.CalcRelativeTransform(context, plant.world_frame(), shoulder).translation())
+        self.positions = np.array(positions)
+        if len(self.positions) > 1:
+            self.slack = float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).max()) / 2.0
+
+    def distance_beyond(self, p_goal: np.ndarray, reach: float) -> float | None:
+        """The goal's least distance from the shoulder (less the slack) if it exceeds ``reach``
+        from every place of the shoulder, else None."""
+        if self.positions is None:
+            return None
+        distance = float(np.min(np.linalg.norm(self.positions - np.asarray(p_goal), axis=1))) - self.slack
+        return distance if distance > reach else None
