@@ -43,7 +43,8 @@ pass, in the same order, if no clean one passed: the controller layer passes the
 starts and hardly ever for Drawer-H's (none of 30), and a full check costs as much as twenty
 screens. The search is deterministic for a seed: it stops after
 :data:`MAX_FULL_CHECKS` full checks or when all candidates are tried; ``budget_s`` (wall clock,
-default 3 s) is a safety cap, and a result cut by it says so (``budget_hit``).
+default 3 s) is a cap (no full check starts that would, by the longest one so far, end past it),
+and a result cut by it says so (``budget_hit``).
 """
 
 from __future__ import annotations
@@ -81,6 +82,9 @@ USER_DIRECTIONS = tuple(np.array(d) / np.linalg.norm(d) for d in itertools.produ
 MARGINAL_FIRST_PASS = 1
 #: Full A1-A2 checks at most per search (the deterministic budget).
 MAX_FULL_CHECKS = 10
+#: What a full check is taken to cost before one has been timed (s): no full check starts unless
+#: the longest one so far would end before the wall-clock cap.
+FULL_CHECK_ESTIMATE_S = 0.25
 #: Local IK calls (each up to the connector's iterations) to put the arm at a task-side entry pose.
 ENTRY_IK_CALLS = 6
 #: A reach from a start in contact may not push a contact present at the start deeper than this (m).
@@ -284,6 +288,11 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
 
     deferred: list[tuple[Candidate, np.ndarray, RigidTransform, float]] = []  # marginal screens, for the second pass
 
+    full_check_s = [FULL_CHECK_ESTIMATE_S]  # the longest full check so far: none starts that would end past the cap
+
+    def out_of_time() -> bool:
+        return time.perf_counter() + full_check_s[0] > deadline
+
     def full_check(candidate: Candidate, q_arm: np.ndarray, X_there: RigidTransform, distance: float) -> Suggestion | None:
         """The suggestion's own A1-A2 check, from its configuration: the one returned."""
         nonlocal full
@@ -291,7 +300,10 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
         checked.append(X_there)
         q_there = q_full.copy()
         q_there[connector.model.handles.arm_position_indices] = q_arm
-        if not check_feasibility(connector, task, q_there).feasible:
+        started = time.perf_counter()
+        feasible = check_feasibility(connector, task, q_there).feasible
+        full_check_s[0] = max(full_check_s[0], time.perf_counter() - started)
+        if not feasible:
             return None
         offset = X_there.translation() - X_cur.translation()
         return Suggestion(
@@ -340,12 +352,15 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
             continue
         elif verdict != "clean":
             continue
+        if out_of_time():
+            budget_hit = True
+            break
         suggestion = full_check(candidate, q_arm, X_there, distance)
         if suggestion is not None:
             return result(suggestion, None)
     # Second pass: the marginal ones (the controller layer may pass them), in order of distance.
     for candidate, q_arm, X_there, distance in deferred:
-        if time.perf_counter() > deadline:
+        if out_of_time():
             budget_hit = True
             break
         if full >= max_full_checks:
