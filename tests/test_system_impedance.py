@@ -190,7 +190,7 @@ def _context_at(control, q):
 
 def _reference_torques(setup, x, X_desired, q_posture, gains):
     """The law as the module docstring writes it, with the eigenvalues of M^-1 B every period."""
-    plant, nq = setup.plant, setup.plant.num_positions()
+    nq = setup.plant.num_positions()
     q, v = x[:nq], x[nq:]
     _, X, J, M, gravity = setup.at(q, v)
     K = np.array([gains.rotational_stiffness] * 3 + [gains.translational_stiffness] * 3)
