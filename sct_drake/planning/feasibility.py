@@ -33,12 +33,19 @@ from sct_drake.planning.connect import MIN_MANIPULABILITY, VERIFY_NEAR_M, Connec
 from sct_drake.planning.grasp import aperture_reason
 from sct_drake.tasks import Task
 
-#: A kinematic failure within these margins is confirmed on the controller's path (module docstring).
-CONFIRM_PENETRATION_M = 0.02
+#: A kinematic failure within these margins is confirmed on the controller's path (module
+#: docstring). Chosen by the threshold study (``sct_drake.experiments.margins`` on the Drawer-V
+#: sweeps of seeds 0 and 2, 800 trials; the README's Table I section): precision rises with the
+#: deviation margin up to 6 cm and not beyond (no controller verdict overturned a refusal more
+#: than 5.2 cm off), and with the penetration margin up to 1 cm; at 2 cm the controller passed
+#: a 1-2 cm collision that the simulated robot made. Seed 1 was held out.
+CONFIRM_PENETRATION_M = 0.01
 CONFIRM_DEVIATION_M = 0.06
 CONFIRM_MANIPULABILITY_FRACTION = 0.5
-#: How long the confirming rollout holds the desired pose at each via point (s): the Automaton
-#: pushes on until the EE is there.
+#: How long the confirming rollout holds the desired pose at each via point (s; it ends earlier
+#: once the arm is at rest): the Automaton pushes on until the EE is there. Measured on seed 2's
+#: deviation refusals: 1.5 s left three rollouts short of a via point that 4 s and 10 s reached,
+#: and 4 s and 10 s gave the same verdicts.
 CONFIRM_SETTLE_S = 4.0
 
 
