@@ -290,6 +290,17 @@ def task_cells(run: TaskRun, trials: int) -> dict:
 # the whole benchmark
 
 
+def task_keys(trials: int, tasks: list[str] | None) -> list[str]:
+    """The bench tasks asked for (default all, duplicates dropped), checked with the trial count."""
+    if trials < 1:
+        raise ValueError(f"trials must be >= 1, got {trials}")
+    keys = list(dict.fromkeys(tasks)) if tasks else list(TASKS)
+    for key in keys:
+        if key not in TASKS:
+            raise ScenarioError(f"unknown bench task '{key}' (tasks: {', '.join(TASKS)})")
+    return keys
+
+
 def run_bench(
     trials: int = DEFAULT_TRIALS,
     *,
@@ -305,12 +316,7 @@ def run_bench(
 
     ``scenario_suffix``: run each task on its scenario with this suffix (``_jaco2``: the same
     tasks on the JACO2's scenarios, ``mug_table_jaco2``, ...)."""
-    if trials < 1:
-        raise ValueError(f"trials must be >= 1, got {trials}")
-    keys = list(dict.fromkeys(tasks)) if tasks else list(TASKS)
-    for key in keys:
-        if key not in TASKS:
-            raise ScenarioError(f"unknown bench task '{key}' (tasks: {', '.join(TASKS)})")
+    keys = task_keys(trials, tasks)
     max_draws = max_draws if max_draws is not None else MAX_DRAWS_PER_TRIAL * trials
     settings = RefinementSettings(max_samples=samples, seed=seed)
     results: dict = {}

@@ -24,11 +24,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sct_drake.experiments.bench import TASKS, TaskBench
+from sct_drake.experiments.bench import TASKS, TaskBench, task_keys
 from sct_drake.experiments.statistics import median
 from sct_drake.planning.fallback import DEFAULT_RADIUS_M, suggest_activation_pose
 from sct_drake.planning.feasibility import check_feasibility
-from sct_drake.scenario import ScenarioError, replace
+from sct_drake.scenario import replace
 
 #: Simulated seconds a suggestion's run may take.
 SIMULATION_TIME_LIMIT_S = 30.0
@@ -70,12 +70,7 @@ def simulate_from(bench: TaskBench, q_arm, *, time_limit: float = SIMULATION_TIM
 def run_suggest_bench(trials: int = 20, *, seed: int = 0, tasks: list[str] | None = None, radius_m: float = DEFAULT_RADIUS_M,
                       simulate: bool = True, log: Callable[[str], None] = _no_log) -> dict:
     """The measurement of the module docstring as a JSON dict."""
-    if trials < 1:
-        raise ValueError(f"trials must be >= 1, got {trials}")
-    keys = list(dict.fromkeys(tasks)) if tasks else list(TASKS)
-    for key in keys:
-        if key not in TASKS:
-            raise ScenarioError(f"unknown bench task '{key}' (tasks: {', '.join(TASKS)})")
+    keys = task_keys(trials, tasks)
     report: dict = {"tasks": {}, "settings": {"trials": trials, "seed": seed, "radius_m": radius_m, "simulate": simulate,
                                               "simulation_time_limit_s": SIMULATION_TIME_LIMIT_S}}
     everything = []
