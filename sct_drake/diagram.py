@@ -31,6 +31,7 @@ from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoys
 from sct_drake.systems.posture import JointPostureController
 from sct_drake.systems.recording import JoystickRecorder
 from sct_drake.systems.shared_control import SharedControlStateMachine
+from sct_drake.systems.users import add_user
 
 
 @dataclass
@@ -114,7 +115,8 @@ class SharedControlDiagram:
 
 def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, source: str = "automaton", task: str | None = None,
                              planner=None, script=None, activation: str = "checked", record=None,
-                             refinement: str | None = None, key_labels: dict | None = None, recheck: bool | None = None) -> SharedControlDiagram:
+                             refinement: str | None = None, key_labels: dict | None = None, recheck: bool | None = None,
+                             user=None) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
     joystick source -> Joystick -> SharedControlStateMachine (planning subsystem on its own
@@ -124,9 +126,11 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     (``script = (times, axes, buttons)``), ``keyboard``, ``gamepad`` or ``keyboard+gamepad`` (through
     ``meshcat``), or
     ``none`` (the joystick inputs are left to the caller, exported as ``joystick_axes`` and
-    ``joystick_buttons``). ``activation``: ``checked`` (the paper's framework: only feasible tasks
-    are activated) or ``always`` (the evaluation's ground truth: every task is activated with its
-    template SCT, A1-A2 only predict). ``record``: a path where a
+    ``joystick_buttons``), or ``user`` (a simulated user, ``user``: a
+    :class:`~sct_drake.systems.users.UserModel`, drives ``task``). ``activation``: ``checked`` (the
+    paper's framework: only feasible tasks are activated), ``always`` (the evaluation's ground
+    truth: every task is activated with its template SCT, A1-A2 only predict) or ``off`` (no shared
+    control: default mode only; with ``source="user"`` the user's hand button drives the hand). ``record``: a path where a
     :class:`~sct_drake.systems.recording.JoystickRecorder` writes what the source sends
     (``t,axis0,axis1,axis2,mode,abort``), replayable with ``source="scripted"``. ``refinement``:
     the state machine's refinement policy (``synchronous``, ``deferred``, ``background``; default
@@ -172,6 +176,9 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
         source_system = builder.AddNamedSystem("automaton", Automaton(planner, handles, task or planner.default_task()))
         builder.Connect(fsm.GetOutputPort("status"), source_system.GetInputPort("status"))
         builder.Connect(plant.get_state_output_port(), source_system.GetInputPort("plant_state"))
+    elif source == "user":
+        source_system = add_user(builder, user, planner, handles, task or planner.default_task(), state_machine=fsm, joystick=joystick,
+                                 hand=hand, shared_control=activation != "off")
     elif source == "scripted":
         times, axes, buttons = script
         source_system = builder.AddNamedSystem("scripted_joystick", ScriptedJoystickSource(times, axes, buttons))
@@ -205,7 +212,8 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.Connect(plant.get_state_output_port(), fsm.GetInputPort("plant_state"))
     builder.Connect(hand.GetOutputPort("hand_state"), fsm.GetInputPort("hand_state"))
     builder.Connect(fsm.GetOutputPort("commanded_pose"), interpolator.GetInputPort("commanded_pose"))
-    builder.Connect(fsm.GetOutputPort("hand_command"), hand.GetInputPort("hand_command"))
+    if not (source == "user" and activation == "off"):  # without shared control the user closes the hand
+        builder.Connect(fsm.GetOutputPort("hand_command"), hand.GetInputPort("hand_command"))
     robot_state = plant.get_state_output_port(handles.robot)
     builder.Connect(robot_state, impedance.GetInputPort("robot_state"))
     builder.Connect(robot_state, hand.GetInputPort("robot_state"))

@@ -146,8 +146,8 @@ class SharedControlStateMachine(LeafSystem):
         ``background`` policy refines on ``worker_planner``, a planner with a model of its own, and
         re-checks (``settings.recheck``, with checked activation only) on ``recheck_planner``."""
         super().__init__()
-        if activation not in ("checked", "always"):
-            raise ValueError(f"activation must be 'checked' or 'always', got '{activation}'")
+        if activation not in ("checked", "always", "off"):  # off: no shared control, default mode only
+            raise ValueError(f"activation must be 'checked', 'always' or 'off', got '{activation}'")
         self.planner = planner
         self.activation = activation
         control = handles.scenario.control
@@ -336,7 +336,7 @@ class SharedControlStateMachine(LeafSystem):
         X_command = integrate_twist(state.X_command, twist, self.period)
         state = replace(state, X_command=X_command)
         objects = self._scene_positions()
-        for task_id, task in self.planner.tasks_at(q).items():
+        for task_id, task in (self.planner.tasks_at(q) if self.activation != "off" else {}).items():
             if task_id in state.done_tasks:
                 continue
             if task.tsr.distance(X_measured) > task.template.activation_distance:

@@ -1,0 +1,233 @@
+"""Simulated users as joystick sources: a goal-directed driver whose command passes through
+impairments (:mod:`sct_drake.systems.impairments`).
+
+:class:`GoalDirectedUser` is what the person intends. It sees only what a person sees: the hand
+and the object (the plant's state, and where the task's grasp region is on the object:
+:meth:`Planner.tasks_at`, the template placed at the object, never a plan or its refined
+region), the state machine's mode and on-screen message (``status``: ``mode``, ``reason``,
+``completed``), the joystick's translation/rotation mode indicator (``control_mode``) and whether
+the fingers are open or closed (``hand_state``).
+
+With shared control (conditions b and c of the study) it drives as the Automaton does
+(:mod:`sct_drake.systems.automaton`): in default mode it translates toward the nearest entry pose
+of its task, in active mode it pushes the progress axis forward, after a completion or a refusal
+it lets go. After an unintended abort it is in default mode again and drives toward the entry,
+which re-activates the task once the EE moved the state machine's retry distance.
+
+Without shared control (condition a: the state machine never activates, the user's own hand
+button drives the hand, ``hand``: 1 closed) a person does by hand what the SCT would have guided:
+it walks through the template's states in order, each toward its via pose (the entry of the
+nearest grasp first; once there, the via poses of that grasp frozen in the world, as a person
+fixes a plan of where to grasp). Toward a via pose it translates (translation mode) until within
+:data:`COARSE_M`, then, if the orientation is off by more than its tolerance, switches to
+rotation mode and turns the hand about the EE, then translates the rest; a via pose is reached
+within :data:`TOLERANCE_FRACTION` of the template's transition tolerance (a person aims at least as
+well as the SCT's transitions demand). A state that closes (opens) the hand sets the hand button
+and waits until the fingers are closed (open). After the last state it lets go.
+
+Whenever the mode indicator shows another mode than the one it wants, it presses the mode switch
+(held :data:`PRESS_S`) and moves no axis; it looks again only after ``wait_s`` (default
+:data:`LOOK_S` plus the impairment's delay: a person waits to see the effect of a press).
+
+Its memory (the state, the grasp chosen, the last press) is abstract state, updated every
+:data:`PERIOD_S`; outputs are computed from it and the inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from sct_drake.control.hand import HAND_CLOSED, HAND_OPEN
+from sct_drake.scene import SceneHandles
+from sct_drake.systems.automaton import APPROACH_GAIN
+from sct_drake.systems.impairments import LEVELS, NONE, PERIOD_S, Impairment, ImpairedInput
+from sct_drake.systems.joystick import MODE_SWITCH_BUTTON, NUM_BUTTONS, ROTATION, TRANSLATION
+from sct_drake.systems.planner import Planner
+
+#: Without shared control: switch to rotation only within this distance of the via pose (m).
+COARSE_M = 0.03
+#: A via pose counts as reached within this fraction of the template's transition tolerances.
+TOLERANCE_FRACTION = 0.5
+#: Smallest deliberate deflection toward a via pose (the joystick's dead zone is 0.1: below it
+#: nothing moves), and the rotation gain (deflection per rad; saturates at 0.5 rad).
+MIN_DEFLECTION = 0.25
+ROTATION_GAIN = 2.0
+#: A mode-switch press is held this long (s); the user looks again after LOOK_S + its delay.
+PRESS_S = 0.1
+LOOK_S = 0.5
+
+
+@dataclass(frozen=True)
+class UserMemory:
+    """The user's memory: the template state it works on (no shared control), the via poses of
+    the grasp it chose (frozen once the entry was reached; 4x4 matrices), its last mode press."""
+
+    phase: int = 0
+    poses: tuple = ()
+    last_press: float = -np.inf
+
+
+@dataclass(frozen=True)
+class UserModel:
+    """A simulated user: an impairment (a level's name or an :class:`Impairment`) and a seed."""
+
+    impairment: Impairment = field(default_factory=lambda: NONE)
+    seed: int = 0
+
+    @staticmethod
+    def of(level: str | Impairment, seed: int = 0) -> "UserModel":
+        if isinstance(level, str):
+            if level not in LEVELS:
+                raise ValueError(f"unknown impairment '{level}' (levels: {', '.join(LEVELS)})")
+            level = LEVELS[level]
+        return UserModel(level, int(seed))
+
+
+def _rotation_vector(R_target, R) -> np.ndarray:
+    """World-frame rotation vector that turns ``R`` into ``R_target`` (angle * axis)."""
+    angle_axis = (R_target @ R.inverse()).ToAngleAxis()
+    return angle_axis.angle() * angle_axis.axis()
+
+
+def _toward(error: np.ndarray, gain: float) -> np.ndarray:
+    """A deflection along ``error``: ``gain * |error|`` clipped to [MIN_DEFLECTION, 1]."""
+    norm = float(np.linalg.norm(error))
+    if norm < 1e-12:
+        return np.zeros(3)
+    return error / norm * float(np.clip(gain * norm, MIN_DEFLECTION, 1.0))
+
+
+class GoalDirectedUser(LeafSystem):
+    """The intended joystick command of a person completing ``task_id`` (module docstring).
+
+    ``shared_control``: False for the no-shared-control condition (the template's states by hand).
+
+    .. pydrake_system::
+
+        name: GoalDirectedUser
+        input_ports:
+        - status
+        - plant_state
+        - control_mode
+        - hand_state
+        output_ports:
+        - axes
+        - buttons
+        - hand
+    """
+
+    def __init__(self, planner: Planner, handles: SceneHandles, task_id: str, *, shared_control: bool = True, wait_s: float = LOOK_S):
+        super().__init__()
+        self._planner, self._task_id, self.shared_control, self.wait_s = planner, task_id, bool(shared_control), float(wait_s)
+        plant = handles.plant
+        self._plant, self._context, self._frame, self._nq = plant, plant.CreateDefaultContext(), handles.end_effector_frame, plant.num_positions()
+        self._status = self.DeclareAbstractInputPort("status", AbstractValue.Make({}))
+        self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
+        self._mode = self.DeclareVectorInputPort("control_mode", 1)
+        self._hand = self.DeclareVectorInputPort("hand_state", 1)
+        self._index = self.DeclareAbstractState(AbstractValue.Make(UserMemory()))
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
+        self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
+        self.DeclareVectorOutputPort("hand", 1, self._calc_hand)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(PERIOD_S, 0.0, self._update)
+
+    def memory(self, context: Context) -> UserMemory:
+        return context.get_abstract_state(self._index).get_value()
+
+    def _pose(self, context: Context) -> tuple[np.ndarray, RigidTransform]:
+        q = self._state.Eval(context)[: self._nq]
+        q = np.where(np.isfinite(q), q, 0.0)
+        self._plant.SetPositions(self._context, q)
+        return q, self._frame.CalcPoseInWorld(self._context)
+
+    def intent(self, context: Context, memory: UserMemory) -> tuple[np.ndarray, int | None, float, bool]:
+        """(axes, the control mode wanted or None, hand button, the current state reached)."""
+        status = self._status.Eval(context)
+        if self.shared_control:
+            if status.get("mode") == "ACTIVE":
+                return np.array([1.0, 0.0, 0.0]), None, 0.0, False
+            if status.get("mode") == "DEFAULT" and not status.get("completed") and status.get("reason") is None:
+                q, X = self._pose(context)
+                task = self._planner.tasks_at(q)[self._task_id]
+                entry = task.tsr.poses(task.tsr.closest(X))[0]
+                return np.clip(APPROACH_GAIN * (entry.translation() - X.translation()), -1.0, 1.0), TRANSLATION, 0.0, False
+            return np.zeros(3), None, 0.0, False
+        q, X = self._pose(context)
+        task = self._planner.tasks_at(q)[self._task_id]
+        states = task.template.states
+        if memory.phase >= len(states):
+            return np.zeros(3), None, float(states[-1].hand == "closed"), False
+        state = states[memory.phase]
+        hand = float(state.hand == "closed")
+        hand_state = float(self._hand.Eval(context)[0])
+        if state.until == "hand_closed":
+            return np.zeros(3), None, hand, hand_state == HAND_CLOSED
+        if state.until == "hand_open":
+            return np.zeros(3), None, hand, hand_state == HAND_OPEN
+        poses = [RigidTransform(m) for m in memory.poses] if memory.poses else task.tsr.poses(task.tsr.closest(X))
+        target = poses[state.to_via]
+        position_error = target.translation() - X.translation()
+        rotation_error = _rotation_vector(target.rotation(), X.rotation())
+        tolerances = task.template
+        position_ok = np.linalg.norm(position_error) <= TOLERANCE_FRACTION * tolerances.position_tolerance
+        rotation_ok = np.linalg.norm(rotation_error) <= TOLERANCE_FRACTION * tolerances.rotation_tolerance
+        if not rotation_ok and np.linalg.norm(position_error) <= COARSE_M:
+            return _toward(rotation_error, ROTATION_GAIN), ROTATION, hand, False
+        axes = np.zeros(3) if position_ok else _toward(position_error, APPROACH_GAIN)
+        return axes, TRANSLATION, hand, bool(position_ok and rotation_ok)
+
+    def _wrong_mode(self, context: Context, wanted: int | None) -> bool:
+        return wanted is not None and int(round(float(self._mode.Eval(context)[0]))) != wanted
+
+    def _calc_axes(self, context: Context, output: BasicVector) -> None:
+        axes, wanted, _, _ = self.intent(context, self.memory(context))
+        output.SetFromVector(np.zeros(3) if self._wrong_mode(context, wanted) else axes)
+
+    def _calc_buttons(self, context: Context, output: BasicVector) -> None:
+        buttons = np.zeros(NUM_BUTTONS)
+        buttons[MODE_SWITCH_BUTTON] = float(context.get_time() - self.memory(context).last_press < PRESS_S - 1e-9)
+        output.SetFromVector(buttons)
+
+    def _calc_hand(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector([self.intent(context, self.memory(context))[2]])
+
+    def _update(self, context: Context, state) -> None:
+        memory = self.memory(context)
+        _, wanted, _, reached = self.intent(context, memory)
+        now = context.get_time()
+        if self._wrong_mode(context, wanted) and now - memory.last_press >= self.wait_s:
+            memory = replace(memory, last_press=now)
+        if reached:
+            poses = memory.poses
+            if not poses:  # the entry reached: this grasp's via poses, frozen in the world
+                q, X = self._pose(context)
+                task = self._planner.tasks_at(q)[self._task_id]
+                poses = tuple(X_via.GetAsMatrix4() for X_via in task.tsr.poses(task.tsr.closest(X)))
+            memory = replace(memory, phase=memory.phase + 1, poses=poses)
+        state.get_mutable_abstract_state(self._index).set_value(memory)
+
+
+def add_user(builder, user: UserModel, planner: Planner, handles: SceneHandles, task_id: str, *, state_machine, joystick, hand,
+             shared_control: bool = True) -> ImpairedInput:
+    """A :class:`GoalDirectedUser` and its :class:`ImpairedInput` in ``builder``, wired to the
+    state machine's ``status``, the plant's state, the joystick's ``control_mode`` and the hand
+    controller's ``hand_state``; without ``shared_control`` the user's hand button drives the hand
+    controller's ``hand_command``. Returns the ImpairedInput: its ``axes`` and ``buttons`` are the
+    joystick source's."""
+    intent = builder.AddNamedSystem("user", GoalDirectedUser(planner, handles, task_id, shared_control=shared_control,
+                                                             wait_s=LOOK_S + user.impairment.delay_s))
+    impaired = builder.AddNamedSystem("impaired_input", ImpairedInput(user.impairment, user.seed))
+    builder.Connect(state_machine.GetOutputPort("status"), intent.GetInputPort("status"))
+    builder.Connect(handles.plant.get_state_output_port(), intent.GetInputPort("plant_state"))
+    builder.Connect(joystick.GetOutputPort("control_mode"), intent.GetInputPort("control_mode"))
+    builder.Connect(hand.GetOutputPort("hand_state"), intent.GetInputPort("hand_state"))
+    for name in ("axes", "buttons", "hand"):
+        builder.Connect(intent.GetOutputPort(name), impaired.GetInputPort(f"intended_{name}"))
+    if not shared_control:
+        builder.Connect(impaired.GetOutputPort("hand"), hand.GetInputPort("hand_command"))
+    return impaired
