@@ -18,7 +18,7 @@ import numpy as np
 
 from sct_drake import options
 from sct_drake.errors import SctDrakeError
-from sct_drake.experiments.crossings import add_arguments as add_crossings_arguments
+from sct_drake.experiments import crossings, study
 from sct_drake.planning.refinement import RefinementSettings
 from sct_drake.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
 
@@ -375,8 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--task", type=options.nonempty, help="the task (an object id); default: the scenario's only task")
     simulate.add_argument("--time-limit", type=options.positive_seconds, default=40.0, help="simulated seconds at most (default: %(default)s)")
     simulate.add_argument("--html", type=options.output_file, help="write a Meshcat replay here")
-    simulate.add_argument("--joystick", metavar="FILE.csv",
-                          help="replay a joystick recording (header t,axis0,axis1,axis2,mode,abort) instead of the Automaton")
+    simulate.add_argument("--joystick", metavar="FILE.csv", help="replay a joystick recording (header t,axis0,axis1,axis2,mode,abort) instead of the Automaton")
     simulate.add_argument("--refinement", choices=("deferred", "background", "synchronous"),
                           help="how the refined region reaches an activated SCT: deferred (deterministic, a fixed simulated delay; "
                                "the scenario's default), background (a worker thread: the wall time it takes, as in teleop), "
@@ -425,7 +424,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/")
     sweep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     sweep.set_defaults(run=cmd_sweep)
-    add_crossings_arguments(commands.add_parser("crossings", help="randomized forearm crossings of the mug approach, with and without re-checks (issue 15)"))
+    crossings.add_arguments(commands.add_parser("crossings", help="randomized forearm crossings of the mug approach, with and without re-checks (issue 15)"))
+    study.add_arguments(commands.add_parser("study", help="simulated users with impaired input: no shared control, SCTs by distance, the framework (issue 19)"))
     return parser
 
 

@@ -131,6 +131,7 @@ class GoalDirectedUser(LeafSystem):
         self._mode = self.DeclareVectorInputPort("control_mode", 1)
         self._hand = self.DeclareVectorInputPort("hand_state", 1)
         self._index = self.DeclareAbstractState(AbstractValue.Make(UserMemory()))
+        self._last_seen = None
         self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
         self.DeclareVectorOutputPort("hand", 1, self._calc_hand)
@@ -145,6 +146,15 @@ class GoalDirectedUser(LeafSystem):
         self._plant.SetPositions(self._context, q)
         return q, self._frame.CalcPoseInWorld(self._context)
 
+    def _seen(self, context: Context):
+        """(q, EE pose, the task placed at the object) of the measured state; the last one is
+        kept (a pure function of q: the outputs and the update of one step share it)."""
+        q, X = self._pose(context)
+        key = q.tobytes()
+        if self._last_seen is None or self._last_seen[0] != key:
+            self._last_seen = (key, q, X, self._planner.tasks_at(q)[self._task_id])
+        return self._last_seen[1:]
+
     def intent(self, context: Context, memory: UserMemory) -> tuple[np.ndarray, int | None, float, bool]:
         """(axes, the control mode wanted or None, hand button, the current state reached)."""
         status = self._status.Eval(context)
@@ -157,8 +167,7 @@ class GoalDirectedUser(LeafSystem):
                 entry = task.tsr.poses(task.tsr.closest(X))[0]
                 return np.clip(APPROACH_GAIN * (entry.translation() - X.translation()), -1.0, 1.0), TRANSLATION, 0.0, False
             return np.zeros(3), None, 0.0, False
-        q, X = self._pose(context)
-        task = self._planner.tasks_at(q)[self._task_id]
+        q, X, task = self._seen(context)
         states = task.template.states
         if memory.phase >= len(states):
             return np.zeros(3), None, float(states[-1].hand == "closed"), False
@@ -205,8 +214,7 @@ class GoalDirectedUser(LeafSystem):
         if reached:
             poses = memory.poses
             if not poses:  # the entry reached: this grasp's via poses, frozen in the world
-                q, X = self._pose(context)
-                task = self._planner.tasks_at(q)[self._task_id]
+                q, X, task = self._seen(context)
                 poses = tuple(X_via.GetAsMatrix4() for X_via in task.tsr.poses(task.tsr.closest(X)))
             memory = replace(memory, phase=memory.phase + 1, poses=poses)
         state.get_mutable_abstract_state(self._index).set_value(memory)

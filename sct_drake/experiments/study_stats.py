@@ -1,0 +1,164 @@
+"""The simulated-user study's statistics and figures (issue 19).
+
+Per cell (impairment level x condition, per task and pooled over the tasks): the success rate
+with its 95% Wilson score interval (:func:`wilson`), the median time to complete of the
+successes, the mean futile time per trial (time spent on trials that failed), the median input
+effort, the median freedom left and the failure reasons. Differences of success rates between
+conditions, (b) - (c) and (a) - (c), with Newcombe's hybrid score interval (:func:`newcombe`,
+Newcombe 1998, Stat. Med. 17:873, method 10). The conditions share their starts and user seeds,
+so the trials are paired; this interval treats them as independent samples, which for positively
+correlated outcomes makes it wider than a paired one (conservative).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from sct_drake.experiments.statistics import counts, median
+from sct_drake.experiments.trial_log import parse_bool, parse_float
+
+Z95 = 1.959963984540054
+CONDITION_ORDER = ("default_only", "distance_only", "full")
+CONDITION_LABELS = {"default_only": "(a) no shared control", "distance_only": "(b) SCT by distance", "full": "(c) full framework"}
+DIFFERENCES = (("distance_only", "full"), ("default_only", "full"))
+SUCCESS_PNG, TIME_PNG = "study_success.png", "study_time.png"
+
+
+def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float] | None:
+    """The Wilson score interval of ``successes / n``; None for n = 0."""
+    if n <= 0:
+        return None
+    p = successes / n
+    denominator = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denominator
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def newcombe(k1: int, n1: int, k2: int, n2: int, z: float = Z95) -> dict | None:
+    """``p1 - p2`` with Newcombe's hybrid score interval (method 10); None if a sample is empty."""
+    a, b = wilson(k1, n1, z), wilson(k2, n2, z)
+    if a is None or b is None:
+        return None
+    p1, p2 = k1 / n1, k2 / n2
+    difference = p1 - p2
+    lower = difference - math.sqrt((p1 - a[0]) ** 2 + (b[1] - p2) ** 2)
+    upper = difference + math.sqrt((a[1] - p1) ** 2 + (p2 - b[0]) ** 2)
+    return {"difference": difference, "ci95": [lower, upper]}
+
+
+def _cell(rows: list[dict]) -> dict:
+    n = len(rows)
+    wins = [r for r in rows if parse_bool(r.get("success"))]
+    k = len(wins)
+    futile = [parse_float(r.get("futile_s")) or 0.0 for r in rows]
+    interval = wilson(k, n)
+    return {
+        "n": n, "successes": k, "success_rate": k / n if n else None, "ci95": list(interval) if interval else None,
+        "median_time_s": median(parse_float(r.get("time_s")) for r in wins),
+        "mean_futile_s": float(np.mean(futile)) if n else None,
+        "median_effort": median(parse_float(r.get("effort")) for r in rows),
+        "median_freedom": median(parse_float(r.get("freedom")) for r in rows),
+        "reasons": counts(r.get("reason") for r in rows if not parse_bool(r.get("success"))),
+    }
+
+
+def _cells(rows: list[dict]) -> dict:
+    """``{impairment: {condition: cell}}`` of ``rows``."""
+    grouped: dict = {}
+    for row in rows:
+        grouped.setdefault(row["impairment"], {}).setdefault(row["condition"], []).append(row)
+    return {level: {c: _cell(grouped[level][c]) for c in CONDITION_ORDER if c in grouped[level]} for level in grouped}
+
+
+def _differences(cells: dict) -> dict:
+    out = {}
+    for level, by_condition in cells.items():
+        for first, second in DIFFERENCES:
+            if first in by_condition and second in by_condition:
+                a, b = by_condition[first], by_condition[second]
+                out.setdefault(level, {})[f"{first} - {second}"] = newcombe(a["successes"], a["n"], b["successes"], b["n"])
+    return out
+
+
+def summarize_study(rows: list[dict], levels: list[str]) -> dict:
+    """Cells and differences, pooled over the tasks (``all``) and per task, levels in ``levels``' order."""
+    def ordered(cells):
+        return {level: cells[level] for level in levels if level in cells}
+
+    report = {"trials": len(rows), "pooled": {}, "per_task": {}}
+    pooled = ordered(_cells(rows))
+    report["pooled"] = {"cells": pooled, "differences": _differences(pooled)}
+    for task in sorted({r["task"] for r in rows}):
+        cells = ordered(_cells([r for r in rows if r["task"] == task]))
+        report["per_task"][task] = {"cells": cells, "differences": _differences(cells)}
+    return report
+
+
+def format_summary(report: dict) -> str:
+    """The pooled cells as a text table."""
+    lines = [f"{'impairment':<10} {'condition':<24} {'n':>4} {'success':>8} {'95% CI':>15} {'time s':>7} {'futile s':>9} {'effort':>7} {'freedom':>8}"]
+    for level, by_condition in report["pooled"]["cells"].items():
+        for condition, cell in by_condition.items():
+            ci = cell["ci95"] or [math.nan, math.nan]
+            fmt = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+            lines.append(f"{level:<10} {CONDITION_LABELS[condition]:<24} {cell['n']:>4} {fmt(cell['success_rate'], 2):>8} "
+                         f"{f'[{ci[0]:.2f}, {ci[1]:.2f}]':>15} {fmt(cell['median_time_s']):>7} {fmt(cell['mean_futile_s']):>9} "
+                         f"{fmt(cell['median_effort']):>7} {fmt(cell['median_freedom'], 3):>8}")
+        for name, diff in report["pooled"]["differences"].get(level, {}).items():
+            if diff:
+                lines.append(f"{'':<10} {name:<24} {diff['difference']:+.2f} [{diff['ci95'][0]:+.2f}, {diff['ci95'][1]:+.2f}]")
+    return "\n".join(lines)
+
+
+def write_figures(report: dict, out_dir: Path) -> list[str]:
+    """Success rate (Wilson intervals) and times (median time to complete, mean futile time) by
+    condition and impairment, pooled over the tasks: two PNG files in ``out_dir``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cells = report["pooled"]["cells"]
+    levels = list(cells)
+    width = 0.8 / len(CONDITION_ORDER)
+    x = np.arange(len(levels))
+    paths = []
+    figure, axis = plt.subplots(figsize=(7, 4))
+    for i, condition in enumerate(CONDITION_ORDER):
+        rates = [cells[level].get(condition, {}).get("success_rate") for level in levels]
+        cis = [cells[level].get(condition, {}).get("ci95") for level in levels]
+        rate = np.array([np.nan if r is None else r for r in rates])
+        low = np.array([0 if c is None else r - c[0] for r, c in zip(np.nan_to_num(rate), cis)])
+        high = np.array([0 if c is None else c[1] - r for r, c in zip(np.nan_to_num(rate), cis)])
+        axis.bar(x + (i - 1) * width, rate, width, yerr=[low, high], capsize=3, label=CONDITION_LABELS[condition])
+    axis.set_xticks(x, levels)
+    axis.set_ylim(0, 1.05)
+    axis.set_xlabel("impairment")
+    axis.set_ylabel("success rate (95% Wilson CI)")
+    axis.legend(fontsize=8)
+    axis.set_title(f"Simulated users: success ({report['trials']} trials)")
+    figure.tight_layout()
+    path = out_dir / SUCCESS_PNG
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    paths.append(str(path))
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for panel, key, label in ((axes[0], "median_time_s", "median time to complete (s, successes)"),
+                              (axes[1], "mean_futile_s", "mean futile time per trial (s)")):
+        for i, condition in enumerate(CONDITION_ORDER):
+            values = [cells[level].get(condition, {}).get(key) for level in levels]
+            panel.bar(x + (i - 1) * width, [np.nan if v is None else v for v in values], width, label=CONDITION_LABELS[condition])
+        panel.set_xticks(x, levels)
+        panel.set_xlabel("impairment")
+        panel.set_ylabel(label)
+    axes[0].legend(fontsize=8)
+    figure.tight_layout()
+    path = out_dir / TIME_PNG
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    paths.append(str(path))
+    return paths

@@ -1,0 +1,220 @@
+"""One trial of the simulated-user study (issue 19): a simulated user, one condition, one start.
+
+Conditions (:data:`CONDITIONS`), each the state machine's ``activation``:
+
+* ``default_only`` (a, ``off``): no shared control. The state machine stays in default mode; the
+  user drives the EE by hand through the template's states (translation, rotation after a mode
+  switch), closes and opens the hand with its own button
+  (:class:`~sct_drake.systems.users.GoalDirectedUser` without shared control);
+* ``distance_only`` (b, ``always``): the SCT is activated by distance alone, with the template's
+  region: no feasibility check and no refinement (the paper's limitation 2);
+* ``full`` (c, ``checked``): the framework: A1-A2 before activation, an infeasible task refused
+  with its reason on screen (the user then lets go), B3-B4 refining the region (the scenario's
+  refinement policy, ``deferred``), B5.
+
+The trial ends at the first of (checked every :data:`CHECK_S` of simulated time):
+
+* success, by the template's criterion measured the same way in every condition: a lift task's
+  object up at least ``height_m`` with a real grasp (every finger closed on it and squeezing,
+  :func:`~sct_drake.simulation.grasp_is_real`) for ``hold_s`` on end; the drawer open at least
+  ``distance_m`` with the hand open and off it. ``time_s`` is when the success began (the lift
+  reached, the drawer released);
+* ``collision``: a contact of the robot with the scene or the virtual walls other than the hand
+  on the task's object (the robot touching itself is not watched, as in the paper's mug
+  experiment: "regardless of any minor self-collision");
+* ``joint limit``: an arm joint within :data:`JOINT_LIMIT_MARGIN_RAD` of a limit it was not at
+  when the trial began (the real arm stops there);
+* ``refused``: the full framework refused the task (its time is the refusal's; the trial is
+  watched :data:`AFTER_REFUSAL_S` more for a re-activation);
+* ``stuck``: the EE moved less than :data:`STUCK_M` in the last :data:`STUCK_S`;
+* ``time out``: the time limit.
+
+Measured: ``futile_s`` (the trial's time when it failed, 0 on success), ``effort`` (the integral
+of ``sum |axes|`` of the user's command, s), ``freedom`` (the refined region's volume over the
+template's on the template's free rows, the product of their width ratios: 1 for
+``distance_only``, none for ``default_only``), ``activations``, ``aborts``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from sct_drake.control.hand import HAND_OPEN
+from sct_drake.scenario import load_scenario, replace
+
+CONDITIONS = {"default_only": "off", "distance_only": "always", "full": "checked"}
+CHECK_S = 0.05
+JOINT_LIMIT_MARGIN_RAD = 0.01
+STUCK_M, STUCK_S = 0.01, 10.0
+AFTER_REFUSAL_S = 1.0
+DEFAULT_TIME_LIMIT_S = 60.0
+REASONS = ("collision", "joint limit", "refused", "stuck", "time out")
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    trial_id: str
+    task: str  # the bench task's key (mug, container, drawer_h)
+    scenario: str
+    start: str  # "feasible_<k>" / "infeasible_<k>": the k-th valid bench draw of that kind
+    start_feasible: bool  # the A1-A2 verdict from the start (the bench's classification)
+    q_arm: tuple
+    condition: str
+    impairment: str
+    seed: int  # the user's seed: the same for every condition and level of a (task, start, user)
+    user: int = 0
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S
+    experiment: str = "study"
+
+
+def start_scenario(spec: StudySpec):
+    """The task's scenario with the arm at the start (the study judges collisions itself)."""
+    scenario = load_scenario(spec.scenario)
+    robot = dataclasses.replace(scenario.robot, start_configuration=[float(v) for v in spec.q_arm])
+    return replace(scenario, robot=robot, allow_start_in_collision=True)
+
+
+def freedom_left(plans, template_bounds: np.ndarray) -> float | None:
+    """The refined region's volume over the template's, on the template's free rows (the last
+    plan with a refinement); None without one."""
+    refined = [plan for plan in plans if getattr(plan, "refinement", None) is not None]
+    if not refined:
+        return None
+    widths = template_bounds[:, 1] - template_bounds[:, 0]
+    free = widths > 1e-12
+    bounds = refined[-1].refinement.bounds
+    return float(np.prod((bounds[free, 1] - bounds[free, 0]) / widths[free]))
+
+
+class _Watch:
+    """The trial's success and failure checks on one diagram (module docstring)."""
+
+    def __init__(self, built, task_id: str, root):
+        from sct_drake.simulation import _object_height, _slide_joint
+
+        self.built, self.task_id, self.root = built, task_id, root
+        handles = built.handles
+        self.plant, self.handles = handles.plant, handles
+        self.plant_context = self.plant.GetMyContextFromRoot(root)
+        self.template = built.planner.tasks()[task_id].template
+        self.success = self.template.success
+        self.instance = handles.objects[task_id]
+        self._height = lambda: _object_height(self.plant, self.plant_context, self.instance)
+        self.start_height = self._height()
+        self.slide = _slide_joint(self.plant, self.instance)
+        self.allowed = handles.expected_contacts(task_id, self.template.object_frame)
+        self.lower, self.upper = handles.arm_position_limits()
+        q = self._arm()
+        self.at_limit_before = (q - self.lower < JOINT_LIMIT_MARGIN_RAD) | (self.upper - q < JOINT_LIMIT_MARGIN_RAD)
+        self.contacts_port = built.diagram.GetOutputPort("contact_results")
+        self.hand_system = built.diagram.GetSubsystemByName("hand_controller")
+        self.weight = float(self.plant.CalcTotalMass(self.plant_context, [self.instance]) * np.linalg.norm(self.plant.gravity_field().gravity_vector()))
+        self.lifted_since = None
+        self.trail: list[tuple[float, np.ndarray]] = []
+
+    def _arm(self) -> np.ndarray:
+        return self.plant.GetPositions(self.plant_context)[self.handles.arm_position_indices]
+
+    def failure(self, t: float) -> tuple[str, str] | None:
+        from sct_drake.simulation import unexpected_contacts
+
+        pairs = unexpected_contacts(self.handles, self.contacts_port.Eval(self.root), self.allowed, ignore_self_collision=True)
+        if pairs:
+            return "collision", ", ".join(pairs)
+        q = self._arm()
+        near = ((q - self.lower < JOINT_LIMIT_MARGIN_RAD) | (self.upper - q < JOINT_LIMIT_MARGIN_RAD)) & ~self.at_limit_before
+        if near.any():
+            return "joint limit", self.handles.arm_joints[int(np.flatnonzero(near)[0])].name()
+        p = self.handles.end_effector_frame.CalcPoseInWorld(self.plant_context).translation()
+        self.trail.append((t, p))
+        while self.trail and self.trail[0][0] < t - STUCK_S - 1e-9:
+            self.trail.pop(0)
+        if t >= STUCK_S and self.trail[0][0] <= t - STUCK_S + CHECK_S and max(np.linalg.norm(p - x) for _, x in self.trail) < STUCK_M:
+            return "stuck", f"the EE moved less than {STUCK_M * 100:.0f} cm in {STUCK_S:.0f} s"
+        return None
+
+    def succeeded(self, t: float) -> tuple[bool, float | None]:
+        """(success established, the time it began)."""
+        from sct_drake.simulation import grasp_closure, grasp_is_real, hand_normal_force, _hand_touches
+
+        contacts = self.contacts_port.Eval(self.root)
+        if self.success["kind"] == "lift":
+            lifted = self._height() - self.start_height >= self.success["height_m"] and grasp_is_real(
+                grasp_closure(self.handles, self.plant_context), hand_normal_force(self.handles, contacts, self.task_id), self.weight)
+            if not lifted:
+                self.lifted_since = None
+                return False, None
+            self.lifted_since = t if self.lifted_since is None else self.lifted_since
+            return t - self.lifted_since >= self.success["hold_s"] - 1e-9, self.lifted_since
+        if self.success["kind"] == "open":
+            hand = self.hand_system.GetOutputPort("hand_state").Eval(self.hand_system.GetMyContextFromRoot(self.root))[0]
+            opened = self.slide is not None and self.slide.get_translation(self.plant_context) >= self.success["distance_m"]
+            done = bool(opened and hand == HAND_OPEN and not _hand_touches(self.handles, contacts, self.task_id))
+            return done, t if done else None
+        raise ValueError(f"study: no success criterion of kind '{self.success['kind']}'")
+
+
+def run_study_trial(spec: StudySpec) -> dict:
+    """Runs one trial (module docstring) and returns its CSV row."""
+    from sct_drake.diagram import MakeSharedControlDiagram
+    from sct_drake.planning import PlanningSubsystem
+    from sct_drake.systems.users import UserModel
+
+    started = time.perf_counter()
+    if spec.condition not in CONDITIONS:
+        raise ValueError(f"unknown condition '{spec.condition}' (conditions: {', '.join(CONDITIONS)})")
+    scenario = start_scenario(spec)
+    planner = PlanningSubsystem(scenario)
+    task_id = next(t for t, task in planner.tasks().items() if task.template.name == spec.task)
+    built = MakeSharedControlDiagram(scenario, source="user", user=UserModel.of(spec.impairment, spec.seed), task=task_id, planner=planner,
+                                     activation=CONDITIONS[spec.condition])
+    simulator = Simulator(built.diagram)
+    root = simulator.get_mutable_context()
+    built.initialize(root)
+    watch = _Watch(built, task_id, root)
+    status_port = built.diagram.GetOutputPort("status")
+    impaired = built.diagram.GetSubsystemByName("impaired_input")
+    success, began, reason, detail, refused_at = False, None, "time out", "", None
+    t = 0.0
+    while t < spec.time_limit_s - 1e-9:
+        t = min(t + CHECK_S, spec.time_limit_s)
+        simulator.AdvanceTo(t)
+        status = status_port.Eval(root)
+        done, began = watch.succeeded(t)
+        if done:
+            success, reason, detail = True, "", ""
+            break
+        failure = watch.failure(t)
+        if failure is not None:
+            reason, detail = failure
+            break
+        if status.get("reason") is not None and status.get("mode") == "DEFAULT":
+            refused_at = t if refused_at is None else refused_at
+            if t - refused_at >= AFTER_REFUSAL_S - 1e-9:
+                why = status["reason"]
+                reason, detail = "refused", f"{why.get('failed_step')}: {why.get('kind')}"
+                t = refused_at
+                break
+        else:
+            refused_at = None
+    if reason == "time out" and not success:
+        detail = f"{spec.time_limit_s:g} s"
+    plans = built.plans(root)
+    template_bounds = built.planner.tasks()[task_id].tsr.bounds
+    freedom = None if spec.condition == "default_only" else (1.0 if spec.condition == "distance_only" else freedom_left(plans, template_bounds))
+    visited = list(status.get("visited", []))
+    effort = float(impaired.GetOutputPort("effort").Eval(impaired.GetMyContextFromRoot(root))[0])
+    return {
+        "trial_id": spec.trial_id, "experiment": spec.experiment, "seed": spec.seed, "scenario": spec.scenario, "task": spec.task,
+        "start": spec.start, "start_feasible": bool(spec.start_feasible), "condition": spec.condition, "impairment": spec.impairment,
+        "user": spec.user, "success": bool(success), "failed": not success, "predicted_fail": not spec.start_feasible,
+        "reason": reason if not success else "", "detail": detail, "time_s": float(began) if success else None,
+        "futile_s": 0.0 if success else float(t), "sim_time_s": float(t), "effort": effort, "freedom": freedom,
+        "activations": int(status.get("activations", 0)), "aborts": visited.count("aborted"), "states": " > ".join(visited),
+        "time_limit_s": spec.time_limit_s, "wall_time_s": time.perf_counter() - started,
+    }
