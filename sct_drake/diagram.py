@@ -116,7 +116,7 @@ class SharedControlDiagram:
 def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, source: str = "automaton", task: str | None = None,
                              planner=None, script=None, activation: str = "checked", record=None,
                              refinement: str | None = None, key_labels: dict | None = None, recheck: bool | None = None,
-                             user=None) -> SharedControlDiagram:
+                             user=None, guidance: bool = False) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
     joystick source -> Joystick -> SharedControlStateMachine (planning subsystem on its own
@@ -138,7 +138,11 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     with a model of its own, for the worker (and one more for the re-checks). ``recheck``: re-check
     the active task as the scene changes (default the scenario's ``control.state_machine.recheck``;
     ``sct_drake.systems.recheck``). ``key_labels``: ``{key code: label}``, the names of
-    the keyboard's controls in the Meshcat page (default: ``joystick KeyW`` ...).
+    the keyboard's controls in the Meshcat page (default: ``joystick KeyW`` ...). ``guidance``: on a
+    refusal the fallback search, and the ``guide`` button guides the EE to its suggestion
+    (``sct_drake.systems.guidance``; the searches run by the refinement policy, on the worker
+    planner with ``background``); a source with a ``guide`` output (the Automaton, the keyboard, the
+    gamepad) drives the state machine's ``guide`` input, exported as ``joystick_guide`` with ``none``.
     """
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
@@ -162,7 +166,7 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     recheck_worker = PlanningSubsystem(scenario, settings=planner.settings) if rechecks_in_worker else None
     fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, handles, initial_pose=X_start, activation=activation,
                                                                              settings=machine_settings, worker_planner=worker,
-                                                                             recheck_planner=recheck_worker))
+                                                                             recheck_planner=recheck_worker, guidance=guidance))
     speeds = scenario.control.speeds
     interpolator = builder.AddNamedSystem("interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed,
                                                                             max_angular_speed=speeds.max_angular_speed))
@@ -193,11 +197,14 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
         for suffix, part in (("a", keyboard), ("b", gamepad)):
             builder.Connect(part.GetOutputPort("axes"), source_system.GetInputPort(f"axes_{suffix}"))
             builder.Connect(part.GetOutputPort("buttons"), source_system.GetInputPort(f"buttons_{suffix}"))
+            builder.Connect(part.GetOutputPort("guide"), source_system.GetInputPort(f"guide_{suffix}"))
     elif source != "none":
         raise ValueError(f"unknown joystick source '{source}'")
     if source_system is not None:
         builder.Connect(source_system.GetOutputPort("axes"), joystick.GetInputPort("axes"))
         builder.Connect(source_system.GetOutputPort("buttons"), joystick.GetInputPort("buttons"))
+        if source_system.HasOutputPort("guide"):
+            builder.Connect(source_system.GetOutputPort("guide"), fsm.GetInputPort("guide"))
         if record is not None:
             recorder = builder.AddNamedSystem("joystick_recorder", JoystickRecorder(record))
             builder.Connect(source_system.GetOutputPort("axes"), recorder.GetInputPort("axes"))
@@ -205,6 +212,7 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     else:
         builder.ExportInput(joystick.GetInputPort("axes"), "joystick_axes")
         builder.ExportInput(joystick.GetInputPort("buttons"), "joystick_buttons")
+        builder.ExportInput(fsm.GetInputPort("guide"), "joystick_guide")
 
     builder.Connect(joystick.GetOutputPort("axes"), fsm.GetInputPort("joystick_axes"))
     builder.Connect(joystick.GetOutputPort("twist"), fsm.GetInputPort("joystick_twist"))

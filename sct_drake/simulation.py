@@ -172,7 +172,7 @@ def _hand_touches(handles, contact_results, object_id: str) -> bool:
 def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,
                    planner=None, progress=None, activation: str = "checked", check_interval: float = CHECK_INTERVAL_S,
                    stop_on_collision: bool = False, ignore_self_collision: bool = False, joystick=None,
-                   refinement: str | None = None, recheck: bool | None = None) -> SimulationReport:
+                   refinement: str | None = None, recheck: bool | None = None, guidance: bool = False) -> SimulationReport:
     """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
 
     ``joystick``: a recording ``(times, axes, buttons)`` (``sct_drake.systems.recording``) that
@@ -180,6 +180,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     :data:`AFTER_RECORDING_S` after the recording's last sample. ``refinement``: the state
     machine's refinement policy and ``recheck`` whether the active task is re-checked as the scene
     changes (see :func:`MakeSharedControlDiagram`; ``simulate --no-recheck`` is ``recheck=False``).
+    ``guidance``: a refusal's fallback search, and the Automaton takes the guidance to its
+    suggestion (``sct_drake.systems.guidance``); the run then does not end at the refusal.
     Robot contacts with moving obstacles are counted at every check (``contacts``).
 
     With ``meshcat`` the run is recorded for a replay (publish it with the returned
@@ -192,11 +194,11 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     """
     if joystick is not None:
         built = MakeSharedControlDiagram(scenario, meshcat, source="scripted", script=joystick, task=task, planner=planner,
-                                         activation=activation, refinement=refinement, recheck=recheck)
+                                         activation=activation, refinement=refinement, recheck=recheck, guidance=guidance)
         time_limit = min(time_limit, float(joystick[0][-1]) + AFTER_RECORDING_S)
     else:
         built = MakeSharedControlDiagram(scenario, meshcat, source="automaton", task=task, planner=planner, activation=activation,
-                                         refinement=refinement, recheck=recheck)
+                                         refinement=refinement, recheck=recheck, guidance=guidance)
     task = task or built.planner.default_task()
     template = built.planner.tasks()[task].template
     success_spec = template.success
@@ -257,7 +259,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
                     break
             else:
                 break
-        if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S:
+        guided = (status.get("guidance") or {}).get("phase") not in (None, "none")  # a suggestion on its way or taken
+        if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S and not guided and not status["activations"]:
             break
     wall = time.perf_counter() - wall
     if built.visualizer is not None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sct_drake.planning.connect import Connector, Reason
+from sct_drake.planning.fallback import FallbackResult, suggest_activation_pose
 from sct_drake.planning.feasibility import FeasibilityResult, check_feasibility
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.instantiation import SharedControlTemplate, instantiate
@@ -162,6 +163,12 @@ class PlanningSubsystem:
         self.connector.set_configuration(q_full)
         task = self.tasks()[sct.task.object_id]  # placed where the object is now
         return recheck(self.connector, task, sct, state_index, b, q_full, v_full=v_full, margin_m=margin_m, horizon_s=horizon_s)
+
+    def suggest(self, task_id: str, q_full: np.ndarray, **kwargs) -> FallbackResult:
+        """The fallback search after a refusal from ``q_full`` (``sct_drake.planning.fallback``; its
+        keyword arguments): a ``FallbackResult``. Moves the planning context only."""
+        self.connector.set_configuration(q_full)
+        return suggest_activation_pose(self.connector, self.tasks()[task_id], np.asarray(q_full, dtype=float), **kwargs)
 
     def plan_from_start(self, task_id: str | None = None) -> PlanResult:
         """:meth:`plan` from the scenario's start configuration."""

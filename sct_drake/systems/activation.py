@@ -76,6 +76,16 @@ class ActivationPolicy:
         future = self._executor.submit(self._worker_planner.refinement_for, result, q_full.copy())
         return result, PendingRefinement(activated_at, future=future), latency
 
+    def off_loop(self, call, now: float, *, delay_s: float) -> PendingRefinement:
+        """``call(planner)`` off the control loop by the same policy (the guidance's fallback search,
+        ``sct_drake.systems.guidance``): ``synchronous``, in force at once; ``deferred``, computed now
+        and in force ``delay_s`` of simulated time later; ``background``, on the worker planner in
+        the worker thread (after whatever was queued there first). Its result comes with :meth:`ready`."""
+        activated_at = (float(now), time.perf_counter())
+        if self.policy == "background":
+            return PendingRefinement(activated_at, future=self._executor.submit(call, self._worker_planner))
+        return PendingRefinement(activated_at, ready_at=now + (delay_s if self.policy == "deferred" else 0.0), result=call(self.planner))
+
     def ready(self, pending: PendingRefinement, now: float):
         """``(refined plan, ready after s)`` if the refinement is in force at ``now``, else None
         (never waits). ``ready after``: simulated seconds (deferred) or wall seconds (background)

@@ -3,7 +3,11 @@
 It is the experiments' unbiased driver: it only moves the joystick, never commands poses. In
 default mode it translates the EE toward the nearest entry pose of its task until the state
 machine activates (or refuses) the task; in active mode it pushes the progress axis forward, so
-the SCT's constraints guide the EE through its states; after completion or a refusal it lets go.
+the SCT's constraints guide the EE through its states; after completion it lets go. After a
+refusal it waits for the fallback's suggestion (with the state machine's ``guidance`` on,
+``sct_drake.systems.guidance``): when one is offered for its task it presses ``guide`` and then
+pushes axis 0 fully forward until the guidance arrives (the task is then checked again there); with
+no suggestion (or no guidance) it lets go.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ class Automaton(LeafSystem):
         output_ports:
         - axes
         - buttons
+        - guide
     """
 
     def __init__(self, planner: Planner, handles: SceneHandles, task_id: str):
@@ -51,11 +56,17 @@ class Automaton(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
         self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
+        self.DeclareVectorOutputPort("guide", 1, self._calc_guide)
+
+    def _guidance_phase(self, status: dict) -> str | None:
+        """The phase of the guidance of its task in default mode (None: none)."""
+        guidance = status.get("guidance") if status.get("mode") == "DEFAULT" else None
+        return guidance["phase"] if guidance and guidance.get("task") == self._task_id else None
 
     def _calc_axes(self, context: Context, output: BasicVector) -> None:
         status = self._status_port.Eval(context)
         axes = np.zeros(3)
-        if status.get("mode") == "ACTIVE":
+        if status.get("mode") == "ACTIVE" or self._guidance_phase(status) == "guiding":
             axes[0] = 1.0
         elif status.get("mode") == "DEFAULT" and not status.get("completed") and status.get("reason") is None:
             q = self._state_port.Eval(context)[: self._nq]
@@ -68,3 +79,6 @@ class Automaton(LeafSystem):
 
     def _calc_buttons(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(np.zeros(NUM_BUTTONS))
+
+    def _calc_guide(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector([1.0 if self._guidance_phase(self._status_port.Eval(context)) == "offered" else 0.0])

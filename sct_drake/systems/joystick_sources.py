@@ -1,7 +1,9 @@
 """Where joystick input comes from: a script, Meshcat keyboard keys, or a gamepad in the browser.
 
 Each source outputs ``axes`` (3) and ``buttons`` (2: mode switch, abort) for the
-:class:`~sct_drake.systems.joystick.Joystick`. A source that has not heard from the user for
+:class:`~sct_drake.systems.joystick.Joystick`; the keyboard, the gamepad and their mixer also
+output ``guide`` (1: the guidance to a refused task's suggestion, ``sct_drake.systems.guidance``),
+which goes to the state machine's ``guide`` input (a script has none: not pressed). A source that has not heard from the user for
 :data:`~sct_drake.faults.NO_INPUT_TIMEOUT_S` (0.25 s by default) gives a zero command: a script
 (or a recording) between samples further apart and after its last sample, the keyboard when no
 key was pressed, a gamepad whose page has no open connection or that is disconnected. A person
@@ -67,14 +69,17 @@ DEFAULT_KEYS = {
 }
 MODE_SWITCH_KEY = "KeyM"
 ABORT_KEY = "KeyX"
+GUIDE_KEY = "KeyG"
+#: The gamepad's guide button (button 2: X on the usual layout).
+GUIDE_GAMEPAD_BUTTON = 2
 
 
 class MeshcatKeyboardJoystickSource(LeafSystem):
     """Keyboard keys in the Meshcat browser page as a joystick.
 
     Meshcat counts key presses (``Meshcat.AddButton(name, keycode)``); each press of an axis key
-    deflects its axis fully for ``hold_time``, and the mode switch and abort keys are pressed for
-    ``hold_time``. The press counts and the time of the last press per key are discrete state,
+    deflects its axis fully for ``hold_time``, and the mode switch, abort and guide keys are pressed
+    for ``hold_time``. The press counts and the time of the last press per key are discrete state,
     polled every ``period``.
 
     .. pydrake_system::
@@ -83,6 +88,7 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
         output_ports:
         - axes
         - buttons
+        - guide
     """
 
     def __init__(self, meshcat, *, keys: dict | None = None, hold_time: float = NO_INPUT_TIMEOUT_S, period: float = 0.02,
@@ -92,7 +98,7 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
         super().__init__()
         self._meshcat = meshcat
         self._keys = dict(keys or DEFAULT_KEYS)
-        self._names = list(self._keys) + [MODE_SWITCH_KEY, ABORT_KEY]
+        self._names = list(self._keys) + [MODE_SWITCH_KEY, ABORT_KEY, GUIDE_KEY]
         self._buttons = {key: (labels or {}).get(key, f"joystick {key}") for key in self._names}
         for key in self._names:
             meshcat.AddButton(self._buttons[key], key)
@@ -104,6 +110,7 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
         tickets = {self.discrete_state_ticket(self._index), self.time_ticket()}
         self.DeclareVectorOutputPort("axes", 3, self._calc_axes, prerequisites_of_calc=tickets)
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons, prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("guide", 1, lambda c, o: o.SetFromVector([float(self._active(c)[-1])]), prerequisites_of_calc=tickets)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._poll)
 
     def _active(self, context: Context) -> np.ndarray:
@@ -122,7 +129,7 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
 
     def _calc_buttons(self, context: Context, output: BasicVector) -> None:
         active = self._active(context)
-        output.SetFromVector([float(active[-2]), float(active[-1])])
+        output.SetFromVector([float(active[-3]), float(active[-2])])
 
     def _poll(self, context: Context, discrete_state) -> None:
         n = len(self._names)
@@ -139,7 +146,7 @@ class MeshcatGamepadJoystickSource(LeafSystem):
     """A gamepad, through the browser's Gamepad API (``Meshcat.GetGamepad``).
 
     Axes 0, 1 and 3 (left stick x/y, right stick y: the usual layout) drive the three joystick axes;
-    button 0 is the mode switch, button 1 abort. Zeros when the gamepad is disconnected, when no
+    button 0 is the mode switch, button 1 abort, button 2 (:data:`GUIDE_GAMEPAD_BUTTON`) guide. Zeros when the gamepad is disconnected, when no
     browser page is connected (``Meshcat.GetNumActiveConnections() == 0``: the tab was closed,
     after which Meshcat keeps the last axes it had), and when a value is not finite. The page
     check is polled every ``period`` and a page that has been gone for ``timeout`` is silence.
@@ -152,6 +159,7 @@ class MeshcatGamepadJoystickSource(LeafSystem):
         output_ports:
         - axes
         - buttons
+        - guide
     """
 
     AXES = (0, 1, 3)
@@ -166,6 +174,7 @@ class MeshcatGamepadJoystickSource(LeafSystem):
         tickets = {self.discrete_state_ticket(self._seen_index), self.time_ticket()}
         self.DeclareVectorOutputPort("axes", 3, self._calc_axes, prerequisites_of_calc=tickets)
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons, prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("guide", 1, self._calc_guide, prerequisites_of_calc=tickets)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._poll)
 
     def _listening(self, context: Context):
@@ -195,6 +204,11 @@ class MeshcatGamepadJoystickSource(LeafSystem):
             buttons[: len(pressed)] = checked_buttons(pressed)[0]
         output.SetFromVector(buttons)
 
+    def _calc_guide(self, context: Context, output: BasicVector) -> None:
+        gamepad = self._listening(context)
+        values = list(gamepad.button_values) if gamepad is not None else []
+        output.SetFromVector(checked_buttons(values[GUIDE_GAMEPAD_BUTTON:GUIDE_GAMEPAD_BUTTON + 1] or [0.0])[0])
+
 
 class JoystickMixer(LeafSystem):
     """Two joystick sources as one: axes summed (clipped to [-1, 1]), buttons pressed if pressed
@@ -210,9 +224,12 @@ class JoystickMixer(LeafSystem):
         - buttons_a
         - axes_b
         - buttons_b
+        - guide_a
+        - guide_b
         output_ports:
         - axes
         - buttons
+        - guide
     """
 
     def __init__(self):
@@ -223,6 +240,9 @@ class JoystickMixer(LeafSystem):
         self._buttons[1] = self.DeclareVectorInputPort("buttons_b", NUM_BUTTONS)
         self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
+        self._guides = [self.DeclareVectorInputPort(f"guide_{suffix}", 1) for suffix in "ab"]
+        self.DeclareVectorOutputPort("guide", 1, lambda c, o: o.SetFromVector(
+            np.maximum(*(checked_buttons(port.Eval(c))[0] if port.HasValue(c) else np.zeros(1) for port in self._guides))))
 
     def _calc_axes(self, context: Context, output: BasicVector) -> None:
         axes = [checked_axes(port.Eval(context))[0] for port in self._axes]

@@ -33,6 +33,9 @@ Bad input is no command (``sct_drake.faults``): a joystick sample (axes, twist) 
 entry or a twist beyond the speed limits is taken as zero, a non-finite abort or hand state as
 not pressed / moving, and a measured state with a non-finite entry skips the update (the machine
 holds its state and command); each is counted in the state and on the ``faults`` port.
+
+With ``guidance`` a refusal starts the fallback search off the control loop, and the ``guide``
+button guides the EE to its suggestion in default mode (``sct_drake.systems.guidance``).
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ from sct_drake.scene import SceneHandles
 from sct_drake.settings import SpeedLimits, StateMachineSettings
 from sct_drake.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
+from sct_drake.systems.guidance import Guidance, guide_pressed
 from sct_drake.systems.planner import Planner
 from sct_drake.systems.recheck import Rechecker, RecheckState
 
@@ -91,6 +95,7 @@ class MachineState:
     update_histogram: tuple = ()  # wall time of the updates (activation.record_update_time)
     update_max_ms: float = 0.0
     recheck: RecheckState = field(default_factory=RecheckState)  # re-checks while active (sct_drake.systems.recheck)
+    guidance: object | None = None  # a GuidanceState after a refusal (sct_drake.systems.guidance)
 
     def __deepcopy__(self, memo) -> "MachineState":
         return self  # an immutable value: copies share it
@@ -126,6 +131,7 @@ class SharedControlStateMachine(LeafSystem):
         - abort
         - plant_state
         - hand_state
+        - guide
         output_ports:
         - commanded_pose
         - hand_command
@@ -138,13 +144,15 @@ class SharedControlStateMachine(LeafSystem):
 
     def __init__(self, planner: Planner, handles: SceneHandles, *, initial_pose: RigidTransform = RigidTransform(),
                  activation: str = "checked", settings: StateMachineSettings | None = None, speeds: SpeedLimits | None = None,
-                 worker_planner: Planner | None = None, recheck_planner: Planner | None = None):
+                 worker_planner: Planner | None = None, recheck_planner: Planner | None = None, guidance: bool = False):
         """``handles``: the plant whose state arrives on ``plant_state`` (its kinematics only: a
         scratch context of it is made here). ``settings`` and ``speeds`` default to the scenario's
         ``control.state_machine`` and ``control.speeds``; ``settings.refinement`` chooses how the
         refined region reaches an activated SCT (``sct_drake.systems.activation``); the
         ``background`` policy refines on ``worker_planner``, a planner with a model of its own, and
-        re-checks (``settings.recheck``, with checked activation only) on ``recheck_planner``."""
+        re-checks (``settings.recheck``, with checked activation only) on ``recheck_planner``;
+        ``guidance``: on a refusal, the fallback search and the guidance to its suggestion (checked
+        activation only; the planners need ``suggest``)."""
         super().__init__()
         if activation not in ("checked", "always", "off"):  # off: no shared control, default mode only
             raise ValueError(f"activation must be 'checked', 'always' or 'off', got '{activation}'")
@@ -158,6 +166,8 @@ class SharedControlStateMachine(LeafSystem):
                                             worker_planner=worker_planner)
         self._rechecker = Rechecker(planner, self.settings, worker_planner=recheck_planner) if (
             self.settings.recheck and activation == "checked") else None
+        self._guidance = Guidance(self._activation, period=self.period, max_linear_speed=speeds.max_linear_speed,
+                                  max_angular_speed=speeds.max_angular_speed) if guidance and activation == "checked" else None
         self.max_linear_speed = speeds.max_linear_speed
         self.max_angular_speed = speeds.max_angular_speed
         # The largest twist the Joystick commands (its full deflection); beyond is a bad sample.
@@ -171,6 +181,7 @@ class SharedControlStateMachine(LeafSystem):
         self._abort_port = self.DeclareVectorInputPort("abort", 1)
         self._state_port = self.DeclareVectorInputPort("plant_state", self._plant.num_positions() + self._plant.num_velocities())
         self._hand_port = self.DeclareVectorInputPort("hand_state", 1)
+        self._guide_port = self.DeclareVectorInputPort("guide", 1)  # not connected: not pressed
         self._index = self.DeclareAbstractState(AbstractValue.Make(MachineState(X_command=RigidTransform(initial_pose))))
         ticket = {self.abstract_state_ticket(self._index)}
         self.DeclareAbstractOutputPort("commanded_pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose, prerequisites_of_calc=ticket)
@@ -232,7 +243,9 @@ class SharedControlStateMachine(LeafSystem):
             status.update(sct_state=active.name, task=sct.task.object_id, target=self._target(sct, state))
         status.update(activation_latency_s=state.activation_latency_s, refinement_ready_s=state.refinement_ready_s,
                       refinement_pending=state.pending is not None, update_ms=update_time_summary(state.update_histogram, state.update_max_ms),
-                      paused=state.recheck.paused, rechecks=state.recheck.summary(context.get_time()) if self._rechecker else None)
+                      paused=state.recheck.paused, rechecks=state.recheck.summary(context.get_time()) if self._rechecker else None,
+                      guidance=state.guidance.summary() if state.guidance else None,
+                      suggestion=state.guidance.suggestion.to_json() if state.guidance and state.guidance.suggestion else None)
         output.set_value(status)
 
     # -- the machine ----------------------------------------------------------------------------
@@ -313,7 +326,12 @@ class SharedControlStateMachine(LeafSystem):
                             refused=_refusals_with(state, task_id, X_measured, self._scene_positions()))
             state = replace(state, recheck=rechecker.ended(now, state.recheck)) if rechecker else state
         elif state.mode is Mode.DEFAULT:
-            state = self._default_step(twist, state, q, X_measured, now)
+            guide, plans_before, guided = guide_pressed(self._guide_port, context, faults), len(state.plans), False
+            if self._guidance:
+                state, guided = self._guidance.before_check(state, axes=axes, guide=guide, abort=abort, X_measured=X_measured, now=now)
+            state = self._default_step(np.zeros(6) if guided else twist, state, q, X_measured, now)
+            if self._guidance:
+                state = self._guidance.after_check(state, plans_before, q, now, activated=state.mode is Mode.ACTIVE, tasks_at=self.planner.tasks_at)
             if state.mode is Mode.ACTIVE and rechecker:
                 state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._plant, self._context, self._handles, state), state.recheck))
         else:
@@ -364,6 +382,8 @@ class SharedControlStateMachine(LeafSystem):
         return state
 
     def _refused_here(self, state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> bool:
+        if Guidance.holds(state.guidance, task_id):
+            return True  # on its way to the suggestion: checked on arrival
         for refused_task, position, refused_objects in state.refused:
             if refused_task != task_id:
                 continue

@@ -1,0 +1,188 @@
+"""Guidance to the fallback's suggestion in the default mode (issue 16, item 3; the paper's sec. VI-D
+and VII future work: "fallback options ... in case a task is unfeasible").
+
+When the state machine refuses a task (with ``guidance`` on), the fallback search
+(``sct_drake.planning.fallback``, behind the planner's ``suggest(task_id, q_full)``) looks for a
+nearby activation pose from which the task is feasible. The search runs off the control loop by the
+state machine's refinement policy (:meth:`~sct_drake.systems.activation.ActivationPolicy.off_loop`):
+``deferred`` (simulations, tests) computes it in the update and brings it into force
+:data:`SEARCH_DELAY_S` of simulated time later (deterministic, about the search's 1 s budget);
+``background`` (teleop) runs it in the refinement's worker thread on the worker planner, so the
+update never waits; ``synchronous`` has it at once.
+
+The phases of a :class:`GuidanceState` (``status["guidance"]["phase"]``):
+
+* ``searching``: the search is on its way;
+* ``none``: it found no suggestion (``reason`` says why); the user goes on by hand;
+* ``offered``: a suggestion exists (``status["suggestion"]``: its ``xyz``, ``rpy``, ``q``, ...); a
+  press of the ``guide`` button (its rising edge) starts the guidance;
+* ``guiding``: the commanded pose moves along the straight line (slerp) from where the command was
+  at the press to the suggested pose. The user keeps the speed: the forward deflection of axis 0
+  (whatever the joystick's move/rotate mode) is the fraction of the speed limits (as in the SCTs'
+  guided states: the slower of position and rotation sets the pace); released, the command holds.
+  Any other input (axis 0 back, axis 1 or 2) or the abort button leaves the guidance at once (back
+  to ``offered``: a later press starts again from where the command is), and that update's twist
+  is the user's own command. Arriving (the progress at 1 and the measured EE within the task's
+  transition tolerance of the suggested pose) ends the guidance (``"guided"`` in ``visited``) and
+  drops the task's refusal, so the same update checks it again: activation as usual. While
+  guiding, the refused task is not re-checked on the way (the EE moving ``retry_distance_m``
+  would otherwise ask it again every few centimetres); other tasks are, as usual.
+
+From where the search started, the line to the suggestion is about the connect the search
+verified (the connect's slerp path; the impedance controller's null space differs). From anywhere
+else it is a straight line like the user's own default-mode moves, which nothing checks either;
+the check on arrival is what decides. A new refusal (of any task) replaces the guidance with a new
+search; an activation ends it.
+
+Bad input is no command: the ``guide`` button not connected reads as not pressed, a non-finite
+value as not pressed and a fault (``buttons_invalid``); the axes are the state machine's checked ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from sct_drake.faults import BUTTONS_INVALID
+from sct_drake.interpolation import slerp_pose
+from sct_drake.so3 import rotation_angle
+from sct_drake.systems.activation import ActivationPolicy
+
+#: Simulated seconds from a refusal to its suggestion with the ``deferred`` policy (the search's
+#: budget is 1 s median, 3 s at most).
+SEARCH_DELAY_S = 1.0
+SEARCHING, NONE, OFFERED, GUIDING = "searching", "none", "offered", "guiding"
+
+
+@dataclass(frozen=True)
+class GuidanceState:
+    """The guidance of one refused task (module docstring); immutable, replaced in updates.
+
+    ``suggestion``: the fallback's ``Suggestion`` (``pose``, ``to_json()``); ``tolerances``: the
+    task's (``at_goal``); ``X_start``: where the command was when the guidance started;
+    ``search_s``: from the refusal to the search's answer (simulated s if deferred, wall s if
+    background); ``guide_held``: the button at the last update (a press is its rising edge)."""
+
+    task_id: str
+    phase: str
+    pending: object | None = None
+    suggestion: object | None = None
+    reason: str | None = None
+    tolerances: object | None = None
+    X_start: RigidTransform | None = None
+    progress: float = 0.0
+    guide_held: bool = False
+    search_s: float | None = None
+    left: int = 0  # how often the user left the guidance
+
+    def __deepcopy__(self, memo) -> "GuidanceState":
+        return self  # immutable (the pending search's future is a shared handle)
+
+    def summary(self) -> dict:
+        """``status["guidance"]``: the phase, the task, the progress, why there is no suggestion."""
+        return {"phase": self.phase, "task": self.task_id, "progress": self.progress, "reason": self.reason,
+                "search_s": self.search_s, "left": self.left}
+
+
+def guide_pressed(port, context, faults: list) -> bool:
+    """The ``guide`` input: not connected or not finite (a fault) is not pressed."""
+    if not port.HasValue(context):
+        return False
+    value = float(port.Eval(context)[0])
+    if not np.isfinite(value):
+        faults.append(BUTTONS_INVALID)
+        return False
+    return value >= 0.5
+
+
+class Guidance:
+    """The guidance's steps, called by the state machine in the default mode (module docstring)."""
+
+    def __init__(self, policy: ActivationPolicy, *, period: float, max_linear_speed: float, max_angular_speed: float,
+                 delay_s: float = SEARCH_DELAY_S):
+        for what in ("planner", "_worker_planner"):
+            planner = getattr(policy, what, None)
+            if planner is not None and not callable(getattr(planner, "suggest", None)):
+                raise ValueError("guidance needs planners with suggest(task_id, q_full) (the fallback search)")
+        self._policy = policy
+        self.period = period
+        self.max_linear_speed = max_linear_speed
+        self.max_angular_speed = max_angular_speed
+        self.delay_s = delay_s
+
+    @staticmethod
+    def holds(guidance: GuidanceState | None, task_id: str) -> bool:
+        """Whether ``task_id`` is not to be re-checked now: it is being guided to its suggestion."""
+        return guidance is not None and guidance.phase == GUIDING and guidance.task_id == task_id
+
+    def refused(self, task_id: str, q_full: np.ndarray, tolerances, now: float) -> GuidanceState:
+        """A new search for ``task_id``, refused at configuration ``q_full`` (copied)."""
+        q = np.array(q_full, dtype=float)
+        pending = self._policy.off_loop(lambda planner: planner.suggest(task_id, q), now, delay_s=self.delay_s)
+        return GuidanceState(task_id, SEARCHING, pending=pending, tolerances=tolerances)
+
+    def _length(self, X_start: RigidTransform, X_goal: RigidTransform) -> float:
+        """The guidance's duration at full deflection (s)."""
+        return max(float(np.linalg.norm(X_goal.translation() - X_start.translation())) / self.max_linear_speed,
+                   rotation_angle(X_start.rotation(), X_goal.rotation()) / self.max_angular_speed)
+
+    def step(self, g: GuidanceState | None, *, axes: np.ndarray, guide: bool, abort: bool, X_command: RigidTransform,
+             X_measured: RigidTransform, now: float) -> tuple[GuidanceState | None, RigidTransform | None, bool]:
+        """``(guidance, command, arrived)`` after one update: ``command`` is the guided pose (None:
+        the user's own twist commands this update); ``arrived``: the guidance ended there."""
+        if g is None:
+            return None, None, False
+        if g.phase == SEARCHING:
+            ready = self._policy.ready(g.pending, now)
+            if ready is None:
+                return replace(g, guide_held=guide), None, False
+            result, after = ready
+            suggestion = getattr(result, "suggestion", None)
+            if suggestion is None:
+                reason = getattr(result, "reason", None) or "the fallback search failed"
+                return replace(g, phase=NONE, pending=None, reason=reason, search_s=after, guide_held=guide), None, False
+            return replace(g, phase=OFFERED, pending=None, suggestion=suggestion, search_s=after, guide_held=guide), None, False
+        if g.phase == OFFERED:
+            if guide and not g.guide_held:
+                return replace(g, phase=GUIDING, X_start=RigidTransform(X_command), progress=0.0, guide_held=True), X_command, False
+            return replace(g, guide_held=guide), None, False
+        if g.phase != GUIDING:
+            return replace(g, guide_held=guide), None, False
+        if abort or axes[0] < 0.0 or np.any(axes[1:] != 0.0):  # any other input: the user's own command, at once
+            return replace(g, phase=OFFERED, X_start=None, progress=0.0, guide_held=guide, left=g.left + 1), None, False
+        X_goal = g.suggestion.pose
+        length = self._length(g.X_start, X_goal)
+        progress = 1.0 if length <= 1e-9 else min(g.progress + float(axes[0]) * self.period / length, 1.0)
+        X = slerp_pose(g.X_start, X_goal, progress)
+        g = replace(g, progress=progress, guide_held=guide)
+        if progress >= 1.0:
+            position_error = float(np.linalg.norm(X_goal.translation() - X_measured.translation()))
+            if g.tolerances.at_goal(position_error, rotation_angle(X_goal.rotation(), X_measured.rotation())):
+                return None, X, True
+        return g, X, False
+
+    # -- the state machine's hooks (on its MachineState: fields guidance, X_command, refused, visited)
+    def before_check(self, state, *, axes, guide: bool, abort: bool, X_measured: RigidTransform, now: float):
+        """``(state, guided)`` before the default mode's step: the guidance's command in
+        ``X_command`` if ``guided`` (the user's twist is then not applied); on arrival the refusal
+        of the task is dropped, so the default step checks it again."""
+        g = state.guidance
+        guidance, X, arrived = self.step(g, axes=axes, guide=guide, abort=abort, X_command=state.X_command, X_measured=X_measured, now=now)
+        state = replace(state, guidance=guidance)
+        if X is not None:
+            state = replace(state, X_command=X)
+        if arrived:
+            state = replace(state, refused=tuple(r for r in state.refused if r[0] != g.task_id), visited=state.visited + ("guided",))
+        return state, X is not None
+
+    def after_check(self, state, plans_before: int, q_full: np.ndarray, now: float, *, activated: bool, tasks_at):
+        """The state after the default mode's step: an activation ends the guidance, a new refusal
+        starts a search (``tasks_at``: the planner's, for the task's tolerances)."""
+        if activated:
+            return replace(state, guidance=None)
+        if len(state.plans) > plans_before and state.reason is not None:
+            task_id = state.reason["task"]
+            return replace(state, guidance=self.refused(task_id, q_full, tasks_at(q_full)[task_id].tolerances, now))
+        return state

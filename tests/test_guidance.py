@@ -1,0 +1,270 @@
+"""Guidance to the fallback's suggestion in default mode (issue 16, item 3; sct_drake.systems.guidance):
+the state machine alone with its inputs fixed (FixValue), on the bench's first refused Mug start
+(the demo's), the Automaton taking it, and the closed loop from that start to the completed task."""
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+
+from sct_drake.experiments.bench import TASKS, TaskBench
+from sct_drake.experiments.suggest import infeasible_starts
+from sct_drake.interpolation import slerp_pose
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.scenario import replace
+from sct_drake.settings import StateMachineSettings
+from sct_drake.systems.automaton import Automaton
+from sct_drake.systems.guidance import SEARCH_DELAY_S
+from sct_drake.systems.hand import HAND_MOVING
+from sct_drake.systems.shared_control import Mode, SharedControlStateMachine
+
+PERIOD = StateMachineSettings().period
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return TaskBench(TASKS["mug"])
+
+
+@pytest.fixture(scope="module")
+def refused_start(bench):
+    """The demo's refused Mug start: (arm configuration, full configuration)."""
+    connector = bench.planner.connector
+    connector.set_configuration(bench.q_default)
+    draw, q_full, _ = next((d, q, f) for d, q, f in infeasible_starts(bench, 5, 0) if connector.check_configuration(d.q_arm) is None)
+    return np.array(draw.q_arm), q_full
+
+
+class Machine:
+    """The state machine alone (guidance on), its inputs fixed; ``step(n)`` runs n updates."""
+
+    def __init__(self, planner, q_full, **kwargs):
+        self.planner, self.plant = planner, planner.model.plant
+        self.handles = planner.model.handles
+        kwargs = {"guidance": True} | kwargs
+        self.fsm = SharedControlStateMachine(planner, self.handles, initial_pose=self.ee_pose(q_full), **kwargs)
+        self.context = self.fsm.CreateDefaultContext()
+        self.set(q=q_full, axes=np.zeros(3), twist=np.zeros(6), abort=0.0, guide=0.0)
+        self.fsm.GetInputPort("hand_state").FixValue(self.context, [HAND_MOVING])
+        self.simulator = Simulator(self.fsm, self.context)
+        self.updates = 0
+
+    def ee_pose(self, q_full) -> RigidTransform:
+        context = self.plant.CreateDefaultContext()
+        self.plant.SetPositions(context, q_full)
+        return self.handles.end_effector_frame.CalcPoseInWorld(context)
+
+    def set(self, *, q=None, axes=None, twist=None, abort=None, guide=None):
+        ports = {"joystick_axes": axes, "joystick_twist": twist, "abort": None if abort is None else [abort], "guide": None if guide is None else [guide]}
+        if q is not None:
+            ports["plant_state"] = np.concatenate([q, np.zeros(self.plant.num_velocities())])
+        for name, value in ports.items():
+            if value is not None:
+                self.fsm.GetInputPort(name).FixValue(self.context, np.asarray(value, dtype=float))
+
+    def step(self, n: int = 1):
+        for _ in range(n):
+            self.updates += 1
+            self.simulator.AdvanceTo((self.updates - 0.5) * self.fsm.period)
+        return self.fsm.machine_state(self.context)
+
+    def status(self) -> dict:
+        return self.fsm.GetOutputPort("status").Eval(self.context)
+
+    def offered(self):
+        """Steps until the search's suggestion is offered (deferred: SEARCH_DELAY_S after the refusal)."""
+        state = self.step()
+        assert state.mode is Mode.DEFAULT and state.reason is not None and state.guidance.phase == "searching"
+        self.step(round(SEARCH_DELAY_S / PERIOD) + 1)
+        assert self.status()["guidance"]["phase"] == "offered"
+        return self.fsm.machine_state(self.context)
+
+    def guiding(self):
+        """Offered, then a press of guide (and its release): the guidance started."""
+        self.offered()
+        self.set(guide=1.0)
+        state = self.step()
+        self.set(guide=0.0)
+        assert state.guidance.phase == "guiding"
+        return state
+
+
+def _full(bench, q_full, q_arm) -> np.ndarray:
+    q = np.array(q_full, dtype=float)
+    q[bench.arm_indices] = q_arm
+    return q
+
+
+def test_a_refusal_starts_the_search_and_offers_its_suggestion_in_the_status(bench, refused_start):
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full)
+    machine.step()
+    status = machine.status()
+    assert status["reason"]["task"] == bench.task_id and status["guidance"]["phase"] == "searching" and status["suggestion"] is None
+    machine.step(round(SEARCH_DELAY_S / PERIOD) - 2)
+    assert machine.status()["guidance"]["phase"] == "searching"  # in force SEARCH_DELAY_S of simulated time later
+    machine.step(3)
+    status = machine.status()
+    assert status["guidance"]["phase"] == "offered" and status["guidance"]["search_s"] == pytest.approx(SEARCH_DELAY_S, abs=PERIOD)
+    suggestion = status["suggestion"]
+    assert set(suggestion) >= {"xyz", "rpy", "q", "displacement_m", "rotation_rad", "time_s"} and 0 < suggestion["displacement_m"] <= 0.3
+    assert machine.fsm.machine_state(machine.context).mode is Mode.DEFAULT
+
+
+def test_without_guidance_a_refusal_starts_no_search(bench, refused_start):
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full, guidance=False)
+    machine.set(guide=1.0)
+    state = machine.step(round(SEARCH_DELAY_S / PERIOD) + 5)
+    assert state.reason is not None and state.guidance is None and machine.status()["suggestion"] is None
+    assert len(state.plans) == 1
+
+
+def test_guidance_moves_the_command_toward_the_suggestion_at_the_joystick_speed(bench, refused_start):
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full)
+    state = machine.guiding()
+    X_start, X_goal = state.guidance.X_start, state.guidance.suggestion.pose
+    fsm = machine.fsm
+    length = max(np.linalg.norm(X_goal.translation() - X_start.translation()) / fsm.max_linear_speed,
+                 math.acos(np.clip((np.trace(X_start.rotation().inverse().multiply(X_goal.rotation()).matrix()) - 1) / 2, -1, 1)) / fsm.max_angular_speed)
+    machine.set(axes=[0.5, 0.0, 0.0], twist=[0, 0, 0, 0.5 * fsm.max_linear_speed, 0, 0])  # the twist is not applied
+    state = machine.step(4)
+    assert state.guidance.phase == "guiding"
+    assert state.guidance.progress == pytest.approx(4 * 0.5 * PERIOD / length, rel=1e-9)
+    np.testing.assert_allclose(state.X_command.GetAsMatrix4(), slerp_pose(X_start, X_goal, state.guidance.progress).GetAsMatrix4(), atol=1e-12)
+    moved = np.linalg.norm(state.X_command.translation() - X_start.translation())
+    assert moved <= 4 * 0.5 * fsm.max_linear_speed * PERIOD + 1e-12  # at most half the speed limit: the joystick's half deflection
+    toward = (X_goal.translation() - X_start.translation()) / np.linalg.norm(X_goal.translation() - X_start.translation())
+    np.testing.assert_allclose(state.X_command.translation() - X_start.translation(), moved * toward, atol=1e-9)
+    machine.set(axes=[1.0, 0.0, 0.0])
+    before = state.guidance.progress
+    state = machine.step(2)
+    assert state.guidance.progress - before == pytest.approx(2 * PERIOD / length, rel=1e-9)  # full deflection: twice as fast
+
+
+def test_releasing_the_joystick_stops_the_guidance_where_it_is(bench, refused_start):
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full)
+    machine.guiding()
+    machine.set(axes=[1.0, 0.0, 0.0])
+    state = machine.step(3)
+    X_held, progress = state.X_command, state.guidance.progress
+    machine.set(axes=np.zeros(3))
+    state = machine.step(5)
+    assert state.guidance.phase == "guiding" and state.guidance.progress == progress
+    np.testing.assert_array_equal(state.X_command.GetAsMatrix4(), X_held.GetAsMatrix4())
+
+
+@pytest.mark.parametrize("other", ["axis 1", "axis 2", "axis 0 back", "abort"])
+def test_any_other_input_or_abort_leaves_the_guidance_at_once(bench, refused_start, other):
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full)
+    machine.guiding()
+    machine.set(axes=[1.0, 0.0, 0.0])
+    state = machine.step(3)
+    X_left = state.X_command
+    speed = machine.fsm.max_linear_speed
+    inputs = {"axis 1": dict(axes=[1.0, 1.0, 0.0], twist=[0, 0, 0, speed, speed, 0]),
+              "axis 2": dict(axes=[0.0, 0.0, -1.0], twist=[0, 0, 0, 0, 0, -speed]),
+              "axis 0 back": dict(axes=[-1.0, 0.0, 0.0], twist=[0, 0, 0, -speed, 0, 0]),
+              "abort": dict(axes=np.zeros(3), twist=np.zeros(6), abort=1.0)}[other]
+    machine.set(**inputs)
+    state = machine.step()
+    assert state.guidance.phase == "offered" and state.guidance.left == 1 and state.mode is Mode.DEFAULT
+    # The user's own command in the same update: the twist integrated from where the guidance left.
+    expected = X_left.translation() + np.asarray(inputs["twist"][3:]) * PERIOD
+    np.testing.assert_allclose(state.X_command.translation(), expected, atol=1e-12)
+    assert machine.status()["suggestion"] is not None  # still offered: a new press starts again
+
+
+def test_a_guide_press_is_its_rising_edge_and_a_bad_sample_is_not_pressed(bench, refused_start):
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full)
+    machine.set(guide=1.0)  # held from before the offer: not a press
+    machine.step(round(SEARCH_DELAY_S / PERIOD) + 5)
+    assert machine.status()["guidance"]["phase"] == "offered"
+    machine.set(guide=float("nan"))
+    state = machine.step(2)
+    assert state.guidance.phase == "offered" and machine.fsm.GetOutputPort("faults").Eval(machine.context).get("buttons_invalid") == 2
+    machine.set(guide=1.0)
+    assert machine.step().guidance.phase == "guiding"
+
+
+def test_arriving_at_the_suggestion_rechecks_the_task_and_activates_it(bench, refused_start):
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full)
+    state = machine.guiding()
+    suggestion = state.guidance.suggestion
+    machine.set(axes=[1.0, 0.0, 0.0])
+    for _ in range(400):
+        state = machine.step()
+        if state.guidance.progress >= 1.0:
+            break
+    np.testing.assert_allclose(state.X_command.GetAsMatrix4(), suggestion.pose.GetAsMatrix4(), atol=1e-9)
+    assert state.guidance.phase == "guiding" and len(state.plans) == 1  # the EE is still at the refused pose: not arrived
+    machine.set(q=_full(bench, q_full, suggestion.q))  # the arm at the suggestion's configuration: arrived
+    state = machine.step()
+    assert state.mode is Mode.ACTIVE and state.guidance is None and "guided" in state.visited
+    assert len(state.plans) == 2 and not state.plans[0].feasible and state.plans[1].feasible
+    assert machine.status()["guidance"] is None and machine.status()["task"] == bench.task_id
+
+
+def test_the_background_search_never_blocks_the_update(bench, refused_start):
+    _, q_full = refused_start
+    settings = dataclasses.replace(StateMachineSettings(), refinement="background")
+    machine = Machine(bench.planner, q_full, settings=settings, worker_planner=PlanningSubsystem(bench.scenario))
+    started = time.perf_counter()
+    state = machine.step()
+    refusal_s = time.perf_counter() - started
+    assert state.guidance.phase == "searching"
+    search_s = None
+    for _ in range(500):
+        state = machine.step()
+        if state.guidance.phase != "searching":
+            search_s = state.guidance.search_s
+            break
+        time.sleep(0.01)
+    assert state.guidance.phase == "offered" and search_s is not None
+    # The refusing update took the check's time only; the search (its wall time) ran in the worker.
+    assert machine.status()["update_ms"]["max"] < 1e3 * refusal_s + 50.0
+    assert state.guidance.suggestion.time_s > 0.0
+
+
+def _automaton_outputs(bench, status, q_full):
+    automaton = Automaton(bench.planner, bench.planner.model.handles, bench.task_id)
+    context = automaton.CreateDefaultContext()
+    automaton.GetInputPort("status").FixValue(context, status)
+    automaton.GetInputPort("plant_state").FixValue(context, np.concatenate([q_full, np.zeros(bench.planner.model.plant.num_velocities())]))
+    return automaton.GetOutputPort("axes").Eval(context).copy(), automaton.GetOutputPort("guide").Eval(context)[0]
+
+
+@pytest.mark.parametrize("phase, axes, guide", [("searching", [0, 0, 0], 0.0), ("offered", [0, 0, 0], 1.0),
+                                                 ("guiding", [1, 0, 0], 0.0), ("none", [0, 0, 0], 0.0)])
+def test_the_automaton_presses_guide_when_offered_and_pushes_until_it_arrives(bench, refused_start, phase, axes, guide):
+    _, q_full = refused_start
+    status = {"mode": "DEFAULT", "activations": 0, "completed": 0, "visited": [], "reason": {"task": bench.task_id},
+              "guidance": {"phase": phase, "task": bench.task_id}}
+    got_axes, got_guide = _automaton_outputs(bench, status, q_full)
+    np.testing.assert_array_equal(got_axes, axes)
+    assert got_guide == guide
+    status["guidance"]["task"] = "another"  # another task's guidance is not its own
+    other_axes, other_guide = _automaton_outputs(bench, status, q_full)
+    np.testing.assert_array_equal(other_axes, np.zeros(3))
+    assert other_guide == 0.0
+
+
+def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_completes_the_task(bench, refused_start):
+    from sct_drake.simulation import run_simulation
+
+    q_arm, _ = refused_start
+    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None))
+    report = run_simulation(scenario, name="mug_refused", task=bench.task_id, guidance=True, time_limit=30.0)
+    assert report.plan_results[0].feasible is False  # refused where it started
+    assert report.success and report.details["collision"] is None
+    assert report.states[: report.states.index("guided") + 1].count("guided") >= 1 and report.states[-1] == "completed"
+    assert report.plan_results[-1].feasible
