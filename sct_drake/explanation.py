@@ -13,7 +13,8 @@
 * :func:`describe_reason`: the planner's reason ``{kind, detail, bodies}`` as one sentence, with
   the failed step first ("A1: the hand's finger would hit the shelf's sideboard").
 * :func:`describe_status`: the state machine's ``status`` as a :class:`Caption` (the mode, the SCT
-  state, a completed task, a refusal and its reason).
+  state, a completed task, a refusal and its reason, and the guidance to the fallback's suggestion:
+  searching, the suggestion in words and how to take it, the way there, none and why).
 """
 
 from __future__ import annotations
@@ -203,7 +204,8 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
         headline = f"DEFAULT: shared control stays off for the {refused}"
         if latency is not None:
             headline += f" (checked in {latency * 1e3:.0f} ms)"
-        return Caption(headline, describe_reason(reason, reason.get("failed_step"), handles, via=(plan or {}).get("failed_via")), "refused")
+        why = describe_reason(reason, reason.get("failed_step"), handles, via=(plan or {}).get("failed_via"))
+        return _with_guidance(Caption(headline, why, "refused"), status, refused)
     if visited and visited[-1] == "completed":
         done = visited[:-1]
         while "completed" in done:
@@ -213,6 +215,25 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
         return Caption(f"DEFAULT: the {task + ' task' if task else 'task'} was aborted", "shared control is off until the hand moves away", "aborted")
     moves = f" ({control_mode})" if control_mode else ""
     return Caption("DEFAULT: you move the hand" + moves, "near an object, its task is checked before shared control starts", "default")
+
+
+def _with_guidance(refused: Caption, status: dict, task: str | None) -> Caption:
+    """The refusal's caption with the guidance to the fallback's suggestion (``sct_drake.systems.guidance``)."""
+    guidance = status.get("guidance")
+    if not guidance or guidance.get("task") != task:
+        return refused
+    phase, suggestion = guidance.get("phase"), status.get("suggestion")
+    if phase == "searching":
+        return Caption(refused.headline, f"{refused.detail}; looking for a place nearby from which it would work...", "refused")
+    if phase == "none":
+        return Caption(refused.headline, f"{refused.detail}; no place nearby found ({guidance.get('reason')})", "refused")
+    from sct_drake.planning.fallback import Suggestion, suggestion_in_words
+
+    where = suggestion_in_words(Suggestion(**suggestion)) if suggestion else "the suggested pose"
+    if phase == "guiding":
+        return Caption(f"DEFAULT: guiding the hand to where the {task} task is feasible",
+                       f"{where}; push forward to go on (your speed), release to stop, any other input or abort leaves", "guiding")
+    return Caption(refused.headline, f"{refused.detail}; feasible from {where}: press guide and push forward to go there", "refused")
 
 
 class WatchedPlanner:

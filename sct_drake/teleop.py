@@ -6,7 +6,11 @@ each key and gamepad button does (:data:`KEY_LABELS`, :data:`HELP_LINES`) and be
 words, what the robot decides (``sct_drake.explanation``): the mode, the SCT state, the check of
 a task while it runs ("checking ..."), a refusal with its failed step and reason, a completed or
 aborted task. While a task is active its TSR samples, the refined constraints and the planned path
-are drawn; a refused collision turns the bodies involved red and marks where they meet.
+are drawn; a refused collision turns the bodies involved red and marks where they meet. A refusal
+starts the fallback search in the background (``sct_drake.systems.guidance``); its suggestion is
+drawn as a ghost hand with an arrow from the refused hand (``visualization.draw_suggestion``), and
+G (gamepad button 2) guides the hand there in default mode while W is held (your speed; release to
+stop, any other key or X leaves); there the task is checked again.
 
 The arm starts backed off from the scenario's start when that start is already within a task's
 activation distance (``back_off``), so the check happens when the user drives there, with the
@@ -37,14 +41,17 @@ KEY_LABELS = {
     "KeyA": "A: left +y (rotate: pitch +)", "KeyD": "D: right -y (rotate: pitch -)",
     "KeyE": "E: up +z (rotate: yaw +)", "KeyQ": "Q: down -z (rotate: yaw -)",
     "KeyM": "M: switch move / rotate", "KeyX": "X: abort the task",
+    "KeyG": "G: guide to the suggestion (then W)",
 }
 HELP_LINES = ["In a task: W/S go on / back,", "A/D and E/Q slide in its region.",
-              "Gamepad: left stick = W/S, A/D;", "right stick up/down = E/Q;", "button 0 = M, button 1 = X."]
+              "Refused: the cyan ghost is where it would work;", "G guides the hand there while W is held.",
+              "Gamepad: left stick = W/S, A/D;", "right stick up/down = E/Q;", "button 0 = M, 1 = X, 2 = G."]
 LEGEND = ["blue dots: the task's TSR samples; green lines: its refined constraints",
           "yellow: the path A1-A2 planned; red: the bodies of a refusal, magenta pin: where they meet"]
 KEYS_HELP = ("keys: W/S forward/back, A/D left/right, E/Q up/down (in rotate mode roll, pitch, yaw; in a task W/S go on/back "
-             "and A/D, E/Q slide in the region), M switches move/rotate, X aborts the task; a gamepad works too "
-             "(left stick W/S A/D, right stick E/Q, buttons 0 = M, 1 = X). Open the page's controls to see them.")
+             "and A/D, E/Q slide in the region), M switches move/rotate, X aborts the task; after a refusal G guides the hand "
+             "to the suggested place (the cyan ghost) while W is held; a gamepad works too "
+             "(left stick W/S A/D, right stick E/Q, buttons 0 = M, 1 = X, 2 = G). Open the page's controls to see them.")
 
 
 #: How far back along the hand's approach axis and how far up (m) the arm is tried, in turn, when the
@@ -92,7 +99,7 @@ class TeleopSession:
         self.planner = WatchedPlanner(planner, before=self._checking)
         self.narration = Narration(title=f"teleop: {Path(scenario.source).stem}", legend=LEGEND)
         self.built = MakeSharedControlDiagram(scenario, meshcat, source="keyboard+gamepad", record=record, planner=self.planner,
-                                              refinement="background", key_labels=KEY_LABELS)
+                                              refinement="background", key_labels=KEY_LABELS, guidance=True)
         self.diagram = self.built.diagram
         for line in HELP_LINES:
             meshcat.AddButton(line)
@@ -104,6 +111,7 @@ class TeleopSession:
         self._drawn = None  # the plan result drawn
         self._mode = "DEFAULT"
         self._task = None  # the task last active
+        self._ghost = None  # the suggestion drawn
         X = self.built.handles.end_effector_frame.CalcPoseInWorld(self.built.handles.plant.GetMyContextFromRoot(self.context))
         nearest = min(self.planner.tasks().values(), key=lambda task: task.tsr.distance(X))
         visualization.frame_task(meshcat, nearest.tsr.X_0w.translation(), distance=0.9)
@@ -144,10 +152,21 @@ class TeleopSession:
             q_full = np.array(self.planner.requests[len(plans) - 1][0])
             visualization.draw_plan(self.meshcat, self.planner, latest, q_full)
             self._drawn = latest
+        self._draw_suggestion(status.get("suggestion"))
         self._mode = status["mode"]
         self._task = status.get("task") or self._task
         self._show(describe_status(status, self.built.handles, task=self._task, plan=self.planner.latest_json(),
                                    control_mode=self.control_mode()))
+
+    def _draw_suggestion(self, suggestion: dict | None) -> None:
+        """The ghost hand and the arrow from the refused hand while a suggestion is offered or taken."""
+        if suggestion == self._ghost:
+            return
+        if suggestion is None:
+            self.meshcat.Delete("explanation/suggestion")
+        else:
+            visualization.draw_suggestion(self.meshcat, self.planner.model, np.array(self.planner.requests[-1][0]), suggestion["q"])
+        self._ghost = suggestion
 
     def advance(self, dt: float) -> None:
         """Simulates ``dt`` more seconds, then brings the page up to date."""

@@ -268,3 +268,51 @@ def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_complet
     assert report.success and report.details["collision"] is None
     assert report.states[: report.states.index("guided") + 1].count("guided") >= 1 and report.states[-1] == "completed"
     assert report.plan_results[-1].feasible
+
+
+def test_the_caption_says_the_search_the_suggestion_in_words_and_the_guidance():
+    from sct_drake.explanation import describe_status
+
+    reason = {"kind": "collision", "detail": "edan::edan_palm penetrates table::table by 3.0 mm", "bodies": [], "task": "mug", "failed_step": "A1"}
+    suggestion = {"xyz": [0.5, 0.1, 0.9], "rpy": [0.0, 0.0, 0.0], "q": [0.0] * 7, "displacement_m": 0.05, "rotation_rad": 0.0,
+                  "time_s": 0.4, "offset_xyz": [0.0, 0.03, 0.04], "distance_m": 0.05, "source": "user"}
+    status = {"mode": "DEFAULT", "reason": reason, "visited": [], "activation_latency_s": None}
+    searching = describe_status(status | {"guidance": {"phase": "searching", "task": "mug"}})
+    assert searching.kind == "refused" and "looking for a place nearby" in searching.detail
+    offered = describe_status(status | {"guidance": {"phase": "offered", "task": "mug"}, "suggestion": suggestion})
+    assert "feasible from 3 cm to the left and 4 cm higher" in offered.detail and "press guide" in offered.detail
+    guiding = describe_status(status | {"guidance": {"phase": "guiding", "task": "mug", "progress": 0.5}, "suggestion": suggestion})
+    assert guiding.kind == "guiding" and guiding.headline == "DEFAULT: guiding the hand to where the mug task is feasible"
+    none = describe_status(status | {"guidance": {"phase": "none", "task": "mug", "reason": "nothing within 0.3 m"}})
+    assert "no place nearby found (nothing within 0.3 m)" in none.detail
+
+
+def test_in_teleop_the_ghost_is_drawn_on_refusal_and_g_then_w_guide_the_hand_to_the_task(bench, refused_start):
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from meshcat_input import press_key
+    from sct_drake.teleop import make_teleop
+
+    q_arm, _ = refused_start
+    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None))
+    meshcat = Meshcat(MeshcatParams(port=0))
+    session = make_teleop(scenario, meshcat, back_off=False)
+    deadline = time.monotonic() + 30.0
+    while session.status().get("suggestion") is None and time.monotonic() < deadline:  # the search runs in the worker thread
+        session.advance(0.1)
+        time.sleep(0.02)
+    assert session.status()["guidance"]["phase"] == "offered"
+    assert meshcat.HasPath("/drake/explanation/suggestion/ghost") and "press guide" in session._caption.detail
+    press_key(meshcat, "KeyG")
+    session.advance(0.1)
+    assert session.status()["guidance"]["phase"] == "guiding" and session._caption.kind == "guiding"
+    for _ in range(200):  # W held (pressed again and again) while guided; G again if refused where it arrived
+        status = session.status()
+        if status["mode"] == "ACTIVE":
+            break
+        press_key(meshcat, "KeyG" if (status["guidance"] or {}).get("phase") == "offered" else "KeyW")
+        session.advance(0.2)
+        time.sleep(0.01 if (status["guidance"] or {}).get("phase") == "searching" else 0.0)
+    status = session.status()
+    assert status["mode"] == "ACTIVE" and "guided" in status["visited"] and status["task"] == bench.task_id
+    assert not meshcat.HasPath("/drake/explanation/suggestion/ghost")  # the ghost is gone once activated
