@@ -11,11 +11,12 @@
    which the task would be feasible. In this scene there is none (the bottle's shelf opens to the
    side, toward entries the arm cannot reach with the hand turned; from every other side the
    sideboard is in the way), and the story says so. Then ``mug_table`` from a refused start (the
-   bench's first infeasible draw: the palm would touch the table): the search suggests a pose a
-   few centimetres away, the replay shows it as a ghost hand with an arrow from the refused hand,
-   and the run that starts there (the suggestion's configuration as the scenario's start: the
-   Automaton cannot yet be told to drive to a suggestion in default mode) is activated and
-   completed.
+   bench's first infeasible draw: the palm would touch the table), in one run with the state
+   machine's guidance on (``sct_drake.systems.guidance``): refused, the search (off the control
+   loop) suggests a pose a few centimetres away, shown as a ghost hand with an arrow from the
+   refused hand; the Automaton presses guide and pushes the joystick, shared control guides the
+   hand there in default mode, the task is checked again there (and, refused again where the arm
+   arrived, searched and guided once more), activated and completed.
 
 The mug story is recorded as a self-contained Meshcat replay (HTML), with the TSR samples, the
 refined constraints (Fig. 6) and the planned path drawn in; the refusal gets a second replay in
@@ -36,7 +37,7 @@ from pydrake.math import RigidTransform
 from sct_drake import options, visualization
 from sct_drake.explanation import Caption, WatchedPlanner
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.planning.fallback import suggest_activation_pose, suggestion_in_words
+from sct_drake.planning.fallback import Suggestion, suggest_activation_pose, suggestion_in_words
 from sct_drake.planning.ik import resolve_start_pose, solve_ik
 from sct_drake.scenario import Scenario, load_scenario, replace
 from sct_drake.planning.model import PlanningModel
@@ -67,9 +68,11 @@ def _object_position(planner, task_id: str) -> np.ndarray:
     return planner.tasks()[task_id].tsr.X_0w.translation()
 
 
-def _narrated_run(scenario: Scenario, name: str, title: str, legend: list[str], *, log=None, first: Caption | None = None):
+def _narrated_run(scenario: Scenario, name: str, title: str, legend: list[str], *, log=None, first: Caption | None = None,
+                  guidance: bool = False, on_status=None):
     """Simulates ``scenario`` with the Automaton, recording Meshcat and the captions of every check
-    (``first``: a caption shown before them)."""
+    (``first``: a caption shown before them; ``guidance``: the state machine's guidance on;
+    ``on_status(t, status)``: called at every check too)."""
     meshcat = Meshcat(MeshcatParams(port=0))
     planner = WatchedPlanner(PlanningSubsystem(scenario))
     narration = Narration(title=title, legend=legend)
@@ -80,12 +83,14 @@ def _narrated_run(scenario: Scenario, name: str, title: str, legend: list[str], 
 
     def progress(t, status):
         narration.observe(t, status, handles, plan=planner.latest_json())
+        if on_status is not None:
+            on_status(t, status)
         state = status["sct_state"] or status["mode"]
         if log is not None and state != last["state"]:
             log(f"      t = {t:4.1f} s  {status['mode']:<7} {status['sct_state'] or ''}")
             last["state"] = state
 
-    report = run_simulation(scenario, name=name, meshcat=meshcat, planner=planner, progress=progress)
+    report = run_simulation(scenario, name=name, meshcat=meshcat, planner=planner, progress=progress, guidance=guidance)
     return meshcat, planner, narration, report
 
 
@@ -155,35 +160,59 @@ def run_demo(html: Path, *, log=print) -> dict:
 
 
 def _suggestion_story(html: Path, *, log=print) -> dict:
-    """Part 3's second half: a refused Mug start, the suggestion, the run from it (module docstring)."""
+    """Part 3's second half: a refused Mug start, the suggestion, the guidance there, the task
+    completed, in one run (module docstring)."""
     from sct_drake.experiments.bench import TASKS, TaskBench
     from sct_drake.experiments.suggest import infeasible_starts
 
-    log("[5/6] mug_table from a refused start: the search suggests where to put the hand instead")
+    log("[5/6] mug_table from a refused start: shared control suggests where to put the hand and guides it there")
     bench = TaskBench(TASKS["mug"])
     connector = bench.planner.connector
     connector.set_configuration(bench.q_default)
     draw, q_refused, refused = next((d, q, f) for d, q, f in infeasible_starts(bench, 5, 0) if connector.check_configuration(d.q_arm) is None)
-    fallback = suggest_activation_pose(connector, bench.task, q_refused)
-    story = {"refused": {"failed_step": refused.failed_step, "reason": refused.reason.to_dict(), "draw": draw.index},
-             "suggestion": fallback.suggestion.to_json() if fallback.suggestion else None, "suggestion_reason": fallback.reason}
-    if fallback.suggestion is None:
-        log(f"      no suggestion: {fallback.reason}")
-        return story
-    s = fallback.suggestion
-    words = suggestion_in_words(s)
-    log(f"      refused at {refused.failed_step} ({refused.reason.detail}); feasible from {words}; the run starts there")
-    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=list(s.q), start_pose=None))
+    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in draw.q_arm],
+                                                                 start_pose=None))
+    offers: list[tuple[float, dict]] = []  # (time, suggestion) of every suggestion offered
+
+    def on_status(t, status):
+        suggestion = status.get("suggestion")
+        if suggestion is not None and (not offers or offers[-1][1] != suggestion):
+            offers.append((t, suggestion))
+            log(f"      t = {t:4.1f} s  suggestion: feasible from {suggestion_in_words(Suggestion(**suggestion))} "
+                f"(found in {suggestion['time_s']:.2f} s); the Automaton presses guide")
+
     legend = ["cyan ghost: the suggested hand; arrow: from the refused hand to it", "blue dots: entry poses sampled from the mug's TSR"]
-    first = Caption(f"Refused at {refused.failed_step}; suggestion: feasible from {words}", "The run starts at the suggestion")
-    meshcat, planner, narration, report = _narrated_run(scenario, "mug_table", "mug_table: refused, a suggestion, and the task from there",
-                                                        legend, log=log, first=first)
-    visualization.draw_suggestion(meshcat, planner.model, q_refused, s.q)
+    meshcat, planner, narration, report = _narrated_run(scenario, "mug_table", "mug_table: refused, guided to a suggestion, and completed",
+                                                        legend, log=log, guidance=True, on_status=on_status)
+    activated_at = next((entry.time_s for entry in narration.entries if entry.caption.kind == "active"), None)
+    refusals = [q for q, result in planner.requests if not result.feasible]  # the hand where each search started
+    for k, ((t, suggestion), following) in enumerate(zip(offers, [t for t, _ in offers[1:]] + [activated_at])):
+        path = f"explanation/suggestion_{k}"
+        q_from = refusals[k] if k < len(refusals) else q_refused
+        visualization.draw_suggestion(meshcat, planner.model, np.array(q_from), suggestion["q"], path=path, time_s=t)
+        if following is not None:
+            _hide_from(meshcat, path, following)
+    meshcat.PublishRecording()
     visualization.draw_tsr_samples(meshcat, planner.tasks()[report.task].tsr)
     visualization.frame_task(meshcat, _object_position(planner, report.task))
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
-    story.update(activated=report.activated, success=report.success, states=report.states, html=str(html), words=words)
+    first = offers[0][1] if offers else None
+    story = {"refused": {"failed_step": refused.failed_step, "reason": refused.reason.to_dict(), "draw": draw.index},
+             "suggestion": first, "suggestion_reason": None if first else "no suggestion offered",
+             "offers": len(offers), "activated": report.activated, "success": report.success, "states": report.states, "html": str(html),
+             "words": suggestion_in_words(Suggestion(**first)) if first else None, "activated_at_s": activated_at,
+             "completed_at_s": report.details.get("completed_at_s"), "sim_time_s": report.sim_time_s, "wall_time_s": report.wall_time_s}
+    log(f"      {story['offers']} suggestion(s), guided {report.states.count('guided')} time(s); activated at "
+        f"{activated_at if activated_at is not None else float('nan'):.1f} s; success {report.success} ({' > '.join(report.states)})")
     return story
+
+
+def _hide_from(meshcat, path: str, time_s: float) -> None:
+    """The nodes drawn under ``path`` hidden in the recording from ``time_s`` on."""
+    animation = meshcat.get_mutable_recording()
+    frame = animation.frame(max(float(time_s), animation.start_time()))
+    for node in ("ghost", "arrow"):
+        animation.SetProperty(frame, f"/drake/{path}/{node}", "visible", False)
 
 
 def _crossing_story(html: Path, *, log=print) -> dict:
@@ -239,10 +268,11 @@ def format_summary(summary: dict) -> str:
         lines.append(f"fallback: {side['suggestion_reason'] or 'a suggestion exists'}")
     story = summary.get("suggestion") or {}
     if story:
-        lines.append("== Refused, then a suggestion (mug_table from the bench's first refused start)")
+        lines.append("== Refused, guided to a suggestion, completed (mug_table from the bench's first refused start, one run)")
         lines.append(f"refused at {story['refused']['failed_step']}: {story['refused']['reason']['detail']}")
         if story.get("suggestion"):
-            lines.append(f"suggestion: feasible from {story['words']}; from there: activated {story['activated']}, "
+            lines.append(f"suggestion: feasible from {story['words']}; the Automaton took the guidance ({story['offers']} suggestion(s), "
+                         f"guided {story['states'].count('guided')} time(s)): activated {story['activated']}, "
                          f"success {story['success']} ({' > '.join(story['states'])})")
         else:
             lines.append(f"no suggestion: {story['suggestion_reason']}")

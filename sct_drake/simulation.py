@@ -259,8 +259,9 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
                     break
             else:
                 break
-        guided = (status.get("guidance") or {}).get("phase") not in (None, "none")  # a suggestion on its way or taken
-        if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S and not guided and not status["activations"]:
+        # With guidance a refusal is not the end: a suggestion on its way or taken, or the task activated there.
+        going_on = guidance and (status["activations"] or (status.get("guidance") or {}).get("phase") not in (None, "none"))
+        if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S and not going_on:
             break
     wall = time.perf_counter() - wall
     if built.visualizer is not None:
