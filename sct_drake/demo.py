@@ -276,5 +276,11 @@ def format_summary(summary: dict) -> str:
                          f"success {story['success']} ({' > '.join(story['states'])})")
         else:
             lines.append(f"no suggestion: {story['suggestion_reason']}")
-    lines.append(f"replays: {summary['html']}, {side['html']}" + (f" and {story['html']}" if story.get("html") else ""))
+    crossing = summary.get("crossing") or {}
+    if crossing:
+        lines.append("== A forearm crosses the approach (mug_table_crossing, re-checks while active)")
+        lines.append(f"paused {crossing['pauses']} time(s) for {crossing['paused_s']:.1f} s ({crossing['pause_caption']}); "
+                     f"resumed {crossing['resumes']}; success {crossing['success']}; contacts with the forearm: {crossing['robot_obstacle_contacts']}")
+    replays = [summary["html"], side["html"]] + [part["html"] for part in (story, crossing) if part.get("html")]
+    lines.append(f"replays: {', '.join(replays[:-1])} and {replays[-1]}")
     return "\n".join(lines)
