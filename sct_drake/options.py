@@ -157,3 +157,15 @@ def check_port_free(number: int, option: str = "--port") -> None:
         except OSError as error:
             raise OptionError(f"{option} {number}: cannot listen on this port ({error.strerror or error}); "
                               f"choose another or 0 for any free port") from None
+
+
+def module_main(add_arguments, prog: str, doc: str, argv=None) -> int:
+    """``main`` of an experiment module run as ``python -m PROG``: its parser (``add_arguments``
+    adds the options and a ``run`` default), the module docstring's first paragraph as the
+    description, and an :class:`OptionError` as a one-line error with exit status 2."""
+    parser = add_arguments(argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0]))
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except OptionError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")

@@ -1,9 +1,6 @@
 """What triggers a re-check (issue 15): moves of objects and obstacles; the fixed rate only in a
 scene with obstacles (or when asked for); never the task's own object once grasped."""
 
-from dataclasses import replace
-
-import numpy as np
 import pytest
 from test_recheck import BlockablePlanner, _machine
 

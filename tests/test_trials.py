@@ -50,3 +50,12 @@ def test_near_limit_starts_keep_the_elbow_near_its_limit_and_start_at_the_seed_i
     assert np.abs(near["near_limit_00"][1] - seed).max() < 1e-3
     # most starts stay in the seed's branch (the others: the drive from the seed hits the torso wall)
     assert sum(np.abs(q - seed).max() < 1.0 for _, q in near.values()) >= 5
+
+
+def test_the_near_limit_start_satisfies_the_rule_of_its_search():
+    from sct_drake.experiments import mug_starts
+    from sct_drake.scenario import load_scenario
+
+    start = mug_starts.describe_start(PlanningModel(load_scenario("mug_table")), np.array(trial.MUG_NEAR_LIMIT_SEED))
+    assert start is not None  # collision-free
+    assert start.wall_distance_m <= mug_starts.WALL_M and start.limit_distance_rad <= mug_starts.LIMIT_RAD

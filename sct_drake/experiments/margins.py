@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from sct_drake.experiments.trial import TrialSpec, _scenario_for
+from sct_drake.planning.connect import Reason
 from sct_drake.planning.feasibility import Margins, check_feasibility, marginal
 
 #: The grid of the summary (m).
@@ -92,16 +93,11 @@ def run_study(folder: Path, log=print) -> list[dict]:
     return list(rows.values())
 
 
-class _Reason:
-    def __init__(self, kind, measure):
-        self.kind, self.measure = kind, measure
-
-
 def verdict(row: dict, margins: Margins) -> tuple[bool, float, bool]:
     """(predicted to fail, prediction time, confirmed by the controller layer) under ``margins``."""
     kinematic, confirmed = row["kinematic"], row["confirmed"]
     refused_kinematically = not kinematic["feasible"] and kinematic["decided_by"] == "kinematic"
-    if refused_kinematically and marginal(_Reason(kinematic["kind"], kinematic["measure"]), margins):
+    if refused_kinematically and marginal(Reason(kinematic["kind"], kinematic["detail"], [], kinematic["measure"]), margins):
         return not confirmed["feasible"], confirmed["time_s"], True
     return not kinematic["feasible"], kinematic["time_s"], False
 
@@ -147,11 +143,11 @@ def main(argv=None) -> int:
         if not (folder / "trials.csv").is_file():
             print(f"error: {folder}: no trials.csv (not the output folder of a sweep)", file=sys.stderr)
             return 2
-    report = {}
+    report, every = {}, []
     for folder in args.folders:
         rows = run_study(folder, log=lambda message: print(message, file=sys.stderr))
         report[str(folder)] = summarize(rows)
-    every = [row for folder in args.folders for row in run_study(folder, log=lambda message: None)]
+        every.extend(rows)
     report["all"] = summarize(every)
     if args.json:
         print(json.dumps(report))

@@ -1,4 +1,4 @@
-"""The search for the mug experiment's near-limit starts (sec. VI-B; :data:`trial.MUG_NEAR_LIMIT_SEEDS`).
+"""The search for the mug experiment's near-limit starts (sec. VI-B; :data:`trial.MUG_NEAR_LIMIT_SEED`).
 
 The paper's mug trials start from one fixed seed configuration chosen so that kinematic limitations
 make about half of them fail. Ours start from the scenario's configuration ("good") and from

@@ -200,12 +200,7 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    parser = add_arguments(argparse.ArgumentParser(prog="python -m sct_drake.experiments.study", description=__doc__.split("\n\n")[0]))
-    args = parser.parse_args(argv)
-    try:
-        return args.run(args)
-    except OptionError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    return options.module_main(add_arguments, "python -m sct_drake.experiments.study", __doc__, argv)
 
 
 if __name__ == "__main__":

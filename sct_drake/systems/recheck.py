@@ -108,8 +108,9 @@ class Rechecker:
         self.delay_s = 0.0 if policy == "synchronous" else settings.recheck_delay_s
         self.margin_m, self.horizon_s = settings.recheck_margin_m, settings.recheck_horizon_s
         self._worker = worker_planner
-        self.settings_periodic = settings.recheck_periodic
-        # Until watched() has seen the scene (None: periodic when the scene has obstacles).
+        # The scenario's recheck_periodic; None: periodic when the scene has obstacles, which
+        # watched() sees (until then periodic).
+        self._periodic_setting = settings.recheck_periodic
         self._periodic = True if settings.recheck_periodic is None else settings.recheck_periodic
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sct-recheck") if policy == "background" else None
 
@@ -117,7 +118,7 @@ class Rechecker:
         """``((id, xyz), ...)`` of the objects and obstacles in ``context``, less the grasped object."""
         sct = state.sct
         grasped = sct.task.object_id if handled(sct, state.state_index) else None
-        if self.settings_periodic is None:
+        if self._periodic_setting is None:
             self._periodic = bool(handles.obstacles)
         instances = list(handles.objects.items()) + list(handles.obstacles.items())
         return tuple((name, tuple(plant.GetFrameByName("__model__", instance).CalcPoseInWorld(context).translation()))
