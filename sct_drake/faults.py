@@ -64,16 +64,22 @@ def checked_buttons(buttons) -> tuple[np.ndarray, str | None]:
 
 
 def all_finite(*arrays) -> bool:
-    """Whether every entry of every array is finite."""
+    """Whether every entry of every array is finite.
+
+    One dot product per array (a NaN or an infinity makes ``x . x`` NaN or infinite): the check
+    runs several times per control period on short vectors. An entry beyond ``1e154`` in
+    magnitude also reads as not finite (its square overflows): no physical value of the loop is
+    near it."""
     for array in arrays:
-        if not np.isfinite(array).all():
+        flat = np.ravel(array)
+        if not math.isfinite(float(flat @ flat)):
             return False
     return True
 
 
 def pose_is_finite(X) -> bool:
-    """Whether a RigidTransform has only finite entries."""
-    return bool(np.all(np.isfinite(X.GetAsMatrix4())))
+    """Whether a RigidTransform has only finite entries (as :func:`all_finite`)."""
+    return all_finite(X.GetAsMatrix4())
 
 
 def counts_dict(counts: np.ndarray, kinds: tuple[str, ...]) -> dict:

@@ -13,7 +13,7 @@ from pydrake.systems.analysis import Simulator
 from test_system_shared_control import Machine
 
 from sct_drake.diagram import MakeSharedControlDiagram
-from sct_drake.faults import checked_axes, checked_buttons
+from sct_drake.faults import all_finite, checked_axes, checked_buttons, pose_is_finite
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scenario import load_scenario
 from sct_drake.scene import make_control_plant
@@ -33,6 +33,20 @@ def mug():
 @pytest.fixture(scope="module")
 def mug_planner():
     return PlanningSubsystem(load_scenario("mug_table"))
+
+
+@given(st.lists(st.one_of(st.floats(min_value=-1e150, max_value=1e150), st.sampled_from([np.nan, np.inf, -np.inf])), max_size=30))
+def test_all_finite_agrees_with_numpy_on_every_entry(values):
+    array = np.array(values, dtype=float)
+    assert all_finite(array) == bool(np.isfinite(array).all())
+    assert all_finite(array.reshape(-1, 1), np.zeros(2)) == bool(np.isfinite(array).all())
+
+
+@given(st.integers(0, 2), st.sampled_from([np.nan, np.inf, -np.inf]))
+def test_a_pose_with_a_bad_translation_entry_is_not_finite(row, bad):
+    translation = np.zeros(3)
+    translation[row] = bad
+    assert pose_is_finite(RigidTransform()) and not pose_is_finite(RigidTransform(RotationMatrix(), translation))
 
 
 def _start_state(control) -> np.ndarray:

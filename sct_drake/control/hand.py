@@ -46,6 +46,7 @@ class FingerLaw:
         self._open = np.array(robot.hand_open, dtype=float)
         self._closed = np.array(robot.hand_closed, dtype=float)
         self._squeeze = np.array(robot.hand_squeeze, dtype=float)
+        self._negative_squeeze = -self._squeeze
         # Gravity on a mimicking finger loads the joint it follows (virtual work: times the multiplier).
         self._mimics = [(mimic.leader, mimic.joint.velocity_start(), mimic.multiplier) for mimic in control.hand_mimics]
 
@@ -71,7 +72,7 @@ class FingerLaw:
             gravity[leader] += multiplier * generalized[follower]
         gains = self.finger_gains
         tau = gains.stiffness * (self.targets(command) - q[self.hand_position_indices]) - gains.damping * v[self.hand_velocity_indices]
-        return gravity + np.clip(tau, -self._squeeze, self._squeeze)
+        return gravity + np.minimum(np.maximum(tau, self._negative_squeeze), self._squeeze)
 
     def settle_step(self, latest: float, settled_for: float, command: float, x: np.ndarray) -> tuple[float, float, int]:
         """One period of the settle test: ``(command, time settled on it, reported hand state)``

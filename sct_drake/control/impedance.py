@@ -87,7 +87,8 @@ class CartesianImpedanceLaw:
         self._arm_vv = (self._arm_v, self._arm_v) if isinstance(self._arm_v, slice) else np.ix_(self.arm_velocity_indices, self.arm_velocity_indices)
         self._origin = np.zeros(3)
         self._task_regularization = 1e-6 * np.eye(6)
-        self._damping_gain = 2.0 * gains.damping_ratio
+        self._n = n
+        self._damping_squared = (2.0 * gains.damping_ratio) ** 2 * self._stiffness
         self._joint_damping = gains.joint_damping * self._identity
         self._skip_below = gains.max_discrete_damping * (1.0 - _BOUND_MARGIN)
         self._powers = np.empty((2, n, n))  # M^-1 S and M^-1, for rate_bound
@@ -171,10 +172,12 @@ class CartesianImpedanceLaw:
         J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, self._origin, self._world, self._world)[:, arm_v]
         M = plant.CalcMassMatrix(context)[self._arm_vv]
         gravity = -plant.CalcGravityGeneralizedForces(context)[arm_v]
-        M_inv = np.linalg.inv(M)
-        M_inv_Jt = M_inv @ J.T
+        Jt = J.T
+        # One factorisation gives M^-1 and M^-1 J^T together: M [M^-1, M^-1 J^T] = [I, J^T].
+        solved = np.linalg.solve(M, np.hstack((self._identity, Jt)))
+        M_inv, M_inv_Jt = solved[:, : self._n], solved[:, self._n:]
         task_inertia = np.linalg.inv(J @ M_inv_Jt + self._task_regularization)
-        damping = self._damping_gain * np.sqrt(self._stiffness * np.maximum(np.diag(task_inertia), 1e-6))
-        dynamically_consistent_inverse = M_inv_Jt @ task_inertia  # J-bar
-        null_projector = self._identity - J.T @ dynamically_consistent_inverse.T
-        return X, J, M, gravity, M_inv, null_projector, J.T @ (damping[:, None] * J) + self._joint_damping
+        # D_ii = 2 zeta sqrt(K_ii Lambda_ii), with the constant 4 zeta^2 K folded in once.
+        damping = np.sqrt(self._damping_squared * np.maximum(np.diag(task_inertia), 1e-6))
+        null_projector = self._identity - Jt @ (M_inv_Jt @ task_inertia).T  # I - J^T J-bar^T
+        return X, J, M, gravity, M_inv, null_projector, Jt @ (damping[:, None] * J) + self._joint_damping

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import MatrixGain, Multiplexer
 
 from sct_drake.scene import SceneHandles
 
 
-class RobotActuation(LeafSystem):
+class RobotActuation(Diagram):
     """``arm_torques`` (scenario order of ``arm_joints``) and ``finger_torques`` (order of
     ``hand_joints``) in, the robot model instance's actuation (actuator order) out.
+
+    A pure gather, built from Drake's C++ primitives (a ``Multiplexer`` stacking
+    ``[arm_torques, finger_torques]`` and a ``MatrixGain`` with the 0/1 matrix that puts each entry
+    on the actuator of its joint): evaluated every plant step, it costs no Python call.
 
     .. pydrake_system::
 
@@ -28,11 +33,16 @@ class RobotActuation(LeafSystem):
         arm = {joint.index(): i for i, joint in enumerate(handles.arm_joints)}
         hand = {joint.index(): i for i, joint in enumerate(handles.hand_joints)}
         actuators = [plant.get_joint_actuator(index) for index in plant.GetJointActuatorIndices(handles.robot)]
-        # Per actuator, its torque's index in [arm_torques, finger_torques] (one gather per step).
-        self._order = np.array([arm[joint] if joint in arm else len(arm) + hand[joint] for joint in (a.joint().index() for a in actuators)], dtype=int)
-        self._arm_port = self.DeclareVectorInputPort("arm_torques", len(arm))
-        self._hand_port = self.DeclareVectorInputPort("finger_torques", len(hand))
-        self.DeclareVectorOutputPort("actuation", len(actuators), self._calc)
-
-    def _calc(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(np.concatenate((self._arm_port.Eval(context), self._hand_port.Eval(context)))[self._order])
+        #: Per actuator, its torque's index in [arm_torques, finger_torques].
+        self.order = np.array([arm[joint] if joint in arm else len(arm) + hand[joint] for joint in (a.joint().index() for a in actuators)], dtype=int)
+        gather = np.zeros((len(actuators), len(arm) + len(hand)))
+        gather[np.arange(len(actuators)), self.order] = 1.0
+        builder = DiagramBuilder()
+        stack = builder.AddNamedSystem("stack", Multiplexer([len(arm), len(hand)]))
+        gain = builder.AddNamedSystem("gather", MatrixGain(gather))
+        builder.Connect(stack.get_output_port(), gain.get_input_port())
+        builder.ExportInput(stack.get_input_port(0), "arm_torques")
+        builder.ExportInput(stack.get_input_port(1), "finger_torques")
+        builder.ExportOutput(gain.get_output_port(), "actuation")
+        builder.BuildInto(self)
+        self.set_name("RobotActuation")

@@ -55,7 +55,8 @@ class HandController(LeafSystem):
         # discrete state: [latest command, time settled on it, reported hand state]
         self._settle_index = self.DeclareDiscreteState(np.array([0.0, 0.0, HAND_MOVING]))
         self._torque_index = self.DeclareDiscreteState(n)
-        self.DeclareVectorOutputPort("finger_torques", n, self._calc_torques, prerequisites_of_calc={self.discrete_state_ticket(self._torque_index)})
+        # The held torques straight from the discrete state (Drake copies them: no Python call per step).
+        self.DeclareStateOutputPort("finger_torques", self._torque_index)
         self.DeclarePeriodicDiscreteUpdateEvent(self.gains.control_period, 0.0, self._update_torques)
         self.DeclareVectorOutputPort("hand_state", 1, self._calc_hand_state, prerequisites_of_calc={self.discrete_state_ticket(self._settle_index)})
         self.DeclarePeriodicDiscreteUpdateEvent(self.gains.period, 0.0, self._update)
@@ -69,9 +70,6 @@ class HandController(LeafSystem):
     def compute_torques(self, x: np.ndarray, command: float) -> np.ndarray:
         """Finger torques for robot state ``x`` and ``command`` (the law's)."""
         return self.law.torques(self._scratch, x, command)
-
-    def _calc_torques(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._torque_index).get_value())
 
     def _command(self, context: Context) -> tuple[float, bool]:
         """(the command in force, whether the input's sample was valid)."""

@@ -65,10 +65,12 @@ class Joystick(LeafSystem):
         self._axes_port = self.DeclareVectorInputPort("axes", 3)
         self._buttons_port = self.DeclareVectorInputPort("buttons", NUM_BUTTONS)
         self._mode_index = self.DeclareDiscreteState(np.array([TRANSLATION, 0.0]))  # mode, last switch button
-        self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
-        self.DeclareVectorOutputPort("twist", 6, self._calc_twist)
-        self.DeclareVectorOutputPort("control_mode", 1, self._calc_mode, prerequisites_of_calc={self.discrete_state_ticket(self._mode_index)})
-        self.DeclareVectorOutputPort("abort", 1, self._calc_abort)
+        # Outputs declare what they read, so Drake caches them between changes of those inputs.
+        axes_ticket, mode_ticket = self.input_port_ticket(self._axes_port.get_index()), self.discrete_state_ticket(self._mode_index)
+        self.DeclareVectorOutputPort("axes", 3, self._calc_axes, prerequisites_of_calc={axes_ticket})
+        self.DeclareVectorOutputPort("twist", 6, self._calc_twist, prerequisites_of_calc={axes_ticket, mode_ticket})
+        self.DeclareVectorOutputPort("control_mode", 1, self._calc_mode, prerequisites_of_calc={mode_ticket})
+        self.DeclareVectorOutputPort("abort", 1, self._calc_abort, prerequisites_of_calc={self.input_port_ticket(self._buttons_port.get_index())})
         self._fault_index = self.DeclareDiscreteState(len(self.FAULT_KINDS))
         self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults,
                                        prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)})

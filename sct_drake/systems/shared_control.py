@@ -43,7 +43,8 @@ from __future__ import annotations
 import enum
 import time
 from collections import Counter
-from dataclasses import dataclass, field, replace
+import dataclasses
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -99,6 +100,22 @@ class MachineState:
 
     def __deepcopy__(self, memo) -> "MachineState":
         return self  # an immutable value: copies share it
+
+
+_STATE_FIELDS = frozenset(f.name for f in dataclasses.fields(MachineState))
+
+
+def replace(state, **changes):
+    """``dataclasses.replace``, fast for a :class:`MachineState` (the machine makes several per
+    period; it has no ``__post_init__``, so copying its fields is all ``__init__`` would do)."""
+    if type(state) is not MachineState:
+        return dataclasses.replace(state, **changes)
+    if not changes.keys() <= _STATE_FIELDS:
+        raise TypeError(f"MachineState has no field {sorted(changes.keys() - _STATE_FIELDS)}")
+    new = object.__new__(MachineState)
+    new.__dict__.update(state.__dict__)
+    new.__dict__.update(changes)
+    return new
 
 
 def _refusals_with(state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> tuple:
