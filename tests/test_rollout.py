@@ -162,7 +162,7 @@ def test_the_feasibility_check_reports_the_controller_path_collision_at_step_a1(
 
 @pytest.mark.slow
 def test_mug_trials_ground_truth_elbow_on_the_walls_fails_and_the_good_start_lifts_the_mug():
-    specs = {s.trial_id: s for s in trial.mug_specs(20)}
+    specs = {s.trial_id: s for s in trial.mug_specs(20, starts=("good", "near_limit"))}
     bad = trial.run_trial(specs["near_limit_00"])
     assert bad["valid"] and bad["failed"] and bad["predicted_fail"]
     assert "virtual_walls" in bad["ground_truth_reason"] and "edan_link" in bad["ground_truth_reason"]

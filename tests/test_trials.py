@@ -11,19 +11,41 @@ from sct_drake.planning.model import PlanningModel
 @pytest.fixture(scope="module")
 def mug_starts():
     starts = {}
-    for spec in trial.mug_specs(20):
+    for spec in trial.mug_specs(20, starts=("good", "near_limit")):
         model = PlanningModel(trial._scenario_for(spec))
         X, q = trial._draw_start(spec, model, np.random.default_rng(spec.seed))
         starts[spec.trial_id] = (spec, model, X, q)
     return starts
 
 
-def test_mug_sweep_has_20_trials_from_two_starts_at_10_activation_positions():
+def test_mug_sweep_follows_the_paper_one_fixed_start_at_20_activation_positions():
     specs = trial.mug_specs(20)
     assert len(specs) == 20 and len({s.trial_id for s in specs}) == 20
+    assert {s.start for s in specs} == {"near_limit"}
+    assert len({s.activation_offset for s in specs}) == 20
+    assert [s.activation_offset for s in specs[:10]] == [tuple(o) for o in trial.MUG_OFFSETS]
+
+
+def test_mug_offsets_beyond_the_listed_ones_stay_in_their_box_and_repeat_with_the_seed():
+    box = np.array(trial.MUG_OFFSETS)
+    drawn = np.array(trial.mug_offsets(40, seed=3)[len(box):])
+    assert len(drawn) == 40 - len(box)
+    assert (drawn >= box.min(axis=0) - 1e-9).all() and (drawn <= box.max(axis=0) + 1e-9).all()
+    assert trial.mug_offsets(40, seed=3) == trial.mug_offsets(40, seed=3) != trial.mug_offsets(40, seed=4)
+
+
+def test_the_paired_mug_protocol_puts_both_starts_at_each_position():
+    specs = trial.mug_specs(20, starts=("good", "near_limit"))
     for start in ("good", "near_limit"):
-        offsets = {s.activation_offset for s in specs if s.start == start}
-        assert len(offsets) == 10
+        offsets = [s.activation_offset for s in specs if s.start == start]
+        assert offsets == [tuple(o) for o in trial.MUG_OFFSETS]
+
+
+def test_an_unknown_mug_start_is_refused_naming_it():
+    from sct_drake.errors import OptionError
+
+    with pytest.raises(OptionError, match="'good' or 'near_limit'.*'bad'"):
+        trial.mug_specs(4, starts=("bad",))
 
 
 def test_every_mug_activation_pose_gets_a_collision_free_start_that_puts_the_ee_there(mug_starts):

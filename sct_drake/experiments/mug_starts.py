@@ -1,8 +1,9 @@
 """The search for the mug experiment's near-limit starts (sec. VI-B; :data:`trial.MUG_NEAR_LIMIT_SEED`).
 
 The paper's mug trials start from one fixed seed configuration chosen so that kinematic limitations
-make about half of them fail. Ours start from the scenario's configuration ("good") and from
-configurations that this search finds at the same nominal activation pose: IK from seeds drawn
+make about half of them fail. Ours start from one that this search found at the scenario's nominal
+activation pose (the scenario's own start, "good", is the control of ``mug_specs(starts=("good",
+"near_limit"))``): IK from seeds drawn
 uniformly in the arm's joint box, kept if collision-free with an arm link (mount to wrist) within
 ``wall_m`` of the virtual walls and a joint within ``limit_rad`` of one of its limits. The
 candidates come back nearest the walls first. ``sct-drake`` does not run this search by itself:

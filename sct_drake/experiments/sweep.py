@@ -7,8 +7,9 @@ them, and turns the recorded rows into the paper's metrics and figures:
 
 * ``drawer-v`` (sec. VI-A, Fig. 8): the specs of ``drawer_v_specs(n, seed)`` (the bar on a grid in
   yz at fixed x values; default ``n`` = 400, the paper ran 447);
-* ``mug`` (sec. VI-B, Fig. 9): the specs of ``mug_specs(n, seed)`` (20 by default: two start
-  configurations, the EE activation position varied about a nominal one).
+* ``mug`` (sec. VI-B, Fig. 9): the specs of ``mug_specs(n, seed)`` (20 by default: as in the
+  paper, one fixed start configuration near a joint limit and the virtual walls, the EE
+  activation position varied about a nominal one).
 
 This module is the orchestration (:func:`run_sweep`); each job is a module of its own:
 

@@ -55,6 +55,9 @@ MUG_IK_RESTART_SPREAD_RAD = 0.3
 #: within 4 cm of the walls and 0.3 rad of a limit. The IK of every near-limit trial starts from it
 #: and is drawn toward it, as the arm driven from there to the activation pose would be.
 MUG_NEAR_LIMIT_SEED = (-0.206, 1.045, 1.873, 1.207, -2.010, -0.088, 1.136, 0.499)
+#: The starts of the mug sweep: the paper's protocol, "the robot was initialized on an initial
+#: fixed seed configuration" (sec. VI-B), the near-limit one.
+MUG_STARTS = ("near_limit",)
 #: The scenario each experiment's specs are drawn in.
 EXPERIMENT_SCENARIOS = {"drawer-v": "drawer_v", "mug": "mug_table"}
 
@@ -117,19 +120,37 @@ def drawer_v_specs(n_trials: int = 400, seed: int = 0, *, scenario: str = "drawe
     return specs
 
 
-def mug_specs(n_trials: int = 20, seed: int = 0, *, scenario: str = "mug_table") -> list[TrialSpec]:
-    """Sec. VI-B: half from the scenario's start ("good"), half from a start near a joint limit
-    and the virtual walls ("near_limit"), with varied activation positions and a fixed orientation."""
+def mug_offsets(n: int, seed: int = 0) -> list[tuple]:
+    """``n`` activation position offsets (m) about the nominal activation pose, "varying EE
+    positions (but not orientations)" (sec. VI-B): :data:`MUG_OFFSETS` first, then positions drawn
+    uniformly in their bounding box (the same box on every robot: offsets of the EE, not of a
+    joint), from ``seed``."""
+    listed = [tuple(offset) for offset in MUG_OFFSETS[: int(n)]]
+    box = np.array(MUG_OFFSETS)
+    rng = np.random.default_rng([int(seed), len(MUG_OFFSETS)])
+    drawn = [tuple(round(float(v), 3) for v in rng.uniform(box.min(axis=0), box.max(axis=0))) for _ in range(int(n) - len(listed))]
+    return listed + drawn
+
+
+def mug_specs(n_trials: int = 20, seed: int = 0, *, scenario: str = "mug_table", starts: tuple = MUG_STARTS) -> list[TrialSpec]:
+    """Sec. VI-B: trials from the start configurations ``starts`` in turn (the paper's protocol,
+    :data:`MUG_STARTS`: all from one fixed seed configuration, ``near_limit``; ``("good",
+    "near_limit")`` pairs each position with the scenario's start as a control), each start at the
+    activation positions of :func:`mug_offsets`, with a fixed orientation."""
     mug = load_scenario(scenario)
-    if len(mug.robot.arm_joints) != len(MUG_NEAR_LIMIT_SEED):
+    unknown = [start for start in starts if start not in ("good", "near_limit")]
+    if unknown or not starts:
+        raise OptionError(f"mug starts must be 'good' or 'near_limit', got {list(starts)}")
+    if "near_limit" in starts and len(mug.robot.arm_joints) != len(MUG_NEAR_LIMIT_SEED):
         raise OptionError(f"{mug.source}: the mug experiment's near-limit start (trial.MUG_NEAR_LIMIT_SEED, {len(MUG_NEAR_LIMIT_SEED)} joints) "
                           f"was found for the EDAN-like arm; this robot has {len(mug.robot.arm_joints)} arm joints")
     xyz = next(o.pose.xyz for o in mug.objects if o.object_class == "mug")
+    offsets = mug_offsets(-(-int(n_trials) // len(starts)), seed)
     specs = []
     for k in range(int(n_trials)):
-        start = "good" if k % 2 == 0 else "near_limit"
-        offset = MUG_OFFSETS[(k // 2) % len(MUG_OFFSETS)]
-        specs.append(TrialSpec("mug", f"{start}_{k // 2:02d}", int(seed) * 100_000 + k, scenario, tuple(xyz), offset, start, offset))
+        start, position = starts[k % len(starts)], k // len(starts)
+        offset = offsets[position]
+        specs.append(TrialSpec("mug", f"{start}_{position:02d}", int(seed) * 100_000 + k, scenario, tuple(xyz), offset, start, offset))
     return specs
 
 
