@@ -192,6 +192,8 @@ class SharedControlStateMachine(LeafSystem):
         self._plant = handles.plant
         self._context = self._plant.CreateDefaultContext()  # FK of the measured state: scratch, not the planner's context
         self._handles = handles
+        self._scene_frames = [self._plant.GetFrameByName("__model__", instance)
+                              for instance in list(handles.objects.values()) + list(handles.obstacles.values())]
         self._nq = self._plant.num_positions()
         self._axes_port = self.DeclareVectorInputPort("joystick_axes", 3)
         self._twist_port = self.DeclareVectorInputPort("joystick_twist", 6)
@@ -274,9 +276,7 @@ class SharedControlStateMachine(LeafSystem):
 
     def _scene_positions(self) -> np.ndarray:
         """Object and obstacle origins in the scratch context (set by :meth:`_measured` in the same update)."""
-        instances = list(self._handles.objects.values()) + list(self._handles.obstacles.values())
-        positions = [self._plant.GetFrameByName("__model__", instance).CalcPoseInWorld(self._context).translation()
-                     for instance in instances]
+        positions = [frame.CalcPoseInWorld(self._context).translation() for frame in self._scene_frames]
         return np.array(positions).reshape(-1, 3)
 
     def _target(self, sct, state: MachineState) -> RigidTransform:
