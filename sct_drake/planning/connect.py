@@ -44,32 +44,31 @@ once); nothing is allocated per step but small numpy arrays.
 
 from __future__ import annotations
 
-import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.tree import JacobianWrtVariable
 
 from sct_drake.interpolation import interpolate_path_arrays
+from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, re-exported)
+    DAMPING,
+    JOINT_LIMIT_MARGIN,
+    LIMIT_MARGIN_FRACTION,
+    LIMIT_REPULSION_GAIN,
+    MAX_IK_ITERATIONS,
+    MAX_JOINT_STEP,
+    NULL_SPACE_GAIN,
+    ArmKinematics,
+)
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.phases import PhaseTimes
 from sct_drake.planning.reach import ShoulderReach, chain_reach
 from sct_drake.planning.rollout import ControllerRollout
 from sct_drake.settings import SpeedLimits, Tolerances
-from sct_drake.so3 import rotation_vector
 
 #: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
 CHECK_TIME_STEP = 0.1
-#: Damping of the least squares (Buss): dq = J^T (J J^T + DAMPING^2 I)^-1 e.
-DAMPING = 0.02
-#: Gains of the null-space task per IK iteration: posture attraction (1/iteration) and joint-limit
-#: repulsion inside the margin (1/iteration); the margin as a fraction of each joint's range.
-NULL_SPACE_GAIN = 0.1
-LIMIT_REPULSION_GAIN = 0.5
-LIMIT_MARGIN_FRACTION = 0.08
-#: Largest joint change of one IK iteration (rad); bigger steps are scaled down.
-MAX_JOINT_STEP = 0.2
-MAX_IK_ITERATIONS = 8
 #: Below this the arm is at (or too near) a singularity.
 MIN_MANIPULABILITY = 0.004
 #: Clearance the arm links from the upper arm on (not the hand, which must come close to what it
@@ -83,8 +82,6 @@ ARM_CLEARANCE_M = 0.0  # off: 0.015 m turned 8 correct Drawer-V predictions into
 #: (:class:`~sct_drake.planning.rollout.ControllerRollout`): there the null-space drift of the
 #: impedance-controlled arm, a few millimetres, decides (sec. VI-D).
 VERIFY_NEAR_M = 0.02
-#: A joint within this of its limit counts as at the limit.
-JOINT_LIMIT_MARGIN = 1e-3
 @dataclass
 class Reason:
     """Why a path is infeasible: ``kind`` in {collision, joint_limit, unreachable, singularity}, or
@@ -147,19 +144,12 @@ class Connector:
         handles = model.handles
         self._plant = model.plant
         self._context = model.plant_context
-        self._frame = handles.end_effector_frame
         self._world = self._plant.world_frame()
-        self._arm = handles.arm_position_indices
-        self._arm_v = handles.arm_velocity_indices
-        self._lower, self._upper = handles.arm_position_limits()
-        self._centre = (self._lower + self._upper) / 2.0
-        self._range = self._upper - self._lower
-        self._margin = LIMIT_MARGIN_FRACTION * self._range
-        self._posture = self._centre.copy()
-        self._damping_identity = DAMPING**2 * np.eye(6)
-        self._no_limit = np.zeros(len(self._arm), dtype=bool)
-        # (q, X, J) where solve_local_ik last stopped, valid while the context holds that q.
-        self._kinematics_cache = None
+        #: Seconds per phase (IK, collision, rollout, map) of everything this connector did (``planning.phases``).
+        self.times = PhaseTimes()
+        self._kinematics = ArmKinematics(model, times=self.times)  # FK, Jacobian, the local IK
+        self._lower, self._upper = self._kinematics.lower, self._kinematics.upper
+        self._centre = self._kinematics.centre
         self._joint_names = [joint.name() for joint in handles.arm_joints]
         # A goal farther from the shoulder than the arm reaches is ``unreachable`` (the arm would
         # stretch into a singularity on the way, which is not the reason): the reach is the sum of
@@ -180,7 +170,6 @@ class Connector:
         clearance_bodies = {joint.child_body().index() for joint in after_shoulder} - self._hand_bodies
         self._no_clearance = handles.robot_bodies - clearance_bodies
         self._near_at_start = frozenset()
-        self._q = self._plant.GetPositions(self._context).copy()
         self._rollout = None  # built on first use (the controller's plant)
         # Watched for VERIFY_NEAR_M: the arm from the shoulder to the forearm, the bodies that
         # drift in the controller's null space. Not the hand and the wrist (robot.wrist_joints),
@@ -193,37 +182,50 @@ class Connector:
     # -- the planning context -----------------------------------------------------------------
     def set_configuration(self, q_full: np.ndarray) -> None:
         """Copies a full plant configuration (arm, hand, objects) into the planning context."""
-        self._q = np.array(q_full, dtype=float)
-        self._plant.SetPositions(self._context, self._q)
-        self._kinematics_cache = None  # the hand or the objects may have moved
+        self._kinematics.set_configuration(q_full)  # the hand or the objects may have moved: no cached kinematics
         # Pairs already within the clearance here (the arm's base by its mount, say) are exempt.
         self._near_at_start = frozenset(frozenset((c.body_a, c.body_b)) for c in self.model.robot_near_misses(
             self.arm_clearance, exclude=self._no_clearance)) if self.arm_clearance > 0 else frozenset()
 
     def set_arm(self, q_arm: np.ndarray) -> None:
-        self._q[self._arm] = q_arm
-        self._plant.SetPositions(self._context, self._q)
+        self._kinematics.set_arm(q_arm)
 
     def arm(self) -> np.ndarray:
-        return self._q[self._arm].copy()
+        return self._kinematics.arm()
+
+    @property
+    def _q(self) -> np.ndarray:
+        """The full plant configuration the planning context holds."""
+        return self._kinematics.q_full
+
+    @property
+    def _kinematics_cache(self):
+        return self._kinematics.cache
+
+    @_kinematics_cache.setter
+    def _kinematics_cache(self, value) -> None:
+        self._kinematics.cache = value
 
     def end_effector_pose(self, q_arm: np.ndarray | None = None) -> RigidTransform:
         if q_arm is not None:
             self.set_arm(q_arm)
-        return self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
+        return self._kinematics.pose()
 
     def _jacobian(self) -> np.ndarray:
-        J = self._plant.CalcJacobianSpatialVelocity(
-            self._context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world
-        )
-        return J[:, self._arm_v]
+        return self._kinematics.jacobian()
 
     # -- checks -------------------------------------------------------------------------------
     def collision_reason(self, allowed=frozenset(), *, clearance: float = 0.0) -> Reason | None:
+        """A ``collision`` Reason for the deepest penetrating pair of the robot at the context's
+        configuration (but the pairs in ``allowed``), or for a pair of the arm within
+        ``clearance``; None if there is none."""
+        started = time.perf_counter()
         contacts = self.model.robot_contacts(ignore=allowed)
+        near = self.model.robot_near_misses(clearance, exclude=self._no_clearance, exempt=self._near_at_start) \
+            if not contacts and clearance > 0 else None
+        self.times.collision += time.perf_counter() - started
         labels = self.model.handles.body_label
-        if not contacts and clearance > 0:
-            near = self.model.robot_near_misses(clearance, exclude=self._no_clearance, exempt=self._near_at_start)
+        if near is not None:
             if near:
                 closest = max(near, key=lambda c: c.depth)
                 bodies = sorted({labels(b) for c in near for b in (c.body_a, c.body_b)})
@@ -242,15 +244,15 @@ class Connector:
 
     def set_posture(self, q_posture: np.ndarray | None) -> None:
         """The posture the null-space task attracts to (None: the joint centres)."""
-        self._posture = self._centre.copy() if q_posture is None else np.array(q_posture, dtype=float)
+        self._kinematics.posture = self._centre.copy() if q_posture is None else np.array(q_posture, dtype=float)
+
+    @property
+    def _posture(self) -> np.ndarray:
+        return self._kinematics.posture
 
     def null_space_gradient(self, q: np.ndarray) -> np.ndarray:
         """The secondary task's joint step: toward the posture, and away from limits nearby."""
-        step = NULL_SPACE_GAIN * (self._posture - q)
-        low = self._lower + self._margin - q  # > 0 inside the lower margin
-        high = q - (self._upper - self._margin)  # > 0 inside the upper margin
-        step += LIMIT_REPULSION_GAIN * (np.maximum(low, 0.0) - np.maximum(high, 0.0))
-        return step
+        return self._kinematics.null_space_gradient(q)
 
     def out_of_reach(self, p_goal: np.ndarray) -> Reason | None:
         """``unreachable`` if no posture of the arm reaches ``p_goal`` (:class:`~sct_drake.planning.reach.ShoulderReach`):
@@ -271,7 +273,8 @@ class Connector:
         return Reason("unreachable", f"the goal is {distance:.2f} m from the shoulder, beyond the arm's reach of {self._reach:.2f} m", [])
 
     def manipulability(self, J: np.ndarray) -> float:
-        return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        """sqrt(det(J J^T)) of an EE Jacobian ``J`` (arm columns)."""
+        return self._kinematics.manipulability(J)
 
     def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset(), jacobian: np.ndarray | None = None,
                             clearance: float = 0.0) -> Reason | None:
@@ -280,8 +283,9 @@ class Connector:
         ``jacobian``: the EE Jacobian at ``q_arm`` if the caller has it (saves recomputing it).
         """
         self.set_arm(q_arm)
-        if (q_arm < self._lower - 1e-9).any() or (q_arm > self._upper + 1e-9).any():
-            outside = np.flatnonzero((q_arm < self._lower - 1e-9) | (q_arm > self._upper + 1e-9))
+        outside = self._kinematics.outside_limits(q_arm)
+        if outside.any():
+            outside = np.flatnonzero(outside)
             return Reason("joint_limit", f"{self._joint_names[outside[0]]} outside its limits", [])
         manipulability = self.manipulability(self._jacobian() if jacobian is None else jacobian)
         if manipulability < MIN_MANIPULABILITY:
@@ -297,41 +301,12 @@ class Connector:
         into the (damped) null space of J. Returns (q, position error, rotation error, joints held
         at a limit, the Jacobian at q); the plant context is left at q.
         """
-        q = np.array(q_arm, dtype=float)
         if isinstance(X_target, RigidTransform):
             p_target, R_target = X_target.translation(), X_target.rotation().matrix()
         else:  # (position, rotation matrix) arrays
             p_target, R_target = X_target
-        at_limit = self._no_limit
         tolerances = tolerances or self.tolerances
-        converged_position = tolerances.converged_position_m
-        converged_rotation = tolerances.converged_rotation_rad
-        for iteration in range(MAX_IK_ITERATIONS + 1):
-            cached = self._kinematics_cache
-            if iteration == 0 and cached is not None and np.array_equal(cached[0], q):
-                X, J = cached[1], cached[2]  # the previous waypoint ended here
-            else:
-                self.set_arm(q)
-                X = self._plant.CalcRelativeTransform(self._context, self._world, self._frame)
-                J = self._jacobian()
-            error = np.empty(6)
-            error[:3] = rotation_vector(R_target, X.rotation().matrix())
-            error[3:] = p_target - X.translation()
-            rotation_error = math.sqrt(error[:3] @ error[:3])
-            position_error = math.sqrt(error[3:] @ error[3:])
-            if (position_error < converged_position and rotation_error < converged_rotation) or iteration == MAX_IK_ITERATIONS:
-                break
-            gradient = self.null_space_gradient(q)
-            dq = J.T @ np.linalg.solve(J @ J.T + self._damping_identity, error - J @ gradient)
-            dq += gradient
-            largest = abs(dq).max()
-            if largest > MAX_JOINT_STEP:
-                dq *= MAX_JOINT_STEP / largest
-            q += dq
-            at_limit = (q <= self._lower + JOINT_LIMIT_MARGIN) | (q >= self._upper - JOINT_LIMIT_MARGIN)
-            np.clip(q, self._lower, self._upper, out=q)
-        self._kinematics_cache = (q.copy(), X, J)
-        return q, position_error, rotation_error, at_limit, J
+        return self._kinematics.solve(p_target, R_target, q_arm, tolerances.converged_position_m, tolerances.converged_rotation_rad)
 
     def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset(),
                 tolerances: Tolerances | None = None) -> ConnectResult:
@@ -352,8 +327,10 @@ class Connector:
         )
         q = np.array(q_start, dtype=float)
         q_path: list[np.ndarray] = []
+        solve = self._kinematics.solve
+        converged = (tolerances.converged_position_m, tolerances.converged_rotation_rad)
         for index in range(len(positions)):
-            q, position_error, rotation_error, at_limit, J = self.solve_local_ik((positions[index], rotations[index]), q, tolerances)
+            q, position_error, rotation_error, at_limit, J = solve(positions[index], rotations[index], q, *converged)
             last = index == len(positions) - 1
             tracked = tolerances.at_goal(position_error, rotation_error) if last else tolerances.on_path(position_error, rotation_error)
             if not tracked:
@@ -378,7 +355,7 @@ class Connector:
                 reason = self.beyond_reach(positions[-1]) or reason  # stretched toward a goal out of reach
             if reason is not None:
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
-            q_path.append(q.copy())
+            q_path.append(q)  # a fresh array from solve, never changed after
         return ConnectResult(True, q_path, positions, rotations)
 
     def rides_limit(self, q_path: list[np.ndarray]) -> bool:
@@ -394,11 +371,15 @@ class Connector:
         """Whether the arm from the shoulder to the forearm comes within ``distance`` of anything
         (but the pairs in ``allowed``) on the joint path ``q_path``."""
         self._kinematics_cache = None
-        for q in q_path:
-            self.set_arm(q)
-            if self.model.robot_near_misses(distance, exclude=self._not_verified, exempt=allowed):
-                return True
-        return False
+        started = time.perf_counter()
+        try:
+            for q in q_path:
+                self.set_arm(q)
+                if self.model.robot_near_misses(distance, exclude=self._not_verified, exempt=allowed):
+                    return True
+            return False
+        finally:
+            self.times.collision += time.perf_counter() - started
 
     def verify_on_controller_path(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *,
                                   allowed=frozenset(), settle_s: float | None = None, tolerances: Tolerances | None = None):
@@ -424,7 +405,9 @@ class Connector:
                 found.append(Reason(reason.kind, f"{reason.detail} on the controller's path", reason.bodies))
             return reason is not None
 
+        started, collision_before = time.perf_counter(), self.times.collision
         configurations, error = self._rollout.run(X_start, X_goal, q_start, self._q[self._hand_q], self._posture, stop=collides, **extra)
+        self.times.rollout += time.perf_counter() - started - (self.times.collision - collision_before)  # its collision checks counted apart
         reason = found[0] if found else None
         if reason is None and tolerances is not None and not tolerances.at_goal(float(error[0]), float(error[1])):
             reason = Reason("unreachable", f"EE {error[0] * 1000:.0f} mm / {error[1]:.2f} rad from the via point on the controller's path", [])

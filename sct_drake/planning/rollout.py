@@ -24,6 +24,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake.control.impedance import CartesianImpedanceLaw
 from sct_drake.interpolation import interpolate_path_arrays
+from sct_drake.planning.kinematics import lapack_solve
 from sct_drake.scenario import Scenario
 from sct_drake.scene import make_control_plant
 from sct_drake.settings import SpeedLimits
@@ -44,7 +45,7 @@ def semi_implicit_step(A: np.ndarray, rhs: np.ndarray, q: np.ndarray, period: fl
     coordinate only, and the other joints' velocities are solved with it (their rows of
     ``A v+ = rhs`` hold exactly); a stopped joint's velocity is zero after the step. Clipping the
     velocity alone would drop the reaction that the stop exerts on the rest of the arm."""
-    v = np.linalg.solve(A, rhs)
+    v = lapack_solve(A, rhs)
     q_next = q + period * v
     stopped = (q_next < lower) | (q_next > upper)
     if not stopped.any():
@@ -86,6 +87,9 @@ class ControllerRollout:
         self._lower, self._upper = self.control.arm_position_limits()
         self._damping = np.array([joint.default_damping() for joint in self.control.arm_joints])
         self._nq = plant.num_positions()
+        self._arm_v_in_x = self._nq + np.asarray(self._arm_v, dtype=int)
+        # (M + h D) v+ = M v + h (tau - bias): the URDF joint damping D, implicitly, at the law's period.
+        self._implicit_damping = np.diag(self._damping * self.law.period)
 
     def run(self, X_start: RigidTransform, X_goal: RigidTransform, q_arm: np.ndarray, q_hand: np.ndarray,
             posture: np.ndarray, *, every: int = 5, settle_s: float = SETTLE_TIME_S, stop=None) -> tuple[np.ndarray, np.ndarray]:
@@ -111,17 +115,21 @@ class ControllerRollout:
         out = [q.copy()]
         if stop is not None and stop(q):
             steps = 0  # the start itself ends it
-        implicit = self._damping * period
+        implicit_damping, arm_q, arm_v, arm_v_in_x = self._implicit_damping, self._arm_q, self._arm_v, self._arm_v_in_x
+        lower, upper, law = self._lower, self._upper, self.law
+        last = len(positions) - 1
+        k_desired, X_desired = None, None
         for step in range(steps):
-            k = min(step, len(positions) - 1)
-            X_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k])
-            x[self._arm_q] = q
-            x[self._nq + self._arm_v] = v
+            k = min(step, last)
+            if k != k_desired:  # the desired pose moves along the path, then holds
+                X_desired, k_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k]), k
+            x[arm_q] = q
+            x[arm_v_in_x] = v
             # The runtime law, held for one period, and the arm's M and gravity torques at x.
-            tau, M, gravity = self.law.torques_and_dynamics(context, x, X_desired, posture)
-            bias = plant.CalcBiasTerm(context)[self._arm_v] + gravity  # C v - tau_g
+            tau, M, gravity = law.torques_and_dynamics(context, x, X_desired, posture)
+            bias = plant.CalcBiasTerm(context)[arm_v] + gravity  # C v - tau_g
             # (M + h D) v+ = M v + h (tau - bias - D v) + h D v = M v + h (tau - bias): implicit joint damping.
-            q, v = semi_implicit_step(M + np.diag(implicit), M @ v + period * (tau - bias), q, period, self._lower, self._upper)
+            q, v = semi_implicit_step(M + implicit_damping, M @ v + period * (tau - bias), q, period, lower, upper)
             if (step + 1) % every == 0 or step == steps - 1:
                 out.append(q.copy())
                 if stop is not None and stop(q):

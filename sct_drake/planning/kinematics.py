@@ -1,0 +1,174 @@
+"""The arm's kinematics on the planning context, and the connect step's local IK (paper sec. V-A).
+
+:class:`ArmKinematics` holds what every waypoint of :meth:`~sct_drake.planning.connect.Connector.connect`
+needs, made once: the plant and its context, the end-effector frame, the arm's indices (slices
+where they are contiguous), the joint limits and the edges derived from them, and the posture of
+the null-space task. :meth:`ArmKinematics.solve` is the damped-least-squares IK (Buss [32]) with
+joint-limit avoidance as the secondary task:
+
+    dq = J^T (J J^T + DAMPING^2 I)^-1 (e - J g) + g,   g = NULL_SPACE_GAIN (q_posture - q) + LIMIT_REPULSION_GAIN r(q),
+
+with ``r`` the repulsion from the limits inside ``LIMIT_MARGIN_FRACTION`` of each joint's range,
+the step scaled down to at most ``MAX_JOINT_STEP`` on every joint, then clipped to the limits.
+
+It computes exactly what the plain formulation computes (the same floating-point operations in
+the same order: ``tests/test_kinematics.py`` compares it bit for bit with a plain transcription),
+with less Python around them: LAPACK's solve and determinant called without numpy's wrappers, the
+limits' edges precomputed, clipping by ``minimum``/``maximum`` in place, the Jacobian's arm columns
+taken by a slice.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from sct_drake.planning.phases import PhaseTimes
+from sct_drake.so3 import rotation_vector
+
+try:  # LAPACK's gufuncs behind np.linalg.solve / det, without the wrappers' checks (same results)
+    from numpy.linalg import _umath_linalg
+
+    def lapack_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _umath_linalg.solve1(A, b, signature="dd->d")
+
+    def lapack_det(A: np.ndarray) -> float:
+        return float(_umath_linalg.det(A, signature="d->d"))
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+    lapack_solve = np.linalg.solve
+
+    def lapack_det(A: np.ndarray) -> float:
+        return float(np.linalg.det(A))
+
+
+#: Damping of the least squares (Buss): dq = J^T (J J^T + DAMPING^2 I)^-1 e.
+DAMPING = 0.02
+#: Gains of the null-space task per IK iteration: posture attraction (1/iteration) and joint-limit
+#: repulsion inside the margin (1/iteration); the margin as a fraction of each joint's range.
+NULL_SPACE_GAIN = 0.1
+LIMIT_REPULSION_GAIN = 0.5
+LIMIT_MARGIN_FRACTION = 0.08
+#: Largest joint change of one IK iteration (rad); bigger steps are scaled down.
+MAX_JOINT_STEP = 0.2
+MAX_IK_ITERATIONS = 8
+#: A joint within this of its limit counts as at the limit.
+JOINT_LIMIT_MARGIN = 1e-3
+
+
+def as_slice(indices) -> slice | np.ndarray:
+    """A slice for contiguous indices (a numpy view, no copy), else the index array."""
+    indices = np.asarray(indices, dtype=int)
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices
+
+
+class ArmKinematics:
+    """Forward kinematics, Jacobian and local IK of the arm on one planning model's context.
+
+    ``q_full`` is the whole plant configuration the context holds (arm, hand, objects); only its
+    arm entries change here. ``times``: where the IK's seconds are added (``times.ik``).
+    """
+
+    def __init__(self, model, *, times: PhaseTimes | None = None):
+        handles = model.handles
+        self.plant = model.plant
+        self.context = model.plant_context
+        self.frame = handles.end_effector_frame
+        self.world = self.plant.world_frame()
+        self.times = times or PhaseTimes()
+        self.arm_indices = np.asarray(handles.arm_position_indices, dtype=int)
+        self._arm = as_slice(self.arm_indices)
+        self._arm_v = as_slice(handles.arm_velocity_indices)
+        self.lower, self.upper = (np.asarray(limit, dtype=float) for limit in handles.arm_position_limits())
+        self.centre = (self.lower + self.upper) / 2.0
+        self.margin = LIMIT_MARGIN_FRACTION * (self.upper - self.lower)
+        self._low_edge = self.lower + self.margin  # the repulsion acts below this ...
+        self._high_edge = self.upper - self.margin  # ... and above this
+        self._at_lower = self.lower + JOINT_LIMIT_MARGIN
+        self._at_upper = self.upper - JOINT_LIMIT_MARGIN
+        self._damping_identity = DAMPING**2 * np.eye(6)
+        self._origin = np.zeros(3)
+        self.no_limit = np.zeros(len(self.arm_indices), dtype=bool)
+        self.posture = self.centre.copy()
+        self.q_full = self.plant.GetPositions(self.context).copy()
+        #: (q, X, J) where :meth:`solve` last stopped, valid while the context holds that q.
+        self.cache = None
+
+    # -- the context ---------------------------------------------------------------------------
+    def set_configuration(self, q_full: np.ndarray) -> None:
+        self.q_full = np.array(q_full, dtype=float)
+        self.plant.SetPositions(self.context, self.q_full)
+        self.cache = None
+
+    def set_arm(self, q_arm: np.ndarray) -> None:
+        self.q_full[self._arm] = q_arm
+        self.plant.SetPositions(self.context, self.q_full)
+
+    def arm(self) -> np.ndarray:
+        return self.q_full[self._arm].copy()
+
+    def pose(self):
+        return self.plant.CalcRelativeTransform(self.context, self.world, self.frame)
+
+    def jacobian(self) -> np.ndarray:
+        """The EE's spatial-velocity Jacobian (world frame) w.r.t. the arm's velocities."""
+        J = self.plant.CalcJacobianSpatialVelocity(self.context, JacobianWrtVariable.kV, self.frame, self._origin, self.world, self.world)
+        return J[:, self._arm_v]
+
+    def manipulability(self, J: np.ndarray) -> float:
+        """sqrt(det(J J^T))."""
+        return math.sqrt(max(lapack_det(J @ J.T), 0.0))
+
+    def outside_limits(self, q_arm: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+        return (q_arm < self.lower - tolerance) | (q_arm > self.upper + tolerance)
+
+    # -- the IK ---------------------------------------------------------------------------------
+    def null_space_gradient(self, q: np.ndarray) -> np.ndarray:
+        """The secondary task's joint step: toward the posture, and away from limits nearby."""
+        step = NULL_SPACE_GAIN * (self.posture - q)
+        step += LIMIT_REPULSION_GAIN * (np.maximum(self._low_edge - q, 0.0) - np.maximum(q - self._high_edge, 0.0))
+        return step
+
+    def solve(self, p_target: np.ndarray, R_target: np.ndarray, q_arm: np.ndarray, converged_position: float,
+              converged_rotation: float):
+        """The IK from ``q_arm`` toward the pose (``p_target``, ``R_target``), iterating until the
+        errors are below the convergence pair or :data:`MAX_IK_ITERATIONS` steps. Returns (q,
+        position error, rotation error, joints at a limit, the Jacobian at q); the context is left
+        at q (or at the cached q it started from)."""
+        started = time.perf_counter()
+        plant, context, world, frame, q_full, arm = self.plant, self.context, self.world, self.frame, self.q_full, self._arm
+        q = np.array(q_arm, dtype=float)
+        at_limit = self.no_limit
+        error = np.empty(6)
+        for iteration in range(MAX_IK_ITERATIONS + 1):
+            cached = self.cache
+            if iteration == 0 and cached is not None and cached[0].shape == q.shape and (cached[0] == q).all():
+                X, J = cached[1], cached[2]  # the previous waypoint ended here
+            else:
+                q_full[arm] = q
+                plant.SetPositions(context, q_full)
+                X = plant.CalcRelativeTransform(context, world, frame)
+                J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, self._origin, world, world)[:, self._arm_v]
+            error[:3] = rotation_vector(R_target, X.rotation().matrix())
+            error[3:] = p_target - X.translation()
+            rotation_error = math.sqrt(error[:3] @ error[:3])
+            position_error = math.sqrt(error[3:] @ error[3:])
+            if (position_error < converged_position and rotation_error < converged_rotation) or iteration == MAX_IK_ITERATIONS:
+                break
+            gradient = NULL_SPACE_GAIN * (self.posture - q)
+            gradient += LIMIT_REPULSION_GAIN * (np.maximum(self._low_edge - q, 0.0) - np.maximum(q - self._high_edge, 0.0))
+            dq = J.T @ lapack_solve(J @ J.T + self._damping_identity, error - J @ gradient)
+            dq += gradient
+            largest = np.abs(dq).max()
+            if largest > MAX_JOINT_STEP:
+                dq *= MAX_JOINT_STEP / largest
+            q += dq
+            at_limit = (q <= self._at_lower) | (q >= self._at_upper)
+            np.minimum(np.maximum(q, self.lower, out=q), self.upper, out=q)  # np.clip
+        self.cache = (q.copy(), X, J)
+        self.times.ik += time.perf_counter() - started
+        return q, position_error, rotation_error, at_limit, J
