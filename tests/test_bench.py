@@ -55,6 +55,21 @@ def test_small_run_has_the_json_shape_of_the_contract(small_report):
     assert "[mug] draw 0:" in log  # progress goes to stderr
 
 
+def test_each_step_reports_where_its_time_goes_per_phase_and_the_shares_add_up(small_report):
+    report, _ = small_report
+    infeasible, feasible = report["mug"]["A1-A2 (infeasible)"], report["mug"]["A1-B4 (feasible)"]
+    for cell in (infeasible["phases"], feasible["phases"], feasible["a1_a2_phases"], feasible["b3_b4_phases"]):
+        assert cell["n"] == 2
+        assert set(cell["median_s"]) == set(cell["share"]) == {"ik", "collision", "rollout", "map", "other"}
+        assert sum(cell["share"].values()) == pytest.approx(1.0)
+        assert all(value >= 0 for value in cell["median_s"].values())
+    # B3-B4 connects roadmap samples: IK and collision queries, no rollout (the refinement stays kinematic).
+    b3_b4 = feasible["b3_b4_phases"]
+    assert b3_b4["median_s"]["ik"] > 0 and b3_b4["median_s"]["collision"] > 0 and b3_b4["share"]["rollout"] == 0
+    # A1-B4's phases are A1-A2's and B3-B4's of the same trials: its IK seconds are at least the larger part's.
+    assert feasible["phases"]["median_s"]["ik"] >= b3_b4["median_s"]["ik"] - 1e-12
+
+
 def test_baseline_ratio_and_agreement_are_reported_per_task(small_report):
     report, log = small_report
     baseline = report["baseline"]
@@ -252,5 +267,6 @@ def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
 def test_text_table_of_all_tasks_shows_the_paper_beside_ours(capsys):
     assert cli.main(["bench", "--trials", "2"]) == 0
     text = capsys.readouterr().out
-    for label in ("Mug", "Container", "Drawer-H", "paper", "430 ± 160", "2860 ± 1040", "80 ± 30", "Baseline", "ratio", "agree"):
+    for label in ("Mug", "Container", "Drawer-H", "paper", "430 ± 160", "2860 ± 1040", "80 ± 30", "Baseline", "ratio", "agree",
+                  "Where the time goes", "collision", "rollout", "of which B3-B4"):
         assert label in text

@@ -37,6 +37,11 @@ are only classified by A1-A2 (B3-B5 would be thrown away):
 * ``A1-B4 (feasible)``: ``feasibility + refinement`` of the feasible trials;
 * ``B5 (feasible)``: ``timing_s['instantiation']`` of the feasible trials.
 
+Where the time goes (issue 17 item 4): the infeasible cell's ``phases`` and the feasible cell's
+``phases``, ``a1_a2_phases`` and ``b3_b4_phases`` hold, per phase (``ik``, ``collision``,
+``rollout``, ``map``, ``other``), the median seconds per trial and the share of the step's time
+(:func:`~sct_drake.experiments.bench_table.phase_cell`); the text output prints them as a table.
+
 Baseline: the same A1 + A2 EE paths of every trial are connected by our connect step and by a
 connect built from Drake's stock parts, both timed (:mod:`sct_drake.experiments.baseline`, which
 says what is the same and what differs).
@@ -63,6 +68,7 @@ from sct_drake.experiments.baseline import (
     baseline_report,
     compare_baseline,
 )
+from sct_drake.experiments.bench_table import format_table, phase_cell, step_phases
 from sct_drake.experiments.statistics import counts, median, summarize
 from sct_drake.experiments.trial import activation_pose
 from sct_drake.planning import PlanningSubsystem, RefinementSettings
@@ -137,6 +143,8 @@ class Trial:
     b_entry: np.ndarray
     X_activation: RigidTransform
     roadmap_samples: int | None = None
+    #: Seconds per phase of each step: ``{"feasibility": {...}, "refinement": {...} or None}``.
+    phases_s: dict = field(default_factory=dict)
 
 
 class TaskBench:
@@ -206,15 +214,16 @@ class TaskBench:
         if classify_only:
             feasibility = check_feasibility(connector, self.task, q_full)
             timing = {"feasibility": feasibility.time_s, "refinement": None, "instantiation": None}
-            samples = None
+            samples, phases = None, {"feasibility": feasibility.phases_s, "refinement": None}
         else:
             result = self.planner.plan(self.task_id, q_full, settings=self.settings)
             feasibility, timing = result.feasibility, result.timing_s
             samples = len(result.refinement.samples) if result.refinement else None
+            phases = result.phases_s
         return Trial(
             draw, q_full, feasibility.feasible, feasibility.failed_step,
             feasibility.reason.kind if feasibility.reason else None, start_valid, dict(timing),
-            feasibility.b_entry.copy(), feasibility.X_activation, samples,
+            feasibility.b_entry.copy(), feasibility.X_activation, samples, phases,
         )
 
     def segments(self, trial: Trial) -> list[tuple[RigidTransform, RigidTransform, frozenset]]:
@@ -278,10 +287,13 @@ def task_cells(run: TaskRun, trials: int) -> dict:
     # Starts already in collision (or singular) fail A1 at once; the rest had a path to check.
     infeasible["start_invalid"] = sum(not t.start_valid for t in run.infeasible)
     infeasible["valid_start_median_s"] = median([t.timing_s["feasibility"] for t in run.infeasible if t.start_valid])
+    infeasible["phases"] = phase_cell([step_phases(t.phases_s, "feasibility") for t in run.infeasible])  # where the time goes
     feasible = summarize([t.timing_s["feasibility"] + t.timing_s["refinement"] for t in run.feasible], target_n=trials)
     feasible["a1_a2_median_s"] = median([t.timing_s["feasibility"] for t in run.feasible])
     feasible["b3_b4_median_s"] = median([t.timing_s["refinement"] for t in run.feasible])
     feasible["roadmap_samples_median"] = median([t.roadmap_samples for t in run.feasible])
+    for name, step in (("phases", "A1-B4"), ("a1_a2_phases", "feasibility"), ("b3_b4_phases", "refinement")):
+        feasible[name] = phase_cell([step_phases(t.phases_s, step) for t in run.feasible])
     instantiation = summarize([t.timing_s["instantiation"] for t in run.feasible], target_n=trials)
     return {STEP_INFEASIBLE: infeasible, STEP_FEASIBLE: feasible, STEP_INSTANTIATION: instantiation}
 
@@ -359,78 +371,6 @@ def run_bench(
         "orientation_perturbation": "EE frame: R_WE = R_W,entry * RollPitchYaw(r, p, y)",
     }
     return report
-
-
-# --------------------------------------------------------------------------------------------
-# the table
-
-
-def _ms(value: float | None, digits: int = 1) -> str:
-    return "-" if value is None else f"{value * 1e3:.{digits}f}"
-
-
-def format_table(report: dict) -> str:
-    keys = [key for key in TASKS if key in report]
-    width = 30
-    lines = [
-        "Table II: computation time (ms). ours: median [mean ± std] (n); paper: mean ± std over 20 trials",
-        f"{'step':<22}" + "".join(f"{TASKS[k].label:<{width}}" for k in keys),
-    ]
-    for step in STEPS:
-        row = f"{step:<22}"
-        paper = f"{'  paper':<22}"
-        for key in keys:
-            cell = report[key][step]
-            digits = 2 if step == STEP_INSTANTIATION else 1
-            text = f"{_ms(cell['median_s'], digits)} [{_ms(cell['mean_s'], digits)} ± {_ms(cell['std_s'], digits)}] ({cell['n']})"
-            if cell.get("short"):
-                text += " SHORT"
-            row += f"{text:<{width}}"
-            mean, std = PAPER_TABLE_II[key][step]
-            paper += f"{f'{mean * 1e3:.0f} ± {std * 1e3:.0f}':<{width}}"
-        lines += [row, paper]
-    lines.append("")
-    for key in keys:
-        d = report["draws"][key]
-        inf = report[key][STEP_INFEASIBLE]
-        steps = ", ".join(f"{k} {v}" for k, v in inf["failed_steps"].items()) or "-"
-        reasons = ", ".join(f"{k} {v}" for k, v in inf["reasons"].items()) or "-"
-        lines.append(
-            f"{TASKS[key].label}: {d['draws']} draws (cap {d['max_draws']}), {d['ik_failures']} IK failures; "
-            f"infeasible {d['infeasible']} ({steps}; {reasons}; start invalid {inf['start_invalid']}), feasible {d['feasible']}"
-        )
-        if inf["n"]:
-            lines.append(f"  infeasible from a valid start: A1-A2 median {_ms(inf['valid_start_median_s'])} ms")
-        feas = report[key][STEP_FEASIBLE]
-        if feas["n"]:
-            lines.append(
-                f"  feasible: A1-A2 median {_ms(feas['a1_a2_median_s'])} ms, B3-B4 median {_ms(feas['b3_b4_median_s'])} ms, "
-                f"roadmap samples median {feas['roadmap_samples_median']:.0f}"
-            )
-    base = report.get("baseline")
-    if base:
-        lines += ["", "Baseline (Drake DoDifferentialInverseKinematics + SceneGraphCollisionChecker) over the same A1+A2 EE paths:"]
-        lines.append(f"{'task':<12}{'ours ms':>10}{'Drake ms':>10}{'ratio':>8}{'ratio/wp':>10}{'ours wp':>9}{'Drake wp':>10}{'agree':>7}")
-        for key, s in base["per_task"].items():
-            wp = s["per_waypoint"]
-            ratio = "-" if s["ratio_median"] is None else f"{s['ratio_median']:.1f}x"
-            ratio_wp = "-" if wp["ratio_median"] is None else f"{wp['ratio_median']:.1f}x"
-            agree = "-" if s["agreement"] is None else f"{s['agreement'] * 100:.0f}%"
-            lines.append(
-                f"{TASKS[key].label:<12}{_ms(s['ours']['median_s'], 2):>10}{_ms(s['drake']['median_s'], 2):>10}{ratio:>8}"
-                f"{ratio_wp:>10}{wp['ours_waypoints_median'] or 0:>9.0f}{wp['drake_waypoints_median'] or 0:>10.0f}{agree:>7}"
-            )
-        if base["ratio_median"] is not None:
-            lines.append(f"ratio = median over trials of baseline time / our time; overall (median of the tasks): {base['ratio_median']:.1f}x")
-        lines.append("agree = share of trials where the baseline's verdict is ours (same waypoints, tolerances, posture, checks)")
-        for key, s in base["per_task"].items():
-            for d in s["disagreements"]:
-                lines.append(
-                    f"  {TASKS[key].label} trial {d['trial']}: from segment {d['segment']} waypoint {d['waypoint']}, "
-                    f"ours {'passes' if d['ours']['success'] else d['ours']['kind']}, "
-                    f"Drake {'passes' if d['drake']['success'] else d['drake']['kind']}"
-                )
-    return "\n".join(lines)
 
 
 __all__ = [

@@ -381,6 +381,11 @@ class Connector:
         finally:
             self.times.collision += time.perf_counter() - started
 
+    def prepare_rollout(self) -> None:
+        """Builds the controller rollout (its control plant, some 50 ms) if not built yet."""
+        if self._rollout is None:
+            self._rollout = ControllerRollout(self.model.handles.scenario, speeds=self.speeds)
+
     def verify_on_controller_path(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *,
                                   allowed=frozenset(), settle_s: float | None = None, tolerances: Tolerances | None = None):
         """Checks the arm's path under the impedance controller (sec. VI-D): the rollout's
@@ -391,8 +396,7 @@ class Connector:
         ``tolerances`` (the confirming layer of ``feasibility``, after a marginal kinematic
         failure) the EE must also end within the transition tolerance after ``settle_s``, and
         ``(reason, the rollout's last configuration)`` is returned."""
-        if self._rollout is None:
-            self._rollout = ControllerRollout(self.model.handles.scenario, speeds=self.speeds)
+        self.prepare_rollout()
         q_before = self.arm()
         extra = {} if settle_s is None else {"settle_s": settle_s}
         self._kinematics_cache = None  # the context is about to hold the rollout's configurations

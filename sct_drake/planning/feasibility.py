@@ -74,6 +74,9 @@ class FeasibilityResult:
     decided_by: str = "kinematic"
     #: The kinematic layer's failure where the controller layer then decided (else None).
     kinematic_reason: Reason | None = None
+    #: Where ``time_s`` went: seconds of IK, collision queries, rollouts, map queries and the rest
+    #: (``sct_drake.planning.phases``).
+    phases_s: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -180,6 +183,7 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     ``margins``: which kinematic failures the controller layer confirms (default :class:`Margins`).
     """
     start = time.perf_counter()
+    phases_before = connector.times.snapshot()
     connector.set_configuration(q_full)
     q_arm = connector.arm()
     # The controller's null space holds the activation posture; the IK's secondary task does too.
@@ -191,8 +195,9 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     entry = poses[0]
 
     def result(feasible, step, via, reason, path, q_entry=None, via_q=(), decided_by="kinematic", kinematic_reason=None):
-        return FeasibilityResult(feasible, step, via, reason, path, b_entry, X_activation, q_entry, list(via_q), time.perf_counter() - start,
-                                 decided_by, kinematic_reason)
+        elapsed = time.perf_counter() - start
+        return FeasibilityResult(feasible, step, via, reason, path, b_entry, X_activation, q_entry, list(via_q), elapsed,
+                                 decided_by, kinematic_reason, connector.times.since(phases_before, elapsed))
 
     def confirm(first_via: int, q_from, kinematic_path, via_q_before, kinematic_reason):
         """The controller layer from segment ``first_via`` (0: A1) to the last via point."""

@@ -71,6 +71,8 @@ class RefinementResult:
     samples: list[RoadmapSample]
     time_s: float = 0.0
     free_rows: list[int] = field(default_factory=list)
+    #: Where ``time_s`` went (``sct_drake.planning.phases``: ik, collision, rollout, map, other).
+    phases_s: dict = field(default_factory=dict)
 
     @property
     def bounds(self) -> np.ndarray:
@@ -195,6 +197,7 @@ def refine(connector: Connector, task: Task, feasibility: FeasibilityResult, set
     if not feasibility.feasible:
         raise ValueError("refinement needs a feasible task (steps A1-A2 succeeded)")
     start = time.perf_counter()
+    phases_before = connector.times.snapshot()
     samples = grow_roadmap(connector, task, feasibility, settings)
     bounds = task.tsr.bounds
     steps = sampling_steps(bounds)
@@ -207,7 +210,8 @@ def refine(connector: Connector, task: Task, feasibility: FeasibilityResult, set
         refined_bounds[free, 0] = np.maximum(lo, bounds[free, 0])
         refined_bounds[free, 1] = np.minimum(hi, bounds[free, 1])
     refined = task.tsr.refined(refined_bounds)
-    return RefinementResult(refined, samples, time.perf_counter() - start, list(free))
+    elapsed = time.perf_counter() - start
+    return RefinementResult(refined, samples, elapsed, list(free), connector.times.since(phases_before, elapsed))
 
 
 __all__ = [

@@ -48,6 +48,12 @@ class PlanResult:
     def reason(self) -> Reason | None:
         return self.feasibility.reason
 
+    @property
+    def phases_s(self) -> dict:
+        """Where the time of each step went (``sct_drake.planning.phases``): ``feasibility`` (A1-A2)
+        and ``refinement`` (B3-B4, None when not run), each seconds per phase."""
+        return {"feasibility": self.feasibility.phases_s, "refinement": self.refinement.phases_s if self.refinement else None}
+
     def to_json(self) -> dict:
         """The JSON of ``sct-drake check`` (see shared/DESIGN.md)."""
         f = self.feasibility
@@ -73,6 +79,7 @@ class PlanningSubsystem:
         self.model = PlanningModel(scenario)
         self.model.check_start()
         self.connector = Connector(self.model)
+        self.connector.prepare_rollout()  # the controller's plant, built with the planner (not in the first check that needs it)
         self.settings = settings or RefinementSettings()
         self.task_ids = list(self.model.tasks())
         self._placement_context = self.model.plant.CreateDefaultContext()
