@@ -109,8 +109,9 @@ def test_a_path_clear_of_everything_is_not_near_and_the_feasibility_check_rolls_
     result = connector.connect(X, X_goal, connector.arm())
     assert result.success and not connector.passes_near(result.q_path, VERIFY_NEAR_M)
     planner = PlanningSubsystem(load_scenario("mug_table"))
-    assert planner.plan(planner.default_task(), q_full, refine_region=False).feasibility.feasible
-    assert planner.connector._rollout is None
+    plan = planner.plan(planner.default_task(), q_full, refine_region=False)
+    assert plan.feasibility.feasible
+    assert plan.phases_s["feasibility"]["rollout"] == 0.0  # no rollout ran (its seconds are added only when one does)
 
 
 def test_passes_near_sees_the_upper_arm_by_the_wall_but_not_the_hand_or_the_mount_lever(elbow_by_the_walls):
