@@ -213,6 +213,20 @@ def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packag
     return instances[0]
 
 
+def model_frame(plant: MultibodyPlant, instance: ModelInstanceIndex) -> Frame:
+    """The frame a model is placed and located by: an SDF model's ``__model__`` frame, or, for a
+    URDF (which has none), its root link's frame (the link that no joint within the model moves;
+    the joints that attach it to the world, a weld or a free body's, do not count)."""
+    if plant.HasFrameNamed("__model__", instance):
+        return plant.GetFrameByName("__model__", instance)
+    joints = [plant.get_joint(index) for index in plant.GetJointIndices(instance)]
+    children = {joint.child_body().index() for joint in joints if joint.parent_body().model_instance() == instance}
+    roots = [index for index in plant.GetBodyIndices(instance) if index not in children]
+    if not roots:
+        raise ScenarioError(f"model '{plant.GetModelInstanceName(instance)}' has no root link")
+    return plant.get_body(roots[0]).body_frame()
+
+
 def _frame(plant: MultibodyPlant, name: str, instance: ModelInstanceIndex, *, source: str, field_name: str) -> Frame:
     if not plant.HasFrameNamed(name, instance):
         raise ScenarioError(f"{source}: field '{field_name}': no frame '{name}' in model '{plant.GetModelInstanceName(instance)}'")
@@ -286,11 +300,11 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
     wheelchair = None
     if scenario.wheelchair_model:
         wheelchair = _add_model(parser, scenario.wheelchair_model, source=source, field_name="wheelchair_model", packages=packages)
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("__model__", wheelchair))
+        plant.WeldFrames(plant.world_frame(), model_frame(plant, wheelchair))
     walls = None
     if scenario.virtual_walls and include_objects:
         walls = _add_model(parser, scenario.virtual_walls_model, source=source, field_name="virtual_walls_model", packages=packages)
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("__model__", walls))
+        plant.WeldFrames(plant.world_frame(), model_frame(plant, walls))
 
     robot = _add_model(parser, robot_spec.model, source=source, field_name="robot.model", packages=packages)
     base = _frame(plant, robot_spec.base_frame, robot, source=source, field_name="robot.base_frame")
@@ -353,13 +367,13 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
             instance = _add_model(parser, item.model, source=source, field_name=f"objects[{index}].model", packages=packages, name=item.id)
             X_WO = item.pose.to_rigid_transform()
             if item.fixed:
-                plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("__model__", instance), X_WO)
+                plant.WeldFrames(plant.world_frame(), model_frame(plant, instance), X_WO)
             else:
                 bodies = plant.GetBodyIndices(instance)
                 if len(bodies) != 1:
                     raise ScenarioError(f"{source}: field 'objects[{index}].fixed': a free object must have one body, '{item.id}' has {len(bodies)}")
                 body = plant.get_body(bodies[0])
-                # The model frame of a one-link SDF model is its link frame.
+                # The model frame of a one-link model is its link frame.
                 plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
             objects[item.id] = instance
     obstacles = add_obstacles(plant, scenario, lambda uri, field_name, name: _add_model(

@@ -18,6 +18,7 @@ from pydrake.systems.analysis import Simulator
 from sct_drake.diagram import MakeSharedControlDiagram
 from sct_drake.faults import add_counts
 from sct_drake.scenario import Scenario
+from sct_drake.scene import model_frame
 from sct_drake.control.hand import HAND_OPEN
 
 #: Simulated seconds between checks of the task's progress.
@@ -77,7 +78,7 @@ class SimulationReport:
 
 
 def _object_height(plant, context, instance) -> float:
-    return float(plant.GetFrameByName("__model__", instance).CalcPoseInWorld(context).translation()[2])
+    return float(model_frame(plant, instance).CalcPoseInWorld(context).translation()[2])
 
 
 def _slide_joint(plant, instance):

@@ -17,6 +17,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from sct_drake.cli import main
 from sct_drake.scenario import MODELS_DIR, load_scenario
+from sct_drake.scene import model_frame
 
 JACO2_DIR = MODELS_DIR / "jaco2"
 URDF = JACO2_DIR / "jaco2.urdf"
@@ -181,7 +182,7 @@ def test_scenario_loads_and_starts_collision_free_near_its_object(name, planning
     model.check_start()  # raises if the start touches anything
     model.set_positions(model.plant.GetDefaultPositions())
     tcp = model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context).translation()
-    objects = [model.plant.GetFrameByName("__model__", instance).CalcPoseInWorld(model.plant_context).translation()
+    objects = [model_frame(model.plant, instance).CalcPoseInWorld(model.plant_context).translation()
                for object_id, instance in model.handles.objects.items() if object_id not in ("table", "shelf")]
     assert min(np.linalg.norm(tcp[:2] - p[:2]) for p in objects) < 0.35  # the hand near the object, as on the EDAN
 

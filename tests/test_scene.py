@@ -100,3 +100,27 @@ def test_free_objects_rest_where_the_scenario_puts_them():
     simulator.AdvanceTo(1.0)
     mug = plant.GetBodyByName("mug", built.handles.objects["mug"])
     np.testing.assert_allclose(plant.EvalBodyPoseInWorld(plant_context, mug).translation(), scenario.object("mug").pose.xyz, atol=0.005)
+
+
+def test_model_frame_is_the_sdf_model_frame_or_the_urdf_root_link_welded_or_free():
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from sct_drake.scene import model_frame
+
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.SetAutoRenaming(True)
+    link = '<link name="{0}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+    # the child link is listed first: the root is found by the joints, not by the order
+    urdf = ('<robot name="two">' + link.format("tip") + link.format("base") +
+            '<joint name="j" type="revolute"><parent link="base"/><child link="tip"/><axis xyz="0 0 1"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
+    welded, free = parser.AddModelsFromString(urdf, "urdf")[0], parser.AddModelsFromString(urdf, "urdf")[0]
+    sdf = ('<sdf version="1.9"><model name="s"><link name="body"><inertial><mass>1</mass></inertial></link></model></sdf>')
+    (model,) = parser.AddModelsFromString(sdf, "sdf")
+    plant.WeldFrames(plant.world_frame(), model_frame(plant, welded))
+    plant.Finalize()
+    assert model_frame(plant, welded).body().name() == "base"
+    assert model_frame(plant, free).body().name() == "base"  # after Finalize: the free body's joint does not count
+    assert model_frame(plant, model).name() == "__model__"

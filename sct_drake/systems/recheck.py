@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sct_drake.planning.recheck import handled
+from sct_drake.scene import model_frame
 from sct_drake.systems.activation import POLICIES
 
 
@@ -123,7 +124,7 @@ class Rechecker:
             self._periodic = bool(handles.obstacles)
         if self._frames is None or self._frames[0] is not plant:  # looked up once per plant
             instances = list(handles.objects.items()) + list(handles.obstacles.items())
-            self._frames = (plant, [(name, plant.GetFrameByName("__model__", instance)) for name, instance in instances])
+            self._frames = (plant, [(name, model_frame(plant, instance)) for name, instance in instances])
         return tuple((name, tuple(frame.CalcPoseInWorld(context).translation())) for name, frame in self._frames[1] if name != grasped)
 
     def started(self, now: float, positions: tuple, rechecks: RecheckState) -> RecheckState:

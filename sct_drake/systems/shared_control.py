@@ -53,7 +53,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.faults import AXIS_SLACK, BUTTONS_INVALID, COMMAND_NONFINITE, STATE_NONFINITE, all_finite, checked_axes
-from sct_drake.scene import SceneHandles
+from sct_drake.scene import SceneHandles, model_frame
 from sct_drake.settings import SpeedLimits, StateMachineSettings
 from sct_drake.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
@@ -192,7 +192,7 @@ class SharedControlStateMachine(LeafSystem):
         self._plant = handles.plant
         self._context = self._plant.CreateDefaultContext()  # FK of the measured state: scratch, not the planner's context
         self._handles = handles
-        self._scene_frames = [self._plant.GetFrameByName("__model__", instance)
+        self._scene_frames = [model_frame(self._plant, instance)
                               for instance in list(handles.objects.values()) + list(handles.obstacles.values())]
         self._nq = self._plant.num_positions()
         self._axes_port = self.DeclareVectorInputPort("joystick_axes", 3)
