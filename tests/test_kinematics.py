@@ -122,3 +122,36 @@ def test_phase_times_add_up_and_never_report_negative_other():
     assert spent == {"ik": 0.25, "collision": 0.0, "rollout": 0.5, "map": 0.0, "other": 0.25}
     assert times.since(snapshot, total_s=0.5)["other"] == 0.0
     assert add_phases({"ik": 1.0}, None, {"ik": 2.0, "map": 0.5}) == {"ik": 3.0, "map": 0.5}
+
+
+rotations = st.tuples(unit, unit, unit).map(lambda v: RollPitchYaw(np.pi * np.asarray(v)).ToRotationMatrix().matrix())
+
+
+@settings(max_examples=200, deadline=None)
+@given(R_a=rotations, R_b=rotations, tiny=st.floats(0.0, 1e-8), near_pi=st.booleans())
+def test_the_rotation_vector_written_in_place_is_so3_s_bit_for_bit(R_a, R_b, tiny, near_pi):
+    if near_pi:  # about pi (and exactly pi) from R_a, and about nothing: the two special branches
+        R_b = R_a @ RollPitchYaw(np.pi - tiny, 0.0, 0.0).ToRotationMatrix().matrix()
+    for R_target in (R_b, R_a @ RollPitchYaw(tiny, 0.0, 0.0).ToRotationMatrix().matrix()):
+        out = np.full(6, np.nan)
+        kinematics.rotation_vector_into(out, R_target, R_a)
+        assert np.array_equal(out[:3], rotation_vector(R_target, R_a)) and np.isnan(out[3:]).all()
+
+
+def test_a_check_that_trusts_the_ik_s_context_finds_what_a_fresh_check_finds(mug_table):
+    model, connector = mug_table
+    connector.set_configuration(model.plant.GetDefaultPositions())
+    kin = connector._kinematics
+    X = connector.end_effector_pose()
+    q = connector.arm()
+    for step in range(1, 7):  # forward and down, onto the table in front of the mug (the fingers hit it at step 5)
+        kin.cache = None
+        q, *_, J = kin.solve(X.translation() + np.array([0.2, 0.0, -0.15]) * step / 6, X.rotation().matrix(), q, 1e-3, 1e-2)
+        assert kin.context_at_result
+        trusted = connector.check_configuration(q, jacobian=J, context_at_q=True)
+        connector.set_arm(kin.centre)  # elsewhere, then back by a fresh check
+        fresh = connector.check_configuration(q, jacobian=J)
+        assert (trusted is None) == (fresh is None)
+        if fresh is not None:
+            assert (trusted.kind, trusted.detail) == (fresh.kind, fresh.detail)
+    assert fresh is not None and fresh.kind == "collision"  # the test reached the table

@@ -277,12 +277,16 @@ class Connector:
         return self._kinematics.manipulability(J)
 
     def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset(), jacobian: np.ndarray | None = None,
-                            clearance: float = 0.0) -> Reason | None:
+                            clearance: float = 0.0, context_at_q: bool = False) -> Reason | None:
         """Joint limits, manipulability and collisions of one arm configuration.
 
         ``jacobian``: the EE Jacobian at ``q_arm`` if the caller has it (saves recomputing it).
+        ``context_at_q``: the caller has just put the planning context at ``q_arm`` (the IK's last
+        step, :attr:`ArmKinematics.context_at_result`): setting it again would only make the
+        collision query recompute the kinematics the IK left there.
         """
-        self.set_arm(q_arm)
+        if not context_at_q:
+            self.set_arm(q_arm)
         outside = self._kinematics.outside_limits(q_arm)
         if outside.any():
             outside = np.flatnonzero(outside)
@@ -350,7 +354,8 @@ class Connector:
                         reason = Reason("unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [],
                                         position_error)
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
-            reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance)
+            reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance,
+                                              context_at_q=self._kinematics.context_at_result)
             if reason is not None and reason.kind == "singularity":
                 reason = self.beyond_reach(positions[-1]) or reason  # stretched toward a goal out of reach
             if reason is not None:

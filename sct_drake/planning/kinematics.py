@@ -58,6 +58,21 @@ MAX_IK_ITERATIONS = 8
 JOINT_LIMIT_MARGIN = 1e-3
 
 
+def rotation_vector_into(out: np.ndarray, R_target: np.ndarray, R_current: np.ndarray) -> None:
+    """``out[:3] = so3.rotation_vector(R_target, R_current)`` for 3x3 arrays, by the same
+    operations in the same order (no conversions, no new array; near pi it asks so3)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (R_target @ R_current.T).ravel().tolist()
+    x, y, z = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+    angle = math.acos(min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0))
+    if angle < 1e-9:
+        out[0], out[1], out[2] = x, y, z
+    elif math.pi - angle < 1e-6:
+        out[:3] = rotation_vector(R_target, R_current)
+    else:
+        scale = angle / math.sin(angle)
+        out[0], out[1], out[2] = x * scale, y * scale, z * scale
+
+
 def as_slice(indices) -> slice | np.ndarray:
     """A slice for contiguous indices (a numpy view, no copy), else the index array."""
     indices = np.asarray(indices, dtype=int)
@@ -97,6 +112,9 @@ class ArmKinematics:
         self.q_full = self.plant.GetPositions(self.context).copy()
         #: (q, X, J) where :meth:`solve` last stopped, valid while the context holds that q.
         self.cache = None
+        #: Whether the last :meth:`solve` left the context at the q it returned (it set it there
+        #: itself, and nothing has set the context since, if the caller says so).
+        self.context_at_result = False
 
     # -- the context ---------------------------------------------------------------------------
     def set_configuration(self, q_full: np.ndarray) -> None:
@@ -148,12 +166,14 @@ class ArmKinematics:
             cached = self.cache
             if iteration == 0 and cached is not None and cached[0].shape == q.shape and (cached[0] == q).all():
                 X, J = cached[1], cached[2]  # the previous waypoint ended here
+                self.context_at_result = False  # (the context may hold something else since)
             else:
+                self.context_at_result = True
                 q_full[arm] = q
                 plant.SetPositions(context, q_full)
                 X = plant.CalcRelativeTransform(context, world, frame)
                 J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, self._origin, world, world)[:, self._arm_v]
-            error[:3] = rotation_vector(R_target, X.rotation().matrix())
+            rotation_vector_into(error, R_target, X.rotation().matrix())
             error[3:] = p_target - X.translation()
             rotation_error = math.sqrt(error[:3] @ error[:3])
             position_error = math.sqrt(error[3:] @ error[3:])
