@@ -104,3 +104,27 @@ def test_a_goal_no_shoulder_position_brings_within_reach_is_refused_before_any_p
     reason = connector.out_of_reach(far)
     assert reason is not None and reason.kind == "unreachable" and reason.measure is None
     assert connector.out_of_reach(connector.end_effector_pose().translation()) is None
+
+
+def test_a_start_in_collision_is_refused_before_the_entry_is_sought_which_is_computed_when_asked():
+    from sct_drake.experiments.bench import TASKS, TaskBench
+
+    bench = TaskBench(TASKS["mug"])
+    connector = bench.planner.connector
+    found = {}
+    for draw in bench.draws(0):
+        if draw.q_arm is None:
+            continue
+        q_full = bench.full_configuration(draw.q_arm)
+        connector.set_configuration(q_full)
+        found.setdefault(connector.check_configuration(draw.q_arm) is None, q_full)
+        if len(found) == 2:
+            break
+    refused = check_feasibility(connector, bench.task, found[False])
+    assert not refused.feasible and refused.failed_step == "A1" and refused.reason.kind == "collision" and refused.joint_path == []
+    assert callable(refused._b_entry)  # not sought for the refusal
+    np.testing.assert_array_equal(refused.b_entry, bench.task.tsr.closest(refused.X_activation))
+    assert not callable(refused._b_entry) and refused.b_entry is refused.b_entry  # computed once
+    checked = check_feasibility(connector, bench.task, found[True])
+    assert isinstance(checked._b_entry, np.ndarray)  # a valid start: the entry was A1's target
+    np.testing.assert_array_equal(checked.b_entry, bench.task.tsr.closest(checked.X_activation))

@@ -18,12 +18,15 @@ their configurations collision-checked and their EE required within the transiti
 after :data:`CONFIRM_SETTLE_S`. If they pass, the task is feasible and the result says
 ``decided_by = "controller"``. A clear failure (a deep collision, beyond the arm's reach, a start
 in collision, no hand, an object wider than the open hand: ``hand_aperture``) is refused at
-once by the kinematic layer.
+once by the kinematic layer. The clear refusals are tried in the order no hand, a start in
+collision (which needs no entry: the entry, a bounded optimisation over the TSR that takes a few
+milliseconds, is sought only after it), an object wider than the hand, a via point out of reach.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,7 +59,9 @@ class FeasibilityResult:
     ``failed_step`` is "A1" or "A2" (None if feasible), ``failed_via`` the name of the via point
     the failing connection was heading to, ``reason`` why, and ``joint_path`` the arm joint path
     found (up to the failure). ``b_entry`` are the TSR coordinates of the entry (step A1's
-    target); ``q_entry`` the arm configuration at the entry, the root of the B3 roadmap.
+    target; where the check refused before seeking the entry, a start in collision, they are
+    computed when first asked for); ``q_entry`` the arm configuration at the entry, the root of
+    the B3 roadmap.
     """
 
     feasible: bool
@@ -64,7 +69,7 @@ class FeasibilityResult:
     failed_via: str | None
     reason: Reason | None
     joint_path: list[np.ndarray]
-    b_entry: np.ndarray
+    _b_entry: np.ndarray | Callable[[], np.ndarray]  # the coordinates, or how to compute them
     X_activation: RigidTransform
     q_entry: np.ndarray | None = None
     via_q: list[np.ndarray] = field(default_factory=list)
@@ -77,6 +82,12 @@ class FeasibilityResult:
     #: Where ``time_s`` went: seconds of IK, collision queries, rollouts, map queries and the rest
     #: (``sct_drake.planning.phases``).
     phases_s: dict = field(default_factory=dict)
+
+    @property
+    def b_entry(self) -> np.ndarray:
+        if callable(self._b_entry):
+            self._b_entry = self._b_entry()  # once, on first use
+        return self._b_entry
 
 
 @dataclass(frozen=True)
@@ -190,9 +201,7 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     connector.set_posture(q_arm)
     X_activation = connector.end_effector_pose()
     names = [via.name for via in task.template.via_points]
-    b_entry = task.tsr.closest(X_activation)
-    poses = task.tsr.poses(b_entry)  # e^1_entry ... e^n_entry (eq. 8)
-    entry = poses[0]
+    b_entry = lambda: task.tsr.closest(X_activation)  # noqa: E731 (sought only once the start is known valid)
 
     def result(feasible, step, via, reason, path, q_entry=None, via_q=(), decided_by="kinematic", kinematic_reason=None):
         elapsed = time.perf_counter() - start
@@ -214,12 +223,16 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     # A task that closes the hand needs a hand (a robot with no hand joints cannot grasp).
     if not connector.model.handles.hand_joints and any(state.until == "hand_closed" for state in task.template.states):
         return result(False, "A1", names[0], Reason("no_hand", f"the {task.template.name} task grasps, and the robot has no hand joints"), [])
-    # An object wider than the open hand cannot be grasped by any path (``planning.grasp``).
-    reason = aperture_reason(connector.model, task, poses)
+    # The start itself must be valid (a start in collision is infeasible at A1, whatever the entry:
+    # it is refused before the entry is sought, and the result computes b_entry when asked).
+    reason = connector.check_configuration(q_arm)
     if reason is not None:
         return result(False, "A1", names[0], reason, [])
-    # The start itself must be valid (a start in collision is infeasible at A1).
-    reason = connector.check_configuration(q_arm)
+    b_entry = task.tsr.closest(X_activation)  # the entry of step A1
+    poses = task.tsr.poses(b_entry)  # e^1_entry ... e^n_entry (eq. 8)
+    entry = poses[0]
+    # An object wider than the open hand cannot be grasped by any path (``planning.grasp``).
+    reason = aperture_reason(connector.model, task, poses)
     if reason is not None:
         return result(False, "A1", names[0], reason, [])
     # A via point that no posture of the arm reaches fails at once (no path is built toward it).
