@@ -21,8 +21,8 @@ robot:
   shoulder_joint: j2s7s300_joint_2
   wrist_joints: [j2s7s300_joint_6, j2s7s300_joint_7]
   mount_joints: []
-wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.urdf
-virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.urdf
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
 time_step: 0.004
 objects:
@@ -33,5 +33,5 @@ objects:
     fixed: true
   - id: container
     object_class: container
-    model: package://sct_drake_models/objects/container.urdf
+    model: package://sct_drake_models/objects/container.sdf
     pose: {xyz: [0.89, -0.40, 0.75], rpy_deg: [0, 0, 0]}

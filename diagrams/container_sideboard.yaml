@@ -15,8 +15,8 @@ robot:
   shoulder_joint: edan_joint_2
   wrist_joints: [edan_joint_6, edan_joint_7]
   mount_joints: [edan_joint_0]
-wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.urdf
-virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.urdf
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
 time_step: 0.004
 objects:
@@ -27,5 +27,5 @@ objects:
     fixed: true
   - id: container
     object_class: container
-    model: package://sct_drake_models/objects/container.urdf
+    model: package://sct_drake_models/objects/container.sdf
     pose: {xyz: [1.00, -0.62, 0.75], rpy_deg: [0, 0, 0]}

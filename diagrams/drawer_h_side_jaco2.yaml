@@ -23,13 +23,13 @@ robot:
   shoulder_joint: j2s7s300_joint_2
   wrist_joints: [j2s7s300_joint_6, j2s7s300_joint_7]
   mount_joints: []
-wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.urdf
-virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.urdf
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
 time_step: 0.004
 objects:
   - id: drawer
     object_class: drawer_horizontal
-    model: package://sct_drake_models/objects/drawer_cabinet.urdf
+    model: package://sct_drake_models/objects/drawer_cabinet.sdf
     pose: {xyz: [0.88, -0.85, 0.0], rpy_deg: [0, 0, 0]}
     fixed: true

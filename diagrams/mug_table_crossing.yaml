@@ -20,23 +20,23 @@ robot:
   shoulder_joint: edan_joint_2
   wrist_joints: [edan_joint_6, edan_joint_7]
   mount_joints: [edan_joint_0]
-wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.urdf
-virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.urdf
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
 time_step: 0.004
 objects:
   - id: table
     object_class: table
-    model: package://sct_drake_models/objects/table.urdf
+    model: package://sct_drake_models/objects/table.sdf
     pose: {xyz: [1.25, -0.45, 0.0], rpy_deg: [0, 0, 0]}
     fixed: true
   - id: mug
     object_class: mug
-    model: package://sct_drake_models/objects/mug.urdf
+    model: package://sct_drake_models/objects/mug.sdf
     pose: {xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]}
 obstacles:
   - id: forearm
-    model: package://sct_drake_models/objects/forearm.urdf
+    model: package://sct_drake_models/objects/forearm.sdf
     pose: {xyz: [0.85, -0.90, 0.80], rpy_deg: [0, 0, 90]}
     waypoints:
       - {t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 90]}

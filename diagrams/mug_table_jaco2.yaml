@@ -22,17 +22,17 @@ robot:
   shoulder_joint: j2s7s300_joint_2
   wrist_joints: [j2s7s300_joint_6, j2s7s300_joint_7]
   mount_joints: []
-wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.urdf
-virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.urdf
+wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
+virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
 time_step: 0.004
 objects:
   - id: table
     object_class: table
-    model: package://sct_drake_models/objects/table.urdf
+    model: package://sct_drake_models/objects/table.sdf
     pose: {xyz: [1.05, -0.45, 0.0], rpy_deg: [0, 0, 0]}
     fixed: true
   - id: mug
     object_class: mug
-    model: package://sct_drake_models/objects/mug.urdf
+    model: package://sct_drake_models/objects/mug.sdf
     pose: {xyz: [0.85, -0.42, 0.72], rpy_deg: [0, 0, 0]}

@@ -5,7 +5,7 @@ time: a box that slides into the approach path, a person's forearm reaching acro
 pushes the bottle along the shelf. Each obstacle is::
 
     - id: forearm                                   # unique among objects and obstacles
-      model: package://sct_drake_models/objects/forearm.urdf   # one body, resolved like objects' models
+      model: package://sct_drake_models/objects/forearm.sdf   # one body, resolved like objects' models
       pose: {xyz: [1.0, -0.9, 0.8], rpy_deg: [0, 0, 0]}       # at t = 0
       waypoints:                                    # times strictly increasing, > 0
         - {t: 2.0, xyz: [1.0, -0.9, 0.8], rpy_deg: [0, 0, 0]} # (holds the start until 2 s)

@@ -77,7 +77,7 @@ SCENARIOS = {
     "no_arm_joints.yaml": mug("  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, "
                               "edan_joint_6, edan_joint_7]", "  arm_joints: []"),
     "no_task.yaml": MUG_TABLE.split("  - id: mug")[0],
-    "two_tasks.yaml": MUG_TABLE + ("  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.urdf\n"
+    "two_tasks.yaml": MUG_TABLE + ("  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.sdf\n"
                                    "    pose: {xyz: [0.95, -0.30, 0.72], rpy_deg: [0, 0, 0]}\n"),
 }
 

@@ -203,9 +203,9 @@ def test_the_open_hand_aperture_is_measured_from_the_finger_geometry(tmp_path, p
 
 def _mug_table_with(tmp_path, *, radius: float, robot_extra: str = ""):
     """mug_table with its mug replaced by one of ``radius`` (same height and handle)."""
-    mug = (MODELS_DIR / "objects" / "mug.urdf").read_text().replace('radius="0.04"', f'radius="{radius}"')
-    (tmp_path / "wide_mug.urdf").write_text(mug)
-    text = (DIAGRAMS_DIR / "mug_table.yaml").read_text().replace("package://sct_drake_models/objects/mug.urdf", str(tmp_path / "wide_mug.urdf"))
+    mug = (MODELS_DIR / "objects" / "mug.sdf").read_text().replace("<radius>0.04</radius>", f"<radius>{radius}</radius>")
+    (tmp_path / "wide_mug.sdf").write_text(mug)
+    text = (DIAGRAMS_DIR / "mug_table.yaml").read_text().replace("package://sct_drake_models/objects/mug.sdf", str(tmp_path / "wide_mug.sdf"))
     text = text.replace("  start_configuration:", robot_extra + "  start_configuration:")
     (tmp_path / "wide_mug.yaml").write_text(text)
     return load_scenario(str(tmp_path / "wide_mug.yaml"))

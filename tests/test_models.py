@@ -37,8 +37,8 @@ def test_every_model_parses(path):
 
 def test_model_files_include_robot_wheelchair_walls_and_objects():
     names = {p.name for p in MODEL_FILES}
-    assert {"edan.urdf", "wheelchair.urdf", "virtual_walls.urdf", "mug.urdf", "container.urdf",
-            "drawer_cabinet.urdf", "vertical_bar.urdf", "shelf.sdf", "table.urdf"} <= names
+    assert {"edan.urdf", "wheelchair.sdf", "virtual_walls.sdf", "mug.sdf", "container.sdf",
+            "drawer_cabinet.sdf", "vertical_bar.sdf", "shelf.sdf", "table.sdf"} <= names
 
 
 def test_committed_robot_urdf_is_the_generator_output():
@@ -136,7 +136,7 @@ def test_drawer_opens_under_a_pulling_force_and_stops_at_its_limit():
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.002)
     parser = Parser(plant)
     parser.package_map().AddPackageXml(str(MODELS_DIR / "package.xml"))
-    (cabinet,) = parser.AddModels(str(MODELS_DIR / "objects" / "drawer_cabinet.urdf"))
+    (cabinet,) = parser.AddModels(str(MODELS_DIR / "objects" / "drawer_cabinet.sdf"))
     plant.WeldFrames(plant.world_frame(), model_frame(plant, cabinet))
     plant.Finalize()
     drawer = plant.GetBodyByName("drawer")

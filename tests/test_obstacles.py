@@ -36,7 +36,7 @@ def test_the_trajectory_is_piecewise_linear_from_the_start_pose_and_holds_the_la
     ("[{t: 1.0, xyz: [0.85, 0, 0.8], rpy_deg: [0, 0, 0, 0]}]", "obstacles[0].waypoints[0].rpy_deg"),
 ])
 def test_a_malformed_waypoint_is_a_one_line_error_naming_its_field(waypoints, field):
-    yaml = _crossing_yaml(f"obstacles:\n  - {{id: arm, model: package://sct_drake_models/objects/forearm.urdf, pose: {{xyz: [0.85, -0.9, 0.8]}}, "
+    yaml = _crossing_yaml(f"obstacles:\n  - {{id: arm, model: package://sct_drake_models/objects/forearm.sdf, pose: {{xyz: [0.85, -0.9, 0.8]}}, "
                           f"waypoints: {waypoints}}}\n")
     with pytest.raises(ScenarioError) as error:
         load_scenario_from_string(yaml, source="crossing.yaml")
@@ -44,7 +44,7 @@ def test_a_malformed_waypoint_is_a_one_line_error_naming_its_field(waypoints, fi
 
 
 def test_an_obstacle_id_shared_with_an_object_or_a_missing_model_is_an_error_naming_the_field():
-    for obstacle, field in (("{id: mug, model: package://sct_drake_models/objects/forearm.urdf}", "obstacles[0].id"),
+    for obstacle, field in (("{id: mug, model: package://sct_drake_models/objects/forearm.sdf}", "obstacles[0].id"),
                             ("{id: arm, model: package://sct_drake_models/objects/no_such.sdf}", "obstacles[0].model")):
         with pytest.raises(ScenarioError, match=field.replace("[", r"\[").replace("]", r"\]")):
             load_scenario_from_string(_crossing_yaml(f"obstacles:\n  - {obstacle}\n"), source="crossing.yaml")

@@ -47,7 +47,7 @@ def test_unknown_field_is_named():
 
 def test_missing_model_file_is_named():
     with pytest.raises(ScenarioError, match=r"objects\[1\].model.*not found.*nomug.sdf"):
-        _load_modified("objects/mug.urdf", "objects/nomug.sdf")
+        _load_modified("objects/mug.sdf", "objects/nomug.sdf")
 
 
 def test_unknown_object_class_is_named():
