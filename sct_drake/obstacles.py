@@ -31,7 +31,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
+
+from sct_drake.poses import Pose
 
 #: The obstacles' PD: natural frequency (Hz) and damping ratio (the gains of ObstacleDriver).
 DRIVE_FREQUENCY_HZ = 10.0
@@ -41,26 +43,14 @@ MAX_POSITION_M = 100.0
 
 
 @dataclass
-class Waypoint:
-    """One knot of an obstacle's trajectory: time ``t`` (s), ``xyz`` (m), ``rpy_deg`` (deg)."""
+class Waypoint(Pose):
+    """One knot of an obstacle's trajectory: time ``t`` (s) and the pose there (``xyz`` m, ``rpy_deg`` deg)."""
 
     t: float = 0.0
-    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-    def to_rigid_transform(self) -> RigidTransform:
-        return RigidTransform(RollPitchYaw(np.radians(self.rpy_deg)), np.asarray(self.xyz, dtype=float))
 
 
-@dataclass
-class ObstaclePose:
-    """An obstacle's pose at t = 0: ``xyz`` (m), ``rpy_deg`` (deg, Drake's RollPitchYaw)."""
-
-    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-    def to_rigid_transform(self) -> RigidTransform:
-        return RigidTransform(RollPitchYaw(np.radians(self.rpy_deg)), np.asarray(self.xyz, dtype=float))
+#: An obstacle's pose at t = 0 (the name scenario files and callers use).
+ObstaclePose = Pose
 
 
 @dataclass
@@ -70,7 +60,7 @@ class ObstacleSpec:
 
     id: str = ""
     model: str = ""
-    pose: ObstaclePose = field(default_factory=ObstaclePose)
+    pose: Pose = field(default_factory=Pose)
     waypoints: list[Waypoint] = field(default_factory=list)
 
 

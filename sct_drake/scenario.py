@@ -17,12 +17,11 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.errors import SctDrakeError, read_text_file
 from sct_drake.obstacles import ObstacleSpec, validate_obstacles
+from sct_drake.poses import Pose
 from sct_drake.settings import ControlSettings, validate_control_settings
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
@@ -53,22 +52,6 @@ MAX_POSITION_M = 100.0
 
 class ScenarioError(SctDrakeError):
     """A scenario (or a model file it names) is malformed; the message names file and field."""
-
-
-@dataclass
-class Pose:
-    """A pose in the world frame.
-
-    Fields:
-        xyz: translation [x, y, z] in metres.
-        rpy_deg: roll, pitch, yaw in degrees (Drake's RollPitchYaw: R = Rz(yaw) Ry(pitch) Rx(roll)).
-    """
-
-    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-    def to_rigid_transform(self) -> RigidTransform:
-        return RigidTransform(RollPitchYaw(np.radians(self.rpy_deg)), np.asarray(self.xyz, dtype=float))
 
 
 @dataclass

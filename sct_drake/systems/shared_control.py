@@ -40,11 +40,8 @@ button guides the EE to its suggestion in default mode (``sct_drake.systems.guid
 
 from __future__ import annotations
 
-import enum
 import time
 from collections import Counter
-import dataclasses
-from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -58,64 +55,9 @@ from sct_drake.settings import SpeedLimits, StateMachineSettings
 from sct_drake.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
 from sct_drake.systems.guidance import Guidance, guide_pressed
+from sct_drake.systems.machine_state import MachineState, Mode, replace
 from sct_drake.systems.planner import Planner
-from sct_drake.systems.recheck import Rechecker, RecheckState
-
-
-class Mode(enum.Enum):
-    DEFAULT = 0
-    ACTIVE = 1
-
-
-@dataclass(frozen=True)
-class MachineState:
-    """The abstract state of :class:`SharedControlStateMachine` (immutable; replaced in updates).
-
-    ``sct``: the instantiated SCT of the active task (the last one activated; None before any);
-    ``plans``: every plan result (``PlanOutcome``) of this run, in order.
-    """
-
-    mode: Mode = Mode.DEFAULT
-    X_command: RigidTransform = field(default_factory=RigidTransform)
-    hand_closed: bool = False
-    sct: object | None = None
-    state_index: int = 0
-    b: tuple = ()
-    progress: float = 0.0
-    reason: dict | None = None
-    refused: tuple = ()  # ((task_id, EE position, object and obstacle positions), ...); positions as tuples
-    activations: int = 0
-    completed: int = 0
-    visited: tuple = ()  # SCT state names, in order
-    done_tasks: tuple = ()  # tasks completed: not offered again
-    plans: tuple = ()  # every plan result, in order
-    faults: tuple = ()  # ((kind, count), ...) of the bad input samples seen
-    pending: object | None = None  # a PendingRefinement of the active SCT (sct_drake.systems.activation)
-    activation_latency_s: float | None = None  # wall time of the last activation request
-    refinement_ready_s: float | None = None  # from the last activation to its refined region
-    update_histogram: tuple = ()  # wall time of the updates (activation.record_update_time)
-    update_max_ms: float = 0.0
-    recheck: RecheckState = field(default_factory=RecheckState)  # re-checks while active (sct_drake.systems.recheck)
-    guidance: object | None = None  # a GuidanceState after a refusal (sct_drake.systems.guidance)
-
-    def __deepcopy__(self, memo) -> "MachineState":
-        return self  # an immutable value: copies share it
-
-
-_STATE_FIELDS = frozenset(f.name for f in dataclasses.fields(MachineState))
-
-
-def replace(state, **changes):
-    """``dataclasses.replace``, fast for a :class:`MachineState` (the machine makes several per
-    period; it has no ``__post_init__``, so copying its fields is all ``__init__`` would do)."""
-    if type(state) is not MachineState:
-        return dataclasses.replace(state, **changes)
-    if not changes.keys() <= _STATE_FIELDS:
-        raise TypeError(f"MachineState has no field {sorted(changes.keys() - _STATE_FIELDS)}")
-    new = object.__new__(MachineState)
-    new.__dict__.update(state.__dict__)
-    new.__dict__.update(changes)
-    return new
+from sct_drake.systems.recheck import Rechecker
 
 
 def _refusals_with(state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> tuple:
