@@ -1,20 +1,22 @@
 """The fallback search on refusal (issue 16, paper sec. VI-D future work): suggestions are feasible
-by construction, lie within the radius, are deterministic for a seed; ``check --suggest``."""
+by construction, lie within the radius, are deterministic for a seed; ``check --suggest``; the
+bottle behind the sideboard (Fig. 5) has a suggestion, from which the task is completed."""
 
 import json
 import re
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from cli_helpers import run_cli
 from sct_drake.experiments.bench import TASKS, TaskBench
-from sct_drake.experiments.suggest import infeasible_starts, simulate_from
-from sct_drake.planning.fallback import Suggestion, suggest_activation_pose, suggestion_in_words
+from sct_drake.experiments.suggest import infeasible_starts, simulate_at, simulate_from
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.planning.fallback import Suggestion, stratified_samples, suggest_activation_pose, suggestion_in_words, user_side_rotations
 from sct_drake.planning.feasibility import check_feasibility
-from sct_drake.scenario import scenario_path
-from sct_drake.tsr import pose_distance
+from sct_drake.scenario import load_scenario, scenario_path
+from sct_drake.tsr import TaskSpaceRegion, pose_distance
 
 
 @pytest.fixture(scope="module")
@@ -28,8 +30,9 @@ BUDGET_S = 30.0
 
 @pytest.fixture(scope="module")
 def mug_refusals(mug_bench):
-    """Three of the bench's first four infeasible Mug starts: a refusal on the controller's path
-    and two starts with the hand in the table (the second, draw 9, has no suggestion)."""
+    """Three of the bench's first four infeasible Mug starts (draws 0, 19 and 23): a refusal on the
+    controller's path and two starts with the hand in the table (draw 9, left out, is refused for
+    the arm in the virtual walls)."""
     starts = infeasible_starts(mug_bench, 4, 0)
     return [starts[0], starts[2], starts[3]]
 
@@ -140,14 +143,79 @@ def test_check_suggest_on_a_feasible_task_has_a_null_suggestion():
     assert status == 0 and report["feasible"] and report["suggestion"] is None and "feasible" in report["suggestion_reason"]
 
 
-def test_container_sideboard_has_no_suggestion_and_says_why():
-    """The bottle behind the sideboard (Fig. 5) cannot be grasped from anywhere near: the entries
-    from the shelf's open side are beyond the arm's dexterous reach, the others meet the sideboard."""
+@pytest.fixture(scope="module")
+def sideboard():
+    """``container_sideboard`` (Fig. 5): its planner and the search's answer from its start."""
+    scenario = load_scenario("container_sideboard")
+    planner = PlanningSubsystem(scenario)
+    q_start = planner.model.plant.GetDefaultPositions()
+    return scenario, planner, planner.suggest("container", q_start, budget_s=BUDGET_S)
+
+
+def test_container_sideboard_is_refused_for_the_sideboard_and_suggests_the_shelf_s_open_side():
+    """The bottle behind the sideboard (Fig. 5): refused from the start, the sideboard named; the
+    search finds a pose to the left, in front of the shelf's open side, from which A1-A2 pass."""
     status, out, _ = run_cli(["check", "container_sideboard", "--suggest", "--json"])
     report = json.loads(out)
     assert status == 0 and not report["feasible"]
-    assert report["suggestion"] is None
-    assert "passed A2" in report["suggestion_reason"]
+    assert report["reason"]["kind"] == "collision" and "shelf::sideboard" in report["reason"]["bodies"]
+    s = report["suggestion"]
+    assert s is not None and report["suggestion_reason"] is None, report["suggestion_reason"]
+    assert s["distance_m"] <= 0.3 and s["offset_xyz"][1] > 0.05  # to the left: around the sideboard's front edge
+
+
+def test_the_sideboard_s_suggestion_rechecked_by_a1_a2_is_feasible(sideboard):
+    _, planner, result = sideboard
+    assert result.suggestion is not None, result.reason
+    q = planner.model.plant.GetDefaultPositions().copy()
+    q[planner.model.handles.arm_position_indices] = result.suggestion.q
+    assert check_feasibility(planner.connector, planner.tasks()["container"], q).feasible
+
+
+def test_simulating_from_the_sideboard_s_suggestion_completes_the_task(sideboard):
+    """A scenario whose start is the suggestion's configuration: checked, activated and completed
+    there (the closed loop with contact)."""
+    scenario, _, result = sideboard
+    report = simulate_at(scenario, "container", result.suggestion.q, name="container_sideboard")
+    assert report.feasible and report.activated and report.success, (report.reason, report.states)
+    assert report.states[-1] == "completed" and report.details["collision"] is None
+
+
+def test_the_jaco2_sideboard_is_refused_from_its_start_and_completed_from_its_suggestion():
+    scenario = load_scenario("container_sideboard_jaco2")
+    planner = PlanningSubsystem(scenario)
+    q_start = planner.model.plant.GetDefaultPositions()
+    refused = planner.plan_from_start()
+    assert not refused.feasible and "shelf::sideboard" in refused.reason.bodies
+    result = planner.suggest("container", q_start, budget_s=BUDGET_S)
+    assert result.suggestion is not None, result.reason
+    report = simulate_at(scenario, "container", result.suggestion.q, name="container_sideboard_jaco2")
+    assert report.activated and report.success, (report.reason, report.states)
+
+
+def test_stratified_samples_put_one_sample_in_each_stratum_of_every_free_row():
+    tsr = TaskSpaceRegion(RigidTransform(), np.array([[0, 0], [-0.1, 0.3], [0, 0], [0, 0], [0, 0], [-2 * np.pi, 2 * np.pi]]),
+                          [RigidTransform()])
+    samples = np.array(stratified_samples(tsr, 8, np.random.default_rng(3)))
+    assert samples.shape == (8, 6) and all(tsr.contains(b) for b in samples)
+    np.testing.assert_array_equal(samples[:, [0, 2, 3, 4]], 0.0)
+    assert sorted(np.floor((samples[:, 1] + 0.1) / 0.05).astype(int)) == list(range(8))
+    # The yaw spans two turns: stratified over one turn from its lower bound (poses repeat).
+    assert sorted(np.floor((samples[:, 5] + 2 * np.pi) / (np.pi / 4)).astype(int)) == list(range(8))
+    again = np.array(stratified_samples(tsr, 8, np.random.default_rng(3)))
+    np.testing.assert_array_equal(samples, again)
+
+
+def test_the_user_side_turns_the_hand_toward_the_nearest_feasible_entry_and_drops_near_duplicates():
+    X_cur = RigidTransform()
+    R_refused = RotationMatrix.MakeZRotation(0.08)  # half-way: 0.04 rad, the current orientation again
+    near = RigidTransform(RotationMatrix.MakeZRotation(1.2), [0.1, 0, 0])
+    far = RigidTransform(RotationMatrix.MakeZRotation(-1.0), [0.3, 0, 0])
+    rotations = user_side_rotations(X_cur, R_refused, [far, near])
+    assert len(rotations) == 2 and rotations[0].IsExactlyIdentity()
+    np.testing.assert_allclose(rotations[1].matrix(), near.rotation().matrix(), atol=1e-12)
+    assert len(user_side_rotations(X_cur, R_refused, [])) == 1
+    assert len(user_side_rotations(X_cur, RotationMatrix.MakeZRotation(0.2), [])) == 2  # half-way: 0.1 rad
 
 
 @pytest.mark.parametrize("radius", ["0", "-0.1", "nan", "3", "abc"])

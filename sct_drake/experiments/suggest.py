@@ -14,21 +14,34 @@ Reported per task and over all: ``starts``; ``suggested`` and ``suggested_share`
 within the radius; the issue's floor 70%); ``simulated_success`` and ``success_share`` (of the
 suggestions, the share whose simulation succeeded; floor 90%); ``search_time_s`` (median, max;
 floor: median 1 s), and each start's row.
+
+The guided runs (:func:`run_guided_bench`, ``python -m sct_drake.experiments.suggest --guided``):
+from each of the first ``trials`` infeasible starts of a task whose arm is clear of everything (a
+scenario may not start in collision), one closed-loop run with the state machine's guidance on
+(``sct_drake.systems.guidance``): the refusal, the search, the Automaton taking the guidance, the
+check on arrival, and on. Reported: ``guided`` (runs in which the guidance was taken),
+``second_round`` (of those, the runs whose check at an arrival refused again, so that another
+search and guidance followed), ``activated``, ``success``, and each run's row (``rounds``: the
+guidances taken, ``arrival_refusals``).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
+import sys
 import time
 from collections.abc import Callable
 
 import numpy as np
 
+from sct_drake import options
 from sct_drake.experiments.bench import TASKS, TaskBench, task_keys
 from sct_drake.experiments.statistics import median
 from sct_drake.planning.fallback import DEFAULT_RADIUS_M, suggest_activation_pose
 from sct_drake.planning.feasibility import check_feasibility
-from sct_drake.scenario import replace
+from sct_drake.scenario import Scenario, replace
 
 #: Simulated seconds a suggestion's run may take.
 SIMULATION_TIME_LIMIT_S = 30.0
@@ -57,14 +70,26 @@ def infeasible_starts(bench: TaskBench, trials: int, seed: int, *, max_draws: in
     return found
 
 
-def simulate_from(bench: TaskBench, q_arm, *, time_limit: float = SIMULATION_TIME_LIMIT_S):
-    """The closed-loop run of the bench's task from arm configuration ``q_arm`` (a scenario whose
-    start is ``q_arm``): the ``SimulationReport``."""
+def started_at(scenario: Scenario, q_arm) -> Scenario:
+    """``scenario`` with its start at arm configuration ``q_arm`` (the hand open and the objects
+    where the scenario puts them, as at any start)."""
+    robot = dataclasses.replace(scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None)
+    return replace(scenario, robot=robot)
+
+
+def simulate_at(scenario: Scenario, task: str, q_arm, *, name: str = "", time_limit: float = SIMULATION_TIME_LIMIT_S,
+                guidance: bool = False):
+    """The closed-loop run (the Automaton, contact dynamics) of ``task`` in ``scenario`` started
+    at arm configuration ``q_arm`` (:func:`started_at`), the task checked and activated there:
+    the ``SimulationReport``. ``guidance``: the state machine's (a refusal's search and guidance)."""
     from sct_drake.simulation import run_simulation
 
-    robot = dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None)
-    scenario = replace(bench.scenario, robot=robot)
-    return run_simulation(scenario, name=bench.spec.scenario, task=bench.task_id, time_limit=time_limit)
+    return run_simulation(started_at(scenario, q_arm), name=name, task=task, time_limit=time_limit, guidance=guidance)
+
+
+def simulate_from(bench: TaskBench, q_arm, *, time_limit: float = SIMULATION_TIME_LIMIT_S, guidance: bool = False):
+    """:func:`simulate_at` for the bench's task and scenario."""
+    return simulate_at(bench.scenario, bench.task_id, q_arm, name=bench.spec.scenario, time_limit=time_limit, guidance=guidance)
 
 
 def run_suggest_bench(trials: int = 20, *, seed: int = 0, tasks: list[str] | None = None, radius_m: float = DEFAULT_RADIUS_M,
@@ -134,3 +159,89 @@ def format_table(report: dict) -> str:
                      f"{cell['simulated_success']}/{cell['simulated']} ({_share(cell['success_share'])}) | "
                      f"{t['median']:.2f} / {t['max']:.2f} | {'-' if d is None else f'{d * 100:.0f}'} |")
     return "\n".join(lines)
+
+
+def guided_rounds(report) -> dict:
+    """What a guided run (``simulate_at(..., guidance=True)``) did: ``rounds`` (guidances taken to
+    their arrival), ``arrival_refusals`` (the checks after the first plan, the refusal, that
+    refused again: with guidance those are the checks on arrival), ``activated``, ``success``."""
+    plans = report.plan_results
+    return {"rounds": report.states.count("guided"), "arrival_refusals": sum(not plan.feasible for plan in plans[1:]),
+            "activated": bool(report.activated), "success": bool(report.success), "states": report.states,
+            "sim_time_s": report.sim_time_s, "completed_at_s": report.details.get("completed_at_s")}
+
+
+def run_guided_bench(trials: int = 4, *, seed: int = 0, tasks: list[str] | None = None, log: Callable[[str], None] = _no_log) -> dict:
+    """The guided runs of the module docstring as a JSON dict (per task and over all)."""
+    keys = task_keys(trials, tasks)
+    report: dict = {"tasks": {}, "settings": {"trials": trials, "seed": seed, "simulation_time_limit_s": SIMULATION_TIME_LIMIT_S}}
+    everything = []
+    for key in keys:
+        bench = TaskBench(TASKS[key])
+        connector = bench.planner.connector
+        rows = []
+        for draw, q_full, refused in infeasible_starts(bench, 4 * trials, seed):
+            if len(rows) >= trials:
+                break
+            connector.set_configuration(q_full)
+            if connector.check_configuration(draw.q_arm) is not None:
+                continue  # a scenario may not start in collision
+            started = time.perf_counter()
+            row = {"draw": draw.index, "refused": f"{refused.failed_step} {refused.reason.kind}"}
+            row.update(guided_rounds(simulate_from(bench, draw.q_arm, guidance=True)), wall_s=time.perf_counter() - started)
+            rows.append(row)
+            log(f"[{key}] draw {draw.index} ({row['refused']}): {row['rounds']} guidance(s), {row['arrival_refusals']} refusal(s) on "
+                f"arrival; {'completed' if row['success'] else 'not completed'} ({' > '.join(row['states'])})")
+        report["tasks"][key] = guided_summary(rows) | {"rows": rows}
+        everything += rows
+    report["overall"] = guided_summary(everything)
+    return report
+
+
+def guided_summary(rows: list[dict]) -> dict:
+    guided = [r for r in rows if r["rounds"] >= 1]
+    return {"runs": len(rows), "guided": len(guided), "second_round": sum(r["arrival_refusals"] >= 1 for r in guided),
+            "activated": sum(r["activated"] for r in rows), "success": sum(r["success"] for r in rows)}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of ``python -m sct_drake.experiments.suggest`` (``sct-drake bench --suggest`` runs the search bench)."""
+    parser.add_argument("--guided", action="store_true", help="the guided runs (module docstring) instead of the search bench")
+    parser.add_argument("--trials", type=options.trial_count, default=None,
+                        help="infeasible starts per task (default: 20 for the search bench, 4 for the guided runs)")
+    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the bench's draws (default: %(default)s)")
+    parser.add_argument("--tasks", nargs="+", choices=list(TASKS), help="bench tasks (default: all)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.set_defaults(run=run)
+    return parser
+
+
+def _to_stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def run(args) -> int:
+    log = _to_stderr
+    if args.guided:
+        report = run_guided_bench(args.trials or 4, seed=args.seed, tasks=args.tasks, log=log)
+        print(json.dumps(report) if args.json else format_guided(report))
+    else:
+        report = run_suggest_bench(args.trials or 20, seed=args.seed, tasks=args.tasks, log=log)
+        print(json.dumps(report) if args.json else format_table(report))
+    return 0
+
+
+def format_guided(report: dict) -> str:
+    lines = ["| task | runs | guided | refused again on arrival | activated | completed |", "|---|---|---|---|---|---|"]
+    for key, cell in list(report["tasks"].items()) + [("all", report["overall"])]:
+        label = TASKS[key].label if key in TASKS else "all"
+        lines.append(f"| {label} | {cell['runs']} | {cell['guided']} | {cell['second_round']}/{cell['guided']} | {cell['activated']} | {cell['success']} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    return options.module_main(add_arguments, "python -m sct_drake.experiments.suggest", __doc__, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -23,14 +23,23 @@ search "bidirectionally between the goal and the start" (sec. VI-D), and better 
 Candidates come from both sides (sec. VI-D "bidirectionally between the goal and the start"):
 
 * the task side (:func:`task_side_candidates`): the entry sample A1 refused (``closest(X_cur)``)
-  and :data:`TASK_SAMPLES` samples ``b`` of the TSR (seeded); for each, the configuration at the
+  and :data:`TASK_SAMPLES` samples ``b`` of the TSR (:func:`stratified_samples`, seeded: a Latin
+  hypercube, so that the samples spread over every free coordinate, a container's yaw every 15°,
+  where as many independent draws leave gaps of 40° and more); for each, the configuration at the
   entry pose e^1(b) by local IK from the current configuration, the chain e^1 ... e^n (A2's
   connect, through the grasp) checked from there, and then a *backward* connect from e^1 toward
   ``X_cur``: the poses on that path before it fails (less :data:`BACKWARD_BACKOFF` waypoints)
-  that lie within the radius are candidates;
+  that lie within the radius are candidates. When that path is blocked before it comes within the
+  radius (it runs into the very obstacle that caused the refusal, the sideboard between hand and
+  bottle of Fig. 5), the hand backs out the way it would come in (from e^1 away from e^2, as far
+  as e^2 is from e^1) and connects toward ``X_cur`` from there: the poses of both paths within
+  the radius are candidates, the detour around the obstacle's edge;
 * the user side (:func:`user_side_candidates`): ``X_cur`` moved by :data:`USER_SHELLS_M` along
-  :data:`USER_DIRECTIONS` (14: the faces and corners of a cube), with the hand's orientation kept
-  or turned half-way toward the refused entry pose's.
+  :data:`USER_DIRECTIONS` (14: the faces and corners of a cube), with the hand's orientation kept,
+  turned half-way toward the refused entry pose's, or turned to that of the nearest entry whose
+  chain passed on the task side (:func:`user_side_rotations`: where the task can be done from, a
+  pose beside the hand already turned that way is a straight reach away and A1 goes on to the
+  entry in another straight line).
 
 All candidates are tried in order of their distance to ``X_cur`` (the smallest displacement
 first; ties by generation order), each first through the cheap kinematic screen (the reach
@@ -67,8 +76,11 @@ from sct_drake.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 DEFAULT_RADIUS_M = 0.3
 #: Wall-clock cap of one search (s); the issue's budget is 1 s median, 3 s at most.
 DEFAULT_BUDGET_S = 3.0
-#: TSR samples of the task side (besides the refused entry sample).
-TASK_SAMPLES = 12
+#: TSR samples of the task side (besides the refused entry sample): stratified, 15° apart over a
+#: turn of a free yaw, so that a window of feasible entries 30° wide always holds one.
+TASK_SAMPLES = 24
+#: Two orientations of the user side closer than this (rad) are one.
+DISTINCT_ROTATION_RAD = 0.05
 #: Waypoints of a backward connect kept clear of where it failed.
 BACKWARD_BACKOFF = 2
 #: Every how many waypoints of a backward path a candidate is taken (the last clear one always).
@@ -147,19 +159,49 @@ def _rotation_toward(R_from: RotationMatrix, R_to: RotationMatrix, fraction: flo
     return slerp_pose(RigidTransform(R_from), RigidTransform(R_to), fraction).rotation()
 
 
-def user_side_candidates(X_cur: RigidTransform, R_entry: RotationMatrix, radius_m: float) -> list[tuple[RigidTransform, str]]:
-    """``X_cur`` moved along :data:`USER_DIRECTIONS` by :data:`USER_SHELLS_M` (within the radius),
-    with the orientation kept or turned half-way toward ``R_entry``; also ``X_cur`` itself turned."""
-    turned = _rotation_toward(X_cur.rotation(), R_entry, 0.5)
-    rotations = [X_cur.rotation()] + ([turned] if rotation_angle(X_cur.rotation(), turned) > 0.05 else [])
-    found = [(RigidTransform(turned, X_cur.translation()), "user")] if len(rotations) == 2 else []
+def user_side_rotations(X_cur: RigidTransform, R_entry: RotationMatrix, feasible_entries: list[RigidTransform],
+                        rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD) -> list[RotationMatrix]:
+    """The hand's orientations of the user side: the current one; half-way toward the refused
+    entry's ``R_entry``; that of the nearest (pose metric) of ``feasible_entries``, the task side's
+    entries whose chain passed (the nearest only: each orientation adds a hundred candidates, and
+    the nearest is the smallest turn). One within :data:`DISTINCT_ROTATION_RAD` of an orientation
+    already taken is left out."""
+    rotations = [X_cur.rotation()]
+    wanted = [_rotation_toward(X_cur.rotation(), R_entry, 0.5)]
+    if feasible_entries:
+        wanted.append(min(feasible_entries, key=lambda X: pose_distance(X_cur, X, rotation_weight=rotation_weight)).rotation())
+    for R in wanted:
+        if all(rotation_angle(R, kept) > DISTINCT_ROTATION_RAD for kept in rotations):
+            rotations.append(R)
+    return rotations
+
+
+def user_side_candidates(X_cur: RigidTransform, rotations: list[RotationMatrix], radius_m: float) -> list[tuple[RigidTransform, str]]:
+    """``X_cur`` turned to each of ``rotations`` (:func:`user_side_rotations`; the first is the
+    current orientation) and moved along :data:`USER_DIRECTIONS` by :data:`USER_SHELLS_M` (within
+    the radius) with each of them."""
+    p_cur = X_cur.translation()
+    found = [(RigidTransform(R, p_cur), "user") for R in rotations[1:]]
     for shell in USER_SHELLS_M:
         if shell > radius_m:
             break
         for direction in USER_DIRECTIONS:
             for R in rotations:
-                found.append((RigidTransform(R, X_cur.translation() + shell * direction), "user"))
+                found.append((RigidTransform(R, p_cur + shell * direction), "user"))
     return found
+
+
+def stratified_samples(tsr, count: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """``count`` coordinate vectors ``b`` of ``tsr`` by Latin hypercube sampling: each free row's
+    range cut into ``count`` equal strata, one sample in each, the rows' strata paired by a random
+    permutation per row. An angle row that spans a full turn or more is stratified over one turn
+    from its lower bound (a pose repeats every turn). Same ``rng`` state, same samples."""
+    lower, upper = tsr.bounds[:, 0], tsr.bounds[:, 1].copy()
+    for row in range(3, 6):
+        upper[row] = min(upper[row], lower[row] + 2.0 * np.pi)
+    strata = np.array([rng.permutation(count) for _ in range(len(lower))]).T  # (count, 6)
+    u = (strata + rng.uniform(size=strata.shape)) / count
+    return [lower + fraction * (upper - lower) for fraction in u]
 
 
 def _entry_configuration(connector: Connector, X_entry: RigidTransform, q_arm: np.ndarray, task: Task) -> np.ndarray | None:
@@ -176,12 +218,28 @@ def _entry_configuration(connector: Connector, X_entry: RigidTransform, q_arm: n
     return q if connector.check_configuration(q) is None else None
 
 
+def _clear_part(connector: Connector, X_from: RigidTransform, X_to: RigidTransform, q_from: np.ndarray, allowed) -> tuple[list, np.ndarray | None]:
+    """The poses of the connect from ``X_from`` toward ``X_to`` that are clear of where it failed
+    (less :data:`BACKWARD_BACKOFF` waypoints; every :data:`BACKWARD_STRIDE`-th and the last), and
+    the arm configuration at the last of them (None if none)."""
+    back = connector.connect(X_from, X_to, q_from, allowed=allowed)
+    path = back.ee_path
+    clear = len(path) if back.success else max((back.failed_waypoint or 0) - BACKWARD_BACKOFF, 0)
+    if clear == 0:
+        return [], None
+    return [path[index] for index in sorted(set(range(0, clear, BACKWARD_STRIDE)) | {clear - 1})], back.q_path[clear - 1]
+
+
 def task_side_candidates(connector: Connector, task: Task, X_cur: RigidTransform, q_arm: np.ndarray, b_list: list[np.ndarray],
-                         radius_m: float, rotation_weight: float, deadline: float) -> tuple[list[tuple[RigidTransform, str]], int]:
+                         radius_m: float, rotation_weight: float, deadline: float) -> tuple[list[tuple[RigidTransform, str]], list]:
     """Poses on backward connects from entry poses whose chain (through the grasp) passes, toward
-    ``X_cur``, within the radius (the module docstring), and how many entries' chains passed."""
+    ``X_cur``, within the radius (the module docstring), and the entry poses whose chains passed."""
     found = []
-    passed = 0
+    passed = []
+
+    def within(path):
+        return [X for X in path if pose_distance(X_cur, X, rotation_weight=rotation_weight) <= radius_m]
+
     for b in b_list:
         if time.perf_counter() > deadline:
             break
@@ -193,14 +251,16 @@ def task_side_candidates(connector: Connector, task: Task, X_cur: RigidTransform
         ok, *_ = connect_chain(connector, task, b, q_entry)  # A2's connects: the grasp configurations
         if not ok:
             continue
-        passed += 1
-        back = connector.connect(poses[0], X_cur, q_entry, allowed=allowed_contacts(connector, task, 0))
-        path = back.ee_path
-        clear = len(path) if back.success else max((back.failed_waypoint or 0) - BACKWARD_BACKOFF, 0)
-        on_path = [path[index] for index in sorted(set(range(0, clear, BACKWARD_STRIDE)) | {clear - 1}) if index >= 0]
-        for X in [poses[0]] + on_path:
-            if pose_distance(X_cur, X, rotation_weight=rotation_weight) <= radius_m:
-                found.append((X, "task"))
+        passed.append(poses[0])
+        allowed = allowed_contacts(connector, task, 0)
+        near = within(_clear_part(connector, poses[0], X_cur, q_entry, allowed)[0])
+        if not near and len(poses) > 1:
+            # Blocked before the radius: back out the way the hand goes in (away from the next via
+            # point, as far as that one is) first, then toward X_cur from there.
+            X_out = RigidTransform(poses[0].rotation(), 2.0 * poses[0].translation() - poses[1].translation())
+            out, q_out = _clear_part(connector, poses[0], X_out, q_entry, allowed)
+            near = within(out + (_clear_part(connector, out[-1], X_cur, q_out, allowed)[0] if q_out is not None else []))
+        found += [(X, "task") for X in within([poses[0]]) + near]
     return found, passed
 
 
@@ -265,11 +325,11 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
     contacts = _StartContacts(connector)
     b_refused = task.tsr.closest(X_cur, rotation_weight=rotation_weight)
     R_entry = task.tsr.poses(b_refused)[0].rotation()
-    rng = np.random.default_rng(seed)
-    b_list = [b_refused] + [task.tsr.sample(rng) for _ in range(TASK_SAMPLES)]
+    b_list = [b_refused] + stratified_samples(task.tsr, TASK_SAMPLES, np.random.default_rng(seed))
     connector.set_posture(q_cur)
-    raw, chains_passed = task_side_candidates(connector, task, X_cur, q_cur, b_list, radius_m, rotation_weight, deadline)
-    raw += user_side_candidates(X_cur, R_entry, radius_m)
+    raw, feasible_entries = task_side_candidates(connector, task, X_cur, q_cur, b_list, radius_m, rotation_weight, deadline)
+    rotations = user_side_rotations(X_cur, R_entry, feasible_entries, rotation_weight)
+    raw += user_side_candidates(X_cur, rotations, radius_m)
     candidates = []
     for order, (X, source) in enumerate(raw):
         distance = pose_distance(X_cur, X, rotation_weight=rotation_weight)
@@ -371,7 +431,7 @@ def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray
         if suggestion is not None:
             return result(suggestion, None)
     tried = f"{screened} of {len(candidates)} candidates tried, {full} fully checked"
-    if chains_passed == 0:
+    if not feasible_entries:
         tried += f"; no entry of the {len(b_list)} sampled from the task's region passed A2 from an arm configuration there"
     if budget_hit:
         return result(None, f"no feasible activation pose found within {radius_m:g} m before the time budget of {budget_s:.1f} s ({tried})")
