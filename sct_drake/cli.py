@@ -18,7 +18,7 @@ import numpy as np
 
 from sct_drake import options
 from sct_drake.errors import SctDrakeError
-from sct_drake.experiments import crossings, study
+from sct_drake.experiments import crossings, reachability, study
 from sct_drake.planning.refinement import RefinementSettings
 from sct_drake.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
 
@@ -207,10 +207,7 @@ def cmd_bench(args) -> int:
     _log(f"bench: {args.trials} infeasible + {args.trials} feasible trials per task, tasks {', '.join(args.tasks)}, seed {args.seed}")
     report = run_bench(args.trials, seed=args.seed, tasks=args.tasks, samples=args.samples, baseline=not args.no_baseline, log=_log,
                        scenario_suffix=args.scenario_suffix)
-    if args.json:
-        print(json.dumps(report))
-    else:
-        print(format_table(report))
+    print(json.dumps(report) if args.json else format_table(report))
     return 0
 
 
@@ -426,6 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(run=cmd_sweep)
     crossings.add_arguments(commands.add_parser("crossings", help="randomized forearm crossings of the mug approach, with and without re-checks (issue 15)"))
     study.add_arguments(commands.add_parser("study", help="simulated users with impaired input: no shared control, SCTs by distance, the framework (issue 19)"))
+    reachability.add_arguments(commands.add_parser("reachability", help="build (once, cached) and describe the robot's reachability map (issue 17)"))
     return parser
 
 

@@ -171,6 +171,9 @@ class Connector:
         self._no_clearance = handles.robot_bodies - clearance_bodies
         self._near_at_start = frozenset()
         self._rollout = None  # built on first use (the controller's plant)
+        #: A :class:`~sct_drake.planning.reachability.ReachabilityMap` (the planner sets it), whose
+        #: proved shell refuses via points no configuration reaches (:meth:`beyond_map`); None: no map.
+        self.reachability = None
         # Watched for VERIFY_NEAR_M: the arm from the shoulder to the forearm, the bodies that
         # drift in the controller's null space. Not the hand and the wrist (robot.wrist_joints),
         # which follow the controlled EE and must come near what the hand grasps, nor a mount
@@ -261,6 +264,22 @@ class Connector:
         if distance is None:
             return None
         return Reason("unreachable", f"the goal is {distance:.2f} m from the shoulder, beyond the arm's reach of {self._reach:.2f} m", [])
+
+    def beyond_map(self, p_goal: np.ndarray, tolerances: Tolerances | None = None, *, what: str = "the goal") -> Reason | None:
+        """``unreachable`` if the reachability map's shell proves that no configuration brings the
+        TCP within the transition tolerance of ``p_goal`` (``planning.reachability``); else None
+        (and None without a map). Clear: no measure, nothing to confirm."""
+        if self.reachability is None:
+            return None
+        started = time.perf_counter()
+        tolerance = (tolerances or self.tolerances).transition_position_m
+        beyond = self.reachability.beyond_reach(p_goal, tolerance)
+        self.times.map += time.perf_counter() - started
+        if beyond is None:
+            return None
+        shell = self.reachability.shell
+        return Reason("unreachable", f"{what} is {beyond:.3f} m beyond the arm's reach ({shell.reach:.2f} m from the shoulder, "
+                                     f"wherever the joints before it put it; the reachability map)", [])
 
     def beyond_reach(self, p_goal: np.ndarray) -> Reason | None:
         """``unreachable`` if ``p_goal`` lies farther from the shoulder (where the arm is now) than

@@ -240,6 +240,14 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
         reason = connector.out_of_reach(pose.translation())
         if reason is not None:
             return result(False, "A1" if index == 0 else "A2", names[index], reason, [])
+    # The reachability map's shell (``planning.reachability``) proves some via points out of reach
+    # for every configuration: every path to them fails, kinematically and on the controller's path.
+    # The entry's is refused at A1 at once; a later one at A2 once A1 has passed kinematically (a
+    # failing A1 is handled as ever, since its confirmation decides between A1 and A2).
+    beyond = next(((index, reason) for index, pose in enumerate(poses)
+                   if (reason := connector.beyond_map(pose.translation(), task.tolerances, what=f"the {names[index]} via point"))), None)
+    if beyond is not None and beyond[0] == 0:
+        return result(False, "A1", names[0], beyond[1], [])
     # Step A1: activation pose -> closest entry pose.
     allowed = allowed_contacts(connector, task, 0)
     a1 = connector.connect(X_activation, entry, q_arm, allowed=allowed, tolerances=task.tolerances)
@@ -248,6 +256,8 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
             return confirm(0, q_arm, a1.q_path, [], a1.reason)
         return result(False, "A1", names[0], a1.reason, a1.q_path)
     q_entry = a1.q_end
+    if beyond is not None:
+        return result(False, "A2", names[beyond[0]], beyond[1], a1.q_path, q_entry, [q_entry])
     # Step A2: through the chain of offsets of b_entry.
     segments = [Segment(X_activation, entry, q_arm, allowed, a1.q_path, 0)]
     ok, path, reason, failed_index, via_q = connect_chain(connector, task, b_entry, q_entry, segments=segments)

@@ -106,7 +106,13 @@ def max_region_bounds(bounds: np.ndarray, b_entry: np.ndarray) -> np.ndarray:
 
 
 def evaluate_sample(connector: Connector, task: Task, b_from: np.ndarray, q_from: np.ndarray, b: np.ndarray) -> tuple[bool, Reason | None, np.ndarray | None]:
-    """Step B3's two connections: e^1 of ``b_from`` (arm at ``q_from``) to e^1 of ``b``, then b's chain."""
+    """Step B3's two connections: e^1 of ``b_from`` (arm at ``q_from``) to e^1 of ``b``, then b's
+    chain; before any, the reachability map's shell (a via point of ``b`` it proves out of reach
+    makes ``b`` infeasible: both connections would fail)."""
+    for index, pose in enumerate(task.tsr.poses(b)):
+        reason = connector.beyond_map(pose.translation(), task.tolerances, what=f"the {task.template.via_points[index].name} via point")
+        if reason is not None:
+            return False, reason, None
     first = connector.connect(task.tsr.poses(b_from)[0], task.tsr.poses(b)[0], q_from, allowed=allowed_contacts(connector, task, 0),
                               tolerances=task.tolerances)
     if not first.success:

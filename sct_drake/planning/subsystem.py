@@ -20,6 +20,7 @@ from sct_drake.planning.feasibility import FeasibilityResult, check_feasibility
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.instantiation import SharedControlTemplate, instantiate
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.reachability import ReachabilityMap, planner_map
 from sct_drake.planning.recheck import RecheckResult, recheck
 from sct_drake.planning.refinement import RefinementResult, RefinementSettings, refine
 from sct_drake.scenario import Scenario, ScenarioError
@@ -74,11 +75,17 @@ class PlanResult:
 class PlanningSubsystem:
     """Feasibility checks and constraint refinement for the tasks of one scenario."""
 
-    def __init__(self, scenario: Scenario, *, settings: RefinementSettings | None = None):
+    def __init__(self, scenario: Scenario, *, settings: RefinementSettings | None = None, reachability: ReachabilityMap | bool = True):
+        """``reachability``: the map whose shell refuses via points out of reach early
+        (``planning.reachability``; default: the robot's cached map, else its shell alone; False:
+        none). The verdicts are the same with or without it."""
         scenario = resolve_start_pose(scenario)
         self.model = PlanningModel(scenario)
         self.model.check_start()
         self.connector = Connector(self.model)
+        if reachability is True:
+            reachability = planner_map(self.model.handles)
+        self.connector.reachability = reachability or None
         self.connector.prepare_rollout()  # the controller's plant, built with the planner (not in the first check that needs it)
         self.settings = settings or RefinementSettings()
         self.task_ids = list(self.model.tasks())
