@@ -280,3 +280,45 @@ def test_bad_input_is_one_line_and_exit_status_2(arguments, message, capsys):
     assert status == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_a_start_pose_no_restart_solves_is_solved_from_the_map_s_seed(small_map, monkeypatch):
+    import dataclasses
+
+    from sct_drake.planning import ik
+    from sct_drake.scenario import Pose, replace
+
+    model, _, reach_map, _, _ = small_map
+    handles = model.handles
+    # A pose a stored seed reached, clear of the scene (a start must not collide).
+    context = model.plant.CreateDefaultContext()
+    q = model.plant.GetDefaultPositions()
+    connector = Connector(model)
+    for seed in reach_map.seed_configurations:
+        q[handles.arm_position_indices] = seed
+        connector.set_configuration(q)
+        if connector.check_configuration(seed.astype(float)) is None:
+            break
+    model.plant.SetPositions(context, q)
+    X = handles.end_effector_frame.CalcPoseInWorld(context)
+    from pydrake.math import RollPitchYaw
+    pose = Pose(list(X.translation()), list(np.degrees(RollPitchYaw(X.rotation()).vector())))
+    scenario = replace(handles.scenario, robot=dataclasses.replace(handles.scenario.robot, start_configuration=[], start_pose=pose))
+    map_seed = reach_map.seed(X)
+    solve = ik.solve_ik
+    calls = []
+
+    def only_from_the_map(model, X_WE, q_seed, **kwargs):  # the restarts all fail; the map's seed (and what it reaches) solves
+        calls.append(np.asarray(q_seed, dtype=float))
+        started_at_map = any(np.allclose(c, map_seed) for c in calls)
+        return solve(model, X_WE, q_seed, **kwargs) if started_at_map else None
+
+    monkeypatch.setattr(ik, "solve_ik", only_from_the_map)
+    monkeypatch.setattr(ik, "cached_map", lambda handles: reach_map)
+    resolved = ik.resolve_start_pose(scenario)
+    assert len(calls) == 2 * (ik.START_POSE_RESTARTS + 1) + 2  # every restart twice (pose, then collision-free), then the map's
+    np.testing.assert_allclose(calls[-2], map_seed)
+    q_resolved = np.array(resolved.robot.start_configuration)
+    q[handles.arm_position_indices] = q_resolved
+    model.plant.SetPositions(context, q)
+    assert np.linalg.norm(handles.end_effector_frame.CalcPoseInWorld(context).translation() - X.translation()) < 1e-3

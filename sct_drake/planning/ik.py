@@ -15,6 +15,7 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.reachability import cached_map, shell_only
 from sct_drake.scenario import Scenario, ScenarioError, replace
 
 POSITION_TOLERANCE_M = 1e-4
@@ -79,8 +80,9 @@ START_POSE_RESTARTS = 8
 
 def resolve_start_pose(scenario: Scenario) -> Scenario:
     """The scenario with ``robot.start_pose`` turned into a ``start_configuration`` (collision-free
-    IK from the joints' centres; deterministic), or the scenario itself when it names a
-    configuration. Raises ScenarioError when no configuration reaches the pose. Remembered per
+    IK from the joints' centres, then from seeded random configurations, last from the
+    configuration the robot's cached reachability map holds for the pose, ``planning.reachability``;
+    deterministic), or the scenario itself when it names a configuration. Raises ScenarioError when no configuration reaches the pose. Remembered per
     scenario (the diagram and the planner resolve the same one)."""
     robot = scenario.robot
     if robot.start_pose is None or robot.start_configuration:
@@ -97,13 +99,20 @@ def resolve_start_pose(scenario: Scenario) -> Scenario:
         seeds = [centres] + [rng.uniform(np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi))
                              for _ in range(START_POSE_RESTARTS)]
         q = None
-        for seed in seeds:
+        for seed in seeds + [None]:
+            if seed is None:  # last: the configuration the robot's reachability map holds for this pose, if it is built
+                reach_map = cached_map(model.handles)
+                seed = reach_map.seed(X_WE) if reach_map is not None else None
+                if seed is None:
+                    break
             reaching = solve_ik(model, X_WE, seed, collision_free=False)
             q = solve_ik(model, X_WE, seed if reaching is None else reaching, collision_free=True)
             if q is not None:
                 break
         if q is None:
+            beyond = shell_only(model.handles).beyond_reach(X_WE.translation(), 0.0)
             raise ScenarioError(f"{scenario.source}: field 'robot.start_pose': no collision-free configuration of the arm puts the "
-                                f"tool centre point at xyz {list(robot.start_pose.xyz)}, rpy_deg {list(robot.start_pose.rpy_deg)}")
+                                f"tool centre point at xyz {list(robot.start_pose.xyz)}, rpy_deg {list(robot.start_pose.rpy_deg)}"
+                                + ("" if beyond is None else f" (it lies {beyond:.2f} m beyond the arm's reach)"))
         _RESOLVED[key] = replace(scenario, robot=dataclasses.replace(robot, start_configuration=[float(v) for v in q], start_pose=None))
     return _RESOLVED[key]
