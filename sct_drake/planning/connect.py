@@ -174,6 +174,8 @@ class Connector:
         #: A :class:`~sct_drake.planning.reachability.ReachabilityMap` (the planner sets it), whose
         #: proved shell refuses via points no configuration reaches (:meth:`beyond_map`); None: no map.
         self.reachability = None
+        #: The expected contacts per (object, frame), computed once (``feasibility.allowed_contacts``).
+        self.expected_contacts: dict = {}
         # Watched for VERIFY_NEAR_M: the arm from the shoulder to the forearm, the bodies that
         # drift in the controller's null space. Not the hand and the wrist (robot.wrist_joints),
         # which follow the controlled EE and must come near what the hand grasps, nor a mount
@@ -411,7 +413,8 @@ class Connector:
             self._rollout = ControllerRollout(self.model.handles.scenario, speeds=self.speeds)
 
     def verify_on_controller_path(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *,
-                                  allowed=frozenset(), settle_s: float | None = None, tolerances: Tolerances | None = None):
+                                  allowed=frozenset(), settle_s: float | None = None, tolerances: Tolerances | None = None,
+                                  until_at_goal: bool = False):
         """Checks the arm's path under the impedance controller (sec. VI-D): the rollout's
         configurations for collisions. Without ``tolerances`` reaching the via point stays the
         kinematic check's call (the rollout settles for a fixed time, while the Automaton goes on
@@ -423,6 +426,8 @@ class Connector:
         self.prepare_rollout()
         q_before = self.arm()
         extra = {} if settle_s is None else {"settle_s": settle_s}
+        if until_at_goal and tolerances is not None:
+            extra["until_at_goal"] = tolerances  # end at the transition (``ControllerRollout.run``)
         self._kinematics_cache = None  # the context is about to hold the rollout's configurations
         found = []
 

@@ -50,6 +50,11 @@ CONFIRM_MANIPULABILITY_FRACTION = 0.5
 #: deviation refusals: 1.5 s left three rollouts short of a via point that 4 s and 10 s reached,
 #: and 4 s and 10 s gave the same verdicts.
 CONFIRM_SETTLE_S = 4.0
+#: Whether a confirming rollout ends as soon as the desired pose has arrived and the EE is within
+#: the transition tolerance (the SCT's own transition rule) instead of settling for up to
+#: :data:`CONFIRM_SETTLE_S`. Off: measured on the bench and the Drawer-V sweep it changes verdicts
+#: (the README's issue 17 notes say how many).
+CONFIRM_UNTIL_AT_GOAL = False
 
 
 @dataclass
@@ -136,7 +141,7 @@ def confirm_on_controller_path(connector: Connector, task: Task, segments: list[
     ends = []
     for X_start, X_goal, allowed, via_index in segments:
         reason, q = connector.verify_on_controller_path(X_start, X_goal, q, allowed=allowed, settle_s=CONFIRM_SETTLE_S,
-                                                        tolerances=task.tolerances)
+                                                        tolerances=task.tolerances, until_at_goal=CONFIRM_UNTIL_AT_GOAL)
         if reason is not None:
             return reason, via_index, ends
         ends.append(q)
@@ -156,21 +161,25 @@ class Segment:
 
 
 def allowed_contacts(connector: Connector, task: Task, via_index: int):
-    """Expected contacts on the path that ends at via point ``via_index`` (the grasp and after)."""
+    """Expected contacts on the path that ends at via point ``via_index`` (the grasp and after;
+    computed once per object and frame, the plant's bodies being fixed)."""
     if task.template.via_points[via_index].expected_contact:
-        return connector.model.handles.expected_contacts(task.object_id, task.template.object_frame)
+        key = (task.object_id, task.template.object_frame)
+        if key not in connector.expected_contacts:
+            connector.expected_contacts[key] = connector.model.handles.expected_contacts(*key)
+        return connector.expected_contacts[key]
     return frozenset()
 
 
 def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.ndarray, *,
-                  segments: list | None = None) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
+                  segments: list | None = None, poses: list | None = None) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
     """Connects e^1 ... e^n of sample ``b`` (eq. 8) from arm configuration ``q_first`` at e^1.
 
     Returns (success, joint path, reason, index of the via point it failed heading to, the arm
     configuration at each via point reached). ``segments``: a list that receives a
-    :class:`Segment` per connection made.
+    :class:`Segment` per connection made; ``poses``: ``task.tsr.poses(b)`` if the caller has them.
     """
-    poses = task.tsr.poses(b)
+    poses = task.tsr.poses(b) if poses is None else poses
     q = q_first
     path: list[np.ndarray] = []
     via_q = [q_first]
@@ -282,7 +291,8 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
         reason = None
         if connector.rides_limit(segment.q_path):
             reason, _ = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed,
-                                                            settle_s=CONFIRM_SETTLE_S, tolerances=task.tolerances)
+                                                            settle_s=CONFIRM_SETTLE_S, tolerances=task.tolerances,
+                                                            until_at_goal=CONFIRM_UNTIL_AT_GOAL)
         elif connector.passes_near(segment.q_path, VERIFY_NEAR_M, allowed=segment.allowed):
             reason = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed)
         if reason is not None:

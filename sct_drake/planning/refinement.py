@@ -63,6 +63,7 @@ class RoadmapSample:
     parent: int | None
     reason: Reason | None = None
     q_first: np.ndarray | None = None  # arm configuration at e^1 of this sample (feasible ones)
+    poses: list | None = field(default=None, repr=False, compare=False)  # task.tsr.poses(b), kept for its children
 
 
 @dataclass
@@ -105,19 +106,22 @@ def max_region_bounds(bounds: np.ndarray, b_entry: np.ndarray) -> np.ndarray:
     return limited
 
 
-def evaluate_sample(connector: Connector, task: Task, b_from: np.ndarray, q_from: np.ndarray, b: np.ndarray) -> tuple[bool, Reason | None, np.ndarray | None]:
+def evaluate_sample(connector: Connector, task: Task, b_from: np.ndarray, q_from: np.ndarray, b: np.ndarray, *,
+                    poses_from: list | None = None, poses: list | None = None) -> tuple[bool, Reason | None, np.ndarray | None]:
     """Step B3's two connections: e^1 of ``b_from`` (arm at ``q_from``) to e^1 of ``b``, then b's
     chain; before any, the reachability map's shell (a via point of ``b`` it proves out of reach
-    makes ``b`` infeasible: both connections would fail)."""
-    for index, pose in enumerate(task.tsr.poses(b)):
+    makes ``b`` infeasible: both connections would fail). ``poses_from``, ``poses``: the via-point
+    poses of ``b_from`` and ``b`` if the caller has them."""
+    poses = task.tsr.poses(b) if poses is None else poses
+    for index, pose in enumerate(poses):
         reason = connector.beyond_map(pose.translation(), task.tolerances, what=f"the {task.template.via_points[index].name} via point")
         if reason is not None:
             return False, reason, None
-    first = connector.connect(task.tsr.poses(b_from)[0], task.tsr.poses(b)[0], q_from, allowed=allowed_contacts(connector, task, 0),
-                              tolerances=task.tolerances)
+    start = (task.tsr.poses(b_from) if poses_from is None else poses_from)[0]
+    first = connector.connect(start, poses[0], q_from, allowed=allowed_contacts(connector, task, 0), tolerances=task.tolerances)
     if not first.success:
         return False, first.reason, None
-    ok, _, reason, _, _ = connect_chain(connector, task, b, first.q_end)
+    ok, _, reason, _, _ = connect_chain(connector, task, b, first.q_end, poses=poses)
     return ok, reason, first.q_end if ok else None
 
 
@@ -147,8 +151,11 @@ def grow_roadmap(connector: Connector, task: Task, feasibility: FeasibilityResul
             if rejections[node] >= MAX_REJECTIONS_PER_NODE:
                 frontier.remove(node)
             continue
-        ok, reason, q_first = evaluate_sample(connector, task, samples[node].b, samples[node].q_first, b)
-        samples.append(RoadmapSample(b, ok, node, reason, q_first))
+        poses = task.tsr.poses(b)
+        if samples[node].poses is None:
+            samples[node].poses = task.tsr.poses(samples[node].b)
+        ok, reason, q_first = evaluate_sample(connector, task, samples[node].b, samples[node].q_first, b, poses_from=samples[node].poses, poses=poses)
+        samples.append(RoadmapSample(b, ok, node, reason, q_first, poses if ok else None))
         if ok:
             frontier.append(len(samples) - 1)
             rejections[len(samples) - 1] = 0
