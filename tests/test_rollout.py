@@ -75,6 +75,31 @@ def test_the_stop_callback_ends_the_rollout_at_the_configuration_it_flags(mug_ta
     assert len(configurations) == 7 and np.array_equal(configurations[-1], seen[-1])
 
 
+def test_a_rollout_until_the_transition_ends_at_the_first_check_after_arrival_within_the_tolerance(mug_table):
+    from sct_drake.interpolation import interpolate_path_arrays
+    from sct_drake.so3 import rotation_angle
+
+    model, connector, rollout, q_full = mug_table
+    q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
+    X = connector.end_effector_pose()
+    X_goal = RigidTransform(X.rotation(), X.translation() + [0.10, 0.0, -0.03])
+    tolerances, every = Tolerances(), 5
+    settled, _ = rollout.run(X, X_goal, q_arm, q_hand, q_arm, every=every, settle_s=4.0)
+    early, error = rollout.run(X, X_goal, q_arm, q_hand, q_arm, every=every, settle_s=4.0, until_at_goal=tolerances)
+    assert tolerances.at_goal(*error) and len(early) < len(settled)
+    np.testing.assert_array_equal(early, settled[: len(early)])  # the same rollout, cut short
+    steps = len(interpolate_path_arrays(X, X_goal, max_linear_speed=rollout.max_linear_speed, max_angular_speed=rollout.max_angular_speed,
+                                        time_step=rollout.law.period)[0])
+    arrived = -(-steps // every)  # out[k] follows step k * every - 1: the first with the desired pose at the goal
+
+    def at_goal(q):
+        X_q = _rolled_pose(rollout, q, q_hand)
+        return tolerances.at_goal(float(np.linalg.norm(X_q.translation() - X_goal.translation())), rotation_angle(X_goal.rotation(), X_q.rotation()))
+
+    assert len(early) - 1 >= arrived and at_goal(early[-1])
+    assert not any(at_goal(q) for q in early[arrived:-1])  # it ended at the first such check
+
+
 def test_rollout_follows_a_10_cm_move_to_within_the_transition_tolerances(mug_table):
     model, connector, rollout, q_full = mug_table
     q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]

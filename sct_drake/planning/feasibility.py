@@ -52,8 +52,13 @@ CONFIRM_MANIPULABILITY_FRACTION = 0.5
 CONFIRM_SETTLE_S = 4.0
 #: Whether a confirming rollout ends as soon as the desired pose has arrived and the EE is within
 #: the transition tolerance (the SCT's own transition rule) instead of settling for up to
-#: :data:`CONFIRM_SETTLE_S`. Off: measured on the bench and the Drawer-V sweep it changes verdicts
-#: (the README's issue 17 notes say how many).
+#: :data:`CONFIRM_SETTLE_S` and judging the EE where it settled. Not the same test: the settled EE
+#: may have left the tolerance again (drifting in the null space, onto a joint stop) or hit
+#: something while settling, and the next segment starts from an unsettled arm. Off: measured on
+#: the Drawer-V sweep of seed 0 (400 predictions) it changed 11 verdicts (4 refusals became
+#: feasible, 3 of them false refusals and 1 a true one; 7 refusals moved from A1 to A2), precision
+#: 0.957 -> 0.975, recall 0.987 -> 0.981; on the bench 1 of 230 (A1 -> A2), with the confirmed
+#: feasible starts 2-4x faster.
 CONFIRM_UNTIL_AT_GOAL = False
 
 

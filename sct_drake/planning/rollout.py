@@ -27,7 +27,7 @@ from sct_drake.interpolation import interpolate_path_arrays
 from sct_drake.planning.kinematics import lapack_solve
 from sct_drake.scenario import Scenario
 from sct_drake.scene import make_control_plant
-from sct_drake.settings import SpeedLimits
+from sct_drake.settings import SpeedLimits, Tolerances
 from sct_drake.so3 import rotation_angle
 
 #: After the desired pose reaches the goal, the rollout goes on this long (s) for the EE to settle.
@@ -92,13 +92,16 @@ class ControllerRollout:
         self._implicit_damping = np.diag(self._damping * self.law.period)
 
     def run(self, X_start: RigidTransform, X_goal: RigidTransform, q_arm: np.ndarray, q_hand: np.ndarray,
-            posture: np.ndarray, *, every: int = 5, settle_s: float = SETTLE_TIME_S, stop=None) -> tuple[np.ndarray, np.ndarray]:
+            posture: np.ndarray, *, every: int = 5, settle_s: float = SETTLE_TIME_S, stop=None,
+            until_at_goal: Tolerances | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Arm configurations every ``every`` controller periods from ``q_arm`` (at rest) while the
         desired pose moves from ``X_start`` to ``X_goal`` and then holds; and the final EE error
         (position m, rotation rad). ``q_hand``: the fingers, held still; ``settle_s``: how long the
         desired pose holds at the goal (at most: once the arm is at rest, :data:`REST_SPEED_RAD_S`,
         it would stay there). ``stop(q) -> bool``, called on every configuration returned, ends
-        the rollout early (for instance at the first collision)."""
+        the rollout early (for instance at the first collision). ``until_at_goal``: the rollout
+        also ends once the desired pose has arrived and the EE is within these tolerances of
+        ``X_goal`` (the SCT's own transition rule, checked with the configurations returned)."""
         plant, context = self._plant, self._context
         period = self.law.period
         positions, rotations = interpolate_path_arrays(
@@ -136,9 +139,16 @@ class ControllerRollout:
                     break
                 if step >= len(positions) and np.abs(v).max() < REST_SPEED_RAD_S:
                     break  # at rest behind a desired pose that no longer moves
+                if until_at_goal is not None and step >= last and self._at_goal(x, q, X_goal, until_at_goal):
+                    break  # the transition would fire here
+        return np.array(out), np.array(self._errors(x, q, X_goal))
+
+    def _errors(self, x: np.ndarray, q: np.ndarray, X_goal: RigidTransform) -> tuple[float, float]:
+        """The EE's (position, rotation) error from ``X_goal`` with the arm at ``q`` (sets the context)."""
         x[self._arm_q] = q
-        plant.SetPositions(context, x[: self._nq])
-        X = plant.CalcRelativeTransform(context, plant.world_frame(), self.control.end_effector_frame)
-        position_error = float(np.linalg.norm(X_goal.translation() - X.translation()))
-        rotation_error = rotation_angle(X_goal.rotation(), X.rotation())
-        return np.array(out), np.array([position_error, rotation_error])
+        self._plant.SetPositions(self._context, x[: self._nq])
+        X = self._plant.CalcRelativeTransform(self._context, self._plant.world_frame(), self.control.end_effector_frame)
+        return float(np.linalg.norm(X_goal.translation() - X.translation())), rotation_angle(X_goal.rotation(), X.rotation())
+
+    def _at_goal(self, x: np.ndarray, q: np.ndarray, X_goal: RigidTransform, tolerances: Tolerances) -> bool:
+        return tolerances.at_goal(*self._errors(x, q, X_goal))
