@@ -45,10 +45,9 @@ once); nothing is allocated per step but small numpy arrays.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 
 from sct_drake.interpolation import interpolate_path_arrays
 from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, re-exported)
@@ -63,6 +62,7 @@ from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, r
 )
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PhaseTimes
+from sct_drake.planning.results import ConnectResult, Reason  # noqa: F401 (re-exported: planning.connect.Reason)
 from sct_drake.planning.reach import ShoulderReach, chain_reach
 from sct_drake.planning.rollout import ControllerRollout
 from sct_drake.settings import SpeedLimits, Tolerances
@@ -82,43 +82,6 @@ ARM_CLEARANCE_M = 0.0  # off: 0.015 m turned 8 correct Drawer-V predictions into
 #: (:class:`~sct_drake.planning.rollout.ControllerRollout`): there the null-space drift of the
 #: impedance-controlled arm, a few millimetres, decides (sec. VI-D).
 VERIFY_NEAR_M = 0.02
-@dataclass
-class Reason:
-    """Why a path is infeasible: ``kind`` in {collision, joint_limit, unreachable, singularity}, or
-    ``no_hand`` (the task grasps and the robot has no hand)."""
-
-    kind: str
-    detail: str
-    bodies: list[str] = field(default_factory=list)
-    #: How far from passing the check was, for the layered verdict (``feasibility.marginal``):
-    #: the penetration depth (collision, m), the EE error (joint_limit, unreachable off the path,
-    #: m), the manipulability (singularity); None for a failure that is clear whatever the margin
-    #: (beyond the arm's reach, a start in collision, no hand).
-    measure: float | None = None
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "detail": self.detail, "bodies": list(self.bodies)}
-
-
-@dataclass
-class ConnectResult:
-    success: bool
-    q_path: list[np.ndarray]  # arm joint positions at every waypoint reached (start excluded)
-    positions: np.ndarray  # EE waypoint positions (n, 3) ...
-    rotations: np.ndarray  # ... and rotation matrices (n, 3, 3)
-    reason: Reason | None = None
-    failed_waypoint: int | None = None
-
-    @property
-    def ee_path(self) -> list[RigidTransform]:
-        """The EE waypoints (the interpolator's path) as poses."""
-        return [RigidTransform(RotationMatrix(R), p) for R, p in zip(self.rotations, self.positions)]
-
-    @property
-    def q_end(self) -> np.ndarray | None:
-        return self.q_path[-1] if self.q_path else None
-
-
 class Connector:
     """Connects EE poses with local IK and checks the joint path on a planning model."""
 
@@ -298,17 +261,18 @@ class Connector:
         return self._kinematics.manipulability(J)
 
     def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset(), jacobian: np.ndarray | None = None,
-                            clearance: float = 0.0, context_at_q: bool = False) -> Reason | None:
+                            clearance: float = 0.0, context_at_q: bool = False, within_limits: bool = False) -> Reason | None:
         """Joint limits, manipulability and collisions of one arm configuration.
 
         ``jacobian``: the EE Jacobian at ``q_arm`` if the caller has it (saves recomputing it).
         ``context_at_q``: the caller has just put the planning context at ``q_arm`` (the IK's last
         step, :attr:`ArmKinematics.context_at_result`): setting it again would only make the
-        collision query recompute the kinematics the IK left there.
+        collision query recompute the kinematics the IK left there. ``within_limits``: ``q_arm``
+        was clipped to the limits (the IK's last step, :attr:`ArmKinematics.clipped`).
         """
         if not context_at_q:
             self.set_arm(q_arm)
-        outside = self._kinematics.outside_limits(q_arm)
+        outside = self._kinematics.no_limit if within_limits else self._kinematics.outside_limits(q_arm)
         if outside.any():
             outside = np.flatnonzero(outside)
             return Reason("joint_limit", f"{self._joint_names[outside[0]]} outside its limits", [])
@@ -376,7 +340,7 @@ class Connector:
                                         position_error)
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
             reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance,
-                                              context_at_q=self._kinematics.context_at_result)
+                                              context_at_q=self._kinematics.context_at_result, within_limits=self._kinematics.clipped)
             if reason is not None and reason.kind == "singularity":
                 reason = self.beyond_reach(positions[-1]) or reason  # stretched toward a goal out of reach
             if reason is not None:

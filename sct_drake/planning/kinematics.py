@@ -105,6 +105,10 @@ class ArmKinematics:
         self._high_edge = self.upper - self.margin  # ... and above this
         self._at_lower = self.lower + JOINT_LIMIT_MARGIN
         self._at_upper = self.upper - JOINT_LIMIT_MARGIN
+        # Strictly between the edges (with 1e-9 to spare for the rounding of centre and half-width):
+        # the limit repulsion is exactly zero, and is not computed.
+        self._inner_centre = (self._low_edge + self._high_edge) / 2.0
+        self._inner_half_width = (self._high_edge - self._low_edge) / 2.0 - 1e-9
         self._damping_identity = DAMPING**2 * np.eye(6)
         self._origin = np.zeros(3)
         self.no_limit = np.zeros(len(self.arm_indices), dtype=bool)
@@ -115,6 +119,8 @@ class ArmKinematics:
         #: Whether the last :meth:`solve` left the context at the q it returned (it set it there
         #: itself, and nothing has set the context since, if the caller says so).
         self.context_at_result = False
+        #: Whether the last :meth:`solve` made a step (its q then lies within the limits: clipped).
+        self.clipped = False
 
     # -- the context ---------------------------------------------------------------------------
     def set_configuration(self, q_full: np.ndarray) -> None:
@@ -160,8 +166,9 @@ class ArmKinematics:
         started = time.perf_counter()
         plant, context, world, frame, q_full, arm = self.plant, self.context, self.world, self.frame, self.q_full, self._arm
         q = np.array(q_arm, dtype=float)
-        at_limit = self.no_limit
         error = np.empty(6)
+        rotation_part, position_part = error[:3], error[3:]  # views, made once
+        self.clipped = False
         for iteration in range(MAX_IK_ITERATIONS + 1):
             cached = self.cache
             if iteration == 0 and cached is not None and cached[0].shape == q.shape and (cached[0] == q).all():
@@ -174,21 +181,25 @@ class ArmKinematics:
                 X = plant.CalcRelativeTransform(context, world, frame)
                 J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, self._origin, world, world)[:, self._arm_v]
             rotation_vector_into(error, R_target, X.rotation().matrix())
-            error[3:] = p_target - X.translation()
-            rotation_error = math.sqrt(error[:3] @ error[:3])
-            position_error = math.sqrt(error[3:] @ error[3:])
+            np.subtract(p_target, X.translation(), out=position_part)
+            rotation_error = math.sqrt(rotation_part @ rotation_part)
+            position_error = math.sqrt(position_part @ position_part)
             if (position_error < converged_position and rotation_error < converged_rotation) or iteration == MAX_IK_ITERATIONS:
                 break
             gradient = NULL_SPACE_GAIN * (self.posture - q)
-            gradient += LIMIT_REPULSION_GAIN * (np.maximum(self._low_edge - q, 0.0) - np.maximum(q - self._high_edge, 0.0))
+            if not (np.abs(q - self._inner_centre) < self._inner_half_width).all():  # else the repulsion is exactly zero
+                gradient += LIMIT_REPULSION_GAIN * (np.maximum(self._low_edge - q, 0.0) - np.maximum(q - self._high_edge, 0.0))
             dq = J.T @ lapack_solve(J @ J.T + self._damping_identity, error - J @ gradient)
             dq += gradient
             largest = np.abs(dq).max()
             if largest > MAX_JOINT_STEP:
                 dq *= MAX_JOINT_STEP / largest
             q += dq
-            at_limit = (q <= self._at_lower) | (q >= self._at_upper)
             np.minimum(np.maximum(q, self.lower, out=q), self.upper, out=q)  # np.clip
+            self.clipped = True
+        # Joints at a limit after the last step (clipping changes no answer: a value beyond a limit
+        # lands on it, within the margin); none when no step was made.
+        at_limit = (q <= self._at_lower) | (q >= self._at_upper) if self.clipped else self.no_limit
         self.cache = (q.copy(), X, J)
         self.times.ik += time.perf_counter() - started
         return q, position_error, rotation_error, at_limit, J
