@@ -322,3 +322,15 @@ def test_a_start_pose_no_restart_solves_is_solved_from_the_map_s_seed(small_map,
     q[handles.arm_position_indices] = q_resolved
     model.plant.SetPositions(context, q)
     assert np.linalg.norm(handles.end_effector_frame.CalcPoseInWorld(context).translation() - X.translation()) < 1e-3
+
+
+def test_the_command_has_help_and_runs_as_a_module_too():
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "sct_drake.experiments.reachability", "--help"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and "--samples" in run.stdout and "--rebuild" in run.stdout and "reachability map" in run.stdout
+    help_text = io.StringIO()
+    with contextlib.redirect_stdout(help_text), pytest.raises(SystemExit) as stop:
+        cli.main(["reachability", "--help"])
+    assert stop.value.code == 0 and "--directions" in help_text.getvalue()

@@ -334,6 +334,7 @@ def run_bench(
     results: dict = {}
     baseline_results: dict = {}
     draws: dict = {}
+    maps: dict = {}
     specs = {key: dataclasses.replace(TASKS[key], scenario=TASKS[key].scenario + scenario_suffix) for key in keys}
     for spec in specs.values():
         load_scenario(spec.scenario)  # an unknown scenario is refused before any work
@@ -341,6 +342,8 @@ def run_bench(
         spec = specs[key]
         log(f"[{key}] building the planner for '{spec.scenario}'")
         bench = TaskBench(spec, settings=settings)
+        reach_map = bench.planner.connector.reachability  # its shell refuses early; the verdicts are the map-free ones
+        maps[key] = None if reach_map is None else ("shell only" if reach_map.meta.get("shell_only") else "cached map " + reach_map.meta["key"])
         run = collect_trials(bench, trials, seed, max_draws=max_draws, log=log)
         results[key] = task_cells(run, trials)
         draws[key] = {
@@ -365,6 +368,7 @@ def run_bench(
         "seed": seed,
         "max_draws": max_draws,
         "refinement_samples": samples,
+        "reachability": maps,
         "scenarios": {key: spec.scenario for key, spec in specs.items()},
         "pull_back_m": list(PULL_BACK_M),
         "rpy_range_rad": {key: list(TASKS[key].rpy_range) for key in keys},

@@ -39,7 +39,11 @@ everything skip it, and the constraint refinement (B3-B4), which connects many s
 kinematic.
 
 Everything runs on one :class:`~sct_drake.planning.model.PlanningModel` (plant, context, query port built
-once); nothing is allocated per step but small numpy arrays.
+once); nothing is allocated per step but small numpy arrays. The IK and the forward kinematics are
+:class:`~sct_drake.planning.kinematics.ArmKinematics`; the connector times its IK, collision
+queries, rollouts and map queries (:attr:`Connector.times`, ``planning.phases``), and with a
+reachability map (:attr:`Connector.reachability`) refuses goals its shell proves out of reach
+(:meth:`Connector.beyond_map`).
 """
 
 from __future__ import annotations
