@@ -102,6 +102,7 @@ class ReachShell:
             self._coarse_slack = max(self._coarse_slack, float(gaps.max()))
         # And all lie within ``spread`` of their mean: the first test, a single distance.
         self.middle = self.centres.mean(axis=0) if len(self.centres) else np.zeros(3)
+        self._witness = self.centres[0] if len(self.centres) else np.zeros(3)
         self.spread = float(np.linalg.norm(self.centres - self.middle, axis=1).max()) if len(self.centres) else 0.0
 
     @classmethod
@@ -146,13 +147,24 @@ class ReachShell:
         if not self.enabled:
             return None
         threshold = self.reach + self.slack + tolerance
-        coarse = float(np.sqrt(((self._coarse - p_B) ** 2).sum(axis=1).min()))
+        x, y, z = (p_B - self._witness).tolist()  # the centre that answered the last query: nearby queries follow
+        if x * x + y * y + z * z <= threshold * threshold:
+            return None
+        squared = ((self._coarse - p_B) ** 2).sum(axis=1)
+        nearest = int(squared.argmin())
+        coarse = float(np.sqrt(squared[nearest]))
         if coarse - self._coarse_slack > threshold:  # beyond even from the coarse level: beyond every centre
             return coarse - self._coarse_slack - self.reach - self.slack
         if coarse <= threshold:  # within from a centre itself: not beyond
+            self._witness = self._coarse[nearest]
             return None
-        distance = float(np.sqrt(((self.centres - p_B) ** 2).sum(axis=1).min()))
-        return distance - self.reach - self.slack if distance > threshold else None
+        squared = ((self.centres - p_B) ** 2).sum(axis=1)
+        nearest = int(squared.argmin())
+        distance = float(np.sqrt(squared[nearest]))
+        if distance > threshold:
+            return distance - self.reach - self.slack
+        self._witness = self.centres[nearest]
+        return None
 
 
 def _directions(count: int) -> np.ndarray:
