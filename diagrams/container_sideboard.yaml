@@ -1,9 +1,9 @@
 # Fig. 5 of the paper: the hand is close to the bottle, but the shelf's sideboard stands between them.
-# The shelf opens to the left (toward the wheelchair's centre line); the bottle stands 6 cm behind its
-# open side and 16 cm from the sideboard, so that from in front of the open side, around the
+# The shelf opens to the left (toward the wheelchair's centre line); the bottle stands 5 cm behind its
+# open side and 20 cm from the sideboard, so that from in front of the open side, around the
 # sideboard's front edge, the hand can grasp it: refused from here, feasible from nearby (the
-# fallback's suggestion, issue 16). The hand starts 20 cm from the bottle, pointing at it, its
-# fingers 1 cm from the sideboard.
+# fallback's suggestion, issue 16). The hand starts 29 cm from the bottle, pointing at it, its
+# fingers 3 cm from the sideboard, every joint at least 6% of its range from its limits.
 robot:
   model: package://sct_drake_models/edan/edan.urdf
   base_frame: edan_mount
@@ -14,7 +14,7 @@ robot:
   hand_open: [-0.35, -0.35, -0.35]
   hand_closed: [0.9, 0.9, 0.9]
   hand_squeeze: [4.0, 2.0, 2.0]
-  start_configuration: [-1.8307, 1.4768, 0.5934, 0.7434, 1.8431, 0.5635, -1.0218, 0.8137]
+  start_configuration: [-1.8888, 1.5063, 0.5875, 0.7269, 1.8431, 0.4577, -0.9385, 0.8827]
   # Joint roles (RobotSpec): the reach is measured from the shoulder pitch; the wrist and the
   # mount lever are not watched by the controller-path verification.
   shoulder_joint: edan_joint_2
@@ -28,9 +28,9 @@ objects:
   - id: shelf
     object_class: shelf
     model: package://sct_drake_models/objects/shelf.sdf
-    pose: {xyz: [1.05, -0.45, 0.0], rpy_deg: [0, 0, -90]}
+    pose: {xyz: [1.07, -0.45, 0.0], rpy_deg: [0, 0, -90]}
     fixed: true
   - id: container
     object_class: container
     model: package://sct_drake_models/objects/container.sdf
-    pose: {xyz: [0.91, -0.51, 0.75], rpy_deg: [0, 0, 0]}
+    pose: {xyz: [0.97, -0.50, 0.75], rpy_deg: [0, 0, 0]}

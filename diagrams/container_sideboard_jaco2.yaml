@@ -1,8 +1,9 @@
 # Fig. 5 of the paper: the hand is close to the bottle, but the shelf's sideboard stands between them.
 # JACO2 (j2s7s300) copy of container_sideboard.yaml with the scene and the hand's start moved 0.10 m toward the
 # wheelchair: the JACO2 reaches less far forward than the EDAN-like arm (mug_table_jaco2.yaml moves its scene
-# 0.2 m), but with its hand nearer than about 0.55 m forward of its mount its elbow (joint 4) is at its limit;
-# at 0.59 m it is 0.28 rad from it, and the bottle, 0.81 m forward, is within reach from the shelf's open side.
+# 0.2 m), but this near the wheelchair its elbow (joint 4) comes to its limit: at the start here, the hand 0.585 m
+# forward of the wheelchair's origin, it is 0.27 rad from it; the bottle, 0.87 m forward, is within reach from
+# the shelf's open side.
 robot:
   model: package://sct_drake_models/jaco2/jaco2.urdf
   base_frame: j2s7s300_link_base
@@ -16,7 +17,7 @@ robot:
   hand_open: [0.0, 0.0, 0.0]
   hand_closed: [1.2, 1.2, 1.2]
   hand_squeeze: [2.0, 1.0, 1.0]
-  start_configuration: [-2.1589, 3.8883, 1.6371, 5.481, -3.6536, 1.7531, -2.1551]
+  start_configuration: [-2.0729, 3.9128, 1.6053, 5.4891, -3.5746, 1.8632, -2.1448]
   # Joint roles (RobotSpec): the reach is measured from the shoulder pitch (joint 2); the bodies of
   # joints 6 and 7 (the last wrist link and the hand) follow the controlled EE and are not watched
   # by the controller-path verification; the JACO2 has no mount lever.
@@ -31,9 +32,9 @@ objects:
   - id: shelf
     object_class: shelf
     model: package://sct_drake_models/objects/shelf.sdf
-    pose: {xyz: [0.95, -0.45, 0.0], rpy_deg: [0, 0, -90]}
+    pose: {xyz: [0.97, -0.45, 0.0], rpy_deg: [0, 0, -90]}
     fixed: true
   - id: container
     object_class: container
     model: package://sct_drake_models/objects/container.sdf
-    pose: {xyz: [0.81, -0.51, 0.75], rpy_deg: [0, 0, 0]}
+    pose: {xyz: [0.87, -0.50, 0.75], rpy_deg: [0, 0, 0]}
