@@ -1,6 +1,7 @@
 """Guidance to the fallback's suggestion in default mode (issue 16, item 3; sct_drake.systems.guidance):
 the state machine alone with its inputs fixed (FixValue), on the bench's first refused Mug start
-(the demo's), the Automaton taking it, and the closed loop from that start to the completed task."""
+(the demo's), the Automaton taking it, and the closed loop from that start to the completed task;
+the null-space posture while guided (GuidancePosture, its status fixed) and in the diagram."""
 
 import dataclasses
 import math
@@ -18,7 +19,7 @@ from sct_drake.planning import PlanningSubsystem
 from sct_drake.scenario import replace
 from sct_drake.settings import StateMachineSettings
 from sct_drake.systems.automaton import Automaton
-from sct_drake.systems.guidance import SEARCH_DELAY_S
+from sct_drake.systems.guidance import REST_FRACTION, SEARCH_DELAY_S, GuidancePosture
 from sct_drake.systems.hand import HAND_MOVING
 from sct_drake.systems.shared_control import Mode, SharedControlStateMachine
 
@@ -207,11 +208,36 @@ def test_arriving_at_the_suggestion_rechecks_the_task_and_activates_it(bench, re
             break
     np.testing.assert_allclose(state.X_command.GetAsMatrix4(), suggestion.pose.GetAsMatrix4(), atol=1e-9)
     assert state.guidance.phase == "guiding" and len(state.plans) == 1  # the EE is still at the refused pose: not arrived
-    machine.set(q=_full(bench, q_full, suggestion.q))  # the arm at the suggestion's configuration: arrived
+    machine.set(q=_full(bench, q_full, suggestion.q))  # the arm at the suggestion's configuration ...
     state = machine.step()
+    assert state.guidance.phase == "guiding" and len(state.plans) == 1  # ... having moved there since the last update: not at rest
+    state = machine.step()  # at rest there: arrived
     assert state.mode is Mode.ACTIVE and state.guidance is None and "guided" in state.visited
     assert len(state.plans) == 2 and not state.plans[0].feasible and state.plans[1].feasible
     assert machine.status()["guidance"] is None and machine.status()["task"] == bench.task_id
+
+
+def test_the_guidance_arrives_only_once_the_measured_ee_is_at_rest_within_the_tolerance(bench, refused_start):
+    """The arm lags the command: within the tolerance but still moving is not there yet."""
+    _, q_full = refused_start
+    machine = Machine(bench.planner, q_full)
+    state = machine.guiding()
+    suggestion = state.guidance.suggestion
+    machine.set(axes=[1.0, 0.0, 0.0])
+    while state.guidance.progress < 1.0:
+        state = machine.step()
+    rest_step = REST_FRACTION * machine.fsm.max_linear_speed * PERIOD  # what the EE may move in one update at rest
+    swaying = [_full(bench, q_full, np.asarray(suggestion.q) + offset) for offset in (0.002, -0.002)]
+    sway = np.linalg.norm(machine.ee_pose(swaying[0]).translation() - machine.ee_pose(swaying[1]).translation())
+    assert sway > rest_step
+    for k in range(4):  # near the suggestion, within the tolerance, but moving every update
+        machine.set(q=swaying[k % 2])
+        state = machine.step()
+        error = np.linalg.norm(machine.ee_pose(swaying[k % 2]).translation() - suggestion.pose.translation())
+        assert error < state.guidance.tolerances.transition_position_m and state.guidance.phase == "guiding"
+    machine.set(q=swaying[1])  # held still: at rest
+    state = machine.step()
+    assert state.guidance is None and "guided" in state.visited
 
 
 def test_the_background_search_never_blocks_the_update(bench, refused_start):
@@ -266,8 +292,9 @@ def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_complet
     report = run_simulation(scenario, name="mug_refused", task=bench.task_id, guidance=True, time_limit=30.0)
     assert report.plan_results[0].feasible is False  # refused where it started
     assert report.success and report.details["collision"] is None
-    assert report.states[: report.states.index("guided") + 1].count("guided") >= 1 and report.states[-1] == "completed"
-    assert report.plan_results[-1].feasible
+    assert report.states[0] == "guided" and report.states[-1] == "completed"
+    # Checked again where the arm came to rest, at the suggestion (its posture held): one round.
+    assert report.states.count("guided") == 1 and len(report.plan_results) == 2 and report.plan_results[1].feasible
 
 
 def test_the_caption_says_the_search_the_suggestion_in_words_and_the_guidance():
@@ -316,3 +343,86 @@ def test_in_teleop_the_ghost_is_drawn_on_refusal_and_g_then_w_guide_the_hand_to_
     status = session.status()
     assert status["mode"] == "ACTIVE" and "guided" in status["visited"] and status["task"] == bench.task_id
     assert not meshcat.HasPath("/drake/explanation/suggestion/ghost")  # the ghost is gone once activated
+
+
+# -- the null-space posture while guided (GuidancePosture) ---------------------------------------
+Q_DEFAULT = np.array([0.1, -0.2, 0.3, 0.4, -0.5, 0.6, 0.7])
+Q_SUGGESTED = np.array([0.5, 0.4, -0.3, 1.2, 0.1, -0.6, 0.2])
+
+
+class Posture:
+    """A GuidancePosture alone, its status fixed; ``step(n)`` runs n updates."""
+
+    def __init__(self, connect: bool = True):
+        self.system = GuidancePosture(Q_DEFAULT, period=PERIOD)
+        self.context = self.system.CreateDefaultContext()
+        if connect:
+            self.set({})
+        self.simulator = Simulator(self.system, self.context)
+        self.updates = 0
+
+    def set(self, status: dict) -> None:
+        self.system.GetInputPort("status").FixValue(self.context, status)
+
+    def step(self, n: int = 1) -> np.ndarray:
+        for _ in range(n):
+            self.updates += 1
+            self.simulator.AdvanceTo((self.updates - 0.5) * PERIOD)
+        return self.system.GetOutputPort("nullspace_posture").Eval(self.context).copy()
+
+
+def _status(phase, q=Q_SUGGESTED) -> dict:
+    return {"mode": "DEFAULT", "guidance": None if phase is None else {"phase": phase, "task": "mug"},
+            "suggestion": None if q is None else {"q": list(q), "xyz": [0.5, 0.0, 0.9]}}
+
+
+def test_the_posture_is_the_start_configuration_until_the_guidance_starts():
+    posture = Posture()
+    np.testing.assert_array_equal(posture.system.GetOutputPort("nullspace_posture").Eval(posture.context), Q_DEFAULT)
+    for phase in (None, "searching", "offered", "none"):  # offered: shown, not taken
+        posture.set(_status(phase, None if phase in (None, "searching") else Q_SUGGESTED))
+        np.testing.assert_array_equal(posture.step(3), Q_DEFAULT)
+
+
+def test_guided_the_posture_is_the_suggestion_s_configuration_and_it_holds_after_the_arrival():
+    posture = Posture()
+    posture.set(_status("guiding"))
+    np.testing.assert_array_equal(posture.step(), Q_SUGGESTED)  # the first update that sees the guidance
+    posture.set(_status(None, None))  # arrived: the guidance is over, the task checked and activated there
+    np.testing.assert_array_equal(posture.step(5), Q_SUGGESTED)
+    posture.set(_status("offered", -Q_SUGGESTED))  # another suggestion, offered only
+    np.testing.assert_array_equal(posture.step(2), Q_SUGGESTED)
+    posture.set(_status("guiding", -Q_SUGGESTED))  # ... and taken
+    np.testing.assert_array_equal(posture.step(), -Q_SUGGESTED)
+
+
+@pytest.mark.parametrize("q", [np.full(7, np.nan), np.ones(6), ["a"] * 7, None])
+def test_a_bad_suggested_configuration_leaves_the_posture_as_it_was(q):
+    posture = Posture()
+    posture.set(_status("guiding", q))
+    np.testing.assert_array_equal(posture.step(2), Q_DEFAULT)
+
+
+def test_without_a_status_connected_the_posture_holds():
+    posture = Posture(connect=False)
+    np.testing.assert_array_equal(posture.step(3), Q_DEFAULT)
+
+
+@pytest.mark.parametrize("kwargs", [{"q_default": [np.nan] * 7}, {"q_default": np.zeros((2, 7))}, {"period": 0.0}, {"period": np.inf}])
+def test_bad_posture_arguments_are_refused(kwargs):
+    arguments = {"q_default": Q_DEFAULT, "period": PERIOD} | kwargs
+    with pytest.raises(ValueError):
+        GuidancePosture(arguments.pop("q_default"), **arguments)
+
+
+def test_with_guidance_the_diagram_feeds_the_state_machine_s_status_to_the_impedance_controller_s_posture(bench):
+    from sct_drake.diagram import MakeSharedControlDiagram
+
+    guided = MakeSharedControlDiagram(bench.scenario, planner=bench.planner, guidance=True).diagram
+    posture = guided.GetSubsystemByName("nullspace_posture")
+    assert isinstance(posture, GuidancePosture)
+    context = guided.CreateDefaultContext()
+    np.testing.assert_array_equal(posture.GetOutputPort("nullspace_posture").Eval(posture.GetMyContextFromRoot(context)),
+                                  bench.scenario.robot.start_configuration)
+    plain = MakeSharedControlDiagram(bench.scenario, planner=bench.planner).diagram
+    assert not isinstance(plain.GetSubsystemByName("nullspace_posture"), GuidancePosture)

@@ -22,10 +22,14 @@ The phases of a :class:`GuidanceState` (``status["guidance"]["phase"]``):
   guided states: the slower of position and rotation sets the pace); released, the command holds.
   Any other input (axis 0 back, axis 1 or 2) or the abort button leaves the guidance at once (back
   to ``offered``: a later press starts again from where the command is), and that update's twist
-  is the user's own command. Arriving (the progress at 1 and the measured EE within the task's
-  transition tolerance of the suggested pose) ends the guidance (``"guided"`` in ``visited``) and
-  drops the task's refusal, so the same update checks it again: activation as usual. While
-  guiding, the refused task is not re-checked on the way (the EE moving ``retry_distance_m``
+  is the user's own command. Arriving (the progress at 1, the measured EE within the task's
+  transition tolerance of the suggested pose and at rest there: since the last update it moved
+  less than :data:`REST_FRACTION` of what the speed limits allow in one update) ends the guidance
+  (``"guided"`` in ``visited``) and drops the task's refusal, so the same update checks it again:
+  activation as usual. At rest, because the impedance-controlled arm lags the command: at the
+  guidance's full speed the EE enters the tolerance still moving, at its edge (2 cm short of the
+  suggestion), and a check from there is not the one the search made (from the suggested
+  configuration itself): it refused again where the arm was on its way. While guiding, the refused task is not re-checked on the way (the EE moving ``retry_distance_m``
   would otherwise ask it again every few centimetres); other tasks are, as usual.
 
 From where the search started, the line to the suggestion is about the connect the search
@@ -34,8 +38,23 @@ else it is a straight line like the user's own default-mode moves, which nothing
 the check on arrival is what decides. A new refusal (of any task) replaces the guidance with a new
 search; an activation ends it.
 
+The arm's posture while guided (:class:`GuidancePosture`): the impedance controller's null space
+holds a posture, the scenario's start configuration without guidance. Guided there, the EE would
+reach the suggested pose with the rest of the arm wherever that old posture pulls it, not in the
+suggestion's configuration ``q`` that the search verified (the paper's null-space drift, sec. VI-D).
+From the press of guide on, the null-space posture is therefore the suggestion's ``q``, and it stays
+that after the arrival: the check there assumes, as every A1-A2 does, that the controller holds the
+configuration at activation (``check_feasibility`` sets the connect's posture to it), so the task
+is executed with the posture it was checked with. A later guidance to another suggestion takes that
+one's ``q``. Measured on the bench's first six collision-free infeasible starts per task
+(``python -m sct_drake.experiments.suggest --guided``): with neither, 3 of 18 guided runs were
+refused again on arrival (all Mug, from 2 cm short of the suggestion) and 15 completed; the posture
+alone left the 3, the rest test alone removed them; with both, none and 18 completed.
+
 Bad input is no command: the ``guide`` button not connected reads as not pressed, a non-finite
-value as not pressed and a fault (``buttons_invalid``); the axes are the state machine's checked ones.
+value as not pressed and a fault (``buttons_invalid``); the axes are the state machine's checked
+ones; a suggestion whose ``q`` is not finite or not one value per arm joint leaves the posture as
+it was.
 """
 
 from __future__ import annotations
@@ -43,7 +62,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
+from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.faults import BUTTONS_INVALID
 from sct_drake.interpolation import slerp_pose
@@ -53,6 +74,10 @@ from sct_drake.systems.activation import ActivationPolicy
 #: Simulated seconds from a refusal to its suggestion with the ``deferred`` policy (the search's
 #: budget is 1 s median, 3 s at most).
 SEARCH_DELAY_S = 1.0
+#: The EE is at rest when it moved less than this fraction of the speed limits' step (the
+#: linear and the angular limit times the period) since the last update: 2 mm/s and 0.01 rad/s
+#: at the default 0.1 m/s and 0.5 rad/s.
+REST_FRACTION = 0.02
 SEARCHING, NONE, OFFERED, GUIDING = "searching", "none", "offered", "guiding"
 
 
@@ -62,6 +87,7 @@ class GuidanceState:
 
     ``suggestion``: the fallback's ``Suggestion`` (``pose``, ``to_json()``); ``tolerances``: the
     task's (``at_goal``); ``X_start``: where the command was when the guidance started;
+    ``X_measured``: the measured EE at the last update at full progress (for the rest test);
     ``search_s``: from the refusal to the search's answer (simulated s if deferred, wall s if
     background); ``guide_held``: the button at the last update (a press is its rising edge)."""
 
@@ -72,6 +98,7 @@ class GuidanceState:
     reason: str | None = None
     tolerances: object | None = None
     X_start: RigidTransform | None = None
+    X_measured: RigidTransform | None = None  # the measured EE at the last update with the progress at 1
     progress: float = 0.0
     guide_held: bool = False
     search_s: float | None = None
@@ -151,17 +178,27 @@ class Guidance:
         if g.phase != GUIDING:
             return replace(g, guide_held=guide), None, False
         if abort or axes[0] < 0.0 or np.any(axes[1:] != 0.0):  # any other input: the user's own command, at once
-            return replace(g, phase=OFFERED, X_start=None, progress=0.0, guide_held=guide, left=g.left + 1), None, False
+            return replace(g, phase=OFFERED, X_start=None, X_measured=None, progress=0.0, guide_held=guide, left=g.left + 1), None, False
         X_goal = g.suggestion.pose
         length = self._length(g.X_start, X_goal)
         progress = 1.0 if length <= 1e-9 else min(g.progress + float(axes[0]) * self.period / length, 1.0)
         X = slerp_pose(g.X_start, X_goal, progress)
-        g = replace(g, progress=progress, guide_held=guide)
-        if progress >= 1.0:
-            position_error = float(np.linalg.norm(X_goal.translation() - X_measured.translation()))
-            if g.tolerances.at_goal(position_error, rotation_angle(X_goal.rotation(), X_measured.rotation())):
-                return None, X, True
+        if progress < 1.0:
+            return replace(g, progress=progress, guide_held=guide), X, False
+        X_before, g = g.X_measured, replace(g, progress=progress, guide_held=guide, X_measured=RigidTransform(X_measured))
+        position_error = float(np.linalg.norm(X_goal.translation() - X_measured.translation()))
+        if g.tolerances.at_goal(position_error, rotation_angle(X_goal.rotation(), X_measured.rotation())) and self._at_rest(X_before, X_measured):
+            return None, X, True
         return g, X, False
+
+    def _at_rest(self, X_before: RigidTransform | None, X_now: RigidTransform) -> bool:
+        """Whether the EE moved less than :data:`REST_FRACTION` of the speed limits' step from
+        ``X_before`` (the last update's; None: not measured yet) to ``X_now``."""
+        if X_before is None:
+            return False
+        moved = float(np.linalg.norm(X_now.translation() - X_before.translation()))
+        turned = rotation_angle(X_before.rotation(), X_now.rotation())
+        return moved < REST_FRACTION * self.max_linear_speed * self.period and turned < REST_FRACTION * self.max_angular_speed * self.period
 
     # -- the state machine's hooks (on its MachineState: fields guidance, X_command, refused, visited)
     def before_check(self, state, *, axes, guide: bool, abort: bool, X_measured: RigidTransform, now: float):
@@ -186,3 +223,56 @@ class Guidance:
             task_id = state.reason["task"]
             return replace(state, guidance=self.refused(task_id, q_full, tasks_at(q_full)[task_id].tolerances, now))
         return state
+
+
+class GuidancePosture(LeafSystem):
+    """The impedance controller's null-space posture with guidance (module docstring): the
+    suggestion's ``q`` from the first update that sees the state machine guiding to it (its
+    ``status``: ``guidance.phase`` is ``guiding`` and ``suggestion.q`` is given), held after;
+    ``q_default`` (the scenario's start configuration, the posture without guidance) before.
+
+    Sampled every ``period`` (the state machine's) in a discrete update, so the posture follows
+    the guide press one period later; the output is the discrete state itself (no Python call per
+    plant step).
+
+    .. pydrake_system::
+
+        name: GuidancePosture
+        input_ports:
+        - status
+        output_ports:
+        - nullspace_posture
+    """
+
+    def __init__(self, q_default, *, period: float):
+        super().__init__()
+        q_default = np.asarray(q_default, dtype=float)
+        if q_default.ndim != 1 or not np.all(np.isfinite(q_default)):
+            raise ValueError(f"q_default must be a finite vector of arm joint positions, got {q_default!r}")
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period must be a finite number of seconds > 0, got {period}")
+        self._size = len(q_default)
+        self._status_port = self.DeclareAbstractInputPort("status", AbstractValue.Make({}))
+        self._posture_index = self.DeclareDiscreteState(q_default)
+        self.DeclareStateOutputPort("nullspace_posture", self._posture_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def guided_posture(self, status: dict) -> np.ndarray | None:
+        """The suggestion's ``q`` if ``status`` is guiding to it (and ``q`` is valid), else None."""
+        guidance, suggestion = status.get("guidance"), status.get("suggestion")
+        if not guidance or guidance.get("phase") != GUIDING or not suggestion:
+            return None
+        try:
+            q = np.asarray(suggestion.get("q", ()), dtype=float)
+        except (TypeError, ValueError):
+            return None
+        if q.shape != (self._size,) or not np.all(np.isfinite(q)):
+            return None
+        return q
+
+    def _update(self, context: Context, discrete_state) -> None:
+        if not self._status_port.HasValue(context):
+            return
+        q = self.guided_posture(self._status_port.Eval(context))
+        if q is not None:
+            discrete_state.get_mutable_vector(self._posture_index).SetFromVector(q)
