@@ -246,7 +246,8 @@ def test_the_cache_key_follows_the_settings_and_the_kinematics_and_a_second_call
     assert first[1] == second[1] == cache_path(edan, settings) and str(first[1]).startswith(str(tmp_path))
     assert (first[2], second[2]) == (False, True)
     np.testing.assert_array_equal(first[0].masks, second[0].masks)
-    assert planner_map(edan).meta.get("shell_only")  # the default settings' map is not built: the planner takes the shell alone
+    assert planner_map(edan).meta.get("shell_only")  # the planner takes the shell alone, never the file
+    np.testing.assert_array_equal(planner_map(edan).shell.centres, first[0].shell.centres)  # the file's shell, computed
 
 
 def test_the_command_builds_reports_and_then_loads_from_the_cache(tmp_path, monkeypatch):

@@ -10,8 +10,9 @@ it (``cached``). Reported: the file, its size, the build time, the voxels reache
 (grid points, slack, reach) and what a query by pose costs (microseconds, the median of
 :data:`QUERY_POSES` random poses): ``beyond_reach`` (the shell's proof), ``reached`` and ``seed``.
 
-Planners use the robot's cached map when there is one, else its shell alone (built with the
-planner); only the shell refuses anything, so the verdicts do not depend on the map being built.
+Planners use the map's shell (computed with the planner, some 40 ms, the same as the file's),
+the only part that refuses anything, so the verdicts do not depend on the map being built; the
+sampled part seeds the start-pose IK where every other start failed (``planning.ik``).
 """
 
 from __future__ import annotations

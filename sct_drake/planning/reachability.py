@@ -407,6 +407,8 @@ def shell_only(handles, settings: ReachabilitySettings | None = None) -> Reachab
 
 
 def planner_map(handles) -> ReachabilityMap:
-    """What a planner uses: the cached map of the robot (``sct-drake reachability`` builds it), else
-    the shell alone. The planner's verdicts are the same with either (only the shell refuses)."""
-    return cached_map(handles) or shell_only(handles)
+    """What a planner uses: the robot's shell (:func:`shell_only`), the only part that refuses
+    anything. It is the shell the cached map holds, computed instead of read: the sampled part (13
+    MB for a million samples) would cost every planner a load and change none of its answers; it
+    serves ``sct-drake reachability`` and the start-pose IK's last seed (``planning.ik``)."""
+    return shell_only(handles)

@@ -77,8 +77,8 @@ class PlanningSubsystem:
 
     def __init__(self, scenario: Scenario, *, settings: RefinementSettings | None = None, reachability: ReachabilityMap | bool = True):
         """``reachability``: the map whose shell refuses via points out of reach early
-        (``planning.reachability``; default: the robot's cached map, else its shell alone; False:
-        none). The verdicts are the same with or without it."""
+        (``planning.reachability``; default: the robot's shell, ``planner_map``; False: none). The
+        verdicts are the same with or without it."""
         scenario = resolve_start_pose(scenario)
         self.model = PlanningModel(scenario)
         self.model.check_start()
