@@ -8,15 +8,12 @@
    the way: activation is refused, and the reason (the step, the collision pair) is reported.
 3. The fallback on refusal (issue 16, sec. VI-D's future work,
    ``sct_drake.planning.fallback``): for the sideboard, a search for a nearby activation pose from
-   which the task would be feasible. In this scene there is none (the bottle's shelf opens to the
-   side, toward entries the arm cannot reach with the hand turned; from every other side the
-   sideboard is in the way), and the story says so. Then ``mug_table`` from a refused start (the
-   bench's first infeasible draw: the palm would touch the table), in one run with the state
-   machine's guidance on (``sct_drake.systems.guidance``): refused, the search (off the control
-   loop) suggests a pose a few centimetres away, shown as a ghost hand with an arrow from the
-   refused hand; the Automaton presses guide and pushes the joystick, shared control guides the
-   hand there in default mode, the task is checked again there (and, refused again where the arm
-   arrived, searched and guided once more), activated and completed.
+   which the task would be feasible, shown as a ghost hand with an arrow from the refused hand;
+   then the story continues in one run with the state machine's guidance on
+   (``sct_drake.systems.guidance``): refused, the search (off the control loop) offers the
+   suggestion, the Automaton presses guide and pushes the joystick, shared control guides the hand
+   there in default mode, the task is checked again on arrival, activated and completed.
+4. ``mug_table_crossing`` (issue 15): a forearm crosses the approach while the task is active.
 
 The mug story is recorded as a self-contained Meshcat replay (HTML), with the TSR samples, the
 refined constraints (Fig. 6) and the planned path drawn in; the refusal gets a second replay in
@@ -160,18 +157,10 @@ def run_demo(html: Path, *, log=print) -> dict:
 
 
 def _suggestion_story(html: Path, *, log=print) -> dict:
-    """Part 3's second half: a refused Mug start, the suggestion, the guidance there, the task
-    completed, in one run (module docstring)."""
-    from sct_drake.experiments.bench import TASKS, TaskBench
-    from sct_drake.experiments.suggest import infeasible_starts
-
-    log("[5/6] mug_table from a refused start: shared control suggests where to put the hand and guides it there")
-    bench = TaskBench(TASKS["mug"])
-    connector = bench.planner.connector
-    connector.set_configuration(bench.q_default)
-    draw, q_refused, refused = next((d, q, f) for d, q, f in infeasible_starts(bench, 5, 0) if connector.check_configuration(d.q_arm) is None)
-    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in draw.q_arm],
-                                                                 start_pose=None))
+    """Part 3: the Fig. 5 story continued in one run with the state machine's guidance on: the
+    sideboard's refusal, the suggestion, the guidance there, the task completed (module docstring)."""
+    log("[5/6] container_sideboard, continued: shared control suggests where to put the hand and guides it there")
+    scenario = load_scenario("container_sideboard")
     offers: list[tuple[float, dict]] = []  # (time, suggestion) of every suggestion offered
 
     def on_status(t, status):
@@ -181,14 +170,16 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
             log(f"      t = {t:4.1f} s  suggestion: feasible from {suggestion_in_words(Suggestion(**suggestion))} "
                 f"(found in {suggestion['time_s']:.2f} s); the Automaton presses guide")
 
-    legend = ["cyan ghost: the suggested hand; arrow: from the refused hand to it", "blue dots: entry poses sampled from the mug's TSR"]
-    meshcat, planner, narration, report = _narrated_run(scenario, "mug_table", "mug_table: refused, guided to a suggestion, and completed",
+    legend = ["cyan ghost: the suggested hand; arrow: from the refused hand to it", "blue dots: entry poses sampled from the container's TSR"]
+    meshcat, planner, narration, report = _narrated_run(scenario, "container_sideboard",
+                                                        "container_sideboard: refused, guided to a suggestion, and completed",
                                                         legend, log=log, guidance=True, on_status=on_status)
     activated_at = next((entry.time_s for entry in narration.entries if entry.caption.kind == "active"), None)
     refusals = [q for q, result in planner.requests if not result.feasible]  # the hand where each search started
+    refused = next((result for _, result in planner.requests if not result.feasible), None)
     for k, ((t, suggestion), following) in enumerate(zip(offers, [t for t, _ in offers[1:]] + [activated_at])):
         path = f"explanation/suggestion_{k}"
-        q_from = refusals[k] if k < len(refusals) else q_refused
+        q_from = refusals[min(k, len(refusals) - 1)]
         visualization.draw_suggestion(meshcat, planner.model, np.array(q_from), suggestion["q"], path=path, time_s=t)
         if following is not None:
             _hide_from(meshcat, path, following)
@@ -197,7 +188,7 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
     visualization.frame_task(meshcat, _object_position(planner, report.task))
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
     first = offers[0][1] if offers else None
-    story = {"refused": {"failed_step": refused.failed_step, "reason": refused.reason.to_dict(), "draw": draw.index},
+    story = {"refused": {"failed_step": refused.feasibility.failed_step, "reason": refused.reason.to_dict()} if refused is not None else None,
              "suggestion": first, "suggestion_reason": None if first else "no suggestion offered",
              "offers": len(offers), "activated": report.activated, "success": report.success, "states": report.states, "html": str(html),
              "words": suggestion_in_words(Suggestion(**first)) if first else None, "activated_at_s": activated_at,
@@ -264,12 +255,15 @@ def format_summary(summary: dict) -> str:
         lines.append(f"bodies: {', '.join(reason['bodies'])}")
     if side.get("explanation"):
         lines.append(f"in words: {side['explanation']}")
-    if side.get("suggestion_reason") or side.get("suggestion"):
-        lines.append(f"fallback: {side['suggestion_reason'] or 'a suggestion exists'}")
+    if side.get("suggestion"):
+        lines.append(f"fallback: feasible from {suggestion_in_words(Suggestion(**side['suggestion']))}")
+    elif side.get("suggestion_reason"):
+        lines.append(f"fallback: {side['suggestion_reason']}")
     story = summary.get("suggestion") or {}
     if story:
-        lines.append("== Refused, guided to a suggestion, completed (mug_table from the bench's first refused start, one run)")
-        lines.append(f"refused at {story['refused']['failed_step']}: {story['refused']['reason']['detail']}")
+        lines.append("== The sideboard continued: refused, guided to a suggestion, completed (container_sideboard, guidance on, one run)")
+        if story.get("refused"):
+            lines.append(f"refused at {story['refused']['failed_step']}: {story['refused']['reason']['detail']}")
         if story.get("suggestion"):
             lines.append(f"suggestion: feasible from {story['words']}; the Automaton took the guidance ({story['offers']} suggestion(s), "
                          f"guided {story['states'].count('guided')} time(s)): activated {story['activated']}, "
