@@ -34,7 +34,7 @@ EXPECTED_OUTPUT = {
     "03_constraint_refinement": ["refined [", "of the refined region's connect", "Meshcat:"],
     "04_shared_control_simulation": ["success True", "states: approach > pre_grasp > grasp > close_hand > lift", "realtime factor", "replay:",
                                      "Meshcat:"],
-    "05_evaluation": ["Table II", "Table I", "confusion:", "start = near_limit", "image/png"],  # the sweeps' PNGs
+    "05_evaluation": ["Table II", "Table I", "confusion:", "ours (mug)", "image/png"],  # the sweeps' PNGs
 }
 
 #: Text that each notebook's HTML outputs must contain: the scene inline (a StaticHtml page in an
