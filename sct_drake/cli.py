@@ -176,17 +176,6 @@ def _suggestion(planner, task: str, result, args):
                                    radius_m=args.radius, seed=args.seed)
 
 
-def _radius(text: str) -> float:
-    """argparse type of ``--radius``: a distance in (0, 2] m."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid float value: '{text}'") from None
-    if not (np.isfinite(value) and 0 < value <= 2.0):
-        raise argparse.ArgumentTypeError(f"must be a distance in (0, 2] m, got {text}")
-    return value
-
-
 # The tasks of ``sct-drake bench`` (sct_drake.experiments.bench.TASKS; kept here so that building
 # the parser does not import the planner).
 BENCH_TASKS = ("mug", "container", "drawer_h")
@@ -363,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--seed", type=options.seed, default=0, help="seed of the refinement (default: %(default)s)")
     check.add_argument("--suggest", action="store_true",
                        help="on a refusal, search nearby activation poses from which the task is feasible (JSON: suggestion, suggestion_reason)")
-    check.add_argument("--radius", type=_radius, default=0.3,
+    check.add_argument("--radius", type=options.length_up_to(2.0, "distance"), default=0.3,
                        help="--suggest: search radius in m, position and 0.1 m per rad of rotation (default: %(default)s)")
     check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     check.set_defaults(run=cmd_check)

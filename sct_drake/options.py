@@ -1,7 +1,8 @@
 """Values of command-line options, checked at the edge before any work is done.
 
 The ``argparse`` type functions below (:func:`seed`, :func:`port`, :func:`positive_int`,
-:func:`trial_count`, :func:`positive_seconds`, :func:`output_file`, :func:`nonempty`) raise
+:func:`trial_count`, :func:`positive_seconds`, :func:`length_up_to`, :func:`output_file`,
+:func:`nonempty`) raise
 ``argparse.ArgumentTypeError``, which argparse prints as one line ``sct-drake CMD: error:
 argument --OPTION: <message>`` with exit status 2. :func:`check_output_file`,
 :func:`check_output_directory` and :func:`check_port_free` are the same checks for callers outside
@@ -78,6 +79,21 @@ def positive_seconds(text: str) -> float:
     if value > MAX_SECONDS:
         raise argparse.ArgumentTypeError(f"must be at most {MAX_SECONDS:.0f} s (a day), got {text}")
     return value
+
+
+def length_up_to(upper_m: float, what: str = "length"):
+    """The argparse type of a ``what`` in (0, ``upper_m``] metres (NaN, inf, zero and negative
+    values are refused)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"invalid float value: '{text}'") from None
+        if not (math.isfinite(value) and 0.0 < value <= upper_m):
+            raise argparse.ArgumentTypeError(f"must be a {what} in (0, {upper_m:g}] m, got {text}")
+        return value
+
+    return parse
 
 
 def nonempty(text: str) -> str:

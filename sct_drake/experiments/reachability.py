@@ -35,16 +35,6 @@ QUERY_POSES = 2000
 _DEFAULTS = ReachabilitySettings()
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid float value: '{text}'") from None
-    if not (np.isfinite(value) and 0.0 < value <= 1.0):
-        raise argparse.ArgumentTypeError(f"must be a length in (0, 1] m, got {text}")
-    return value
-
-
 def _directions(text: str) -> int:
     value = options.positive_int(text)
     if value > 64:
@@ -57,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file: the map is its robot's")
     parser.add_argument("--samples", type=options.positive_int, default=_DEFAULTS.samples,
                         help="configurations sampled for the capability map (default: %(default)s)")
-    parser.add_argument("--voxel", type=_positive_float, default=_DEFAULTS.voxel_m, help="voxel edge in m (default: %(default)s)")
+    parser.add_argument("--voxel", type=options.length_up_to(1.0), default=_DEFAULTS.voxel_m, help="voxel edge in m (default: %(default)s)")
     parser.add_argument("--directions", type=_directions, default=_DEFAULTS.direction_bins,
                         help="approach-direction bins per voxel, at most 64 (default: %(default)s)")
     parser.add_argument("--seed", type=options.seed, default=_DEFAULTS.seed, help="seed of the samples (default: %(default)s)")
