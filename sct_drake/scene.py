@@ -16,6 +16,8 @@ robot (a mug resting on a table is not a kinematic limitation). Contacts between
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,6 +73,13 @@ class SceneHandles:
     mount_joints: list[Joint] = field(default_factory=list)
     #: Finger joints that ``<mimic>`` a hand joint (not commanded; they follow it).
     hand_mimics: list[HandMimic] = field(default_factory=list)
+
+    @functools.cached_property
+    def model_frames(self) -> dict[str, Frame]:
+        """``{id: model frame}`` of the objects, then the moving obstacles (:func:`model_frame`;
+        looked up once: the state machine and its re-checks locate them every update)."""
+        instances = list(self.objects.items()) + list(self.obstacles.items())
+        return {name: model_frame(self.plant, instance) for name, instance in instances}
 
     @property
     def robot_bodies(self) -> set[BodyIndex]:

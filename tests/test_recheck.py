@@ -191,7 +191,7 @@ def test_the_grasped_object_moving_with_the_hand_does_not_fail_a_recheck_nor_cou
     assert verdict.feasible and verdict.sct is None and verdict.moved_m == 0.0
     fsm = SharedControlStateMachine(mug_planner, handles)
     state = replace(fsm.machine_state(fsm.CreateDefaultContext()), mode=Mode.ACTIVE, sct=sct, state_index=lift)
-    watched = dict(fsm._rechecker.watched(plant, context, handles, state))
+    watched = dict(fsm._rechecker.watched(context, handles, state))
     assert "mug" not in watched and "table" in watched
 
 

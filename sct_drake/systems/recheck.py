@@ -37,7 +37,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sct_drake.planning.recheck import handled
-from sct_drake.scene import model_frame
 from sct_drake.systems.activation import POLICIES
 
 
@@ -112,20 +111,17 @@ class Rechecker:
         # The scenario's recheck_periodic; None: periodic when the scene has obstacles, which
         # watched() sees (until then periodic).
         self._periodic_setting = settings.recheck_periodic
-        self._frames = None  # (plant, [(object or obstacle id, its model frame)]): see watched()
         self._periodic = True if settings.recheck_periodic is None else settings.recheck_periodic
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sct-recheck") if policy == "background" else None
 
-    def watched(self, plant, context, handles, state) -> tuple:
-        """``((id, xyz), ...)`` of the objects and obstacles in ``context``, less the grasped object."""
+    def watched(self, context, handles, state) -> tuple:
+        """``((id, xyz), ...)`` of the objects and obstacles in ``context`` (a context of
+        ``handles.plant``), less the grasped object."""
         sct = state.sct
         grasped = sct.task.object_id if handled(sct, state.state_index) else None
         if self._periodic_setting is None:
             self._periodic = bool(handles.obstacles)
-        if self._frames is None or self._frames[0] is not plant:  # looked up once per plant
-            instances = list(handles.objects.items()) + list(handles.obstacles.items())
-            self._frames = (plant, [(name, model_frame(plant, instance)) for name, instance in instances])
-        return tuple((name, tuple(frame.CalcPoseInWorld(context).translation())) for name, frame in self._frames[1] if name != grasped)
+        return tuple((name, tuple(frame.CalcPoseInWorld(context).translation())) for name, frame in handles.model_frames.items() if name != grasped)
 
     def started(self, now: float, positions: tuple, rechecks: RecheckState) -> RecheckState:
         """At an activation: the next re-check a period from now (the activation's check just passed)."""

@@ -50,7 +50,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.faults import AXIS_SLACK, BUTTONS_INVALID, COMMAND_NONFINITE, STATE_NONFINITE, all_finite, checked_axes
-from sct_drake.scene import SceneHandles, model_frame
+from sct_drake.scene import SceneHandles
 from sct_drake.settings import SpeedLimits, StateMachineSettings
 from sct_drake.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
@@ -134,8 +134,6 @@ class SharedControlStateMachine(LeafSystem):
         self._plant = handles.plant
         self._context = self._plant.CreateDefaultContext()  # FK of the measured state: scratch, not the planner's context
         self._handles = handles
-        self._scene_frames = [model_frame(self._plant, instance)
-                              for instance in list(handles.objects.values()) + list(handles.obstacles.values())]
         self._nq = self._plant.num_positions()
         self._axes_port = self.DeclareVectorInputPort("joystick_axes", 3)
         self._twist_port = self.DeclareVectorInputPort("joystick_twist", 6)
@@ -218,7 +216,7 @@ class SharedControlStateMachine(LeafSystem):
 
     def _scene_positions(self) -> np.ndarray:
         """Object and obstacle origins in the scratch context (set by :meth:`_measured` in the same update)."""
-        positions = [frame.CalcPoseInWorld(self._context).translation() for frame in self._scene_frames]
+        positions = [frame.CalcPoseInWorld(self._context).translation() for frame in self._handles.model_frames.values()]
         return np.array(positions).reshape(-1, 3)
 
     def _target(self, sct, state: MachineState) -> RigidTransform:
@@ -292,11 +290,11 @@ class SharedControlStateMachine(LeafSystem):
             if self._guidance:
                 state = self._guidance.after_check(state, plans_before, q, now, activated=state.mode is Mode.ACTIVE, tasks_at=self.planner.tasks_at)
             if state.mode is Mode.ACTIVE and rechecker:
-                state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._plant, self._context, self._handles, state), state.recheck))
+                state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._context, self._handles, state), state.recheck))
         else:
             if rechecker:  # the verdicts in force, a re-check asked when due; never waits
                 state = rechecker.step(state, now=now, q_full=q, v_full=self._state_port.Eval(context)[self._nq:],
-                                       positions=rechecker.watched(self._plant, self._context, self._handles, state))
+                                       positions=rechecker.watched(self._context, self._handles, state))
             if state.recheck.paused is None:  # paused: the commanded pose holds, no transition fires
                 state = self._active_step(axes, hand, state, X_measured)
             if state.mode is Mode.DEFAULT and rechecker:
