@@ -93,6 +93,17 @@ class Machine:
         assert state.guidance.phase == "guiding"
         return state
 
+    def commanded_to_the_suggestion(self, max_updates: int = 400):
+        """Guiding with axis 0 at full deflection until the command reaches the suggestion
+        (progress 1); the arm is left where it was."""
+        self.guiding()
+        self.set(axes=[1.0, 0.0, 0.0])
+        for _ in range(max_updates):
+            state = self.step()
+            if state.guidance.progress >= 1.0:
+                return state
+        raise AssertionError(f"the command did not reach the suggestion in {max_updates} updates")
+
 
 def _full(bench, q_full, q_arm) -> np.ndarray:
     q = np.array(q_full, dtype=float)
@@ -199,13 +210,8 @@ def test_a_guide_press_is_its_rising_edge_and_a_bad_sample_is_not_pressed(bench,
 def test_arriving_at_the_suggestion_rechecks_the_task_and_activates_it(bench, refused_start):
     _, q_full = refused_start
     machine = Machine(bench.planner, q_full)
-    state = machine.guiding()
+    state = machine.commanded_to_the_suggestion()
     suggestion = state.guidance.suggestion
-    machine.set(axes=[1.0, 0.0, 0.0])
-    for _ in range(400):
-        state = machine.step()
-        if state.guidance.progress >= 1.0:
-            break
     np.testing.assert_allclose(state.X_command.GetAsMatrix4(), suggestion.pose.GetAsMatrix4(), atol=1e-9)
     assert state.guidance.phase == "guiding" and len(state.plans) == 1  # the EE is still at the refused pose: not arrived
     machine.set(q=_full(bench, q_full, suggestion.q))  # the arm at the suggestion's configuration ...
@@ -221,11 +227,8 @@ def test_the_guidance_arrives_only_once_the_measured_ee_is_at_rest_within_the_to
     """The arm lags the command: within the tolerance but still moving is not there yet."""
     _, q_full = refused_start
     machine = Machine(bench.planner, q_full)
-    state = machine.guiding()
+    state = machine.commanded_to_the_suggestion()
     suggestion = state.guidance.suggestion
-    machine.set(axes=[1.0, 0.0, 0.0])
-    while state.guidance.progress < 1.0:
-        state = machine.step()
     rest_step = REST_FRACTION * machine.fsm.max_linear_speed * PERIOD  # what the EE may move in one update at rest
     swaying = [_full(bench, q_full, np.asarray(suggestion.q) + offset) for offset in (0.002, -0.002)]
     sway = np.linalg.norm(machine.ee_pose(swaying[0]).translation() - machine.ee_pose(swaying[1]).translation())
