@@ -1,7 +1,6 @@
 """The threshold study of the layered verdicts (sct_drake.experiments.margins): the verdict under
 any margins follows from a kinematic run and a confirm-everything run."""
 
-import pytest
 
 from sct_drake.experiments import margins as study
 from sct_drake.planning.feasibility import Margins

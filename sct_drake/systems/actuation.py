@@ -33,10 +33,10 @@ class RobotActuation(Diagram):
         arm = {joint.index(): i for i, joint in enumerate(handles.arm_joints)}
         hand = {joint.index(): i for i, joint in enumerate(handles.hand_joints)}
         actuators = [plant.get_joint_actuator(index) for index in plant.GetJointActuatorIndices(handles.robot)]
-        #: Per actuator, its torque's index in [arm_torques, finger_torques].
-        self.order = np.array([arm[joint] if joint in arm else len(arm) + hand[joint] for joint in (a.joint().index() for a in actuators)], dtype=int)
+        # Per actuator, its torque's index in [arm_torques, finger_torques].
+        order = np.array([arm[joint] if joint in arm else len(arm) + hand[joint] for joint in (a.joint().index() for a in actuators)], dtype=int)
         gather = np.zeros((len(actuators), len(arm) + len(hand)))
-        gather[np.arange(len(actuators)), self.order] = 1.0
+        gather[np.arange(len(actuators)), order] = 1.0
         builder = DiagramBuilder()
         stack = builder.AddNamedSystem("stack", Multiplexer([len(arm), len(hand)]))
         gain = builder.AddNamedSystem("gather", MatrixGain(gather))

@@ -40,7 +40,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.systems.joystick import ABORT_BUTTON, MODE_SWITCH_BUTTON, NUM_BUTTONS, PERIOD
 

@@ -4,7 +4,6 @@ a thin wrapper over ``sct_drake.control.obstacle.PoseDriveLaw``."""
 
 from __future__ import annotations
 
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce, SpatialVelocity
