@@ -71,8 +71,8 @@ def all_finite(*arrays) -> bool:
     magnitude also reads as not finite (its square overflows): no physical value of the loop is
     near it."""
     for array in arrays:
-        flat = np.ravel(array)
-        if not math.isfinite(float(flat @ flat)):
+        flat = array.ravel() if type(array) is np.ndarray else np.ravel(array)
+        if not math.isfinite(flat @ flat):
             return False
     return True
 

@@ -116,6 +116,22 @@ def rotation_vector(R_target, R_current) -> np.ndarray:
     return np.array([x * scale, y * scale, z * scale])
 
 
+def rotation_vector_into(out: np.ndarray, R_target: np.ndarray, R_current: np.ndarray) -> None:
+    """``out[:3] = rotation_vector(R_target, R_current)`` for 3x3 arrays, by the same operations
+    in the same order (no conversions, no new array; near pi it asks :func:`rotation_vector`): for
+    the loops that run it every step (the IK, the impedance law)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (R_target @ R_current.T).ravel().tolist()
+    x, y, z = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+    angle = math.acos(min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0))
+    if angle < 1e-9:
+        out[0], out[1], out[2] = x, y, z
+    elif math.pi - angle < 1e-6:
+        out[:3] = rotation_vector(R_target, R_current)
+    else:
+        scale = angle / math.sin(angle)
+        out[0], out[1], out[2] = x * scale, y * scale, z * scale
+
+
 def axis_angle_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """Rotation matrices (n, 3, 3) about one unit ``axis`` by each of ``angles`` (Rodrigues: the exp)."""
     K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])

@@ -14,7 +14,7 @@ from sct_drake.planning.connect import Connector
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PHASES, PhaseTimes, add_phases
 from sct_drake.scenario import load_scenario
-from sct_drake.so3 import rotation_vector
+from sct_drake.so3 import rotation_vector, rotation_vector_into
 
 
 @pytest.fixture(scope="module")
@@ -134,7 +134,7 @@ def test_the_rotation_vector_written_in_place_is_so3_s_bit_for_bit(R_a, R_b, tin
         R_b = R_a @ RollPitchYaw(np.pi - tiny, 0.0, 0.0).ToRotationMatrix().matrix()
     for R_target in (R_b, R_a @ RollPitchYaw(tiny, 0.0, 0.0).ToRotationMatrix().matrix()):
         out = np.full(6, np.nan)
-        kinematics.rotation_vector_into(out, R_target, R_a)
+        rotation_vector_into(out, R_target, R_a)
         assert np.array_equal(out[:3], rotation_vector(R_target, R_a)) and np.isnan(out[3:]).all()
 
 

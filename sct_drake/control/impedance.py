@@ -24,10 +24,12 @@ with ``M = L L^T``, ``M^-1 B`` is similar to ``L^-1 B L^-T = L^-1 S L^-T + d_n (
 where ``S = J^T D J + d I`` and ``Q = L^-1 J^T Lambda J L^-T`` has its eigenvalues in [0, 1), so
 
     max Re lambda(M^-1 B) <= ||L^-1 B L^-T||_2 <= lambda_max(M^-1 S) + |d_n| lambda_max(M^-1)
-                          <= tr((M^-1 S)^8)^(1/8) + |d_n| tr(M^-8)^(1/8)
+                          <= tr((M^-1 S)^p)^(1/p) + |d_n| tr(M^-p)^(1/p)
 
-(both matrices have real eigenvalues, being similar to symmetric ones; the 8-th power trace
-overestimates a lambda_max by at most n^(1/8), 1.3 for 8 joints). Where the bound is below the
+for any even p (both matrices have real eigenvalues, being similar to symmetric ones; the p-th
+power trace overestimates a lambda_max by at most n^(1/p): 2.8 for p = 2, 1.3 for p = 8 with 8
+joints). The bound with p = 2 (one product and one trace) is checked first, the one with p = 8
+(three more products) only where it is not below the limit. Where a bound is below the
 limit the scale is 1 without any eigenvalue computation, exactly as the eigenvalues would have
 decided; elsewhere the eigenvalues decide. The torques are thus the same as with the
 eigenvalues computed every period (to rounding: ``M^-1`` is one inverse reused, not two solves).
@@ -39,15 +41,18 @@ context's positions and velocities first, so no result depends on what the conte
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context
 
+from sct_drake import lapack
 from sct_drake.control.gains import impedance_gains_for
 from sct_drake.scene import SceneHandles
 from sct_drake.settings import ImpedanceGains
-from sct_drake.so3 import rotation_vector
+from sct_drake.so3 import rotation_vector_into
 
 
 def _as_slice(indices: np.ndarray):
@@ -92,6 +97,8 @@ class CartesianImpedanceLaw:
         self._joint_damping = gains.joint_damping * self._identity
         self._skip_below = gains.max_discrete_damping * (1.0 - _BOUND_MARGIN)
         self._powers = np.empty((2, n, n))  # M^-1 S and M^-1, for rate_bound
+        self._identity_and_Jt = np.hstack((self._identity, np.zeros((n, 6))))  # [I, J^T], J^T written per call
+        self._error = np.empty(6)
 
     @property
     def period(self) -> float:
@@ -111,16 +118,19 @@ class CartesianImpedanceLaw:
         is left at ``x`` (positions and velocities), for the caller's further dynamics."""
         X, J, M, gravity, M_inv, null_projector, S = self._dynamics(context, x)
         v_arm = x[self._arm_v_in_x]
-        posture_torque = self.gains.null_space_stiffness * (q_posture - x[self._arm_q])
-        if self.rate_bound(M_inv, S) <= self._skip_below:  # scale 1: -B v = -S v - d_n N v
-            tau_feedback = null_projector @ (posture_torque - self.gains.null_space_damping * v_arm) - S @ v_arm
+        gains = self.gains
+        posture_torque = gains.null_space_stiffness * (q_posture - x[self._arm_q])
+        if self._bound_below_limit(M_inv, S):  # scale 1: -B v = -S v - d_n N v
+            tau_feedback = null_projector @ (posture_torque - gains.null_space_damping * v_arm) - S @ v_arm
         else:
             B = self._damping(null_projector, S)
-            rate, limit = self._rate(M_inv, B), self.gains.max_discrete_damping
+            rate, limit = self._rate(M_inv, B), gains.max_discrete_damping
             scale = limit / rate if rate > limit else 1.0
             tau_feedback = null_projector @ posture_torque - scale * (B @ v_arm)
         T, T_desired = X.GetAsMatrix4(), X_desired.GetAsMatrix4()
-        error = np.concatenate([rotation_vector(T_desired[:3, :3], T[:3, :3]), T_desired[:3, 3] - T[:3, 3]])
+        error = self._error  # (rotation vector, position) of the pose error, written in place
+        rotation_vector_into(error, T_desired[:3, :3], T[:3, :3])
+        np.subtract(T_desired[:3, 3], T[:3, 3], out=error[3:])
         tau = gravity + J.T @ (self._stiffness * error) + tau_feedback
         return np.minimum(np.maximum(tau, self._lower_limits), self.effort_limits), M, gravity
 
@@ -139,16 +149,26 @@ class CartesianImpedanceLaw:
         control plant's positions): above ``gains.max_discrete_damping`` the law scales it."""
         return self._terms(context, q, np.zeros(self.plant.num_velocities()))[-1]
 
-    def rate_bound(self, M_inv: np.ndarray, S: np.ndarray) -> float:
+    def rate_bound(self, M_inv: np.ndarray, S: np.ndarray, power: int = 8) -> float:
         """An upper bound of :meth:`damping_rate` from ``M^-1`` and ``S = J^T D J + d I`` (module
-        docstring): ``period * (tr((M^-1 S)^8)^(1/8) + |d_n| tr(M^-8)^(1/8))``."""
+        docstring): ``period * (tr((M^-1 S)^p)^(1/p) + |d_n| tr(M^-p)^(1/p))`` for ``p`` 2 or 8."""
         powers = self._powers
         np.matmul(M_inv, S, out=powers[0])
         powers[1] = M_inv
-        squares = powers @ powers
-        fourth = squares @ squares
-        traces = np.einsum("kij,kji->k", fourth, fourth)  # tr(X^8) = sum of lambda^8
-        return self.gains.period * (float(traces[0]) ** 0.125 + abs(self.gains.null_space_damping) * float(traces[1]) ** 0.125)
+        if power == 8:
+            squares = powers @ powers
+            fourth = squares @ squares
+            traces = np.einsum("kij,kji->k", fourth, fourth)  # tr(X^8) = sum of lambda^8
+            return self.gains.period * (float(traces[0]) ** 0.125 + abs(self.gains.null_space_damping) * float(traces[1]) ** 0.125)
+        if power != 2:
+            raise ValueError(f"power must be 2 or 8, got {power}")
+        traces = np.einsum("kij,kji->k", powers, powers)  # tr(X^2) = sum of lambda^2
+        return self.gains.period * (math.sqrt(traces[0]) + abs(self.gains.null_space_damping) * math.sqrt(traces[1]))
+
+    def _bound_below_limit(self, M_inv: np.ndarray, S: np.ndarray) -> bool:
+        """Whether a bound shows the damping unscaled: ``p = 2`` first (one product, one trace),
+        ``p = 8`` only where that is not enough (the bound tightens with p, to n^(1/p))."""
+        return self.rate_bound(M_inv, S, 2) <= self._skip_below or self.rate_bound(M_inv, S, 8) <= self._skip_below
 
     def _rate(self, M_inv: np.ndarray, B: np.ndarray) -> float:
         return self.gains.period * float(np.max(np.linalg.eigvals(M_inv @ B).real))
@@ -174,9 +194,11 @@ class CartesianImpedanceLaw:
         gravity = -plant.CalcGravityGeneralizedForces(context)[arm_v]
         Jt = J.T
         # One factorisation gives M^-1 and M^-1 J^T together: M [M^-1, M^-1 J^T] = [I, J^T].
-        solved = np.linalg.solve(M, np.hstack((self._identity, Jt)))
+        rhs = self._identity_and_Jt
+        rhs[:, self._n:] = Jt
+        solved = lapack.solve_matrix(M, rhs)
         M_inv, M_inv_Jt = solved[:, : self._n], solved[:, self._n:]
-        task_inertia = np.linalg.inv(J @ M_inv_Jt + self._task_regularization)
+        task_inertia = lapack.inv(J @ M_inv_Jt + self._task_regularization)
         # D_ii = 2 zeta sqrt(K_ii Lambda_ii), with the constant 4 zeta^2 K folded in once.
         damping = np.sqrt(self._damping_squared * np.maximum(np.diag(task_inertia), 1e-6))
         null_projector = self._identity - Jt @ (M_inv_Jt @ task_inertia).T  # I - J^T J-bar^T

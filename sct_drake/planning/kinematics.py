@@ -26,23 +26,9 @@ import time
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
+from sct_drake import lapack
 from sct_drake.planning.phases import PhaseTimes
-from sct_drake.so3 import rotation_vector
-
-try:  # LAPACK's gufuncs behind np.linalg.solve / det, without the wrappers' checks (same results)
-    from numpy.linalg import _umath_linalg
-
-    def lapack_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return _umath_linalg.solve1(A, b, signature="dd->d")
-
-    def lapack_det(A: np.ndarray) -> float:
-        return float(_umath_linalg.det(A, signature="d->d"))
-except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
-    lapack_solve = np.linalg.solve
-
-    def lapack_det(A: np.ndarray) -> float:
-        return float(np.linalg.det(A))
-
+from sct_drake.so3 import rotation_vector_into
 
 #: Damping of the least squares (Buss): dq = J^T (J J^T + DAMPING^2 I)^-1 e.
 DAMPING = 0.02
@@ -56,21 +42,6 @@ MAX_JOINT_STEP = 0.2
 MAX_IK_ITERATIONS = 8
 #: A joint within this of its limit counts as at the limit.
 JOINT_LIMIT_MARGIN = 1e-3
-
-
-def rotation_vector_into(out: np.ndarray, R_target: np.ndarray, R_current: np.ndarray) -> None:
-    """``out[:3] = so3.rotation_vector(R_target, R_current)`` for 3x3 arrays, by the same
-    operations in the same order (no conversions, no new array; near pi it asks so3)."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (R_target @ R_current.T).ravel().tolist()
-    x, y, z = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
-    angle = math.acos(min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0))
-    if angle < 1e-9:
-        out[0], out[1], out[2] = x, y, z
-    elif math.pi - angle < 1e-6:
-        out[:3] = rotation_vector(R_target, R_current)
-    else:
-        scale = angle / math.sin(angle)
-        out[0], out[1], out[2] = x * scale, y * scale, z * scale
 
 
 def as_slice(indices) -> slice | np.ndarray:
@@ -145,7 +116,7 @@ class ArmKinematics:
 
     def manipulability(self, J: np.ndarray) -> float:
         """sqrt(det(J J^T))."""
-        return math.sqrt(max(lapack_det(J @ J.T), 0.0))
+        return math.sqrt(max(lapack.det(J @ J.T), 0.0))
 
     def outside_limits(self, q_arm: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
         return (q_arm < self.lower - tolerance) | (q_arm > self.upper + tolerance)
@@ -189,7 +160,7 @@ class ArmKinematics:
             gradient = NULL_SPACE_GAIN * (self.posture - q)
             if not (np.abs(q - self._inner_centre) < self._inner_half_width).all():  # else the repulsion is exactly zero
                 gradient += LIMIT_REPULSION_GAIN * (np.maximum(self._low_edge - q, 0.0) - np.maximum(q - self._high_edge, 0.0))
-            dq = J.T @ lapack_solve(J @ J.T + self._damping_identity, error - J @ gradient)
+            dq = J.T @ lapack.solve(J @ J.T + self._damping_identity, error - J @ gradient)
             dq += gradient
             largest = np.abs(dq).max()
             if largest > MAX_JOINT_STEP:

@@ -23,8 +23,8 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake.control.impedance import CartesianImpedanceLaw
+from sct_drake import lapack
 from sct_drake.interpolation import interpolate_path_arrays
-from sct_drake.planning.kinematics import lapack_solve
 from sct_drake.scenario import Scenario
 from sct_drake.scene import make_control_plant
 from sct_drake.settings import SpeedLimits, Tolerances
@@ -45,7 +45,7 @@ def semi_implicit_step(A: np.ndarray, rhs: np.ndarray, q: np.ndarray, period: fl
     coordinate only, and the other joints' velocities are solved with it (their rows of
     ``A v+ = rhs`` hold exactly); a stopped joint's velocity is zero after the step. Clipping the
     velocity alone would drop the reaction that the stop exerts on the rest of the arm."""
-    v = lapack_solve(A, rhs)
+    v = lapack.solve(A, rhs)
     q_next = q + period * v
     stopped = (q_next < lower) | (q_next > upper)
     if not stopped.any():

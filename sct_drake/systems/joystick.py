@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
@@ -23,8 +25,8 @@ def apply_dead_zone(axes: np.ndarray, dead_zone: float = DEAD_ZONE) -> np.ndarra
     """Axes inside the dead zone read 0; outside, rescaled so full deflection is still 1. A sample
     with a non-finite or out-of-range axis is no command (zeros; ``sct_drake.faults``)."""
     axes, _ = checked_axes(axes)
-    magnitude = np.maximum(np.abs(axes) - dead_zone, 0.0) / (1.0 - dead_zone)
-    return np.sign(axes) * magnitude
+    scale = 1.0 - dead_zone  # on three floats: plain Python, the same operations as numpy's
+    return np.array([math.copysign(max(abs(a) - dead_zone, 0.0) / scale, a) for a in axes.tolist()])
 
 
 class Joystick(LeafSystem):
