@@ -218,7 +218,7 @@ def _reference_torques(setup, x, X_desired, q_posture, gains):
     offset=st.tuples(*(st.floats(-0.05, 0.05) for _ in range(3))),
     rpy=st.tuples(*(st.floats(-0.5, 0.5) for _ in range(3))),
 )
-def test_the_rate_bound_is_above_the_damping_rate_and_the_torques_are_those_with_the_eigenvalues_every_period(setup, fractions, speeds, offset, rpy):
+def test_the_rate_bounds_are_above_the_damping_rate_and_the_torques_are_those_with_the_eigenvalues_every_period(setup, fractions, speeds, offset, rpy):
     plant, law = setup.plant, setup.controller.law
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     q = lower + np.array(fractions) * (upper - lower)
@@ -229,6 +229,7 @@ def test_the_rate_bound_is_above_the_damping_rate_and_the_torques_are_those_with
     expected, rate = _reference_torques(setup, x, X_desired, np.array(q_posture), law.gains)
     _, _, _, _, M_inv, _, S = law._dynamics(setup.controller._scratch, x)
     assert law.rate_bound(M_inv, S) >= rate * (1.0 - 1e-9)
+    assert law.rate_bound(M_inv, S, 2) >= law.rate_bound(M_inv, S) * (1.0 - 1e-12)  # the cheap bound is the looser
     np.testing.assert_allclose(setup.controller.compute(x, X_desired, np.array(q_posture)), expected, rtol=1e-9, atol=1e-8)
 
 
@@ -245,3 +246,9 @@ def test_near_the_wrist_singularity_the_bound_is_above_the_limit_and_the_eigenva
     _, _, _, _, M_inv, _, S = law._dynamics(law.create_context(), x)
     bound, rate = law.rate_bound(M_inv, S), law.damping_rate(law.create_context(), x[: len(q)])
     assert rate <= bound <= min(1.3 * rate, MAX_DISCRETE_DAMPING)
+
+
+def test_the_rate_bound_takes_only_the_powers_it_is_defined_for():
+    law = CartesianImpedanceController(make_control_plant(load_scenario("mug_table"))).law
+    with pytest.raises(ValueError, match="power must be 2 or 8"):
+        law.rate_bound(np.eye(8), np.eye(8), 4)

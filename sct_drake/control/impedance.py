@@ -171,7 +171,7 @@ class CartesianImpedanceLaw:
         return self.rate_bound(M_inv, S, 2) <= self._skip_below or self.rate_bound(M_inv, S, 8) <= self._skip_below
 
     def _rate(self, M_inv: np.ndarray, B: np.ndarray) -> float:
-        return self.gains.period * float(np.max(np.linalg.eigvals(M_inv @ B).real))
+        return self.gains.period * float(np.max(lapack.eigvals(M_inv @ B).real))
 
     def _damping(self, null_projector: np.ndarray, S: np.ndarray) -> np.ndarray:
         """The velocity feedback in joint space, tau_damping = -B v: ``B = S + d_n N``."""

@@ -58,7 +58,7 @@ def semi_implicit_step(A: np.ndarray, rhs: np.ndarray, q: np.ndarray, period: fl
         v = v.copy()
         v[stopped] = v_stop
         if free.any():
-            v[free] = np.linalg.solve(A[np.ix_(free, free)], rhs[free] - A[np.ix_(free, stopped)] @ v_stop)
+            v[free] = lapack.solve(A[np.ix_(free, free)], rhs[free] - A[np.ix_(free, stopped)] @ v_stop)
         q_next = q + period * v
         passing = free & ((q_next < lower) | (q_next > upper))
         if not passing.any():
