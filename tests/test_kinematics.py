@@ -90,10 +90,12 @@ def test_the_ik_starting_where_the_last_one_stopped_reuses_its_kinematics_and_gi
     model, connector = mug_table
     kin = connector._kinematics
     q_start = kin.centre.copy()
+    connector.set_posture(q_start)  # not the posture another test left (it decides convergence)
     X = connector.end_effector_pose(q_start)
     target = (X.translation() + [0.02, 0.0, -0.01], X.rotation().matrix())
     kin.cache = None
     first = kin.solve(*target, q_start, 1e-3, 1e-2)
+    assert first[1] < 1e-3 and first[2] < 1e-2  # converged: the premise of the second call
     again = kin.solve(*target, first[0], 1e-3, 1e-2)  # converged there: the cached X and J decide, no new FK
     assert again[3].sum() == 0 and again[1] == first[1] and again[2] == first[2]
     np.testing.assert_array_equal(again[0], first[0])
