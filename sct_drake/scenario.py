@@ -312,13 +312,28 @@ def _load(*, data: str, source: str) -> Scenario:
         if "were unknown to the schema" in message:
             fields = message.split("[", 1)[1].split("]", 1)[0]
             message = f"unknown field {fields}"
+        else:
+            message = _type_mismatch(data) or message
         raise ScenarioError(f"{source}: {message}") from None
     except Exception as error:  # yaml syntax errors, wrong value types
-        first = " ".join(str(error).split()) or type(error).__name__
-        raise ScenarioError(f"{source}: malformed scenario: {first}") from None
+        mismatch = _type_mismatch(data)
+        first = mismatch or "malformed scenario: " + (" ".join(str(error).split()) or type(error).__name__)
+        raise ScenarioError(f"{source}: {first}") from None
     scenario.source = source
     validate_scenario(scenario)
     return scenario
+
+
+def _type_mismatch(data: str) -> str | None:
+    """The field whose value has the wrong type (``sct_drake.schema``), if the YAML parses."""
+    import yaml
+
+    from sct_drake.schema import first_mismatch
+
+    try:
+        return first_mismatch(Scenario, yaml.safe_load(data))
+    except Exception:  # a syntax error, or a schema the walker cannot read: the loader's message
+        return None
 
 
 def validate_scenario(scenario: Scenario) -> None:
@@ -340,6 +355,12 @@ def validate_scenario(scenario: Scenario) -> None:
             raise ScenarioError(f"{source}: field 'robot.{name}' is empty")
     if not robot.arm_joints:
         raise ScenarioError(f"{source}: field 'robot.arm_joints' is empty")
+    listed: dict[str, str] = {}
+    for where in ("arm_joints", "hand_joints"):
+        for index, joint in enumerate(getattr(robot, where)):
+            if joint in listed:
+                raise ScenarioError(f"{source}: field 'robot.{where}[{index}]': joint '{joint}' is already listed in robot.{listed[joint]}")
+            listed[joint] = where
     if robot.start_pose is not None:
         _check_pose(robot.start_pose, source=source, where="robot.start_pose")
         if robot.start_configuration:

@@ -78,6 +78,25 @@ def test_malformed_yaml_is_one_line():
     assert "broken.yaml" in str(error.value) and "\n" not in str(error.value)
 
 
+@pytest.mark.parametrize(("old", "new", "expected"), [
+    ("time_step: 0.004", "time_step: fast", r"field 'time_step' must be a number, got 'fast'"),
+    ("start_configuration: [-0.846,", "start_configuration: [abc,", r"field 'robot.start_configuration\[0\]' must be a number, got 'abc'"),
+    ("virtual_walls: true", "virtual_walls: true\nobstacles: 3", r"field 'obstacles' must be a list, got 3"),
+    ("fixed: true", "fixed: [1]", r"field 'objects\[0\].fixed' must be true or false, got list"),
+    ("pose: {xyz: [1.05, -0.42, 0.72]", "pose: {xyz: 1.05", r"field 'objects\[1\].pose.xyz' must be a list, got 1.05"),
+])
+def test_a_value_of_the_wrong_type_is_named_by_its_field(old, new, expected):
+    with pytest.raises(ScenarioError, match=r"^bad.yaml: " + expected + "$"):
+        _load_modified(old, new)
+
+
+def test_a_joint_listed_twice_is_named():
+    with pytest.raises(ScenarioError, match=r"robot.arm_joints\[3\]': joint 'edan_joint_2' is already listed in robot.arm_joints"):
+        _load_modified("edan_joint_3,", "edan_joint_2,")
+    with pytest.raises(ScenarioError, match=r"robot.hand_joints\[0\]': joint 'edan_joint_7' is already listed in robot.arm_joints"):
+        _load_modified("hand_joints: [edan_thumb_joint,", "hand_joints: [edan_joint_7,")
+
+
 def test_unknown_scenario_name_lists_the_known_ones():
     with pytest.raises(ScenarioError, match="unknown scenario 'kitchen'.*mug_table"):
         load_scenario("kitchen")
