@@ -71,8 +71,12 @@ def all_finite(*arrays) -> bool:
     magnitude also reads as not finite (its square overflows): no physical value of the loop is
     near it."""
     for array in arrays:
-        flat = array.ravel() if type(array) is np.ndarray else np.ravel(array)
-        if not math.isfinite(flat @ flat):
+        if type(array) is np.ndarray:  # the array's own dot (1-D) or vdot (any shape, no copy)
+            square = array.dot(array) if array.ndim == 1 else np.vdot(array, array)
+        else:
+            flat = np.ravel(array)
+            square = flat @ flat
+        if not math.isfinite(square):
             return False
     return True
 
