@@ -30,32 +30,23 @@ def first_mismatch(schema, value, path: str = "") -> str | None:
         if value is None and len(options) < len(args):
             return None
         return first_mismatch(options[0], value, path) if len(options) == 1 else None
+    children = None  # (type, value, path) of the entries of a mapping or a list
     if dataclasses.is_dataclass(schema):
         if not isinstance(value, dict):
             return f"{where} must be a mapping of its fields, got {_shown(value)}"
         hints = typing.get_type_hints(schema)
-        for item in dataclasses.fields(schema):
-            if item.name in value:
-                found = first_mismatch(hints[item.name], value[item.name], f"{path}.{item.name}" if path else item.name)
-                if found:
-                    return found
-        return None
-    if origin is list:
+        children = [(hints[item.name], value[item.name], f"{path}.{item.name}" if path else item.name)
+                    for item in dataclasses.fields(schema) if item.name in value]
+    elif origin is list:
         if not isinstance(value, list):
             return f"{where} must be a list, got {_shown(value)}"
-        for index, entry in enumerate(value):
-            found = first_mismatch(args[0], entry, f"{path}[{index}]") if args else None
-            if found:
-                return found
-        return None
-    if origin is dict:
+        children = [(args[0], entry, f"{path}[{index}]") for index, entry in enumerate(value)] if args else []
+    elif origin is dict:
         if not isinstance(value, dict):
             return f"{where} must be a mapping, got {_shown(value)}"
-        for key, entry in value.items():
-            found = first_mismatch(args[1], entry, f"{path}.{key}") if len(args) == 2 else None
-            if found:
-                return found
-        return None
+        children = [(args[1], entry, f"{path}.{key}") for key, entry in value.items()] if len(args) == 2 else []
+    if children is not None:
+        return next((found for found in (first_mismatch(*child) for child in children) if found), None)
     if schema is float:
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
     elif schema is int:
