@@ -240,7 +240,8 @@ def cmd_simulate(args) -> int:
         print(f"the robot touched a moving obstacle at {report.contacts['first']['time_s']:.1f} s: {', '.join(report.contacts['first']['pairs'])}")
     if report.faults:
         print("faults (bad input samples, taken as no command): " + ", ".join(f"{k} {v}" for k, v in report.faults.items()))
-    print(f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f}")
+    print(f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f} "
+          f"({report.cpu_realtime_factor:.1f} by CPU time)")
     return 0
 
 

@@ -52,6 +52,11 @@ class SimulationReport:
     reason: dict | None
     #: Bad input samples met on the way (``sct_drake.faults``), summed over the systems: {kind: count}.
     faults: dict = field(default_factory=dict)
+    #: The process's CPU time over the same span as ``wall_time_s`` and ``sim_time_s`` over it: the
+    #: simulation's own cost, which other processes on the machine do not inflate (they do inflate
+    #: the wall time; caches shared with them still slow it).
+    cpu_time_s: float = 0.0
+    cpu_realtime_factor: float = 0.0
     #: For lift tasks: ``closure`` (per hand joint, the fraction of the way from open to closed it
     #: moved) and ``normal_force_N`` (the mean normal force of the hand on the object while held up).
     grasp: dict | None = None
@@ -219,7 +224,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     collision = None
     obstacle_bodies = built.handles.obstacle_bodies
     contacts = {"obstacle_checks": 0, "first": None} if obstacle_bodies else {}
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     completed_at = refused_at = None
     lift_minimum = np.inf
     held_forces = []
@@ -264,7 +269,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         going_on = guidance and (status["activations"] or (status.get("guidance") or {}).get("phase") not in (None, "none"))
         if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S and not going_on:
             break
-    wall = time.perf_counter() - wall
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     if built.visualizer is not None:
         built.visualizer.StopRecording()
         built.visualizer.PublishRecording()
@@ -293,6 +298,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     return SimulationReport(
         scenario=name or scenario.source, task=task, activated=bool(status["activations"]), feasible=feasible, success=success,
         states=list(status["visited"]), sim_time_s=float(t), wall_time_s=float(wall), realtime_factor=float(t / wall) if wall > 0 else float("inf"),
+        cpu_time_s=float(cpu), cpu_realtime_factor=float(t / cpu) if cpu > 0 else float("inf"),
         reason=plans[0].to_json()["reason"] if plans and not plans[0].feasible else None,
         faults=diagram_faults(built.diagram, root), grasp=grasp, activation_latency_s=status["activation_latency_s"],
         refinement_ready_s=status["refinement_ready_s"], update_ms=status["update_ms"], rechecks=status.get("rechecks"), contacts=contacts,
