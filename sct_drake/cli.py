@@ -88,9 +88,10 @@ def cmd_model(args) -> int:
     from pydrake.systems.analysis import Simulator
 
     from sct_drake.diagram import make_posture_hold_diagram
+    from sct_drake.planning.ik import resolve_start_pose
     from sct_drake.planning.model import PlanningModel
 
-    scenario = load_scenario(args.scenario)
+    scenario = resolve_start_pose(load_scenario(args.scenario))  # a start_pose: the configuration it is solved into
     PlanningModel(scenario).check_start()  # a start in collision is refused, not held
     built = make_posture_hold_diagram(scenario)
     handles = built.handles

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from sct_drake.errors import SctDrakeError
 from sct_drake.scenario import split_package_uri
+from sct_drake.vendor_urdf import normalize
 
 #: Mesh formats Drake's parser does not read, converted to OBJ.
 CONVERTED_SUFFIXES = (".stl", ".dae")
@@ -92,18 +93,24 @@ def convert_mesh(path: Path) -> Path:
     return target
 
 
-def loadable_model(model_path: Path, packages: dict[str, Path]) -> Path:
-    """``model_path`` itself, or a cached copy whose STL/DAE meshes are OBJ conversions."""
+def loadable_model(model_path: Path, packages: dict[str, Path], *, collision_filters: list[list[str]] = (),
+                   scenario_source: str = "<scenario>") -> Path:
+    """``model_path`` itself, or a cached copy whose STL/DAE meshes are OBJ conversions and whose
+    URDF is what :func:`sct_drake.vendor_urdf.normalize` makes of it (``collision_filters``: the
+    scenario's ``robot.collision_filters``)."""
     if model_path.suffix.lower() not in (".urdf", ".sdf", ".xml"):
         return model_path
     try:
         tree = ElementTree.parse(model_path)
     except (ElementTree.ParseError, OSError):
         return model_path  # Drake's parser reports what is wrong with the file itself
+    changes = normalize(tree.getroot(), collision_filters=collision_filters, source=scenario_source)
     references = list(_mesh_elements(tree.getroot()))
-    if not any(Path(reference).suffix.lower() in CONVERTED_SUFFIXES for _, _, reference in references):
+    if not changes and not any(Path(reference).suffix.lower() in CONVERTED_SUFFIXES for _, _, reference in references):
         return model_path
     digest = hashlib.sha256(model_path.read_bytes())
+    if changes:  # the edits are part of what was loaded
+        digest.update(repr(changes).encode() + repr([list(pair) for pair in collision_filters]).encode())
     for element, attribute, reference in references:
         source = _resolve(reference, model_path, packages)
         if source.suffix.lower() in CONVERTED_SUFFIXES:

@@ -99,6 +99,10 @@ class RobotSpec:
         hand_aperture_m: how wide an object the open hand takes (m); a task whose grasped part
             is wider is refused before activation (reason ``hand_aperture``). Default: measured
             from the model (``sct_drake.planning.grasp.hand_aperture``).
+        collision_filters: pairs of robot links ``[link_a, link_b]`` whose collisions are never
+            checked (simulation and planner): links of a vendor's model that overlap by design,
+            such as a parallel-linkage gripper's knuckles and fingers (the URDF leaves its closed
+            loop out) or a base's self-collision sub-links; default none (a URDF robot only).
 
     Arm and hand joints without an actuator in the model (a URDF without ``<transmission>``) get
     one with the effort limit of the joint's ``<limit effort>``; a joint with no effort limit is
@@ -123,6 +127,7 @@ class RobotSpec:
     mount_joints: list[str] = field(default_factory=list)
     start_pose: Pose | None = None
     hand_aperture_m: float | None = None
+    collision_filters: list[list[str]] = field(default_factory=list)
 
 
 @dataclass

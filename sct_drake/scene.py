@@ -207,14 +207,18 @@ def make_parser(plant: MultibodyPlant, parser: Parser | None = None) -> Parser:
     return parser
 
 
-def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None) -> ModelInstanceIndex:
-    """Adds one model (``packages``: :func:`~sct_drake.scenario.package_dirs` of the scenario)."""
-    path = resolve_model_path(uri, source=source, field_name=field_name, packages=packages)
-    path = loadable_model(path, packages)  # STL/DAE meshes converted once
+def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None,
+               collision_filters: list[list[str]] = ()) -> ModelInstanceIndex:
+    """Adds one model (``packages``: :func:`~sct_drake.scenario.package_dirs` of the scenario;
+    ``collision_filters``: the robot's ``robot.collision_filters``)."""
+    original = resolve_model_path(uri, source=source, field_name=field_name, packages=packages)
+    # STL/DAE meshes converted once, a vendor URDF's world link and duplicate transmissions dropped
+    path = loadable_model(original, packages, collision_filters=collision_filters, scenario_source=source)
     try:
         instances = parser.AddModels(str(path))
     except Exception as error:  # Drake's parser reports problems as RuntimeError
-        raise ScenarioError(f"{path}: cannot parse model: {' '.join(str(error).split())[:300]}") from None
+        message = " ".join(str(error).replace(str(path), str(original)).split())[:300]
+        raise ScenarioError(f"{original}: cannot parse model: {message}") from None
     if len(instances) != 1:
         raise ScenarioError(f"{path}: expected one model, found {len(instances)}")
     if name is not None:
@@ -315,7 +319,8 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
         walls = _add_model(parser, scenario.virtual_walls_model, source=source, field_name="virtual_walls_model", packages=packages)
         plant.WeldFrames(plant.world_frame(), model_frame(plant, walls))
 
-    robot = _add_model(parser, robot_spec.model, source=source, field_name="robot.model", packages=packages)
+    robot = _add_model(parser, robot_spec.model, source=source, field_name="robot.model", packages=packages,
+                       collision_filters=robot_spec.collision_filters)
     base = _frame(plant, robot_spec.base_frame, robot, source=source, field_name="robot.base_frame")
     if robot_spec.mount_frame == "world":
         mount = plant.world_frame()
@@ -388,7 +393,13 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
     obstacles = add_obstacles(plant, scenario, lambda uri, field_name, name: _add_model(
         parser, uri, source=source, field_name=field_name, packages=packages, name=name)) if include_objects else {}
 
-    plant.Finalize()
+    try:
+        plant.Finalize()
+    except RuntimeError as error:  # a loop: the model attaches itself, or base_frame is not its root link
+        first = " ".join(str(error).split())
+        hint = (f" (is robot.base_frame '{robot_spec.base_frame}' the robot model's root link, and does the model attach no link "
+                "to the world itself?)") if "loop" in first else ""
+        raise ScenarioError(f"{source}: the plant cannot be built: {first[:200]}{hint}") from None
     handles = SceneHandles(
         plant=plant,
         scenario=scenario,

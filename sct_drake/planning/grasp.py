@@ -47,9 +47,15 @@ def _geometries_of(model, bodies: set) -> set:
 
 
 def _distances_to_point(model, p_W: np.ndarray, geometries: set, context_source=None) -> dict:
-    """Signed distance from ``p_W`` to each of ``geometries`` (those whose shape supports it)."""
+    """Signed distance from ``p_W`` to each of ``geometries`` (those whose shape supports it);
+    empty when Drake cannot compute it (a vendor mesh with needle-thin triangles near the point
+    makes the query throw): the width or the aperture is then unknown, and nothing is refused."""
     query = (context_source or model).query_object()
-    return {d.id_G: float(d.distance) for d in query.ComputeSignedDistanceToPoint(p_W, _SEARCH_M) if d.id_G in geometries}
+    try:
+        distances = query.ComputeSignedDistanceToPoint(p_W, _SEARCH_M)
+    except RuntimeError:
+        return {}
+    return {d.id_G: float(d.distance) for d in distances if d.id_G in geometries}
 
 
 class _DefaultPose:

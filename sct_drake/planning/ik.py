@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.tree import JointIndex
 from pydrake.solvers import Solve
 
 from sct_drake.planning.model import PlanningModel
@@ -90,6 +91,7 @@ def resolve_start_pose(scenario: Scenario) -> Scenario:
     key = repr(scenario)
     if key not in _RESOLVED:
         model = PlanningModel(scenario)
+        _filter_fixed_near_pairs(model)
         X_WE = robot.start_pose.to_rigid_transform()
         centres = model.handles.arm_positions(model.plant_context)
         lower, upper = model.handles.arm_position_limits()
@@ -98,7 +100,7 @@ def resolve_start_pose(scenario: Scenario) -> Scenario:
         rng = np.random.default_rng(0)
         seeds = [centres] + [rng.uniform(np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi))
                              for _ in range(START_POSE_RESTARTS)]
-        q = None
+        q = reached = None
         for seed in seeds + [None]:
             if seed is None:  # last: the configuration the robot's reachability map holds for this pose, if it is built
                 reach_map = cached_map(model.handles)
@@ -106,6 +108,8 @@ def resolve_start_pose(scenario: Scenario) -> Scenario:
                 if seed is None:
                     break
             reaching = solve_ik(model, X_WE, seed, collision_free=False)
+            if reached is None:
+                reached = reaching  # the first configuration that reaches the pose, for the error
             q = solve_ik(model, X_WE, seed if reaching is None else reaching, collision_free=True)
             if q is not None:
                 break
@@ -113,6 +117,67 @@ def resolve_start_pose(scenario: Scenario) -> Scenario:
             beyond = shell_only(model.handles).beyond_reach(X_WE.translation(), 0.0)
             raise ScenarioError(f"{scenario.source}: field 'robot.start_pose': no collision-free configuration of the arm puts the "
                                 f"tool centre point at xyz {list(robot.start_pose.xyz)}, rpy_deg {list(robot.start_pose.rpy_deg)}"
-                                + ("" if beyond is None else f" (it lies {beyond:.2f} m beyond the arm's reach)"))
+                                + ("" if beyond is None else f" (it lies {beyond:.2f} m beyond the arm's reach)")
+                                + _collision_at(model, reached))
         _RESOLVED[key] = replace(scenario, robot=dataclasses.replace(robot, start_configuration=[float(v) for v in q], start_pose=None))
     return _RESOLVED[key]
+
+
+def _collision_at(model: PlanningModel, q_arm: np.ndarray | None) -> str:
+    """Why a configuration that reaches the pose is not collision-free: its deepest contact (the
+    robot with itself: the way to filter a pair that overlaps by design); empty without one."""
+    if q_arm is None:
+        return ""
+    q = model.plant.GetPositions(model.plant_context).copy()
+    q_reached = q.copy()
+    q_reached[model.handles.arm_position_indices] = q_arm
+    model.set_positions(q_reached)
+    contacts = model.robot_contacts()
+    model.set_positions(q)
+    if not contacts:
+        return ""
+    deepest = max(contacts, key=lambda c: c.depth)
+    label = model.handles.body_label
+    return (f"; where the arm reaches it, {label(deepest.body_a)} penetrates {label(deepest.body_b)} by "
+            f"{deepest.depth * 1000:.1f} mm{model.self_collision_hint(deepest)}")
+
+
+def _arm_joints_above(model: PlanningModel) -> dict:
+    """``{body index: the arm joints between it and the world}`` for the robot's bodies."""
+    plant, handles = model.plant, model.handles
+    arm = {joint.index() for joint in handles.arm_joints}
+    inboard = {}  # body index: the joint that attaches it to its parent
+    for index in range(plant.num_joints()):
+        joint = plant.get_joint(JointIndex(index))
+        inboard[joint.child_body().index()] = joint
+    joints_above = {}
+    for index in plant.GetBodyIndices(handles.robot):
+        found, body = set(), index
+        while body in inboard:
+            joint = inboard[body]
+            if joint.index() in arm:
+                found.add(joint.index())
+            body = joint.parent_body().index()
+        joints_above[index] = frozenset(found)
+    return joints_above
+
+
+def _filter_fixed_near_pairs(model: PlanningModel) -> list:
+    """Filters, in this private model only, the robot pairs closer than MINIMUM_CLEARANCE_M that no
+    arm joint moves apart (a vendor hand's knuckles and finger pads, millimetres apart by design):
+    the collision-free IK, which keeps that clearance between every pair, could never be solved.
+    Pairs that penetrate stay (the start check names them). Returns the filtered pairs."""
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
+    above = _arm_joints_above(model)
+    pairs = []
+    for pair in model.query_object().ComputeSignedDistancePairwiseClosestPoints(MINIMUM_CLEARANCE_M):
+        a, b = model._body_of_geometry[pair.id_A], model._body_of_geometry[pair.id_B]
+        if 0.0 <= pair.distance < MINIMUM_CLEARANCE_M and a in above and b in above and above[a] == above[b]:
+            pairs.append((pair.id_A, pair.id_B))
+    if pairs:
+        declaration = CollisionFilterDeclaration()
+        for id_a, id_b in pairs:
+            declaration.ExcludeBetween(GeometrySet(id_a), GeometrySet(id_b))
+        model.scene_graph.collision_filter_manager(model.scene_graph_context).Apply(declaration)
+    return pairs

@@ -77,7 +77,16 @@ class PlanningModel:
             raise ScenarioError(
                 f"{self.scenario.source}: field 'robot.start_configuration': the robot starts in collision: "
                 f"{label(deepest.body_a)} penetrates {label(deepest.body_b)} by {deepest.depth * 1000:.1f} mm "
-                f"(set allow_start_in_collision: true to accept it)")
+                f"(set allow_start_in_collision: true to accept it{self.self_collision_hint(deepest)})")
+
+    def self_collision_hint(self, contact: Contact) -> str:
+        """For a pair of two robot links: how a scenario filters it (links of a vendor's model
+        that overlap by design); else empty."""
+        plant, robot = self.plant, self.handles.robot
+        a, b = plant.get_body(contact.body_a), plant.get_body(contact.body_b)
+        if a.model_instance() != robot or b.model_instance() != robot:
+            return ""
+        return f"; if these links overlap by design, add [{a.name()}, {b.name()}] to robot.collision_filters"
 
     @property
     def scenario(self) -> Scenario:

@@ -41,6 +41,8 @@ class ShoulderReach:
         if len(before) > 2:
             return
         lower, upper = handles.arm_position_limits()
+        # a continuous joint (no limits) turns all the way round: one turn on the grid
+        lower, upper = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
         context = plant.CreateDefaultContext()
         shoulder = handles.shoulder_joint.frame_on_child()
         grids = [np.linspace(lower[k], upper[k], SHOULDER_GRID) for k in range(len(before))]

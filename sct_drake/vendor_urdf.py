@@ -1,0 +1,101 @@
+"""What a vendor's URDF carries that Drake's parser refuses, and the scenario's collision filters.
+
+:func:`normalize` edits a parsed URDF (an ``ElementTree`` root) in place and returns what it
+changed (one phrase each, empty when the file loads as it is, which is the case for every model
+``models/`` ships: then nothing is rewritten). ``sct_drake.meshes.loadable_model`` calls it and
+writes the edited copy into its cache beside the mesh conversions; the vendor's file is never
+touched.
+
+* ``<link name="world">`` and the joints that attach the robot to it: Gazebo descriptions weld
+  the base to the world themselves (franka_description with ``gazebo:=true``), which would make a
+  loop with the scenario's mount weld. The scenario places the robot (``robot.mount_frame``,
+  ``mount_pose``).
+* A second ``SimpleTransmission`` on a joint: ROS descriptions declare one per hardware interface
+  (position, velocity, effort: franka_description again), Drake makes an actuator of each and
+  refuses the duplicate name. The first is kept (the effort limit is the joint's all the same).
+* ``robot.collision_filters`` of the scenario: pairs of robot links whose collisions are not
+  checked (links that overlap by design, such as a parallel-linkage gripper's knuckles and
+  fingers, or a base's sub-links) become Drake collision filter groups
+  (``<drake:collision_filter_group>``), so the simulation, the planner and the controller's
+  model all filter them.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
+
+from sct_drake.scenario import ScenarioError
+
+DRAKE_NAMESPACE = "http://drake.mit.edu"
+_GROUP = f"{{{DRAKE_NAMESPACE}}}collision_filter_group"
+_MEMBER = f"{{{DRAKE_NAMESPACE}}}member"
+_IGNORED = f"{{{DRAKE_NAMESPACE}}}ignored_collision_filter_group"
+SIMPLE_TRANSMISSION = "transmission_interface/SimpleTransmission"
+
+
+def _drop_world(root: ElementTree.Element) -> list[str]:
+    worlds = [link for link in root.findall("link") if link.get("name") == "world"]
+    if not worlds:
+        return []
+    for link in worlds:
+        root.remove(link)
+    dropped = []
+    for joint in root.findall("joint"):
+        parent = joint.find("parent")
+        if parent is not None and parent.get("link") == "world":
+            root.remove(joint)
+            dropped.append(joint.get("name") or "?")
+    return [f"dropped the link 'world' and its joints {dropped} (the scenario mounts the robot)"]
+
+
+def _transmission_type(transmission: ElementTree.Element) -> str:
+    kind = transmission.find("type")
+    return (kind.text or "").strip() if kind is not None else (transmission.get("type") or "").strip()
+
+
+def _drop_duplicate_transmissions(root: ElementTree.Element) -> list[str]:
+    seen: set[str] = set()
+    dropped = []
+    for transmission in root.findall("transmission"):
+        if not _transmission_type(transmission).endswith("SimpleTransmission"):
+            continue
+        joint = transmission.find("joint")
+        name = joint.get("name") if joint is not None else None
+        if name is None:
+            continue
+        if name in seen:
+            root.remove(transmission)
+            dropped.append(transmission.get("name") or name)
+        seen.add(name)
+    return [f"dropped the transmissions {dropped} (a second one on a joint)"] if dropped else []
+
+
+def _add_collision_filters(root: ElementTree.Element, pairs: list[list[str]], *, source: str) -> list[str]:
+    if not pairs:
+        return []
+    links = {link.get("name") for link in root.findall("link")}
+    for index, pair in enumerate(pairs):
+        if len(pair) != 2:
+            raise ScenarioError(f"{source}: field 'robot.collision_filters[{index}]' must name two links, got {len(pair)}")
+        for name in pair:
+            if name not in links:
+                raise ScenarioError(f"{source}: field 'robot.collision_filters[{index}]': no link '{name}' in the robot model")
+    for index, (first, second) in enumerate(pairs):
+        name = f"sct_drake_collision_filter_{index}"
+        group = ElementTree.SubElement(root, _GROUP, {"name": name})
+        for link in dict.fromkeys((first, second)):
+            ElementTree.SubElement(group, _MEMBER, {"link": link})
+        ElementTree.SubElement(group, _IGNORED, {"name": name})
+    return [f"filtered {len(pairs)} collision pair(s) of robot.collision_filters"]
+
+
+def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] = (), source: str = "<scenario>") -> list[str]:
+    """Edits the URDF ``root`` in place (module docstring); returns what it changed (empty: the
+    file is fine as it is). An SDF (or anything but a URDF ``<robot>``) is left alone."""
+    if root.tag != "robot":
+        if collision_filters:
+            raise ScenarioError(f"{source}: field 'robot.collision_filters' needs a URDF robot model "
+                                   "(declare the filters in the SDF itself)")
+        return []
+    ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
+    return _drop_world(root) + _drop_duplicate_transmissions(root) + _add_collision_filters(root, list(collision_filters), source=source)

@@ -1,0 +1,174 @@
+"""Vendor descriptions as their packages ship them load and plan: a Gazebo URDF that welds itself
+to a ``world`` link and declares a transmission per hardware interface, continuous joints, links
+that overlap by design (filtered by ``robot.collision_filters``), a hand whose parts sit
+millimetres apart, a ``start_pose`` for the ``model`` command; what cannot be built is a one-line
+error that names the cause."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from sct_drake.planning import PlanningModel, PlanningSubsystem
+from sct_drake.scenario import ScenarioError, load_scenario
+from sct_drake.scene import make_control_plant
+from test_vendor_robot import scenario_file, vendor_arm
+
+JOINTS = ["acme_joint_0", "acme_joint_1", "acme_joint_2"]
+
+
+def _edit_urdf(package, old: str, new: str) -> None:
+    urdf = package / "urdf" / "acme.urdf"
+    text = urdf.read_text()
+    assert old in text
+    urdf.write_text(text.replace(old, new, 1))
+
+
+def _transmission(name: str, joint: str, interface: str) -> str:
+    return (f'<transmission name="{name}"><type>transmission_interface/SimpleTransmission</type>'
+            f'<joint name="{joint}"><hardwareInterface>hardware_interface/{interface}</hardwareInterface></joint>'
+            f'<actuator name="{joint}_motor"><mechanicalReduction>1</mechanicalReduction></actuator></transmission>')
+
+
+def test_a_gazebo_urdf_welded_to_its_own_world_link_with_a_transmission_per_interface_loads_at_the_mount(tmp_path):
+    package = vendor_arm(tmp_path, [0.3, 0.3, 0.3])
+    extra = '<link name="world"/><joint name="world_joint" type="fixed"><parent link="world"/><child link="acme_base"/></joint>'
+    for joint in JOINTS:
+        extra += "".join(_transmission(f"{joint}_{kind}", joint, kind) for kind in ("PositionJointInterface", "EffortJointInterface"))
+    _edit_urdf(package, "\n</robot>", extra + "\n</robot>")
+    scenario = load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1]))
+    control = make_control_plant(scenario)
+    assert control.plant.num_actuators() == 3  # one per joint, the first transmission's
+    X_base = control.plant.GetFrameByName("acme_base").CalcPoseInWorld(control.plant.CreateDefaultContext())
+    assert X_base.IsNearlyEqualTo(RigidTransform(RollPitchYaw(0, 0, np.pi / 2), [0.2, 0.0, 0.5]), 1e-12)  # the scenario's mount
+    assert "<link name=\"world\"/>" in (package / "urdf" / "acme.urdf").read_text()  # the vendor's file is untouched
+    assert len(PlanningSubsystem(scenario).connector.arm()) == 3  # the planner's model loads it too
+
+
+def test_a_mount_that_closes_a_loop_through_the_robot_is_a_one_line_error_naming_the_cause(tmp_path):
+    package = vendor_arm(tmp_path, [0.3, 0.3, 0.3])
+    path = scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1])
+    (tmp_path / "bad.yaml").write_text(open(path).read().replace("mount_frame: world", "mount_frame: acme::acme_link_2"))
+    with pytest.raises(ScenarioError) as error:
+        make_control_plant(load_scenario(str(tmp_path / "bad.yaml")))
+    assert "the plant cannot be built" in str(error.value) and "robot.base_frame 'acme_base'" in str(error.value)
+    assert "\n" not in str(error.value)
+
+
+def _with_overlapping_sublink(tmp_path):
+    """The arm with a self-collision sub-link on link 0 (franka_description's ``_sc`` links): a
+    ball welded to link 0 that reaches into link 1 in every configuration."""
+    package = vendor_arm(tmp_path, [0.3, 0.3, 0.3])
+    _edit_urdf(package, "\n</robot>", """
+  <link name="acme_link_0_sc"><collision><origin xyz="0 0 0.3"/><geometry><sphere radius="0.06"/></geometry></collision></link>
+  <joint name="acme_link_0_sc_joint" type="fixed"><parent link="acme_link_0"/><child link="acme_link_0_sc"/></joint>
+</robot>""")
+    return package
+
+
+def test_links_that_overlap_by_design_are_named_with_the_remedy_and_filtered_by_robot_collision_filters(tmp_path):
+    package = _with_overlapping_sublink(tmp_path)
+    with pytest.raises(ScenarioError) as error:
+        PlanningModel(load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1]))).check_start()
+    assert "add [acme_link_0_sc, acme_link_1] to robot.collision_filters" in str(error.value) or \
+        "add [acme_link_1, acme_link_0_sc] to robot.collision_filters" in str(error.value)
+    filters = "  collision_filters: [[acme_link_0_sc, acme_link_1]]\n"
+    scenario = load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1], robot_extra=filters, name="filtered.yaml"))
+    model = PlanningModel(scenario)
+    model.check_start()  # no error
+    assert model.robot_contacts() == []
+    make_control_plant(scenario)
+
+
+@pytest.mark.parametrize("filters, message", [
+    ("[[acme_link_0_sc, acme_nowhere]]", "robot.collision_filters[0]': no link 'acme_nowhere'"),
+    ("[[acme_link_0_sc]]", "robot.collision_filters[0]' must name two links"),
+])
+def test_a_collision_filter_naming_no_link_of_the_model_is_a_one_line_error(tmp_path, filters, message):
+    package = _with_overlapping_sublink(tmp_path)
+    scenario = load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1], robot_extra=f"  collision_filters: {filters}\n"))
+    with pytest.raises(ScenarioError) as error:
+        make_control_plant(scenario)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def test_an_arm_with_continuous_joints_builds_its_planner_and_connects_with_finite_configurations(tmp_path):
+    package = vendor_arm(tmp_path, [0.2, 0.3, 0.3, 0.2])
+    for i in (0, 2):  # continuous joints: no lower or upper limit
+        _edit_urdf(package, f'<joint name="acme_joint_{i}" type="revolute">', f'<joint name="acme_joint_{i}" type="continuous">')
+    joints = [f"acme_joint_{i}" for i in range(4)]
+    scenario = load_scenario(scenario_file(tmp_path, package, joints, [0.0, 0.4, 0.3, 0.5], robot_extra="  shoulder_joint: acme_joint_1\n"))
+    connector = PlanningSubsystem(scenario).connector  # the shoulder's grid spans the continuous joint's turn
+    X_start = connector.end_effector_pose()
+    goal = RigidTransform(X_start.rotation(), X_start.translation() + [0.0, 0.0, -0.02])
+    result = connector.connect(X_start, goal, connector.arm())
+    assert np.isfinite(np.asarray(result.positions)).all() and len(result.positions) > 0
+
+
+def _fk_pose(tmp_path, package, q):
+    model = PlanningModel(load_scenario(scenario_file(tmp_path, package, JOINTS, q, name="fk.yaml")))
+    X = model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context)
+    return [float(v) for v in X.translation()], [float(v) for v in RollPitchYaw(X.rotation()).vector() * 180 / np.pi]
+
+
+def test_the_model_command_holds_a_start_pose_solved_clear_of_a_table_its_joint_centres_hit(tmp_path, capsys):
+    import json
+
+    from sct_drake.cli import main
+
+    package = vendor_arm(tmp_path, [0.3, 0.3, 0.3], axes=["0 0 1", "0 1 0", "0 1 0"])
+    xyz, rpy = _fk_pose(tmp_path, package, [0.0, 1.2, 0.3])
+    table = ("objects:\n  - id: table\n    object_class: table\n    model: package://sct_drake_models/objects/table.sdf\n"
+             "    pose: {xyz: [0.2, 0.0, 0.55], rpy_deg: [0, 0, 0]}\n    fixed: true\n")
+    path = scenario_file(tmp_path, package, JOINTS, [0.0, 0.0, 0.0], name="table.yaml")
+    text = open(path).read().replace("  start_configuration: [0.0, 0.0, 0.0]\n", f"  start_pose: {{xyz: {xyz}, rpy_deg: {rpy}}}\n")
+    (tmp_path / "table.yaml").write_text(text + table)
+    straight = scenario_file(tmp_path, package, JOINTS, [0.0, 0.0, 0.0], name="straight.yaml")
+    (tmp_path / "straight.yaml").write_text(open(straight).read() + table)
+    with pytest.raises(ScenarioError, match="starts in collision"):  # the upright arm (the joints' centres) hits the table top
+        PlanningModel(load_scenario(str(tmp_path / "straight.yaml"))).check_start()
+    assert main(["model", str(tmp_path / "table.yaml"), "--duration", "0.1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["robot_dofs"] == 3
+
+
+def test_a_start_pose_is_solved_for_a_hand_whose_parts_sit_closer_than_the_ik_clearance(tmp_path):
+    from sct_drake.planning.ik import MINIMUM_CLEARANCE_M, resolve_start_pose
+
+    package = vendor_arm(tmp_path, [0.3, 0.3, 0.3], axes=["0 0 1", "0 1 0", "0 1 0"])
+    # A one-finger hand on the flange: its pad 2 mm from the palm whatever the arm does.
+    _edit_urdf(package, "\n</robot>", f"""
+  <link name="acme_palm"><inertial><mass value="0.2"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <collision><origin xyz="0 0 0.01"/><geometry><box size="0.06 0.06 0.02"/></geometry></collision></link>
+  <joint name="acme_palm_joint" type="fixed"><parent link="acme_flange"/><child link="acme_palm"/></joint>
+  <link name="acme_finger"><inertial><mass value="0.05"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>
+  <link name="acme_pad"><collision><origin xyz="0.025 0 0.02"/><geometry><box size="0.01 0.02 0.04"/></geometry></collision></link>
+  <joint name="acme_pad_joint" type="fixed"><parent link="acme_finger"/><child link="acme_pad"/></joint>
+  <joint name="acme_finger_joint" type="prismatic"><parent link="acme_palm"/><child link="acme_finger"/><origin xyz="0 0 0.022"/>
+    <axis xyz="-1 0 0"/><limit lower="0" upper="0.03" effort="20" velocity="0.1"/></joint>
+</robot>""")
+    xyz, rpy = _fk_pose(tmp_path, package, [0.3, 0.8, 0.6])
+    hand = ("  hand_joints: [acme_finger_joint]\n  hand_open: [0.0]\n  hand_closed: [0.03]\n  hand_squeeze: [10.0]\n")
+    path = scenario_file(tmp_path, package, JOINTS, [0.0, 0.0, 0.0], name="hand.yaml")
+    text = open(path).read().replace("  start_configuration: [0.0, 0.0, 0.0]\n", f"  start_pose: {{xyz: {xyz}, rpy_deg: {rpy}}}\n")
+    for name in ("hand_joints", "hand_open", "hand_closed", "hand_squeeze"):
+        text = text.replace(f"  {name}: []\n", "")
+    (tmp_path / "hand.yaml").write_text(text.replace("  end_effector_frame: acme_flange\n", "  end_effector_frame: acme_flange\n" + hand))
+    scenario = load_scenario(str(tmp_path / "hand.yaml"))
+    model = PlanningModel(scenario)
+    near = model.robot_near_misses(MINIMUM_CLEARANCE_M)
+    assert near and not model.robot_contacts()  # the pad is near the palm, not in it
+    resolved = resolve_start_pose(scenario)
+    assert len(resolved.robot.start_configuration) == 3
+
+
+def test_a_point_distance_that_drake_cannot_compute_on_a_mesh_leaves_the_aperture_unknown():
+    from sct_drake.planning import grasp
+
+    class Query:
+        def ComputeSignedDistanceToPoint(self, p, threshold):
+            raise RuntimeError("DistanceToPoint from meshes: FeatureNormalSet: Cannot compute a vertex normal")
+
+    class Source:
+        def query_object(self):
+            return Query()
+
+    assert grasp._distances_to_point(None, np.zeros(3), {1}, Source()) == {}
