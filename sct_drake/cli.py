@@ -40,7 +40,9 @@ def model_summary(handles) -> dict:
     lower, upper = handles.arm_position_limits()
     arm = []
     for joint, lo, hi, vel, effort in zip(handles.arm_joints, lower, upper, handles.arm_velocity_limits(), handles.arm_effort_limits()):
-        arm.append({"joint": joint.name(), "lower_rad": float(lo), "upper_rad": float(hi), "velocity_rad_s": float(vel), "effort_nm": float(effort)})
+        # A continuous joint's limits are null (JSON has no infinity).
+        arm.append({"joint": joint.name(), "lower_rad": float(lo) if np.isfinite(lo) else None, "upper_rad": float(hi) if np.isfinite(hi) else None,
+                    "velocity_rad_s": float(vel), "effort_nm": float(effort)})
     return {
         "robot_dofs": len(handles.arm_joints),
         "hand_dofs": len(handles.hand_joints),
@@ -110,8 +112,9 @@ def cmd_model(args) -> int:
     print(f"scenario {args.scenario}: {summary['robot_dofs']}-DOF arm, {summary['hand_dofs']} finger joints, {summary['plant_positions']} plant positions")
     print("arm joint limits (deg):")
     for joint in summary["arm_joints"]:
-        print(f"  {joint['joint']:<16} [{np.degrees(joint['lower_rad']):7.1f}, {np.degrees(joint['upper_rad']):6.1f}]  "
-              f"{joint['velocity_rad_s']:.1f} rad/s  {joint['effort_nm']:.0f} Nm")
+        limits = "   continuous   " if joint["lower_rad"] is None or joint["upper_rad"] is None else \
+            f"[{np.degrees(joint['lower_rad']):7.1f}, {np.degrees(joint['upper_rad']):6.1f}]"
+        print(f"  {joint['joint']:<16} {limits}  {joint['velocity_rad_s']:.1f} rad/s  {joint['effort_nm']:.0f} Nm")
     print("objects: " + ", ".join(f"{o['id']} ({o['class']})" for o in summary["objects"]))
     print(f"virtual walls: {'on' if summary['virtual_walls'] else 'off'}")
     print(f"held the start posture for {args.duration:.1f} s: end-effector drift {drift * 1000:.2f} mm")

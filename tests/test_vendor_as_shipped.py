@@ -23,6 +23,17 @@ def _edit_urdf(package, old: str, new: str) -> None:
     urdf.write_text(text.replace(old, new, 1))
 
 
+def _make_continuous(package, i: int) -> None:
+    """Joint ``i`` of the test arm as a vendor's continuous joint: no lower or upper limit."""
+    urdf = package / "urdf" / "acme.urdf"
+    text = urdf.read_text()
+    head = f'<joint name="acme_joint_{i}" type="revolute">'
+    start = text.index(head)
+    end = text.index("</joint>", start)
+    block = text[start:end].replace(head, f'<joint name="acme_joint_{i}" type="continuous">').replace('lower="-2.5" upper="2.5"', "")
+    urdf.write_text(text[:start] + block + text[end:])
+
+
 def _transmission(name: str, joint: str, interface: str) -> str:
     return (f'<transmission name="{name}"><type>transmission_interface/SimpleTransmission</type>'
             f'<joint name="{joint}"><hardwareInterface>hardware_interface/{interface}</hardwareInterface></joint>'
@@ -94,7 +105,7 @@ def test_a_collision_filter_naming_no_link_of_the_model_is_a_one_line_error(tmp_
 def test_an_arm_with_continuous_joints_builds_its_planner_and_connects_with_finite_configurations(tmp_path):
     package = vendor_arm(tmp_path, [0.2, 0.3, 0.3, 0.2])
     for i in (0, 2):  # continuous joints: no lower or upper limit
-        _edit_urdf(package, f'<joint name="acme_joint_{i}" type="revolute">', f'<joint name="acme_joint_{i}" type="continuous">')
+        _make_continuous(package, i)
     joints = [f"acme_joint_{i}" for i in range(4)]
     scenario = load_scenario(scenario_file(tmp_path, package, joints, [0.0, 0.4, 0.3, 0.5], robot_extra="  shoulder_joint: acme_joint_1\n"))
     connector = PlanningSubsystem(scenario).connector  # the shoulder's grid spans the continuous joint's turn
@@ -135,7 +146,7 @@ def test_a_start_pose_is_solved_for_a_hand_whose_parts_sit_closer_than_the_ik_cl
 
     package = vendor_arm(tmp_path, [0.3, 0.3, 0.3], axes=["0 0 1", "0 1 0", "0 1 0"])
     # A one-finger hand on the flange: its pad 2 mm from the palm whatever the arm does.
-    _edit_urdf(package, "\n</robot>", f"""
+    _edit_urdf(package, "\n</robot>", """
   <link name="acme_palm"><inertial><mass value="0.2"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
     <collision><origin xyz="0 0 0.01"/><geometry><box size="0.06 0.06 0.02"/></geometry></collision></link>
   <joint name="acme_palm_joint" type="fixed"><parent link="acme_flange"/><child link="acme_palm"/></joint>
@@ -172,3 +183,23 @@ def test_a_point_distance_that_drake_cannot_compute_on_a_mesh_leaves_the_apertur
             return Query()
 
     assert grasp._distances_to_point(None, np.zeros(3), {1}, Source()) == {}
+
+
+def test_the_model_command_gives_a_continuous_joint_null_limits_in_valid_json_and_says_continuous(tmp_path, capsys):
+    import json
+
+    from sct_drake.cli import main
+
+    package = vendor_arm(tmp_path, [0.2, 0.3, 0.3, 0.2])
+    _make_continuous(package, 0)
+    joints = [f"acme_joint_{i}" for i in range(4)]
+    path = scenario_file(tmp_path, package, joints, [0.0, 0.4, 0.3, 0.5], robot_extra="  shoulder_joint: acme_joint_1\n")
+    assert main(["model", str(path), "--duration", "0.1", "--json"]) == 0
+
+    def refuse(constant):
+        raise AssertionError(f"not JSON: {constant}")
+
+    arm = json.loads(capsys.readouterr().out, parse_constant=refuse)["arm_joints"]
+    assert arm[0]["lower_rad"] is None and arm[0]["upper_rad"] is None and arm[1]["lower_rad"] is not None
+    assert main(["model", str(path), "--duration", "0.1"]) == 0
+    assert "continuous" in capsys.readouterr().out.splitlines()[2]

@@ -81,7 +81,9 @@ def mean_arm_inertia(control: SceneHandles) -> float:
     plant = control.plant
     context = plant.CreateDefaultContext()
     lower, upper = control.arm_position_limits()
-    control.set_arm_positions(context, np.where(np.isfinite(lower + upper), 0.5 * (lower + upper), 0.0))
+    with np.errstate(invalid="ignore"):  # a continuous joint: inf - inf, at 0 instead
+        centre = np.where(np.isfinite(lower + upper), 0.5 * (lower + upper), 0.0)
+    control.set_arm_positions(context, centre)
     return float(np.mean(np.diag(plant.CalcMassMatrix(context))[control.arm_velocity_indices]))
 
 

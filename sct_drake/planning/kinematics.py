@@ -73,16 +73,17 @@ class ArmKinematics:
         # A continuous joint (no limits, a vendor's URDF) has no centre to attract to nor limit to
         # keep off: centre 0, no margin (the limited joints' values are those of the formulas).
         limited = np.isfinite(self.lower) & np.isfinite(self.upper)
-        self.centre = np.where(limited, (self.lower + self.upper) / 2.0, 0.0)
-        self.margin = np.where(limited, LIMIT_MARGIN_FRACTION * (self.upper - self.lower), 0.0)
-        self._low_edge = self.lower + self.margin  # the repulsion acts below this ...
-        self._high_edge = self.upper - self.margin  # ... and above this
-        self._at_lower = self.lower + JOINT_LIMIT_MARGIN
-        self._at_upper = self.upper - JOINT_LIMIT_MARGIN
-        # Strictly between the edges (with 1e-9 to spare for the rounding of centre and half-width):
-        # the limit repulsion is exactly zero, and is not computed.
-        self._inner_centre = np.where(limited, (self._low_edge + self._high_edge) / 2.0, 0.0)
-        self._inner_half_width = np.where(limited, (self._high_edge - self._low_edge) / 2.0 - 1e-9, np.inf)
+        with np.errstate(invalid="ignore"):  # inf - inf where a joint is continuous: replaced below
+            self.centre = np.where(limited, (self.lower + self.upper) / 2.0, 0.0)
+            self.margin = np.where(limited, LIMIT_MARGIN_FRACTION * (self.upper - self.lower), 0.0)
+            self._low_edge = self.lower + self.margin  # the repulsion acts below this ...
+            self._high_edge = self.upper - self.margin  # ... and above this
+            self._at_lower = self.lower + JOINT_LIMIT_MARGIN
+            self._at_upper = self.upper - JOINT_LIMIT_MARGIN
+            # Strictly between the edges (with 1e-9 to spare for the rounding of centre and
+            # half-width): the limit repulsion is exactly zero, and is not computed.
+            self._inner_centre = np.where(limited, (self._low_edge + self._high_edge) / 2.0, 0.0)
+            self._inner_half_width = np.where(limited, (self._high_edge - self._low_edge) / 2.0 - 1e-9, np.inf)
         self._damping_identity = DAMPING**2 * np.eye(6)
         self._origin = np.zeros(3)
         self.no_limit = np.zeros(len(self.arm_indices), dtype=bool)
