@@ -216,7 +216,7 @@ def test_a_mug_wider_than_the_open_hand_is_refused_before_activation_and_the_nor
 
     result = PlanningSubsystem(_mug_table_with(tmp_path, radius=0.07)).plan_from_start()
     assert not result.feasible and result.feasibility.failed_step == "A1" and result.reason.kind == "hand_aperture"
-    assert "0.140 m wide" in result.reason.detail and "the open hand takes 0.104 m" in result.reason.detail
+    assert "140.00 mm wide" in result.reason.detail and "the open hand takes 104.26 mm" in result.reason.detail
     assert result.reason.bodies == ["mug::mug"]
     assert "does not fit in the open hand" in describe_reason(result.reason.to_dict(), "A1")
     # The shipped 0.08 m mug fits (its handle is not across the closing direction).
