@@ -19,6 +19,7 @@ The cache is ``$SCT_DRAKE_CACHE`` if set, else ``$XDG_CACHE_HOME/sct_drake`` (``
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -76,6 +77,11 @@ def convert_mesh(path: Path) -> Path:
     target = cache_dir() / "meshes" / f"{_sha256(path)}.obj"
     if target.is_file():
         return target
+    # trimesh logs the optional steps it skips (for instance without scipy) with their tracebacks:
+    # not faults of the mesh, so not shown; a mesh it cannot read still raises below.
+    quiet = logging.getLogger("trimesh")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)
     try:
         import trimesh
 
@@ -90,6 +96,8 @@ def convert_mesh(path: Path) -> Path:
         raise
     except Exception as error:  # trimesh and pycollada raise many kinds
         raise MeshError(f"cannot read the mesh {path}: {' '.join(str(error).split())[:200] or type(error).__name__}") from None
+    finally:
+        quiet.setLevel(level)
     return target
 
 

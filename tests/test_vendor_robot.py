@@ -255,13 +255,17 @@ def _mesh_arm(tmp_path, *, broken: bool = False):
     return package
 
 
-def test_a_vendor_urdf_with_stl_and_dae_meshes_loads_through_a_scenario_alone_and_converts_once(tmp_path, monkeypatch):
+def test_a_vendor_urdf_with_stl_and_dae_meshes_loads_through_a_scenario_alone_and_converts_once(tmp_path, monkeypatch, caplog):
+    import logging
+
     from pydrake.geometry import Role
 
     from sct_drake.planning import PlanningModel
 
     monkeypatch.setenv("SCT_DRAKE_CACHE", str(tmp_path / "cache"))
     package = _mesh_arm(tmp_path)
+    caplog.set_level(logging.DEBUG, logger="trimesh")
+    caplog.clear()  # what making the test meshes logged
     original = (package / "meshes" / "link.stl").read_bytes()
     scenario = load_scenario(scenario_file(tmp_path, package, ["acme_joint_0", "acme_joint_1", "acme_joint_2"], [0.0, 0.1, 0.1]))
     model = PlanningModel(scenario)
@@ -273,6 +277,10 @@ def test_a_vendor_urdf_with_stl_and_dae_meshes_loads_through_a_scenario_alone_an
         assert inspector.NumGeometriesForFrameWithRole(frame, Role.kIllustration) == 1
     converted = sorted((tmp_path / "cache" / "meshes").glob("*.obj"))
     assert len(converted) == 2  # the STL and the DAE, each once
+    # trimesh's notes on the optional steps it skipped (tracebacks without scipy) are not shown,
+    # and its logger is left as it was.
+    assert not [record for record in caplog.records if record.name.startswith("trimesh")]
+    assert logging.getLogger("trimesh").level == logging.DEBUG
     stamps = [path.stat().st_mtime_ns for path in converted]
     PlanningModel(scenario)  # a second load reads the cache
     assert [path.stat().st_mtime_ns for path in converted] == stamps
