@@ -19,6 +19,7 @@ import numpy as np
 from sct_drake import options
 from sct_drake.errors import SctDrakeError
 from sct_drake.experiments import crossings, reachability, study
+from sct_drake.planning.fallback import DEFAULT_BUDGET_S as DEFAULT_SUGGEST_BUDGET_S
 from sct_drake.planning.refinement import RefinementSettings
 from sct_drake.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
 
@@ -177,7 +178,7 @@ def _suggestion(planner, task: str, result, args):
         return None
     _log(f"searching activation poses within {args.radius:.2f} m from which '{task}' is feasible")
     return suggest_activation_pose(planner.connector, planner.tasks()[task], planner.model.plant.GetDefaultPositions(),
-                                   radius_m=args.radius, seed=args.seed)
+                                   radius_m=args.radius, seed=args.seed, budget_s=args.budget)
 
 
 # The tasks of ``sct-drake bench`` (sct_drake.experiments.bench.TASKS; kept here so that building
@@ -359,6 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="on a refusal, search nearby activation poses from which the task is feasible (JSON: suggestion, suggestion_reason)")
     check.add_argument("--radius", type=options.length_up_to(2.0, "distance"), default=0.3,
                        help="--suggest: search radius in m, position and 0.1 m per rad of rotation (default: %(default)s)")
+    check.add_argument("--budget", type=options.positive_seconds, default=DEFAULT_SUGGEST_BUDGET_S,
+                       help="--suggest: wall-clock cap of the search in s (default: %(default)s)")
     check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     check.set_defaults(run=cmd_check)
     simulate = commands.add_parser("simulate", help="closed-loop simulation in which the Automaton drives the joystick")

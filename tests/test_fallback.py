@@ -125,7 +125,8 @@ def test_check_suggest_json_has_the_suggestion_fields(tmp_path, mug_bench, mug_r
     connector = mug_bench.planner.connector
     connector.set_configuration(mug_bench.q_default)
     draw = next(d for d, _, _ in mug_refusals if connector.check_configuration(d.q_arm) is None)  # a scenario may not start in collision
-    status, out, err = run_cli(["check", str(_refused_mug_scenario(tmp_path, draw.q_arm)), "--suggest", "--json"])
+    # A budget no load reaches: the test is of the fields, not of the machine's speed.
+    status, out, err = run_cli(["check", str(_refused_mug_scenario(tmp_path, draw.q_arm)), "--suggest", "--budget", "120", "--json"])
     assert status == 0, err
     report = json.loads(out)
     assert report["feasible"] is False
@@ -133,8 +134,14 @@ def test_check_suggest_json_has_the_suggestion_fields(tmp_path, mug_bench, mug_r
     assert set(s) >= {"xyz", "rpy", "q", "displacement_m", "rotation_rad", "time_s"}
     assert len(s["xyz"]) == 3 and len(s["rpy"]) == 3 and len(s["q"]) == 8
     assert report["suggestion_reason"] is None
-    status, out, _ = run_cli(["check", str(_refused_mug_scenario(tmp_path, draw.q_arm)), "--suggest"])
+    status, out, _ = run_cli(["check", str(_refused_mug_scenario(tmp_path, draw.q_arm)), "--suggest", "--budget", "120"])
     assert status == 0 and "suggestion: feasible from " in out
+
+
+@pytest.mark.parametrize("budget", ["0", "-1", "nan", "soon"])
+def test_check_suggest_refuses_a_budget_that_is_not_a_positive_number_of_seconds(budget):
+    status, _, err = run_cli(["check", "mug_table", "--suggest", "--budget", budget])
+    assert status == 2 and "--budget" in err and len(err.strip().splitlines()) == 1
 
 
 def test_check_suggest_on_a_feasible_task_has_a_null_suggestion():

@@ -11,6 +11,7 @@ every open figure and counts them).
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from pathlib import Path
@@ -105,7 +106,10 @@ def test_there_are_notebooks():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.stem)
-def test_notebook_outputs_are_cleared(path):
+def test_notebook_outputs_are_cleared_and_every_cell_has_an_id(path):
+    raw = json.loads(path.read_text())
+    missing = [index for index, cell in enumerate(raw["cells"]) if "id" not in cell]
+    assert not missing, f"{path.name}: cells {missing} have no id (nbformat 4.5 requires one; future nbformat refuses the file)"
     nb = nbformat.read(path, as_version=4)
     nbformat.validate(nb)
     assert nb.metadata.get("kernelspec", {}).get("name") == KERNEL_NAME
