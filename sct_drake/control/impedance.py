@@ -152,23 +152,34 @@ class CartesianImpedanceLaw:
     def rate_bound(self, M_inv: np.ndarray, S: np.ndarray, power: int = 8) -> float:
         """An upper bound of :meth:`damping_rate` from ``M^-1`` and ``S = J^T D J + d I`` (module
         docstring): ``period * (tr((M^-1 S)^p)^(1/p) + |d_n| tr(M^-p)^(1/p))`` for ``p`` 2 or 8."""
+        if power not in (2, 8):
+            raise ValueError(f"power must be 2 or 8, got {power}")
+        self._load_powers(M_inv, S)
+        return self._bound_of_powers(power)
+
+    def _load_powers(self, M_inv: np.ndarray, S: np.ndarray) -> None:
+        """``M^-1 S`` and ``M^-1`` into the stack the bounds take their powers of."""
         powers = self._powers
         np.matmul(M_inv, S, out=powers[0])
         powers[1] = M_inv
-        if power == 8:
-            squares = powers @ powers
-            fourth = squares @ squares
-            traces = np.einsum("kij,kji->k", fourth, fourth)  # tr(X^8) = sum of lambda^8
-            return self.gains.period * (float(traces[0]) ** 0.125 + abs(self.gains.null_space_damping) * float(traces[1]) ** 0.125)
-        if power != 2:
-            raise ValueError(f"power must be 2 or 8, got {power}")
-        traces = np.einsum("kij,kji->k", powers, powers)  # tr(X^2) = sum of lambda^2
-        return self.gains.period * (math.sqrt(traces[0]) + abs(self.gains.null_space_damping) * math.sqrt(traces[1]))
+
+    def _bound_of_powers(self, power: int) -> float:
+        """The bound with ``p = power`` (2 or 8) of the loaded stack (:meth:`_load_powers`)."""
+        powers, period, null_damping = self._powers, self.gains.period, abs(self.gains.null_space_damping)
+        if power == 2:
+            traces = np.einsum("kij,kji->k", powers, powers)  # tr(X^2) = sum of lambda^2
+            return period * (math.sqrt(traces[0]) + null_damping * math.sqrt(traces[1]))
+        squares = powers @ powers
+        fourth = squares @ squares
+        traces = np.einsum("kij,kji->k", fourth, fourth)  # tr(X^8) = sum of lambda^8
+        return period * (float(traces[0]) ** 0.125 + null_damping * float(traces[1]) ** 0.125)
 
     def _bound_below_limit(self, M_inv: np.ndarray, S: np.ndarray) -> bool:
         """Whether a bound shows the damping unscaled: ``p = 2`` first (one product, one trace),
-        ``p = 8`` only where that is not enough (the bound tightens with p, to n^(1/p))."""
-        return self.rate_bound(M_inv, S, 2) <= self._skip_below or self.rate_bound(M_inv, S, 8) <= self._skip_below
+        ``p = 8`` only where that is not enough (the bound tightens with p, to n^(1/p)); the
+        product ``M^-1 S`` is made once for both."""
+        self._load_powers(M_inv, S)
+        return self._bound_of_powers(2) <= self._skip_below or self._bound_of_powers(8) <= self._skip_below
 
     def _rate(self, M_inv: np.ndarray, B: np.ndarray) -> float:
         return self.gains.period * float(np.max(lapack.eigvals(M_inv @ B).real))
