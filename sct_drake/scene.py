@@ -220,7 +220,7 @@ def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packag
         message = " ".join(str(error).replace(str(path), str(original)).split())[:300]
         raise ScenarioError(f"{original}: cannot parse model: {message}") from None
     if len(instances) != 1:
-        raise ScenarioError(f"{path}: expected one model, found {len(instances)}")
+        raise ScenarioError(f"{original}: expected one model, found {len(instances)}")
     if name is not None:
         parser.plant().RenameModelInstance(instances[0], name)
     return instances[0]

@@ -16,6 +16,7 @@ from pydrake.multibody.tree import JointIndex
 from pydrake.solvers import Solve
 
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.reach import joint_box
 from sct_drake.planning.reachability import cached_map, shell_only
 from sct_drake.scenario import Scenario, ScenarioError, replace
 
@@ -94,12 +95,11 @@ def resolve_start_pose(scenario: Scenario) -> Scenario:
         _filter_fixed_near_pairs(model)
         X_WE = robot.start_pose.to_rigid_transform()
         centres = model.handles.arm_positions(model.plant_context)
-        lower, upper = model.handles.arm_position_limits()
+        lower, upper = joint_box(model.handles)
         # From the joints' centres: the pose alone first, its solution then seeds the collision-free
         # solve; then restarts from seeded random configurations (deterministic).
         rng = np.random.default_rng(0)
-        seeds = [centres] + [rng.uniform(np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi))
-                             for _ in range(START_POSE_RESTARTS)]
+        seeds = [centres] + [rng.uniform(lower, upper) for _ in range(START_POSE_RESTARTS)]
         q = reached = None
         for seed in seeds + [None]:
             if seed is None:  # last: the configuration the robot's reachability map holds for this pose, if it is built

@@ -13,6 +13,13 @@ import numpy as np
 SHOULDER_GRID = 64
 
 
+def joint_box(handles) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's joint limits, a continuous joint's (infinite) as one turn, [-pi, pi]: the box
+    that grids and random draws of configurations cover."""
+    lower, upper = handles.arm_position_limits()
+    return np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
+
+
 def chain_reach(handles, from_joint=None) -> float:
     """The sum of the distances between consecutive joint origins from ``from_joint`` (default the
     shoulder joint, ``robot.shoulder_joint``) to the tool centre point: how far the arm reaches
@@ -40,9 +47,7 @@ class ShoulderReach:
         self.slack = 0.0
         if len(before) > 2:
             return
-        lower, upper = handles.arm_position_limits()
-        # a continuous joint (no limits) turns all the way round: one turn on the grid
-        lower, upper = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
+        lower, upper = joint_box(handles)  # a continuous joint: one turn on the grid
         context = plant.CreateDefaultContext()
         shoulder = handles.shoulder_joint.frame_on_child()
         grids = [np.linspace(lower[k], upper[k], SHOULDER_GRID) for k in range(len(before))]

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from sct_drake.meshes import cache_dir
-from sct_drake.planning.reach import chain_reach
+from sct_drake.planning.reach import chain_reach, joint_box
 from sct_drake.scenario import package_dirs, resolve_model_path
 
 #: Bumped when the file layout or the construction changes (part of the cache key).
@@ -71,12 +71,6 @@ class ReachabilitySettings:
             raise ValueError("samples must be >= 1 and direction_bins in 1..64")
         if not (self.voxel_m > 0 and self.shell_slack_m > 0):
             raise ValueError("voxel_m and shell_slack_m must be positive")
-
-
-def _limits(handles) -> tuple[np.ndarray, np.ndarray]:
-    """The arm's joint limits, infinite ones as one turn."""
-    lower, upper = handles.arm_position_limits()
-    return np.where(np.isfinite(lower), lower, -math.pi), np.where(np.isfinite(upper), upper, math.pi)
 
 
 def _base_pose(handles, context):
@@ -124,7 +118,7 @@ class ReachShell:
             offset = points[i + 1] - points[i]
             chain = sum(float(np.linalg.norm(points[k + 1] - points[k])) for k in range(i + 1, shoulder))
             rates.append(float(np.linalg.norm(np.cross(offset, axis))) + chain)
-        lower, upper = _limits(handles)
+        lower, upper = joint_box(handles)
         moving = [i for i, rate in enumerate(rates) if rate > 1e-12]
         counts = {i: max(1, math.ceil(len(moving) * rates[i] * (upper[i] - lower[i]) / (2.0 * slack_target))) for i in moving}
         while np.prod([counts[i] for i in moving] or [1]) > MAX_SHELL_POINTS:
@@ -270,7 +264,7 @@ class ReachabilityMap:
         context = plant.CreateDefaultContext()
         X_BW = _base_pose(handles, context).inverse()
         R_BW, p_BW = X_BW.rotation().matrix(), X_BW.translation()
-        lower, upper = _limits(handles)
+        lower, upper = joint_box(handles)
         rng = np.random.default_rng(settings.seed)
         arm, frame, world = handles.arm_position_indices, handles.end_effector_frame, plant.world_frame()
         q = plant.GetDefaultPositions()
