@@ -55,8 +55,9 @@ from sct_drake.settings import ImpedanceGains
 from sct_drake.so3 import rotation_vector_into
 
 
-def _as_slice(indices: np.ndarray):
-    """A slice for contiguous indices (a numpy view, no copy), else the index array."""
+def as_slice(indices) -> slice | np.ndarray:
+    """A slice for contiguous indices (a numpy view, no copy), else the index array (the law's
+    and the planner's IK's arm indexing)."""
     indices = np.asarray(indices, dtype=int)
     if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
         return slice(int(indices[0]), int(indices[0]) + len(indices))
@@ -86,9 +87,9 @@ class CartesianImpedanceLaw:
         self._identity = np.eye(n)
         # Indexing made once: slices (views) where the arm's joints are contiguous, as they are in
         # the scenarios' robots.
-        self._arm_v = _as_slice(self.arm_velocity_indices)
-        self._arm_q = _as_slice(self.arm_position_indices)
-        self._arm_v_in_x = _as_slice(nq + np.asarray(self.arm_velocity_indices, dtype=int))
+        self._arm_v = as_slice(self.arm_velocity_indices)
+        self._arm_q = as_slice(self.arm_position_indices)
+        self._arm_v_in_x = as_slice(nq + np.asarray(self.arm_velocity_indices, dtype=int))
         self._arm_vv = (self._arm_v, self._arm_v) if isinstance(self._arm_v, slice) else np.ix_(self.arm_velocity_indices, self.arm_velocity_indices)
         self._origin = np.zeros(3)
         self._task_regularization = 1e-6 * np.eye(6)

@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from sct_drake import lapack
+from sct_drake.control.impedance import as_slice
 from sct_drake.planning.phases import PhaseTimes
 from sct_drake.so3 import rotation_vector_into
 
@@ -42,14 +43,6 @@ MAX_JOINT_STEP = 0.2
 MAX_IK_ITERATIONS = 8
 #: A joint within this of its limit counts as at the limit.
 JOINT_LIMIT_MARGIN = 1e-3
-
-
-def as_slice(indices) -> slice | np.ndarray:
-    """A slice for contiguous indices (a numpy view, no copy), else the index array."""
-    indices = np.asarray(indices, dtype=int)
-    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
-        return slice(int(indices[0]), int(indices[0]) + len(indices))
-    return indices
 
 
 class ArmKinematics:
