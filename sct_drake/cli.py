@@ -47,6 +47,7 @@ def model_summary(handles) -> dict:
     return {
         "robot_dofs": len(handles.arm_joints),
         "hand_dofs": len(handles.hand_joints),
+        "passive_joints": [joint.name() for joint in handles.passive_joints],  # no actuator, no command
         "plant_positions": plant.num_positions(),
         "arm_joints": arm,
         "objects": [{"id": o.id, "class": o.object_class, "xyz": list(o.pose.xyz), "fixed": o.fixed} for o in handles.scenario.objects],
@@ -116,6 +117,8 @@ def cmd_model(args) -> int:
         limits = "   continuous   " if joint["lower_rad"] is None or joint["upper_rad"] is None else \
             f"[{np.degrees(joint['lower_rad']):7.1f}, {np.degrees(joint['upper_rad']):6.1f}]"
         print(f"  {joint['joint']:<16} {limits}  {joint['velocity_rad_s']:.1f} rad/s  {joint['effort_nm']:.0f} Nm")
+    if summary["passive_joints"]:
+        print("passive joints (in neither robot.arm_joints nor robot.hand_joints: no torque): " + ", ".join(summary["passive_joints"]))
     print("objects: " + ", ".join(f"{o['id']} ({o['class']})" for o in summary["objects"]))
     print(f"virtual walls: {'on' if summary['virtual_walls'] else 'off'}")
     print(f"held the start posture for {args.duration:.1f} s: end-effector drift {drift * 1000:.2f} mm")

@@ -106,7 +106,9 @@ class RobotSpec:
 
     Arm and hand joints without an actuator in the model (a URDF without ``<transmission>``) get
     one with the effort limit of the joint's ``<limit effort>``; a joint with no effort limit is
-    an error naming it.
+    an error naming it. Any other movable joint of the robot is passive, with or without a
+    transmission (a hand's distal finger joints, say: list them in ``hand_joints`` to command
+    them); ``sct-drake model`` names them.
     """
 
     model: str = ""

@@ -31,21 +31,10 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, ModelInstanceIndex, PrismaticJoint
 from pydrake.systems.framework import Context, DiagramBuilder
 
+from sct_drake.actuators import HandMimic, actuator_of, add_missing_actuators, drop_uncommanded_actuators, hand_mimics, passive_joints
 from sct_drake.meshes import loadable_model
 from sct_drake.obstacles import add_obstacles
 from sct_drake.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
-
-
-@dataclass
-class HandMimic:
-    """A finger joint that follows a hand joint (URDF ``<mimic>``): ``q = multiplier * q_leader +
-    offset``, held by a coupler constraint of the plant; it has no command of its own."""
-
-    joint: Joint
-    #: The index of the joint it follows in ``SceneHandles.hand_joints``.
-    leader: int
-    multiplier: float = 1.0
-    offset: float = 0.0
 
 
 @dataclass
@@ -73,6 +62,8 @@ class SceneHandles:
     mount_joints: list[Joint] = field(default_factory=list)
     #: Finger joints that ``<mimic>`` a hand joint (not commanded; they follow it).
     hand_mimics: list[HandMimic] = field(default_factory=list)
+    #: The robot's other movable joints: no actuator, no command (``sct_drake.actuators``).
+    passive_joints: list[Joint] = field(default_factory=list)
 
     @functools.cached_property
     def model_frames(self) -> dict[str, Frame]:
@@ -87,12 +78,11 @@ class SceneHandles:
 
     @property
     def hand_bodies(self) -> set[BodyIndex]:
-        """The body of the end-effector frame and every body moved by a hand joint (or a joint
-        that mimics one)."""
-        bodies = {self.end_effector_frame.body().index()}
-        for joint in self.hand_joints + [mimic.joint for mimic in self.hand_mimics]:
-            bodies.add(joint.child_body().index())
-        return bodies
+        """The body of the end-effector frame and every body a hand joint (or a joint that
+        mimics one) moves: its child and the bodies outboard of it (a distal phalanx, a pad)."""
+        joints = [joint.index() for joint in self.hand_joints + [mimic.joint for mimic in self.hand_mimics]]
+        moved = self.plant.GetBodiesKinematicallyAffectedBy(joints) if joints else []
+        return {self.end_effector_frame.body().index(), *moved}
 
     @property
     def obstacle_bodies(self) -> set[BodyIndex]:
@@ -137,7 +127,7 @@ class SceneHandles:
         return self.plant.GetVelocityUpperLimits()[self.arm_velocity_indices]
 
     def arm_effort_limits(self) -> np.ndarray:
-        return np.array([_actuator_of(self.plant, joint).effort_limit() for joint in self.arm_joints])
+        return np.array([actuator_of(self.plant, joint).effort_limit() for joint in self.arm_joints])
 
     def start_positions(self) -> np.ndarray:
         """The plant's full position vector with the scenario's start configuration and open hand."""
@@ -150,54 +140,6 @@ class SceneHandles:
 
     def arm_positions(self, plant_context: Context) -> np.ndarray:
         return self.plant.GetPositions(plant_context)[self.arm_position_indices]
-
-
-def _actuator_of(plant: MultibodyPlant, joint: Joint):
-    for index in plant.GetJointActuatorIndices(joint.model_instance()):
-        actuator = plant.get_joint_actuator(index)
-        if actuator.joint().index() == joint.index():
-            return actuator
-    raise ScenarioError(f"joint '{joint.name()}' has no actuator")
-
-
-def actuator_effort_limit(plant: MultibodyPlant, joint: Joint) -> float:
-    """The effort limit of the actuator of ``joint`` (Nm for a revolute joint, N for a prismatic one)."""
-    return float(_actuator_of(plant, joint).effort_limit())
-
-
-def _mimics_in_model(path) -> dict[str, tuple[str, float, float]]:
-    """``{joint: (the joint it mimics, multiplier, offset)}`` of the URDF's ``<mimic>`` elements."""
-    import xml.etree.ElementTree as ElementTree
-
-    try:
-        root = ElementTree.parse(path).getroot()
-    except (ElementTree.ParseError, OSError):
-        return {}
-    mimics = {}
-    for joint in root.iter("joint"):
-        mimic = joint.find("mimic")
-        if mimic is not None and mimic.get("joint"):
-            mimics[joint.get("name")] = (mimic.get("joint"), float(mimic.get("multiplier", 1.0)), float(mimic.get("offset", 0.0)))
-    return mimics
-
-
-def _hand_mimics(plant: MultibodyPlant, robot, hand_joints: list[Joint], model_path, *, source: str) -> list[HandMimic]:
-    """The joints that mimic a hand joint; a hand joint that is itself a mimic is an error (list
-    the joint it follows instead). A mimic's own actuator (a transmission on it) is removed: the
-    coupler constraint moves it."""
-    names = [joint.name() for joint in hand_joints]
-    found = []
-    for follower, (leader, multiplier, offset) in _mimics_in_model(model_path).items():
-        if follower in names:
-            raise ScenarioError(f"{source}: field 'robot.hand_joints[{names.index(follower)}]': joint '{follower}' mimics '{leader}' "
-                                f"(<mimic>): list '{leader}' only, '{follower}' follows it")
-        if leader in names and plant.HasJointNamed(follower, robot):
-            joint = plant.GetJointByName(follower, robot)
-            for index in plant.GetJointActuatorIndices():  # (per model instance only once finalized)
-                if plant.get_joint_actuator(index).joint().index() == joint.index():
-                    plant.RemoveJointActuator(plant.get_joint_actuator(index))
-            found.append(HandMimic(joint, names.index(leader), multiplier, offset))
-    return found
 
 
 def make_parser(plant: MultibodyPlant, parser: Parser | None = None) -> Parser:
@@ -255,42 +197,6 @@ def _joints(plant: MultibodyPlant, names: list[str], instance: ModelInstanceInde
     return joints
 
 
-def _effort_limits_in_model(path) -> dict[str, float]:
-    """``{joint name: effort limit}`` declared in a URDF (``<limit effort>``) or an SDF
-    (``<axis><limit><effort>``) file, for joints that the model gives no actuator."""
-    import xml.etree.ElementTree as ElementTree
-
-    try:
-        root = ElementTree.parse(path).getroot()
-    except (ElementTree.ParseError, OSError):
-        return {}
-    limits = {}
-    for joint in root.iter("joint"):
-        name = joint.get("name")
-        urdf_limit = joint.find("limit")
-        sdf_effort = joint.find("axis/limit/effort")
-        if urdf_limit is not None and urdf_limit.get("effort") is not None:
-            limits[name] = float(urdf_limit.get("effort"))
-        elif sdf_effort is not None and sdf_effort.text:
-            limits[name] = float(sdf_effort.text)
-    return limits
-
-
-def _add_missing_actuators(plant: MultibodyPlant, joints: list[Joint], model_path, *, source: str) -> None:
-    """An actuator, with the model's effort limit, on every commanded joint that has none."""
-    actuated = {plant.get_joint_actuator(i).joint().index() for i in plant.GetJointActuatorIndices()}
-    missing = [joint for joint in joints if joint.index() not in actuated]
-    if not missing:
-        return
-    efforts = _effort_limits_in_model(model_path)
-    for joint in missing:
-        effort = efforts.get(joint.name())
-        if effort is None or not np.isfinite(effort) or effort <= 0:
-            raise ScenarioError(f"{source}: joint '{joint.name()}' of {model_path} has no actuator and no positive effort limit "
-                                f"(add <limit effort=...> or a <transmission>)")
-        plant.AddJointActuator(f"{joint.name()}_actuator", joint, effort)
-
-
 def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser | None = None, include_objects: bool = True) -> SceneHandles:
     """Adds the scenario's models to ``plant`` and finalizes it.
 
@@ -346,8 +252,9 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
                 raise ScenarioError(f"{source}: field '{field_name}': joint '{joint.name()}' is not one of robot.arm_joints")
         roles[field_name] = joints
     model_path = resolve_model_path(robot_spec.model, source=source, field_name="robot.model", packages=packages)
-    hand_mimics = _hand_mimics(plant, robot, hand_joints, model_path, source=source)
-    _add_missing_actuators(plant, arm_joints + hand_joints, model_path, source=source)
+    mimics = hand_mimics(plant, robot, hand_joints, model_path, source=source)
+    add_missing_actuators(plant, arm_joints + hand_joints, model_path, source=source)
+    drop_uncommanded_actuators(plant, robot, arm_joints + hand_joints)  # any other joint is passive
 
     for field_name, joints, values in (
         ("robot.start_configuration", arm_joints, robot_spec.start_configuration),
@@ -372,7 +279,7 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
             joint.set_default_positions([0.5 * (lower + upper) if np.isfinite(lower + upper) else 0.0])
     for joint, value in zip(hand_joints, robot_spec.hand_open):
         joint.set_default_positions([value])
-    for mimic in hand_mimics:  # where the coupler constraint holds them
+    for mimic in mimics:  # where the coupler constraint holds them
         mimic.joint.set_default_positions([mimic.multiplier * robot_spec.hand_open[mimic.leader] + mimic.offset])
 
     objects: dict[str, ModelInstanceIndex] = {}
@@ -418,10 +325,11 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
         shoulder_joint=(roles["robot.shoulder_joint"] or arm_joints)[0],
         wrist_joints=roles["robot.wrist_joints"],
         mount_joints=roles["robot.mount_joints"],
-        hand_mimics=hand_mimics,
+        hand_mimics=mimics,
+        passive_joints=passive_joints(plant, robot, arm_joints + hand_joints, [mimic.joint for mimic in mimics]),
     )
     for joint in arm_joints + hand_joints:
-        _actuator_of(plant, joint)  # every commanded joint must be actuated
+        actuator_of(plant, joint)  # every commanded joint must be actuated
     return handles
 
 

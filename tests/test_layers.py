@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "sct_drake"
 LAYERS = {
     "geometry": ["sct_drake.errors", "sct_drake.faults", "sct_drake.settings", "sct_drake.so3", "sct_drake.bounded_newton", "sct_drake.tsr",
                  "sct_drake.interpolation", "sct_drake.constraints", "sct_drake.poses", "sct_drake.lapack", "sct_drake.schema"],
-    "model": ["sct_drake.scenario", "sct_drake.scene", "sct_drake.tasks", "sct_drake.meshes", "sct_drake.obstacles", "sct_drake.vendor_urdf"],
+    "model": ["sct_drake.scenario", "sct_drake.actuators", "sct_drake.scene", "sct_drake.tasks", "sct_drake.meshes", "sct_drake.obstacles", "sct_drake.vendor_urdf"],
     "control": ["sct_drake.control"],
     "planning": ["sct_drake.planning"],
     "systems": ["sct_drake.systems"],

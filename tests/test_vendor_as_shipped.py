@@ -4,6 +4,8 @@ that overlap by design (filtered by ``robot.collision_filters``), a hand whose p
 millimetres apart, a ``start_pose`` for the ``model`` command; what cannot be built is a one-line
 error that names the cause."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -203,3 +205,56 @@ def test_the_model_command_gives_a_continuous_joint_null_limits_in_valid_json_an
     assert arm[0]["lower_rad"] is None and arm[0]["upper_rad"] is None and arm[1]["lower_rad"] is not None
     assert main(["model", str(path), "--duration", "0.1"]) == 0
     assert "continuous" in capsys.readouterr().out.splitlines()[2]
+
+
+def _with_two_phalanx_finger(tmp_path, *, distal_transmission=True):
+    """The arm with a one-finger hand of two phalanges, as a ROS description ships a gripper whose
+    distal joints have a transmission each (Gazebo's controllers drive them) and the flange frame."""
+    package = vendor_arm(tmp_path, [0.3, 0.3, 0.3], axes=["0 0 1", "0 1 0", "0 1 0"])
+    inertial = '<inertial><origin xyz="0.02 0 0"/><mass value="0.01"/><inertia ixx="1e-6" ixy="0" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/></inertial>'
+    phalanx = '<collision><origin xyz="0.02 0 0"/><geometry><box size="0.04 0.01 0.01"/></geometry></collision>'
+    transmissions = _transmission("proximal_trans", "acme_proximal_joint", "EffortJointInterface")
+    if distal_transmission:
+        transmissions += _transmission("distal_trans", "acme_distal_joint", "EffortJointInterface")
+    _edit_urdf(package, "\n</robot>", f"""
+  <link name="acme_proximal">{inertial}{phalanx}</link>
+  <joint name="acme_proximal_joint" type="revolute"><parent link="acme_flange"/><child link="acme_proximal"/><origin xyz="0.03 0 0.02"/>
+    <axis xyz="0 1 0"/><limit lower="0" upper="1.5" effort="2" velocity="1"/></joint>
+  <link name="acme_distal">{inertial}{phalanx}</link>
+  <joint name="acme_distal_joint" type="revolute"><parent link="acme_proximal"/><child link="acme_distal"/><origin xyz="0.04 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="0" upper="2" effort="2" velocity="1"/></joint>
+  {transmissions}
+</robot>""")
+    hand = "  hand_joints: [acme_proximal_joint]\n  hand_open: [0.0]\n  hand_closed: [1.2]\n  hand_squeeze: [1.0]\n"
+    text = Path(scenario_file(tmp_path, package, JOINTS, [0.0, 0.3, 0.3])).read_text()
+    for name in ("hand_joints", "hand_open", "hand_closed", "hand_squeeze"):
+        text = text.replace(f"  {name}: []\n", "")
+    (tmp_path / "finger.yaml").write_text(text.replace("  end_effector_frame: acme_flange\n", "  end_effector_frame: acme_flange\n" + hand))
+    return str(tmp_path / "finger.yaml")
+
+
+@pytest.mark.parametrize("distal_transmission", [True, False])
+def test_a_joint_with_a_transmission_that_the_scenario_does_not_command_is_passive_and_its_body_is_the_hands(tmp_path, distal_transmission):
+    from sct_drake.systems.actuation import RobotActuation
+
+    scenario = load_scenario(_with_two_phalanx_finger(tmp_path, distal_transmission=distal_transmission))
+    control = make_control_plant(scenario)
+    plant = control.plant
+    assert plant.num_actuators() == 4  # the three arm joints and the commanded finger; the distal joint has none
+    assert [joint.name() for joint in control.passive_joints] == ["acme_distal_joint"]
+    RobotActuation(control)  # had raised KeyError on the distal joint's actuator
+    distal = plant.GetBodyByName("acme_distal").index()
+    assert distal in control.hand_bodies  # the distal phalanx is the hand's (expected contacts, grasp force, aperture)
+    assert plant.GetBodyByName("acme_link_2").index() not in control.hand_bodies
+
+
+def test_the_model_command_lists_the_passive_joints(tmp_path, capsys):
+    import json
+
+    from sct_drake.cli import main
+
+    path = _with_two_phalanx_finger(tmp_path)
+    assert main(["model", path, "--duration", "0.05", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["passive_joints"] == ["acme_distal_joint"]
+    assert main(["model", path, "--duration", "0.05"]) == 0
+    assert "passive joints (in neither robot.arm_joints nor robot.hand_joints: no torque): acme_distal_joint" in capsys.readouterr().out

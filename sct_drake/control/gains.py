@@ -47,7 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import PrismaticJoint
 
-from sct_drake.scene import SceneHandles, actuator_effort_limit
+from sct_drake.actuators import actuator_effort_limit
+from sct_drake.scene import SceneHandles
 from sct_drake.settings import HandGains, ImpedanceGains
 
 #: The EE error (m, rad) at which the Cartesian spring alone reaches the weakest joint's effort limit.

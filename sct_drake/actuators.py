@@ -1,0 +1,134 @@
+"""The robot's actuators as the scenario commands them: one per arm and hand joint, none elsewhere.
+
+A vendor's URDF decides which joints carry a ``<transmission>``; the scenario decides which are
+commanded (``robot.arm_joints``, ``robot.hand_joints``). :func:`add_missing_actuators` gives a
+commanded joint without one an actuator with the joint's ``<limit effort>``; :func:`hand_mimics`
+removes the actuator of a finger that ``<mimic>``s a hand joint (a coupler constraint moves it);
+:func:`drop_uncommanded_actuators` removes the actuator of every other joint the scenario does not
+command, such as a hand's distal finger joints: such a joint is passive, as an unlisted joint
+without a transmission already is (``sct-drake model`` lists them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Joint, ModelInstanceIndex
+
+from sct_drake.scenario import ScenarioError
+
+
+@dataclass
+class HandMimic:
+    """A finger joint that follows a hand joint (URDF ``<mimic>``): ``q = multiplier * q_leader +
+    offset``, held by a coupler constraint of the plant; it has no command of its own."""
+
+    joint: Joint
+    #: The index of the joint it follows in ``SceneHandles.hand_joints``.
+    leader: int
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+def actuator_of(plant: MultibodyPlant, joint: Joint):
+    for index in plant.GetJointActuatorIndices(joint.model_instance()):
+        actuator = plant.get_joint_actuator(index)
+        if actuator.joint().index() == joint.index():
+            return actuator
+    raise ScenarioError(f"joint '{joint.name()}' has no actuator")
+
+
+def actuator_effort_limit(plant: MultibodyPlant, joint: Joint) -> float:
+    """The effort limit of the actuator of ``joint`` (Nm for a revolute joint, N for a prismatic one)."""
+    return float(actuator_of(plant, joint).effort_limit())
+
+
+def _mimics_in_model(path) -> dict[str, tuple[str, float, float]]:
+    """``{joint: (the joint it mimics, multiplier, offset)}`` of the URDF's ``<mimic>`` elements."""
+    from xml.etree import ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError):
+        return {}
+    mimics = {}
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        if mimic is not None and mimic.get("joint"):
+            mimics[joint.get("name")] = (mimic.get("joint"), float(mimic.get("multiplier", 1.0)), float(mimic.get("offset", 0.0)))
+    return mimics
+
+
+def hand_mimics(plant: MultibodyPlant, robot, hand_joints: list[Joint], model_path, *, source: str) -> list[HandMimic]:
+    """The joints that mimic a hand joint; a hand joint that is itself a mimic is an error (list
+    the joint it follows instead). A mimic's own actuator (a transmission on it) is removed: the
+    coupler constraint moves it."""
+    names = [joint.name() for joint in hand_joints]
+    found = []
+    for follower, (leader, multiplier, offset) in _mimics_in_model(model_path).items():
+        if follower in names:
+            raise ScenarioError(f"{source}: field 'robot.hand_joints[{names.index(follower)}]': joint '{follower}' mimics '{leader}' "
+                                f"(<mimic>): list '{leader}' only, '{follower}' follows it")
+        if leader in names and plant.HasJointNamed(follower, robot):
+            joint = plant.GetJointByName(follower, robot)
+            for index in plant.GetJointActuatorIndices():  # (per model instance only once finalized)
+                if plant.get_joint_actuator(index).joint().index() == joint.index():
+                    plant.RemoveJointActuator(plant.get_joint_actuator(index))
+            found.append(HandMimic(joint, names.index(leader), multiplier, offset))
+    return found
+
+
+def _effort_limits_in_model(path) -> dict[str, float]:
+    """``{joint name: effort limit}`` declared in a URDF (``<limit effort>``) or an SDF
+    (``<axis><limit><effort>``) file, for joints that the model gives no actuator."""
+    from xml.etree import ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError):
+        return {}
+    limits = {}
+    for joint in root.iter("joint"):
+        name = joint.get("name")
+        urdf_limit = joint.find("limit")
+        sdf_effort = joint.find("axis/limit/effort")
+        if urdf_limit is not None and urdf_limit.get("effort") is not None:
+            limits[name] = float(urdf_limit.get("effort"))
+        elif sdf_effort is not None and sdf_effort.text:
+            limits[name] = float(sdf_effort.text)
+    return limits
+
+
+def add_missing_actuators(plant: MultibodyPlant, joints: list[Joint], model_path, *, source: str) -> None:
+    """An actuator, with the model's effort limit, on every commanded joint that has none."""
+    actuated = {plant.get_joint_actuator(i).joint().index() for i in plant.GetJointActuatorIndices()}
+    missing = [joint for joint in joints if joint.index() not in actuated]
+    if not missing:
+        return
+    efforts = _effort_limits_in_model(model_path)
+    for joint in missing:
+        effort = efforts.get(joint.name())
+        if effort is None or not np.isfinite(effort) or effort <= 0:
+            raise ScenarioError(f"{source}: joint '{joint.name()}' of {model_path} has no actuator and no positive effort limit "
+                                f"(add <limit effort=...> or a <transmission>)")
+        plant.AddJointActuator(f"{joint.name()}_actuator", joint, effort)
+
+
+def drop_uncommanded_actuators(plant: MultibodyPlant, robot: ModelInstanceIndex, commanded: list[Joint]) -> None:
+    """Removes (before ``Finalize``) the actuators of the robot's joints that are not in
+    ``commanded``: the controllers command the arm and the hand, and a joint neither drives has
+    no torque (module docstring)."""
+    keep = {joint.index() for joint in commanded}
+    for index in list(plant.GetJointActuatorIndices()):  # (per model instance only once finalized)
+        joint = plant.get_joint_actuator(index).joint()
+        if joint.model_instance() == robot and joint.index() not in keep:
+            plant.RemoveJointActuator(plant.get_joint_actuator(index))
+
+
+def passive_joints(plant: MultibodyPlant, robot: ModelInstanceIndex, commanded: list[Joint], followers: list[Joint]) -> list[Joint]:
+    """The robot's movable joints that are neither commanded nor mimics of a commanded one."""
+    skip = {joint.index() for joint in commanded + followers}
+    joints = (plant.get_joint(index) for index in plant.GetJointIndices(robot))
+    return [joint for joint in joints if joint.num_velocities() > 0 and joint.index() not in skip]
