@@ -132,3 +132,19 @@ def passive_joints(plant: MultibodyPlant, robot: ModelInstanceIndex, commanded: 
     skip = {joint.index() for joint in commanded + followers}
     joints = (plant.get_joint(index) for index in plant.GetJointIndices(robot))
     return [joint for joint in joints if joint.num_velocities() > 0 and joint.index() not in skip]
+
+
+def set_rotor_inertias(plant: MultibodyPlant, robot: ModelInstanceIndex, inertias: dict[str, float], *, source: str) -> None:
+    """``robot.rotor_inertia``: each named joint's actuator gets the reflected inertia (gear ratio 1)."""
+    for name, inertia in inertias.items():
+        field_name = f"robot.rotor_inertia.{name}"
+        if not plant.HasJointNamed(name, robot):
+            raise ScenarioError(f"{source}: field '{field_name}': no joint '{name}' in the robot model")
+        if not np.isfinite(inertia) or inertia < 0:
+            raise ScenarioError(f"{source}: field '{field_name}' must be a finite inertia >= 0, got {inertia}")
+        joint = plant.GetJointByName(name, robot)
+        actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices() if plant.get_joint_actuator(i).joint().index() == joint.index()]
+        if not actuators:
+            raise ScenarioError(f"{source}: field '{field_name}': joint '{name}' is not commanded (list it in robot.arm_joints or robot.hand_joints)")
+        actuators[0].set_default_rotor_inertia(float(inertia))
+        actuators[0].set_default_gear_ratio(1.0)

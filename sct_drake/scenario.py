@@ -103,6 +103,11 @@ class RobotSpec:
             checked (simulation and planner): links of a vendor's model that overlap by design,
             such as a parallel-linkage gripper's knuckles and fingers (the URDF leaves its closed
             loop out) or a base's self-collision sub-links; default none (a URDF robot only).
+        rotor_inertia: ``{joint: inertia}`` of commanded joints, the motor's inertia reflected
+            through its gearbox (kg m^2, kg for a prismatic joint), for a model that leaves it
+            out (``<mechanicalReduction>`` without ``drake:rotor_inertia``): set on the joint's
+            actuator, gear ratio 1. A geared finger or wrist without it is a few grams of link
+            inertia, on which the controllers' stiff gains are limited at the time step.
 
     Arm and hand joints without an actuator in the model (a URDF without ``<transmission>``) get
     one with the effort limit of the joint's ``<limit effort>``; a joint with no effort limit is
@@ -130,6 +135,7 @@ class RobotSpec:
     start_pose: Pose | None = None
     hand_aperture_m: float | None = None
     collision_filters: list[list[str]] = field(default_factory=list)
+    rotor_inertia: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass

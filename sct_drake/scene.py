@@ -31,7 +31,7 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, ModelInstanceIndex, PrismaticJoint
 from pydrake.systems.framework import Context, DiagramBuilder
 
-from sct_drake.actuators import HandMimic, actuator_of, add_missing_actuators, drop_uncommanded_actuators, hand_mimics, passive_joints
+from sct_drake.actuators import HandMimic, actuator_of, add_missing_actuators, drop_uncommanded_actuators, hand_mimics, passive_joints, set_rotor_inertias
 from sct_drake.meshes import loadable_model
 from sct_drake.obstacles import add_obstacles
 from sct_drake.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
@@ -255,6 +255,7 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
     mimics = hand_mimics(plant, robot, hand_joints, model_path, source=source)
     add_missing_actuators(plant, arm_joints + hand_joints, model_path, source=source)
     drop_uncommanded_actuators(plant, robot, arm_joints + hand_joints)  # any other joint is passive
+    set_rotor_inertias(plant, robot, robot_spec.rotor_inertia, source=source)
 
     for field_name, joints, values in (
         ("robot.start_configuration", arm_joints, robot_spec.start_configuration),

@@ -258,3 +258,41 @@ def test_the_model_command_lists_the_passive_joints(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["passive_joints"] == ["acme_distal_joint"]
     assert main(["model", path, "--duration", "0.05"]) == 0
     assert "passive joints (in neither robot.arm_joints nor robot.hand_joints: no torque): acme_distal_joint" in capsys.readouterr().out
+
+
+def _commanding_the_distal_joint(path, extra: str = "") -> str:
+    text = Path(path).read_text().replace("hand_joints: [acme_proximal_joint]", "hand_joints: [acme_proximal_joint, acme_distal_joint]")
+    text = text.replace("hand_open: [0.0]", "hand_open: [0.0, 0.0]").replace("hand_squeeze: [1.0]", "hand_squeeze: [1.0, 0.5]")
+    Path(path).write_text(text.replace("hand_closed: [1.2]", "hand_closed: [1.2, 0.0]") + extra)
+    return path
+
+
+def test_a_hand_joint_held_still_settles_by_the_hands_travel(tmp_path):
+    from sct_drake.control.gains import finger_gains_for
+
+    control = make_control_plant(load_scenario(_commanding_the_distal_joint(_with_two_phalanx_finger(tmp_path))))
+    gains = finger_gains_for(control)
+    # The distal joint is held at 0 (open == closed): its settle speed and target band are the
+    # proximal joint's, not a zero span's 4e-11 rad/s (the hand never reported closed).
+    assert gains.settled_speed[1] == gains.settled_speed[0] > 0.01 and gains.at_target[1] == gains.at_target[0]
+
+
+def test_robot_rotor_inertia_sets_the_reflected_inertia_of_commanded_joints_and_names_a_bad_one(tmp_path):
+    path = _with_two_phalanx_finger(tmp_path)
+    bare = make_control_plant(load_scenario(path))
+    M_bare = np.diag(bare.plant.CalcMassMatrix(bare.plant.CreateDefaultContext()))
+    robot = "robot:\n"
+    text = Path(path).read_text().replace(robot, robot + "  rotor_inertia: {acme_joint_2: 0.1, acme_proximal_joint: 0.002}\n", 1)
+    Path(path).write_text(text)
+    control = make_control_plant(load_scenario(path))
+    M = np.diag(control.plant.CalcMassMatrix(control.plant.CreateDefaultContext()))
+    for name, inertia in (("acme_joint_2", 0.1), ("acme_proximal_joint", 0.002)):
+        i = control.plant.GetJointByName(name).velocity_start()
+        assert M[i] == pytest.approx(M_bare[i] + inertia, abs=1e-12)
+    for entry, message in (("acme_nowhere: 0.1", "'robot.rotor_inertia.acme_nowhere': no joint 'acme_nowhere'"),
+                           ("acme_distal_joint: 0.1", "joint 'acme_distal_joint' is not commanded (list it in robot.arm_joints or robot.hand_joints)"),
+                           ("acme_joint_2: -1.0", "'robot.rotor_inertia.acme_joint_2' must be a finite inertia >= 0")):
+        Path(path).write_text(text.replace("acme_joint_2: 0.1, acme_proximal_joint: 0.002", entry))
+        with pytest.raises(ScenarioError) as error:
+            make_control_plant(load_scenario(path))
+        assert message in str(error.value) and "\n" not in str(error.value)

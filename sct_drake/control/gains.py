@@ -34,6 +34,9 @@ with the rotor's and the fingers that ``<mimic>`` it)::
     settled_speed    = SETTLED_SPEED_PER_SPAN * span_j
     at_target        = AT_TARGET_PER_SPAN * span_j
 
+(a joint held still, ``hand_open_j == hand_closed_j``, settles by the largest span among the
+hand joints of its type)
+
 so the strongest finger's PD saturates at its squeeze once stopped 1 / FULL_SCALE_SQUEEZE_RATIO
 (8/15) of the way from open to closed, the digital PD stays well inside its stability limit
 (``omega * period <= 0.5``), and the settle test scales with the fingers' travel.
@@ -151,6 +154,14 @@ def finger_gains_for(control: SceneHandles, gains: HandGains | None = None) -> F
         damping = 2.0 * FINGER_DAMPING_RATIO * np.sqrt(stiffness * inertia)
     else:
         damping = np.full(n, float(gains.finger_damping))
-    settled = SETTLED_SPEED_PER_SPAN * span if gains.settled_speed is None else np.full(n, float(gains.settled_speed))
-    at_target = AT_TARGET_PER_SPAN * span if gains.at_target_rad is None else np.full(n, float(gains.at_target_rad))
+    # A joint held still (hand_open == hand_closed, a distal phalanx kept straight) is judged by
+    # the travel of the hand's joints of its kind: a zero span would never let the hand settle.
+    travel = np.abs(np.array(robot.hand_closed, dtype=float) - np.array(robot.hand_open, dtype=float))
+    judged = span.copy()
+    for kind in (True, False):
+        held = (prismatic == kind) & (travel == 0)
+        if held.any():
+            judged[held] = max(float(np.max(travel[prismatic == kind])), 1e-9)
+    settled = SETTLED_SPEED_PER_SPAN * judged if gains.settled_speed is None else np.full(n, float(gains.settled_speed))
+    at_target = AT_TARGET_PER_SPAN * judged if gains.at_target_rad is None else np.full(n, float(gains.at_target_rad))
     return FingerGains(stiffness, damping, settled, at_target)
