@@ -13,6 +13,9 @@ touched.
 * A second ``SimpleTransmission`` on a joint: ROS descriptions declare one per hardware interface
   (position, velocity, effort: franka_description again), Drake makes an actuator of each and
   refuses the duplicate name. The first is kept (the effort limit is the joint's all the same).
+* ``<mechanicalReduction>`` other than 1 in a transmission's actuator: Drake ignores it with a
+  warning at every parse (the effort limit is the joint's; the reflected inertia it would scale
+  is ``robot.rotor_inertia``), so it is dropped.
 * ``robot.collision_filters`` of the scenario: pairs of robot links whose collisions are not
   checked (links that overlap by design, such as a parallel-linkage gripper's knuckles and
   fingers, or a base's sub-links) become Drake collision filter groups
@@ -70,6 +73,16 @@ def _drop_duplicate_transmissions(root: ElementTree.Element) -> list[str]:
     return [f"dropped the transmissions {dropped} (a second one on a joint)"] if dropped else []
 
 
+def _drop_mechanical_reductions(root: ElementTree.Element) -> list[str]:
+    dropped = 0
+    for actuator in root.iter("actuator"):
+        for reduction in actuator.findall("mechanicalReduction"):
+            if (reduction.text or "1").strip() not in ("1", "1.0"):
+                actuator.remove(reduction)
+                dropped += 1
+    return [f"dropped {dropped} <mechanicalReduction> (Drake ignores them)"] if dropped else []
+
+
 def _add_collision_filters(root: ElementTree.Element, pairs: list[list[str]], *, source: str) -> list[str]:
     if not pairs:
         return []
@@ -98,4 +111,4 @@ def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] =
                                    "(declare the filters in the SDF itself)")
         return []
     ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
-    return _drop_world(root) + _drop_duplicate_transmissions(root) + _add_collision_filters(root, list(collision_filters), source=source)
+    return _drop_world(root) + _drop_duplicate_transmissions(root) + _drop_mechanical_reductions(root) + _add_collision_filters(root, list(collision_filters), source=source)

@@ -296,3 +296,16 @@ def test_robot_rotor_inertia_sets_the_reflected_inertia_of_commanded_joints_and_
         with pytest.raises(ScenarioError) as error:
             make_control_plant(load_scenario(path))
         assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def test_a_transmission_gear_reduction_is_dropped_in_the_cached_copy_without_drakes_warning_per_parse(tmp_path, caplog):
+    import logging
+
+    package = vendor_arm(tmp_path, [0.3, 0.3, 0.3])
+    _edit_urdf(package, "\n</robot>", _transmission("t0", "acme_joint_0", "EffortJointInterface").replace(
+        "<mechanicalReduction>1</mechanicalReduction>", "<mechanicalReduction>160</mechanicalReduction>") + "\n</robot>")
+    with caplog.at_level(logging.WARNING):
+        control = make_control_plant(load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1])))
+    assert control.plant.num_actuators() == 3
+    assert "mechanicalReduction" not in caplog.text
+    assert "<mechanicalReduction>160" in (package / "urdf" / "acme.urdf").read_text()  # the vendor's file is untouched
