@@ -17,8 +17,9 @@ robot (a mug resting on a table is not a kinematic limitation). Contacts between
 from __future__ import annotations
 
 import functools
-
+import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import SceneGraph
@@ -149,6 +150,22 @@ def make_parser(plant: MultibodyPlant, parser: Parser | None = None) -> Parser:
     return parser
 
 
+#: An SDF's ``<uri>`` that resolves without the file's own folder (a package, an absolute path).
+_SELF_CONTAINED_URI = re.compile(r"^\s*(package://|/|file:///)")
+
+
+def _parse(parser: Parser, path) -> list[ModelInstanceIndex]:
+    """``parser.AddModels(path)``, an SDF whose every ``<uri>`` resolves without the file's folder
+    parsed from its text: the same models (the same XML), some 30 ms less per file (libsdformat
+    builds its whole element specification for every file it reads, not for text)."""
+    path = Path(path)
+    if path.suffix.lower() == ".sdf":
+        text = path.read_text()
+        if all(_SELF_CONTAINED_URI.match(uri) for uri in re.findall(r"<uri>(.*?)</uri>", text, flags=re.DOTALL)):
+            return parser.AddModelsFromString(text, "sdf")
+    return parser.AddModels(str(path))
+
+
 def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None,
                collision_filters: list[list[str]] = ()) -> ModelInstanceIndex:
     """Adds one model (``packages``: :func:`~sct_drake.scenario.package_dirs` of the scenario;
@@ -157,7 +174,7 @@ def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packag
     # STL/DAE meshes converted once, a vendor URDF's world link and duplicate transmissions dropped
     path = loadable_model(original, packages, collision_filters=collision_filters, scenario_source=source)
     try:
-        instances = parser.AddModels(str(path))
+        instances = _parse(parser, path)
     except Exception as error:  # Drake's parser reports problems as RuntimeError
         message = " ".join(str(error).replace(str(path), str(original)).split())[:300]
         raise ScenarioError(f"{original}: cannot parse model: {message}") from None

@@ -34,6 +34,10 @@ MIN_GRASP_CLOSURE = 0.05
 #: ... and the fingers pressed on it, while it was held up, with a mean normal force of at least
 #: this many times its weight (friction carries it only if they squeeze).
 MIN_GRASP_FORCE_PER_WEIGHT = 1.0
+#: With ``run_simulation(end_at_rest_s=...)`` the plant counts as at rest while no generalized
+#: velocity exceeds this (rad/s or m/s): the speed below which the planner's rollout ends too
+#: (``planning.rollout.REST_SPEED_RAD_S``), under a millimetre of EE motion in 4 s.
+AT_REST_SPEED = 2e-4
 
 
 @dataclass
@@ -175,10 +179,38 @@ def _hand_touches(handles, contact_results, object_id: str) -> bool:
     return any({a, b} & hand and {a, b} & target for a, b in _contact_pairs(contact_results))
 
 
+class _RestWatch:
+    """Whether the whole diagram is at rest, checked at the run's checks (``end_at_rest_s``)."""
+
+    def __init__(self, built, root):
+        self._plant, self._plant_context = built.handles.plant, built.handles.plant.GetMyContextFromRoot(root)
+        self._pose_port = built.interpolator.GetOutputPort("pose")
+        self._pose_context = built.interpolator.GetMyContextFromRoot(root)
+        hand = built.diagram.GetSubsystemByName("hand_controller")
+        self._hand_port, self._hand_context = hand.GetOutputPort("hand_state"), hand.GetMyContextFromRoot(root)
+        self._last = None
+        self.since = None
+
+    def resting_for(self, t: float, status: dict) -> float:
+        """How long (s) everything has been still at this check (0 if something moved since the last)."""
+        still = float(np.abs(self._plant.GetVelocities(self._plant_context)).max(initial=0.0)) < AT_REST_SPEED
+        pose = self._pose_port.Eval(self._pose_context).GetAsMatrix4()
+        marks = (status["sct_state"], float(self._hand_port.Eval(self._hand_context)[0]))
+        unchanged = self._last is not None and marks == self._last[1] and np.allclose(pose, self._last[0], rtol=0.0, atol=1e-9)
+        self._last = (pose, marks)
+        if not (still and unchanged):
+            self.since = None
+            return 0.0
+        if self.since is None:
+            self.since = t
+        return t - self.since
+
+
 def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,
                    planner=None, progress=None, activation: str = "checked", check_interval: float = CHECK_INTERVAL_S,
                    stop_on_collision: bool = False, ignore_self_collision: bool = False, joystick=None,
-                   refinement: str | None = None, recheck: bool | None = None, guidance: bool = False) -> SimulationReport:
+                   refinement: str | None = None, recheck: bool | None = None, guidance: bool = False,
+                   end_at_rest_s: float | None = None) -> SimulationReport:
     """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
 
     ``joystick``: a recording ``(times, axes, buttons)`` (``sct_drake.systems.recording``) that
@@ -197,6 +229,13 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     watched: the first unexpected one (anything but the hand on the grasped body) is recorded in
     ``details["collision"]`` (and ends the run with ``stop_on_collision``); with
     ``ignore_self_collision`` the robot touching itself is not watched.
+
+    ``end_at_rest_s`` (the experiments' trials): an active task that has not completed ends once
+    nothing has moved for that long: every velocity of the plant below :data:`AT_REST_SPEED`, the
+    interpolated pose, the SCT state and the hand's state unchanged at every check. The Automaton
+    and the state machine then see the same inputs at every period, so the run would rest there
+    until its time limit (``details["at_rest_s"]``: when the rest began). Not with moving
+    obstacles, a joystick recording or guidance, whose inputs change on their own.
     """
     if joystick is not None:
         built = MakeSharedControlDiagram(scenario, meshcat, source="scripted", script=joystick, task=task, planner=planner,
@@ -230,6 +269,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     held_forces = []
     max_opening = 0.0
     status = status_port.Eval(root)
+    rested_at = None
+    rest = _RestWatch(built, root) if end_at_rest_s is not None and not obstacle_bodies and joystick is None and not guidance else None
     t = 0.0
     while t < time_limit - 1e-9:
         t = min(t + check_interval, time_limit)
@@ -265,6 +306,9 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
                     break
             else:
                 break
+        if rest is not None and completed_at is None and status["activations"] and rest.resting_for(t, status) >= end_at_rest_s - 1e-9:
+            rested_at = rest.since
+            break  # at rest short of the goal: nothing would change until the time limit
         # With guidance a refusal is not the end: a suggestion on its way or taken, or the task activated there.
         going_on = guidance and (status["activations"] or (status.get("guidance") or {}).get("phase") not in (None, "none"))
         if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S and not going_on:
@@ -276,7 +320,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     plans = built.plans(root)
     completed = completed_at is not None
     details = {"completed": completed, "completed_at_s": completed_at, "plans": [plan.to_json() for plan in plans], "collision": collision,
-               "stuck_in": None if completed or not status["activations"] else status["sct_state"]}
+               "stuck_in": None if completed or not status["activations"] else status["sct_state"],
+               "at_rest_s": rested_at}
     success = False
     grasp = None
     if completed and success_spec["kind"] == "lift":

@@ -33,6 +33,9 @@ from sct_drake.planning.model import PlanningModel
 
 #: Simulated seconds a trial may take to complete its SCT.
 TIME_LIMIT_S = 25.0
+#: A trial short of its goal ends once everything has been at rest this long (simulated s;
+#: ``run_simulation(end_at_rest_s=...)``): it would rest there until :data:`TIME_LIMIT_S`.
+AT_REST_END_S = 1.0
 #: IK attempts (fresh activation samples) before a trial gives up on a configuration.
 MAX_IK_ATTEMPTS = 240
 #: Sec. VI-A orientation tolerances around the mean (roll, pitch, yaw), rad.
@@ -247,7 +250,8 @@ def run_trial(spec: TrialSpec) -> dict:
     time_prediction = time.perf_counter() - t
     mug = spec.experiment == "mug"
     report = run_simulation(scenario, name=spec.scenario, task=task_id, planner=planner, activation="always",
-                            time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=True, ignore_self_collision=mug)
+                            time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=True, ignore_self_collision=mug,
+                            end_at_rest_s=AT_REST_END_S)
     details = report.details
     collision = details.get("collision")
     # Mug (sec. VI-B): "regardless of any minor self-collision" (not watched); touching the virtual
@@ -259,7 +263,8 @@ def run_trial(spec: TrialSpec) -> dict:
         reason = "" if report.success else "not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}"
     else:
         failed = not details.get("completed")
-        reason = "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s"
+        rested = "" if details.get("at_rest_s") is None else f" (at rest from {details['at_rest_s']:.1f} s)"
+        reason = "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s{rested}"
     f = prediction.feasibility
     row.update(
         valid=True,

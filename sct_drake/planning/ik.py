@@ -8,6 +8,8 @@ with SNOPT/IPOPT), not the local damped-least-squares IK of the connect step.
 from __future__ import annotations
 
 import dataclasses
+import math
+import weakref
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -17,12 +19,14 @@ from pydrake.solvers import Solve
 
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.reach import joint_box
-from sct_drake.planning.reachability import cached_map, shell_only
+from sct_drake.planning.reachability import cached_map, planner_map, shell_only
 from sct_drake.scenario import Scenario, ScenarioError, replace
 
 POSITION_TOLERANCE_M = 1e-4
 ORIENTATION_TOLERANCE_RAD = 1e-3
 MINIMUM_CLEARANCE_M = 0.005
+#: The reach shell of each planning model's robot (``planning.reachability``), made on first use.
+_SHELLS = weakref.WeakKeyDictionary()
 
 
 def solve_ik(
@@ -45,6 +49,13 @@ def solve_ik(
     starts, if not at ``q_seed`` (a restart from elsewhere keeps the cost's target).
     """
     handles = model.handles
+    if model not in _SHELLS:
+        _SHELLS[model] = planner_map(handles)
+    # No configuration puts the TCP within the position box's half-diagonal of a position beyond
+    # the reach shell's proved bound: the program has no solution, and the solver would take
+    # longest to say so (some 0.1 s against 0.01 s for a solution on the Drawer-V draws).
+    if _SHELLS[model].beyond_reach(X_WE.translation(), math.sqrt(3.0) * POSITION_TOLERANCE_M) is not None:
+        return None
     plant = model.plant
     q_full = plant.GetPositions(model.plant_context).copy()
     ik = InverseKinematics(plant, model.plant_context, with_joint_limits=True)
