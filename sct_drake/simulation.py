@@ -148,7 +148,8 @@ def grasp_closure(handles, plant_context) -> list[float]:
     """Per hand joint, the fraction of the way from ``hand_open`` to ``hand_closed`` it has moved
     (radians or metres alike), then per finger joint that ``<mimic>``s one (its open and closed
     positions those of the joint it follows, mapped by the mimic): a mimic whose constraint did
-    not hold it did not close."""
+    not hold it did not close. A joint the hand holds still (``hand_open`` equal to
+    ``hand_closed``, e.g. a distal phalanx kept straight) has no way to close: None."""
     q = handles.plant.GetPositions(plant_context)
     robot = handles.scenario.robot
     opened, closed = np.array(robot.hand_open, dtype=float), np.array(robot.hand_closed, dtype=float)
@@ -157,15 +158,17 @@ def grasp_closure(handles, plant_context) -> list[float]:
         positions.append(q[mimic.joint.position_start()])
         opened = np.append(opened, mimic.multiplier * opened[mimic.leader] + mimic.offset)
         closed = np.append(closed, mimic.multiplier * closed[mimic.leader] + mimic.offset)
-    span = np.where(np.abs(closed - opened) > 1e-12, closed - opened, 1.0)
-    return [float(v) for v in (np.array(positions) - opened) / span]
+    held = np.abs(closed - opened) <= 1e-12
+    span = np.where(held, 1.0, closed - opened)
+    return [None if still else float(v) for v, still in zip((np.array(positions) - opened) / span, held)]
 
 
 def grasp_is_real(closure: list[float], normal_force: float, weight: float) -> bool:
     """Whether the fingers closed on the object (every one moved at least MIN_GRASP_CLOSURE of the
     way) and squeezed it (a mean normal force of at least MIN_GRASP_FORCE_PER_WEIGHT times its
-    weight): an object wedged in an open hand, or resting on a finger, is no grasp."""
-    return all(c >= MIN_GRASP_CLOSURE for c in closure) and normal_force >= MIN_GRASP_FORCE_PER_WEIGHT * weight
+    weight): an object wedged in an open hand, or resting on a finger, is no grasp. A joint held
+    still (closure None, :func:`grasp_closure`) is not judged."""
+    return all(c >= MIN_GRASP_CLOSURE for c in closure if c is not None) and normal_force >= MIN_GRASP_FORCE_PER_WEIGHT * weight
 
 
 def lift_succeeded(lift_height: float, height_m: float, closure: list[float], normal_force: float, weight: float) -> bool:

@@ -72,6 +72,8 @@ def test_simulate_command_prints_the_design_json_with_both_realtime_factors(caps
     ([0.3, 0.3, 0.02], 80.0, False),  # one finger never closed
     ([0.3, 0.3, 0.3], 1.0, False),  # closed, but resting on the fingers rather than squeezed
     ([], 5.0, True),  # no fingers: the force alone decides
+    ([0.5, 0.46, None], 56.0, True),  # a joint held still (open == closed) has no way to close: not judged
+    ([0.5, 0.02, None], 56.0, False),  # ... the others still are
 ])
 def test_a_grasp_is_real_only_if_every_finger_closed_and_squeezed(closure, force, real):
     from sct_drake.simulation import grasp_is_real
