@@ -17,6 +17,7 @@ from pydrake.systems.analysis import Simulator
 
 from sct_drake.diagram import MakeSharedControlDiagram
 from sct_drake.faults import add_counts
+from sct_drake.planning.rollout import REST_SPEED_RAD_S
 from sct_drake.scenario import Scenario
 from sct_drake.scene import model_frame
 from sct_drake.control.hand import HAND_OPEN
@@ -34,10 +35,6 @@ MIN_GRASP_CLOSURE = 0.05
 #: ... and the fingers pressed on it, while it was held up, with a mean normal force of at least
 #: this many times its weight (friction carries it only if they squeeze).
 MIN_GRASP_FORCE_PER_WEIGHT = 1.0
-#: With ``run_simulation(end_at_rest_s=...)`` the plant counts as at rest while no generalized
-#: velocity exceeds this (rad/s or m/s): the speed below which the planner's rollout ends too
-#: (``planning.rollout.REST_SPEED_RAD_S``), under a millimetre of EE motion in 4 s.
-AT_REST_SPEED = 2e-4
 
 
 @dataclass
@@ -144,7 +141,7 @@ def hand_normal_force(handles, contact_results, object_id: str) -> float:
     return total
 
 
-def grasp_closure(handles, plant_context) -> list[float]:
+def grasp_closure(handles, plant_context) -> list[float | None]:
     """Per hand joint, the fraction of the way from ``hand_open`` to ``hand_closed`` it has moved
     (radians or metres alike), then per finger joint that ``<mimic>``s one (its open and closed
     positions those of the joint it follows, mapped by the mimic): a mimic whose constraint did
@@ -163,7 +160,7 @@ def grasp_closure(handles, plant_context) -> list[float]:
     return [None if still else float(v) for v, still in zip((np.array(positions) - opened) / span, held)]
 
 
-def grasp_is_real(closure: list[float], normal_force: float, weight: float) -> bool:
+def grasp_is_real(closure: list[float | None], normal_force: float, weight: float) -> bool:
     """Whether the fingers closed on the object (every one moved at least MIN_GRASP_CLOSURE of the
     way) and squeezed it (a mean normal force of at least MIN_GRASP_FORCE_PER_WEIGHT times its
     weight): an object wedged in an open hand, or resting on a finger, is no grasp. A joint held
@@ -171,7 +168,7 @@ def grasp_is_real(closure: list[float], normal_force: float, weight: float) -> b
     return all(c >= MIN_GRASP_CLOSURE for c in closure if c is not None) and normal_force >= MIN_GRASP_FORCE_PER_WEIGHT * weight
 
 
-def lift_succeeded(lift_height: float, height_m: float, closure: list[float], normal_force: float, weight: float) -> bool:
+def lift_succeeded(lift_height: float, height_m: float, closure: list[float | None], normal_force: float, weight: float) -> bool:
     """A lift task's success: the object stayed at least ``height_m`` up and the grasp was real
     (:func:`grasp_is_real`): an object carried wedged in an open hand is no success."""
     return bool(lift_height >= height_m and grasp_is_real(closure, normal_force, weight))
@@ -196,7 +193,7 @@ class _RestWatch:
 
     def resting_for(self, t: float, status: dict) -> float:
         """How long (s) everything has been still at this check (0 if something moved since the last)."""
-        still = float(np.abs(self._plant.GetVelocities(self._plant_context)).max(initial=0.0)) < AT_REST_SPEED
+        still = float(np.abs(self._plant.GetVelocities(self._plant_context)).max(initial=0.0)) < REST_SPEED_RAD_S
         pose = self._pose_port.Eval(self._pose_context).GetAsMatrix4()
         marks = (status["sct_state"], float(self._hand_port.Eval(self._hand_context)[0]))
         unchanged = self._last is not None and marks == self._last[1] and np.allclose(pose, self._last[0], rtol=0.0, atol=1e-9)
@@ -234,7 +231,8 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     ``ignore_self_collision`` the robot touching itself is not watched.
 
     ``end_at_rest_s`` (the experiments' trials): an active task that has not completed ends once
-    nothing has moved for that long: every velocity of the plant below :data:`AT_REST_SPEED`, the
+    nothing has moved for that long: every velocity of the plant below the planner's rollout's
+    rest speed (``planning.rollout.REST_SPEED_RAD_S``, rad/s or m/s), the
     interpolated pose, the SCT state and the hand's state unchanged at every check. The Automaton
     and the state machine then see the same inputs at every period, so the run would rest there
     until its time limit (``details["at_rest_s"]``: when the rest began). Not with moving

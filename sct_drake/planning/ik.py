@@ -25,8 +25,8 @@ from sct_drake.scenario import Scenario, ScenarioError, replace
 POSITION_TOLERANCE_M = 1e-4
 ORIENTATION_TOLERANCE_RAD = 1e-3
 MINIMUM_CLEARANCE_M = 0.005
-#: The reach shell of each planning model's robot (``planning.reachability``), made on first use.
-_SHELLS = weakref.WeakKeyDictionary()
+#: Each planning model's reach map (``reachability.planner_map``: its robot's shell), made on first use.
+_REACH_MAPS = weakref.WeakKeyDictionary()
 
 
 def solve_ik(
@@ -49,12 +49,12 @@ def solve_ik(
     starts, if not at ``q_seed`` (a restart from elsewhere keeps the cost's target).
     """
     handles = model.handles
-    if model not in _SHELLS:
-        _SHELLS[model] = planner_map(handles)
+    if model not in _REACH_MAPS:
+        _REACH_MAPS[model] = planner_map(handles)
     # No configuration puts the TCP within the position box's half-diagonal of a position beyond
     # the reach shell's proved bound: the program has no solution, and the solver would take
     # longest to say so (some 0.1 s against 0.01 s for a solution on the Drawer-V draws).
-    if _SHELLS[model].beyond_reach(X_WE.translation(), math.sqrt(3.0) * POSITION_TOLERANCE_M) is not None:
+    if _REACH_MAPS[model].beyond_reach(X_WE.translation(), math.sqrt(3.0) * POSITION_TOLERANCE_M) is not None:
         return None
     plant = model.plant
     q_full = plant.GetPositions(model.plant_context).copy()
