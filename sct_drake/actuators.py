@@ -45,16 +45,28 @@ def actuator_effort_limit(plant: MultibodyPlant, joint: Joint) -> float:
     return float(actuator_of(plant, joint).effort_limit())
 
 
-def _mimics_in_model(path) -> dict[str, tuple[str, float, float]]:
-    """``{joint: (the joint it mimics, multiplier, offset)}`` of the URDF's ``<mimic>`` elements."""
+def _joint_elements(path) -> list:
+    """The ``<joint>`` elements of a URDF or SDF model file (none if it cannot be read as XML:
+    the parser reports such a file)."""
     from xml.etree import ElementTree
 
     try:
-        root = ElementTree.parse(path).getroot()
+        return list(ElementTree.parse(path).getroot().iter("joint"))
     except (ElementTree.ParseError, OSError):
-        return {}
+        return []
+
+
+def _actuators_of(plant: MultibodyPlant, joint: Joint) -> list:
+    """The actuators on ``joint``, also before ``Finalize`` (the lookup per model instance works
+    only once the plant is finalized: :func:`actuator_of`)."""
+    actuators = (plant.get_joint_actuator(index) for index in plant.GetJointActuatorIndices())
+    return [actuator for actuator in actuators if actuator.joint().index() == joint.index()]
+
+
+def _mimics_in_model(path) -> dict[str, tuple[str, float, float]]:
+    """``{joint: (the joint it mimics, multiplier, offset)}`` of the URDF's ``<mimic>`` elements."""
     mimics = {}
-    for joint in root.iter("joint"):
+    for joint in _joint_elements(path):
         mimic = joint.find("mimic")
         if mimic is not None and mimic.get("joint"):
             mimics[joint.get("name")] = (mimic.get("joint"), float(mimic.get("multiplier", 1.0)), float(mimic.get("offset", 0.0)))
@@ -73,9 +85,8 @@ def hand_mimics(plant: MultibodyPlant, robot, hand_joints: list[Joint], model_pa
                                 f"(<mimic>): list '{leader}' only, '{follower}' follows it")
         if leader in names and plant.HasJointNamed(follower, robot):
             joint = plant.GetJointByName(follower, robot)
-            for index in plant.GetJointActuatorIndices():  # (per model instance only once finalized)
-                if plant.get_joint_actuator(index).joint().index() == joint.index():
-                    plant.RemoveJointActuator(plant.get_joint_actuator(index))
+            for actuator in _actuators_of(plant, joint):
+                plant.RemoveJointActuator(actuator)
             found.append(HandMimic(joint, names.index(leader), multiplier, offset))
     return found
 
@@ -83,14 +94,8 @@ def hand_mimics(plant: MultibodyPlant, robot, hand_joints: list[Joint], model_pa
 def _effort_limits_in_model(path) -> dict[str, float]:
     """``{joint name: effort limit}`` declared in a URDF (``<limit effort>``) or an SDF
     (``<axis><limit><effort>``) file, for joints that the model gives no actuator."""
-    from xml.etree import ElementTree
-
-    try:
-        root = ElementTree.parse(path).getroot()
-    except (ElementTree.ParseError, OSError):
-        return {}
     limits = {}
-    for joint in root.iter("joint"):
+    for joint in _joint_elements(path):
         name = joint.get("name")
         urdf_limit = joint.find("limit")
         sdf_effort = joint.find("axis/limit/effort")
@@ -142,8 +147,7 @@ def set_rotor_inertias(plant: MultibodyPlant, robot: ModelInstanceIndex, inertia
             raise ScenarioError(f"{source}: field '{field_name}': no joint '{name}' in the robot model")
         if not np.isfinite(inertia) or inertia < 0:
             raise ScenarioError(f"{source}: field '{field_name}' must be a finite inertia >= 0, got {inertia}")
-        joint = plant.GetJointByName(name, robot)
-        actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices() if plant.get_joint_actuator(i).joint().index() == joint.index()]
+        actuators = _actuators_of(plant, plant.GetJointByName(name, robot))
         if not actuators:
             raise ScenarioError(f"{source}: field '{field_name}': joint '{name}' is not commanded (list it in robot.arm_joints or robot.hand_joints)")
         actuators[0].set_default_rotor_inertia(float(inertia))
