@@ -127,6 +127,25 @@ def test_refinement_is_deterministic_for_a_seed(planners, plans):
     assert not np.array_equal([s.b for s in first.samples][1:4], [s.b for s in other.samples][1:4])
 
 
+def test_a_second_plan_from_the_same_configuration_reuses_the_a1_a2_verdict_and_refines_as_the_first(planners, monkeypatch):
+    from sct_drake.planning import subsystem
+
+    planner = planners["mug_table"]
+    checks = []
+    check = subsystem.check_feasibility
+    monkeypatch.setattr(subsystem, "check_feasibility", lambda *args, **kwargs: checks.append(1) or check(*args, **kwargs))
+    q = planner.model.plant.GetDefaultPositions()
+    q[planner.model.handles.arm_position_indices[0]] += 1e-3  # not the configuration of any earlier plan
+    first = planner.plan(planner.default_task(), q)
+    again = planner.plan(planner.default_task(), q.copy())
+    assert len(checks) == 1 and again.feasibility is first.feasibility
+    np.testing.assert_array_equal(again.refinement.bounds, first.refinement.bounds)
+    assert [s.feasible for s in again.refinement.samples] == [s.feasible for s in first.refinement.samples]
+    q[planner.model.handles.arm_position_indices[0]] += 1e-9  # any change of the configuration checks again
+    planner.plan(planner.default_task(), q, refine_region=False)
+    assert len(checks) == 2
+
+
 @pytest.mark.parametrize("max_samples", [0, 3, 8])
 def test_max_samples_bounds_the_roadmap(planners, plans, max_samples):
     name = "container_shelf"

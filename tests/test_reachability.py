@@ -28,6 +28,7 @@ from sct_drake.planning.reachability import (
     planner_map,
     shell_only,
 )
+from sct_drake.planning.reach import SHOULDER_GRID, ShoulderReach, joint_box
 from sct_drake.planning.refinement import evaluate_sample
 from sct_drake.scenario import load_scenario
 
@@ -111,6 +112,24 @@ def test_every_place_of_the_shoulder_lies_within_the_slack_of_a_grid_point(robot
     shoulder = reach_map.to_base(handles.shoulder_joint.frame_on_child().CalcPoseInWorld(context).translation())
     shell = reach_map.shell
     assert np.linalg.norm(shell.centres - shoulder, axis=1).min() <= shell.slack + 1e-12
+
+
+@settings(max_examples=50, deadline=None)
+@given(i=st.integers(0, SHOULDER_GRID - 1), j=st.integers(0, SHOULDER_GRID - 1))
+def test_the_shoulder_grid_holds_the_shoulder_placed_at_its_pair_of_mount_joint_values(robot, i, j):
+    model, _ = robot
+    handles = model.handles
+    reach = ShoulderReach(handles)
+    before = handles.arm_joints.index(handles.shoulder_joint)
+    lower, upper = joint_box(handles)
+    grids = [np.linspace(lower[k], upper[k], SHOULDER_GRID) for k in range(before)]
+    q = model.plant.GetDefaultPositions()
+    q[handles.arm_position_indices[:before]] = [grids[0][j], grids[1][i]] if before == 2 else [grids[0][j]]  # meshgrid's order: the first fastest
+    context = model.plant.CreateDefaultContext()
+    model.plant.SetPositions(context, q)
+    index = i * SHOULDER_GRID + j if before == 2 else j
+    assert len(reach.positions) == SHOULDER_GRID ** before
+    np.testing.assert_allclose(reach.positions[index], handles.shoulder_joint.frame_on_child().CalcPoseInWorld(context).translation(), atol=1e-12)
 
 
 @settings(max_examples=100, deadline=None)

@@ -94,6 +94,7 @@ class PlanningSubsystem:
         robot_positions = set(handles.plant.GetPositionsFromArray(handles.robot, np.arange(handles.plant.num_positions(), dtype=float)).astype(int))
         self._object_positions = np.array([i for i in range(handles.plant.num_positions()) if i not in robot_positions], dtype=int)
         self._placed = None  # (object positions as bytes, tasks)
+        self._checked = None  # (task, configuration as bytes, map): the last A1-A2 verdict (see plan)
 
     def default_task(self) -> str:
         if len(self.task_ids) != 1:
@@ -134,9 +135,20 @@ class PlanningSubsystem:
         """
         if task_id not in self.task_ids:
             raise ScenarioError(f"{self.model.scenario.source}: unknown task '{task_id}' (tasks: {', '.join(self.task_ids)})")
+        q_full = np.asarray(q_full, dtype=float)
         self.connector.set_configuration(q_full)
         task = self.tasks()[task_id]  # placed where the objects are now
-        feasibility = check_feasibility(self.connector, task, q_full)
+        # A1-A2 are a function of the task and the configuration alone (the objects are in it, the
+        # planner's model and settings are fixed): asked again from the same configuration (the
+        # sweep's prediction, then its activation at t = 0) the last verdict is the answer, with
+        # the planning context and the posture as B3-B4 expect them (as refinement_for sets them).
+        key = (task_id, q_full.tobytes(), id(self.connector.reachability))
+        if self._checked is not None and self._checked[0] == key:
+            feasibility = self._checked[1]
+            self.connector.set_posture(q_full[self.model.handles.arm_position_indices])
+        else:
+            feasibility = check_feasibility(self.connector, task, q_full)
+            self._checked = (key, feasibility)
         timing = {"feasibility": feasibility.time_s, "refinement": None, "instantiation": None}
         sct = None
         if feasibility.feasible and narrow:
