@@ -14,6 +14,7 @@ predicted_fail, tp, fp, tn, fn), per-group metrics (drawer-v: per ``cell_x``; mu
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from typing import Iterable, Sequence
 
@@ -87,6 +88,16 @@ def _group_key(experiment: str) -> str:
     return "cell_x" if experiment == "drawer-v" else "start"
 
 
+#: The time a trial came to rest, which ``trial.run_trial`` adds to its ground-truth reason.
+_AT_REST = re.compile(r" \(at rest from [0-9.]+ s\)")
+
+
+def reason_kind(reason: str) -> str:
+    """A reason as the metrics count it: without the time at which the trial came to rest (one
+    count per reason, not one per time)."""
+    return _AT_REST.sub(" (came to rest)", reason)
+
+
 def metrics_report(experiment: str, rows: Sequence[dict]) -> dict:
     """:func:`compute_metrics` plus per-group metrics, mean timings, reasons and the paper's values."""
     report = compute_metrics(rows)
@@ -102,7 +113,7 @@ def metrics_report(experiment: str, rows: Sequence[dict]) -> dict:
             timing[field] = {"mean": sum(values) / len(values), "max": max(values), "n": len(values)}
     report["timing_s"] = timing
     for field in ("prediction_reason", "ground_truth_reason"):
-        counts = Counter(str(row.get(field) or "") for row in rows)
+        counts = Counter(reason_kind(str(row.get(field) or "")) for row in rows)
         counts.pop("", None)
         report[f"{field}s"] = dict(counts.most_common())
     report["paper"] = PAPER_TABLE_I.get(experiment)
