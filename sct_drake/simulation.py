@@ -20,6 +20,7 @@ from sct_drake.faults import add_counts
 from sct_drake.planning.rollout import REST_SPEED_RAD_S
 from sct_drake.scenario import Scenario
 from sct_drake.scene import model_frame
+from sct_drake.control.gains import held_still
 from sct_drake.control.hand import HAND_OPEN
 
 #: Simulated seconds between checks of the task's progress.
@@ -155,7 +156,7 @@ def grasp_closure(handles, plant_context) -> list[float | None]:
         positions.append(q[mimic.joint.position_start()])
         opened = np.append(opened, mimic.multiplier * opened[mimic.leader] + mimic.offset)
         closed = np.append(closed, mimic.multiplier * closed[mimic.leader] + mimic.offset)
-    held = np.abs(closed - opened) <= 1e-12
+    held = held_still(opened, closed)
     span = np.where(held, 1.0, closed - opened)
     return [None if still else float(v) for v, still in zip((np.array(positions) - opened) / span, held)]
 

@@ -301,3 +301,11 @@ def test_a_transmission_on_a_mimic_finger_is_dropped_so_it_is_never_driven_on_it
     plant = control.plant
     assert sorted(plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(control.robot)) == ["acme_finger_left_joint", "acme_lift"]
     assert RobotActuation(control).GetOutputPort("actuation").size() == 2
+
+
+def test_a_hand_joint_is_held_still_exactly_when_its_open_and_closed_positions_agree():
+    from sct_drake.control.gains import HELD_SPAN, held_still
+
+    opened = [0.0, 0.3, -0.2, 1.0]
+    closed = [0.0, 0.3 + HELD_SPAN / 2, -0.2 + 1e-6, 0.0]
+    assert held_still(opened, closed).tolist() == [True, True, False, False]

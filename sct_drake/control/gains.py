@@ -111,6 +111,16 @@ def impedance_gains_for(control: SceneHandles, gains: ImpedanceGains | None = No
     return dataclasses.replace(gains, **derived)
 
 
+#: A hand joint whose open and closed positions differ by no more than this (rad or m) is held still.
+HELD_SPAN = 1e-12
+
+
+def held_still(opened, closed) -> np.ndarray:
+    """Which hand joints are held still (``hand_open`` equal to ``hand_closed``, a distal phalanx
+    kept straight, say): the one rule of the finger gains' settle test and the grasp criterion."""
+    return np.abs(np.asarray(closed, dtype=float) - np.asarray(opened, dtype=float)) <= HELD_SPAN
+
+
 @dataclass
 class FingerGains:
     """The finger PD and settle test, one value per hand joint (the joint's units)."""
@@ -157,9 +167,10 @@ def finger_gains_for(control: SceneHandles, gains: HandGains | None = None) -> F
     # A joint held still (hand_open == hand_closed, a distal phalanx kept straight) is judged by
     # the travel of the hand's joints of its kind: a zero span would never let the hand settle.
     travel = np.abs(np.array(robot.hand_closed, dtype=float) - np.array(robot.hand_open, dtype=float))
+    still = held_still(robot.hand_open, robot.hand_closed)
     judged = span.copy()
     for kind in (True, False):
-        held = (prismatic == kind) & (travel == 0)
+        held = (prismatic == kind) & still
         if held.any():
             judged[held] = max(float(np.max(travel[prismatic == kind])), 1e-9)
     settled = SETTLED_SPEED_PER_SPAN * judged if gains.settled_speed is None else np.full(n, float(gains.settled_speed))
