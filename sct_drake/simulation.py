@@ -15,13 +15,13 @@ import numpy as np
 from pydrake.multibody.tree import PrismaticJoint
 from pydrake.systems.analysis import Simulator
 
+from sct_drake.control.gains import held_still
+from sct_drake.control.hand import HAND_OPEN
 from sct_drake.diagram import MakeSharedControlDiagram
 from sct_drake.faults import add_counts
 from sct_drake.planning.rollout import REST_SPEED_RAD_S
 from sct_drake.scenario import Scenario
 from sct_drake.scene import model_frame
-from sct_drake.control.gains import held_still
-from sct_drake.control.hand import HAND_OPEN
 
 #: Simulated seconds between checks of the task's progress.
 CHECK_INTERVAL_S = 0.1

@@ -137,6 +137,7 @@ def test_a_second_plan_from_the_same_configuration_reuses_the_a1_a2_verdict_and_
     q = planner.model.plant.GetDefaultPositions()
     q[planner.model.handles.arm_position_indices[0]] += 1e-3  # not the configuration of any earlier plan
     first = planner.plan(planner.default_task(), q)
+    planner.connector.set_posture(planner.connector.arm() + 0.3)  # as another call (suggest, recheck) may leave it
     again = planner.plan(planner.default_task(), q.copy())
     assert len(checks) == 1 and again.feasibility is first.feasibility
     np.testing.assert_array_equal(again.refinement.bounds, first.refinement.bounds)

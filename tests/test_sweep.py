@@ -23,7 +23,7 @@ from sweep_fakes import make_specs, outcome
 
 from sct_drake.errors import OptionError, SctDrakeError
 from sct_drake.experiments import sweep
-from sct_drake.experiments.metrics import compute_metrics, metrics_report, valid_rows
+from sct_drake.experiments.metrics import at_rest_note, compute_metrics, metrics_report, valid_rows
 from sct_drake.experiments.sweep import run_sweep
 
 HERE = Path(__file__).resolve().parent
@@ -94,11 +94,11 @@ def test_rows_marked_invalid_are_not_trials_of_the_metrics():
 
 
 def test_ground_truth_reasons_are_counted_once_per_reason_whatever_time_the_trial_came_to_rest():
-    rows = [{"predicted_fail": "True", "failed": "True", "ground_truth_reason": f"unreachable: no transition from grasp within 25 s (at rest from {t} s)"}
-            for t in ("4.2", "10.7", "10.7")]
+    rows = [{"predicted_fail": "True", "failed": "True", "ground_truth_reason": "unreachable: no transition from grasp within 25 s" + at_rest_note(t)}
+            for t in (4.2, 10.71, 10.7, 0.04)]
     rows.append({"predicted_fail": "True", "failed": "True", "ground_truth_reason": "unreachable: no transition from grasp within 25 s"})
     reasons = metrics_report("drawer-v", rows)["ground_truth_reasons"]
-    assert reasons == {"unreachable: no transition from grasp within 25 s (came to rest)": 3, "unreachable: no transition from grasp within 25 s": 1}
+    assert reasons == {"unreachable: no transition from grasp within 25 s (came to rest)": 4, "unreachable: no transition from grasp within 25 s": 1}
 
 
 # ------------------------------------------------------------------------------------------------

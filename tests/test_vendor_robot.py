@@ -297,3 +297,31 @@ def test_an_unreadable_mesh_is_a_one_line_error_naming_it(tmp_path, monkeypatch)
     with pytest.raises(SctDrakeError) as error:
         make_control_plant(scenario)
     assert "link.stl" in str(error.value) and "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("order", [(0, 1), (1, 0)])
+def test_the_shoulder_grid_is_the_shoulder_placed_at_every_pair_of_mount_joint_values_whatever_their_order(tmp_path, order):
+    from sct_drake.planning.model import PlanningModel
+    from sct_drake.planning.reach import SHOULDER_GRID, ShoulderReach, joint_box
+
+    # Both mount joints move the shoulder (the second tilts the link below it about y, the first
+    # turns that about z); listed root to tip the grid is composed, swapped it is placed point by point.
+    package = vendor_arm(tmp_path, [0.1, 0.3, 0.3, 0.2])
+    joints = [f"acme_joint_{i}" for i in (*order, 2, 3)]
+    roles = "  shoulder_joint: acme_joint_2\n  mount_joints: [acme_joint_0, acme_joint_1]\n"
+    model = PlanningModel(load_scenario(scenario_file(tmp_path, package, joints, [0.0, 0.4, 0.1, 0.1], robot_extra=roles)))
+    handles = model.handles
+    reach = ShoulderReach(handles)
+    lower, upper = joint_box(handles)
+    grids = [np.linspace(lower[k], upper[k], SHOULDER_GRID) for k in range(2)]
+    context = model.plant.CreateDefaultContext()
+    expected = []
+    for second in grids[1]:
+        for first in grids[0]:  # np.meshgrid's order: the first joint varies fastest
+            q = model.plant.GetDefaultPositions()
+            q[handles.arm_position_indices[:2]] = [first, second]
+            model.plant.SetPositions(context, q)
+            expected.append(handles.shoulder_joint.frame_on_child().CalcPoseInWorld(context).translation())
+    expected = np.array(expected)
+    assert np.ptp(expected, axis=0).max() > 0.1  # the grid spans the shoulder's places
+    np.testing.assert_allclose(reach.positions, expected, atol=1e-12)

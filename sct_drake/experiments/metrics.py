@@ -88,8 +88,14 @@ def _group_key(experiment: str) -> str:
     return "cell_x" if experiment == "drawer-v" else "start"
 
 
-#: The time a trial came to rest, which ``trial.run_trial`` adds to its ground-truth reason.
+#: The time a trial came to rest, which ``trial.run_trial`` adds to its ground-truth reason
+#: (:func:`at_rest_note`), as the metrics find it.
 _AT_REST = re.compile(r" \(at rest from [0-9.]+ s\)")
+
+
+def at_rest_note(at_rest_s: float) -> str:
+    """The note a ground-truth reason ends with when the trial came to rest at ``at_rest_s``."""
+    return f" (at rest from {at_rest_s:.1f} s)"
 
 
 def reason_kind(reason: str) -> str:

@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sct_drake.errors import OptionError
+from sct_drake.experiments.metrics import at_rest_note
 from sct_drake.scenario import Pose, load_scenario, replace
 from sct_drake.planning.model import PlanningModel
 
@@ -263,7 +264,7 @@ def run_trial(spec: TrialSpec) -> dict:
         reason = "" if report.success else "not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}"
     else:
         failed = not details.get("completed")
-        rested = "" if details.get("at_rest_s") is None else f" (at rest from {details['at_rest_s']:.1f} s)"
+        rested = "" if details.get("at_rest_s") is None else at_rest_note(details["at_rest_s"])
         reason = "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s{rested}"
     f = prediction.feasibility
     row.update(

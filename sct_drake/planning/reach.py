@@ -59,18 +59,26 @@ class ShoulderReach:
             plant.SetPositions(context, q)
             return context
 
-        if len(before) == 2:
-            # The chain factors at the second joint's parent body P: X_WS(q0, q1) = X_WP(q0) X_PS(q1),
-            # so 2 x 64 placements give the 64 x 64 grid (in np.meshgrid's order: q0 varies fastest).
-            parent = before[1].parent_body().body_frame()
+        parent = before[1].parent_body() if len(before) == 2 else None
+        if parent is not None and parent.index() in plant.GetBodiesKinematicallyAffectedBy([before[0].index()]):
+            # The chain factors at the second joint's parent body P, which the first joint moves:
+            # X_WS(q0, q1) = X_WP(q0) X_PS(q1), so 2 x 64 placements give the 64 x 64 grid (in
+            # np.meshgrid's order: q0 varies fastest).
+            parent = parent.body_frame()
             X_WP = [plant.CalcRelativeTransform(at(0, value), plant.world_frame(), parent) for value in grids[0]]
             R_WP = np.array([X.rotation().matrix() for X in X_WP])
             p_WP = np.array([X.translation() for X in X_WP])
             p_PS = np.array([plant.CalcRelativeTransform(at(1, value), parent, shoulder).translation() for value in grids[1]])
             self.positions = (np.einsum("jab,ib->ija", R_WP, p_PS) + p_WP[None, :, :]).reshape(-1, 3)
-        else:
-            self.positions = np.array([plant.CalcRelativeTransform(at(0, value) if before else context, plant.world_frame(), shoulder).translation()
-                                       for value in (grids[0] if before else [None])])
+        else:  # one joint, none, or two that do not factor (not root to tip): every grid point placed
+            values = np.array(np.meshgrid(*grids)).reshape(len(before), -1).T if before else np.zeros((1, 0))
+            positions = []
+            for row in values:
+                q = plant.GetDefaultPositions()
+                q[indices] = row
+                plant.SetPositions(context, q)
+                positions.append(plant.CalcRelativeTransform(context, plant.world_frame(), shoulder).translation())
+            self.positions = np.array(positions)
         if len(self.positions) > 1:
             self.slack = float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).max()) / 2.0
 

@@ -94,7 +94,7 @@ class PlanningSubsystem:
         robot_positions = set(handles.plant.GetPositionsFromArray(handles.robot, np.arange(handles.plant.num_positions(), dtype=float)).astype(int))
         self._object_positions = np.array([i for i in range(handles.plant.num_positions()) if i not in robot_positions], dtype=int)
         self._placed = None  # (object positions as bytes, tasks)
-        self._checked = None  # (task, configuration as bytes, map): the last A1-A2 verdict (see plan)
+        self._checked = None  # ((task, configuration as bytes), map, verdict): the last A1-A2 (see plan)
 
     def default_task(self) -> str:
         if len(self.task_ids) != 1:
@@ -142,13 +142,16 @@ class PlanningSubsystem:
         # planner's model and settings are fixed): asked again from the same configuration (the
         # sweep's prediction, then its activation at t = 0) the last verdict is the answer, with
         # the planning context and the posture as B3-B4 expect them (as refinement_for sets them).
-        key = (task_id, q_full.tobytes(), id(self.connector.reachability))
-        if self._checked is not None and self._checked[0] == key:
-            feasibility = self._checked[1]
+        # (The connector's tolerances, clearance and speeds are set once, at construction; the map
+        # is the one attribute callers assign, so the memo holds it and compares it by identity.)
+        key = (task_id, q_full.tobytes())
+        memo = self._checked
+        if memo is not None and memo[0] == key and memo[1] is self.connector.reachability:
+            feasibility = memo[2]
             self.connector.set_posture(q_full[self.model.handles.arm_position_indices])
         else:
             feasibility = check_feasibility(self.connector, task, q_full)
-            self._checked = (key, feasibility)
+            self._checked = (key, self.connector.reachability, feasibility)
         timing = {"feasibility": feasibility.time_s, "refinement": None, "instantiation": None}
         sct = None
         if feasibility.feasible and narrow:
