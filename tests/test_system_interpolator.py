@@ -175,9 +175,6 @@ def test_set_pose_restarts_at_rest_at_the_given_pose():
     assert _moved(X_new, X_next)[0] <= DEFAULT_LINEAR_ACCELERATION * DEFAULT_PERIOD + 1e-12
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation, left for a successor: the ramps bound the speed magnitude only, not the velocity; a command "
-                   "that jumps behind the moving pose reverses it from +0.1 to -0.1 m/s in one period (20 m/s^2, "
-                   "50 times DEFAULT_LINEAR_ACCELERATION)")
 def test_a_reversed_command_reverses_the_motion_with_bounded_acceleration():
     period, a = DEFAULT_PERIOD, DEFAULT_LINEAR_ACCELERATION
     stepper = Stepper(SlerpInterpolator())

@@ -6,11 +6,13 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.faults import COMMAND_NONFINITE, counts_dict, pose_is_finite
 from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, rotation_angle, slerp_pose
+from sct_drake.so3 import rotation_vector
 
 #: Accelerations of the speed ramps (m/s^2, rad/s^2): the interpolator starts and stops smoothly.
 DEFAULT_LINEAR_ACCELERATION = 0.4
@@ -26,9 +28,14 @@ class SlerpInterpolator(LeafSystem):
     with the two distances computed once) by at most ``linear_speed * period`` and
     ``angular_speed * period``, where the two speeds ramp up and down with bounded acceleration
     (a trapezoidal profile: ``v <= sqrt(2 a d)`` near the target) and never exceed
-    ``max_linear_speed`` / ``max_angular_speed``. State: the interpolated pose (abstract) and the
-    two current speeds (discrete). A commanded pose with a non-finite entry is no command: the
-    pose is held (at rest) for that period, and the sample counted (``faults``).
+    ``max_linear_speed`` / ``max_angular_speed``. A command behind the moving pose (its direction
+    against the last step's linear or angular velocity while that exceeds one period's change of
+    speed) does not reverse the motion at once: the pose brakes along its velocity with the same
+    accelerations until it is at rest, then heads for the command (it goes on by at most
+    ``v^2 / 2a``, 12.5 mm at the default limits). State: the interpolated pose (abstract), the two
+    current speeds and the last step's velocity (linear and angular, world frame; discrete). A
+    commanded pose with a non-finite entry is no command: the pose is held (at rest) for that
+    period, and the sample counted (``faults``).
 
     .. pydrake_system::
 
@@ -60,6 +67,7 @@ class SlerpInterpolator(LeafSystem):
         self._command_port = self.DeclareAbstractInputPort("commanded_pose", AbstractValue.Make(RigidTransform()))
         self._pose_index = self.DeclareAbstractState(AbstractValue.Make(RigidTransform(initial_pose)))
         self._speed_index = self.DeclareDiscreteState(2)  # linear, angular
+        self._velocity_index = self.DeclareDiscreteState(6)  # the last step's linear and angular velocity (world)
         # Outputs straight from the state (Drake copies it: no Python call per step).
         self.DeclareStateOutputPort("pose", self._pose_index)
         self.DeclareStateOutputPort("speeds", self._speed_index)
@@ -72,6 +80,7 @@ class SlerpInterpolator(LeafSystem):
         """Starts (or restarts) the interpolation at ``X``, at rest."""
         context.get_mutable_abstract_state(self._pose_index).set_value(RigidTransform(X))
         context.get_mutable_discrete_state(self._speed_index).SetFromVector(np.zeros(2))
+        context.get_mutable_discrete_state(self._velocity_index).SetFromVector(np.zeros(6))
 
     def _calc_faults(self, context: Context, output) -> None:
         output.set_value(counts_dict(context.get_discrete_state(self._fault_index).get_value(), (COMMAND_NONFINITE,)))
@@ -111,14 +120,43 @@ class SlerpInterpolator(LeafSystem):
             count = context.get_discrete_state(self._fault_index).get_value()[0]
             state.get_mutable_discrete_state(self._fault_index).SetFromVector([count + 1])
             state.get_mutable_discrete_state(self._speed_index).SetFromVector(np.zeros(2))
+            state.get_mutable_discrete_state(self._velocity_index).SetFromVector(np.zeros(6))
             return
         speeds = context.get_discrete_state(self._speed_index).get_value()
-        distances = _distances(X, target)
-        linear, angular = self._next_speeds(*distances, speeds)
-        # A floor keeps the last millimetres from taking forever; it stays far below the limits.
-        X_next, moved_linear, moved_angular = self.step(X, target, max(linear, 1e-3) * self.period, max(angular, 1e-2) * self.period, distances)
+        velocity = context.get_discrete_state(self._velocity_index).get_value()
+        braked = self.brake(X, target, speeds, velocity)
+        if braked is None:
+            distances = _distances(X, target)
+            linear, angular = self._next_speeds(*distances, speeds)
+            # A floor keeps the last millimetres from taking forever; it stays far below the limits.
+            X_next, moved_linear, moved_angular = self.step(X, target, max(linear, 1e-3) * self.period, max(angular, 1e-2) * self.period, distances)
+            new_speeds = [moved_linear / self.period, moved_angular / self.period]
+        else:
+            X_next, new_speeds = braked
         state.get_mutable_abstract_state(self._pose_index).set_value(X_next)
-        state.get_mutable_discrete_state(self._speed_index).SetFromVector([moved_linear / self.period, moved_angular / self.period])
+        state.get_mutable_discrete_state(self._speed_index).SetFromVector(new_speeds)
+        state.get_mutable_discrete_state(self._velocity_index).SetFromVector(np.concatenate([
+            (X_next.translation() - X.translation()) / self.period,
+            rotation_vector(X_next.rotation().matrix(), X.rotation().matrix()) / self.period]))
+
+    def brake(self, X: RigidTransform, target: RigidTransform, speeds: np.ndarray, velocity: np.ndarray):
+        """``(the next pose, its two speeds)`` while a reversal brakes (see the class docstring), or
+        None: no reversal. ``speeds`` (linear, angular) and ``velocity`` (the last step's, linear then
+        angular, world frame) as in the state."""
+        linear_step, angular_step = self.linear_acceleration * self.period, self.angular_acceleration * self.period
+        linear_velocity, angular_velocity = velocity[:3], velocity[3:]
+        reversing = speeds[0] > linear_step and float((target.translation() - X.translation()) @ linear_velocity) < 0.0
+        if not reversing and speeds[1] > angular_step:
+            reversing = float(rotation_vector(target.rotation().matrix(), X.rotation().matrix()) @ angular_velocity) < 0.0
+        if not reversing:
+            return None
+        linear, angular = max(speeds[0] - linear_step, 0.0), max(speeds[1] - angular_step, 0.0)
+        p = X.translation() + linear_velocity * (linear * self.period / max(speeds[0], 1e-300))
+        R = X.rotation()
+        if angular > 0.0:
+            axis = angular_velocity / max(float(np.linalg.norm(angular_velocity)), 1e-300)
+            R = RotationMatrix(AngleAxis(angular * self.period, axis)) @ R
+        return RigidTransform(R, p), [linear, angular]
 
 
 def _distances(X: RigidTransform, target: RigidTransform) -> tuple[float, float]:
