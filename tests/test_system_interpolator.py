@@ -199,3 +199,56 @@ def test_a_step_is_step_toward_and_reports_how_far_it_moved(start, target, linea
     np.testing.assert_array_equal(X_next.GetAsMatrix4(), expected.GetAsMatrix4())
     assert moved_linear == pytest.approx(np.linalg.norm(expected.translation() - start.translation()), rel=1e-9, abs=1e-12)
     assert moved_angular == pytest.approx(rotation_angle(start.rotation(), expected.rotation()), rel=1e-7, abs=1e-7)
+
+
+unit = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).map(np.array).filter(lambda v: np.linalg.norm(v) > 0.1).map(lambda v: v / np.linalg.norm(v))
+
+
+@settings(max_examples=25, deadline=None)
+@given(direction=unit, back=unit, distance=st.floats(0.05, 0.5), cruise=st.integers(3, 40))
+def test_a_command_behind_the_moving_pose_is_reached_after_a_brake_of_bounded_acceleration(direction, back, distance, cruise):
+    period, a = DEFAULT_PERIOD, DEFAULT_LINEAR_ACCELERATION
+    stepper = Stepper(SlerpInterpolator())
+    stepper.command(RigidTransform(2.0 * direction))
+    for _ in range(cruise):
+        stepper.step()
+    previous = stepper.pose()
+    velocity = stepper.speeds()[0] * direction
+    # Anywhere behind the pose (against its velocity), also at an angle.
+    back = back - max(float(back @ direction), 0.0) * direction - 0.1 * direction
+    assume(np.linalg.norm(back) > 1e-3)
+    target = RigidTransform(previous.translation() + distance * back / np.linalg.norm(back))
+    stepper.command(target)
+    braking = True
+    for _ in range(600):
+        X = stepper.step()
+        new_velocity = (X.translation() - previous.translation()) / period
+        if braking:  # along the old velocity, one period's change of speed at a time
+            assert np.linalg.norm(new_velocity - velocity) <= a * period + 1e-9
+            braking = float(np.linalg.norm(new_velocity)) > 0.0 and float(new_velocity @ direction) > 0.0
+        previous, velocity = X, new_velocity
+    assert not braking
+    np.testing.assert_allclose(stepper.pose().translation(), target.translation(), atol=1e-9)
+
+
+def test_a_reversed_rotation_brakes_with_bounded_angular_acceleration():
+    period, alpha = DEFAULT_PERIOD, DEFAULT_ANGULAR_ACCELERATION
+    stepper = Stepper(SlerpInterpolator())
+    stepper.command(RigidTransform(RollPitchYaw(0.0, 0.0, 2.5), [0.0, 0.0, 0.0]))
+    for _ in range(30):
+        stepper.step()
+    previous, speed = stepper.pose(), stepper.speeds()[1]
+    assert speed > 10 * alpha * period
+    stepper.command(RigidTransform(RollPitchYaw(0.0, 0.0, -0.5), [0.0, 0.0, 0.0]))
+    yaw = RollPitchYaw(previous.rotation()).yaw_angle()
+    rate = speed
+    for _ in range(int(speed / (alpha * period)) + 10):  # the brake, then the ramp the other way
+        X = stepper.step()
+        new_yaw = RollPitchYaw(X.rotation()).yaw_angle()
+        new_rate = (new_yaw - yaw) / period
+        assert abs(new_rate - rate) <= alpha * period + 1e-7
+        yaw, rate = new_yaw, new_rate
+    assert rate < 0.0
+    for _ in range(400):
+        stepper.step()
+    assert RollPitchYaw(stepper.pose().rotation()).yaw_angle() == pytest.approx(-0.5, abs=1e-9)

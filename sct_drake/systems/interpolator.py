@@ -18,6 +18,9 @@ from sct_drake.so3 import rotation_vector
 DEFAULT_LINEAR_ACCELERATION = 0.4
 DEFAULT_ANGULAR_ACCELERATION = 2.0
 DEFAULT_PERIOD = 0.01
+#: A speed (m/s, rad/s) below which the pose counts as at rest for the reversal's brake (rounding of a
+#: step that does not move that part).
+_MOVING = 1e-9
 
 
 class SlerpInterpolator(LeafSystem):
@@ -145,8 +148,8 @@ class SlerpInterpolator(LeafSystem):
         angular, world frame) as in the state."""
         linear_step, angular_step = self.linear_acceleration * self.period, self.angular_acceleration * self.period
         linear_velocity, angular_velocity = velocity[:3], velocity[3:]
-        reversing = speeds[0] > linear_step and float((target.translation() - X.translation()) @ linear_velocity) < 0.0
-        if not reversing and speeds[1] > angular_step:
+        reversing = speeds[0] > _MOVING and float((target.translation() - X.translation()) @ linear_velocity) < 0.0
+        if not reversing and speeds[1] > _MOVING:
             reversing = float(rotation_vector(target.rotation().matrix(), X.rotation().matrix()) @ angular_velocity) < 0.0
         if not reversing:
             return None
