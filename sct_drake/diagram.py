@@ -109,6 +109,11 @@ class SharedControlDiagram:
         self.interpolator.set_pose(self.interpolator.GetMyMutableContextFromRoot(root_context), X)
         self.state_machine.set_command(self.state_machine.GetMyMutableContextFromRoot(root_context), X)
 
+    def hand_state(self, root_context) -> float:
+        """The hand controller's state (``HAND_OPEN``, closing, closed ...) in ``root_context``."""
+        hand = self.diagram.GetSubsystemByName("hand_controller")
+        return float(hand.GetOutputPort("hand_state").Eval(hand.GetMyContextFromRoot(root_context))[0])
+
     def plans(self, root_context) -> tuple:
         """Every plan result of the state machine in this run (from ``root_context``)."""
         return self.state_machine.plans(self.state_machine.GetMyContextFromRoot(root_context))

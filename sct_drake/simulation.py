@@ -187,8 +187,7 @@ class _RestWatch:
         self._plant, self._plant_context = built.handles.plant, built.handles.plant.GetMyContextFromRoot(root)
         self._pose_port = built.interpolator.GetOutputPort("pose")
         self._pose_context = built.interpolator.GetMyContextFromRoot(root)
-        hand = built.diagram.GetSubsystemByName("hand_controller")
-        self._hand_port, self._hand_context = hand.GetOutputPort("hand_state"), hand.GetMyContextFromRoot(root)
+        self._built, self._root = built, root
         self._last = None
         self.since = None
 
@@ -196,7 +195,7 @@ class _RestWatch:
         """How long (s) everything has been still at this check (0 if something moved since the last)."""
         still = float(np.abs(self._plant.GetVelocities(self._plant_context)).max(initial=0.0)) < REST_SPEED_RAD_S
         pose = self._pose_port.Eval(self._pose_context).GetAsMatrix4()
-        marks = (status["sct_state"], float(self._hand_port.Eval(self._hand_context)[0]))
+        marks = (status["sct_state"], self._built.hand_state(self._root))
         unchanged = self._last is not None and marks == self._last[1] and np.allclose(pose, self._last[0], rtol=0.0, atol=1e-9)
         self._last = (pose, marks)
         if not (still and unchanged):
@@ -334,9 +333,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         details["grasped"] = grasp_is_real(grasp["closure"], grasp["normal_force_N"], weight)
         success = lift_succeeded(lift_minimum, success_spec["height_m"], grasp["closure"], grasp["normal_force_N"], weight)
     elif completed and success_spec["kind"] == "open":
-        hand_state = built.diagram.GetSubsystemByName("hand_controller").GetOutputPort("hand_state").Eval(
-            built.diagram.GetSubsystemByName("hand_controller").GetMyContextFromRoot(root))[0]
-        released = hand_state == HAND_OPEN and not _hand_touches(built.handles, contact_port.Eval(root), task)
+        released = built.hand_state(root) == HAND_OPEN and not _hand_touches(built.handles, contact_port.Eval(root), task)
         details.update(drawer_opening_m=float(max_opening), hand_released=bool(released))
         success = bool(max_opening >= success_spec["distance_m"] and released)
     elif completed:

@@ -52,10 +52,11 @@ class ShoulderReach:
         shoulder = handles.shoulder_joint.frame_on_child()
         grids = [np.linspace(lower[k], upper[k], SHOULDER_GRID) for k in range(len(before))]
         indices = handles.arm_position_indices[: len(before)]
+        defaults = plant.GetDefaultPositions()[indices]
 
-        def at(k, value):  # the context with mount joint k at value, the others at their defaults
+        def at(row):  # the context with the mount joints at row, the rest of the plant at its defaults
             q = plant.GetDefaultPositions()
-            q[indices[k]] = value
+            q[indices] = row
             plant.SetPositions(context, q)
             return context
 
@@ -65,20 +66,14 @@ class ShoulderReach:
             # X_WS(q0, q1) = X_WP(q0) X_PS(q1), so 2 x 64 placements give the 64 x 64 grid (in
             # np.meshgrid's order: q0 varies fastest).
             parent = parent.body_frame()
-            X_WP = [plant.CalcRelativeTransform(at(0, value), plant.world_frame(), parent) for value in grids[0]]
+            X_WP = [plant.CalcRelativeTransform(at([value, defaults[1]]), plant.world_frame(), parent) for value in grids[0]]
             R_WP = np.array([X.rotation().matrix() for X in X_WP])
             p_WP = np.array([X.translation() for X in X_WP])
-            p_PS = np.array([plant.CalcRelativeTransform(at(1, value), parent, shoulder).translation() for value in grids[1]])
+            p_PS = np.array([plant.CalcRelativeTransform(at([defaults[0], value]), parent, shoulder).translation() for value in grids[1]])
             self.positions = (np.einsum("jab,ib->ija", R_WP, p_PS) + p_WP[None, :, :]).reshape(-1, 3)
         else:  # one joint, none, or two that do not factor (not root to tip): every grid point placed
             values = np.array(np.meshgrid(*grids)).reshape(len(before), -1).T if before else np.zeros((1, 0))
-            positions = []
-            for row in values:
-                q = plant.GetDefaultPositions()
-                q[indices] = row
-                plant.SetPositions(context, q)
-                positions.append(plant.CalcRelativeTransform(context, plant.world_frame(), shoulder).translation())
-            self.positions = np.array(positions)
+            self.positions = np.array([plant.CalcRelativeTransform(at(row), plant.world_frame(), shoulder).translation() for row in values])
         if len(self.positions) > 1:
             self.slack = float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).max()) / 2.0
 

@@ -32,8 +32,8 @@ class SlerpInterpolator(LeafSystem):
     ``angular_speed * period``, where the two speeds ramp up and down with bounded acceleration
     (a trapezoidal profile: ``v <= sqrt(2 a d)`` near the target) and never exceed
     ``max_linear_speed`` / ``max_angular_speed``. A command behind the moving pose (its direction
-    against the last step's linear or angular velocity while that exceeds one period's change of
-    speed) does not reverse the motion at once: the pose brakes along its velocity with the same
+    against the last step's linear or angular velocity, while that part moves at all: above
+    rounding, ``_MOVING``) does not reverse the motion at once: the pose brakes along its velocity with the same
     accelerations until it is at rest, then heads for the command (it goes on by at most
     ``v^2 / 2a``, 12.5 mm at the default limits). State: the interpolated pose (abstract), the two
     current speeds and the last step's velocity (linear and angular, world frame; discrete). A
