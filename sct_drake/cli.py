@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake import options
+from sct_drake import live, options
 from sct_drake.errors import SctDrakeError
 from sct_drake.experiments import crossings, reachability, study
 from sct_drake.planning.fallback import DEFAULT_BUDGET_S as DEFAULT_SUGGEST_BUDGET_S
@@ -219,7 +219,8 @@ def cmd_simulate(args) -> int:
     task = task_of(scenario, args.task)
     recording = load_recording(args.joystick) if args.joystick else None
     planner = PlanningSubsystem(scenario)  # refuses a start in collision before anything is said or built
-    meshcat = Meshcat(MeshcatParams(port=0)) if args.html else None
+    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=0)) if args.html or args.host else None  # this machine only
+    view = live.open_view(meshcat, args.host, log=_log) if args.host else None  # --host: a token-gated view there
     _log(f"simulating '{args.scenario}': " + (f"the recording {args.joystick} drives the joystick" if recording else "the Automaton drives the joystick"))
 
     def progress(t, status):
@@ -228,6 +229,8 @@ def cmd_simulate(args) -> int:
 
     report = run_simulation(scenario, name=args.scenario, task=task, meshcat=meshcat, time_limit=args.time_limit, progress=progress,
                             joystick=recording, planner=planner, refinement=args.refinement, recheck=False if args.no_recheck else None)
+    if view is not None:
+        view.close()
     if args.html:
         _write_html(meshcat, Path(args.html))
         _log(f"replay written to {args.html}")
@@ -330,18 +333,6 @@ def cmd_diagram(args) -> int:
     return 0
 
 
-def cmd_teleop(args) -> int:
-    from sct_drake.planning import PlanningSubsystem
-    from sct_drake.teleop import run_teleop
-
-    options.check_port_free(args.port)
-    scenario = load_scenario(args.scenario)
-    planner = PlanningSubsystem(scenario)  # refuses a start in collision before Meshcat opens
-    run_teleop(scenario, port=args.port, duration=args.duration, record=args.record, planner=planner, back_off=not args.from_start,
-               log=lambda m: print(m, flush=True))
-    return 0
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
@@ -379,17 +370,14 @@ def build_parser() -> argparse.ArgumentParser:
                                "synchronous (B3-B5 inside the activation)")
     simulate.add_argument("--no-recheck", action="store_true",
                           help="do not re-check the active task as the scene changes (the counterfactual of sct_drake.systems.recheck)")
+    simulate.add_argument("--host", type=live.host_address, metavar="ADDRESS",
+                          help="also serve the live view on ADDRESS (e.g. 0.0.0.0: every interface), behind a token printed "
+                               "in its URL; anyone who can reach it can see the scene (default: Meshcat on 127.0.0.1 only)")
     simulate.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     simulate.set_defaults(run=cmd_simulate)
-    teleop = commands.add_parser("teleop", help="interactive shared control in the browser (keyboard and gamepad)")
-    teleop.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
-    teleop.add_argument("--port", type=options.port, default=0, help="Meshcat port (default: any free port)")
-    teleop.add_argument("--duration", type=options.positive_seconds, help="stop after this many wall-clock seconds (default: until Ctrl-C)")
-    teleop.add_argument("--record", type=options.output_file, metavar="FILE.csv", help="record the joystick to FILE.csv (replay it with simulate --joystick)")
-    teleop.add_argument("--from-start", action="store_true",
-                        help="start at the scenario's start configuration even within a task's activation distance "
-                             "(by default the arm first backs out of it, so that the user drives the approach)")
-    teleop.set_defaults(run=cmd_teleop)
+    from sct_drake import teleop
+
+    teleop.add_arguments(commands.add_parser("teleop", help="interactive shared control in the browser (keyboard and gamepad)"))
     diagram = commands.add_parser("diagram", help="write the shared-control diagram's Graphviz as diagrams/<scenario>.svg")
     diagram.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
     diagram.add_argument("--out", type=options.output_file, help="where to write the SVG (default: diagrams/<scenario>.svg)")

@@ -70,7 +70,7 @@ def _narrated_run(scenario: Scenario, name: str, title: str, legend: list[str], 
     """Simulates ``scenario`` with the Automaton, recording Meshcat and the captions of every check
     (``first``: a caption shown before them; ``guidance``: the state machine's guidance on;
     ``on_status(t, status)``: called at every check too)."""
-    meshcat = Meshcat(MeshcatParams(port=0))
+    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=0))  # this machine only: it records the replay
     planner = WatchedPlanner(PlanningSubsystem(scenario))
     narration = Narration(title=title, legend=legend)
     if first is not None:

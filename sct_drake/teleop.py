@@ -1,7 +1,11 @@
 """``sct-drake teleop``: drive the robot yourself in a browser, with shared control.
 
 Keyboard keys and a gamepad (the browser's Gamepad API) drive the joystick; the simulation runs in
-real time and Meshcat shows it live. The page's controls (Meshcat's "Open Controls") name what
+real time and Meshcat shows it live. The page is opened through the session's
+:class:`~sct_drake.live.LiveGate` (``http://127.0.0.1:PORT/?token=TOKEN``): Drake's Meshcat listens
+on this machine only and never sees what the browser sends; the gate checks the token and the
+page's Origin and decodes the keys and the gamepad itself (``docs/safety.md``). The page's controls
+(Meshcat's "Open Controls") name what
 each key and gamepad button does (:data:`KEY_LABELS`, :data:`HELP_LINES`) and below them say, in
 words, what the robot decides (``sct_drake.explanation``): the mode, the SCT state, the check of
 a task while it runs ("checking ..."), a refusal with its failed step and reason, a completed or
@@ -15,24 +19,37 @@ stop, any other key or X leaves); there the task is checked again.
 The arm starts backed off from the scenario's start when that start is already within a task's
 activation distance (``back_off``), so the check happens when the user drives there, with the
 page open, not before; the session starts once a browser is connected (:func:`run_teleop`).
+With the page gone the arm holds (no connection: zero command) and the session goes on until the
+page is back. A session ends on ``duration``, SIGINT (Ctrl-C) or SIGTERM, with a summary line.
 """
 
 from __future__ import annotations
 
+import argparse
+import logging
+import signal
+import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
 
-from sct_drake import visualization
+from sct_drake import live, options, visualization
 from sct_drake.demo import backed_off
 from sct_drake.diagram import MakeSharedControlDiagram
 from sct_drake.explanation import Caption, WatchedPlanner, describe_status
+from sct_drake.faults import add_counts
+from sct_drake.live import LOOPBACK, LiveGate, is_loopback, open_warning
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.replay import Narration, with_overlay
-from sct_drake.scenario import Scenario
+from sct_drake.scenario import Scenario, load_scenario
+from sct_drake.simulation import diagram_faults
+from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource
+from sct_drake.systems.recording import JoystickRecorder
 
 #: What each key does, as its control in the page is labelled (the default mode moves the hand in
 #: the world frame: x forward from the wheelchair, y to the left, z up).
@@ -86,23 +103,55 @@ def backed_out(scenario: Scenario, planner) -> Scenario:
     return farthest
 
 
-class TeleopSession:
-    """One teleoperation session: the shared-control diagram driven by Meshcat's keyboard (its
-    controls labelled with :data:`KEY_LABELS`) and gamepad, its simulator, and the page it keeps up
-    to date (:meth:`advance`)."""
+def _with_page_input(built, page, *, record=None):
+    """The diagram of ``built`` (a shared-control diagram with ``source="none"``) driven by the
+    keyboard and the gamepad of ``page`` (a :class:`~sct_drake.live.LiveGate` or a Meshcat),
+    mixed; its outputs exported; ``record``: a path where the mixed joystick is recorded.
+    ``(diagram, recorder or None)``."""
+    builder = DiagramBuilder()
+    inner = builder.AddSystem(built.diagram)
+    keyboard = builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(page, labels=KEY_LABELS))
+    gamepad = builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(page))
+    mixer = builder.AddNamedSystem("joystick_mixer", JoystickMixer())
+    for suffix, part in (("a", keyboard), ("b", gamepad)):
+        for port in ("axes", "buttons", "guide"):
+            builder.Connect(part.GetOutputPort(port), mixer.GetInputPort(f"{port}_{suffix}"))
+    for port in ("axes", "buttons", "guide"):
+        builder.Connect(mixer.GetOutputPort(port), inner.GetInputPort(f"joystick_{port}"))
+    recorder = None
+    if record is not None:
+        recorder = builder.AddNamedSystem("joystick_recorder", JoystickRecorder(record))
+        builder.Connect(mixer.GetOutputPort("axes"), recorder.GetInputPort("axes"))
+        builder.Connect(mixer.GetOutputPort("buttons"), recorder.GetInputPort("buttons"))
+    for index in range(inner.num_output_ports()):
+        port = inner.get_output_port(index)
+        builder.ExportOutput(port, port.get_name())
+    diagram = builder.Build()
+    diagram.set_name("teleop")
+    return diagram, recorder
 
-    def __init__(self, scenario: Scenario, meshcat: Meshcat, *, record=None, planner=None, back_off: bool = True):
+
+class TeleopSession:
+    """One teleoperation session: the shared-control diagram driven by the page's keyboard (its
+    controls labelled with :data:`KEY_LABELS`) and gamepad, its simulator, and the page it keeps up
+    to date (:meth:`advance`). ``meshcat`` draws; ``page`` is where the input comes from (a
+    :class:`~sct_drake.live.LiveGate` in front of ``meshcat``; default ``meshcat`` itself, whose
+    own input has no access control: tests on this machine). The page's controls (keys, help,
+    status lines) are added through ``page``."""
+
+    def __init__(self, scenario: Scenario, meshcat: Meshcat, *, page=None, record=None, planner=None, back_off: bool = True):
         planner = planner or PlanningSubsystem(scenario)
         if back_off:
             scenario = backed_out(scenario, planner)
         self.meshcat = meshcat
+        self.page = meshcat if page is None else page
         self.planner = WatchedPlanner(planner, before=self._checking)
         self.narration = Narration(title=f"teleop: {Path(scenario.source).stem}", legend=LEGEND)
-        self.built = MakeSharedControlDiagram(scenario, meshcat, source="keyboard+gamepad", record=record, planner=self.planner,
-                                              refinement="background", key_labels=KEY_LABELS, guidance=True)
-        self.diagram = self.built.diagram
+        self.built = MakeSharedControlDiagram(scenario, meshcat, source="none", planner=self.planner, refinement="background",
+                                              guidance=True)
+        self.diagram, self._recorder = _with_page_input(self.built, self.page, record=record)
         for line in HELP_LINES:
-            meshcat.AddButton(line)
+            self.page.AddButton(line)
         self.simulator = Simulator(self.diagram)
         self.context = self.simulator.get_mutable_context()
         self.built.initialize(self.context)
@@ -129,7 +178,7 @@ class TeleopSession:
 
     def _show(self, caption) -> None:
         if caption != self._caption:
-            visualization.show_status(self.meshcat, f"{caption.headline}\n{caption.detail}", previous=self.status_lines)
+            visualization.show_status(self.page, f"{caption.headline}\n{caption.detail}", previous=self.status_lines)
             self.narration.say(self.context.get_time(), caption)
             self._caption = caption
 
@@ -177,39 +226,174 @@ class TeleopSession:
         """The page now, as a self-contained snapshot with the session's captions over it."""
         return with_overlay(self.meshcat.StaticHtml(), self.narration)
 
+    def summary(self, wall_s: float, *, ended: str) -> dict:
+        """What the session did: ``ended`` (why), wall and simulated seconds, tasks completed,
+        activations, faults by kind (the joystick's bad samples and the page's dropped frames,
+        ``sct_drake.live``) and the refused connections."""
+        status = self.status()
+        faults = add_counts(diagram_faults(self.built.diagram, self.context), self.page.faults() if hasattr(self.page, "faults") else {})
+        return {"ended": ended, "wall_s": round(float(wall_s), 3), "sim_s": round(self.context.get_time(), 3),
+                "tasks_completed": int(status["completed"]), "activations": int(status["activations"]),
+                "faults": dict(sorted(faults.items())), "refused_connections": self.page.refused() if hasattr(self.page, "refused") else {}}
 
-def make_teleop(scenario: Scenario, meshcat: Meshcat, *, record=None, planner=None, back_off: bool = True) -> TeleopSession:
-    """A teleoperation session on ``meshcat``: ``record``: a path for the joystick recording
-    (``sct_drake.systems.recording``); ``planner``: a ``PlanningSubsystem`` of the scenario
-    (default: built here); ``back_off``: start back from a start within a task's activation
-    distance."""
-    return TeleopSession(scenario, meshcat, record=record, planner=planner, back_off=back_off)
+    def close(self) -> None:
+        """Closes the joystick recording (what was recorded stays)."""
+        if self._recorder is not None:
+            self._recorder.close()
 
 
-def run_teleop(scenario: Scenario, *, port: int = 0, duration: float | None = None, record=None, planner=None,
-               back_off: bool = True, log=print) -> None:
-    meshcat = visualization.start_meshcat(port)
-    session = make_teleop(scenario, meshcat, record=record, planner=planner, back_off=back_off)
-    if record is not None:
-        log(f"recording the joystick to {record}")
-    log(f"open {meshcat.web_url()} in a browser")
-    log(KEYS_HELP)
-    start = time.monotonic()
+def make_teleop(scenario: Scenario, meshcat: Meshcat, *, page=None, record=None, planner=None, back_off: bool = True) -> TeleopSession:
+    """A teleoperation session drawn on ``meshcat``: ``page``: where the input comes from (a
+    :class:`~sct_drake.live.LiveGate`; default ``meshcat`` itself); ``record``: a path for the
+    joystick recording (``sct_drake.systems.recording``); ``planner``: a ``PlanningSubsystem`` of
+    the scenario (default: built here); ``back_off``: start back from a start within a task's
+    activation distance."""
+    return TeleopSession(scenario, meshcat, page=page, record=record, planner=planner, back_off=back_off)
 
-    def time_left() -> bool:
-        return duration is None or time.monotonic() - start < duration
 
+def _counts(counts: dict) -> str:
+    return ", ".join(f"{kind} {count}" for kind, count in counts.items()) or "none"
+
+
+def summary_line(summary: dict) -> str:
+    """The one line a session ends with."""
+    completed = summary["tasks_completed"]
+    return (f"teleop ended ({summary['ended']}) after {summary['wall_s']:.1f} s ({summary['sim_s']:.1f} s simulated): "
+            f"{completed} task{'' if completed == 1 else 's'} completed, {summary['activations']} activations; "
+            f"faults: {_counts(summary['faults'])}; refused connections: {_counts(summary['refused_connections'])}")
+
+
+class _StopRequests:
+    """SIGINT and SIGTERM (caught while the session runs, in the main thread) or ``event`` set: a
+    request to end the session at its next step. A second signal interrupts at once."""
+
+    def __init__(self, event: threading.Event | None = None):
+        self.event = event if event is not None else threading.Event()
+        self.why = "stopped"
+        self._previous = {}
+
+    def __enter__(self) -> "_StopRequests":
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                self._previous[number] = signal.signal(number, self._on_signal)
+        return self
+
+    def _on_signal(self, number, frame) -> None:
+        if self.event.is_set():
+            raise KeyboardInterrupt
+        self.why = signal.Signals(number).name
+        self.event.set()
+
+    def __exit__(self, *exc) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+
+def _viewer() -> Meshcat:
+    """Drake's Meshcat behind the gate: this machine only, any free port, its own address not
+    announced (the gate's is the one to open)."""
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
     try:
-        if meshcat.GetNumActiveConnections() == 0:
-            log("waiting for the browser page (the simulation starts when it is open)")
-        while time_left() and meshcat.GetNumActiveConnections() == 0:
-            time.sleep(0.1)
-        session.simulator.set_target_realtime_rate(1.0)
-        last = None
-        while time_left():
-            session.advance(0.1)
-            if session._caption != last:
-                last = session._caption
-                log(f"{last.headline}: {last.detail}" if last.detail else last.headline)
-    except KeyboardInterrupt:
-        log("teleop stopped")
+        return visualization.start_meshcat(0, host=LOOPBACK)
+    finally:
+        drake_log.setLevel(level)
+
+
+def run_teleop(scenario: Scenario, *, port: int = 0, host: str = LOOPBACK, duration: float | None = None, record=None, planner=None,
+               back_off: bool = True, log=print, warn=None, stop: threading.Event | None = None) -> dict:
+    """Runs a session in real time until ``duration`` wall seconds, SIGINT or SIGTERM (in the main
+    thread) or ``stop`` is set; returns its :meth:`TeleopSession.summary`, also logged as one line.
+    The page is served by a :class:`~sct_drake.live.LiveGate` on ``host:port`` (``port`` 0: any
+    free one); a ``host`` beyond this machine is said with a warning (``warn``, default ``log``).
+    The simulation starts once a page is connected; without one the arm holds."""
+    warn = warn or log
+    meshcat = _viewer()
+    gate = LiveGate(meshcat, host=host, port=port)
+    session = None
+    try:
+        if not is_loopback(host):
+            warn(open_warning(host, drives=True))
+        session = make_teleop(scenario, meshcat, page=gate, record=record, planner=planner, back_off=back_off)
+        if record is not None:
+            log(f"recording the joystick to {record}")
+        log(f"open {gate.web_url()} in a browser")
+        log(KEYS_HELP)
+        start = time.monotonic()
+        with _StopRequests(stop) as requests:
+            try:
+                ended = _drive(session, gate, requests, lambda: duration is None or time.monotonic() - start < duration, log)
+            except KeyboardInterrupt:  # a second signal while the session was ending
+                ended = "SIGINT"
+        summary = session.summary(time.monotonic() - start, ended=ended)
+        log(summary_line(summary))
+        return summary
+    finally:
+        if session is not None:
+            session.close()
+        gate.close()
+
+
+def _drive(session: TeleopSession, gate: LiveGate, requests: _StopRequests, time_left, log) -> str:
+    """The session's loop: why it ended."""
+    def ending() -> str | None:
+        if requests.event.is_set():
+            return requests.why
+        if not time_left():
+            return "duration reached"
+        if not gate.alive():
+            return "the live gate stopped"
+        return None
+
+    if gate.GetNumActiveConnections() == 0:
+        log("waiting for the browser page (the simulation starts when it is open)")
+    while (why := ending()) is None and gate.GetNumActiveConnections() == 0:
+        requests.event.wait(0.1)
+    session.simulator.set_target_realtime_rate(1.0)
+    last, connected = None, True
+    while why is None:
+        session.advance(0.1)
+        if session._caption != last:
+            last = session._caption
+            log(f"{last.headline}: {last.detail}" if last.detail else last.headline)
+        if connected != (gate.GetNumActiveConnections() > 0):
+            connected = not connected
+            log("the browser page is back" if connected else "the browser page is gone: the arm holds until it is back")
+        why = ending()
+    return why
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of ``sct-drake teleop``; its help ends with the keys (:data:`KEYS_HELP`)."""
+    parser.description = ("Interactive shared control in the browser: open the printed URL (its token is what lets the page "
+                          "drive the arm). The session ends on --duration, Ctrl-C or SIGTERM with a one-line summary.")
+    parser.epilog = KEYS_HELP[0].upper() + KEYS_HELP[1:]
+    parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
+    parser.add_argument("--port", type=options.port, default=0, help="the page's port (default: any free port)")
+    parser.add_argument("--host", type=live.host_address, default=LOOPBACK, metavar="ADDRESS",
+                        help="listen on ADDRESS (e.g. 0.0.0.0: every interface, to drive from another device; anyone who can "
+                             "reach it can see the scene, driving needs the token; default: %(default)s, this machine only)")
+    parser.add_argument("--duration", type=options.positive_seconds, help="stop after this many wall-clock seconds (default: until Ctrl-C)")
+    parser.add_argument("--record", type=options.output_file, metavar="FILE.csv",
+                        help="record the joystick to FILE.csv (replay it with simulate --joystick)")
+    parser.add_argument("--overwrite", action="store_true", help="--record: replace FILE.csv if it exists (refused otherwise)")
+    parser.add_argument("--from-start", action="store_true",
+                        help="start at the scenario's start configuration even within a task's activation distance "
+                             "(by default the arm first backs out of it, so that the user drives the approach)")
+    parser.set_defaults(run=run_command)
+    return parser
+
+
+def run_command(args) -> int:
+    """``sct-drake teleop``: the options checked before anything is built (an existing ``--record``
+    file is refused without ``--overwrite``), then :func:`run_teleop`; the log on stdout, warnings
+    on stderr."""
+    if args.record is not None and args.record.exists() and not args.overwrite:
+        raise options.OptionError(f"--record {args.record}: the file exists; pass --overwrite to replace it")
+    options.check_port_free(args.port)
+    scenario = load_scenario(args.scenario)
+    planner = PlanningSubsystem(scenario)  # refuses a start in collision before the page opens
+    run_teleop(scenario, port=args.port, host=args.host, duration=args.duration, record=args.record, planner=planner,
+               back_off=not args.from_start, log=lambda m: print(m, flush=True), warn=lambda m: print(m, file=sys.stderr, flush=True))
+    return 0

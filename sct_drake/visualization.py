@@ -14,7 +14,7 @@
 * :func:`show_status`: the SCT state and the feasibility status as Meshcat controls (labelled
   buttons, one per line; Drake's Meshcat has no text geometry, and a StaticHtml replay has no
   controls: its captions are ``sct_drake.replay``'s overlay);
-* :func:`start_meshcat` and :func:`url_note`: a Meshcat whose URL a remote browser can use.
+* :func:`start_meshcat` and :func:`url_note`: a Meshcat on this machine, and how a remote browser reaches it.
 
 Drawing red: Meshcat sets a property on the objects under a path that exist when the property
 arrives, and a StaticHtml page replays the scene tree parents first, so a colour set on a body's
@@ -335,11 +335,13 @@ def show_status(meshcat: Meshcat, text: str, *, previous: list | None = None) ->
     return shown
 
 
-def start_meshcat(port: int = 0) -> Meshcat:
-    """A Meshcat server; with ``SCT_DRAKE_MESHCAT_URL`` set (a ``web_url_pattern`` such as
+def start_meshcat(port: int = 0, *, host: str = "127.0.0.1") -> Meshcat:
+    """A Meshcat server listening on ``host`` (this machine only by default: Drake's Meshcat checks
+    no one's right to connect, so a live session puts ``sct_drake.live.LiveGate`` in front of it);
+    with ``SCT_DRAKE_MESHCAT_URL`` set (a ``web_url_pattern`` such as
     ``https://hub.example.org/user/me/proxy/{port}/`` for jupyter-server-proxy) its
     ``web_url()`` is that address, the one a browser on another machine uses."""
-    params = MeshcatParams(port=port)
+    params = MeshcatParams(host=host, port=port)
     pattern = os.environ.get(URL_PATTERN_VARIABLE)
     if pattern:
         params.web_url_pattern = pattern

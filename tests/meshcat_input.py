@@ -1,42 +1,32 @@
-"""Drives a Meshcat server as a browser would, through Drake's testing hook
-``Meshcat._InjectWebsocketMessage`` (msgpack messages; no msgpack package needed)."""
+"""Drives a live page's input as a browser would: through a :class:`sct_drake.live.LiveGate`'s
+``inject`` (the same checks as a browser's frame), or through Drake's testing hook
+``Meshcat._InjectWebsocketMessage`` on a bare Meshcat (msgpack messages)."""
 
-import struct
+import msgpack as _msgpack
 
 
 def msgpack(value) -> bytes:
-    """The msgpack encoding of the small messages a Meshcat browser sends (no msgpack package)."""
-    if value is None:
-        return b"\xc0"
-    if isinstance(value, bool):
-        return b"\xc3" if value else b"\xc2"
-    if isinstance(value, int):
-        assert 0 <= value < 128
-        return bytes([value])
-    if isinstance(value, float):
-        return b"\xcb" + struct.pack(">d", value)
-    if isinstance(value, str):
-        data = value.encode()
-        assert len(data) < 256
-        return (bytes([0xA0 | len(data)]) if len(data) < 32 else b"\xd9" + bytes([len(data)])) + data
-    if isinstance(value, (list, tuple)):
-        assert len(value) < 16
-        return bytes([0x90 | len(value)]) + b"".join(msgpack(item) for item in value)
-    if isinstance(value, dict):
-        assert len(value) < 16
-        return bytes([0x80 | len(value)]) + b"".join(msgpack(k) + msgpack(v) for k, v in value.items())
-    raise TypeError(type(value))
+    """The msgpack encoding of a message a Meshcat browser sends."""
+    return _msgpack.packb(value)
 
 
-def press_key(meshcat, key: str) -> None:
+def send(page, message: bytes) -> None:
+    """``message`` as a browser frame to ``page`` (a LiveGate or a Meshcat)."""
+    if hasattr(page, "inject"):
+        page.inject(message)
+    else:
+        page._InjectWebsocketMessage(message)
+
+
+def press_key(page, key: str) -> None:
     """The page's message for a key press: a click of the button bound to ``key`` (named
     ``joystick KEY`` by the keyboard source, or by its label in ``sct-drake teleop``)."""
     name = f"joystick {key}"
-    if name not in meshcat.GetButtonNames():
+    if name not in page.GetButtonNames():
         from sct_drake.teleop import KEY_LABELS
 
         name = KEY_LABELS.get(key, name)
-    meshcat._InjectWebsocketMessage(msgpack({"type": "button", "name": name}))
+    send(page, msgpack({"type": "button", "name": name}))
 
 
 #: The keys that move the hand along +x, -x, +y, -y, +z, -z in the default mode.
@@ -55,21 +45,21 @@ def drive_teleop(session, task_id: str, until, *, time_limit: float = 40.0, step
         if until(status):
             return status
         if status["mode"] == "ACTIVE":
-            press_key(session.meshcat, "KeyW")
+            press_key(session.page, "KeyW")
         elif not status["reason"]:
             X = handles.end_effector_frame.CalcPoseInWorld(plant_context)
             task = session.planner.tasks_at(handles.plant.GetPositions(plant_context))[task_id]
             error = task.tsr.poses(task.tsr.closest(X))[0].translation() - X.translation()
             for value, (plus, minus) in zip(error, AXIS_KEYS):
                 if abs(value) > 0.01:
-                    press_key(session.meshcat, plus if value > 0 else minus)
+                    press_key(session.page, plus if value > 0 else minus)
         session.advance(step)
     raise AssertionError(f"not there after {time_limit} s: {session.status()}")
 
 
-def set_gamepad(meshcat, axes, buttons) -> None:
+def set_gamepad(page, axes, buttons) -> None:
     gamepad = {"index": 0, "button_values": [float(b) for b in buttons], "axes": [float(a) for a in axes]}
-    meshcat._InjectWebsocketMessage(msgpack({"type": "gamepad", "name": "", "gamepad": gamepad}))
+    send(page, msgpack({"type": "gamepad", "name": "", "gamepad": gamepad}))
 
 
 class ConnectedPage:

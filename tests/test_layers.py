@@ -21,7 +21,7 @@ LAYERS = {
     "planning": ["sct_drake.planning"],
     "systems": ["sct_drake.systems"],
     "diagram": ["sct_drake.diagram", "sct_drake.visualization", "sct_drake.explanation", "sct_drake.replay"],
-    "apps": ["sct_drake.simulation", "sct_drake.demo", "sct_drake.teleop", "sct_drake.experiments", "sct_drake.cli",
+    "apps": ["sct_drake.simulation", "sct_drake.demo", "sct_drake.teleop", "sct_drake.live", "sct_drake.live_input", "sct_drake.experiments", "sct_drake.cli",
              "sct_drake.options", "sct_drake.__main__"],
 }
 LEVEL = {name: level for level, names in enumerate(LAYERS.values()) for name in names}

@@ -1,25 +1,34 @@
-"""`sct-drake teleop`: it serves Meshcat over HTTP, keyboard keys move the end-effector and drive a
-task to completion, and the page says what each key does and what the robot decides."""
+"""`sct-drake teleop`: it serves the page over HTTP (with its token), keyboard keys move the
+end-effector and drive a task to completion, and the page says what each key does and what the
+robot decides. The sessions here take their input through a ``LiveGate`` (``gate.inject``: the
+checks a browser's frame goes through); ``tests/test_live_gate.py`` connects real websockets."""
 
 import re
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
 
 import numpy as np
 import pytest
-from pydrake.geometry import Meshcat, MeshcatParams
-
 from meshcat_input import drive_teleop, press_key
+from sct_drake.live import LiveGate
 from sct_drake.scenario import available_scenarios, load_scenario
-from sct_drake.teleop import HELP_LINES, KEY_LABELS, make_teleop
+from sct_drake.teleop import HELP_LINES, KEY_LABELS, _viewer, make_teleop
 from sct_drake.visualization import HIGHLIGHT_NODE
 
 
 @pytest.fixture
 def meshcat():
-    return Meshcat(MeshcatParams(port=0))
+    return _viewer()
+
+
+@pytest.fixture
+def gate(meshcat):
+    gate = LiveGate(meshcat)
+    yield gate
+    gate.close()
 
 
 def _page_text(session) -> str:
@@ -40,22 +49,26 @@ def test_teleop_prints_its_url_and_answers_http_there():
             match = re.search(r"open (http://\S+) in a browser", line)
             url = match.group(1) if match else None
         assert url, "teleop printed no URL"
+        assert re.fullmatch(r"http://127\.0\.0\.1:\d+/\?token=[\w-]+", url), url
         with urllib.request.urlopen(url, timeout=10) as response:
             assert response.status == 200
             assert b"meshcat" in response.read().lower()
+        with pytest.raises(urllib.error.HTTPError) as refusal:  # the same page without the token
+            urllib.request.urlopen(url.split("?")[0], timeout=10)
+        assert refusal.value.code == 403
     finally:
-        process.terminate()
-        process.wait(timeout=30)
+        process.terminate()  # SIGTERM: the session ends with its summary
+        assert process.wait(timeout=30) == 0
 
 
-def test_keyboard_keys_move_the_end_effector(meshcat):
-    session = make_teleop(load_scenario("container_sideboard"), meshcat, back_off=False)  # refused: stays in default mode
+def test_keyboard_keys_move_the_end_effector(meshcat, gate):
+    session = make_teleop(load_scenario("container_sideboard"), meshcat, page=gate, back_off=False)  # refused: stays in default mode
     frame = session.built.handles.end_effector_frame
     plant_context = session.built.handles.plant.GetMyContextFromRoot(session.context)
     session.advance(0.5)
     start = frame.CalcPoseInWorld(plant_context).translation()
     for _ in range(8):  # "S" held: axis 0 backward, -x in translation mode
-        press_key(meshcat, "KeyS")
+        press_key(gate, "KeyS")
         session.advance(0.25)
     session.advance(1.0)
     moved = frame.CalcPoseInWorld(plant_context).translation() - start
@@ -63,17 +76,18 @@ def test_keyboard_keys_move_the_end_effector(meshcat):
     assert np.linalg.norm(moved[1:]) < 0.03
 
 
-def test_the_controls_say_what_each_key_and_gamepad_button_does(meshcat):
-    make_teleop(load_scenario("container_sideboard"), meshcat, back_off=False)
-    names = meshcat.GetButtonNames()
+def test_the_controls_say_what_each_key_and_gamepad_button_does(meshcat, gate):
+    make_teleop(load_scenario("container_sideboard"), meshcat, page=gate, back_off=False)
+    names = meshcat.GetButtonNames()  # as the page shows them
     assert set(KEY_LABELS.values()) <= set(names)
     assert set(HELP_LINES) <= set(names)
     assert any("Gamepad" in name for name in names)
     assert not [name for name in names if name.startswith("joystick ")]  # no raw "joystick KeyW"
+    assert set(gate.GetButtonNames()) == set(names)  # every control's clicks are counted by the gate, none by Meshcat
 
 
-def test_the_page_says_default_before_any_input_when_the_start_is_backed_out_of_activation_distance(meshcat):
-    session = make_teleop(load_scenario("mug_table"), meshcat)  # the scenario's start is within reach of the mug
+def test_the_page_says_default_before_any_input_when_the_start_is_backed_out_of_activation_distance(meshcat, gate):
+    session = make_teleop(load_scenario("mug_table"), meshcat, page=gate)  # the scenario's start is within reach of the mug
     assert _page_text(session).startswith("DEFAULT: you move the hand")
     session.advance(1.0)  # no key pressed
     assert session.status()["mode"] == "DEFAULT"
@@ -84,14 +98,14 @@ def test_the_page_says_default_before_any_input_when_the_start_is_backed_out_of_
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", available_scenarios())
-def test_every_scenario_starts_teleop_in_default_mode_without_a_check(meshcat, name):
-    session = make_teleop(load_scenario(name), meshcat)
+def test_every_scenario_starts_teleop_in_default_mode_without_a_check(meshcat, gate, name):
+    session = make_teleop(load_scenario(name), meshcat, page=gate)
     session.advance(0.3)
     assert session.status()["mode"] == "DEFAULT" and session.planner.requests == [], _page_text(session)
 
 
-def test_keyboard_keys_drive_the_mug_task_to_completion_with_its_check_and_constraints_on_the_page(meshcat):
-    session = make_teleop(load_scenario("mug_table"), meshcat)
+def test_keyboard_keys_drive_the_mug_task_to_completion_with_its_check_and_constraints_on_the_page(meshcat, gate):
+    session = make_teleop(load_scenario("mug_table"), meshcat, page=gate)
     refined = drive_teleop(session, "mug", lambda s: s["mode"] == "ACTIVE" and s["refinement_ready_s"] is not None)
     # While the task is active: its TSR, the refined constraints and the planned path are drawn.
     assert meshcat.HasPath("/drake/planning/refined_constraints/0")
@@ -107,8 +121,8 @@ def test_keyboard_keys_drive_the_mug_task_to_completion_with_its_check_and_const
     assert kinds[0] == "default" and kinds.index("checking") < kinds.index("active") < kinds.index("completed")
 
 
-def test_a_refusal_is_shown_in_words_with_the_bodies_red_and_the_point_marked(meshcat):
-    session = make_teleop(load_scenario("container_sideboard"), meshcat, back_off=False)
+def test_a_refusal_is_shown_in_words_with_the_bodies_red_and_the_point_marked(meshcat, gate):
+    session = make_teleop(load_scenario("container_sideboard"), meshcat, page=gate, back_off=False)
     session.advance(0.3)
     text = _page_text(session)
     assert text.startswith("DEFAULT: shared control stays off for the container")

@@ -23,11 +23,66 @@ task ended (completed, aborted) is dropped.
 
 from __future__ import annotations
 
+import queue
+import threading
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass
 
 POLICIES = ("synchronous", "deferred", "background")
+
+
+class WorkerThread:
+    """One daemon thread that runs the calls submitted to it in order, each giving a ``Future``
+    (``ThreadPoolExecutor(max_workers=1)`` but for exit: the interpreter joins an executor's
+    threads before it exits, so a search still running would hold up the end of a session; a
+    daemon thread is left behind). Started at the first submit."""
+
+    def __init__(self, name: str):
+        self._name = name
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._shut = False
+
+    def submit(self, call, /, *args, **kwargs) -> Future:
+        future: Future = Future()
+        with self._lock:
+            if self._shut:
+                raise RuntimeError(f"{self._name}: submit after shutdown")
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._work, name=self._name, daemon=True)
+                self._thread.start()
+            self._queue.put((future, call, args, kwargs))
+        return future
+
+    def _work(self) -> None:
+        while (item := self._queue.get()) is not None:
+            future, call, args, kwargs = item
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(call(*args, **kwargs))
+            except BaseException as error:  # noqa: BLE001 (the caller reads it from the future)
+                future.set_exception(error)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """No more submits; ``cancel_futures``: the calls not started are cancelled; ``wait``: until
+        the running one is done."""
+        with self._lock:
+            self._shut = True
+            thread = self._thread
+        if cancel_futures:
+            while True:
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if item is not None:
+                    item[0].cancel()
+        self._queue.put(None)
+        if wait and thread is not None:
+            thread.join()
 
 
 @dataclass(frozen=True)
@@ -56,7 +111,7 @@ class ActivationPolicy:
         self.policy = policy
         self.delay_s = float(delay_s)
         self._worker_planner = worker_planner
-        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sct-refinement") if policy == "background" else None
+        self._executor = WorkerThread("sct-refinement") if policy == "background" else None
 
     def activate(self, task_id: str, q_full, now: float):
         """``(plan, pending, latency_s)``: the plan whose SCT activates now, the refinement still to

@@ -1,4 +1,4 @@
-"""Where joystick input comes from: a script, Meshcat keyboard keys, or a gamepad in the browser.
+"""Where joystick input comes from: a script, keyboard keys or a gamepad in the browser page.
 
 Each source outputs ``axes`` (3) and ``buttons`` (2: mode switch, abort) for the
 :class:`~sct_drake.systems.joystick.Joystick`; the keyboard, the gamepad and their mixer also
@@ -8,6 +8,12 @@ which goes to the state machine's ``guide`` input (a script has none: not presse
 (or a recording) between samples further apart and after its last sample, the keyboard when no
 key was pressed, a gamepad whose page has no open connection or that is disconnected. A person
 sits next to the arm: silence is no command, never the last command repeated.
+
+The keyboard and gamepad sources read the page through an input object with Meshcat's input
+methods (``AddButton``, ``GetButtonClicks``, ``GetGamepad``, ``GetNumActiveConnections``): in a
+live session the :class:`~sct_drake.live.LiveGate`, which checks the session's token and the
+page's Origin and decodes the browser's frames itself; a Drake ``Meshcat`` also works (its own,
+unauthenticated input: tests and notebooks on this machine).
 """
 
 from __future__ import annotations
@@ -75,9 +81,10 @@ GUIDE_GAMEPAD_BUTTON = 2
 
 
 class MeshcatKeyboardJoystickSource(LeafSystem):
-    """Keyboard keys in the Meshcat browser page as a joystick.
+    """Keyboard keys in the browser page as a joystick.
 
-    Meshcat counts key presses (``Meshcat.AddButton(name, keycode)``); each press of an axis key
+    The page's input (``page``: a :class:`~sct_drake.live.LiveGate` or a Meshcat) counts key
+    presses (``page.AddButton(name, keycode)``); each press of an axis key
     deflects its axis fully for ``hold_time``, and the mode switch, abort and guide keys are pressed
     for ``hold_time``. The press counts and the time of the last press per key are discrete state,
     polled every ``period``.
@@ -91,17 +98,17 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
         - guide
     """
 
-    def __init__(self, meshcat, *, keys: dict | None = None, hold_time: float = NO_INPUT_TIMEOUT_S, period: float = 0.02,
+    def __init__(self, page, *, keys: dict | None = None, hold_time: float = NO_INPUT_TIMEOUT_S, period: float = 0.02,
                  labels: dict[str, str] | None = None):
-        """``labels``: ``{key code: text}``, the names of the keys' buttons in Meshcat's controls
+        """``labels``: ``{key code: text}``, the names of the keys' buttons in the page's controls
         panel (default ``joystick <key code>``)."""
         super().__init__()
-        self._meshcat = meshcat
+        self._page = page
         self._keys = dict(keys or DEFAULT_KEYS)
         self._names = list(self._keys) + [MODE_SWITCH_KEY, ABORT_KEY, GUIDE_KEY]
         self._buttons = {key: (labels or {}).get(key, f"joystick {key}") for key in self._names}
         for key in self._names:
-            meshcat.AddButton(self._buttons[key], key)
+            page.AddButton(self._buttons[key], key)
         self._hold = hold_time
         n = len(self._names)
         # [click counts (n), time of the last new click per key (n)]
@@ -135,7 +142,7 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
         n = len(self._names)
         values = context.get_discrete_state(self._index).get_value().copy()
         for i, key in enumerate(self._names):
-            clicks = self._meshcat.GetButtonClicks(self._buttons[key])
+            clicks = self._page.GetButtonClicks(self._buttons[key])
             if clicks > values[i]:
                 values[i] = clicks
                 values[n + i] = context.get_time()
@@ -143,14 +150,16 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
 
 
 class MeshcatGamepadJoystickSource(LeafSystem):
-    """A gamepad, through the browser's Gamepad API (``Meshcat.GetGamepad``).
+    """A gamepad, through the browser's Gamepad API (``page.GetGamepad()``; ``page``: a
+    :class:`~sct_drake.live.LiveGate` or a Meshcat).
 
     Axes 0, 1 and 3 (left stick x/y, right stick y: the usual layout) drive the three joystick axes;
     button 0 is the mode switch, button 1 abort, button 2 (:data:`GUIDE_GAMEPAD_BUTTON`) guide. Zeros when the gamepad is disconnected, when no
-    browser page is connected (``Meshcat.GetNumActiveConnections() == 0``: the tab was closed,
-    after which Meshcat keeps the last axes it had), and when a value is not finite. The page
+    browser page is connected (``page.GetNumActiveConnections() == 0``: the tab was closed, after
+    which a Meshcat keeps the last axes it had; a gate whose thread stopped reports none), and when
+    a value is not finite. The page
     check is polled every ``period`` and a page that has been gone for ``timeout`` is silence.
-    (Meshcat reports no time stamp per gamepad sample, so a page that stays open while its gamepad
+    (The page sends no time stamp per gamepad sample, so a page that stays open while its gamepad
     stops updating cannot be told from a hand holding the stick still.)
 
     .. pydrake_system::
@@ -165,9 +174,9 @@ class MeshcatGamepadJoystickSource(LeafSystem):
     AXES = (0, 1, 3)
     SIGNS = (1.0, -1.0, -1.0)
 
-    def __init__(self, meshcat, *, timeout: float = NO_INPUT_TIMEOUT_S, period: float = 0.02):
+    def __init__(self, page, *, timeout: float = NO_INPUT_TIMEOUT_S, period: float = 0.02):
         super().__init__()
-        self._meshcat = meshcat
+        self._page = page
         self._timeout = timeout
         # [time the page was last seen connected]
         self._seen_index = self.DeclareDiscreteState(np.array([0.0]))
@@ -180,13 +189,13 @@ class MeshcatGamepadJoystickSource(LeafSystem):
     def _listening(self, context: Context):
         """The gamepad if a page is connected (now, and within ``timeout``) and it is connected."""
         seen = context.get_discrete_state(self._seen_index).get_value()[0]
-        if self._meshcat.GetNumActiveConnections() == 0 or context.get_time() - seen > self._timeout:
+        if self._page.GetNumActiveConnections() == 0 or context.get_time() - seen > self._timeout:
             return None
-        gamepad = self._meshcat.GetGamepad()
+        gamepad = self._page.GetGamepad()
         return gamepad if gamepad.index is not None else None
 
     def _poll(self, context: Context, discrete_state) -> None:
-        if self._meshcat.GetNumActiveConnections() > 0:
+        if self._page.GetNumActiveConnections() > 0:
             discrete_state.get_mutable_vector(self._seen_index).SetFromVector([context.get_time()])
 
     def _calc_axes(self, context: Context, output: BasicVector) -> None:

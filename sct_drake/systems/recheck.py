@@ -31,13 +31,13 @@ interpolator's speed); a refinement still pending for the old place is dropped.
 from __future__ import annotations
 
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from sct_drake.planning.recheck import handled
-from sct_drake.systems.activation import POLICIES
+from sct_drake.systems.activation import POLICIES, WorkerThread
 
 
 @dataclass(frozen=True)
@@ -112,7 +112,7 @@ class Rechecker:
         # watched() sees (until then periodic).
         self._periodic_setting = settings.recheck_periodic
         self._periodic = True if settings.recheck_periodic is None else settings.recheck_periodic
-        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sct-recheck") if policy == "background" else None
+        self._executor = WorkerThread("sct-recheck") if policy == "background" else None
 
     def watched(self, context, handles, state) -> tuple:
         """``((id, xyz), ...)`` of the objects and obstacles in ``context`` (a context of
