@@ -115,9 +115,10 @@ def _check_numbers(values, size: int, where: str, source: str, error) -> None:
 def validate_obstacles(scenario) -> None:
     """Raises ScenarioError naming ``obstacles[i].<field>`` for a malformed obstacle: an empty or
     duplicate id (objects' ids included), a model that cannot be found, a pose or waypoint whose
-    ``xyz`` or ``rpy_deg`` is not 3 finite numbers or lies beyond MAX_POSITION_M, waypoint times
+    ``xyz`` or ``rpy_deg`` is not 3 finite numbers, a position beyond MAX_POSITION_M or an angle
+    beyond the scenario's MAX_ANGLE_DEG, waypoint times
     not finite, not positive or not strictly increasing."""
-    from sct_drake.scenario import ScenarioError, package_dirs, resolve_model_path
+    from sct_drake.scenario import ScenarioError, check_angles_deg, package_dirs, resolve_model_path
 
     source = scenario.source
     seen = {item.id for item in scenario.objects}
@@ -134,6 +135,7 @@ def validate_obstacles(scenario) -> None:
         for name, knot in knots:
             _check_numbers(knot.xyz, 3, f"{name}.xyz", source, ScenarioError)
             _check_numbers(knot.rpy_deg, 3, f"{name}.rpy_deg", source, ScenarioError)
+            check_angles_deg(knot.rpy_deg, source=source, where=f"{name}.rpy_deg")
             if math.hypot(*knot.xyz) > MAX_POSITION_M:
                 raise ScenarioError(f"{source}: field '{name}.xyz' lies {math.hypot(*knot.xyz):.3g} m from the origin (at most {MAX_POSITION_M:g} m)")
         previous = 0.0

@@ -7,6 +7,11 @@ the :class:`Scenario` dataclass below. Tests build scenarios from inline YAML st
 Everything robot-specific (model file, joint names, end-effector frame, hand joints, start
 configuration) is in the scenario; the package hard-codes no joint or link name of the models.
 
+Before the typed loader sees a document, it is held to the limits of :mod:`sct_drake.yaml_limits`
+(its size, its nesting depth, its number of values) and to the schema's types
+(:func:`sct_drake.schema.first_mismatch`: a scalar where a list belongs names the field, rather
+than being read as a list of its letters).
+
 A mistake in a scenario raises :class:`ScenarioError` (a :class:`~sct_drake.errors.SctDrakeError`) with a one-line message
 that names the file and the field.
 """
@@ -22,7 +27,9 @@ from pydrake.common.yaml import yaml_load_typed
 from sct_drake.errors import SctDrakeError, read_text_file
 from sct_drake.obstacles import ObstacleSpec, validate_obstacles
 from sct_drake.poses import Pose
+from sct_drake.schema import first_mismatch
 from sct_drake.settings import ControlSettings, validate_control_settings
+from sct_drake.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 REPOSITORY_ROOT = PACKAGE_ROOT.parent
@@ -48,6 +55,9 @@ CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 MAX_TIME_STEP_S = 0.05
 #: Positions in a scenario lie within this distance of the world origin (m).
 MAX_POSITION_M = 100.0
+#: Angles of a scenario's poses (``rpy_deg``) lie within this many degrees of zero: beyond it a
+#: degree is below the rounding of the angle, so the orientation is noise.
+MAX_ANGLE_DEG = 1e4
 
 
 class ScenarioError(SctDrakeError):
@@ -281,8 +291,10 @@ def available_scenarios() -> list[str]:
 
 
 def load_scenario(name_or_path: str) -> Scenario:
-    """Loads and validates a scenario by name (``diagrams/<name>.yaml``) or path."""
+    """Loads and validates a scenario by name (``diagrams/<name>.yaml``) or path (a file longer
+    than ``sct_drake.yaml_limits.MAX_YAML_BYTES`` is refused before it is read)."""
     path = scenario_path(name_or_path)
+    check_yaml_file_size(path, error=ScenarioError)
     return _load(data=read_text_file(path, what="scenario (YAML)", error=ScenarioError), source=str(path))
 
 
@@ -290,34 +302,15 @@ def load_scenario_from_string(data: str, *, source: str = "<string>") -> Scenari
     return _load(data=data, source=source)
 
 
-def _reject_duplicate_keys(data: str, source: str) -> None:
-    """Raises ScenarioError naming the first key given twice in one mapping (YAML would keep the
-    last silently)."""
-    import yaml
-
-    class _Loader(yaml.SafeLoader):
-        pass
-
-    def construct_mapping(loader, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = loader.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise ScenarioError(f"{source}: line {key_node.start_mark.line + 1}: duplicate key '{key}'")
-            seen.add(key)
-        return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-    _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
-    try:
-        yaml.load(data, Loader=_Loader)
-    except yaml.YAMLError:
-        pass  # the typed loader reports syntax errors with its own message
-
-
 def _load(*, data: str, source: str) -> Scenario:
     if not data.strip() or all(not line.strip() or line.lstrip().startswith("#") for line in data.splitlines()):
         raise ScenarioError(f"{source}: the scenario is empty (see the fields of sct_drake.scenario.Scenario)")
-    _reject_duplicate_keys(data, source)
+    check_yaml_limits(data, source=source, error=ScenarioError)  # size, depth, values: before anything recurses
+    document = load_plain(data, source=source, error=ScenarioError)  # a key given twice is refused here
+    if document is not UNPARSED:  # a field of the wrong type (a scalar for a list) names the field
+        mismatch = first_mismatch(Scenario, document)
+        if mismatch:
+            raise ScenarioError(f"{source}: {mismatch}")
     try:
         scenario = yaml_load_typed(schema=Scenario, data=data)
     except RuntimeError as error:
@@ -325,28 +318,12 @@ def _load(*, data: str, source: str) -> Scenario:
         if "were unknown to the schema" in message:
             fields = message.split("[", 1)[1].split("]", 1)[0]
             message = f"unknown field {fields}"
-        else:
-            message = _type_mismatch(data) or message
         raise ScenarioError(f"{source}: {message}") from None
     except Exception as error:  # yaml syntax errors, wrong value types
-        mismatch = _type_mismatch(data)
-        first = mismatch or "malformed scenario: " + (" ".join(str(error).split()) or type(error).__name__)
-        raise ScenarioError(f"{source}: {first}") from None
+        raise ScenarioError(f"{source}: malformed scenario: " + (" ".join(str(error).split()) or type(error).__name__)) from None
     scenario.source = source
     validate_scenario(scenario)
     return scenario
-
-
-def _type_mismatch(data: str) -> str | None:
-    """The field whose value has the wrong type (``sct_drake.schema``), if the YAML parses."""
-    import yaml
-
-    from sct_drake.schema import first_mismatch
-
-    try:
-        return first_mismatch(Scenario, yaml.safe_load(data))
-    except Exception:  # a syntax error, or a schema the walker cannot read: the loader's message
-        return None
 
 
 def validate_scenario(scenario: Scenario) -> None:
@@ -424,7 +401,8 @@ def validate_scenario(scenario: Scenario) -> None:
 
 
 def _check_pose(pose: Pose, *, source: str, where: str) -> None:
-    """Three finite numbers each; a position within MAX_POSITION_M of the origin."""
+    """Three finite numbers each; a position within MAX_POSITION_M of the origin, angles within
+    MAX_ANGLE_DEG of zero."""
     for name, size in (("xyz", 3), ("rpy_deg", 3)):
         values = getattr(pose, name)
         if len(values) != size or not all(math.isfinite(v) for v in values):
@@ -432,6 +410,14 @@ def _check_pose(pose: Pose, *, source: str, where: str) -> None:
     if max(abs(v) for v in pose.xyz) > MAX_POSITION_M or math.hypot(*pose.xyz) > MAX_POSITION_M:
         distance = max(abs(v) for v in pose.xyz) if max(abs(v) for v in pose.xyz) > 1e150 else math.hypot(*pose.xyz)
         raise ScenarioError(f"{source}: field '{where}.xyz' lies {distance:.3g} m from the origin (at most {MAX_POSITION_M:g} m)")
+    check_angles_deg(pose.rpy_deg, source=source, where=f"{where}.rpy_deg")
+
+
+def check_angles_deg(values, *, source: str, where: str) -> None:
+    """:class:`ScenarioError` naming ``where`` when an angle (degrees) lies beyond MAX_ANGLE_DEG."""
+    largest = max((abs(v) for v in values), default=0.0)
+    if largest > MAX_ANGLE_DEG:
+        raise ScenarioError(f"{source}: field '{where}' holds an angle of {largest:.3g} degrees (at most {MAX_ANGLE_DEG:g} in magnitude)")
 
 
 def replace(scenario: Scenario, **changes) -> Scenario:

@@ -169,19 +169,31 @@ def _parse(parser: Parser, path) -> list[ModelInstanceIndex]:
 def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None,
                collision_filters: list[list[str]] = ()) -> ModelInstanceIndex:
     """Adds one model (``packages``: :func:`~sct_drake.scenario.package_dirs` of the scenario;
-    ``collision_filters``: the robot's ``robot.collision_filters``)."""
+    ``collision_filters``: the robot's ``robot.collision_filters``). With ``name`` (an object's or
+    an obstacle's id) the model instance is named ``name``, whatever the file calls its model, so
+    one file can be loaded for several objects; a ``name`` that another model instance already has
+    (the robot's, the wheelchair's) is a :class:`ScenarioError` naming the id field."""
     original = resolve_model_path(uri, source=source, field_name=field_name, packages=packages)
     # STL/DAE meshes converted once, a vendor URDF's world link and duplicate transmissions dropped
     path = loadable_model(original, packages, collision_filters=collision_filters, scenario_source=source)
+    plant = parser.plant()
+    if name is not None and plant.HasModelInstanceNamed(name):
+        field_id = field_name.rsplit(".", 1)[0] + ".id"
+        raise ScenarioError(f"{source}: field '{field_id}': '{name}' is already the name of a model instance of the scene "
+                            f"(the robot's, the wheelchair's or the virtual walls'); choose another id")
+    renaming = parser.GetAutoRenaming()
+    parser.SetAutoRenaming(name is not None)  # the file's model name may be taken (by an object of the same file)
     try:
         instances = _parse(parser, path)
     except Exception as error:  # Drake's parser reports problems as RuntimeError
         message = " ".join(str(error).replace(str(path), str(original)).split())[:300]
         raise ScenarioError(f"{original}: cannot parse model: {message}") from None
+    finally:
+        parser.SetAutoRenaming(renaming)
     if len(instances) != 1:
         raise ScenarioError(f"{original}: expected one model, found {len(instances)}")
     if name is not None:
-        parser.plant().RenameModelInstance(instances[0], name)
+        plant.RenameModelInstance(instances[0], name)
     return instances[0]
 
 

@@ -5,7 +5,9 @@ Drake's ``yaml_load_typed`` reports a value of the wrong type without the field 
 against the same dataclasses and names the first field that does not fit, for the one-line error
 (``field 'time_step' must be a number, got 'fast'``). It follows the annotations: numbers, strings,
 booleans, ``list[...]``, ``dict[str, ...]``, ``X | None`` and nested dataclasses; anything else it
-accepts (the typed loader stays the judge).
+accepts (the typed loader stays the judge). A value passes where the typed loader converts it (a
+string that reads as a number, ``1e-3``); one the loader would misread, such as a string where a
+list belongs (which it would split into letters), does not.
 """
 
 from __future__ import annotations
@@ -17,8 +19,17 @@ import typing
 _NAMES = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
 
 
+#: A value shown in a message is cut to this many characters.
+_SHOWN_CHARS = 60
+
+
 def _shown(value) -> str:
-    return "null" if value is None else repr(value) if not isinstance(value, (dict, list)) else type(value).__name__
+    if value is None:
+        return "null"
+    if isinstance(value, (dict, list)):
+        return type(value).__name__
+    text = repr(value)
+    return text if len(text) <= _SHOWN_CHARS else text[:_SHOWN_CHARS - 3] + "..."
 
 
 def first_mismatch(schema, value, path: str = "") -> str | None:
@@ -47,12 +58,29 @@ def first_mismatch(schema, value, path: str = "") -> str | None:
         children = [(args[1], entry, f"{path}.{key}") for key, entry in value.items()] if len(args) == 2 else []
     if children is not None:
         return next((found for found in (first_mismatch(*child) for child in children) if found), None)
-    if schema is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    elif schema is int:
-        ok = isinstance(value, int) and not isinstance(value, bool)
-    elif schema in (str, bool):
-        ok = isinstance(value, schema)
+    if schema in _NAMES:
+        ok = _converts(value, schema)
     else:
         return None
     return None if ok else f"{where} must be {_NAMES[schema]}, got {_shown(value)}"
+
+
+def _converts(value, schema) -> bool:
+    """Whether Drake's typed loader takes the plain YAML ``value`` for a field of type ``schema``:
+    the same type; an int for a float, an integral float for an int; a string that Python reads as
+    the number (PyYAML reads ``1e-3``, without a dot, as a string); ``true``/``false`` as a string."""
+    if schema is bool:
+        return isinstance(value, bool) or value in ("true", "false")
+    if isinstance(value, bool):
+        return False
+    if schema is str:
+        return isinstance(value, str)
+    if isinstance(value, str):
+        try:
+            schema(value)
+        except ValueError:
+            return False
+        return True
+    if schema is float:
+        return isinstance(value, (int, float))
+    return isinstance(value, int) or (isinstance(value, float) and value.is_integer())

@@ -4,7 +4,8 @@ A task template is a data file in ``sct_drake/task_templates/``: the object fram
 TSR origin w, the bounds B^w (eq. 2), the chain of end-effector offsets (eq. 7) as named via
 points, the SCT states with their active constraints and transitions, the transition tolerance
 and the activation distance. :func:`load_template` validates a file and raises ValueError naming
-the file and the field.
+the file and the field; a file beyond the limits of :mod:`sct_drake.yaml_limits` (size, nesting
+depth, number of values) is refused before it is loaded.
 
 The object database maps object classes, arranged in a small hierarchy, to templates: a class
 gets the template of its nearest ancestor that has one, so every object in a scenario gets the
@@ -27,6 +28,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.settings import Tolerances
 from sct_drake.tsr import ROW_NAMES, TaskSpaceRegion
+from sct_drake.schema import first_mismatch
+from sct_drake.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
 
 TEMPLATES_DIR = Path(__file__).resolve().parent / "task_templates"
 
@@ -212,6 +215,11 @@ def _finite_list(values, size: int, source: str, field_name: str) -> np.ndarray:
 
 def parse_template(data: str, *, source: str = "<string>") -> TaskTemplate:
     """Parses and validates template YAML; raises ValueError naming ``source`` and the field."""
+    check_yaml_limits(data, source=source, error=ValueError)
+    document = load_plain(data, source=source, error=ValueError)
+    mismatch = None if document is UNPARSED else first_mismatch(_TemplateSpec, document)
+    if mismatch:  # a scalar where a list belongs names the field
+        raise ValueError(f"{source}: {mismatch}")
     try:
         spec = yaml_load_typed(schema=_TemplateSpec, data=data)
     except RuntimeError as error:
@@ -301,6 +309,7 @@ def load_template(path: str | Path) -> TaskTemplate:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"task template not found: {path}")
+    check_yaml_file_size(path, error=ValueError)
     return parse_template(path.read_text(), source=str(path))
 
 

@@ -90,6 +90,36 @@ def test_a_value_of_the_wrong_type_is_named_by_its_field(old, new, expected):
         _load_modified(old, new)
 
 
+def test_arm_joints_given_one_string_names_the_field_instead_of_splitting_it_into_letters():
+    with pytest.raises(ScenarioError, match=r"^bad.yaml: field 'robot.arm_joints' must be a list, got 'some_string'$"):
+        _load_modified("arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, "
+                       "edan_joint_7]", "arm_joints: some_string")
+
+
+def test_numbers_written_without_a_dot_still_load():
+    # PyYAML reads 4e-3 as a string; the typed loader converts it, and so the type check lets it pass
+    scenario = _load_modified("time_step: 0.004", "time_step: 4e-3")
+    assert scenario.time_step == 0.004
+
+
+@pytest.mark.parametrize(("old", "new", "expected"), [
+    ("xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]", "xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 1e300]",
+     r"field 'objects\[1\].pose.rpy_deg' holds an angle of 1e\+300 degrees"),
+    ("xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]", "xyz: [1.05, -0.42, 0.72], rpy_deg: [-10000.5, 0, 0]",
+     r"field 'objects\[1\].pose.rpy_deg' holds an angle of 1e\+04 degrees"),
+    ("mount_joints: [edan_joint_0]", "mount_joints: [edan_joint_0]\n  end_effector_offset: {rpy_deg: [0, 2.0e4, 0]}",
+     r"field 'robot.end_effector_offset.rpy_deg' holds an angle of 2e\+04 degrees"),
+])
+def test_an_orientation_beyond_1e4_degrees_is_refused_like_a_far_position(old, new, expected):
+    with pytest.raises(ScenarioError, match=r"^bad.yaml: " + expected + r" \(at most 10000 in magnitude\)$"):
+        _load_modified(old, new)
+
+
+def test_orientations_up_to_1e4_degrees_load():
+    scenario = _load_modified("xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]", "xyz: [1.05, -0.42, 0.72], rpy_deg: [-10000, 720, 10000]")
+    assert scenario.objects[1].pose.rpy_deg == [-10000, 720, 10000]
+
+
 def test_a_joint_listed_twice_is_named():
     with pytest.raises(ScenarioError, match=r"robot.arm_joints\[3\]': joint 'edan_joint_2' is already listed in robot.arm_joints"):
         _load_modified("edan_joint_3,", "edan_joint_2,")

@@ -6,7 +6,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
 from sct_drake.diagram import make_posture_hold_diagram
-from sct_drake.scenario import available_scenarios, load_scenario
+from sct_drake.scenario import DIAGRAMS_DIR, available_scenarios, load_scenario
 from sct_drake.scene import make_control_plant
 
 
@@ -124,3 +124,58 @@ def test_model_frame_is_the_sdf_model_frame_or_the_urdf_root_link_welded_or_free
     assert model_frame(plant, welded).body().name() == "base"
     assert model_frame(plant, free).body().name() == "base"  # after Finalize: the free body's joint does not count
     assert model_frame(plant, model).name() == "__model__"
+
+
+TWO_MUGS = ((DIAGRAMS_DIR / "mug_table.yaml").read_text()
+            + "  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.sdf\n"
+              "    pose: {xyz: [0.95, -0.30, 0.72], rpy_deg: [0, 0, 0]}\n")
+
+
+def test_two_objects_of_one_model_file_load_each_instance_named_by_its_id():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from sct_drake.scenario import load_scenario_from_string
+    from sct_drake.scene import populate_plant
+
+    handles = populate_plant(MultibodyPlant(time_step=0.0), load_scenario_from_string(TWO_MUGS, source="two_mugs.yaml"))
+    plant = handles.plant
+    assert set(handles.objects) == {"table", "mug", "mug2"}
+    for object_id, instance in handles.objects.items():
+        assert plant.GetModelInstanceName(instance) == object_id and plant.GetModelInstanceByName(object_id) == instance
+    assert handles.objects["mug"] != handles.objects["mug2"]
+    assert handles.object_bodies("mug").isdisjoint(handles.object_bodies("mug2"))
+    labels = {handles.body_label(body) for body in handles.object_bodies("mug2")}
+    assert labels and all(label.startswith("mug2::") for label in labels)
+    context = plant.CreateDefaultContext()
+    for object_id, xyz in (("mug", [1.05, -0.42, 0.72]), ("mug2", [0.95, -0.30, 0.72])):
+        assert np.allclose(handles.model_frames[object_id].CalcPoseInWorld(context).translation(), xyz)
+
+
+def test_an_object_id_that_another_model_instance_has_is_refused_naming_the_id_field():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from sct_drake.scenario import ScenarioError, load_scenario_from_string
+    from sct_drake.scene import populate_plant
+
+    for taken, index in (("edan", 1), ("wheelchair", 1), ("virtual_walls", 0)):
+        text = TWO_MUGS.replace("- id: mug\n", f"- id: {taken}\n") if index else TWO_MUGS.replace("- id: table\n", f"- id: {taken}\n")
+        scenario = load_scenario_from_string(text, source="taken.yaml")
+        with pytest.raises(ScenarioError, match=rf"^taken.yaml: field 'objects\[{index}\].id': '{taken}' is already the name of a model instance"):
+            populate_plant(MultibodyPlant(time_step=0.0), scenario)
+
+
+def test_check_plans_either_of_two_mugs_of_one_model_file(tmp_path):
+    import json
+
+    from cli_helpers import run_cli
+
+    path = tmp_path / "two_mugs.yaml"
+    path.write_text(TWO_MUGS)
+    for task in ("mug", "mug2"):
+        status, out, err = run_cli(["check", str(path), "--task", task, "--json"])
+        assert status == 0, err
+        report = json.loads(out)
+        assert report["task"] == task and report["feasible"] is True and report["refined_bounds"], report
+    status, out, err = run_cli(["model", str(path), "--duration", "0.2", "--json"])
+    assert status == 0, err
+    assert [o["id"] for o in json.loads(out)["objects"]] == ["table", "mug", "mug2"]
