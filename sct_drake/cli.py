@@ -2,8 +2,9 @@
 
 Every subcommand has ``--help``. Exit status 0 on a completed run, 2 on bad input with a one-line
 error naming the problem (never a traceback for a user mistake: argparse's usage errors and any
-:class:`~sct_drake.errors.SctDrakeError` a subcommand raises; any other exception is a bug and
-keeps its traceback). Logs go to stderr; ``--json`` prints one JSON object on stdout.
+:class:`~sct_drake.errors.SctDrakeError` a subcommand raises; an output that cannot be written,
+stdout full or closed or a full disk, is one line and status 2 too; any other exception is a bug
+and keeps its traceback). Logs go to stderr; ``--json`` prints one JSON object on stdout.
 """
 
 from __future__ import annotations
@@ -213,11 +214,13 @@ def cmd_simulate(args) -> int:
 
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.simulation import run_simulation
-    from sct_drake.systems.recording import load_recording
+    from sct_drake.systems.recording import check_recording_plays, load_recording
 
     scenario = load_scenario(args.scenario)
     task = task_of(scenario, args.task)
     recording = load_recording(args.joystick) if args.joystick else None
+    if recording is not None:
+        check_recording_plays(args.joystick, recording[0], args.time_limit)
     planner = PlanningSubsystem(scenario)  # refuses a start in collision before anything is said or built
     meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=0)) if args.html or args.host else None  # this machine only
     view = live.open_view(meshcat, args.host, log=_log) if args.host else None  # --host: a token-gated view there
@@ -423,12 +426,22 @@ def error_line(error: SctDrakeError) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; a user's mistake (any :class:`~sct_drake.errors.SctDrakeError`) is one line on
-    stderr and exit status 2, any other exception is a bug and keeps its traceback."""
-    args = build_parser().parse_args(argv)
+    stderr and exit status 2, and so is an output that cannot be written (stdout full or closed, a
+    full disk: :mod:`sct_drake.output`); any other exception is a bug and keeps its traceback."""
+    from sct_drake.output import guarded_stdout, output_error
+
     try:
-        return args.run(args)
+        with guarded_stdout():
+            args = build_parser().parse_args(argv)
+            return args.run(args)
     except SctDrakeError as error:
         print(error_line(error), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as error:
+        problem = output_error(error)
+        if problem is None:
+            raise
+        print(error_line(problem), file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

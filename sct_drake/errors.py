@@ -17,6 +17,10 @@ class OptionError(SctDrakeError):
     """A command-line option or function argument has a value that cannot be used."""
 
 
+class OutputError(SctDrakeError):
+    """An output cannot be written (a full disk, a closed pipe); the message names the file or stream."""
+
+
 def read_text_file(path, *, what: str, error: type[SctDrakeError] = SctDrakeError) -> str:
     """The UTF-8 text of a user's file, or ``error`` naming the file: unreadable, or not text.
     ``what``: the kind of file, for the message ("scenario (YAML)")."""

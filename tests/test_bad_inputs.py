@@ -8,12 +8,20 @@ instead of running for minutes. The cases of :data:`SUBPROCESS_CASES` run the re
 process of its own (real exit status, real stderr, Drake's own logging included), a few at a time.
 Files (scenarios, joystick CSVs, sweep directories) are written to a temporary directory; a start
 configuration 9.7 cm inside the virtual walls and one inside the wheelchair are made from
-``diagrams/mug_table.yaml``.
+``diagrams/mug_table.yaml``. A Dask scheduler without workers runs in this process for the
+scheduler cases. The cases of :data:`OUTPUT_CASES` run every subcommand's help with a stdout that
+fails (a full disk, a closed pipe): one line, status 2, as for a bad input.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import csv
+import errno
+import io
+import json
+import os
 import subprocess
 import sys
 import time
@@ -77,6 +85,35 @@ SCENARIOS = {
     "no_arm_joints.yaml": mug("  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, "
                               "edan_joint_6, edan_joint_7]", "  arm_joints: []"),
     "no_task.yaml": MUG_TABLE.split("  - id: mug")[0],
+    # nesting, size and aliases beyond the YAML limits (sct_drake.yaml_limits)
+    "deep_lists.yaml": MUG_TABLE + "extra: " + "[" * 5000 + "]" * 5000 + "\n",
+    "deep_maps.yaml": MUG_TABLE + "extra: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n",
+    "deep_65.yaml": MUG_TABLE + "extra: " + "[" * 64 + "]" * 64 + "\n",
+    "deep_block.yaml": MUG_TABLE + "extra:\n" + "".join(" " * (2 * i) + "- \n" for i in range(100)),
+    "deep_alias.yaml": MUG_TABLE + "_deep: &deep " + "[" * 40 + "]" * 40 + "\nextra: " + "[" * 30 + "*deep" + "]" * 30 + "\n",
+    "huge.yaml": MUG_TABLE + "extra: [" + ", ".join(str(i) for i in range(1_000_000)) + "]\n",
+    "over_size.yaml": MUG_TABLE + "# " + "x" * (256 * 1024) + "\n",
+    "laughs.yaml": MUG_TABLE + "".join(f"_l{k}: &l{k} [" + ", ".join([f"*l{k - 1}" if k else "1"] * 10) + "]\n" for k in range(6)),
+    # a scalar where a list belongs
+    "arm_joints_string.yaml": mug("  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, "
+                                  "edan_joint_6, edan_joint_7]", "  arm_joints: some_string"),
+    "hand_joints_string.yaml": mug("hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]", "hand_joints: edan_thumb_joint"),
+    "start_number.yaml": mug(MUG_START, "start_configuration: 0.5"),
+    "wrist_joints_string.yaml": mug("wrist_joints: [edan_joint_6, edan_joint_7]", "wrist_joints: edan_joint_6"),
+    "objects_string.yaml": MUG_TABLE.split("objects:")[0] + "objects: mug\n",
+    "rpy_number.yaml": mug(MUG_XYZ + ", rpy_deg: [0, 0, 0]", MUG_XYZ + ", rpy_deg: 90"),
+    "filters_flat.yaml": mug("  mount_joints: [edan_joint_0]\n", "  mount_joints: [edan_joint_0]\n  collision_filters: [edan_link_6, edan_link_7]\n"),
+    "obstacles_string.yaml": MUG_TABLE + "obstacles: forearm\n",
+    "squeeze_string.yaml": mug("hand_squeeze: [4.0, 2.0, 2.0]", "hand_squeeze: '4.0'"),
+    # orientations beyond +-1e4 degrees
+    "rotated_mug.yaml": mug(MUG_XYZ + ", rpy_deg: [0, 0, 0]", MUG_XYZ + ", rpy_deg: [0, 0, 1e300]"),
+    "rotated_table.yaml": mug("xyz: [1.25, -0.45, 0.0], rpy_deg: [0, 0, 0]", "xyz: [1.25, -0.45, 0.0], rpy_deg: [-2.0e4, 0, 0]"),
+    "rotated_mount.yaml": mug("  mount_joints: [edan_joint_0]\n", "  mount_joints: [edan_joint_0]\n  mount_pose: {xyz: [0, 0, 0], rpy_deg: [0, 1.0e5, 0]}\n"),
+    "rotated_obstacle.yaml": (DIAGRAMS_DIR / "mug_table_crossing.yaml").read_text().replace(
+        "{t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 90]}", "{t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 9.0e9]}"),
+    # an object id that another model instance already has
+    "id_is_the_robot.yaml": mug("- id: mug", "- id: edan"),
+    "id_is_the_wheelchair.yaml": mug("- id: table", "- id: wheelchair"),
     "two_tasks.yaml": MUG_TABLE + ("  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.sdf\n"
                                    "    pose: {xyz: [0.95, -0.30, 0.72], rpy_deg: [0, 0, 0]}\n"),
 }
@@ -94,6 +131,10 @@ RECORDINGS = {
     "nan_time.csv": HEADER + "0.0,0,0,0,0,0\nnan,0,0,0,0,0\n",
     "time_back.csv": HEADER + "0.0,0,0,0,0,0\n0.5,0,0,0,0,0\n0.2,0,0,0,0,0\n",
     "time_repeated.csv": HEADER + "0.0,0,0,0,0,0\n0.0,0.1,0,0,0,0\n",
+    "all_negative.csv": HEADER + "".join(f"{t:.2f},1,0,0,0,0\n" for t in (-3.0, -2.0, -1.0, -0.01)),
+    "one_negative.csv": HEADER + "-0.5,0,1,0,0,0\n",
+    "after_the_run.csv": HEADER + "".join(f"{50 + t:.1f},1,0,0,0,0\n" for t in range(5)),
+    "after_ten_s.csv": HEADER + "10.0,0,0,1,0,0\n12.0,0,0,0,0,0\n",
 }
 
 #: Sweep output directories: name -> trials.csv text, or None for a trials.csv that is a directory.
@@ -211,6 +252,28 @@ CASES = [
         ("other_package.yaml", "unknown package 'other_models' in 'package://other_models/edan/edan.urdf'"),
         ("no_arm_joints.yaml", "field 'robot.arm_joints' is empty"),
         ("dir.yaml", "{tmp}/dir.yaml: is a directory, not a scenario file"),
+        ("deep_lists.yaml", "deep_lists.yaml: line 32: mappings and lists nested more than 64 levels deep"),
+        ("deep_maps.yaml", "nested more than 64 levels deep (the limit of a YAML document, MAX_YAML_DEPTH)"),
+        ("deep_65.yaml", "nested more than 64 levels deep"),
+        ("deep_block.yaml", "nested more than 64 levels deep"),
+        ("deep_alias.yaml", "nested more than 64 levels deep"),
+        ("huge.yaml", f"huge.yaml: the YAML document is {len(SCENARIOS['huge.yaml']) / 2 ** 20:.1f} MiB, more than the limit of 256 KiB "
+                      "(MAX_YAML_BYTES)"),
+        ("over_size.yaml", "more than the limit of 256 KiB (MAX_YAML_BYTES)"),
+        ("laughs.yaml", "more than 20000 values (aliases expanded; the limit of a YAML document, MAX_YAML_NODES)"),
+        ("arm_joints_string.yaml", "field 'robot.arm_joints' must be a list, got 'some_string'"),
+        ("hand_joints_string.yaml", "field 'robot.hand_joints' must be a list, got 'edan_thumb_joint'"),
+        ("start_number.yaml", "field 'robot.start_configuration' must be a list, got 0.5"),
+        ("wrist_joints_string.yaml", "field 'robot.wrist_joints' must be a list, got 'edan_joint_6'"),
+        ("objects_string.yaml", "field 'objects' must be a list, got 'mug'"),
+        ("rpy_number.yaml", "field 'objects[1].pose.rpy_deg' must be a list, got 90"),
+        ("filters_flat.yaml", "field 'robot.collision_filters[0]' must be a list, got 'edan_link_6'"),
+        ("obstacles_string.yaml", "field 'obstacles' must be a list, got 'forearm'"),
+        ("squeeze_string.yaml", "field 'robot.hand_squeeze' must be a list, got '4.0'"),
+        ("rotated_mug.yaml", "field 'objects[1].pose.rpy_deg' holds an angle of 1e+300 degrees (at most 10000 in magnitude)"),
+        ("rotated_table.yaml", "field 'objects[0].pose.rpy_deg' holds an angle of 2e+04 degrees"),
+        ("rotated_mount.yaml", "field 'robot.mount_pose.rpy_deg' holds an angle of 1e+05 degrees"),
+        ("rotated_obstacle.yaml", "field 'obstacles[0].waypoints[0].rpy_deg' holds an angle of 9e+09 degrees"),
         ("missing.yaml", "scenario file not found: {tmp}/missing.yaml"),
     ]],
     # --- the same scenario mistakes through every subcommand that takes a scenario
@@ -221,6 +284,18 @@ CASES = [
     ("simulate-time-step-huge", ["simulate", "{tmp}/time_step_huge.yaml"], "field 'time_step'"),
     ("check-squeeze-negative", ["check", "{tmp}/squeeze_negative.yaml"], "hand_squeeze[0]"),
     ("check-far-mug", ["check", "{tmp}/far_mug.yaml"], "lies 1e+06 m from the origin"),
+    ("check-deep-lists", ["check", "{tmp}/deep_lists.yaml"], "nested more than 64 levels deep"),
+    ("check-deep-maps", ["check", "{tmp}/deep_maps.yaml"], "nested more than 64 levels deep"),
+    ("check-huge", ["check", "{tmp}/huge.yaml"], "more than the limit of 256 KiB (MAX_YAML_BYTES)"),
+    ("check-arm-joints-string", ["check", "{tmp}/arm_joints_string.yaml"], "field 'robot.arm_joints' must be a list"),
+    ("check-rotated-mug", ["check", "{tmp}/rotated_mug.yaml"], "holds an angle of 1e+300 degrees"),
+    ("check-object-id-is-the-robot", ["check", "{tmp}/id_is_the_robot.yaml", "--task", "edan"],
+     "field 'objects[1].id': 'edan' is already the name of a model instance of the scene"),
+    ("model-object-id-is-the-wheelchair", ["model", "{tmp}/id_is_the_wheelchair.yaml"], "field 'objects[0].id': 'wheelchair' is already"),
+    ("simulate-deep-maps", ["simulate", "{tmp}/deep_maps.yaml"], "nested more than 64 levels deep"),
+    ("simulate-rotated-mug", ["simulate", "{tmp}/rotated_mug.yaml"], "holds an angle of 1e+300 degrees"),
+    ("teleop-huge", ["teleop", "{tmp}/huge.yaml"], "MAX_YAML_BYTES"),
+    ("diagram-laughs", ["diagram", "{tmp}/laughs.yaml"], "MAX_YAML_NODES"),
     ("teleop-contact-bogus", ["teleop", "{tmp}/contact_bogus.yaml"], "unknown contact model 'bogus'"),
     # --- starts in collision, named by the pair
     ("check-start-in-walls", ["check", "{tmp}/start_in_walls.yaml"],
@@ -269,6 +344,16 @@ CASES = [
           ("missing.csv", "cannot read the joystick recording"),
       ]],
     ("simulate-joystick-dir", ["simulate", "mug_table", "--joystick", "{tmp}/a_dir"], "cannot read the joystick recording"),
+    ("simulate-joystick-all-negative", ["simulate", "mug_table", "--joystick", "{tmp}/rec_all_negative.csv"],
+     "rec_all_negative.csv: every sample is at a negative time (the last at -0.01 s)"),
+    ("simulate-joystick-one-negative", ["simulate", "mug_table", "--joystick", "{tmp}/rec_one_negative.csv"],
+     "rec_one_negative.csv: every sample is at a negative time"),
+    ("simulate-joystick-after-the-run", ["simulate", "mug_table", "--joystick", "{tmp}/rec_after_the_run.csv"],
+     "rec_after_the_run.csv: the first sample is at 50 s, not before the run ends (--time-limit 40 s)"),
+    ("simulate-joystick-after-a-short-run", ["simulate", "mug_table", "--time-limit", "5", "--joystick", "{tmp}/rec_after_ten_s.csv"],
+     "rec_after_ten_s.csv: the first sample is at 10 s, not before the run ends (--time-limit 5 s)"),
+    ("simulate-joystick-at-the-end", ["simulate", "mug_table", "--time-limit", "10", "--joystick", "{tmp}/rec_after_ten_s.csv"],
+     "the first sample is at 10 s, not before the run ends (--time-limit 10 s)"),
     # --- teleop
     ("teleop-port-too-big", ["teleop", "mug_table", "--port", "70000"], "argument --port: must be a port number in 0..65535, got 70000"),
     ("teleop-port-negative", ["teleop", "mug_table", "--port", "-1"], "got -1"),
@@ -323,6 +408,22 @@ CASES = [
      "unknown host 'no-such-host.invalid'"),
     ("sweep-scheduler-silent", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:{busy}", "--out", "{tmp}/sched"],
      "is not a Dask scheduler (it accepted the connection but sent no Dask handshake in time)"),
+    ("sweep-scheduler-inproc", ["sweep", "mug", "--scheduler", "inproc://x", "--out", "{tmp}/sched"],
+     "--scheduler 'inproc://x': no Dask scheduler of this process listens there"),
+    ("sweep-scheduler-port-too-big", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:99999", "--out", "{tmp}/sched"],
+     "--scheduler 'tcp://127.0.0.1:99999': port 99999 is not in 1..65535"),
+    ("sweep-scheduler-port-zero", ["sweep", "mug", "--scheduler", "127.0.0.1:0"], "--scheduler '127.0.0.1:0': port 0 is not in 1..65535"),
+    ("sweep-scheduler-port-text", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:dask"], "the port 'dask' is not a number"),
+    ("sweep-scheduler-no-host", ["sweep", "mug", "--scheduler", "tcp://:8786"], "--scheduler 'tcp://:8786': the host is empty"),
+    ("sweep-scheduler-http", ["sweep", "mug", "--scheduler", "http://127.0.0.1:8786"], "unknown scheme 'http://'"),
+    ("sweep-scheduler-ucx", ["sweep", "mug", "--scheduler", "ucx://127.0.0.1:8786"], "unknown scheme 'ucx://'"),
+    ("sweep-scheduler-ipv6-unbracketed", ["sweep", "mug", "--scheduler", "tcp://::1:8786"], "an IPv6 host goes in brackets"),
+    ("sweep-scheduler-ipv6-no-port", ["sweep", "mug", "--scheduler", "tcp://[::1]"], "not an address of the form"),
+    ("sweep-scheduler-no-workers", ["sweep", "mug", "--scheduler", "{noworkers}", "--out", "{tmp}/sched"],
+     "--scheduler: the Dask scheduler at '{noworkers}' has no workers after 1 s"),
+    ("study-scheduler-inproc", ["study", "--scheduler", "inproc://x", "--out", "{tmp}/study"], "--scheduler 'inproc://x': no Dask scheduler"),
+    ("study-scheduler-port-too-big", ["study", "--scheduler", "tcp://127.0.0.1:70000", "--out", "{tmp}/study"], "port 70000 is not in 1..65535"),
+    ("study-scheduler-no-workers", ["study", "--scheduler", "{noworkers}", "--out", "{tmp}/study"], "has no workers after 1 s"),
     # --- crossings
     ("crossings-trials-zero", ["crossings", "--trials", "0"], "argument --trials: must be >= 1, got 0"),
     ("crossings-seed-negative", ["crossings", "--seed", "-3"], "argument --seed: must be >= 0, got -3"),
@@ -337,8 +438,19 @@ SUBPROCESS_CASES = {
     "simulate-unknown-task", "check-start-in-walls", "model-binary", "model-duration-nan", "teleop-port-too-big",
     "demo-html-missing-dir", "sweep-out-locked", "simulate-joystick-nan_time", "bench-seed-negative", "diagram-out-is-dir",
     "check-seed-negative", "teleop-start-in-walls", "sweep-scheduler-silent", "simulate-start-in-walls",
+    "check-deep-lists", "check-huge", "sweep-scheduler-inproc", "simulate-joystick-all-negative",
 }
 CASES.append(("teleop-start-in-walls", ["teleop", "{tmp}/start_in_walls.yaml", "--duration", "1"], "penetrates edan::edan_link_3"))
+
+#: The subcommands, each of whose --help is written to a stdout that fails.
+SUBCOMMANDS = ("demo", "model", "check", "simulate", "teleop", "diagram", "bench", "sweep", "crossings", "study", "reachability")
+#: (id, argv, how stdout fails, what the one stderr line must contain).
+OUTPUT_CASES = [
+    (f"{command or 'sct-drake'}-help-{kind}", [command, "--help"] if command else ["--help"], kind, message)
+    for command in ("", *SUBCOMMANDS)
+    for kind, message in (("full", "cannot write to stdout: No space left on device"),
+                          ("closed", "cannot write to stdout: the reading end was closed (a closed pipe)"))
+]
 
 assert len({case[0] for case in CASES}) == len(CASES), "case ids must be unique"
 assert SUBPROCESS_CASES <= {case[0] for case in CASES}
@@ -351,8 +463,17 @@ def fill(text: str, values: dict) -> str:
 
 
 @pytest.fixture(scope="module")
-def values(files, servers, locked):
-    return {"tmp": files, "pid": __import__("os").getpid(), **servers}
+def dask_without_workers():
+    """The address of a Dask scheduler (in this process, on the loopback) that has no workers."""
+    import dask.distributed as distributed
+
+    with distributed.LocalCluster(n_workers=0, processes=False, host="127.0.0.1", protocol="tcp", dashboard_address=None) as cluster:
+        yield cluster.scheduler_address
+
+
+@pytest.fixture(scope="module")
+def values(files, servers, locked, dask_without_workers):
+    return {"tmp": files, "pid": os.getpid(), "noworkers": dask_without_workers, **servers}
 
 
 class WorkStarted(AssertionError):
@@ -383,6 +504,7 @@ def tripwires(monkeypatch):
     monkeypatch.setattr(diagram, "make_posture_hold_diagram", trip("the posture hold"))
     monkeypatch.setattr(cli, "diagram_svg", trip("building the diagram"))
     monkeypatch.setattr(runner, "DASK_CONNECT_TIMEOUT_S", 1.5)  # the silent scheduler in-process: the real 10 s is a subprocess case
+    monkeypatch.setattr(runner, "DASK_WORKER_WAIT_S", 1.0)  # the scheduler without workers: refused after 1 s, not 30
 
 
 def assert_refused(status, out, err, message, seconds):
@@ -429,10 +551,126 @@ def test_bad_input_as_a_command(case_id, argv, message, values, subprocess_resul
     assert_refused(status, out, err, fill(message, values), seconds)
 
 
-def test_the_table_covers_every_subcommand_with_at_least_100_cases():
-    assert len(CASES) >= 100
+def test_the_table_covers_every_subcommand_with_at_least_130_cases():
+    assert len(CASES) >= 130
     commands = {case[1][0] for case in CASES if case[1]}
-    assert {"demo", "model", "check", "simulate", "teleop", "bench", "sweep", "diagram", "crossings"} <= commands
+    assert {"demo", "model", "check", "simulate", "teleop", "bench", "sweep", "diagram", "crossings", "study"} <= commands
+
+
+class FailingStdout(io.TextIOBase):
+    """A stdout on a full disk (``full``) or whose reader has gone (``closed``): every write fails."""
+
+    def __init__(self, kind: str):
+        self.kind = kind
+
+    def writable(self):
+        return True
+
+    def write(self, text):
+        if self.kind == "full":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        raise BrokenPipeError(errno.EPIPE, os.strerror(errno.EPIPE))
+
+
+@pytest.mark.parametrize("case_id, argv, kind, message", OUTPUT_CASES, ids=[case[0] for case in OUTPUT_CASES])
+def test_output_to_a_failing_stdout_is_one_line(case_id, argv, kind, message, tripwires):
+    err = io.StringIO()
+    started = time.perf_counter()
+    with contextlib.redirect_stdout(FailingStdout(kind)), contextlib.redirect_stderr(err):
+        try:
+            status = cli.main(argv)
+        except SystemExit as exit_:
+            status = exit_.code
+    assert_refused(status, "", err.getvalue(), message, time.perf_counter() - started)
+
+
+def _run_to(stdout, argv) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sct_drake.cli", *argv], stdout=stdout, stderr=subprocess.PIPE, text=True, timeout=120)
+
+
+def _closed_pipe() -> int:
+    """The writing end of a pipe whose reading end is closed (as ``| head -c0`` leaves it)."""
+    read, write = os.pipe()
+    os.close(read)
+    return write
+
+
+def assert_one_error_line(done: subprocess.CompletedProcess, message: str) -> None:
+    """Status 2, no traceback, one error line (the last) containing ``message``; the lines before
+    it, if any, are the command's log."""
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
+    assert done.returncode == 2, (done.returncode, done.stderr)
+    errors = [line for line in lines if ": error: " in line]
+    assert len(errors) == 1 and lines[-1] == errors[0] and message in errors[0], done.stderr
+
+
+def test_check_json_to_a_full_device_or_a_closed_pipe_is_one_error_line_and_status_2():
+    with open("/dev/full", "w") as full:
+        assert_one_error_line(_run_to(full, ["check", "mug_table", "--json"]), "cannot write to stdout: No space left on device")
+    pipe = _closed_pipe()
+    try:
+        assert_one_error_line(_run_to(pipe, ["check", "mug_table", "--json"]), "the reading end was closed (a closed pipe)")
+    finally:
+        os.close(pipe)
+
+
+def test_help_to_a_full_device_is_exactly_one_line():
+    with open("/dev/full", "w") as full:
+        done = _run_to(full, ["check", "--help"])
+    assert done.returncode == 2 and done.stderr == "sct-drake: error: cannot write to stdout: No space left on device\n", done
+
+
+def _serial_run(specs, trial_function, workers, handle_result, handle_error, log):
+    """sweep's run_local in this process, one trial after the other."""
+    for spec in specs:
+        handle_result(spec, trial_function(spec))
+
+
+def test_a_sweep_on_a_full_disk_keeps_its_rows_and_metrics_json_and_ends_in_one_line(tmp_path, monkeypatch):
+    from sweep_fakes import fake_trial, make_specs
+
+    from sct_drake.experiments import figures, sweep
+
+    monkeypatch.setattr(sweep, "default_specs", lambda experiment, n, seed, **kwargs: make_specs(n, experiment))
+    monkeypatch.setattr(sweep, "default_trial_function", lambda: fake_trial)
+    monkeypatch.setattr(sweep, "run_local", _serial_run)
+
+    def disk_full(rows, path):
+        with open(path, "wb") as figure:  # a figure cut off at 0 bytes
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(figures, "plot_fig9", disk_full)
+    status, out, err = run_cli(["sweep", "mug", "--trials", "6", "--out", str(tmp_path)])
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert status == 2 and out == "" and "Traceback" not in err, err
+    assert [line for line in lines if ": error: " in line] == [lines[-1]], err
+    assert lines[-1] == (f"sct-drake: error: cannot write the figure {tmp_path}/fig9_mug.png: No space left on device "
+                         f"(the 6 rows are kept in {tmp_path}/trials.csv; rerun the same command to write it; "
+                         f"{tmp_path}/metrics.json is written)")
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["ran"] == 6 and metrics["plots"] == []
+    with open(tmp_path / "trials.csv", newline="") as rows:
+        assert len(list(csv.DictReader(rows))) == 6  # every row
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".png" or "partial" in p.name) == []  # no cut-off figure
+    # a rerun with room on the disk runs nothing and writes the figure
+    monkeypatch.undo()
+    monkeypatch.setattr(sweep, "default_specs", lambda experiment, n, seed, **kwargs: make_specs(n, experiment))
+    monkeypatch.setattr(sweep, "default_trial_function", lambda: fake_trial)
+    status, out, err = run_cli(["sweep", "mug", "--trials", "6", "--out", str(tmp_path), "--json"])
+    assert status == 0, err
+    assert json.loads(out)["ran"] == 0 and (tmp_path / "fig9_mug.png").stat().st_size > 0
+    assert json.loads((tmp_path / "metrics.json").read_text())["plots"] == [str(tmp_path / "fig9_mug.png")]
+
+
+def test_the_deep_and_the_huge_scenarios_are_refused_within_2_s(files):
+    from sct_drake.scenario import ScenarioError, load_scenario
+
+    for name in ("deep_lists.yaml", "deep_maps.yaml", "huge.yaml", "laughs.yaml", "deep_alias.yaml"):
+        started = time.perf_counter()
+        with pytest.raises(ScenarioError, match="MAX_YAML"):
+            load_scenario(str(files / name))
+        assert time.perf_counter() - started < 2.0, name
 
 
 def test_an_output_path_is_checked_by_trying_and_leaves_nothing_behind(tmp_path):

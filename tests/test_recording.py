@@ -102,3 +102,23 @@ def test_simulate_with_a_malformed_recording_exits_2_with_one_line_before_simula
     assert main(["simulate", "mug_table", "--joystick", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "line 2: 5 fields" in err[0] and str(path) in err[0]
+
+
+def test_a_recording_whose_every_sample_is_at_a_negative_time_is_refused_naming_the_file(tmp_path):
+    path = _file(tmp_path, "t,axis0,axis1,axis2,mode,abort\n-2.0,1,0,0,0,0\n-0.5,1,0,0,0,0\n")
+    with pytest.raises(RecordingError, match=rf"^{path}: every sample is at a negative time \(the last at -0.5 s\)"):
+        load_recording(path)
+    times, _, _ = load_recording(_file(tmp_path, "t,axis0,axis1,axis2,mode,abort\n-1.0,1,0,0,0,0\n0.0,1,0,0,0,0\n", "some.csv"))
+    assert list(times) == [-1.0, 0.0]  # a row before the start, then ones that play: taken
+
+
+def test_a_recording_that_starts_after_the_run_ends_is_refused_naming_the_file_and_the_limit(tmp_path):
+    from sct_drake.systems.recording import check_recording_plays
+
+    path = _file(tmp_path, "t,axis0,axis1,axis2,mode,abort\n50.0,1,0,0,0,0\n51.0,0,0,0,0,0\n")
+    times, _, _ = load_recording(path)
+    with pytest.raises(RecordingError, match=rf"^{path}: the first sample is at 50 s, not before the run ends \(--time-limit 40 s\)"):
+        check_recording_plays(path, times, 40.0)
+    with pytest.raises(RecordingError, match="not before the run ends"):
+        check_recording_plays(path, times, 50.0)
+    check_recording_plays(path, times, 50.5)

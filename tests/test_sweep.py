@@ -10,6 +10,7 @@ import csv
 import io
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -500,6 +501,180 @@ def test_dask_connect_to_a_silent_server_or_a_closed_port_fails_in_one_line_with
     assert time.monotonic() - started < 2
     with pytest.raises(OptionError, match="not an address of the form"):
         connect_dask("localhost")
+
+
+@pytest.mark.parametrize(("address", "parsed"), [
+    ("127.0.0.1:8786", ("tcp", "127.0.0.1", 8786)),
+    ("tcp://scheduler.example:1", ("tcp", "scheduler.example", 1)),
+    ("TLS://10.0.0.5:65535", ("tls", "10.0.0.5", 65535)),
+    ("ws://h:8786/", ("ws", "h", 8786)),
+    ("wss://[::1]:8786", ("wss", "::1", 8786)),
+])
+def test_a_scheduler_address_is_parsed_into_scheme_host_and_port(address, parsed):
+    from sct_drake.experiments.runner import parse_scheduler_address
+
+    assert parse_scheduler_address(address) == parsed
+
+
+@pytest.mark.parametrize(("address", "message"), [
+    ("inproc://x", "no Dask scheduler of this process listens there"),
+    ("inproc://192.0.2.9/1/1", "no Dask scheduler of this process listens there"),
+    ("tcp://127.0.0.1:99999", "port 99999 is not in 1..65535"),
+    ("tcp://127.0.0.1:0", "port 0 is not in 1..65535"),
+    ("tcp://127.0.0.1:-5", "the port '-5' is not a number"),
+    ("tcp://127.0.0.1:", "the port '' is not a number"),
+    ("tcp://127.0.0.1:８７８６", "is not a number"),  # full-width digits are no port
+    ("tcp://:8786", "the host is empty"),
+    ("tcp://[]:8786", "the host is empty"),
+    ("http://127.0.0.1:8786", "unknown scheme 'http://'"),
+    ("ucx://127.0.0.1:8786", "unknown scheme 'ucx://'"),
+    ("tcp://::1:8786", "an IPv6 host goes in brackets"),
+    ("tcp://[::1]8786", "not an address of the form"),
+    ("localhost", "not an address of the form"),
+])
+def test_a_malformed_scheduler_address_is_refused_before_connecting(address, message, monkeypatch):
+    import socket
+
+    from sct_drake.experiments import runner
+
+    def no_connection(*args, **kwargs):
+        raise AssertionError("connected")
+
+    monkeypatch.setattr(socket, "create_connection", no_connection)
+    for check in (runner.parse_scheduler_address, runner.connect_dask):
+        with pytest.raises(OptionError, match=rf"^--scheduler '{re.escape(address)}': .*{re.escape(message)}"):
+            check(address)
+
+
+def test_a_malformed_scheduler_address_is_refused_before_out_is_created(tmp_path):
+    out = tmp_path / "never"
+    with pytest.raises(OptionError, match="port 99999"):
+        run_sweep("mug", scheduler="tcp://127.0.0.1:99999", out=out, specs=make_specs(2, "mug"), trial_function=sweep_fakes.fake_trial,
+                  **quiet())
+    assert not out.exists()
+
+
+def test_a_scheduler_without_workers_is_refused_after_the_wait_with_that_reason(tmp_path, monkeypatch):
+    import dask.distributed as distributed
+
+    from sct_drake.experiments import runner
+
+    assert runner.DASK_WORKER_WAIT_S == 30.0
+    monkeypatch.setattr(runner, "DASK_WORKER_WAIT_S", 0.5)
+    with distributed.LocalCluster(n_workers=0, processes=False, host="127.0.0.1", protocol="tcp", dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        started = time.monotonic()
+        with pytest.raises(OptionError, match=rf"^--scheduler: the Dask scheduler at '{re.escape(address)}' has no workers after 0.5 s"):
+            run_sweep("mug", scheduler=address, out=tmp_path, specs=make_specs(2, "mug"), trial_function=sweep_fakes.fake_trial, **quiet())
+        assert time.monotonic() - started < 5
+        with pytest.raises(OptionError, match="has no workers after 0.2 s"):
+            runner.connect_dask(address, worker_wait=0.2)
+        _wait_for(lambda: set(cluster.scheduler.clients) <= {"fire-and-forget"}, 5, "the refused clients to be closed")
+    assert not (tmp_path / "trials.csv").exists()
+
+
+def test_a_scheduler_beyond_the_loopback_without_tls_is_taken_with_a_one_line_warning(monkeypatch):
+    from sct_drake.experiments import runner
+
+    warning = runner.untrusted_scheduler_warning("tcp://203.0.113.7:8786")
+    assert warning.startswith("sct-drake: warning: --scheduler 'tcp://203.0.113.7:8786' is not a loopback address and is not reached "
+                              "over tls://") and "unpickled" in warning and "\n" not in warning
+    assert runner.untrusted_scheduler_warning("203.0.113.7:8786").startswith("sct-drake: warning:")
+    for trusted in ("tls://203.0.113.7:8786", "wss://203.0.113.7:8786", "tcp://127.0.0.1:8786", "localhost:8786",
+                    "tcp://[::1]:8786", "tcp://127.8.9.10:1"):
+        assert runner.untrusted_scheduler_warning(trusted) is None, trusted
+    monkeypatch.setattr(runner.socket, "getaddrinfo", lambda host, port: [(None, None, None, "", ("127.0.1.1", 0))])
+    assert runner.is_loopback("my-laptop")  # a name whose every address is a loopback one
+    monkeypatch.setattr(runner.socket, "getaddrinfo", lambda host, port: [(None, None, None, "", ("127.0.1.1", 0)),
+                                                                         (None, None, None, "", ("192.0.2.4", 0))])
+    assert not runner.is_loopback("my-laptop")
+
+
+def test_a_real_scheduler_on_a_non_loopback_address_logs_the_warning_once():
+    import dask.distributed as distributed
+    from distributed.utils import get_ip
+
+    from sct_drake.experiments import runner
+
+    ip = get_ip()
+    if runner.is_loopback(ip):
+        pytest.skip("this machine has no address beyond the loopback")
+    logs: list[str] = []
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host=ip, protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        runner.connect_dask(cluster.scheduler_address, log=logs.append).close()
+    assert len(logs) == 1 and logs[0].startswith(f"sct-drake: warning: --scheduler '{cluster.scheduler_address}' is not a loopback")
+
+
+def test_metrics_json_is_written_before_the_figure(tmp_path, monkeypatch):
+    from sct_drake.experiments import figures
+
+    seen = []
+    drawn = figures.plot_fig9
+
+    def plot(rows, path):
+        seen.append(json.loads((tmp_path / "metrics.json").read_text()))
+        return drawn(rows, path)
+
+    monkeypatch.setattr(figures, "plot_fig9", plot)
+    report = run_sweep("mug", out=tmp_path, specs=make_specs(4, "mug"), trial_function=sweep_fakes.fake_trial, **quiet())
+    assert len(seen) == 1 and seen[0]["ran"] == 4 and seen[0]["plots"] == []  # the numbers were on disk first
+    final = json.loads((tmp_path / "metrics.json").read_text())
+    assert final["plots"] == report["plots"] == [str(tmp_path / "fig9_mug.png")]
+    assert (tmp_path / "fig9_mug.png").read_bytes().startswith(PNG_SIGNATURE)
+    assert [p.name for p in tmp_path.iterdir() if "partial" in p.name or p.name.endswith(".tmp")] == []
+
+
+def test_a_figure_that_cannot_be_written_is_one_error_naming_it_and_leaves_no_cut_off_file(tmp_path, monkeypatch):
+    import errno
+
+    from sct_drake.errors import OutputError
+    from sct_drake.experiments import figures
+
+    def disk_full(rows, path):
+        Path(path).write_bytes(b"\x89PNG")  # cut off
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(figures, "plot_fig9", disk_full)
+    with pytest.raises(OutputError, match=rf"^cannot write the figure {tmp_path}/fig9_mug.png: No space left on device \(the 4 rows"):
+        run_sweep("mug", out=tmp_path, specs=make_specs(4, "mug"), trial_function=sweep_fakes.fake_trial, **quiet())
+    assert json.loads((tmp_path / "metrics.json").read_text())["ran"] == 4 and len(read_rows(tmp_path)) == 4
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".png" or "partial" in p.name) == []
+
+
+def test_metrics_json_that_cannot_be_written_is_one_error_naming_it_with_the_rows_kept(tmp_path, monkeypatch):
+    import errno
+
+    from sct_drake.errors import OutputError
+
+    real_write_text = Path.write_text
+
+    def write_text(self, text, *args, **kwargs):
+        if self.name == "metrics.json.tmp":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write_text(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", write_text)
+    with pytest.raises(OutputError, match=rf"^cannot write {tmp_path}/metrics.json: No space left on device \(the 3 rows are kept"):
+        run_sweep("mug", out=tmp_path, specs=make_specs(3, "mug"), trial_function=sweep_fakes.fake_trial, **quiet())
+    assert len(read_rows(tmp_path)) == 3 and not (tmp_path / "fig9_mug.png").exists()
+    assert not (tmp_path / "metrics.json").exists() and not (tmp_path / "metrics.json.tmp").exists()
+
+
+def test_a_row_that_cannot_be_appended_is_one_error_naming_trials_csv(tmp_path, monkeypatch):
+    import errno
+
+    from sct_drake.errors import OutputError
+    from sct_drake.experiments.trial_log import TrialLog
+
+    log = TrialLog(tmp_path / "trials.csv", log=lambda message: None)
+    log.append({"trial_id": "a", "predicted_fail": True, "failed": False})
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (_ for _ in ()).throw(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))))
+    with pytest.raises(OutputError, match=rf"^cannot append to {tmp_path}/trials.csv: No space left on device \(the 1 rows before"):
+        log.append({"trial_id": "b", "predicted_fail": True, "failed": False})
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    assert [row["trial_id"] for row in read_rows(tmp_path)][:1] == ["a"]
 
 
 @pytest.mark.slow

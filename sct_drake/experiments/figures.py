@@ -11,6 +11,7 @@ configuration.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -31,7 +32,9 @@ def _figure(width: float, height: float, ncols: int, projection: str | None = No
 
 
 def write_plots(experiment: str, rows: Sequence[dict], out_dir: Path, log: Callable[[str], None] | None = None) -> list[str]:
-    """The experiment's figure in ``out_dir``; ``[]`` (and a log line) without matplotlib."""
+    """The experiment's figure in ``out_dir``; ``[]`` (and a log line) without matplotlib. The
+    figure is drawn into a hidden file beside it and renamed into place, so an error while drawing
+    or writing it (``OSError`` on a full disk) leaves no cut-off figure behind."""
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -39,10 +42,16 @@ def write_plots(experiment: str, rows: Sequence[dict], out_dir: Path, log: Calla
             log("matplotlib is not installed: no plots (pip install 'sct-drake[plots]')")
         return []
     path = Path(out_dir) / PLOT_NAMES[experiment]
-    if experiment == "drawer-v":
-        plot_fig8(rows, path)
-    else:
-        plot_fig9(rows, path)
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # drawn here, then renamed: never a cut-off figure
+    try:
+        (plot_fig8 if experiment == "drawer-v" else plot_fig9)(rows, partial)
+        os.replace(partial, path)
+    except BaseException:
+        try:
+            partial.unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise
     return [str(path)]
 
 

@@ -5,10 +5,14 @@ Execution. Trials run in worker processes of a ``concurrent.futures.ProcessPoolE
 module afresh), ``workers`` of them (:func:`run_local`); or, with ``scheduler=ADDRESS``, on a Dask
 distributed cluster (:func:`connect_dask`, :func:`run_dask`: ``dask.distributed.Client(ADDRESS)``,
 ``client.submit(trial_function, spec)``, ``as_completed``; the optional extra ``sct-drake[dask]``;
-every Dask worker needs ``sct-drake`` installed). Connecting to a scheduler is bounded by
-:data:`DASK_CONNECT_TIMEOUT_S` in all, handshake included, and a failure says which: refused,
-unreachable, unknown host, or not a Dask scheduler (it accepted the connection but did not answer
-as one). Worker processes of the local pool ignore SIGINT and exit by themselves when the main
+every Dask worker needs ``sct-drake`` installed). The address is checked before anything connects
+(:func:`parse_scheduler_address`: ``[SCHEME://]HOST:PORT``, scheme tcp, tls, ws or wss, a port in
+1..65535). Connecting to a scheduler is bounded by :data:`DASK_CONNECT_TIMEOUT_S` in all,
+handshake included, and a failure says which: refused, unreachable, unknown host, or not a Dask
+scheduler (it accepted the connection but did not answer as one); a scheduler that has no worker
+after :data:`DASK_WORKER_WAIT_S` is refused too. Dask unpickles the results the workers send, so a
+scheduler on another host reached without ``tls://`` is taken with a one-line warning on stderr
+that its workers are trusted. Worker processes of the local pool ignore SIGINT and exit by themselves when the main
 process goes away (a watchdog thread in each polls ``os.getppid()`` every
 :data:`WATCHDOG_INTERVAL_S`: after a SIGKILL of the sweep no worker is left behind); on Ctrl-C (or SIGTERM, within :class:`SigtermAsInterrupt`) the main process cancels what
 is queued, terminates the workers and re-raises ``KeyboardInterrupt``: the trials that were
@@ -45,6 +49,13 @@ MAX_POOL_RESTARTS = 3
 WATCHDOG_INTERVAL_S = 0.25
 #: Connecting to a Dask scheduler takes at most this long in all, handshake included (s).
 DASK_CONNECT_TIMEOUT_S = 10.0
+#: A Dask scheduler without a worker for this long is refused (s); a test may lower it.
+DASK_WORKER_WAIT_S = 30.0
+#: The transports of Dask's that reach a scheduler over the network; besides them ``inproc://``
+#: (Dask's in-process transport) is taken for a scheduler of this very process only, such as a
+#: ``LocalCluster(processes=False)``. ``ucx://`` (it needs UCX) is not taken.
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss")
+_ADDRESS_FORM = "[tcp://]HOST:PORT (or tls://, ws://, wss://)"
 
 
 # --------------------------------------------------------------------------------------------
@@ -194,41 +205,140 @@ def run_local(specs, trial_function, workers, handle_result, handle_error, log) 
             log(f"a worker process died; re-queueing {len(queue)} unfinished trials on a fresh pool ({restarts}/{MAX_POOL_RESTARTS})")
 
 
-def connect_dask(address: str, timeout: float | None = None):
-    """A ``dask.distributed.Client`` of the scheduler at ``address``; :class:`OptionError` without
-    dask, or when it cannot connect within ``timeout`` seconds in all (default
+def parse_scheduler_address(address: str) -> tuple[str, str, int]:
+    """``(scheme, host, port)`` of a ``--scheduler`` address, ``[SCHEME://]HOST:PORT`` (scheme
+    tcp by default, one of :data:`SCHEDULER_SCHEMES`; an IPv6 host in brackets), checked without
+    connecting: :class:`OptionError` naming ``--scheduler`` for another scheme, an empty host, or a
+    port that is not a number in 1..65535. An ``inproc://`` address of a scheduler of this process
+    is ``("inproc", its location, 0)``; any other ``inproc://`` address is refused."""
+    text = address.strip()
+    scheme, separator, location = text.partition("://")
+    if not separator:
+        scheme, location = "tcp", text
+    scheme = scheme.lower()
+    where = f"--scheduler '{address}'"
+    if scheme == "inproc":
+        if not _inproc_scheduler(location):
+            raise OptionError(f"{where}: no Dask scheduler of this process listens there (inproc:// is Dask's in-process "
+                              f"transport: only the process that runs the scheduler reaches it); the address must be {_ADDRESS_FORM}")
+        return scheme, location, 0
+    if scheme not in SCHEDULER_SCHEMES:
+        raise OptionError(f"{where}: unknown scheme '{scheme}://'; the address must be {_ADDRESS_FORM}")
+    location = location.rstrip("/")
+    if location.startswith("["):  # [IPv6]:PORT
+        host, closed, rest = location[1:].partition("]")
+        if not closed or not rest.startswith(":"):
+            raise OptionError(f"{where}: not an address of the form {_ADDRESS_FORM}")
+        port_text = rest[1:]
+    else:
+        host, colon, port_text = location.rpartition(":")
+        if not colon or ":" in host:
+            raise OptionError(f"{where}: not an address of the form {_ADDRESS_FORM} (an IPv6 host goes in brackets)"
+                              if ":" in host else f"{where}: not an address of the form {_ADDRESS_FORM}")
+    if not host:
+        raise OptionError(f"{where}: the host is empty; the address must be {_ADDRESS_FORM}")
+    if not port_text.isascii() or not port_text.isdigit():
+        raise OptionError(f"{where}: the port '{port_text}' is not a number; the address must be {_ADDRESS_FORM}")
+    port = int(port_text)
+    if not 1 <= port <= 65535:
+        raise OptionError(f"{where}: port {port} is not in 1..65535")
+    return scheme, host, port
+
+
+def _inproc_scheduler(location: str) -> bool:
+    """Whether a Dask server of this process listens at ``inproc://location``."""
+    try:
+        from distributed.comm.inproc import global_manager
+    except ImportError:
+        return False
+    try:
+        return global_manager.get_listener_for(location) is not None
+    except (ValueError, TypeError):  # not IP/PID/N, or another process's
+        return False
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is this machine's loopback: a loopback address, ``localhost``, or a name
+    whose every address is a loopback one (a name that does not resolve is not)."""
+    import ipaddress
+
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        pass
+    if host.lower() == "localhost":
+        return True
+    try:
+        infos = socket.getaddrinfo(host, None)
+    except (OSError, UnicodeError):
+        return False
+    addresses = {info[4][0].split("%", 1)[0] for info in infos}
+    try:
+        return bool(addresses) and all(ipaddress.ip_address(a).is_loopback for a in addresses)
+    except ValueError:
+        return False
+
+
+def untrusted_scheduler_warning(address: str) -> str | None:
+    """The one-line warning for a scheduler beyond this machine's loopback reached without
+    ``tls://`` (Dask unpickles what its workers send: whoever runs a worker on it, or sits on the
+    network between, runs code here); None on the loopback, in this process, or over TLS."""
+    scheme, host, _ = parse_scheduler_address(address)
+    if scheme in ("tls", "wss", "inproc") or is_loopback(host):
+        return None
+    return (f"sct-drake: warning: --scheduler '{address}' is not a loopback address and is not reached over tls://: the results "
+            f"its workers send are unpickled here, so whoever can run a worker there, or sits on the network between, "
+            f"can run code on this machine")
+
+
+def connect_dask(address: str, timeout: float | None = None, *, worker_wait: float | None = None, log=None):
+    """A ``dask.distributed.Client`` of the scheduler at ``address``, with at least one worker.
+
+    :class:`OptionError` naming ``--scheduler`` for an address that is not
+    ``[SCHEME://]HOST:PORT`` (:func:`parse_scheduler_address`, checked before connecting);
+    without dask; when it cannot connect within ``timeout`` seconds in all (default
     :data:`DASK_CONNECT_TIMEOUT_S`; the message says why: refused, unreachable, unknown host, not a
-    Dask scheduler)."""
+    Dask scheduler); when the scheduler has no worker after ``worker_wait`` seconds (default
+    :data:`DASK_WORKER_WAIT_S`). A scheduler on another host reached without TLS is taken with a
+    one-line warning (:func:`untrusted_scheduler_warning`) through ``log`` (default: stderr)."""
+    scheme, host, port = parse_scheduler_address(address)
     try:
         from dask.distributed import Client
-        from distributed.comm.addressing import parse_address, parse_host_port
     except ImportError:
         raise OptionError("--scheduler needs dask.distributed: pip install 'sct-drake[dask]'") from None
     deadline = time.monotonic() + (DASK_CONNECT_TIMEOUT_S if timeout is None else timeout)
     where = f"the Dask scheduler at '{address}'"
-    scheme, location = parse_address(address)
-    if scheme in ("tcp", "tls"):  # the TCP connection first: a refusal is then told at once
-        try:
-            host, port = parse_host_port(location)
-        except (TypeError, ValueError) as error:
-            raise OptionError(f"--scheduler '{address}': not an address of the form [tcp://]HOST:PORT ({error})") from None
-        try:
+    try:  # the TCP connection first (the network schemes run over TCP): a refusal is then told at once
+        if scheme != "inproc":
             socket.create_connection((host, port), timeout=max(0.1, min(5.0, deadline - time.monotonic()))).close()
-        except socket.gaierror as error:
-            raise OptionError(f"cannot connect to {where}: unknown host '{host}' ({error.strerror or error})") from None
-        except ConnectionRefusedError:
-            raise OptionError(f"cannot connect to {where}: connection refused (nothing listens on port {port})") from None
-        except (TimeoutError, socket.timeout):
-            raise OptionError(f"cannot connect to {where}: unreachable (no answer within 5 s)") from None
-        except OSError as error:
-            raise OptionError(f"cannot connect to {where}: unreachable ({error.strerror or error})") from None
+    except socket.gaierror as error:
+        raise OptionError(f"cannot connect to {where}: unknown host '{host}' ({error.strerror or error})") from None
+    except ConnectionRefusedError:
+        raise OptionError(f"cannot connect to {where}: connection refused (nothing listens on port {port})") from None
+    except (TimeoutError, socket.timeout):
+        raise OptionError(f"cannot connect to {where}: unreachable (no answer within 5 s)") from None
+    except OSError as error:
+        raise OptionError(f"cannot connect to {where}: unreachable ({error.strerror or error})") from None
     kind = _dask_identity(address, deadline)
     if kind != "Scheduler":
         raise OptionError(f"--scheduler '{address}' is not a Dask scheduler ({kind})")
     try:
-        return Client(address, timeout=f"{max(1.0, deadline - time.monotonic()):.1f}s")
+        client = Client(address, timeout=f"{max(1.0, deadline - time.monotonic()):.1f}s")
     except (OSError, TimeoutError, ValueError) as error:
         raise OptionError(f"cannot connect to {where}: {error}") from None
+    wait = DASK_WORKER_WAIT_S if worker_wait is None else worker_wait
+    try:
+        client.wait_for_workers(1, timeout=wait)
+    except (TimeoutError, asyncio.TimeoutError):
+        client.close()
+        raise OptionError(f"--scheduler: {where} has no workers after {wait:g} s (start one with: dask worker {address})") from None
+    except BaseException:
+        client.close()
+        raise
+    warning = untrusted_scheduler_warning(address)
+    if warning:
+        (log or (lambda message: print(message, file=sys.stderr, flush=True)))(warning)
+    return client
 
 
 def _dask_identity(address: str, deadline: float) -> str:

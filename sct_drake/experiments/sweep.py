@@ -24,6 +24,12 @@ This module is the orchestration (:func:`run_sweep`); each job is a module of it
   ``OUT/metrics.json``;
 * :mod:`~sct_drake.experiments.figures`: Fig. 8 / Fig. 9 as PNG files in ``OUT``.
 
+``metrics.json`` is written before the figure (and again with the figure's path once it is
+drawn), each atomically: on a full disk the numbers are kept, whatever happens to the figure. An
+``OSError`` while writing either is an :class:`~sct_drake.errors.OutputError` naming the file (one
+line on the command line, exit status 2); the rows stay in ``trials.csv``, and a rerun of the same
+command, with nothing left to run, writes the outputs again.
+
 Metrics and plots are computed from the CSV's rows whose ``trial_id`` is in the current spec list
 (rows of other specs, e.g. of a larger earlier sweep, stay in the file and are counted as
 ``ignored_rows``). Bad input (an unknown experiment, ``--trials``/``--workers`` < 1, a negative
@@ -42,7 +48,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Callable, Sequence
 
-from sct_drake.errors import OptionError
+from sct_drake.errors import OptionError, OutputError
 from sct_drake.options import check_output_directory
 from sct_drake.experiments.outdir import OutLock, cached_specs
 from sct_drake.experiments.figures import PLOT_NAMES, plot_fig8, plot_fig9, write_plots  # noqa: F401 (re-exported)
@@ -58,6 +64,7 @@ from sct_drake.experiments.runner import (  # noqa: F401 (re-exported)
     Progress,
     SigtermAsInterrupt,
     connect_dask,
+    parse_scheduler_address,
     run_dask,
     run_local,
 )
@@ -152,6 +159,8 @@ def run_sweep(
     if int(seed) < 0:  # numpy's seed sequences take no negative entropy
         raise OptionError(f"--seed must be >= 0, got {seed}")
     emit = log or (lambda message: print(message, file=sys.stderr, flush=True))
+    if scheduler is not None:
+        parse_scheduler_address(scheduler)  # a malformed address is refused before --out is touched
     if scenario is not None:
         from sct_drake.scenario import scenario_path
 
@@ -159,7 +168,7 @@ def run_sweep(
     out_dir = prepare_out(default_out(experiment, scenario) if out is None else out)
     _refuse_unwritable_outputs(out_dir, experiment)
     with OutLock(out_dir):  # one sweep at a time in out_dir; refused at once, before any work
-        client = connect_dask(scheduler) if scheduler is not None else None  # fail before any work
+        client = connect_dask(scheduler, log=emit) if scheduler is not None else None  # fail before any work
         try:
             return _run_sweep(experiment, int(n_trials), int(workers), client, scheduler, out_dir, seed, specs, trial_function,
                               plots, emit, progress, progress_stream, on_result, scenario)
@@ -247,11 +256,31 @@ def _run_sweep(experiment, n_trials, workers, client, scheduler, out_dir, seed, 
         "csv": str(trial_log.path),
         "plots": [],
     })
-    if plots and rows:
-        report["plots"] = write_plots(experiment, rows, out_dir, log=emit)
     metrics_path = out_dir / METRICS_NAME
-    tmp = metrics_path.with_name(metrics_path.name + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    os.replace(tmp, metrics_path)
+    kept = f"the {len(recorded_rows)} rows are kept in {trial_log.path}; rerun the same command to write it"
+    _write_metrics(metrics_path, report, kept)  # before the figure: a full disk costs the figure, not the numbers
+    if plots and rows:
+        plot = out_dir / PLOT_NAMES[experiment]
+        try:
+            report["plots"] = write_plots(experiment, rows, out_dir, log=emit)
+        except OSError as error:
+            raise OutputError(f"cannot write the figure {plot}: {error.strerror or error} ({kept}; {metrics_path} is written)") from None
+        if report["plots"]:
+            _write_metrics(metrics_path, report, kept)  # with the figure's path
     report["metrics"] = str(metrics_path)
     return report
+
+
+def _write_metrics(path: Path, report: dict, kept: str) -> None:
+    """``report`` as JSON into ``path``, atomically; :class:`OutputError` naming it when it
+    cannot be written (``kept``: where the rows are, for the message)."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(json.dumps(report, indent=2) + "\n")
+        os.replace(tmp, path)
+    except OSError as error:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise OutputError(f"cannot write {path}: {error.strerror or error} ({kept})") from None

@@ -32,7 +32,7 @@ import os
 from pathlib import Path
 from typing import Callable, Sequence
 
-from sct_drake.errors import OptionError
+from sct_drake.errors import OptionError, OutputError
 
 # Columns the sweep needs in every row (the trial function must return them).
 REQUIRED_FIELDS = ("predicted_fail", "failed")
@@ -179,7 +179,8 @@ class TrialLog:
             self.path.unlink()
 
     def append(self, row: dict) -> None:
-        """Write ``row`` (its keys in order) as one line; the header first if the file is new."""
+        """Write ``row`` (its keys in order) as one line; the header first if the file is new.
+        :class:`~sct_drake.errors.OutputError` naming the file when it cannot be written."""
         data = b""
         if self.header is None:
             self.header = list(row)
@@ -191,9 +192,13 @@ class TrialLog:
         data += self._format([row.get(k, "") for k in self.header])
         # One unbuffered write: a kill leaves either the whole line, or a line without newline
         # that the next run drops.
-        with open(self.path, "ab", buffering=0) as f:
-            f.write(data)
-            os.fsync(f.fileno())
+        try:
+            with open(self.path, "ab", buffering=0) as f:
+                f.write(data)
+                os.fsync(f.fileno())
+        except OSError as error:  # a full disk: the rows before this one are on disk
+            raise OutputError(f"cannot append to {self.path}: {error.strerror or error} (the {len(self.rows)} rows before "
+                              f"are kept; free space and rerun the same command to run the rest)") from None
         self.rows.append({k: _cell_text(row.get(k, "")) for k in self.header})
 
 

@@ -12,7 +12,9 @@ What is wrong with a file is reported in one of two ways:
 
 * at load, as a one-line :class:`RecordingError` naming the file and the line: a missing or
   different header, a row with a missing or extra field, a field that is not a number, a time that
-  is not finite or does not increase, no rows at all;
+  is not finite or does not increase, no rows at all, every row at a negative time (a run starts at
+  0 s: nothing of it would play); and, by :func:`check_recording_plays` where the run's duration
+  is known, every row after the end of the run;
 * at run time, as faults (``sct_drake.faults``), because a real device can send them too: a value
   that is NaN or infinite, an axis beyond [-1, 1], a button that is not 0 or 1. Those rows are
   replayed as they are, and the Joystick turns each into no command and counts it.
@@ -61,8 +63,19 @@ def load_recording(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray
         values.append(numbers)
     if not values:
         raise RecordingError(f"{path}: no samples after the header")
+    if values[-1][0] < 0.0:
+        raise RecordingError(f"{path}: every sample is at a negative time (the last at {values[-1][0]:g} s); "
+                             f"a run starts at 0 s, so nothing of the recording would play")
     array = np.array(values, dtype=float)
     return array[:, 0], array[:, 1:4], array[:, 4:4 + NUM_BUTTONS]
+
+
+def check_recording_plays(path: str | Path, times: np.ndarray, duration: float, *, option: str = "--time-limit") -> None:
+    """:class:`RecordingError` naming the file when every sample of a recording (its ``times``)
+    comes at or after the end of a run of ``duration`` seconds (``option``: what sets the duration)."""
+    if len(times) and float(times[0]) >= duration:
+        raise RecordingError(f"{path}: the first sample is at {float(times[0]):g} s, not before the run ends "
+                             f"({option} {duration:g} s), so nothing of the recording would play")
 
 
 class JoystickRecorder(LeafSystem):
