@@ -25,6 +25,8 @@ from pathlib import Path
 import msgpack
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
@@ -124,6 +126,16 @@ def _process_listening_ports(pid: int) -> set[int]:
             if fields[3] == "0A" and fields[9] in inodes:
                 ports.add(int(fields[1].split(":")[1], 16))
     return ports
+
+
+class _Viewer:
+    """What the gate needs of a Meshcat when no browser connects: a port and AddButton."""
+
+    def port(self):
+        return 9
+
+    def AddButton(self, name, keycode=""):
+        pass
 
 
 class Session:
@@ -322,15 +334,7 @@ BAD_FRAMES = {
 @pytest.mark.parametrize("name", list(BAD_FRAMES))
 def test_a_bad_frame_is_counted_by_kind_and_changes_nothing(name):
     frame, kind = BAD_FRAMES[name]
-
-    class Viewer:  # the gate passes controls on to it; nothing else is called
-        def port(self):
-            return 9
-
-        def AddButton(self, name, keycode=""):
-            pass
-
-    with LiveGate(Viewer()) as gate:
+    with LiveGate(_Viewer()) as gate:
         gate.AddButton("go")
         gate.inject(_gamepad([0.5, 0.0, 0.0, 0.0]))
         gate.inject(frame)
@@ -340,6 +344,41 @@ def test_a_bad_frame_is_counted_by_kind_and_changes_nothing(name):
             assert gate.GetGamepad().index is None
         else:
             assert gate.GetGamepad().axes[0] == 0.5
+
+
+_json = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8) | st.binary(max_size=8),
+                     lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4),
+                     max_leaves=12)
+
+
+@given(st.one_of(st.binary(max_size=256), st.text(max_size=64), _json.map(msgpack.packb),
+                 st.dictionaries(st.sampled_from(["type", "name", "gamepad"]), _json, max_size=3).map(msgpack.packb),
+                 st.fixed_dictionaries({"type": st.just("gamepad"), "gamepad": _json}).map(msgpack.packb)))
+@settings(max_examples=300, deadline=None)
+def test_any_frame_is_taken_or_counted_and_never_raises(frame):
+    with LiveGate(_Viewer()) as gate:
+        gate.AddButton("go")
+        gate.inject(frame)
+        faults = gate.faults()
+        assert sum(faults.values()) <= 1 and "gate_error" not in faults
+        assert gate.GetButtonClicks("go") <= 1
+        pad = gate.GetGamepad()
+        assert pad.index is None or all(math.isfinite(v) and -1 <= v <= 1 for v in pad.axes)
+
+
+def test_garbage_on_the_gate_port_is_dropped_and_the_page_still_connects(session):
+    import socket
+
+    for garbage in (b"\x00\xff" * 500, b"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\n\r\n", b"POST / HTTP/1.1\r\n\r\nbody"):
+        with socket.create_connection(("127.0.0.1", session.gate.port()), timeout=5) as raw:
+            raw.sendall(garbage)
+            raw.shutdown(socket.SHUT_WR)
+            with contextlib.suppress(OSError):
+                raw.recv(4096)
+    start = session.hand()
+    with _page(session.gate) as ws:
+        session.press(ws, "KeyS", times=6)
+    assert _moved(session, start) > 0.05 and session.gate.alive()
 
 
 def test_parse_gamepad_takes_what_the_page_sends_and_nothing_else():
