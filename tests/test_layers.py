@@ -15,7 +15,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "sct_drake"
 #: prefix of it; every module of the package must have one.
 LAYERS = {
     "geometry": ["sct_drake.errors", "sct_drake.faults", "sct_drake.settings", "sct_drake.so3", "sct_drake.bounded_newton", "sct_drake.tsr",
-                 "sct_drake.interpolation", "sct_drake.constraints", "sct_drake.poses", "sct_drake.lapack", "sct_drake.schema"],
+                 "sct_drake.interpolation", "sct_drake.constraints", "sct_drake.poses", "sct_drake.lapack", "sct_drake.schema",
+                 "sct_drake.yaml_limits", "sct_drake.output"],
     "model": ["sct_drake.scenario", "sct_drake.actuators", "sct_drake.scene", "sct_drake.tasks", "sct_drake.meshes", "sct_drake.obstacles", "sct_drake.vendor_urdf"],
     "control": ["sct_drake.control"],
     "planning": ["sct_drake.planning"],
