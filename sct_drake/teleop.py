@@ -4,10 +4,10 @@ Keyboard keys and a gamepad (the browser's Gamepad API) drive the joystick; the 
 real time and Meshcat shows it live. The page is opened through the session's
 :class:`~sct_drake.live.LiveGate` (``http://127.0.0.1:PORT/?token=TOKEN``): Drake's Meshcat listens
 on this machine only and never sees what the browser sends; the gate checks the token and the
-page's Origin and decodes the keys and the gamepad itself (``docs/safety.md``). The page's controls
-(Meshcat's "Open Controls") name what
-each key and gamepad button does (:data:`KEY_LABELS`, :data:`HELP_LINES`) and below them say, in
-words, what the robot decides (``sct_drake.explanation``): the mode, the SCT state, the check of
+page's Origin and decodes the keys and the gamepad itself (``docs/safety.md``).
+
+The page's controls (Meshcat's "Open Controls") name what each key and gamepad button does
+(:data:`KEY_LABELS`, :data:`HELP_LINES`) and below them say, in words, what the robot decides (``sct_drake.explanation``): the mode, the SCT state, the check of
 a task while it runs ("checking ..."), a refusal with its failed step and reason, a completed or
 aborted task. While a task is active its TSR samples, the refined constraints and the planned path
 are drawn; a refused collision turns the bodies involved red and marks where they meet. A refusal
@@ -289,7 +289,7 @@ class _StopRequests:
             signal.signal(number, handler)
 
 
-def _viewer() -> Meshcat:
+def start_viewer() -> Meshcat:
     """Drake's Meshcat behind the gate: this machine only, any free port, its own address not
     announced (the gate's is the one to open)."""
     drake_log = logging.getLogger("drake")
@@ -309,30 +309,30 @@ def run_teleop(scenario: Scenario, *, port: int = 0, host: str = LOOPBACK, durat
     free one); a ``host`` beyond this machine is said with a warning (``warn``, default ``log``).
     The simulation starts once a page is connected; without one the arm holds."""
     warn = warn or log
-    meshcat = _viewer()
-    gate = LiveGate(meshcat, host=host, port=port)
-    session = None
-    try:
-        if not is_loopback(host):
-            warn(open_warning(host, drives=True))
-        session = make_teleop(scenario, meshcat, page=gate, record=record, planner=planner, back_off=back_off)
-        if record is not None:
-            log(f"recording the joystick to {record}")
-        log(f"open {gate.web_url()} in a browser")
-        log(KEYS_HELP)
-        start = time.monotonic()
-        with _StopRequests(stop) as requests:
+    with _StopRequests(stop) as requests:  # a signal while the session is built ends it once built
+        meshcat = start_viewer()
+        gate = LiveGate(meshcat, host=host, port=port)
+        session = None
+        try:
+            if not is_loopback(host):
+                warn(open_warning(host, drives=True))
+            session = make_teleop(scenario, meshcat, page=gate, record=record, planner=planner, back_off=back_off)
+            if record is not None:
+                log(f"recording the joystick to {record}")
+            log(f"open {gate.web_url()} in a browser")
+            log(KEYS_HELP)
+            start = time.monotonic()
             try:
                 ended = _drive(session, gate, requests, lambda: duration is None or time.monotonic() - start < duration, log)
             except KeyboardInterrupt:  # a second signal while the session was ending
                 ended = "SIGINT"
-        summary = session.summary(time.monotonic() - start, ended=ended)
-        log(summary_line(summary))
-        return summary
-    finally:
-        if session is not None:
-            session.close()
-        gate.close()
+            summary = session.summary(time.monotonic() - start, ended=ended)
+            log(summary_line(summary))
+            return summary
+        finally:
+            if session is not None:
+                session.close()
+            gate.close()
 
 
 def _drive(session: TeleopSession, gate: LiveGate, requests: _StopRequests, time_left, log) -> str:

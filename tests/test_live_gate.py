@@ -43,7 +43,7 @@ from sct_drake.live_input import (
     parse_gamepad,
 )
 from sct_drake.scenario import load_scenario
-from sct_drake.teleop import KEY_LABELS, _viewer, make_teleop
+from sct_drake.teleop import KEY_LABELS, make_teleop, start_viewer
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -143,7 +143,7 @@ class Session:
     is a LiveGate in front of its Meshcat."""
 
     def __init__(self):
-        self.meshcat = _viewer()
+        self.meshcat = start_viewer()
         self.gate = LiveGate(self.meshcat)
         self.teleop = make_teleop(load_scenario("mug_table"), self.meshcat, page=self.gate)
         handles = self.teleop.built.handles
@@ -346,7 +346,7 @@ def test_a_bad_frame_is_counted_by_kind_and_changes_nothing(name):
             assert gate.GetGamepad().axes[0] == 0.5
 
 
-_json = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8) | st.binary(max_size=8),
+_json = st.recursive(st.none() | st.booleans() | st.integers(-2**63, 2**64 - 1) | st.floats() | st.text(max_size=8) | st.binary(max_size=8),
                      lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4),
                      max_leaves=12)
 
@@ -423,7 +423,27 @@ def test_a_message_over_the_protocol_limit_closes_that_connection_counted_and_th
     assert _moved(session, start) > 0.05
 
 
-# -- the teleop process ----------------------------------------------------------------------------------
+# -- run_teleop and the teleop process ---------------------------------------------------------------
+def test_run_teleop_holds_while_the_page_is_gone_takes_it_back_and_ends_when_asked():
+    from sct_drake.teleop import run_teleop
+
+    lines, result, stop = [], {}, threading.Event()
+    thread = threading.Thread(target=lambda: result.update(run_teleop(load_scenario("mug_table"), stop=stop, log=lines.append)), daemon=True)
+    thread.start()
+    _wait(lambda: any(line.startswith("open http://127.0.0.1:") for line in lines), timeout=60, what="the URL")
+    url = next(line.split()[1] for line in lines if line.startswith("open "))
+    with _teleop_page(url):
+        _wait(lambda: any(line.startswith("DEFAULT") for line in lines), timeout=30, what="the session to run")
+    _wait(lambda: "the browser page is gone: the arm holds until it is back" in lines, what="the page to be seen gone")
+    with _teleop_page(url):
+        _wait(lambda: "the browser page is back" in lines, what="the page to be seen back")
+    stop.set()
+    thread.join(10)
+    assert not thread.is_alive()
+    assert result["ended"] == "stopped" and result["sim_s"] > 0 and result["faults"] == {}
+    assert lines[-1].startswith("teleop ended (stopped)")
+
+
 def _start_teleop(*arguments: str) -> tuple[subprocess.Popen, str, list[str]]:
     """``sct-drake teleop mug_table`` in a subprocess, its URL, and its output so far (read on in a thread)."""
     process = subprocess.Popen([sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--port", "0", *arguments],

@@ -15,13 +15,13 @@ import pytest
 from meshcat_input import drive_teleop, press_key
 from sct_drake.live import LiveGate
 from sct_drake.scenario import available_scenarios, load_scenario
-from sct_drake.teleop import HELP_LINES, KEY_LABELS, _viewer, make_teleop
+from sct_drake.teleop import HELP_LINES, KEY_LABELS, make_teleop, start_viewer
 from sct_drake.visualization import HIGHLIGHT_NODE
 
 
 @pytest.fixture
 def meshcat():
-    return _viewer()
+    return start_viewer()
 
 
 @pytest.fixture
