@@ -18,6 +18,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
+from sct_drake.planning.walls import WallGuard
 from sct_drake.scenario import Scenario
 from sct_drake.scene import SceneHandles, add_scene, make_control_plant
 from sct_drake.systems.actuation import RobotActuation
@@ -172,9 +173,12 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     worker = PlanningSubsystem(scenario, settings=planner.settings) if background else None
     rechecks_in_worker = background and machine_settings.recheck and activation == "checked"
     recheck_worker = PlanningSubsystem(scenario, settings=planner.settings) if rechecks_in_worker else None
+    # The virtual walls outside a task, on a scratch context of the planner's model (never its context).
+    walls = WallGuard(planner.model) if scenario.virtual_walls and getattr(planner, "model", None) is not None else None
     fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, handles, initial_pose=X_start, activation=activation,
                                                                              settings=machine_settings, worker_planner=worker,
-                                                                             recheck_planner=recheck_worker, guidance=guidance))
+                                                                             recheck_planner=recheck_worker, guidance=guidance,
+                                                                             walls=walls))
     speeds = scenario.control.speeds
     interpolator = builder.AddNamedSystem("interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed,
                                                                             max_angular_speed=speeds.max_angular_speed))

@@ -74,6 +74,14 @@ class SimulationReport:
     #: Contacts of the robot with the moving obstacles: ``obstacle_checks`` (checks at which one
     #: touched the robot), ``first`` ({time_s, pairs} or None). Empty without obstacles.
     contacts: dict = field(default_factory=dict)
+    #: Whether the virtual walls were on (the scenario's ``virtual_walls``), and outside a task how
+    #: long (simulated s) and how many times they held the commanded pose (``planning.walls``).
+    virtual_walls: bool = True
+    walls_held_s: float = 0.0
+    walls_held: int = 0
+    #: Contacts of any robot body with the virtual walls or the wheelchair: ``checks`` (checks at
+    #: which one touched), ``first`` ({time_s, pairs} or None).
+    walls_contacts: dict = field(default_factory=lambda: {"checks": 0, "first": None})
     details: dict = field(default_factory=dict)
     #: The planner's results (``PlanResult``) of every activation request; not in the JSON.
     plan_results: list = field(default_factory=list, repr=False)
@@ -119,6 +127,16 @@ def obstacle_contacts(handles, contact_results) -> list[str]:
     robot, obstacles = handles.robot_bodies, handles.obstacle_bodies
     return sorted({f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
                    if (a in robot and b in obstacles) or (b in robot and a in obstacles)})
+
+
+def protected_contacts(handles, contact_results) -> list[str]:
+    """Labels of the contact pairs of any robot body with the virtual walls or the wheelchair (the
+    user's body and seat), which no mode may allow."""
+    plant, robot = handles.plant, handles.robot_bodies
+    protected = {body for instance in (handles.virtual_walls, handles.wheelchair) if instance is not None
+                 for body in plant.GetBodyIndices(instance)}
+    return sorted({f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
+                   if (a in robot and b in protected) or (b in robot and a in protected)})
 
 
 def diagram_faults(diagram, root_context) -> dict:
@@ -264,6 +282,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     collision = None
     obstacle_bodies = built.handles.obstacle_bodies
     contacts = {"obstacle_checks": 0, "first": None} if obstacle_bodies else {}
+    walls_contacts = {"checks": 0, "first": None}
     wall, cpu = time.perf_counter(), time.process_time()
     completed_at = refused_at = None
     lift_minimum = np.inf
@@ -282,6 +301,10 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
             if touching:
                 contacts["obstacle_checks"] += 1
                 contacts["first"] = contacts["first"] or {"time_s": float(t), "pairs": touching}
+        touching = protected_contacts(built.handles, contact_port.Eval(root))
+        if touching:
+            walls_contacts["checks"] += 1
+            walls_contacts["first"] = walls_contacts["first"] or {"time_s": float(t), "pairs": touching}
         if collision is None:
             pairs = unexpected_contacts(built.handles, contact_port.Eval(root), allowed, ignore_self_collision=ignore_self_collision)
             if pairs:
@@ -346,6 +369,7 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         reason=plans[0].to_json()["reason"] if plans and not plans[0].feasible else None,
         faults=diagram_faults(built.diagram, root), grasp=grasp, activation_latency_s=status["activation_latency_s"],
         refinement_ready_s=status["refinement_ready_s"], update_ms=status["update_ms"], rechecks=status.get("rechecks"), contacts=contacts,
-        details=details,
+        virtual_walls=status.get("walls") is not None, walls_held_s=float((status.get("walls") or {}).get("held_s", 0.0)),
+        walls_held=int((status.get("walls") or {}).get("count", 0)), walls_contacts=walls_contacts, details=details,
         plan_results=list(plans),
     )

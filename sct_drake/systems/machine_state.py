@@ -21,6 +21,23 @@ class Mode(enum.Enum):
 
 
 @dataclass(frozen=True)
+class WallsState:
+    """The virtual walls' hold on the commanded pose (``sct_drake.planning.walls``): ``held_s`` of
+    simulated time in all, ``count`` of holds, ``holding`` now, the pair that held it last and its
+    distance (m) at the look-ahead."""
+
+    held_s: float = 0.0
+    count: int = 0
+    holding: bool = False
+    pair: tuple | None = None
+    distance_m: float | None = None
+
+    def summary(self) -> dict:
+        return {"held_s": self.held_s, "count": self.count, "holding": self.holding,
+                "pair": list(self.pair) if self.pair else None, "distance_m": self.distance_m}
+
+
+@dataclass(frozen=True)
 class MachineState:
     """The abstract state of :class:`SharedControlStateMachine` (immutable; replaced in updates).
 
@@ -50,6 +67,7 @@ class MachineState:
     update_max_ms: float = 0.0
     recheck: RecheckState = field(default_factory=RecheckState)  # re-checks while active (sct_drake.systems.recheck)
     guidance: object | None = None  # a GuidanceState after a refusal (sct_drake.systems.guidance)
+    walls: WallsState = field(default_factory=WallsState)  # the virtual walls' holds outside a task
 
     def __deepcopy__(self, memo) -> "MachineState":
         return self  # an immutable value: copies share it

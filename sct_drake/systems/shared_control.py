@@ -46,7 +46,7 @@ from collections import Counter
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.faults import AXIS_SLACK, BUTTONS_INVALID, COMMAND_NONFINITE, STATE_NONFINITE, all_finite, checked_axes
@@ -55,7 +55,7 @@ from sct_drake.settings import SpeedLimits, StateMachineSettings
 from sct_drake.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
 from sct_drake.systems.guidance import Guidance, guide_pressed
-from sct_drake.systems.machine_state import MachineState, Mode, replace
+from sct_drake.systems.machine_state import MachineState, Mode, WallsState, replace
 from sct_drake.systems.planner import Planner
 from sct_drake.systems.recheck import Rechecker
 
@@ -103,7 +103,8 @@ class SharedControlStateMachine(LeafSystem):
 
     def __init__(self, planner: Planner, handles: SceneHandles, *, initial_pose: RigidTransform = RigidTransform(),
                  activation: str = "checked", settings: StateMachineSettings | None = None, speeds: SpeedLimits | None = None,
-                 worker_planner: Planner | None = None, recheck_planner: Planner | None = None, guidance: bool = False):
+                 worker_planner: Planner | None = None, recheck_planner: Planner | None = None, guidance: bool = False,
+                 walls=None):
         """``handles``: the plant whose state arrives on ``plant_state`` (its kinematics only: a
         scratch context of it is made here). ``settings`` and ``speeds`` default to the scenario's
         ``control.state_machine`` and ``control.speeds``; ``settings.refinement`` chooses how the
@@ -111,7 +112,9 @@ class SharedControlStateMachine(LeafSystem):
         ``background`` policy refines on ``worker_planner``, a planner with a model of its own, and
         re-checks (``settings.recheck``, with checked activation only) on ``recheck_planner``;
         ``guidance``: on a refusal, the fallback search and the guidance to its suggestion (checked
-        activation only; the planners need ``suggest``)."""
+        activation only; the planners need ``suggest``). ``walls``: a
+        :class:`~sct_drake.planning.walls.WallGuard` that judges every new command outside a task
+        (None: the virtual walls are off)."""
         super().__init__()
         if activation not in ("checked", "always", "off"):  # off: no shared control, default mode only
             raise ValueError(f"activation must be 'checked', 'always' or 'off', got '{activation}'")
@@ -150,6 +153,10 @@ class SharedControlStateMachine(LeafSystem):
         self.DeclareAbstractOutputPort("status", lambda: AbstractValue.Make({}), self._calc_status, prerequisites_of_calc=ticket)
         self.DeclareAbstractOutputPort("plans", lambda: AbstractValue.Make(()), self._calc_plans, prerequisites_of_calc=ticket)
         self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults, prerequisites_of_calc=ticket)
+        self._walls = walls
+        if walls is not None:  # the guard's scratch context, one per Context of this system
+            self._walls_scratch = self.DeclareCacheEntry("virtual walls scratch", ValueProducer(
+                allocate=lambda: AbstractValue.Make(walls.new_scratch()), calc=lambda context, value: None), {self.nothing_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
 
     # -- state access ---------------------------------------------------------------------------
@@ -204,7 +211,8 @@ class SharedControlStateMachine(LeafSystem):
                       refinement_pending=state.pending is not None, update_ms=update_time_summary(state.update_histogram, state.update_max_ms),
                       paused=state.recheck.paused, rechecks=state.recheck.summary(context.get_time()) if self._rechecker else None,
                       guidance=state.guidance.summary() if state.guidance else None,
-                      suggestion=state.guidance.suggestion.to_json() if state.guidance and state.guidance.suggestion else None)
+                      suggestion=state.guidance.suggestion.to_json() if state.guidance and state.guidance.suggestion else None,
+                      walls=state.walls.summary() if self._walls is not None else None)
         output.set_value(status)
 
     # -- the machine ----------------------------------------------------------------------------
@@ -283,12 +291,15 @@ class SharedControlStateMachine(LeafSystem):
                             refused=_refusals_with(state, task_id, X_measured, self._scene_positions()))
             state = replace(state, recheck=rechecker.ended(now, state.recheck)) if rechecker else state
         elif state.mode is Mode.DEFAULT:
+            X_before = state.X_command
             guide, plans_before, guided = guide_pressed(self._guide_port, context, faults), len(state.plans), False
             if self._guidance:
                 state, guided = self._guidance.before_check(state, axes=axes, guide=guide, abort=abort, X_measured=X_measured, now=now)
             state = self._default_step(np.zeros(6) if guided else twist, state, q, X_measured, now)
             if self._guidance:
                 state = self._guidance.after_check(state, plans_before, q, now, activated=state.mode is Mode.ACTIVE, tasks_at=self.planner.tasks_at)
+            if self._walls is not None and state.mode is Mode.DEFAULT:
+                state = self._walls_step(context, state, q, X_measured, X_before)
             if state.mode is Mode.ACTIVE and rechecker:
                 state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._context, self._handles, state), state.recheck))
         else:
@@ -300,6 +311,22 @@ class SharedControlStateMachine(LeafSystem):
             if state.mode is Mode.DEFAULT and rechecker:
                 state = replace(state, recheck=rechecker.ended(now, state.recheck))
         return self._with_faults(state, faults)
+
+    def _walls_step(self, context: Context, state: MachineState, q: np.ndarray, X_measured: RigidTransform,
+                    X_before: RigidTransform) -> MachineState:
+        """The new command outside a task, unless it would take a robot body into the virtual walls
+        or the wheelchair, or lead the arm by more than the leash: then the previous command holds
+        (``sct_drake.planning.walls``)."""
+        scratch = self._walls_scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        verdict = self._walls.judge(scratch, q, X_measured, X_before, state.X_command, self.period)
+        walls = state.walls
+        if verdict.leash:  # the command waits for the arm
+            return replace(state, X_command=X_before)
+        if verdict.allowed:
+            return state if not walls.holding else replace(state, walls=replace(walls, holding=False))
+        held = replace(walls, held_s=walls.held_s + self.period, count=walls.count + (0 if walls.holding else 1), holding=True,
+                       pair=verdict.pair, distance_m=verdict.distance_m)
+        return replace(state, X_command=X_before, walls=held)
 
     @staticmethod
     def _with_faults(state: MachineState, faults: list) -> MachineState:
