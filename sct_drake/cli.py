@@ -246,6 +246,13 @@ def cmd_simulate(args) -> int:
         print(f"re-checks: {report.rechecks['count']}, paused {report.rechecks['pauses']} time(s) for {report.rechecks['paused_s']:.1f} s")
     if report.contacts.get("obstacle_checks"):
         print(f"the robot touched a moving obstacle at {report.contacts['first']['time_s']:.1f} s: {', '.join(report.contacts['first']['pairs'])}")
+    if not report.virtual_walls:
+        print("virtual walls: off (the scenario sets virtual_walls: false): nothing keeps the arm off the user outside a task")
+    elif report.walls_held:
+        print(f"virtual walls: held the arm {report.walls_held} time(s), {report.walls_held_s:.1f} s in all")
+    if report.walls_contacts["checks"]:
+        first = report.walls_contacts["first"]
+        print(f"the robot touched the virtual walls or the wheelchair at {first['time_s']:.1f} s: {', '.join(first['pairs'])}")
     if report.faults:
         print("faults (bad input samples, taken as no command): " + ", ".join(f"{k} {v}" for k, v in report.faults.items()))
     print(f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f} "

@@ -31,7 +31,7 @@ _MEASURE = re.compile(r"(?:by|within) ([\d.]+ mm)")
 @dataclass(frozen=True)
 class Caption:
     """One line of the page: ``headline`` (the mode and state), ``detail`` (why, or what next) and
-    ``kind``: default, checking, active, refused, completed or aborted."""
+    ``kind``: default, checking, active, refused, completed, aborted, paused, guiding or walls."""
 
     headline: str
     detail: str = ""
@@ -199,6 +199,13 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
         elif status.get("refinement_ready_s") is not None:
             parts.append("the refined region (B3-B4) constrains the hand")
         return Caption(f"ACTIVE: {task} task, state '{status.get('sct_state')}'", "; ".join(parts), "active")
+    walls = status.get("walls") or {}
+    if walls.get("holding"):
+        wall, body = (walls.get("pair") or ["the virtual walls", "the arm"])[:2]
+        distance = walls.get("distance_m")
+        near = f"within {distance * 100:.1f} cm of" if distance is not None else "into"
+        return Caption("DEFAULT: the virtual walls hold the arm",
+                       f"moving on would bring {body} {near} {wall}; move another way to go on", "walls")
     if reason:
         refused = reason.get("task") or task
         headline = f"DEFAULT: shared control stays off for the {refused}"

@@ -26,7 +26,7 @@ OVERLAY_ID = "sct-drake-explanation"
 OUTCOMES = ("refused", "completed", "aborted")
 #: Border colour of the caption box per caption kind (no red: red is what the scene highlights).
 KIND_COLORS = {"default": "#9aa4b2", "checking": "#f2c14e", "active": "#4ea3ff", "refused": "#ff9f1c",
-               "completed": "#3ecf6e", "aborted": "#c9a0ff", "guiding": "#2ed3e6"}
+               "completed": "#3ecf6e", "aborted": "#c9a0ff", "guiding": "#2ed3e6", "walls": "#ff4d6d"}
 
 
 @dataclass(frozen=True)

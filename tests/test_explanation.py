@@ -95,3 +95,13 @@ def test_the_status_captions_say_the_mode_the_state_a_refusal_and_a_completion(h
     assert done == Caption("DEFAULT: the mug task was completed", "approach > lift > completed", "completed")
     aborted = describe_status(_status(visited=["approach", "aborted"]), task="mug")
     assert aborted.headline == "DEFAULT: the mug task was aborted" and aborted.kind == "aborted"
+
+
+def test_the_caption_says_when_the_virtual_walls_hold_the_arm():
+    walls = {"held_s": 0.4, "count": 1, "holding": True, "pair": ["virtual_walls::torso_wall", "edan::edan_link_3"], "distance_m": 0.021}
+    held = describe_status(_status(walls=walls, visited=["approach", "aborted"]), task="mug")
+    assert held == Caption("DEFAULT: the virtual walls hold the arm",
+                           "moving on would bring edan::edan_link_3 within 2.1 cm of virtual_walls::torso_wall; move another way to go on",
+                           "walls")
+    released = describe_status(_status(walls=dict(walls, holding=False), visited=["approach", "aborted"]), task="mug")
+    assert released.kind == "aborted"
