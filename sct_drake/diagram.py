@@ -23,7 +23,7 @@ from sct_drake.scenario import Scenario
 from sct_drake.scene import SceneHandles, add_scene, make_control_plant
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
-from sct_drake.systems.guidance import GuidancePosture
+from sct_drake.systems.guidance import NullspacePosture
 from sct_drake.systems.hand import HandController
 from sct_drake.systems.impedance import CartesianImpedanceController
 from sct_drake.systems.interpolator import SlerpInterpolator
@@ -149,7 +149,7 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     refusal the fallback search, and the ``guide`` button guides the EE to its suggestion
     (``sct_drake.systems.guidance``; the searches run by the refinement policy, on the worker
     planner with ``background``), the impedance controller's null space holding the suggestion's
-    configuration from the press on (``GuidancePosture``, instead of the start configuration); a
+    configuration from the press on (``NullspacePosture``, instead of the start configuration); a
     source with a ``guide`` output (the Automaton, the keyboard, the gamepad) drives the state
     machine's ``guide`` input, exported as ``joystick_guide`` with ``none``.
     """
@@ -185,8 +185,8 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     impedance = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
     hand = builder.AddNamedSystem("hand_controller", HandController(control))
     actuation = builder.AddNamedSystem("robot_actuation", RobotActuation(handles))
-    if guidance:  # the suggestion's configuration from the guide press on (sct_drake.systems.guidance)
-        posture = builder.AddNamedSystem("nullspace_posture", GuidancePosture(scenario.robot.start_configuration, period=fsm.period))
+    if guidance or walls is not None:  # the suggestion's configuration when guided, the arm's while the walls hold it
+        posture = builder.AddNamedSystem("nullspace_posture", NullspacePosture(scenario.robot.start_configuration, period=fsm.period))
         builder.Connect(fsm.GetOutputPort("status"), posture.GetInputPort("status"))
     else:
         posture = builder.AddNamedSystem("nullspace_posture", ConstantVectorSource(np.array(scenario.robot.start_configuration)))

@@ -427,5 +427,7 @@ def test_with_guidance_the_diagram_feeds_the_state_machine_s_status_to_the_imped
     context = guided.CreateDefaultContext()
     np.testing.assert_array_equal(posture.GetOutputPort("nullspace_posture").Eval(posture.GetMyContextFromRoot(context)),
                                   bench.scenario.robot.start_configuration)
-    plain = MakeSharedControlDiagram(bench.scenario, planner=bench.planner).diagram
+    # Without guidance and without the virtual walls' hold the posture is a constant.
+    unwalled = dataclasses.replace(bench.scenario, virtual_walls=False)
+    plain = MakeSharedControlDiagram(unwalled, planner=PlanningSubsystem(unwalled)).diagram
     assert not isinstance(plain.GetSubsystemByName("nullspace_posture"), GuidancePosture)

@@ -77,7 +77,7 @@ def moved(X: RigidTransform, twist: np.ndarray, dt: float) -> RigidTransform:
 def test_guard_refuses_a_step_that_brings_the_arm_nearer_the_wall_within_the_margin(guard):
     q = near_wall(guard, WALL_MARGIN_M * 0.7)
     X = ee_pose(guard, q)
-    verdict = guard.judge(guard.new_scratch(), q, X, X, moved(X, toward_wall_twist(guard, q, 0.05), 0.02), 0.02)
+    verdict = guard.judge(guard.new_scratch(), q, None, X, X, moved(X, toward_wall_twist(guard, q, 0.05), 0.02), 0.02)
     assert not verdict.allowed and not verdict.leash
     assert "virtual_walls::" in verdict.pair[0] and verdict.pair[1].startswith("edan::")
     assert verdict.distance_m < WALL_MARGIN_M
@@ -86,13 +86,13 @@ def test_guard_refuses_a_step_that_brings_the_arm_nearer_the_wall_within_the_mar
 def test_guard_allows_the_step_away_from_the_wall_from_within_the_margin(guard):
     q = near_wall(guard, WALL_MARGIN_M * 0.7)
     X = ee_pose(guard, q)
-    assert guard.judge(guard.new_scratch(), q, X, X, moved(X, -toward_wall_twist(guard, q, 0.05), 0.02), 0.02).allowed
+    assert guard.judge(guard.new_scratch(), q, None, X, X, moved(X, -toward_wall_twist(guard, q, 0.05), 0.02), 0.02).allowed
 
 
 def test_guard_allows_a_step_toward_a_wall_that_stays_outside_the_margin(guard):
     q = near_wall(guard, WALL_MARGIN_M + 0.03)
     X = ee_pose(guard, q)
-    assert guard.judge(guard.new_scratch(), q, X, X, moved(X, toward_wall_twist(guard, q, 0.05), 0.02), 0.02).allowed
+    assert guard.judge(guard.new_scratch(), q, None, X, X, moved(X, toward_wall_twist(guard, q, 0.05), 0.02), 0.02).allowed
 
 
 def test_guard_looks_ahead_of_the_step(guard):
@@ -100,25 +100,25 @@ def test_guard_looks_ahead_of_the_step(guard):
     q = near_wall(guard, WALL_MARGIN_M + 0.001)
     X = ee_pose(guard, q)
     twist = toward_wall_twist(guard, q, 0.1)
-    assert not guard.judge(guard.new_scratch(), q, X, X, moved(X, twist, 0.02), 0.02).allowed
+    assert not guard.judge(guard.new_scratch(), q, None, X, X, moved(X, twist, 0.02), 0.02).allowed
     no_lookahead = WallGuard(guard.model, lookahead_s=0.0)
-    assert no_lookahead.judge(no_lookahead.new_scratch(), q, X, X, moved(X, twist, 0.02), 0.02).allowed
+    assert no_lookahead.judge(no_lookahead.new_scratch(), q, None, X, X, moved(X, twist, 0.02), 0.02).allowed
 
 
 def test_guard_holds_a_command_that_would_run_ahead_of_the_arm_beyond_the_leash(guard):
     q = guard.model.plant.GetDefaultPositions()
     X = ee_pose(guard, q)
     X_far = RigidTransform(X.rotation(), X.translation() + [LEASH_M * 1.5, 0, 0])
-    verdict = guard.judge(guard.new_scratch(), q, X, X_far, moved(X_far, np.array([0, 0, 0, 0.1, 0, 0]), 0.02), 0.02)
+    verdict = guard.judge(guard.new_scratch(), q, None, X, X_far, moved(X_far, np.array([0, 0, 0, 0.1, 0, 0]), 0.02), 0.02)
     assert verdict.leash and not verdict.allowed
     # Back toward the arm is allowed from there.
-    assert guard.judge(guard.new_scratch(), q, X, X_far, moved(X_far, np.array([0, 0, 0, -0.1, 0, 0]), 0.02), 0.02).allowed
+    assert guard.judge(guard.new_scratch(), q, None, X, X_far, moved(X_far, np.array([0, 0, 0, -0.1, 0, 0]), 0.02), 0.02).allowed
 
 
 def test_guard_with_no_motion_allows_without_a_query(guard):
     q = near_wall(guard, 0.005)
     X = ee_pose(guard, q)
-    assert guard.judge(None, q, X, X, X, 0.02).allowed  # no scratch needed: nothing moves
+    assert guard.judge(None, q, None, X, X, X, 0.02).allowed  # no scratch needed: nothing moves
 
 
 @settings(max_examples=25, deadline=None)
@@ -130,7 +130,7 @@ def test_guard_allows_every_direction_far_from_the_walls(guard, direction, speed
     X = ee_pose(guard, q)
     direction = np.array(direction) / np.linalg.norm(direction)
     twist = np.concatenate([direction[:3] * 0.3, direction[3:] * 0.1]) * speed * 0.5
-    assert guard.judge(guard.new_scratch(), q, X, X, moved(X, twist, 0.02), 0.02).allowed
+    assert guard.judge(guard.new_scratch(), q, None, X, X, moved(X, twist, 0.02), 0.02).allowed
 
 
 @settings(max_examples=15, deadline=None)
@@ -138,7 +138,7 @@ def test_guard_allows_every_direction_far_from_the_walls(guard, direction, speed
 def test_guard_refuses_toward_the_wall_at_any_speed_within_the_margin(guard, fraction, speed):
     q = near_wall(guard, WALL_MARGIN_M * fraction)
     X = ee_pose(guard, q)
-    assert not guard.judge(guard.new_scratch(), q, X, X, moved(X, toward_wall_twist(guard, q, speed), 0.02), 0.02).allowed
+    assert not guard.judge(guard.new_scratch(), q, None, X, X, moved(X, toward_wall_twist(guard, q, speed), 0.02), 0.02).allowed
 
 
 def test_diagram_has_no_guard_with_the_virtual_walls_off():
@@ -151,7 +151,7 @@ def test_diagram_has_no_guard_with_the_virtual_walls_off():
     assert built.state_machine.GetOutputPort("status").Eval(built.state_machine.GetMyContextFromRoot(context))["walls"] is None
     walled = MakeSharedControlDiagram(load_scenario("mug_table"), source="none")
     status = walled.state_machine.GetOutputPort("status").Eval(walled.state_machine.GetMyContextFromRoot(walled.diagram.CreateDefaultContext()))
-    assert status["walls"] == {"held_s": 0.0, "count": 0, "holding": False, "pair": None, "distance_m": None}
+    assert status["walls"] == {"held_s": 0.0, "count": 0, "holding": False, "pair": None, "distance_m": None, "posture": None}
 
 
 # -- the state machine with the guard, inputs fixed --------------------------------------------
@@ -241,3 +241,51 @@ def test_after_an_abort_mid_grasp_the_stick_toward_the_user_touches_no_wall():
     assert report.states[-2:] == ["close_hand", "aborted"]
     assert report.walls_contacts["checks"] == 0
     assert report.walls_held_s > 0
+
+
+def test_guard_stops_an_arm_whose_own_motion_carries_it_into_the_wall(guard):
+    """No new command, but the arm moving toward the wall (the elbow swinging in, say): stop."""
+    q = near_wall(guard, WALL_MARGIN_M * 0.9)
+    X = ee_pose(guard, q)
+    v = np.zeros(guard.model.plant.num_velocities())
+    v[guard.model.handles.arm_velocity_indices[0]] = 0.1  # the mount joint turning toward the user
+    verdict = guard.judge(guard.new_scratch(), q, v, X, X, X, 0.02)
+    assert verdict.stop and not verdict.allowed
+    assert guard.judge(guard.new_scratch(), q, -v, X, X, X, 0.02).allowed  # turning away
+
+
+def test_state_machine_stop_puts_the_command_at_the_measured_pose_once(guarded, guard):
+    q = near_wall(guard, WALL_MARGIN_M * 0.9)
+    machine = guarded(q)
+    X_arm = ee_pose(guard, q)
+    X_ahead = RigidTransform(X_arm.rotation(), X_arm.translation() + [0.02, 0, 0])
+    machine.fsm.set_command(machine.context, X_ahead)
+    v = np.zeros(machine.plant.num_velocities())
+    v[machine.handles.arm_velocity_indices[0]] = 0.1
+    machine.fsm.GetInputPort("plant_state").FixValue(machine.context, np.concatenate([q, v]))
+    state = machine.step()
+    assert state.walls.stopped and state.walls.holding
+    assert np.allclose(state.X_command.translation(), X_arm.translation())
+    # The arm moved on a little: the command stays where the stop began.
+    q2 = q.copy()
+    q2[machine.handles.arm_position_indices[0]] += 0.002
+    machine.fsm.GetInputPort("plant_state").FixValue(machine.context, np.concatenate([q2, v]))
+    assert np.allclose(machine.step().X_command.translation(), X_arm.translation())
+
+
+def test_nullspace_posture_follows_the_walls_hold_then_returns_to_the_default():
+    from pydrake.systems.analysis import Simulator
+
+    from sct_drake.systems.guidance import NullspacePosture
+
+    q_default, q_held = np.zeros(3), np.array([0.1, -0.2, 0.3])
+    system = NullspacePosture(q_default, period=0.02)
+    context = system.CreateDefaultContext()
+    port = system.GetInputPort("status")
+    simulator = Simulator(system, context)
+    port.FixValue(context, {"walls": {"posture": list(q_held)}})
+    simulator.AdvanceTo(0.03)
+    assert np.allclose(system.GetOutputPort("nullspace_posture").Eval(context), q_held)
+    port.FixValue(context, {"walls": {"posture": [np.nan, 0, 0]}})  # a bad posture is none
+    simulator.AdvanceTo(0.05)
+    assert np.allclose(system.GetOutputPort("nullspace_posture").Eval(context), q_default)

@@ -27,6 +27,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.rollout import REST_SPEED_RAD_S
 from sct_drake.so3 import rotation_vector
 
 #: The clearance every robot body keeps from the walls and the wheelchair (m).
@@ -55,6 +56,9 @@ class WallVerdict:
     distance_m: float | None = None
     #: Refused because the command would lead the arm by more than the leash (not a wall).
     leash: bool = False
+    #: The arm's own motion (its measured velocity) carries a body into the margin: the command
+    #: goes back to the measured pose, a stop.
+    stop: bool = False
 
 
 ALLOWED = WallVerdict(True)
@@ -123,7 +127,10 @@ class WallGuard:
         return {(pair.id_A, pair.id_B): float(pair.distance) for pair in query.ComputeSignedDistancePairwiseClosestPoints(self.margin_m)}
 
     def _toward(self, scratch: WallScratch, q_full: np.ndarray, p: np.ndarray, R: np.ndarray) -> np.ndarray:
-        """The configuration from ``q_full`` with the EE at (p, R): damped least-squares steps."""
+        """The configuration from ``q_full`` with the EE at (p, R), by damped steps of the
+        dynamically consistent inverse of the EE Jacobian (``M^-1 J^T (J M^-1 J^T)^-1``): the
+        joint motion by which an impedance-controlled arm closes an EE error (the elbow swings as
+        the arm's inertia has it, not as the shortest joint path would)."""
         plant, context = self.model.plant, scratch.plant_context
         q = np.array(q_full, dtype=float)
         for _ in range(IK_STEPS):
@@ -132,15 +139,60 @@ class WallGuard:
             error = np.concatenate([rotation_vector(R, X.rotation().matrix()), p - X.translation()])
             J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world)
             J = J[:, self._arm_v]
-            q[self._arm_q] += J.T @ np.linalg.solve(J @ J.T + DAMPING**2 * np.eye(6), error)
+            M_inv_Jt = np.linalg.solve(plant.CalcMassMatrix(context)[np.ix_(self._arm_v, self._arm_v)], J.T)
+            A = J @ M_inv_Jt
+            q[self._arm_q] += M_inv_Jt @ np.linalg.solve(A + DAMPING**2 * np.trace(A) / 6 * np.eye(6), error)
         return q
 
-    def judge(self, scratch: WallScratch, q_full: np.ndarray, X_measured: RigidTransform, X_from: RigidTransform,
-              X_to: RigidTransform, dt: float) -> WallVerdict:
+    def near(self, scratch: WallScratch, q_full: np.ndarray) -> bool:
+        """Whether any robot body is within the margin of a protected body at ``q_full`` (pairs
+        near by design within theirs)."""
+        return any(distance < self._pair_margin.get(pair, self.margin_m) for pair, distance in self._distances(scratch, q_full).items())
+
+    def _nearest_refused(self, ahead: dict, now: dict):
+        """The nearest pair of ``ahead`` that is refused against ``now`` ((pair, distance) or None):
+        nearer than now within its margin, or deep in it (half of it) and not moving away."""
+        worst = None
+        for pair, distance in ahead.items():
+            margin = self._pair_margin.get(pair, self.margin_m)
+            if distance >= margin:
+                continue
+            before = now.get(pair, np.inf)
+            nearer = distance < before - ALONG_WALL_M
+            away = distance > before + ALONG_WALL_M
+            if not (nearer or (distance < margin / 2 and not away)):
+                continue
+            if worst is None or distance < worst[1]:
+                worst = (pair, distance)
+        return worst
+
+    def _verdict(self, worst, **flags) -> WallVerdict:
+        (a, b), distance = worst
+        return WallVerdict(False, (self._label[a], self._label[b]), distance, **flags)
+
+    def judge(self, scratch: WallScratch, q_full: np.ndarray, v_full: np.ndarray | None, X_measured: RigidTransform,
+              X_from: RigidTransform, X_to: RigidTransform, dt: float) -> WallVerdict:
         """Whether the command may move from ``X_from`` to ``X_to`` (one period ``dt`` of the state
-        machine) with the arm measured at ``q_full`` (its EE at ``X_measured``)."""
+        machine) with the arm measured at ``q_full``, moving at ``v_full`` (its EE at ``X_measured``).
+
+        First the arm's own motion: carried on at its measured velocity for the look-ahead, does a
+        body come into the margin? Then stop (``stop``). Then the new command: would it lead the
+        arm by more than the leash (``leash``), or would the arm, driven to it and on along its
+        motion for the look-ahead, bring a body into the margin? Then the previous command holds."""
         if not self.enabled:
             return ALLOWED
+        now = None
+        if v_full is not None:
+            v_arm = np.asarray(v_full, dtype=float)[self._arm_v]
+            if np.max(np.abs(v_arm), initial=0.0) > REST_SPEED_RAD_S:
+                q_coast = np.array(q_full, dtype=float)
+                q_coast[self._arm_q] += v_arm * self.lookahead_s
+                coast = self._distances(scratch, q_coast)
+                if coast:
+                    now = self._distances(scratch, q_full)
+                    worst = self._nearest_refused(coast, now)
+                    if worst is not None:
+                        return self._verdict(worst, stop=True)
         p_from, p_to = X_from.translation(), X_to.translation()
         R_from, R_to = X_from.rotation().matrix(), X_to.rotation().matrix()
         linear = p_to - p_from
@@ -161,21 +213,6 @@ class WallGuard:
         ahead = self._distances(scratch, q_ahead)
         if not ahead:
             return ALLOWED
-        now = self._distances(scratch, q_full)
-        worst = None
-        for pair, distance in ahead.items():
-            margin = self._pair_margin.get(pair, self.margin_m)
-            if distance >= margin:
-                continue
-            before = now.get(pair, np.inf)
-            nearer = distance < before - ALONG_WALL_M
-            away = distance > before + ALONG_WALL_M
-            # Refused: nearer within the margin, or deep in it (half of it) and not moving away.
-            if not (nearer or (distance < margin / 2 and not away)):
-                continue
-            if worst is None or distance < worst[1]:
-                worst = (pair, distance)
-        if worst is None:
-            return ALLOWED
-        (a, b), distance = worst
-        return WallVerdict(False, (self._label[a], self._label[b]), distance)
+        now = self._distances(scratch, q_full) if now is None else now
+        worst = self._nearest_refused(ahead, now)
+        return ALLOWED if worst is None else self._verdict(worst)

@@ -225,19 +225,19 @@ class Guidance:
         return state
 
 
-class GuidancePosture(LeafSystem):
-    """The impedance controller's null-space posture with guidance (module docstring): the
-    suggestion's ``q`` from the first update that sees the state machine guiding to it (its
-    ``status``: ``guidance.phase`` is ``guiding`` and ``suggestion.q`` is given), held after;
-    ``q_default`` (the scenario's start configuration, the posture without guidance) before.
+class NullspacePosture(LeafSystem):
+    """The impedance controller's null-space posture: ``q_default`` (the scenario's start
+    configuration); with guidance the suggestion's ``q`` from the first update that sees the state
+    machine guiding to it (its ``status``: ``guidance.phase`` is ``guiding`` and ``suggestion.q``
+    is given), held after; and while the virtual walls hold the arm (``status["walls"]["posture"]``)
+    that configuration, so that the elbow does not drift on into a wall while the hand is held.
 
-    Sampled every ``period`` (the state machine's) in a discrete update, so the posture follows
-    the guide press one period later; the output is the discrete state itself (no Python call per
-    plant step).
+    Sampled every ``period`` (the state machine's) in a discrete update, so the posture follows the
+    status one period later; the output is the discrete state itself (no Python call per plant step).
 
     .. pydrake_system::
 
-        name: GuidancePosture
+        name: NullspacePosture
         input_ports:
         - status
         output_ports:
@@ -253,26 +253,41 @@ class GuidancePosture(LeafSystem):
             raise ValueError(f"period must be a finite number of seconds > 0, got {period}")
         self._size = len(q_default)
         self._status_port = self.DeclareAbstractInputPort("status", AbstractValue.Make({}))
-        self._posture_index = self.DeclareDiscreteState(q_default)
+        self._posture_index = self.DeclareDiscreteState(q_default)  # what the controller gets
+        self._base_index = self.DeclareDiscreteState(q_default)  # the default or guided posture
         self.DeclareStateOutputPort("nullspace_posture", self._posture_index)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _valid(self, q) -> np.ndarray | None:
+        try:
+            q = np.asarray(q if q is not None else (), dtype=float)
+        except (TypeError, ValueError):
+            return None
+        return q if q.shape == (self._size,) and np.all(np.isfinite(q)) else None
+
+    def walls_posture(self, status: dict) -> np.ndarray | None:
+        """The configuration the virtual walls hold the arm in (``status["walls"]["posture"]``), or None."""
+        walls = status.get("walls")
+        return self._valid(walls.get("posture")) if isinstance(walls, dict) else None
 
     def guided_posture(self, status: dict) -> np.ndarray | None:
         """The suggestion's ``q`` if ``status`` is guiding to it (and ``q`` is valid), else None."""
         guidance, suggestion = status.get("guidance"), status.get("suggestion")
         if not guidance or guidance.get("phase") != GUIDING or not suggestion:
             return None
-        try:
-            q = np.asarray(suggestion.get("q", ()), dtype=float)
-        except (TypeError, ValueError):
-            return None
-        if q.shape != (self._size,) or not np.all(np.isfinite(q)):
-            return None
-        return q
+        return self._valid(suggestion.get("q", ()))
 
     def _update(self, context: Context, discrete_state) -> None:
         if not self._status_port.HasValue(context):
             return
-        q = self.guided_posture(self._status_port.Eval(context))
-        if q is not None:
-            discrete_state.get_mutable_vector(self._posture_index).SetFromVector(q)
+        status = self._status_port.Eval(context)
+        guided = self.guided_posture(status)
+        if guided is not None:
+            discrete_state.get_mutable_vector(self._base_index).SetFromVector(guided)
+        walls = self.walls_posture(status)
+        base = discrete_state.get_vector(self._base_index).get_value()
+        discrete_state.get_mutable_vector(self._posture_index).SetFromVector(walls if walls is not None else base)
+
+
+#: The null-space posture system under its earlier name.
+GuidancePosture = NullspacePosture

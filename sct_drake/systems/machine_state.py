@@ -31,10 +31,15 @@ class WallsState:
     holding: bool = False
     pair: tuple | None = None
     distance_m: float | None = None
+    stopped: bool = False  # held by a stop: the command at the measured pose where the stop began
+    #: The arm configuration at the hold's start, the impedance controller's null-space posture
+    #: while held and until no body is within the margin (the elbow does not drift on into the wall).
+    posture: tuple | None = None
 
     def summary(self) -> dict:
         return {"held_s": self.held_s, "count": self.count, "holding": self.holding,
-                "pair": list(self.pair) if self.pair else None, "distance_m": self.distance_m}
+                "pair": list(self.pair) if self.pair else None, "distance_m": self.distance_m,
+                "posture": list(self.posture) if self.posture is not None else None}
 
 
 @dataclass(frozen=True)

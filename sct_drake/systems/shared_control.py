@@ -300,6 +300,8 @@ class SharedControlStateMachine(LeafSystem):
                 state = self._guidance.after_check(state, plans_before, q, now, activated=state.mode is Mode.ACTIVE, tasks_at=self.planner.tasks_at)
             if self._walls is not None and state.mode is Mode.DEFAULT:
                 state = self._walls_step(context, state, q, X_measured, X_before)
+            elif state.walls.holding or state.walls.posture is not None:  # a task took over: its own posture
+                state = replace(state, walls=replace(state.walls, holding=False, stopped=False, posture=None))
             if state.mode is Mode.ACTIVE and rechecker:
                 state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._context, self._handles, state), state.recheck))
         else:
@@ -318,15 +320,21 @@ class SharedControlStateMachine(LeafSystem):
         or the wheelchair, or lead the arm by more than the leash: then the previous command holds
         (``sct_drake.planning.walls``)."""
         scratch = self._walls_scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
-        verdict = self._walls.judge(scratch, q, X_measured, X_before, state.X_command, self.period)
+        v = self._state_port.Eval(context)[self._nq:]
+        verdict = self._walls.judge(scratch, q, v, X_measured, X_before, state.X_command, self.period)
         walls = state.walls
         if verdict.leash:  # the command waits for the arm
             return replace(state, X_command=X_before)
         if verdict.allowed:
-            return state if not walls.holding else replace(state, walls=replace(walls, holding=False))
+            if not walls.holding and walls.posture is None:
+                return state
+            posture = walls.posture if walls.posture is not None and self._walls.near(scratch, q) else None
+            return replace(state, walls=replace(walls, holding=False, stopped=False, posture=posture))
+        posture = walls.posture if walls.posture is not None else tuple(q[self._handles.arm_position_indices])
         held = replace(walls, held_s=walls.held_s + self.period, count=walls.count + (0 if walls.holding else 1), holding=True,
-                       pair=verdict.pair, distance_m=verdict.distance_m)
-        return replace(state, X_command=X_before, walls=held)
+                       pair=verdict.pair, distance_m=verdict.distance_m, stopped=verdict.stop, posture=posture)
+        # A stop puts the command where the arm is (once: then it holds there); a refused step keeps the previous command.
+        return replace(state, X_command=X_measured if verdict.stop and not walls.stopped else X_before, walls=held)
 
     @staticmethod
     def _with_faults(state: MachineState, faults: list) -> MachineState:
