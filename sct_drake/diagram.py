@@ -18,11 +18,12 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
+from sct_drake.planning.walls import WallGuard
 from sct_drake.scenario import Scenario
 from sct_drake.scene import SceneHandles, add_scene, make_control_plant
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
-from sct_drake.systems.guidance import GuidancePosture
+from sct_drake.systems.guidance import NullspacePosture
 from sct_drake.systems.hand import HandController
 from sct_drake.systems.impedance import CartesianImpedanceController
 from sct_drake.systems.interpolator import SlerpInterpolator
@@ -148,7 +149,7 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     refusal the fallback search, and the ``guide`` button guides the EE to its suggestion
     (``sct_drake.systems.guidance``; the searches run by the refinement policy, on the worker
     planner with ``background``), the impedance controller's null space holding the suggestion's
-    configuration from the press on (``GuidancePosture``, instead of the start configuration); a
+    configuration from the press on (``NullspacePosture``, instead of the start configuration); a
     source with a ``guide`` output (the Automaton, the keyboard, the gamepad) drives the state
     machine's ``guide`` input, exported as ``joystick_guide`` with ``none``.
     """
@@ -172,17 +173,20 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     worker = PlanningSubsystem(scenario, settings=planner.settings) if background else None
     rechecks_in_worker = background and machine_settings.recheck and activation == "checked"
     recheck_worker = PlanningSubsystem(scenario, settings=planner.settings) if rechecks_in_worker else None
+    # The virtual walls outside a task, on a scratch context of the planner's model (never its context).
+    walls = WallGuard(planner.model) if scenario.virtual_walls and getattr(planner, "model", None) is not None else None
     fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, handles, initial_pose=X_start, activation=activation,
                                                                              settings=machine_settings, worker_planner=worker,
-                                                                             recheck_planner=recheck_worker, guidance=guidance))
+                                                                             recheck_planner=recheck_worker, guidance=guidance,
+                                                                             walls=walls))
     speeds = scenario.control.speeds
     interpolator = builder.AddNamedSystem("interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed,
                                                                             max_angular_speed=speeds.max_angular_speed))
     impedance = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
     hand = builder.AddNamedSystem("hand_controller", HandController(control))
     actuation = builder.AddNamedSystem("robot_actuation", RobotActuation(handles))
-    if guidance:  # the suggestion's configuration from the guide press on (sct_drake.systems.guidance)
-        posture = builder.AddNamedSystem("nullspace_posture", GuidancePosture(scenario.robot.start_configuration, period=fsm.period))
+    if guidance or walls is not None:  # the suggestion's configuration when guided, the arm's while the walls hold it
+        posture = builder.AddNamedSystem("nullspace_posture", NullspacePosture(scenario.robot.start_configuration, period=fsm.period))
         builder.Connect(fsm.GetOutputPort("status"), posture.GetInputPort("status"))
     else:
         posture = builder.AddNamedSystem("nullspace_posture", ConstantVectorSource(np.array(scenario.robot.start_configuration)))
