@@ -241,26 +241,8 @@ def cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"task '{report.task}' of '{args.scenario}': activated {report.activated}, feasible {report.feasible}, success {report.success}")
-    print("states: " + " -> ".join(report.states) if report.states else "states: none (shared control stayed off)")
-    if report.reason:
-        print(f"reason: {report.reason['kind']}: {report.reason['detail']} ({', '.join(report.reason['bodies'])})")
-    for key in ("lift_height_m", "drawer_opening_m", "hand_released"):
-        if key in report.details:
-            print(f"{key}: {report.details[key]}")
-    if report.rechecks and report.rechecks["pauses"]:
-        print(f"re-checks: {report.rechecks['count']}, paused {report.rechecks['pauses']} time(s) for {report.rechecks['paused_s']:.1f} s")
-    if report.contacts.get("obstacle_checks"):
-        print(f"the robot touched a moving obstacle at {report.contacts['first']['time_s']:.1f} s: {', '.join(report.contacts['first']['pairs'])}")
-    if not report.virtual_walls:
-        print("virtual walls: off (the scenario sets virtual_walls: false): nothing keeps the arm off the user outside a task")
-    elif report.walls_held:
-        print(f"virtual walls: held the arm {report.walls_held} time(s), {report.walls_held_s:.1f} s in all")
-    if report.walls_contacts["checks"]:
-        first = report.walls_contacts["first"]
-        print(f"the robot touched the virtual walls or the wheelchair at {first['time_s']:.1f} s: {', '.join(first['pairs'])}")
-    if report.faults:
-        print("faults (bad input samples, taken as no command): " + ", ".join(f"{k} {v}" for k, v in report.faults.items()))
+    for line in report.summary_lines(args.scenario):
+        print(line)
     print(f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f} "
           f"({report.cpu_realtime_factor:.1f} by CPU time)")
     return 0

@@ -86,6 +86,31 @@ class SimulationReport:
     #: The planner's results (``PlanResult``) of every activation request; not in the JSON.
     plan_results: list = field(default_factory=list, repr=False)
 
+    def summary_lines(self, name: str) -> list[str]:
+        """The run in a few lines of text (``simulate`` without ``--json``; its timing line is the caller's)."""
+        lines = []
+        lines.append(f"task '{self.task}' of '{name}': activated {self.activated}, feasible {self.feasible}, success {self.success}")
+        lines.append("states: " + " -> ".join(self.states) if self.states else "states: none (shared control stayed off)")
+        if self.reason:
+            lines.append(f"reason: {self.reason['kind']}: {self.reason['detail']} ({', '.join(self.reason['bodies'])})")
+        for key in ("lift_height_m", "drawer_opening_m", "hand_released"):
+            if key in self.details:
+                lines.append(f"{key}: {self.details[key]}")
+        if self.rechecks and self.rechecks["pauses"]:
+            lines.append(f"re-checks: {self.rechecks['count']}, paused {self.rechecks['pauses']} time(s) for {self.rechecks['paused_s']:.1f} s")
+        if self.contacts.get("obstacle_checks"):
+            lines.append(f"the robot touched a moving obstacle at {self.contacts['first']['time_s']:.1f} s: {', '.join(self.contacts['first']['pairs'])}")
+        if not self.virtual_walls:
+            lines.append("virtual walls: off (the scenario sets virtual_walls: false): nothing keeps the arm off the user outside a task")
+        elif self.walls_held:
+            lines.append(f"virtual walls: held the arm {self.walls_held} time(s), {self.walls_held_s:.1f} s in all")
+        if self.walls_contacts["checks"]:
+            first = self.walls_contacts["first"]
+            lines.append(f"the robot touched the virtual walls or the wheelchair at {first['time_s']:.1f} s: {', '.join(first['pairs'])}")
+        if self.faults:
+            lines.append("faults (bad input samples, taken as no command): " + ", ".join(f"{k} {v}" for k, v in self.faults.items()))
+        return lines
+
     def to_json(self) -> dict:
         result = asdict(self)
         result.pop("plan_results")
