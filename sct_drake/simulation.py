@@ -40,7 +40,7 @@ MIN_GRASP_FORCE_PER_WEIGHT = 1.0
 
 @dataclass
 class SimulationReport:
-    """The JSON of ``sct-drake simulate`` (shared/DESIGN.md), with task details."""
+    """The JSON of ``sct-drake simulate`` (docs/cli-json.md), with task details."""
 
     scenario: str
     task: str

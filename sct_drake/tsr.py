@@ -9,7 +9,7 @@ coordinate vector ``b`` gives all the via-point poses of one way of doing the ta
 * eq. (4): ``X_0e1 = X_0w * f(b) * X_w'e1`` with ``f(b) = X_ww'``;
 * eq. (8): ``X_0ej = X_0e1 * prod_{k=2..j} X_e(k-1)ek``.
 
-Conventions (``DESIGN.md``): monogram notation (``X_0w`` is the pose of ``w`` in the world ``0``), SI
+Conventions (docs/architecture.md): monogram notation (``X_0w`` is the pose of ``w`` in the world ``0``), SI
 units, radians. ``f(b) = RigidTransform(RollPitchYaw(roll, pitch, yaw), [x, y, z])``, i.e. Drake's
 roll-pitch-yaw, ``R = Rz(yaw) Ry(pitch) Rx(roll)``. Angle bounds may be wider than ``2 pi`` (the
 container's yaw in ``[-2 pi, 2 pi]``, eq. (5)); an angle row is then "free".

@@ -1,4 +1,4 @@
-"""The package's layers hold: every module imports only from its own layer or below (DESIGN.md,
+"""The package's layers hold: every module imports only from its own layer or below (docs/architecture.md,
 "Package shape"), every package imports first in a fresh interpreter, and no module grows past
 the size a reader can hold."""
 
@@ -67,7 +67,7 @@ MODULES = sorted(PACKAGE.rglob("*.py"))
 
 def test_every_module_of_the_package_has_a_layer():
     unplaced = [_module_name(path) for path in MODULES if _module_name(path) != "sct_drake" and layer_of(_module_name(path)) is None]
-    assert not unplaced, f"add these modules to a layer of tests/test_layers.py and DESIGN.md: {unplaced}"
+    assert not unplaced, f"add these modules to a layer of tests/test_layers.py and docs/architecture.md: {unplaced}"
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: _module_name(p))

@@ -56,7 +56,7 @@ class PlanResult:
         return {"feasibility": self.feasibility.phases_s, "refinement": self.refinement.phases_s if self.refinement else None}
 
     def to_json(self) -> dict:
-        """The JSON of ``sct-drake check`` (see shared/DESIGN.md)."""
+        """The JSON of ``sct-drake check`` (docs/cli-json.md)."""
         f = self.feasibility
         return {
             "task": self.task_id,
