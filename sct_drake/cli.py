@@ -17,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake import live, options
+from sct_drake.station import live
+
+from sct_drake.apps import options
 from sct_drake.errors import SctDrakeError
 from sct_drake.experiments import crossings, reachability, study
 from sct_drake.planning.fallback import DEFAULT_BUDGET_S as DEFAULT_SUGGEST_BUDGET_S
 from sct_drake.planning.refinement import RefinementSettings
-from sct_drake.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
+from sct_drake.scene.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
 
 EXIT_BAD_INPUT = 2
 
@@ -63,7 +65,7 @@ def _write_html(meshcat, path: Path) -> None:
 def task_of(scenario, task: str | None) -> str:
     """The task to run: ``task``, or the scenario's only one; :class:`ScenarioError` naming the
     scenario's tasks when it is not one of them (checked before anything is built)."""
-    from sct_drake.tasks import template_for_class
+    from sct_drake.scene.tasks import template_for_class
 
     known = [item.id for item in scenario.objects if template_for_class(item.object_class) is not None]
     if task is None:
@@ -76,7 +78,7 @@ def task_of(scenario, task: str | None) -> str:
 
 
 def cmd_demo(args) -> int:
-    from sct_drake.demo import format_summary, run_demo
+    from sct_drake.apps.demo import format_summary, run_demo
 
     html = Path(args.html)  # the mug replay; the refusal's goes next to it
     options.check_output_file(html.with_name(html.stem + "_sideboard" + html.suffix), "--html (the second replay)")
@@ -92,7 +94,7 @@ def cmd_model(args) -> int:
     """The model summary of a scenario (DOFs, joint limits, objects) and a short posture hold."""
     from pydrake.systems.analysis import Simulator
 
-    from sct_drake.diagram import make_posture_hold_diagram
+    from sct_drake.station.diagram import make_posture_hold_diagram
     from sct_drake.planning.ik import resolve_start_pose
     from sct_drake.planning.model import PlanningModel
 
@@ -127,7 +129,7 @@ def cmd_model(args) -> int:
 
 
 def _format_bounds(bounds) -> list[str]:
-    from sct_drake.tsr import ROW_NAMES
+    from sct_drake.geometry.tsr import ROW_NAMES
 
     return [f"  {name:<5} [{lo:8.3f}, {hi:8.3f}]" for name, (lo, hi) in zip(ROW_NAMES, bounds)]
 
@@ -213,7 +215,7 @@ def cmd_simulate(args) -> int:
     from pydrake.geometry import Meshcat, MeshcatParams
 
     from sct_drake.planning import PlanningSubsystem
-    from sct_drake.simulation import run_simulation
+    from sct_drake.apps.simulation import run_simulation
     from sct_drake.systems.recording import check_recording_plays, load_recording
 
     scenario = load_scenario(args.scenario)
@@ -284,7 +286,7 @@ def diagram_svg(scenario_name: str) -> tuple[str, str]:
     """(normalized Graphviz source, its sha256) of the shared-control diagram of a scenario."""
     import hashlib
 
-    from sct_drake.diagram import MakeSharedControlDiagram
+    from sct_drake.station.diagram import MakeSharedControlDiagram
 
     built = MakeSharedControlDiagram(load_scenario(scenario_name), source="none")
     import re
@@ -305,7 +307,7 @@ def cmd_diagram(args) -> int:
     import shutil
     import subprocess
 
-    from sct_drake.scenario import DIAGRAMS_DIR, REPOSITORY_ROOT, scenario_path
+    from sct_drake.scene.scenario import DIAGRAMS_DIR, REPOSITORY_ROOT, scenario_path
 
     name = scenario_path(args.scenario).stem
     load_scenario(args.scenario)  # a bad scenario is refused before the output path and the diagram
@@ -367,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
                                "in its URL; anyone who can reach it can see the scene (default: Meshcat on 127.0.0.1 only)")
     simulate.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     simulate.set_defaults(run=cmd_simulate)
-    from sct_drake import teleop
+    from sct_drake.apps import teleop
 
     teleop.add_arguments(commands.add_parser("teleop", help="interactive shared control in the browser (keyboard and gamepad)"))
     diagram = commands.add_parser("diagram", help="write the shared-control diagram's Graphviz as diagrams/<scenario>.svg")
@@ -416,8 +418,8 @@ def error_line(error: SctDrakeError) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; a user's mistake (any :class:`~sct_drake.errors.SctDrakeError`) is one line on
     stderr and exit status 2, and so is an output that cannot be written (stdout full or closed, a
-    full disk: :mod:`sct_drake.output`); any other exception is a bug and keeps its traceback."""
-    from sct_drake.output import guarded_stdout, output_error
+    full disk: :mod:`sct_drake.apps.output`); any other exception is a bug and keeps its traceback."""
+    from sct_drake.apps.output import guarded_stdout, output_error
 
     try:
         with guarded_stdout():

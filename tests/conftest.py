@@ -1,6 +1,6 @@
 import pytest
 
-from sct_drake.scenario import available_scenarios, load_scenario
+from sct_drake.scene.scenario import available_scenarios, load_scenario
 from sct_drake.planning.model import PlanningModel
 
 SCENARIOS = available_scenarios()

@@ -1,4 +1,4 @@
-"""Drives a live page's input as a browser would: through a :class:`sct_drake.live.LiveGate`'s
+"""Drives a live page's input as a browser would: through a :class:`sct_drake.station.live.LiveGate`'s
 ``inject`` (the same checks as a browser's frame), or through Drake's testing hook
 ``Meshcat._InjectWebsocketMessage`` on a bare Meshcat (msgpack messages)."""
 
@@ -23,7 +23,7 @@ def press_key(page, key: str) -> None:
     ``joystick KEY`` by the keyboard source, or by its label in ``sct-drake teleop``)."""
     name = f"joystick {key}"
     if name not in page.GetButtonNames():
-        from sct_drake.teleop import KEY_LABELS
+        from sct_drake.apps.teleop import KEY_LABELS
 
         name = KEY_LABELS.get(key, name)
     send(page, msgpack({"type": "button", "name": name}))
@@ -34,7 +34,7 @@ AXIS_KEYS = (("KeyW", "KeyS"), ("KeyA", "KeyD"), ("KeyE", "KeyQ"))
 
 
 def drive_teleop(session, task_id: str, until, *, time_limit: float = 40.0, step: float = 0.2) -> dict:
-    """Drives a ``sct_drake.teleop.TeleopSession`` with key presses as a person would: in the
+    """Drives a ``sct_drake.apps.teleop.TeleopSession`` with key presses as a person would: in the
     default mode the keys toward the task's closest entry pose (1 cm dead band), once active "W"
     (on to the next via point). Stops when ``until(status)`` holds (returns that status) or at
     ``time_limit`` of simulated time (raises AssertionError)."""

@@ -10,8 +10,8 @@ import pytest
 from test_system_shared_control import Machine
 
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scenario import load_scenario
-from sct_drake.settings import StateMachineSettings
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.settings import StateMachineSettings
 from sct_drake.systems import Mode, SharedControlStateMachine
 from sct_drake.systems.activation import record_update_time, update_time_summary
 

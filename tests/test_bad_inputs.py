@@ -30,7 +30,7 @@ import pytest
 from cli_helpers import closed_port, run_cli, silent_server
 
 from sct_drake import cli
-from sct_drake.scenario import DIAGRAMS_DIR
+from sct_drake.scene.scenario import DIAGRAMS_DIR
 
 MUG_TABLE = (DIAGRAMS_DIR / "mug_table.yaml").read_text()
 MUG_START = "start_configuration: [-0.846, 0.847, 0.536, 0.106, 1.892, 0.12, -0.863, 1.438]"
@@ -85,7 +85,7 @@ SCENARIOS = {
     "no_arm_joints.yaml": mug("  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, "
                               "edan_joint_6, edan_joint_7]", "  arm_joints: []"),
     "no_task.yaml": MUG_TABLE.split("  - id: mug")[0],
-    # nesting, size and aliases beyond the YAML limits (sct_drake.yaml_limits)
+    # nesting, size and aliases beyond the YAML limits (sct_drake.scene.yaml_limits)
     "deep_lists.yaml": MUG_TABLE + "extra: " + "[" * 5000 + "]" * 5000 + "\n",
     "deep_maps.yaml": MUG_TABLE + "extra: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n",
     "deep_65.yaml": MUG_TABLE + "extra: " + "[" * 64 + "]" * 64 + "\n",
@@ -483,7 +483,10 @@ class WorkStarted(AssertionError):
 @pytest.fixture
 def tripwires(monkeypatch):
     """The heavy entry points of every subcommand raise WorkStarted."""
-    from sct_drake import demo, diagram, simulation, teleop
+    from sct_drake.apps import demo
+    from sct_drake.station import diagram
+    from sct_drake.apps import simulation
+    from sct_drake.apps import teleop
     from sct_drake.experiments import bench, crossings, runner, sweep
     from sct_drake.planning import PlanningSubsystem
 
@@ -664,7 +667,7 @@ def test_a_sweep_on_a_full_disk_keeps_its_rows_and_metrics_json_and_ends_in_one_
 
 
 def test_the_deep_and_the_huge_scenarios_are_refused_within_2_s(files):
-    from sct_drake.scenario import ScenarioError, load_scenario
+    from sct_drake.scene.scenario import ScenarioError, load_scenario
 
     for name in ("deep_lists.yaml", "deep_maps.yaml", "huge.yaml", "laughs.yaml", "deep_alias.yaml"):
         started = time.perf_counter()
@@ -674,7 +677,7 @@ def test_the_deep_and_the_huge_scenarios_are_refused_within_2_s(files):
 
 
 def test_an_output_path_is_checked_by_trying_and_leaves_nothing_behind(tmp_path):
-    from sct_drake import options
+    from sct_drake.apps import options
 
     target = tmp_path / "replay.html"
     assert options.output_file(str(target)) == target and not target.exists()  # probed, then removed

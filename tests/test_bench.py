@@ -16,8 +16,8 @@ from sct_drake.experiments import baseline as baseline_module
 from sct_drake.experiments import bench, statistics
 from sct_drake.experiments.baseline import DrakeBaselineConnector
 from sct_drake.experiments.bench import PULL_BACK_M, STEPS, TASKS, TaskBench
-from sct_drake.settings import Tolerances
-from sct_drake.so3 import rotation_angle
+from sct_drake.scene.settings import Tolerances
+from sct_drake.geometry.so3 import rotation_angle
 
 
 @pytest.fixture(scope="module")

@@ -160,8 +160,8 @@ def test_teleop_snapshot_mid_task_shows_the_refined_constraints(tmp_path):
     from pydrake.geometry import Meshcat, MeshcatParams
 
     from meshcat_input import drive_teleop
-    from sct_drake.scenario import load_scenario
-    from sct_drake.teleop import make_teleop
+    from sct_drake.scene.scenario import load_scenario
+    from sct_drake.apps.teleop import make_teleop
 
     session = make_teleop(load_scenario("mug_table"), Meshcat(MeshcatParams(port=0)))
     drive_teleop(session, "mug", lambda s: s["sct_state"] == "pre_grasp" and s["refinement_ready_s"] is not None)

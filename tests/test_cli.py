@@ -9,7 +9,7 @@ import pytest
 from sct_drake import cli
 from sct_drake.cli import main
 from sct_drake.errors import OptionError, SctDrakeError
-from sct_drake.scenario import ScenarioError
+from sct_drake.scene.scenario import ScenarioError
 
 
 def test_model_prints_the_summary_and_holds_the_start_posture(capsys):

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
-from sct_drake.interpolation import rotation_angle
+from sct_drake.geometry.interpolation import rotation_angle
 from sct_drake.planning.connect import Connector
-from sct_drake.settings import Tolerances
+from sct_drake.scene.settings import Tolerances
 from sct_drake.planning.feasibility import allowed_contacts, check_feasibility
-from sct_drake.scenario import DIAGRAMS_DIR, load_scenario, load_scenario_from_string
+from sct_drake.scene.scenario import DIAGRAMS_DIR, load_scenario, load_scenario_from_string
 from sct_drake.planning.model import PlanningModel
 
 # A thin panel standing across the straight path in front of the hand of the mug_table start (the

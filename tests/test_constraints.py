@@ -1,4 +1,4 @@
-"""Properties of sct_drake.constraints: the active constraints of an SCT (paper sec. IV-C, Fig. 3)."""
+"""Properties of sct_drake.geometry.constraints: the active constraints of an SCT (paper sec. IV-C, Fig. 3)."""
 
 import math
 
@@ -8,9 +8,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sct_drake.constraints import ActiveConstraint, GuidanceConstraint, RegionConstraint
-from sct_drake.interpolation import rotation_angle
-from sct_drake.tsr import TaskSpaceRegion, pose_distance
+from sct_drake.geometry.constraints import ActiveConstraint, GuidanceConstraint, RegionConstraint
+from sct_drake.geometry.interpolation import rotation_angle
+from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
 
 PI = math.pi
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -7,9 +7,9 @@ import pytest
 from pydrake.math import RigidTransform
 
 from sct_drake.planning.ik import solve_ik
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.planning.model import PlanningModel
-from sct_drake.simulation import unexpected_contacts
+from sct_drake.apps.simulation import unexpected_contacts
 
 
 class _Contacts:

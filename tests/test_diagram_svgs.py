@@ -5,7 +5,7 @@ import re
 import pytest
 
 from sct_drake.cli import diagram_svg
-from sct_drake.scenario import DIAGRAMS_DIR, available_scenarios
+from sct_drake.scene.scenario import DIAGRAMS_DIR, available_scenarios
 
 
 @pytest.mark.parametrize("name", available_scenarios())

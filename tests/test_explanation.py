@@ -3,7 +3,7 @@ every kind as one sentence with the failed step first, the state machine's statu
 
 import pytest
 
-from sct_drake.explanation import Caption, body_phrase, describe_reason, describe_status, joint_phrase
+from sct_drake.station.explanation import Caption, body_phrase, describe_reason, describe_status, joint_phrase
 
 
 @pytest.fixture(scope="module")

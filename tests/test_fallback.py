@@ -15,8 +15,8 @@ from sct_drake.experiments.suggest import infeasible_starts, simulate_at, simula
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.fallback import Suggestion, stratified_samples, suggest_activation_pose, suggestion_in_words, user_side_rotations
 from sct_drake.planning.feasibility import check_feasibility
-from sct_drake.scenario import load_scenario, scenario_path
-from sct_drake.tsr import TaskSpaceRegion, pose_distance
+from sct_drake.scene.scenario import load_scenario, scenario_path
+from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
 
 
 @pytest.fixture(scope="module")
@@ -247,7 +247,7 @@ def test_a_simulation_from_a_suggestion_completes_the_task(tmp_path, mug_bench, 
 def test_draw_suggestion_puts_a_ghost_hand_and_an_arrow_in_meshcat(mug_bench, mug_refusals, mug_suggestions):
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    from sct_drake import visualization
+    from sct_drake.station import visualization
 
     meshcat = Meshcat(MeshcatParams(port=0))
     (_, q_full, _), result = mug_refusals[0], mug_suggestions[0]

@@ -1,4 +1,4 @@
-"""Bad input at run time is no command, counted, never a crash or a runaway (``sct_drake.faults``):
+"""Bad input at run time is no command, counted, never a crash or a runaway (``sct_drake.control.faults``):
 each guarded LeafSystem alone with FixValue, random joystick streams with faults mixed in, and the
 whole diagram driven through NaN, inf, huge values, silences and NaN buttons."""
 
@@ -12,12 +12,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from test_system_shared_control import Machine
 
-from sct_drake.diagram import MakeSharedControlDiagram
-from sct_drake.faults import all_finite, checked_axes, checked_buttons, pose_is_finite
+from sct_drake.station.diagram import MakeSharedControlDiagram
+from sct_drake.control.faults import all_finite, checked_axes, checked_buttons, pose_is_finite
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scenario import load_scenario
-from sct_drake.scene import make_control_plant
-from sct_drake.simulation import diagram_faults
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.plant import make_control_plant
+from sct_drake.apps.simulation import diagram_faults
 from sct_drake.systems import CartesianImpedanceController, HandController, Mode, SlerpInterpolator
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING
 

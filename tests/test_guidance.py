@@ -14,10 +14,10 @@ from pydrake.systems.analysis import Simulator
 
 from sct_drake.experiments.bench import TASKS, TaskBench
 from sct_drake.experiments.suggest import infeasible_starts
-from sct_drake.interpolation import slerp_pose
+from sct_drake.geometry.interpolation import slerp_pose
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scenario import replace
-from sct_drake.settings import StateMachineSettings
+from sct_drake.scene.scenario import replace
+from sct_drake.scene.settings import StateMachineSettings
 from sct_drake.systems.automaton import Automaton
 from sct_drake.systems.guidance import REST_FRACTION, SEARCH_DELAY_S, GuidancePosture
 from sct_drake.systems.hand import HAND_MOVING
@@ -288,7 +288,7 @@ def test_the_automaton_presses_guide_when_offered_and_pushes_until_it_arrives(be
 
 
 def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_completes_the_task(bench, refused_start):
-    from sct_drake.simulation import run_simulation
+    from sct_drake.apps.simulation import run_simulation
 
     q_arm, _ = refused_start
     scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None))
@@ -301,7 +301,7 @@ def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_complet
 
 
 def test_the_caption_says_the_search_the_suggestion_in_words_and_the_guidance():
-    from sct_drake.explanation import describe_status
+    from sct_drake.station.explanation import describe_status
 
     reason = {"kind": "collision", "detail": "edan::edan_palm penetrates table::table by 3.0 mm", "bodies": [], "task": "mug", "failed_step": "A1"}
     suggestion = {"xyz": [0.5, 0.1, 0.9], "rpy": [0.0, 0.0, 0.0], "q": [0.0] * 7, "displacement_m": 0.05, "rotation_rad": 0.0,
@@ -321,7 +321,7 @@ def test_in_teleop_the_ghost_is_drawn_on_refusal_and_g_then_w_guide_the_hand_to_
     from pydrake.geometry import Meshcat, MeshcatParams
 
     from meshcat_input import press_key
-    from sct_drake.teleop import make_teleop
+    from sct_drake.apps.teleop import make_teleop
 
     q_arm, _ = refused_start
     scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None))
@@ -419,7 +419,7 @@ def test_bad_posture_arguments_are_refused(kwargs):
 
 
 def test_with_guidance_the_diagram_feeds_the_state_machine_s_status_to_the_impedance_controller_s_posture(bench):
-    from sct_drake.diagram import MakeSharedControlDiagram
+    from sct_drake.station.diagram import MakeSharedControlDiagram
 
     guided = MakeSharedControlDiagram(bench.scenario, planner=bench.planner, guidance=True).diagram
     posture = guided.GetSubsystemByName("nullspace_posture")

@@ -19,10 +19,10 @@ from pydrake.trajectories import PiecewisePolynomial
 from sct_drake.control.gains import REFERENCE_ERROR_M, finger_gains_for, impedance_gains_for
 from sct_drake.planning import PlanningModel, PlanningSubsystem
 from sct_drake.planning.grasp import aperture_reason, grasp_via_index, hand_aperture
-from sct_drake.scenario import DIAGRAMS_DIR, MODELS_DIR, ScenarioError, load_scenario
-from sct_drake.scene import add_scene, make_control_plant
-from sct_drake.settings import HandGains, ImpedanceGains
-from sct_drake.simulation import MIN_GRASP_CLOSURE, grasp_closure, grasp_is_real, hand_normal_force, lift_succeeded
+from sct_drake.scene.scenario import DIAGRAMS_DIR, MODELS_DIR, ScenarioError, load_scenario
+from sct_drake.scene.plant import add_scene, make_control_plant
+from sct_drake.scene.settings import HandGains, ImpedanceGains
+from sct_drake.apps.simulation import MIN_GRASP_CLOSURE, grasp_closure, grasp_is_real, hand_normal_force, lift_succeeded
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.hand import HandController
 
@@ -212,7 +212,7 @@ def _mug_table_with(tmp_path, *, radius: float, robot_extra: str = ""):
 
 
 def test_a_mug_wider_than_the_open_hand_is_refused_before_activation_and_the_normal_mug_is_not(tmp_path, planning_models):
-    from sct_drake.explanation import describe_reason
+    from sct_drake.station.explanation import describe_reason
 
     result = PlanningSubsystem(_mug_table_with(tmp_path, radius=0.07)).plan_from_start()
     assert not result.feasible and result.feasibility.failed_step == "A1" and result.reason.kind == "hand_aperture"

@@ -1,4 +1,4 @@
-"""Properties of sct_drake.interpolation: the one slerp interpolator (paper sec. III, V-A)."""
+"""Properties of sct_drake.geometry.interpolation: the one slerp interpolator (paper sec. III, V-A)."""
 
 import math
 
@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from sct_drake.interpolation import (
+from sct_drake.geometry.interpolation import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,
     DEFAULT_TIME_STEP,

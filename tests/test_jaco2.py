@@ -16,8 +16,8 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from sct_drake.cli import main
-from sct_drake.scenario import MODELS_DIR, load_scenario
-from sct_drake.scene import model_frame
+from sct_drake.scene.scenario import MODELS_DIR, load_scenario
+from sct_drake.scene.plant import model_frame
 
 JACO2_DIR = MODELS_DIR / "jaco2"
 URDF = JACO2_DIR / "jaco2.urdf"

@@ -13,8 +13,8 @@ from sct_drake.planning import kinematics
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PHASES, PhaseTimes, add_phases
-from sct_drake.scenario import load_scenario
-from sct_drake.so3 import rotation_vector, rotation_vector_into
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.geometry.so3 import rotation_vector, rotation_vector_into
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,10 @@
-"""sct_drake.lapack: numpy's results bit for bit, for the float matrices the loops pass."""
+"""sct_drake.geometry.lapack: numpy's results bit for bit, for the float matrices the loops pass."""
 
 import numpy as np
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from sct_drake import lapack
+from sct_drake.geometry import lapack
 
 SIZES = st.integers(1, 9)
 ENTRIES = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)

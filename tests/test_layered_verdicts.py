@@ -12,7 +12,7 @@ from sct_drake.planning import PlanningSubsystem, Reason
 from sct_drake.planning.connect import MIN_MANIPULABILITY
 from sct_drake.planning.feasibility import CONFIRM_DEVIATION_M, CONFIRM_PENETRATION_M, Margins, check_feasibility, marginal
 from sct_drake.planning.model import PlanningModel
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 
 
 @pytest.mark.parametrize("reason, expected", [

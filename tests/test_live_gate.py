@@ -1,4 +1,4 @@
-"""The live session's gate (``sct_drake.live``): only the page with the session's token and the
+"""The live session's gate (``sct_drake.station.live``): only the page with the session's token and the
 gate's own Origin drives the arm, Drake's Meshcat never sees a browser frame, a bad frame is
 dropped and counted while the session goes on, and ``sct-drake teleop`` listens on 127.0.0.1 only
 and ends on SIGINT/SIGTERM with a summary line.
@@ -30,9 +30,9 @@ from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
-from sct_drake import visualization
-from sct_drake.live import MAX_MESSAGE_BYTES, LiveGate, host_address, open_warning
-from sct_drake.live_input import (
+from sct_drake.station import visualization
+from sct_drake.station.live import MAX_MESSAGE_BYTES, LiveGate, host_address, open_warning
+from sct_drake.station.live_input import (
     FRAME_MALFORMED,
     FRAME_OVERSIZED,
     FRAME_TEXT,
@@ -42,8 +42,8 @@ from sct_drake.live_input import (
     MAX_FRAME_BYTES,
     parse_gamepad,
 )
-from sct_drake.scenario import load_scenario
-from sct_drake.teleop import KEY_LABELS, make_teleop, start_viewer
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.apps.teleop import KEY_LABELS, make_teleop, start_viewer
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -425,7 +425,7 @@ def test_a_message_over_the_protocol_limit_closes_that_connection_counted_and_th
 
 # -- run_teleop and the teleop process ---------------------------------------------------------------
 def test_run_teleop_holds_while_the_page_is_gone_takes_it_back_and_ends_when_asked():
-    from sct_drake.teleop import run_teleop
+    from sct_drake.apps.teleop import run_teleop
 
     lines, result, stop = [], {}, threading.Event()
     thread = threading.Thread(target=lambda: result.update(run_teleop(load_scenario("mug_table"), stop=stop, log=lines.append)), daemon=True)

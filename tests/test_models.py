@@ -15,8 +15,8 @@ from pydrake.systems.primitives import ConstantValueSource
 from pydrake.common.value import Value
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 
-from sct_drake.scenario import MODELS_DIR
-from sct_drake.scene import model_frame
+from sct_drake.scene.scenario import MODELS_DIR
+from sct_drake.scene.plant import model_frame
 
 MODEL_FILES = sorted(p for p in MODELS_DIR.rglob("*") if p.suffix in (".sdf", ".urdf"))
 

@@ -1,4 +1,4 @@
-"""Moving obstacles (sct_drake.obstacles): trajectories, validation, the driver LeafSystem, and an
+"""Moving obstacles (sct_drake.scene.obstacles): trajectories, validation, the driver LeafSystem, and an
 obstacle that follows its waypoints in the simulation."""
 
 import numpy as np
@@ -7,9 +7,9 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.diagram import make_posture_hold_diagram
-from sct_drake.obstacles import ObstaclePose, ObstacleSpec, ObstacleTrajectory, Waypoint
-from sct_drake.scenario import ScenarioError, load_scenario, load_scenario_from_string
+from sct_drake.station.diagram import make_posture_hold_diagram
+from sct_drake.scene.obstacles import ObstaclePose, ObstacleSpec, ObstacleTrajectory, Waypoint
+from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string
 from sct_drake.systems.obstacle_driver import ObstacleDriver
 
 

@@ -1,4 +1,4 @@
-"""sct_drake.output: stdout that cannot be written (a full disk, a closed pipe) and a full disk
+"""sct_drake.apps.output: stdout that cannot be written (a full disk, a closed pipe) and a full disk
 under an output file are one OutputError naming the stream or file; other OSErrors stay as they are."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from sct_drake.errors import OutputError, SctDrakeError
-from sct_drake.output import guarded_stdout, output_error
+from sct_drake.apps.output import guarded_stdout, output_error
 
 
 class Failing(io.StringIO):

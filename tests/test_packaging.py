@@ -12,7 +12,7 @@ from pathlib import Path
 import pydrake
 import pytest
 
-from sct_drake import scenario as scenario_module
+from sct_drake.scene import scenario as scenario_module
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -60,7 +60,7 @@ def test_the_built_wheel_installed_in_a_fresh_environment_checks_mug_table_from_
     assert result.returncode == 0, result.stderr[-2000:]
     report = json.loads(result.stdout)
     assert report["feasible"] is True and report["refined_bounds"] is not None
-    located = subprocess.run([str(python), "-c", "import sct_drake, sct_drake.scenario as s; print(sct_drake.__file__); print(s.MODELS_DIR)"],
+    located = subprocess.run([str(python), "-c", "import sct_drake, sct_drake.scene.scenario as s; print(sct_drake.__file__); print(s.MODELS_DIR)"],
                              cwd=where, check=True, capture_output=True, text=True).stdout.split()
     assert str(env_dir) in located[0] and located[1].endswith("sct_drake/_data/models")
 

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sct_drake.constraints import GuidanceConstraint, SweptRegionConstraint
+from sct_drake.geometry.constraints import GuidanceConstraint, SweptRegionConstraint
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.refinement import (
     RefinementSettings,
@@ -19,8 +19,8 @@ from sct_drake.planning.refinement import (
     refine,
     sampling_steps,
 )
-from sct_drake.scenario import load_scenario
-from sct_drake.tsr import pose_distance
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.geometry.tsr import pose_distance
 
 FEASIBLE = ["container_shelf", "mug_table"]
 SCENARIOS = ["container_sideboard", *FEASIBLE]

@@ -30,7 +30,7 @@ from sct_drake.planning.reachability import (
 )
 from sct_drake.planning.reach import SHOULDER_GRID, ShoulderReach, joint_box
 from sct_drake.planning.refinement import evaluate_sample
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 
 SCENARIOS = ("drawer_h_side", "mug_table_jaco2")  # the EDAN-like arm (a mount lever before the shoulder) and the JACO2
 
@@ -306,7 +306,7 @@ def test_a_start_pose_no_restart_solves_is_solved_from_the_map_s_seed(small_map,
     import dataclasses
 
     from sct_drake.planning import ik
-    from sct_drake.scenario import Pose, replace
+    from sct_drake.scene.scenario import Pose, replace
 
     model, _, reach_map, _, _ = small_map
     handles = model.handles

@@ -10,8 +10,8 @@ from pydrake.math import RigidTransform
 from test_system_shared_control import Machine
 
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scenario import load_scenario
-from sct_drake.settings import StateMachineSettings
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.settings import StateMachineSettings
 from sct_drake.systems import Mode, SharedControlStateMachine
 
 
@@ -197,7 +197,7 @@ def test_the_grasped_object_moving_with_the_hand_does_not_fail_a_recheck_nor_cou
 
 @pytest.mark.slow
 def test_the_crossing_pauses_the_arm_before_the_forearm_and_completes_after_it_left_and_without_rechecks_it_collides():
-    from sct_drake.simulation import run_simulation
+    from sct_drake.apps.simulation import run_simulation
 
     scenario = load_scenario("mug_table_crossing")
     rechecked = run_simulation(scenario, name="mug_table_crossing")

@@ -7,8 +7,8 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from sct_drake.scenario import load_scenario
-from sct_drake.simulation import run_simulation
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.apps.simulation import run_simulation
 from sct_drake.systems.joystick_sources import ScriptedJoystickSource
 from sct_drake.systems.recording import HEADER, JoystickRecorder, RecordingError, load_recording
 

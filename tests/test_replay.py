@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from pydrake.geometry import Meshcat, MeshcatParams
 
-from sct_drake import visualization
-from sct_drake.diagram import make_posture_hold_diagram
-from sct_drake.explanation import Caption
-from sct_drake.replay import OVERLAY_ID, Narration, iframe, with_overlay
-from sct_drake.scenario import load_scenario
+from sct_drake.station import visualization
+from sct_drake.station.diagram import make_posture_hold_diagram
+from sct_drake.station.explanation import Caption
+from sct_drake.station.replay import OVERLAY_ID, Narration, iframe, with_overlay
+from sct_drake.scene.scenario import load_scenario
 
 PAGE = "<html><body><div id='meshcat-pane'></div><script id=\"embedded-json\"></script></body>\n</html>"
 SIDEBOARD = ["edan::edan_finger_a", "shelf::sideboard"]

@@ -13,8 +13,8 @@ from sct_drake.planning.connect import VERIFY_NEAR_M, Connector
 from sct_drake.planning.feasibility import allowed_contacts
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.rollout import ControllerRollout, semi_implicit_step
-from sct_drake.scenario import load_scenario
-from sct_drake.settings import Tolerances
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.settings import Tolerances
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +76,8 @@ def test_the_stop_callback_ends_the_rollout_at_the_configuration_it_flags(mug_ta
 
 
 def test_a_rollout_until_the_transition_ends_at_the_first_check_after_arrival_within_the_tolerance(mug_table):
-    from sct_drake.interpolation import interpolate_path_arrays
-    from sct_drake.so3 import rotation_angle
+    from sct_drake.geometry.interpolation import interpolate_path_arrays
+    from sct_drake.geometry.so3 import rotation_angle
 
     model, connector, rollout, q_full = mug_table
     q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]

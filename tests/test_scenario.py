@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from sct_drake.scenario import PACKAGE_ROOT, ScenarioError, available_scenarios, load_scenario, load_scenario_from_string
+from sct_drake.scene.scenario import PACKAGE_ROOT, ScenarioError, available_scenarios, load_scenario, load_scenario_from_string
 from sct_drake.planning.model import PlanningModel
 
 REQUIRED_SCENARIOS = {"mug_table", "container_shelf", "container_sideboard", "drawer_h", "drawer_v"}

@@ -5,9 +5,9 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.diagram import make_posture_hold_diagram
-from sct_drake.scenario import DIAGRAMS_DIR, available_scenarios, load_scenario
-from sct_drake.scene import make_control_plant
+from sct_drake.station.diagram import make_posture_hold_diagram
+from sct_drake.scene.scenario import DIAGRAMS_DIR, available_scenarios, load_scenario
+from sct_drake.scene.plant import make_control_plant
 
 
 @pytest.mark.parametrize("name", available_scenarios())
@@ -106,7 +106,7 @@ def test_model_frame_is_the_sdf_model_frame_or_the_urdf_root_link_welded_or_free
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
 
-    from sct_drake.scene import model_frame
+    from sct_drake.scene.plant import model_frame
 
     plant = MultibodyPlant(0.0)
     parser = Parser(plant)
@@ -134,8 +134,8 @@ TWO_MUGS = ((DIAGRAMS_DIR / "mug_table.yaml").read_text()
 def test_two_objects_of_one_model_file_load_each_instance_named_by_its_id():
     from pydrake.multibody.plant import MultibodyPlant
 
-    from sct_drake.scenario import load_scenario_from_string
-    from sct_drake.scene import populate_plant
+    from sct_drake.scene.scenario import load_scenario_from_string
+    from sct_drake.scene.plant import populate_plant
 
     handles = populate_plant(MultibodyPlant(time_step=0.0), load_scenario_from_string(TWO_MUGS, source="two_mugs.yaml"))
     plant = handles.plant
@@ -154,8 +154,8 @@ def test_two_objects_of_one_model_file_load_each_instance_named_by_its_id():
 def test_an_object_id_that_another_model_instance_has_is_refused_naming_the_id_field():
     from pydrake.multibody.plant import MultibodyPlant
 
-    from sct_drake.scenario import ScenarioError, load_scenario_from_string
-    from sct_drake.scene import populate_plant
+    from sct_drake.scene.scenario import ScenarioError, load_scenario_from_string
+    from sct_drake.scene.plant import populate_plant
 
     for taken, index in (("edan", 1), ("wheelchair", 1), ("virtual_walls", 0)):
         text = TWO_MUGS.replace("- id: mug\n", f"- id: {taken}\n") if index else TWO_MUGS.replace("- id: table\n", f"- id: {taken}\n")

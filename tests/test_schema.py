@@ -1,4 +1,4 @@
-"""sct_drake.schema: the field path of a YAML value that does not fit its dataclass."""
+"""sct_drake.scene.schema: the field path of a YAML value that does not fit its dataclass."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from sct_drake.schema import first_mismatch
+from sct_drake.scene.schema import first_mismatch
 
 
 @dataclass
@@ -102,7 +102,7 @@ def _document_with(path: str, value):
 
 
 def test_every_list_field_of_the_scenario_schema_given_a_scalar_names_the_field():
-    from sct_drake.scenario import Scenario
+    from sct_drake.scene.scenario import Scenario
 
     fields = list(_container_fields(Scenario))
     lists = [path for path, kind in fields if kind == "list"]
@@ -118,7 +118,7 @@ def test_every_list_field_of_the_scenario_schema_given_a_scalar_names_the_field(
 def test_a_scalar_for_a_list_field_of_a_real_scenario_is_refused_naming_it_not_split_into_letters():
     import yaml
 
-    from sct_drake.scenario import DIAGRAMS_DIR, Scenario, ScenarioError, load_scenario_from_string
+    from sct_drake.scene.scenario import DIAGRAMS_DIR, Scenario, ScenarioError, load_scenario_from_string
 
     base = yaml.safe_load((DIAGRAMS_DIR / "mug_table.yaml").read_text())
     paths = [path for path, kind in _container_fields(Scenario)  # the fields mug_table holds or could hold at once

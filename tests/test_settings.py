@@ -10,12 +10,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.diagram import MakeSharedControlDiagram
+from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.planning import PlanningModel
 from sct_drake.planning.rollout import ControllerRollout
-from sct_drake.scenario import ScenarioError, load_scenario, load_scenario_from_string
-from sct_drake.scene import make_control_plant
-from sct_drake.settings import ControlSettings, HandGains, ImpedanceGains, StateMachineSettings, Tolerances
+from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string
+from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.settings import ControlSettings, HandGains, ImpedanceGains, StateMachineSettings, Tolerances
 from sct_drake.systems import HandController, Planner, SharedControlStateMachine
 from sct_drake.systems.hand import HAND_CLOSED, HAND_OPEN
 

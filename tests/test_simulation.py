@@ -5,8 +5,8 @@ import json
 import pytest
 
 from sct_drake.cli import main
-from sct_drake.scenario import load_scenario
-from sct_drake.simulation import run_simulation
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.apps.simulation import run_simulation
 
 pytestmark = pytest.mark.slow
 
@@ -76,6 +76,6 @@ def test_simulate_command_prints_the_design_json_with_both_realtime_factors(caps
     ([0.5, 0.02, None], 56.0, False),  # ... the others still are
 ])
 def test_a_grasp_is_real_only_if_every_finger_closed_and_squeezed(closure, force, real):
-    from sct_drake.simulation import grasp_is_real
+    from sct_drake.apps.simulation import grasp_is_real
 
     assert grasp_is_real(closure, force, weight=2.45) is real

@@ -9,10 +9,10 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sct_drake import tasks
-from sct_drake.constraints import RegionConstraint, SweptRegionConstraint
-from sct_drake.interpolation import slerp_pose
-from sct_drake.tsr import TaskSpaceRegion, pose_distance
+from sct_drake.scene import tasks
+from sct_drake.geometry.constraints import RegionConstraint, SweptRegionConstraint
+from sct_drake.geometry.interpolation import slerp_pose
+from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
 
 PI = math.pi
 SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])

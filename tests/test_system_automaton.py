@@ -5,7 +5,7 @@ import pytest
 from pydrake.math import RigidTransform
 
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.automaton import APPROACH_GAIN, Automaton
 from sct_drake.systems.joystick import NUM_BUTTONS
 

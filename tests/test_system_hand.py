@@ -8,11 +8,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
-from sct_drake.scenario import load_scenario
-from sct_drake.scene import add_scene, make_control_plant
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.plant import add_scene, make_control_plant
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.control.gains import finger_gains_for
-from sct_drake.settings import HandGains
+from sct_drake.scene.settings import HandGains
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, HandController
 
 GAINS = HandGains()  # the defaults, which mug_table keeps

@@ -9,10 +9,10 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.scenario import load_scenario
-from sct_drake.scene import make_control_plant
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.plant import make_control_plant
 from sct_drake.control.gains import impedance_gains_for
-from sct_drake.settings import ImpedanceGains
+from sct_drake.scene.settings import ImpedanceGains
 from sct_drake.systems.impedance import CartesianImpedanceController
 
 # The defaults, which mug_table and drawer_v keep: derived from the EDAN-like arm (control.gains).

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.interpolation import rotation_angle, step_toward
+from sct_drake.geometry.interpolation import rotation_angle, step_toward
 from sct_drake.systems.interpolator import (
     DEFAULT_ANGULAR_ACCELERATION,
     DEFAULT_LINEAR_ACCELERATION,

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
+from sct_drake.geometry.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
 from sct_drake.systems.joystick import (
     ABORT_BUTTON,
     DEAD_ZONE,

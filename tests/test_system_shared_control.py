@@ -12,12 +12,12 @@ from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.constraints import GuidanceConstraint, SweptRegionConstraint
-from sct_drake.interpolation import rotation_angle
+from sct_drake.geometry.constraints import GuidanceConstraint, SweptRegionConstraint
+from sct_drake.geometry.interpolation import rotation_angle
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
-from sct_drake.settings import StateMachineSettings
+from sct_drake.scene.settings import StateMachineSettings
 from sct_drake.systems.shared_control import Mode, SharedControlStateMachine
 
 PERIOD = StateMachineSettings().period
@@ -317,7 +317,7 @@ def test_after_a_refusal_the_user_keeps_driving_in_default_mode(sideboard_planne
 
 # -- inside the shared-control diagram ------------------------------------------------------------
 def test_in_the_diagram_the_mug_task_activates_and_axis_zero_moves_the_ee_toward_the_entry(mug_planner):
-    from sct_drake.diagram import MakeSharedControlDiagram
+    from sct_drake.station.diagram import MakeSharedControlDiagram
 
     built = MakeSharedControlDiagram(load_scenario("mug_table"), source="none", planner=mug_planner)
     diagram = built.diagram

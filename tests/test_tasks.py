@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from sct_drake import tasks
-from sct_drake.scenario import available_scenarios, load_scenario
+from sct_drake.scene import tasks
+from sct_drake.scene.scenario import available_scenarios, load_scenario
 
 SHIPPED = ["mug", "container", "drawer_h", "drawer_v"]
 

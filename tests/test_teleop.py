@@ -13,10 +13,10 @@ import urllib.request
 import numpy as np
 import pytest
 from meshcat_input import drive_teleop, press_key
-from sct_drake.live import LiveGate
-from sct_drake.scenario import available_scenarios, load_scenario
-from sct_drake.teleop import HELP_LINES, KEY_LABELS, make_teleop, start_viewer
-from sct_drake.visualization import HIGHLIGHT_NODE
+from sct_drake.station.live import LiveGate
+from sct_drake.scene.scenario import available_scenarios, load_scenario
+from sct_drake.apps.teleop import HELP_LINES, KEY_LABELS, make_teleop, start_viewer
+from sct_drake.station.visualization import HIGHLIGHT_NODE
 
 
 @pytest.fixture

@@ -99,7 +99,7 @@ def test_near_limit_starts_keep_the_elbow_near_its_limit_and_start_at_the_seed_i
 
 def test_the_near_limit_start_satisfies_the_rule_of_its_search():
     from sct_drake.experiments import mug_starts
-    from sct_drake.scenario import load_scenario
+    from sct_drake.scene.scenario import load_scenario
 
     start = mug_starts.describe_start(PlanningModel(load_scenario("mug_table")), np.array(trial.MUG_NEAR_LIMIT_SEED))
     assert start is not None  # collision-free
@@ -111,7 +111,7 @@ def test_a_trial_that_comes_to_rest_short_of_its_goal_ends_there_with_the_verdic
     # A Drawer-V trial of seed 0 whose arm stops short of the approach's via point 4.2 s in.
     from sct_drake.experiments.trial import AT_REST_END_S, TIME_LIMIT_S, TrialSpec, _scenario_for, run_trial
     from sct_drake.planning import PlanningSubsystem
-    from sct_drake.simulation import run_simulation
+    from sct_drake.apps.simulation import run_simulation
 
     spec = TrialSpec("drawer-v", "x+0.00_y0.60_z0.10_k1", 38, "drawer_v", (0.65, -0.4, 0.62), (0.0, 0.6, 0.1))
     row = run_trial(spec)

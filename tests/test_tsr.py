@@ -1,4 +1,4 @@
-"""Properties of sct_drake.tsr: TSRs with a chain of offsets (paper sec. IV, eqs. (4), (7), (8))."""
+"""Properties of sct_drake.geometry.tsr: TSRs with a chain of offsets (paper sec. IV, eqs. (4), (7), (8))."""
 
 import math
 
@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from sct_drake.tsr import (
+from sct_drake.geometry.tsr import (
     ANGLE_ROWS,
     ROTATION_WEIGHT_M_PER_RAD,
     ROW_NAMES,

@@ -12,7 +12,7 @@ from pydrake.systems.analysis import Simulator
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.automaton import APPROACH_GAIN
 from sct_drake.systems.impairments import LEVELS, MODERATE, NONE, PERIOD_S, SEVERE, Impairment, ImpairedInput, delay_steps
 from sct_drake.systems.joystick import ABORT_BUTTON, MODE_SWITCH_BUTTON, ROTATION, TRANSLATION

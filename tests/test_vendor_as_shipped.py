@@ -11,8 +11,8 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.planning import PlanningModel, PlanningSubsystem
-from sct_drake.scenario import ScenarioError, load_scenario
-from sct_drake.scene import make_control_plant
+from sct_drake.scene.scenario import ScenarioError, load_scenario
+from sct_drake.scene.plant import make_control_plant
 from test_vendor_robot import scenario_file, vendor_arm
 
 JOINTS = ["acme_joint_0", "acme_joint_1", "acme_joint_2"]

@@ -10,8 +10,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.reach import chain_reach
-from sct_drake.scenario import ScenarioError, load_scenario
-from sct_drake.scene import make_control_plant
+from sct_drake.scene.scenario import ScenarioError, load_scenario
+from sct_drake.scene.plant import make_control_plant
 
 
 def _link(name: str, length: float) -> str:
@@ -150,7 +150,7 @@ def test_a_goal_beyond_the_whole_arm_is_refused_before_its_path_is_built(tmp_pat
 
 
 def _mug_with_start_pose(tmp_path, xyz, rpy_deg):
-    from sct_drake.scenario import DIAGRAMS_DIR
+    from sct_drake.scene.scenario import DIAGRAMS_DIR
 
     lines = []
     for line in (DIAGRAMS_DIR / "mug_table.yaml").read_text().splitlines():
@@ -189,7 +189,7 @@ def test_a_start_pose_out_of_reach_is_a_one_line_error(tmp_path):
 
 def test_a_robot_without_a_hand_is_refused_a_grasping_task_with_reason_no_hand(tmp_path):
     # The shipped mug scenario with the hand's joints left out of the robot block.
-    from sct_drake.scenario import DIAGRAMS_DIR
+    from sct_drake.scene.scenario import DIAGRAMS_DIR
 
     text = (DIAGRAMS_DIR / "mug_table.yaml").read_text()
     for name in ("hand_joints", "hand_open", "hand_closed", "hand_squeeze"):

@@ -12,8 +12,8 @@ from test_system_shared_control import Machine
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.walls import LEASH_M, WALL_MARGIN_M, WallGuard
-from sct_drake.scenario import load_scenario, load_scenario_from_string
-from sct_drake.simulation import run_simulation
+from sct_drake.scene.scenario import load_scenario, load_scenario_from_string
+from sct_drake.apps.simulation import run_simulation
 from sct_drake.systems.shared_control import Mode, SharedControlStateMachine
 
 
@@ -142,7 +142,7 @@ def test_guard_refuses_toward_the_wall_at_any_speed_within_the_margin(guard, fra
 
 
 def test_diagram_has_no_guard_with_the_virtual_walls_off():
-    from sct_drake.diagram import MakeSharedControlDiagram
+    from sct_drake.station.diagram import MakeSharedControlDiagram
 
     path = load_scenario("mug_table").source
     scenario = load_scenario_from_string(open(path).read().replace("virtual_walls: true", "virtual_walls: false"), source=path)

@@ -1,4 +1,4 @@
-"""sct_drake.yaml_limits: size, nesting depth and value count of a user's YAML, checked without recursion."""
+"""sct_drake.scene.yaml_limits: size, nesting depth and value count of a user's YAML, checked without recursion."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from sct_drake import yaml_limits
+from sct_drake.scene import yaml_limits
 from sct_drake.errors import SctDrakeError
-from sct_drake.yaml_limits import MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, UNPARSED, check_yaml_limits, load_plain
+from sct_drake.scene.yaml_limits import MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, UNPARSED, check_yaml_limits, load_plain
 
 
 def nested_lists(depth: int) -> str:
@@ -113,7 +113,7 @@ def test_load_plain_refuses_a_key_given_twice_in_one_mapping_by_its_line():
 def test_the_limits_are_far_above_every_shipped_scenario():
     import yaml
 
-    from sct_drake.scenario import DIAGRAMS_DIR
+    from sct_drake.scene.scenario import DIAGRAMS_DIR
 
     for path in DIAGRAMS_DIR.glob("*.yaml"):
         text = path.read_text()

@@ -1,7 +1,7 @@
 """Default gains scaled from the robot: its effort limits, its lengths and its inertia.
 
 The scenario's ``control.impedance`` and ``control.hand`` blocks may set every gain; a field left
-out (``None`` in :mod:`sct_drake.settings`) is derived here once, when a controller is built, from
+out (``None`` in :mod:`sct_drake.scene.settings`) is derived here once, when a controller is built, from
 the controller's robot-only plant. Nothing here depends on the configuration (a sweep that moves
 the start keeps the gains), and the reference numbers below are the EDAN-like arm's constants
 expressed as ratios, so that arm keeps the gains its figures were measured with (803 N/m instead
@@ -50,9 +50,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import PrismaticJoint
 
-from sct_drake.actuators import actuator_effort_limit
-from sct_drake.scene import SceneHandles
-from sct_drake.settings import HandGains, ImpedanceGains
+from sct_drake.scene.actuators import actuator_effort_limit
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.scene.settings import HandGains, ImpedanceGains
 
 #: The EE error (m, rad) at which the Cartesian spring alone reaches the weakest joint's effort limit.
 REFERENCE_ERROR_M = 0.16

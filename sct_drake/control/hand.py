@@ -23,8 +23,8 @@ import numpy as np
 from pydrake.systems.framework import Context
 
 from sct_drake.control.gains import finger_gains_for
-from sct_drake.scene import SceneHandles
-from sct_drake.settings import HandGains
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.scene.settings import HandGains
 
 HAND_MOVING = 0
 HAND_OPEN = 1

@@ -4,7 +4,7 @@ One law, two users: the runtime ``CartesianImpedanceController`` LeafSystem
 (``sct_drake.systems.impedance``) and the planner's ``ControllerRollout``
 (``sct_drake.planning.rollout``), which replays it on the robot's dynamics to predict the
 controller's null-space drift near obstacles (sec. VI-D). Both call :meth:`CartesianImpedanceLaw.torques_and_dynamics`
-with the same :class:`~sct_drake.settings.ImpedanceGains`, so the planner's model of the
+with the same :class:`~sct_drake.scene.settings.ImpedanceGains`, so the planner's model of the
 controller cannot drift from the controller.
 
     tau = g(q) + J^T (K e - D J v) + N^T (K_n (q_n - q) - D_n v) - d v,
@@ -52,11 +52,11 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context
 
-from sct_drake import lapack
+from sct_drake.geometry import lapack
 from sct_drake.control.gains import impedance_gains_for
-from sct_drake.scene import SceneHandles
-from sct_drake.settings import ImpedanceGains
-from sct_drake.so3 import rotation_vector_into
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.scene.settings import ImpedanceGains
+from sct_drake.geometry.so3 import rotation_vector_into
 
 
 def as_slice(indices) -> slice | np.ndarray:
@@ -153,7 +153,7 @@ class CartesianImpedanceLaw:
     def hold_torques(self, context: Context, x: np.ndarray) -> np.ndarray:
         """The gravity-compensating hold at state ``x``: ``g(q) - d v`` (the joint damping only),
         clipped to the effort limits. What the controller applies when its inputs or its result
-        are not finite (``sct_drake.faults``)."""
+        are not finite (``sct_drake.control.faults``)."""
         q, v = x[: self._nq], x[self._nq:]
         self.plant.SetPositions(context, q)
         gravity = -self.plant.CalcGravityGeneralizedForces(context)[self.arm_velocity_indices]

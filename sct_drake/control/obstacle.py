@@ -1,4 +1,4 @@
-"""The moving obstacles' drive (``sct_drake.obstacles``): a stiff PD on a free body's pose with
+"""The moving obstacles' drive (``sct_drake.scene.obstacles``): a stiff PD on a free body's pose with
 velocity feed-forward, as a spatial force at its centre of mass (no LeafSystem here)."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sct_drake.so3 import rotation_vector
+from sct_drake.geometry.so3 import rotation_vector
 
 
 class PoseDriveLaw:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import Context
 
-from sct_drake.scene import SceneHandles
+from sct_drake.scene.plant import SceneHandles
 
 STIFFNESS_PER_EFFORT = 2.0  # (Nm/rad) / Nm
 DAMPING_PER_STIFFNESS = 0.05  # s

@@ -3,7 +3,7 @@
 :class:`DrakeBaselineConnector` is :meth:`sct_drake.planning.connect.Connector.connect` with its two
 workhorses replaced by Drake's: a ``DoDifferentialInverseKinematics`` QP per IK iteration instead
 of our damped-least-squares step, and a ``SceneGraphCollisionChecker`` (built once per scenario on
-its own RobotDiagram by :func:`sct_drake.scene.populate_plant`, so the collision geometry and
+its own RobotDiagram by :func:`sct_drake.scene.plant.populate_plant`, so the collision geometry and
 filters are the planning model's; robot model instance only, zero padding) with
 ``CheckConfigCollisionFree`` instead of our SceneGraph penetration query. Both are timed over the
 same EE paths, the A1 + A2 chain of every collected trial (activation pose -> closest entry -> ...
@@ -14,11 +14,11 @@ The same as ours:
 
 * the waypoints: ``interpolate_path_arrays`` with the connector's speeds and check step (the QP's
   time step is that check step, 0.1 s);
-* the stopping rule, from the task's :class:`~sct_drake.settings.Tolerances` (the object our
+* the stopping rule, from the task's :class:`~sct_drake.scene.settings.Tolerances` (the object our
   connect gets in A1-A2): iterate on a waypoint until ``tolerances.converged`` or
   :data:`~sct_drake.planning.connect.MAX_IK_ITERATIONS` steps; fail at the last waypoint of a
   segment unless ``tolerances.at_goal``, on the way unless ``tolerances.on_path``;
-* the error: the world-frame rotation vector (:func:`sct_drake.so3.rotation_vector`) and the
+* the error: the world-frame rotation vector (:func:`sct_drake.geometry.so3.rotation_vector`) and the
   position difference; the QP is asked for it in one time step (``V = e / dt``);
 * the secondary task: our null-space step ``g`` (:meth:`Connector.null_space_gradient`: towards the
   posture, which :func:`run_ours` and :func:`run_baseline` set to the start configuration as
@@ -74,7 +74,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
 from sct_drake.experiments.statistics import counts, median, ratio, summarize
-from sct_drake.interpolation import interpolate_path_arrays
+from sct_drake.geometry.interpolation import interpolate_path_arrays
 from sct_drake.planning.connect import (
     JOINT_LIMIT_MARGIN,
     MAX_IK_ITERATIONS,
@@ -82,13 +82,13 @@ from sct_drake.planning.connect import (
     MIN_MANIPULABILITY,
     Connector,
 )
-from sct_drake.scenario import Scenario
-from sct_drake.scene import make_parser, populate_plant
-from sct_drake.settings import Tolerances
-from sct_drake.so3 import rotation_vector
+from sct_drake.scene.scenario import Scenario
+from sct_drake.scene.plant import make_parser, populate_plant
+from sct_drake.scene.settings import Tolerances
+from sct_drake.geometry.so3 import rotation_vector
 
 if TYPE_CHECKING:
-    from sct_drake.experiments.bench import TaskBench, Trial
+    from sct_drake.experiments.bench_tasks import TaskBench, Trial
 
 _STUCK = DifferentialInverseKinematicsStatus.kStuck
 

@@ -31,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake import options
+from sct_drake.apps import options
 from sct_drake.errors import OptionError
-from sct_drake.obstacles import ObstaclePose, ObstacleSpec, Waypoint
-from sct_drake.scenario import load_scenario, replace
+from sct_drake.scene.obstacles import ObstaclePose, ObstacleSpec, Waypoint
+from sct_drake.scene.scenario import load_scenario, replace
 
 SCENARIO = "mug_table_crossing"
 CROSSING_X = 0.85
@@ -74,7 +74,7 @@ def left_at(draw: dict) -> float:
 
 
 def run_crossing(draw: dict, *, recheck: bool, time_limit: float = 40.0) -> dict:
-    from sct_drake.simulation import run_simulation
+    from sct_drake.apps.simulation import run_simulation
 
     scenario = crossing_scenario(load_scenario(SCENARIO), draw)
     report = run_simulation(scenario, name=SCENARIO, recheck=recheck, time_limit=time_limit)

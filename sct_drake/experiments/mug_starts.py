@@ -18,7 +18,7 @@ import numpy as np
 
 from sct_drake.planning.ik import solve_ik
 from sct_drake.planning.model import PlanningModel
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 
 #: The rule of the search (module docstring).
 WALL_M = 0.04

@@ -106,7 +106,7 @@ def spec_cache_path(out_dir: Path, experiment: str, n_trials: int, seed: int, sc
 
 def _fingerprint(experiment: str, scenario: str | None = None) -> str:
     from sct_drake.experiments import trial
-    from sct_drake.scenario import scenario_path
+    from sct_drake.scene.scenario import scenario_path
 
     digest = hashlib.sha256(f"v{SPEC_CACHE_VERSION} {experiment}".encode())
     digest.update(Path(trial.__file__).read_bytes())

@@ -25,10 +25,10 @@ import time
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sct_drake import options
+from sct_drake.apps import options
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.reachability import ReachabilitySettings, load_or_build
-from sct_drake.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario
 
 #: Random poses the query costs are measured on.
 QUERY_POSES = 2000

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake import options
+from sct_drake.apps import options
 from sct_drake.errors import OptionError
 from sct_drake.experiments.study_trial import CONDITIONS, DEFAULT_TIME_LIMIT_S, StudySpec
 

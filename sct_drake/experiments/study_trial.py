@@ -16,7 +16,7 @@ The trial ends at the first of (checked every :data:`CHECK_S` of simulated time)
 
 * success, by the template's criterion measured the same way in every condition: a lift task's
   object up at least ``height_m`` with a real grasp (every finger closed on it and squeezing,
-  :func:`~sct_drake.simulation.grasp_is_real`) for ``hold_s`` on end; the drawer open at least
+  :func:`~sct_drake.apps.simulation.grasp_is_real`) for ``hold_s`` on end; the drawer open at least
   ``distance_m`` with the hand open and off it. ``time_s`` is when the success began (the lift
   reached, the drawer released);
 * ``collision``: a contact of the robot with the scene or the virtual walls other than the hand
@@ -45,7 +45,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from sct_drake.control.hand import HAND_OPEN
-from sct_drake.scenario import load_scenario, replace
+from sct_drake.scene.scenario import load_scenario, replace
 
 CONDITIONS = {"default_only": "off", "distance_only": "always", "full": "checked"}
 CHECK_S = 0.05
@@ -95,7 +95,7 @@ class _Watch:
     """The trial's success and failure checks on one diagram (module docstring)."""
 
     def __init__(self, built, task_id: str, root):
-        from sct_drake.simulation import _object_height, _slide_joint
+        from sct_drake.apps.simulation import _object_height, _slide_joint
 
         self.built, self.task_id, self.root = built, task_id, root
         handles = built.handles
@@ -121,7 +121,7 @@ class _Watch:
         return self.plant.GetPositions(self.plant_context)[self.handles.arm_position_indices]
 
     def failure(self, t: float) -> tuple[str, str] | None:
-        from sct_drake.simulation import unexpected_contacts
+        from sct_drake.apps.simulation import unexpected_contacts
 
         pairs = unexpected_contacts(self.handles, self.contacts_port.Eval(self.root), self.allowed, ignore_self_collision=True)
         if pairs:
@@ -140,7 +140,7 @@ class _Watch:
 
     def succeeded(self, t: float) -> tuple[bool, float | None]:
         """(success established, the time it began)."""
-        from sct_drake.simulation import grasp_closure, grasp_is_real, hand_normal_force, _hand_touches
+        from sct_drake.apps.simulation import grasp_closure, grasp_is_real, hand_normal_force, _hand_touches
 
         contacts = self.contacts_port.Eval(self.root)
         if self.success["kind"] == "lift":
@@ -161,7 +161,7 @@ class _Watch:
 
 def run_study_trial(spec: StudySpec) -> dict:
     """Runs one trial (module docstring) and returns its CSV row."""
-    from sct_drake.diagram import MakeSharedControlDiagram
+    from sct_drake.station.diagram import MakeSharedControlDiagram
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.systems.users import UserModel
 

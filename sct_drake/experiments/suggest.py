@@ -36,12 +36,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sct_drake import options
+from sct_drake.apps import options
 from sct_drake.experiments.bench import TASKS, TaskBench, task_keys
 from sct_drake.experiments.statistics import median
 from sct_drake.planning.fallback import DEFAULT_RADIUS_M, suggest_activation_pose
 from sct_drake.planning.feasibility import check_feasibility
-from sct_drake.scenario import Scenario, replace
+from sct_drake.scene.scenario import Scenario, replace
 
 #: Simulated seconds a suggestion's run may take.
 SIMULATION_TIME_LIMIT_S = 30.0
@@ -82,7 +82,7 @@ def simulate_at(scenario: Scenario, task: str, q_arm, *, name: str = "", time_li
     """The closed-loop run (the Automaton, contact dynamics) of ``task`` in ``scenario`` started
     at arm configuration ``q_arm`` (:func:`started_at`), the task checked and activated there:
     the ``SimulationReport``. ``guidance``: the state machine's (a refusal's search and guidance)."""
-    from sct_drake.simulation import run_simulation
+    from sct_drake.apps.simulation import run_simulation
 
     return run_simulation(started_at(scenario, q_arm), name=name, task=task, time_limit=time_limit, guidance=guidance)
 

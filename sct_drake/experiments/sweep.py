@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from sct_drake.errors import OptionError, OutputError
-from sct_drake.options import check_output_directory
+from sct_drake.apps.options import check_output_directory
 from sct_drake.experiments.outdir import OutLock, cached_specs
 from sct_drake.experiments.figures import PLOT_NAMES, plot_fig8, plot_fig9, write_plots  # noqa: F401 (re-exported)
 from sct_drake.experiments.metrics import (  # noqa: F401 (re-exported)
@@ -162,7 +162,7 @@ def run_sweep(
     if scheduler is not None:
         parse_scheduler_address(scheduler)  # a malformed address is refused before --out is touched
     if scenario is not None:
-        from sct_drake.scenario import scenario_path
+        from sct_drake.scene.scenario import scenario_path
 
         scenario_path(scenario)  # an unknown scenario is refused before any work
     out_dir = prepare_out(default_out(experiment, scenario) if out is None else out)

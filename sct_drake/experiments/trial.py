@@ -29,7 +29,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sct_drake.errors import OptionError
 from sct_drake.experiments.metrics import at_rest_note
-from sct_drake.scenario import Pose, load_scenario, replace
+from sct_drake.scene.scenario import Pose, load_scenario, replace
 from sct_drake.planning.model import PlanningModel
 
 #: Simulated seconds a trial may take to complete its SCT.
@@ -249,7 +249,7 @@ def _pose_string(X: RigidTransform) -> str:
 
 def run_trial(spec: TrialSpec) -> dict:
     """Runs one trial and returns its CSV row (see the module docstring for ground truth)."""
-    from sct_drake.simulation import run_simulation
+    from sct_drake.apps.simulation import run_simulation
 
     started = time.perf_counter()
     rng = np.random.default_rng(spec.seed)

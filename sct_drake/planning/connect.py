@@ -1,6 +1,6 @@
 """Connecting two end-effector poses and checking the path (paper sec. V-A, "Connecting and checking").
 
-The EE path is the runtime interpolator's slerp path (``sct_drake.interpolation.interpolate_path``,
+The EE path is the runtime interpolator's slerp path (``sct_drake.geometry.interpolation.interpolate_path``,
 the same function and the same speed limits as the interpolator LeafSystem), sampled at
 :data:`CHECK_TIME_STEP` (1 cm / 0.05 rad at the default speeds; the geodesic is the same whatever
 the sampling). The joint path follows it by local inverse kinematics: the Jacobian pseudo-inverse
@@ -18,7 +18,7 @@ At every waypoint the path is checked for
 * ``joint_limit``: the IK step would leave a joint's limits (the joint is held at its limit, and if
   the tracking error then exceeds the tolerance, the joint is named);
 * ``unreachable``: the tracking error at the goal (the via point) stays above the transition
-  tolerance (:class:`~sct_drake.settings.Tolerances`: what the task needs, the same object the
+  tolerance (:class:`~sct_drake.scene.settings.Tolerances`: what the task needs, the same object the
   SCT's transitions use) after :data:`MAX_IK_ITERATIONS` iterations, or on the way it exceeds the
   tolerance's path deviation (the impedance controller, too, lags a path it cannot follow exactly
   and still reaches the via point); the IK stops iterating on a waypoint once it has converged
@@ -53,7 +53,7 @@ import time
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sct_drake.interpolation import interpolate_path_arrays
+from sct_drake.geometry.interpolation import interpolate_path_arrays
 from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, re-exported)
     DAMPING,
     JOINT_LIMIT_MARGIN,
@@ -69,7 +69,7 @@ from sct_drake.planning.phases import PhaseTimes
 from sct_drake.planning.results import ConnectResult, Reason  # noqa: F401 (re-exported: planning.connect.Reason)
 from sct_drake.planning.reach import ShoulderReach, chain_reach
 from sct_drake.planning.rollout import ControllerRollout
-from sct_drake.settings import SpeedLimits, Tolerances
+from sct_drake.scene.settings import SpeedLimits, Tolerances
 
 #: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
 CHECK_TIME_STEP = 0.1

@@ -5,9 +5,9 @@ search "bidirectionally between the goal and the start" (sec. VI-D), and better 
 (sec. VII). :func:`suggest_activation_pose` looks, after a refusal, for an activation pose
 
 * near the user's current EE pose ``X_cur``: within ``radius_m`` (default
-  :data:`DEFAULT_RADIUS_M`, 0.3 m) under the metric of :func:`sct_drake.tsr.pose_distance`,
+  :data:`DEFAULT_RADIUS_M`, 0.3 m) under the metric of :func:`sct_drake.geometry.tsr.pose_distance`,
   ``sqrt(|p - p_cur|^2 + (w * angle(R_cur^T R))^2)`` with ``w`` =
-  :data:`~sct_drake.tsr.ROTATION_WEIGHT_M_PER_RAD` (0.1 m per rad: a turn of 0.5 rad counts as
+  :data:`~sct_drake.geometry.tsr.ROTATION_WEIGHT_M_PER_RAD` (0.1 m per rad: a turn of 0.5 rad counts as
   5 cm), the metric by which A1 picks its entry pose; and within the task's activation distance, so
   that arriving there makes the state machine check the task again;
 * that the arm reaches from its current configuration in the default mode: one connect (the
@@ -67,9 +67,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.fallback_candidates import stratified_samples, task_side_candidates, user_side_candidates, user_side_rotations
 from sct_drake.planning.feasibility import allowed_contacts, check_feasibility, connect_chain, marginal
-from sct_drake.so3 import rotation_angle
-from sct_drake.tasks import Task
-from sct_drake.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
+from sct_drake.geometry.so3 import rotation_angle
+from sct_drake.scene.tasks import Task
+from sct_drake.geometry.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 
 #: Default search radius (m, under the pose metric of the module docstring).
 DEFAULT_RADIUS_M = 0.3

@@ -11,12 +11,12 @@ import time
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from sct_drake.interpolation import slerp_pose
+from sct_drake.geometry.interpolation import slerp_pose
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.feasibility import allowed_contacts, connect_chain
-from sct_drake.so3 import rotation_angle
-from sct_drake.tasks import Task
-from sct_drake.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
+from sct_drake.geometry.so3 import rotation_angle
+from sct_drake.scene.tasks import Task
+from sct_drake.geometry.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 
 #: Two orientations of the user side closer than this (rad) are one.
 DISTINCT_ROTATION_RAD = 0.05

@@ -34,7 +34,7 @@ from pydrake.math import RigidTransform
 
 from sct_drake.planning.connect import MIN_MANIPULABILITY, VERIFY_NEAR_M, Connector, Reason
 from sct_drake.planning.grasp import aperture_reason
-from sct_drake.tasks import Task
+from sct_drake.scene.tasks import Task
 
 #: A kinematic failure within these margins is confirmed on the controller's path (module
 #: docstring). Chosen by the threshold study (``sct_drake.experiments.margins`` on the Drawer-V

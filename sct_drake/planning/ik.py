@@ -20,7 +20,7 @@ from pydrake.solvers import Solve
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.reach import joint_box
 from sct_drake.planning.reachability import cached_map, planner_map, shell_only
-from sct_drake.scenario import Scenario, ScenarioError, replace
+from sct_drake.scene.scenario import Scenario, ScenarioError, replace
 
 POSITION_TOLERANCE_M = 1e-4
 ORIENTATION_TOLERANCE_RAD = 1e-3

@@ -3,7 +3,7 @@
 Each state of the task template gets its active constraint from the TSR: the first state guides
 the EE from the activation pose to the entry e^1_entry (the dashed line of Fig. 3); every later
 state lets the user move freely in the TSR region of its ``from_via`` point and along the offset to
-its ``to_via`` point (:class:`~sct_drake.constraints.SweptRegionConstraint`). Built from the
+its ``to_via`` point (:class:`~sct_drake.geometry.constraints.SweptRegionConstraint`). Built from the
 refined TSR, the constraints exclude the paths that B3 found infeasible.
 """
 
@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sct_drake.constraints import GuidanceConstraint, SweptRegionConstraint
+from sct_drake.geometry.constraints import GuidanceConstraint, SweptRegionConstraint
 from sct_drake.planning.feasibility import FeasibilityResult
-from sct_drake.tasks import StateTemplate, Task
-from sct_drake.tsr import TaskSpaceRegion
+from sct_drake.scene.tasks import StateTemplate, Task
+from sct_drake.geometry.tsr import TaskSpaceRegion
 
 
 @dataclass

@@ -26,10 +26,10 @@ import time
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from sct_drake import lapack
+from sct_drake.geometry import lapack
 from sct_drake.control.impedance import as_slice
 from sct_drake.planning.phases import PhaseTimes
-from sct_drake.so3 import rotation_vector_into
+from sct_drake.geometry.so3 import rotation_vector_into
 
 #: Damping of the least squares (Buss): dq = J^T (J J^T + DAMPING^2 I)^-1 e.
 DAMPING = 0.02

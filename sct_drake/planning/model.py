@@ -1,6 +1,6 @@
 """The planner's own plant, scene graph and context (paper sec. V: checks "in a separate plant context").
 
-Built from the same scenario by the same :func:`~sct_drake.scene.populate_plant` as the simulation,
+Built from the same scenario by the same :func:`~sct_drake.scene.plant.populate_plant` as the simulation,
 so its geometry cannot drift from the simulation's. Collision queries run on its one context; only
 pairs involving the robot are kinematic limitations, so the pairs among other bodies are filtered.
 """
@@ -15,9 +15,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.planning import RobotDiagram, RobotDiagramBuilder
 
-from sct_drake.scenario import Scenario, ScenarioError
-from sct_drake.scene import make_parser, populate_plant
-from sct_drake.tasks import tasks_for_scenario
+from sct_drake.scene.scenario import Scenario, ScenarioError
+from sct_drake.scene.plant import make_parser, populate_plant
+from sct_drake.scene.tasks import tasks_for_scenario
 
 
 @dataclass
@@ -96,7 +96,7 @@ class PlanningModel:
         self.plant.SetPositions(self.plant_context, q)
 
     def tasks(self):
-        """The scenario's tasks (``sct_drake.tasks.Task`` by object id), placed at the objects'
+        """The scenario's tasks (``sct_drake.scene.tasks.Task`` by object id), placed at the objects'
         poses in the planning context."""
         return tasks_for_scenario(self.scenario, lambda object_id, frame: self.handles.frame_pose(self.plant_context, object_id, frame))
 

@@ -27,7 +27,7 @@ Two parts with different guarantees. Only the first may make the planner refuse 
 
 Everything is in the robot's base frame (``robot.base_frame``, welded where the scenario mounts
 it), so one map serves every scenario of the robot. :func:`load_or_build` keeps maps in
-``<cache>/reachability/<key>.npz`` (the cache of :func:`sct_drake.meshes.cache_dir`), the key a
+``<cache>/reachability/<key>.npz`` (the cache of :func:`sct_drake.scene.meshes.cache_dir`), the key a
 hash of the arm's kinematic description (joint types, axes, frames, limits, the TCP), the model
 file's bytes and the settings.
 """
@@ -44,9 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake.meshes import cache_dir
+from sct_drake.scene.meshes import cache_dir
 from sct_drake.planning.reach import chain_reach, joint_box
-from sct_drake.scenario import package_dirs, resolve_model_path
+from sct_drake.scene.scenario import package_dirs, resolve_model_path
 
 #: Bumped when the file layout or the construction changes (part of the cache key).
 MAP_VERSION = 1

@@ -14,7 +14,7 @@ Two differences from A1-A2, both for things that move:
 * After the grasp (the current state's hand is closed) the grasped object moves with the hand on
   purpose: its contacts with the hand are expected on every remaining segment (the pairs of
   ``SceneHandles.expected_contacts``, as the simulation's contact watch allows them).
-* Moving obstacles (``sct_drake.obstacles``) are checked with a clearance ``margin_m`` where they
+* Moving obstacles (``sct_drake.scene.obstacles``) are checked with a clearance ``margin_m`` where they
   are and where they will be within ``horizon_s`` if they keep their velocity (translation only,
   sampled every :data:`HORIZON_STEP_S`): the arm must stop before an obstacle reaches its path,
   not when it is there. The joint path of the chain (and the configuration now) is checked
@@ -38,7 +38,7 @@ from pydrake.math import RigidTransform
 from sct_drake.planning.connect import Connector, Reason
 from sct_drake.planning.feasibility import allowed_contacts, confirm_on_controller_path, marginal
 from sct_drake.planning.instantiation import SharedControlTemplate, instantiate
-from sct_drake.tasks import Task
+from sct_drake.scene.tasks import Task
 
 #: Samples of the obstacles' extrapolation (s).
 HORIZON_STEP_S = 0.25

@@ -30,8 +30,8 @@ import numpy as np
 
 from sct_drake.planning.connect import Connector, Reason
 from sct_drake.planning.feasibility import FeasibilityResult, allowed_contacts, connect_chain
-from sct_drake.tasks import Task
-from sct_drake.tsr import ANGLE_ROWS, TaskSpaceRegion
+from sct_drake.scene.tasks import Task
+from sct_drake.geometry.tsr import ANGLE_ROWS, TaskSpaceRegion
 
 #: Neighbourhood of a new sample: metres on position rows, radians on angle rows.
 POSITION_STEP_M = 0.03

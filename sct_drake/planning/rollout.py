@@ -23,12 +23,12 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake.control.impedance import CartesianImpedanceLaw
-from sct_drake import lapack
-from sct_drake.interpolation import interpolate_path_arrays
-from sct_drake.scenario import Scenario
-from sct_drake.scene import make_control_plant
-from sct_drake.settings import SpeedLimits, Tolerances
-from sct_drake.so3 import rotation_angle
+from sct_drake.geometry import lapack
+from sct_drake.geometry.interpolation import interpolate_path_arrays
+from sct_drake.scene.scenario import Scenario
+from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.settings import SpeedLimits, Tolerances
+from sct_drake.geometry.so3 import rotation_angle
 
 #: After the desired pose reaches the goal, the rollout goes on this long (s) for the EE to settle.
 SETTLE_TIME_S = 0.6

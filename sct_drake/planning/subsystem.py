@@ -23,8 +23,8 @@ from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.reachability import ReachabilityMap, planner_map
 from sct_drake.planning.recheck import RecheckResult, recheck
 from sct_drake.planning.refinement import RefinementResult, RefinementSettings, refine
-from sct_drake.scenario import Scenario, ScenarioError
-from sct_drake.tasks import tasks_for_scenario
+from sct_drake.scene.scenario import Scenario, ScenarioError
+from sct_drake.scene.tasks import tasks_for_scenario
 
 
 @dataclass

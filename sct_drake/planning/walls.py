@@ -28,7 +28,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.rollout import REST_SPEED_RAD_S
-from sct_drake.so3 import rotation_vector
+from sct_drake.geometry.so3 import rotation_vector
 
 #: The clearance every robot body keeps from the walls and the wheelchair (m).
 WALL_MARGIN_M = 0.03

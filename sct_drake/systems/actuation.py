@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import MatrixGain, Multiplexer
 
-from sct_drake.scene import SceneHandles
+from sct_drake.scene.plant import SceneHandles
 
 
 class RobotActuation(Diagram):

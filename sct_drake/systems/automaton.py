@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from sct_drake.scene import SceneHandles
+from sct_drake.scene.plant import SceneHandles
 from sct_drake.systems.joystick import NUM_BUTTONS
 from sct_drake.systems.planner import Planner
 

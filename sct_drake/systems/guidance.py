@@ -66,9 +66,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Context, LeafSystem
 
-from sct_drake.faults import BUTTONS_INVALID
-from sct_drake.interpolation import slerp_pose
-from sct_drake.so3 import rotation_angle
+from sct_drake.control.faults import BUTTONS_INVALID
+from sct_drake.geometry.interpolation import slerp_pose
+from sct_drake.geometry.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy
 
 #: Simulated seconds from a refusal to its suggestion with the ``deferred`` policy (the search's

@@ -8,9 +8,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, FingerLaw
-from sct_drake.faults import HAND_COMMAND_INVALID, STATE_NONFINITE, all_finite, counts_dict
-from sct_drake.scene import SceneHandles
-from sct_drake.settings import HandGains
+from sct_drake.control.faults import HAND_COMMAND_INVALID, STATE_NONFINITE, all_finite, counts_dict
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.scene.settings import HandGains
 
 __all__ = ["HAND_CLOSED", "HAND_MOVING", "HAND_OPEN", "HandController"]
 

@@ -8,9 +8,9 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.control.impedance import CartesianImpedanceLaw
-from sct_drake.faults import COMMAND_NONFINITE, STATE_NONFINITE, TORQUE_NONFINITE, all_finite, counts_dict, pose_is_finite
-from sct_drake.scene import SceneHandles
-from sct_drake.settings import ImpedanceGains
+from sct_drake.control.faults import COMMAND_NONFINITE, STATE_NONFINITE, TORQUE_NONFINITE, all_finite, counts_dict, pose_is_finite
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.scene.settings import ImpedanceGains
 
 
 class CartesianImpedanceController(LeafSystem):
@@ -23,7 +23,7 @@ class CartesianImpedanceController(LeafSystem):
     controller's own robot-only plant (``make_control_plant``) in a scratch context of this system,
     fully overwritten at every evaluation (no state is carried in it).
 
-    The torque stage is the last guard of the loop (``sct_drake.faults``): a desired pose or
+    The torque stage is the last guard of the loop (``sct_drake.control.faults``): a desired pose or
     posture with a non-finite entry, or torques that come out non-finite, give the
     gravity-compensating hold (:meth:`CartesianImpedanceLaw.hold_torques`) for that period; a
     non-finite measured state gives zero torques. Each is counted on ``faults``.

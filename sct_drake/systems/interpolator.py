@@ -10,9 +10,9 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Context, LeafSystem
 
-from sct_drake.faults import COMMAND_NONFINITE, counts_dict, pose_is_finite
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, rotation_angle, slerp_pose
-from sct_drake.so3 import rotation_vector
+from sct_drake.control.faults import COMMAND_NONFINITE, counts_dict, pose_is_finite
+from sct_drake.geometry.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, rotation_angle, slerp_pose
+from sct_drake.geometry.so3 import rotation_vector
 
 #: Accelerations of the speed ramps (m/s^2, rad/s^2): the interpolator starts and stops smoothly.
 DEFAULT_LINEAR_ACCELERATION = 0.4
@@ -26,7 +26,7 @@ _MOVING = 1e-9
 class SlerpInterpolator(LeafSystem):
     """Tracks the commanded EE pose by spherical linear interpolation with velocity limits.
 
-    Every ``period`` the pose moves as ``sct_drake.interpolation.step_toward`` moves it (along
+    Every ``period`` the pose moves as ``sct_drake.geometry.interpolation.step_toward`` moves it (along
     ``slerp_pose``, the same slerp the planner's connect step uses; :meth:`step` is that step
     with the two distances computed once) by at most ``linear_speed * period`` and
     ``angular_speed * period``, where the two speeds ramp up and down with bounded acceleration

@@ -8,8 +8,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from sct_drake.faults import AXES_NONFINITE, AXES_OUT_OF_RANGE, BUTTONS_INVALID, checked_axes, checked_buttons, counts_dict
-from sct_drake.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
+from sct_drake.control.faults import AXES_NONFINITE, AXES_OUT_OF_RANGE, BUTTONS_INVALID, checked_axes, checked_buttons, counts_dict
+from sct_drake.geometry.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
 
 DEAD_ZONE = 0.1
 PERIOD = 0.01
@@ -23,7 +23,7 @@ NUM_BUTTONS = 2
 
 def apply_dead_zone(axes: np.ndarray, dead_zone: float = DEAD_ZONE) -> np.ndarray:
     """Axes inside the dead zone read 0; outside, rescaled so full deflection is still 1. A sample
-    with a non-finite or out-of-range axis is no command (zeros; ``sct_drake.faults``)."""
+    with a non-finite or out-of-range axis is no command (zeros; ``sct_drake.control.faults``)."""
     axes, _ = checked_axes(axes)
     scale = 1.0 - dead_zone  # on three floats: plain Python, the same operations as numpy's
     return np.array([math.copysign(max(abs(a) - dead_zone, 0.0) / scale, a) for a in axes.tolist()])
@@ -39,7 +39,7 @@ class Joystick(LeafSystem):
     each rising edge of ``buttons[0]`` toggles it, sec. III's mode switches). ``abort`` is
     ``buttons[1]``.
 
-    Bad input is no command (``sct_drake.faults``): a sample with a non-finite axis, or one beyond
+    Bad input is no command (``sct_drake.control.faults``): a sample with a non-finite axis, or one beyond
     [-1, 1], gives zero axes and twist; a button that is not finite or outside [0, 1] reads as
     not pressed. Such samples are counted at every update (``faults``: ``{kind: count}``).
 

@@ -4,14 +4,14 @@ Each source outputs ``axes`` (3) and ``buttons`` (2: mode switch, abort) for the
 :class:`~sct_drake.systems.joystick.Joystick`; the keyboard, the gamepad and their mixer also
 output ``guide`` (1: the guidance to a refused task's suggestion, ``sct_drake.systems.guidance``),
 which goes to the state machine's ``guide`` input (a script has none: not pressed). A source that has not heard from the user for
-:data:`~sct_drake.faults.NO_INPUT_TIMEOUT_S` (0.25 s by default) gives a zero command: a script
+:data:`~sct_drake.control.faults.NO_INPUT_TIMEOUT_S` (0.25 s by default) gives a zero command: a script
 (or a recording) between samples further apart and after its last sample, the keyboard when no
 key was pressed, a gamepad whose page has no open connection or that is disconnected. A person
 sits next to the arm: silence is no command, never the last command repeated.
 
 The keyboard and gamepad sources read the page through an input object with Meshcat's input
 methods (``AddButton``, ``GetButtonClicks``, ``GetGamepad``, ``GetNumActiveConnections``): in a
-live session the :class:`~sct_drake.live.LiveGate`, which checks the session's token and the
+live session the :class:`~sct_drake.station.live.LiveGate`, which checks the session's token and the
 page's Origin and decodes the browser's frames itself; a Drake ``Meshcat`` also works (its own,
 unauthenticated input: tests and notebooks on this machine).
 """
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from sct_drake.faults import NO_INPUT_TIMEOUT_S, checked_axes, checked_buttons
+from sct_drake.control.faults import NO_INPUT_TIMEOUT_S, checked_axes, checked_buttons
 from sct_drake.systems.joystick import NUM_BUTTONS
 
 
@@ -83,7 +83,7 @@ GUIDE_GAMEPAD_BUTTON = 2
 class MeshcatKeyboardJoystickSource(LeafSystem):
     """Keyboard keys in the browser page as a joystick.
 
-    The page's input (``page``: a :class:`~sct_drake.live.LiveGate` or a Meshcat) counts key
+    The page's input (``page``: a :class:`~sct_drake.station.live.LiveGate` or a Meshcat) counts key
     presses (``page.AddButton(name, keycode)``); each press of an axis key
     deflects its axis fully for ``hold_time``, and the mode switch, abort and guide keys are pressed
     for ``hold_time``. The press counts and the time of the last press per key are discrete state,
@@ -151,7 +151,7 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
 
 class MeshcatGamepadJoystickSource(LeafSystem):
     """A gamepad, through the browser's Gamepad API (``page.GetGamepad()``; ``page``: a
-    :class:`~sct_drake.live.LiveGate` or a Meshcat).
+    :class:`~sct_drake.station.live.LiveGate` or a Meshcat).
 
     Axes 0, 1 and 3 (left stick x/y, right stick y: the usual layout) drive the three joystick axes;
     button 0 is the mode switch, button 1 abort, button 2 (:data:`GUIDE_GAMEPAD_BUTTON`) guide. Zeros when the gamepad is disconnected, when no

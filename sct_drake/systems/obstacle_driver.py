@@ -1,5 +1,5 @@
 """The moving obstacles' driver LeafSystem: plays the scenario's obstacle waypoints back in
-simulated time (``sct_drake.obstacles``) through the plant's externally applied spatial forces,
+simulated time (``sct_drake.scene.obstacles``) through the plant's externally applied spatial forces,
 a thin wrapper over ``sct_drake.control.obstacle.PoseDriveLaw``."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.control.obstacle import PoseDriveLaw
-from sct_drake.obstacles import DRIVE_DAMPING_RATIO, DRIVE_FREQUENCY_HZ, ObstacleTrajectory
-from sct_drake.scene import SceneHandles
+from sct_drake.scene.obstacles import DRIVE_DAMPING_RATIO, DRIVE_FREQUENCY_HZ, ObstacleTrajectory
+from sct_drake.scene.plant import SceneHandles
 
 
 class ObstacleDriver(LeafSystem):

@@ -1,7 +1,7 @@
 """What the runtime systems need of a planner: the :class:`Planner` protocol.
 
 The state machine and the Automaton depend on this protocol, not on the planning package; the
-diagram builder (``sct_drake.diagram``) hands them ``sct_drake.planning.PlanningSubsystem``, which
+diagram builder (``sct_drake.station.diagram``) hands them ``sct_drake.planning.PlanningSubsystem``, which
 satisfies it. A planner works on a model of its own: it never touches the simulation's context,
 and it is given configurations by value.
 """
@@ -13,7 +13,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from sct_drake.tasks import Task
+from sct_drake.scene.tasks import Task
 
 
 @runtime_checkable

@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from sct_drake.control.posture import JointPostureLaw
-from sct_drake.scene import SceneHandles
+from sct_drake.scene.plant import SceneHandles
 
 
 class JointPostureController(LeafSystem):

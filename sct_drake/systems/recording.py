@@ -4,7 +4,7 @@ The format (one header line, then one row per sample): ``t`` in seconds (finite,
 increasing), the three axes (in [-1, 1]) and the two buttons (``mode``: the mode switch, ``abort``;
 0 or 1). ``sct-drake simulate SCENARIO --joystick FILE.csv`` replays a file through
 :class:`~sct_drake.systems.joystick_sources.ScriptedJoystickSource` (each row held until the next,
-at most :data:`~sct_drake.faults.NO_INPUT_TIMEOUT_S`: a gap in the recording is silence, not the
+at most :data:`~sct_drake.control.faults.NO_INPUT_TIMEOUT_S`: a gap in the recording is silence, not the
 last row repeated); ``sct-drake teleop SCENARIO --record FILE.csv`` writes one with
 :class:`JoystickRecorder`.
 
@@ -15,7 +15,7 @@ What is wrong with a file is reported in one of two ways:
   is not finite or does not increase, no rows at all, every row at a negative time (a run starts at
   0 s: nothing of it would play); and, by :func:`check_recording_plays` where the run's duration
   is known, every row after the end of the run;
-* at run time, as faults (``sct_drake.faults``), because a real device can send them too: a value
+* at run time, as faults (``sct_drake.control.faults``), because a real device can send them too: a value
   that is NaN or infinite, an axis beyond [-1, 1], a button that is not 0 or 1. Those rows are
   replayed as they are, and the Joystick turns each into no command and counts it.
 """

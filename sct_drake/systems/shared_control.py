@@ -29,7 +29,7 @@ abstract state by ``copy.deepcopy``) shares them instead of copying. The planner
 measured configuration and works on a model of its own. The forward kinematics of the measured
 state use a scratch plant context of this system, fully overwritten before every use.
 
-Bad input is no command (``sct_drake.faults``): a joystick sample (axes, twist) with a non-finite
+Bad input is no command (``sct_drake.control.faults``): a joystick sample (axes, twist) with a non-finite
 entry or a twist beyond the speed limits is taken as zero, a non-finite abort or hand state as
 not pressed / moving, and a measured state with a non-finite entry skips the update (the machine
 holds its state and command); each is counted in the state and on the ``faults`` port.
@@ -49,13 +49,13 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
-from sct_drake.faults import AXIS_SLACK, BUTTONS_INVALID, COMMAND_NONFINITE, STATE_NONFINITE, all_finite, checked_axes
-from sct_drake.scene import SceneHandles
-from sct_drake.settings import SpeedLimits, StateMachineSettings
-from sct_drake.so3 import rotation_angle
+from sct_drake.control.faults import AXIS_SLACK, BUTTONS_INVALID, COMMAND_NONFINITE, STATE_NONFINITE, all_finite, checked_axes
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.scene.settings import SpeedLimits, StateMachineSettings
+from sct_drake.geometry.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
 from sct_drake.systems.guidance import Guidance, guide_pressed
-from sct_drake.systems.machine_state import MachineState, Mode, WallsState, replace
+from sct_drake.systems.machine_state import MachineState, Mode, replace
 from sct_drake.systems.planner import Planner
 from sct_drake.systems.recheck import Rechecker
 

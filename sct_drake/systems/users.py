@@ -43,7 +43,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_OPEN
-from sct_drake.scene import SceneHandles
+from sct_drake.scene.plant import SceneHandles
 from sct_drake.systems.automaton import APPROACH_GAIN
 from sct_drake.systems.impairments import LEVELS, NONE, PERIOD_S, Impairment, ImpairedInput
 from sct_drake.systems.joystick import MODE_SWITCH_BUTTON, NUM_BUTTONS, ROTATION, TRANSLATION

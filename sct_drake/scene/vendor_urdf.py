@@ -2,7 +2,7 @@
 
 :func:`normalize` edits a parsed URDF (an ``ElementTree`` root) in place and returns what it
 changed (one phrase each, empty when the file loads as it is, which is the case for every model
-``models/`` ships: then nothing is rewritten). ``sct_drake.meshes.loadable_model`` calls it and
+``models/`` ships: then nothing is rewritten). ``sct_drake.scene.meshes.loadable_model`` calls it and
 writes the edited copy into its cache beside the mesh conversions; the vendor's file is never
 touched.
 
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
 
-from sct_drake.scenario import ScenarioError
+from sct_drake.scene.scenario import ScenarioError
 
 DRAKE_NAMESPACE = "http://drake.mit.edu"
 _GROUP = f"{{{DRAKE_NAMESPACE}}}collision_filter_group"

@@ -19,7 +19,7 @@ import html as html_lib
 import json
 from dataclasses import dataclass, field
 
-from sct_drake.explanation import Caption, describe_status
+from sct_drake.station.explanation import Caption, describe_status
 
 OVERLAY_ID = "sct-drake-explanation"
 #: Caption kinds whose detail the timeline list repeats.

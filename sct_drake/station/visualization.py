@@ -13,7 +13,7 @@
 * :func:`frame_task`: the camera on the task's object;
 * :func:`show_status`: the SCT state and the feasibility status as Meshcat controls (labelled
   buttons, one per line; Drake's Meshcat has no text geometry, and a StaticHtml replay has no
-  controls: its captions are ``sct_drake.replay``'s overlay);
+  controls: its captions are ``sct_drake.station.replay``'s overlay);
 * :func:`start_meshcat` and :func:`url_note`: a Meshcat on this machine, and how a remote browser reaches it.
 
 Drawing red: Meshcat sets a property on the objects under a path that exist when the property
@@ -33,7 +33,7 @@ import numpy as np
 from pydrake.geometry import Cylinder, Meshcat, MeshcatCone, MeshcatParams, Rgba, Role, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 
-from sct_drake.tsr import TaskSpaceRegion
+from sct_drake.geometry.tsr import TaskSpaceRegion
 
 TSR_COLOR = Rgba(0.2, 0.5, 1.0, 0.6)
 REFINED_COLOR = Rgba(0.0, 0.75, 0.3, 1.0)  # green: not the red of a refusal, nor the mug's
@@ -337,7 +337,7 @@ def show_status(meshcat: Meshcat, text: str, *, previous: list | None = None) ->
 
 def start_meshcat(port: int = 0, *, host: str = "127.0.0.1") -> Meshcat:
     """A Meshcat server listening on ``host`` (this machine only by default: Drake's Meshcat checks
-    no one's right to connect, so a live session puts ``sct_drake.live.LiveGate`` in front of it);
+    no one's right to connect, so a live session puts ``sct_drake.station.live.LiveGate`` in front of it);
     with ``SCT_DRAKE_MESHCAT_URL`` set (a ``web_url_pattern`` such as
     ``https://hub.example.org/user/me/proxy/{port}/`` for jupyter-server-proxy) its
     ``web_url()`` is that address, the one a browser on another machine uses."""

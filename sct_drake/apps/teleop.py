@@ -2,12 +2,12 @@
 
 Keyboard keys and a gamepad (the browser's Gamepad API) drive the joystick; the simulation runs in
 real time and Meshcat shows it live. The page is opened through the session's
-:class:`~sct_drake.live.LiveGate` (``http://127.0.0.1:PORT/?token=TOKEN``): Drake's Meshcat listens
+:class:`~sct_drake.station.live.LiveGate` (``http://127.0.0.1:PORT/?token=TOKEN``): Drake's Meshcat listens
 on this machine only and never sees what the browser sends; the gate checks the token and the
 page's Origin and decodes the keys and the gamepad itself (``docs/safety.md``).
 
 The page's controls (Meshcat's "Open Controls") name what each key and gamepad button does
-(:data:`KEY_LABELS`, :data:`HELP_LINES`) and below them say, in words, what the robot decides (``sct_drake.explanation``): the mode, the SCT state, the check of
+(:data:`KEY_LABELS`, :data:`HELP_LINES`) and below them say, in words, what the robot decides (``sct_drake.station.explanation``): the mode, the SCT state, the check of
 a task while it runs ("checking ..."), a refusal with its failed step and reason, a completed or
 aborted task. While a task is active its TSR samples, the refined constraints and the planned path
 are drawn; a refused collision turns the bodies involved red and marks where they meet. A refusal
@@ -38,16 +38,20 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from sct_drake import live, options, visualization
-from sct_drake.demo import backed_off
-from sct_drake.diagram import MakeSharedControlDiagram
-from sct_drake.explanation import Caption, WatchedPlanner, describe_status
-from sct_drake.faults import add_counts
-from sct_drake.live import LOOPBACK, LiveGate, is_loopback, open_warning
+from sct_drake.station import live
+
+from sct_drake.apps import options
+
+from sct_drake.station import visualization
+from sct_drake.apps.demo import backed_off
+from sct_drake.station.diagram import MakeSharedControlDiagram
+from sct_drake.station.explanation import Caption, WatchedPlanner, describe_status
+from sct_drake.control.faults import add_counts
+from sct_drake.station.live import LOOPBACK, LiveGate, is_loopback, open_warning
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.replay import Narration, with_overlay
-from sct_drake.scenario import Scenario, load_scenario
-from sct_drake.simulation import diagram_faults
+from sct_drake.station.replay import Narration, with_overlay
+from sct_drake.scene.scenario import Scenario, load_scenario
+from sct_drake.apps.simulation import diagram_faults
 from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource
 from sct_drake.systems.recording import JoystickRecorder
 
@@ -105,7 +109,7 @@ def backed_out(scenario: Scenario, planner) -> Scenario:
 
 def _with_page_input(built, page, *, record=None):
     """The diagram of ``built`` (a shared-control diagram with ``source="none"``) driven by the
-    keyboard and the gamepad of ``page`` (a :class:`~sct_drake.live.LiveGate` or a Meshcat),
+    keyboard and the gamepad of ``page`` (a :class:`~sct_drake.station.live.LiveGate` or a Meshcat),
     mixed; its outputs exported; ``record``: a path where the mixed joystick is recorded.
     ``(diagram, recorder or None)``."""
     builder = DiagramBuilder()
@@ -135,7 +139,7 @@ class TeleopSession:
     """One teleoperation session: the shared-control diagram driven by the page's keyboard (its
     controls labelled with :data:`KEY_LABELS`) and gamepad, its simulator, and the page it keeps up
     to date (:meth:`advance`). ``meshcat`` draws; ``page`` is where the input comes from (a
-    :class:`~sct_drake.live.LiveGate` in front of ``meshcat``; default ``meshcat`` itself, whose
+    :class:`~sct_drake.station.live.LiveGate` in front of ``meshcat``; default ``meshcat`` itself, whose
     own input has no access control: tests on this machine). The page's controls (keys, help,
     status lines) are added through ``page``."""
 
@@ -229,7 +233,7 @@ class TeleopSession:
     def summary(self, wall_s: float, *, ended: str) -> dict:
         """What the session did: ``ended`` (why), wall and simulated seconds, tasks completed,
         activations, faults by kind (the joystick's bad samples and the page's dropped frames,
-        ``sct_drake.live``) and the refused connections."""
+        ``sct_drake.station.live``) and the refused connections."""
         status = self.status()
         faults = add_counts(diagram_faults(self.built.diagram, self.context), self.page.faults() if hasattr(self.page, "faults") else {})
         return {"ended": ended, "wall_s": round(float(wall_s), 3), "sim_s": round(self.context.get_time(), 3),
@@ -244,7 +248,7 @@ class TeleopSession:
 
 def make_teleop(scenario: Scenario, meshcat: Meshcat, *, page=None, record=None, planner=None, back_off: bool = True) -> TeleopSession:
     """A teleoperation session drawn on ``meshcat``: ``page``: where the input comes from (a
-    :class:`~sct_drake.live.LiveGate`; default ``meshcat`` itself); ``record``: a path for the
+    :class:`~sct_drake.station.live.LiveGate`; default ``meshcat`` itself); ``record``: a path for the
     joystick recording (``sct_drake.systems.recording``); ``planner``: a ``PlanningSubsystem`` of
     the scenario (default: built here); ``back_off``: start back from a start within a task's
     activation distance."""
@@ -305,7 +309,7 @@ def run_teleop(scenario: Scenario, *, port: int = 0, host: str = LOOPBACK, durat
                back_off: bool = True, log=print, warn=None, stop: threading.Event | None = None) -> dict:
     """Runs a session in real time until ``duration`` wall seconds, SIGINT or SIGTERM (in the main
     thread) or ``stop`` is set; returns its :meth:`TeleopSession.summary`, also logged as one line.
-    The page is served by a :class:`~sct_drake.live.LiveGate` on ``host:port`` (``port`` 0: any
+    The page is served by a :class:`~sct_drake.station.live.LiveGate` on ``host:port`` (``port`` 0: any
     free one); a ``host`` beyond this machine is said with a warning (``warn``, default ``log``).
     The simulation starts once a page is connected; without one the arm holds."""
     warn = warn or log

@@ -4,7 +4,7 @@
   of a robot named arm8) is "the hand's finger", ``shelf::sideboard`` "the shelf's sideboard". The
   words come from the names
   alone, with the scene's structure for the robot: a body of the robot's model instance is the
-  hand's (a body of :attr:`~sct_drake.scene.SceneHandles.hand_bodies`) or the arm's, any other
+  hand's (a body of :attr:`~sct_drake.scene.plant.SceneHandles.hand_bodies`) or the arm's, any other
   body belongs to its model instance (``virtual_walls`` is "the virtual walls"). The part is the
   body name less the model's name at its front (or the words all the model's bodies start with,
   ``j2s7s300_`` of a robot named jaco2), less generic words (``link``) when others remain
@@ -89,7 +89,7 @@ def _possessive(owner: str, part: list[str]) -> str:
 
 def body_phrase(label: str, handles=None) -> str:
     """``model::body`` in words (see the module's docstring); ``handles``
-    (:class:`~sct_drake.scene.SceneHandles`) tells the robot's hand and arm apart."""
+    (:class:`~sct_drake.scene.plant.SceneHandles`) tells the robot's hand and arm apart."""
     model, separator, body = label.partition("::")
     if not separator:
         model, body = "", model

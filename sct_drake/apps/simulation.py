@@ -17,11 +17,11 @@ from pydrake.systems.analysis import Simulator
 
 from sct_drake.control.gains import held_still
 from sct_drake.control.hand import HAND_OPEN
-from sct_drake.diagram import MakeSharedControlDiagram
-from sct_drake.faults import add_counts
+from sct_drake.station.diagram import MakeSharedControlDiagram
+from sct_drake.control.faults import add_counts
 from sct_drake.planning.rollout import REST_SPEED_RAD_S
-from sct_drake.scenario import Scenario
-from sct_drake.scene import model_frame
+from sct_drake.scene.scenario import Scenario
+from sct_drake.scene.plant import model_frame
 
 #: Simulated seconds between checks of the task's progress.
 CHECK_INTERVAL_S = 0.1
@@ -52,7 +52,7 @@ class SimulationReport:
     wall_time_s: float
     realtime_factor: float
     reason: dict | None
-    #: Bad input samples met on the way (``sct_drake.faults``), summed over the systems: {kind: count}.
+    #: Bad input samples met on the way (``sct_drake.control.faults``), summed over the systems: {kind: count}.
     faults: dict = field(default_factory=dict)
     #: The process's CPU time over the same span as ``wall_time_s`` and ``sim_time_s`` over it: the
     #: simulation's own cost, which other processes on the machine do not inflate (they do inflate
@@ -148,7 +148,7 @@ def unexpected_contacts(handles, contact_results, allowed, *, ignore_self_collis
 
 
 def obstacle_contacts(handles, contact_results) -> list[str]:
-    """Labels of the contact pairs of the robot with a moving obstacle (``sct_drake.obstacles``)."""
+    """Labels of the contact pairs of the robot with a moving obstacle (``sct_drake.scene.obstacles``)."""
     robot, obstacles = handles.robot_bodies, handles.obstacle_bodies
     return sorted({f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
                    if (a in robot and b in obstacles) or (b in robot and a in obstacles)})

@@ -28,12 +28,13 @@ from __future__ import annotations
 
 import math
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
-from sct_drake.settings import SpeedLimits
-from sct_drake.so3 import axis_angle_rotations, relative_axis_angle, rotation_angle, rotation_vector
+from sct_drake.geometry.so3 import axis_angle_rotations, relative_axis_angle, rotation_angle, rotation_vector
 
 __all__ = [
     "DEFAULT_MAX_LINEAR_SPEED",
@@ -49,7 +50,16 @@ __all__ = [
     "path_fractions",
 ]
 
-#: Default speed limits of the interpolator (m/s, rad/s): :class:`sct_drake.settings.SpeedLimits`,
+@dataclass
+class SpeedLimits:
+    """The interpolator's velocity limits: linear (m/s, a safe speed for an arm beside a person)
+    and angular (rad/s)."""
+
+    max_linear_speed: float = 0.1
+    max_angular_speed: float = 0.5
+
+
+#: Default speed limits of the interpolator (m/s, rad/s): :class:`SpeedLimits`,
 #: which a scenario's ``control.speeds`` overrides.
 DEFAULT_MAX_LINEAR_SPEED = SpeedLimits().max_linear_speed
 DEFAULT_MAX_ANGULAR_SPEED = SpeedLimits().max_angular_speed

@@ -25,8 +25,8 @@ import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 from sct_drake.errors import SctDrakeError
-from sct_drake.scenario import split_package_uri
-from sct_drake.vendor_urdf import normalize
+from sct_drake.scene.scenario import split_package_uri
+from sct_drake.scene.vendor_urdf import normalize
 
 #: Mesh formats Drake's parser does not read, converted to OBJ.
 CONVERTED_SUFFIXES = (".stl", ".dae")
@@ -104,7 +104,7 @@ def convert_mesh(path: Path) -> Path:
 def loadable_model(model_path: Path, packages: dict[str, Path], *, collision_filters: list[list[str]] = (),
                    scenario_source: str = "<scenario>") -> Path:
     """``model_path`` itself, or a cached copy whose STL/DAE meshes are OBJ conversions and whose
-    URDF is what :func:`sct_drake.vendor_urdf.normalize` makes of it (``collision_filters``: the
+    URDF is what :func:`sct_drake.scene.vendor_urdf.normalize` makes of it (``collision_filters``: the
     scenario's ``robot.collision_filters``)."""
     if model_path.suffix.lower() not in (".urdf", ".sdf", ".xml"):
         return model_path

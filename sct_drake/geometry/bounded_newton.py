@@ -1,6 +1,6 @@
 """A bounded minimizer for small batched problems: projected, damped Newton with finite differences.
 
-Used by :meth:`sct_drake.tsr.TaskSpaceRegion.closest` (the entry pose of step A1, paper sec. V-A)
+Used by :meth:`sct_drake.geometry.tsr.TaskSpaceRegion.closest` (the entry pose of step A1, paper sec. V-A)
 to minimize the squared first-pose distance over a TSR's free coordinates from several starts in
 one numpy batch.
 
@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sct_drake.so3 import TWO_PI
+from sct_drake.geometry.so3 import TWO_PI
 
 MAX_ITERATIONS = 100
 FINITE_DIFFERENCE_STEP = 1e-6  # central differences for the gradient

@@ -1,4 +1,4 @@
-"""What a browser may send a live session, as the gate (:mod:`sct_drake.live`) decodes it.
+"""What a browser may send a live session, as the gate (:mod:`sct_drake.station.live`) decodes it.
 
 A frame is one websocket message. The page sends binary msgpack maps; two kinds are taken:
 

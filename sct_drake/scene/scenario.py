@@ -7,9 +7,9 @@ the :class:`Scenario` dataclass below. Tests build scenarios from inline YAML st
 Everything robot-specific (model file, joint names, end-effector frame, hand joints, start
 configuration) is in the scenario; the package hard-codes no joint or link name of the models.
 
-Before the typed loader sees a document, it is held to the limits of :mod:`sct_drake.yaml_limits`
+Before the typed loader sees a document, it is held to the limits of :mod:`sct_drake.scene.yaml_limits`
 (its size, its nesting depth, its number of values) and to the schema's types
-(:func:`sct_drake.schema.first_mismatch`: a scalar where a list belongs names the field, rather
+(:func:`sct_drake.scene.schema.first_mismatch`: a scalar where a list belongs names the field, rather
 than being read as a list of its letters).
 
 A mistake in a scenario raises :class:`ScenarioError` (a :class:`~sct_drake.errors.SctDrakeError`) with a one-line message
@@ -20,49 +20,38 @@ that names the file and the field.
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_typed
 
 from sct_drake.errors import SctDrakeError, read_text_file
-from sct_drake.obstacles import ObstacleSpec, validate_obstacles
-from sct_drake.poses import Pose
-from sct_drake.schema import first_mismatch
-from sct_drake.settings import ControlSettings, validate_control_settings
-from sct_drake.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
+from sct_drake.scene.obstacles import ObstacleSpec, validate_obstacles
+from sct_drake.scene.paths import (  # noqa: F401 (the scenario's path lookup, re-exported here)
+    DEFAULT_SCENARIO,
+    DIAGRAMS_DIR,
+    MAX_ANGLE_DEG,
+    MAX_POSITION_M,
+    MODELS_DIR,
+    MODELS_PACKAGE_NAME,
+    PACKAGE_ROOT,
+    REPOSITORY_ROOT,
+    ScenarioError,
+    available_scenarios,
+    check_angles_deg,
+    package_dirs,
+    resolve_model_path,
+    scenario_dir,
+    scenario_path,
+    split_package_uri,
+)
+from sct_drake.geometry.poses import Pose
+from sct_drake.scene.schema import first_mismatch
+from sct_drake.scene.settings import ControlSettings, validate_control_settings
+from sct_drake.scene.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
 
-PACKAGE_ROOT = Path(__file__).resolve().parent
-REPOSITORY_ROOT = PACKAGE_ROOT.parent
-
-
-def _data_dir(name: str) -> Path:
-    """``models`` or ``diagrams``: the checkout's top-level folder when the package runs from a
-    checkout (an editable install), else the copy that the wheel installs as package data."""
-    checkout = REPOSITORY_ROOT / name
-    if (REPOSITORY_ROOT / "pyproject.toml").is_file() and (REPOSITORY_ROOT / "models" / "package.xml").is_file():
-        return checkout
-    return PACKAGE_ROOT / "_data" / name
-
-
-MODELS_DIR = _data_dir("models")
-#: The shipped scenarios (and, in a checkout, the rendered diagram SVGs and the figures).
-DIAGRAMS_DIR = _data_dir("diagrams")
-MODELS_PACKAGE_NAME = "sct_drake_models"
-DEFAULT_SCENARIO = "mug_table"
 #: Drake's MultibodyPlantConfig.contact_model values.
 CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 #: Largest simulation time step accepted (s): beyond it contact and the 4 ms controllers fall apart.
 MAX_TIME_STEP_S = 0.05
-#: Positions in a scenario lie within this distance of the world origin (m).
-MAX_POSITION_M = 100.0
-#: Angles of a scenario's poses (``rpy_deg``) lie within this many degrees of zero: beyond it a
-#: degree is below the rounding of the angle, so the orientation is noise.
-MAX_ANGLE_DEG = 1e4
-
-
-class ScenarioError(SctDrakeError):
-    """A scenario (or a model file it names) is malformed; the message names file and field."""
-
 
 @dataclass
 class RobotSpec:
@@ -154,7 +143,7 @@ class SceneObject:
 
     Fields:
         id: a unique name; it becomes the model instance name.
-        object_class: a class of the object database (``sct_drake.tasks``), e.g. ``mug``,
+        object_class: a class of the object database (``sct_drake.scene.tasks``), e.g. ``mug``,
             ``container``, ``drawer_horizontal``, ``drawer_vertical``, ``table``, ``shelf``. Objects
             whose class has a task template get that task's SCT, placed at their pose.
         model: URDF/SDF file of the object.
@@ -180,7 +169,7 @@ class Scenario:
         virtual_walls_model: collision boxes around the user, welded to the world.
         virtual_walls: whether the virtual walls are added (to the simulation and the planner).
         objects: the scene objects (see :class:`SceneObject`).
-        obstacles: moving obstacles played back in simulated time (``sct_drake.obstacles``).
+        obstacles: moving obstacles played back in simulated time (``sct_drake.scene.obstacles``).
         time_step: the discrete time step of the simulation plant (s), in (0, 0.05].
         contact_model: MultibodyPlantConfig.contact_model, one of ``point`` (keeps contact cheap),
             ``hydroelastic``, ``hydroelastic_with_fallback``.
@@ -188,7 +177,7 @@ class Scenario:
             scene, the walls or itself (otherwise a one-line error names the pair); for experiments
             that study such starts.
         control: gains, speeds and tolerances of the runtime systems and the planner
-            (:class:`sct_drake.settings.ControlSettings`); every field optional, with the
+            (:class:`sct_drake.scene.settings.ControlSettings`); every field optional, with the
             documented defaults.
     """
 
@@ -212,87 +201,9 @@ class Scenario:
         raise ScenarioError(f"{self.source}: no object with id '{object_id}'")
 
 
-def scenario_dir(source: str) -> Path:
-    """The folder of the scenario file ``source`` (the working directory for an inline scenario)."""
-    path = Path(source)
-    return path.parent if path.is_file() else Path.cwd()
-
-
-def package_dirs(scenario: "Scenario") -> dict[str, Path]:
-    """The scenario's ``robot.packages`` with their directories resolved, and sct_drake_models."""
-    dirs = {MODELS_PACKAGE_NAME: MODELS_DIR}
-    for name, directory in scenario.robot.packages.items():
-        path = Path(directory)
-        dirs[name] = path if path.is_absolute() else scenario_dir(scenario.source) / path
-    return dirs
-
-
-def split_package_uri(uri: str) -> tuple[str, str] | None:
-    """``(package name, path inside it)`` of a ``package://NAME/...`` URI, else None."""
-    if not uri.startswith("package://"):
-        return None
-    name, _, rest = uri[len("package://"):].partition("/")
-    return name, rest
-
-
-def resolve_model_path(uri: str, *, source: str = "<scenario>", field_name: str = "model", packages: dict[str, Path] | None = None) -> Path:
-    """The file behind a ``package://NAME/...`` URI (NAME: sct_drake_models or one of
-    ``packages``) or a path (absolute, relative to the scenario file, or relative to ``models/``);
-    raises unless it exists."""
-    if not uri:
-        raise ScenarioError(f"{source}: field '{field_name}' is empty")
-    packages = dict(packages or {})
-    packages.setdefault(MODELS_PACKAGE_NAME, MODELS_DIR)
-    package = split_package_uri(uri)
-    if package is not None:
-        name, rest = package
-        if name not in packages:
-            raise ScenarioError(f"{source}: field '{field_name}': unknown package '{name}' in '{uri}' "
-                                f"(known: {', '.join(sorted(packages))}; add it to robot.packages)")
-        path = packages[name] / rest
-    else:
-        path = Path(uri)
-        if not path.is_absolute():
-            beside = scenario_dir(source) / path
-            path = beside if beside.exists() else ((MODELS_DIR / path) if (MODELS_DIR / path).exists() else path)
-    if not path.is_file():
-        raise ScenarioError(f"{source}: field '{field_name}': model file not found: {uri}")
-    return path
-
-
-def _scenario_dirs() -> list[Path]:
-    """Where scenario names are looked up, in order: ``./diagrams`` (the user's own), then the
-    package's scenarios."""
-    local = Path.cwd() / "diagrams"
-    dirs = [local] if local.is_dir() and local.resolve() != DIAGRAMS_DIR.resolve() else []
-    return dirs + [DIAGRAMS_DIR]
-
-
-def scenario_path(name_or_path: str) -> Path:
-    """A scenario file path, or the name of a file (without ``.yaml``) in ``./diagrams`` or among
-    the package's scenarios."""
-    path = Path(name_or_path)
-    if path.suffix in (".yaml", ".yml"):
-        if path.is_dir():
-            raise ScenarioError(f"{name_or_path}: is a directory, not a scenario file")
-        if not path.is_file():
-            raise ScenarioError(f"scenario file not found: {name_or_path}")
-        return path
-    for directory in _scenario_dirs():
-        candidate = directory / f"{name_or_path}.yaml"
-        if candidate.is_file():
-            return candidate
-    known = ", ".join(available_scenarios())
-    raise ScenarioError(f"unknown scenario '{name_or_path}' (known: {known})")
-
-
-def available_scenarios() -> list[str]:
-    return sorted({p.stem for directory in _scenario_dirs() for p in directory.glob("*.yaml")})
-
-
 def load_scenario(name_or_path: str) -> Scenario:
     """Loads and validates a scenario by name (``diagrams/<name>.yaml``) or path (a file longer
-    than ``sct_drake.yaml_limits.MAX_YAML_BYTES`` is refused before it is read)."""
+    than ``sct_drake.scene.yaml_limits.MAX_YAML_BYTES`` is refused before it is read)."""
     path = scenario_path(name_or_path)
     check_yaml_file_size(path, error=ScenarioError)
     return _load(data=read_text_file(path, what="scenario (YAML)", error=ScenarioError), source=str(path))
@@ -304,7 +215,7 @@ def load_scenario_from_string(data: str, *, source: str = "<string>") -> Scenari
 
 def _load(*, data: str, source: str) -> Scenario:
     if not data.strip() or all(not line.strip() or line.lstrip().startswith("#") for line in data.splitlines()):
-        raise ScenarioError(f"{source}: the scenario is empty (see the fields of sct_drake.scenario.Scenario)")
+        raise ScenarioError(f"{source}: the scenario is empty (see the fields of sct_drake.scene.scenario.Scenario)")
     check_yaml_limits(data, source=source, error=ScenarioError)  # size, depth, values: before anything recurses
     document = load_plain(data, source=source, error=ScenarioError)  # a key given twice is refused here
     if document is not UNPARSED:  # a field of the wrong type (a scalar for a list) names the field
@@ -328,8 +239,8 @@ def _load(*, data: str, source: str) -> Scenario:
 
 def validate_scenario(scenario: Scenario) -> None:
     """Checks what can be checked without building a plant (joint limits are checked by
-    :func:`sct_drake.scene.check_start_configuration` once the plant exists)."""
-    from sct_drake import tasks  # the object database; tasks knows nothing of scenarios
+    :func:`sct_drake.scene.plant.check_start_configuration` once the plant exists)."""
+    from sct_drake.scene import tasks  # the object database; tasks knows nothing of scenarios
 
     source = scenario.source
     robot = scenario.robot
@@ -411,13 +322,6 @@ def _check_pose(pose: Pose, *, source: str, where: str) -> None:
         distance = max(abs(v) for v in pose.xyz) if max(abs(v) for v in pose.xyz) > 1e150 else math.hypot(*pose.xyz)
         raise ScenarioError(f"{source}: field '{where}.xyz' lies {distance:.3g} m from the origin (at most {MAX_POSITION_M:g} m)")
     check_angles_deg(pose.rpy_deg, source=source, where=f"{where}.rpy_deg")
-
-
-def check_angles_deg(values, *, source: str, where: str) -> None:
-    """:class:`ScenarioError` naming ``where`` when an angle (degrees) lies beyond MAX_ANGLE_DEG."""
-    largest = max((abs(v) for v in values), default=0.0)
-    if largest > MAX_ANGLE_DEG:
-        raise ScenarioError(f"{source}: field '{where}' holds an angle of {largest:.3g} degrees (at most {MAX_ANGLE_DEG:g} in magnitude)")
 
 
 def replace(scenario: Scenario, **changes) -> Scenario:

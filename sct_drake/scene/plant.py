@@ -1,7 +1,7 @@
 """Builds the MultibodyPlant + SceneGraph of a scenario, for simulation and for planning.
 
 One function, :func:`populate_plant`, adds the robot, the wheelchair, the virtual walls and the
-objects of a :class:`~sct_drake.scenario.Scenario` to a plant, so the simulation plant
+objects of a :class:`~sct_drake.scene.scenario.Scenario` to a plant, so the simulation plant
 (:func:`add_scene`), the planner's separate plant (``sct_drake.planning.model.PlanningModel``) and the controller's
 robot-only plant (:func:`make_control_plant`) can never drift apart in geometry.
 
@@ -32,10 +32,10 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, ModelInstanceIndex, PrismaticJoint
 from pydrake.systems.framework import Context, DiagramBuilder
 
-from sct_drake.actuators import HandMimic, actuator_of, add_missing_actuators, drop_uncommanded_actuators, hand_mimics, passive_joints, set_rotor_inertias
-from sct_drake.meshes import loadable_model
-from sct_drake.obstacles import add_obstacles
-from sct_drake.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
+from sct_drake.scene.actuators import HandMimic, actuator_of, add_missing_actuators, drop_uncommanded_actuators, hand_mimics, passive_joints, set_rotor_inertias
+from sct_drake.scene.meshes import loadable_model
+from sct_drake.scene.obstacles import add_obstacles
+from sct_drake.scene.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
 
 
 @dataclass
@@ -51,7 +51,7 @@ class SceneHandles:
     objects: dict[str, ModelInstanceIndex]
     wheelchair: ModelInstanceIndex | None = None
     virtual_walls: ModelInstanceIndex | None = None
-    #: The moving obstacles (``sct_drake.obstacles``), by id.
+    #: The moving obstacles (``sct_drake.scene.obstacles``), by id.
     obstacles: dict[str, ModelInstanceIndex] = field(default_factory=dict)
     arm_position_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     arm_velocity_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
@@ -63,7 +63,7 @@ class SceneHandles:
     mount_joints: list[Joint] = field(default_factory=list)
     #: Finger joints that ``<mimic>`` a hand joint (not commanded; they follow it).
     hand_mimics: list[HandMimic] = field(default_factory=list)
-    #: The robot's other movable joints: no actuator, no command (``sct_drake.actuators``).
+    #: The robot's other movable joints: no actuator, no command (``sct_drake.scene.actuators``).
     passive_joints: list[Joint] = field(default_factory=list)
 
     @functools.cached_property
@@ -87,7 +87,7 @@ class SceneHandles:
 
     @property
     def obstacle_bodies(self) -> set[BodyIndex]:
-        """The bodies of the moving obstacles (``sct_drake.obstacles``)."""
+        """The bodies of the moving obstacles (``sct_drake.scene.obstacles``)."""
         return {body for instance in self.obstacles.values() for body in self.plant.GetBodyIndices(instance)}
 
     def object_bodies(self, object_id: str) -> set[BodyIndex]:
@@ -168,7 +168,7 @@ def _parse(parser: Parser, path) -> list[ModelInstanceIndex]:
 
 def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None,
                collision_filters: list[list[str]] = ()) -> ModelInstanceIndex:
-    """Adds one model (``packages``: :func:`~sct_drake.scenario.package_dirs` of the scenario;
+    """Adds one model (``packages``: :func:`~sct_drake.scene.scenario.package_dirs` of the scenario;
     ``collision_filters``: the robot's ``robot.collision_filters``). With ``name`` (an object's or
     an obstacle's id) the model instance is named ``name``, whatever the file calls its model, so
     one file can be loaded for several objects; a ``name`` that another model instance already has

@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Joint, ModelInstanceIndex
 
-from sct_drake.scenario import ScenarioError
+from sct_drake.scene.scenario import ScenarioError
 
 
 @dataclass

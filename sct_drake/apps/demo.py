@@ -18,7 +18,7 @@
 The mug story is recorded as a self-contained Meshcat replay (HTML), with the TSR samples, the
 refined constraints (Fig. 6) and the planned path drawn in; the refusal gets a second replay in
 which the bodies of the reason turn red at the refusal and the colliding point is marked. Both
-pages carry captions that follow the animation (``sct_drake.replay``): the mode, the SCT state,
+pages carry captions that follow the animation (``sct_drake.station.replay``): the mode, the SCT state,
 and the refusal's failed step and reason in words; the camera looks at the task's object.
 """
 
@@ -31,15 +31,17 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
 
-from sct_drake import options, visualization
-from sct_drake.explanation import Caption, WatchedPlanner
+from sct_drake.apps import options
+
+from sct_drake.station import visualization
+from sct_drake.station.explanation import Caption, WatchedPlanner
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.fallback import Suggestion, suggest_activation_pose, suggestion_in_words
 from sct_drake.planning.ik import resolve_start_pose, solve_ik
-from sct_drake.scenario import Scenario, load_scenario, replace
+from sct_drake.scene.scenario import Scenario, load_scenario, replace
 from sct_drake.planning.model import PlanningModel
-from sct_drake.replay import Narration, with_overlay
-from sct_drake.simulation import run_simulation
+from sct_drake.station.replay import Narration, with_overlay
+from sct_drake.apps.simulation import run_simulation
 
 #: How far back (along the approach) and up the demo's arm starts from the scenario's start (m).
 APPROACH_BACK_M = 0.12
@@ -230,7 +232,7 @@ def _crossing_story(html: Path, *, log=print) -> dict:
 
 
 def format_summary(summary: dict) -> str:
-    from sct_drake.tsr import ROW_NAMES
+    from sct_drake.geometry.tsr import ROW_NAMES
 
     mug, side = summary["mug"], summary["sideboard"]
     lines = ["== Mug on the table (mug_table)"]

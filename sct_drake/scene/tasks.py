@@ -1,10 +1,10 @@
 """Task templates (paper sec. VI, Fig. 7) and the object database (sec. III).
 
-A task template is a data file in ``sct_drake/task_templates/``: the object frame that is the
+A task template is a data file in ``sct_drake/scene/task_templates/``: the object frame that is the
 TSR origin w, the bounds B^w (eq. 2), the chain of end-effector offsets (eq. 7) as named via
 points, the SCT states with their active constraints and transitions, the transition tolerance
 and the activation distance. :func:`load_template` validates a file and raises ValueError naming
-the file and the field; a file beyond the limits of :mod:`sct_drake.yaml_limits` (size, nesting
+the file and the field; a file beyond the limits of :mod:`sct_drake.scene.yaml_limits` (size, nesting
 depth, number of values) is refused before it is loaded.
 
 The object database maps object classes, arranged in a small hierarchy, to templates: a class
@@ -26,10 +26,10 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sct_drake.settings import Tolerances
-from sct_drake.tsr import ROW_NAMES, TaskSpaceRegion
-from sct_drake.schema import first_mismatch
-from sct_drake.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
+from sct_drake.scene.settings import Tolerances
+from sct_drake.geometry.tsr import ROW_NAMES, TaskSpaceRegion
+from sct_drake.scene.schema import first_mismatch
+from sct_drake.scene.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
 
 TEMPLATES_DIR = Path(__file__).resolve().parent / "task_templates"
 
@@ -348,7 +348,7 @@ def tasks_for_scenario(scenario, frame_pose: Callable[[str, str], RigidTransform
     """A task for every object of ``scenario`` whose class has a template, keyed by object id.
 
     ``frame_pose(object_id, frame_name)`` returns the world pose of a frame of that object (for
-    instance :meth:`sct_drake.scene.SceneHandles.frame_pose` on a plant context).
+    instance :meth:`sct_drake.scene.plant.SceneHandles.frame_pose` on a plant context).
     """
     tasks = {}
     for item in scenario.objects:

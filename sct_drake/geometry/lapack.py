@@ -7,7 +7,7 @@ signature: the results are bit for bit the same, the Python around them a few mi
 shorter. The loops that call them (the impedance law every control period, the IK's and the
 rollout's steps) pass float64 arrays they made themselves. A singular matrix gives non-finite
 entries instead of ``LinAlgError`` (and ``eigvals`` does not refuse a non-finite matrix): the
-callers check their inputs and results (``sct_drake.faults``).
+callers check their inputs and results (``sct_drake.control.faults``).
 """
 
 from __future__ import annotations

@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from sct_drake.poses import Pose
+from sct_drake.geometry.poses import Pose
+from sct_drake.scene.paths import ScenarioError, check_angles_deg, package_dirs, resolve_model_path
 
 #: The obstacles' PD: natural frequency (Hz) and damping ratio (the gains of ObstacleDriver).
 DRIVE_FREQUENCY_HZ = 10.0
@@ -118,7 +119,6 @@ def validate_obstacles(scenario) -> None:
     ``xyz`` or ``rpy_deg`` is not 3 finite numbers, a position beyond MAX_POSITION_M or an angle
     beyond the scenario's MAX_ANGLE_DEG, waypoint times
     not finite, not positive or not strictly increasing."""
-    from sct_drake.scenario import ScenarioError, check_angles_deg, package_dirs, resolve_model_path
 
     source = scenario.source
     seen = {item.id for item in scenario.objects}
@@ -155,7 +155,6 @@ def add_obstacles(plant, scenario, add_model) -> dict:
     """Adds every obstacle of ``scenario`` to ``plant`` (before Finalize) as a free body at its
     start pose, gravity off for its model instance; ``add_model(uri, field_name, name)`` adds one
     model and returns its instance. Returns ``{id: ModelInstanceIndex}``."""
-    from sct_drake.scenario import ScenarioError
 
     instances = {}
     for index, obstacle in enumerate(scenario.obstacles):

@@ -12,7 +12,7 @@ a browser sends ever reaches it. A :class:`LiveGate` is what the user opens inst
   wildcard host, ``http://`` + the request's ``Host`` when that is an IP address); anything else is
   403 and counts as a refused connection (:meth:`LiveGate.refused`), nothing more;
 * relays what Drake's Meshcat sends (one upstream websocket per browser connection) to the browser
-  as it is, and decodes what the browser sends itself (:mod:`sct_drake.live_input`), never passing
+  as it is, and decodes what the browser sends itself (:mod:`sct_drake.station.live_input`), never passing
   it on: a click of a button registered with :meth:`LiveGate.AddButton` is counted, a gamepad
   frame sets the gamepad, any other frame is dropped and counted by kind (:meth:`LiveGate.faults`).
 
@@ -47,7 +47,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Response
 
 from sct_drake.errors import OptionError
-from sct_drake.live_input import (
+from sct_drake.station.live_input import (
     FRAME_OVERSIZED,
     FRAME_UNKNOWN_BUTTON,
     GATE_ERROR,
@@ -73,7 +73,7 @@ MAX_UPSTREAM_BODY = 512 * 1024 * 1024
 
 _WEBSOCKET_MESSAGE_TOO_BIG = 1009
 
-_quiet = logging.getLogger("sct_drake.live.websockets")
+_quiet = logging.getLogger("sct_drake.station.live.websockets")
 _quiet.addHandler(logging.NullHandler())
 _quiet.propagate = False  # the gate counts what goes wrong; the websockets library's own log would only repeat it
 
@@ -209,7 +209,7 @@ class LiveGate:
             return self._connections
 
     def faults(self) -> dict:
-        """Dropped frames and handling errors so far: ``{kind: count}`` (:data:`~sct_drake.live_input.FAULT_KINDS`)."""
+        """Dropped frames and handling errors so far: ``{kind: count}`` (:data:`~sct_drake.station.live_input.FAULT_KINDS`)."""
         with self._lock:
             return dict(sorted(self._faults.items()))
 
@@ -256,7 +256,7 @@ class LiveGate:
             self._count(fault)
 
     def _apply(self, frame, owner) -> str | None:
-        """The frame's effect (:func:`~sct_drake.live_input.decode_frame`); its fault kind if any."""
+        """The frame's effect (:func:`~sct_drake.station.live_input.decode_frame`); its fault kind if any."""
         event, fault = decode_frame(frame, self._max_frame)
         with self._lock:
             if event is not None and event[0] == "button":

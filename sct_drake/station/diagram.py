@@ -19,8 +19,8 @@ from pydrake.systems.primitives import ConstantVectorSource
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.walls import WallGuard
-from sct_drake.scenario import Scenario
-from sct_drake.scene import SceneHandles, add_scene, make_control_plant
+from sct_drake.scene.scenario import Scenario
+from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
 from sct_drake.systems.guidance import NullspacePosture
@@ -57,7 +57,7 @@ def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat:
 
 
 def add_obstacle_driver(builder: DiagramBuilder, handles: SceneHandles) -> ObstacleDriver | None:
-    """The scenario's moving obstacles (``sct_drake.obstacles``) driven along their waypoints
+    """The scenario's moving obstacles (``sct_drake.scene.obstacles``) driven along their waypoints
     through the plant's applied spatial forces; None for a scenario without obstacles."""
     if not handles.obstacles:
         return None

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from sct_drake.errors import SctDrakeError
+from sct_drake.geometry.interpolation import SpeedLimits  # the interpolator's own; a scenario's control.speeds
 
 
 @dataclass
@@ -59,15 +60,6 @@ class Tolerances:
     def converged(self, position_error: float, rotation_error: float) -> bool:
         """Whether the IK has converged on a waypoint (strictly below the convergence pair)."""
         return position_error < self.converged_position_m and rotation_error < self.converged_rotation_rad
-
-
-@dataclass
-class SpeedLimits:
-    """The interpolator's velocity limits: linear (m/s, a safe speed for an arm beside a person)
-    and angular (rad/s)."""
-
-    max_linear_speed: float = 0.1
-    max_angular_speed: float = 0.5
 
 
 @dataclass

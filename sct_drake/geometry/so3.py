@@ -1,7 +1,7 @@
 """Rotations: the one SO(3) module (log, angle, Rodrigues, roll-pitch-yaw, angle wrapping).
 
 Every rotation error of the package comes from here: the interpolator's slerp, the TSR's
-``closest`` and :func:`~sct_drake.tsr.pose_distance`, the guidance constraint's projection, the
+``closest`` and :func:`~sct_drake.geometry.tsr.pose_distance`, the guidance constraint's projection, the
 planner's IK and the impedance controller (:func:`rotation_vector`), the rollout and the bench's
 baseline. Scalar functions take 3x3 arrays (or Drake ``RotationMatrix`` / ``RigidTransform``
 where noted); the batched ones take (k, 3, 3) stacks and are plain numpy.

@@ -27,9 +27,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sct_drake.interpolation import slerp_pose
-from sct_drake.so3 import axis_angle_rotations, relative_axis_angle, rotation_angles
-from sct_drake.tsr import COORDINATE_TOLERANCE, ROTATION_WEIGHT_M_PER_RAD, TaskSpaceRegion, pose_distance
+from sct_drake.geometry.interpolation import slerp_pose
+from sct_drake.geometry.so3 import axis_angle_rotations, relative_axis_angle, rotation_angles
+from sct_drake.geometry.tsr import COORDINATE_TOLERANCE, ROTATION_WEIGHT_M_PER_RAD, TaskSpaceRegion, pose_distance
 
 __all__ = [
     "ActiveConstraint",
@@ -153,7 +153,7 @@ class GuidanceConstraint:
     """The guidance of the first SCT state: the slerp segment from ``X_start`` to ``X_goal`` (Fig. 3).
 
     ``X_start`` is the activation pose and ``X_goal`` the entry pose ``e1_entry`` (step A1, paper sec.
-    V-A). The segment is the one the interpolator follows (:func:`sct_drake.interpolation.slerp_pose`):
+    V-A). The segment is the one the interpolator follows (:func:`sct_drake.geometry.interpolation.slerp_pose`):
     ``pose_at(s)`` for progress ``s`` in ``[0, 1]``. :meth:`project` maps a commanded pose to the nearest
     pose on the segment under :func:`pose_distance` with ``rotation_weight``, so the user advances along
     the dashed line of Fig. 3 (and may move back along it) but cannot leave it.
