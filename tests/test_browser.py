@@ -8,6 +8,7 @@ are also written to ``diagrams/figures/`` (``refusal_replay.png``, ``teleop_mid_
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -172,3 +173,29 @@ def test_teleop_snapshot_mid_task_shows_the_refined_constraints(tmp_path):
     constraints = (green - np.maximum(red, blue)) > 0.15  # the refined constraints: nothing else in the scene is green
     assert constraints.sum() > 300, f"{constraints.sum()} pixels of the refined constraints"
     assert "ACTIVE: mug task, state 'pre_grasp'" in _overlay_text(html)
+
+
+def test_the_live_teleop_page_connects_through_the_gate_in_chromium(tmp_path):
+    """A real browser opens the printed token URL: the page loads Drake's script through the gate,
+    its websocket is accepted (the session starts, its first caption is logged), nothing is refused."""
+    teleop = subprocess.Popen([sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--duration", "60"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = None
+        for line in teleop.stdout:
+            if line.startswith("open http://127.0.0.1:"):
+                url = line.split()[1]
+                break
+        assert url and "token=" in url
+        if not CHROMIUM:
+            _chromium(tmp_path, "--dump-dom")  # skips, or fails with CI set
+        with tempfile.TemporaryDirectory() as profile:
+            subprocess.run([CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom", url], capture_output=True, text=True, timeout=120)
+        teleop.send_signal(signal.SIGINT)
+        out, _ = teleop.communicate(timeout=30)
+    finally:
+        if teleop.poll() is None:
+            teleop.kill()
+    assert "DEFAULT: you move the hand" in out, out[-2000:]
+    summary = [line for line in out.splitlines() if line.startswith("teleop ended")]
+    assert summary and "refused connections: none" in summary[-1], summary

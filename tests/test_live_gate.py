@@ -219,6 +219,8 @@ def test_the_page_is_served_only_with_the_token(session):
     script = re.search(r'<script type="text/javascript" src="([^"]+)"', page).group(1)
     with urllib.request.urlopen(f"http://127.0.0.1:{gate.port()}/{script}", timeout=10) as response:
         assert response.status == 200 and len(response.read()) > 100_000  # meshcat.js, passed on from Drake's server
+        # Drake sends its script with no type: "nosniff" would make a browser refuse to run it.
+        assert response.headers.get("Content-Type", "").endswith("javascript") or response.headers.get("X-Content-Type-Options") is None
     for url in (f"http://127.0.0.1:{gate.port()}/", f"http://127.0.0.1:{gate.port()}/?token=wrong"):
         with pytest.raises(urllib.error.HTTPError) as refusal:
             urllib.request.urlopen(url, timeout=10)

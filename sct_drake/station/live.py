@@ -355,11 +355,11 @@ class LiveGate:
             self._count(UPSTREAM_UNAVAILABLE)
             return connection.respond(http.HTTPStatus.BAD_GATEWAY, "The viewer is not available\n")
         out = Headers()
-        if "content-type" in headers:
-            out["Content-Type"] = headers["content-type"]
         out["Content-Length"] = str(len(body))
         out["Cache-Control"] = "no-store" if page else headers.get("cache-control", "no-cache")
-        out["X-Content-Type-Options"] = "nosniff"
+        if "content-type" in headers:  # Drake serves its scripts (cas-v1/...) without one: the browser sniffs them
+            out["Content-Type"] = headers["content-type"]
+            out["X-Content-Type-Options"] = "nosniff"
         out["X-Frame-Options"] = "DENY"
         out["Referrer-Policy"] = "no-referrer"
         out["Connection"] = "close"
