@@ -75,9 +75,6 @@ class WallScratch:
         self.scene_graph_context = guard.model.scene_graph.GetMyMutableContextFromRoot(self.context)
         guard.model.scene_graph.collision_filter_manager(self.scene_graph_context).Apply(guard.filters)
 
-    def __deepcopy__(self, memo) -> "WallScratch":
-        return WallScratch(self.guard)  # a copied Context gets a scratch of its own
-
 
 class WallGuard:
     """Judges commanded EE motions against the virtual walls and the wheelchair (module docstring)."""

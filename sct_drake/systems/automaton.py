@@ -19,6 +19,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.systems.joystick import NUM_BUTTONS
 from sct_drake.systems.planner import Planner
+from sct_drake.systems.scratch import declare_scratch
 
 #: Joystick deflection per metre of position error in default mode (saturates at 1).
 APPROACH_GAIN = 12.0
@@ -49,7 +50,7 @@ class Automaton(LeafSystem):
         self._task_id = task_id
         plant = handles.plant
         self._plant = plant
-        self._context = plant.CreateDefaultContext()
+        self._plant_scratch = declare_scratch(self, "plant scratch", plant.CreateDefaultContext)  # FK of the measured state
         self._frame = handles.end_effector_frame
         self._nq = plant.num_positions()
         self._status_port = self.DeclareAbstractInputPort("status", AbstractValue.Make({}))
@@ -72,8 +73,9 @@ class Automaton(LeafSystem):
             axes[0] = 1.0
         elif status.get("mode") == "DEFAULT" and not status.get("completed") and status.get("reason") is None:
             q = self._state_port.Eval(context)[: self._nq]
-            self._plant.SetPositions(self._context, q)
-            X = self._frame.CalcPoseInWorld(self._context)
+            plant_context = self._plant_scratch(context)
+            self._plant.SetPositions(plant_context, q)
+            X = self._frame.CalcPoseInWorld(plant_context)
             task = self._planner.tasks_at(q)[self._task_id]
             entry = task.tsr.poses(task.tsr.closest(X))[0]
             axes = np.clip(APPROACH_GAIN * (entry.translation() - X.translation()), -1.0, 1.0)

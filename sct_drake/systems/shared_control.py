@@ -46,7 +46,7 @@ from collections import Counter
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.control.faults import AXIS_SLACK, BUTTONS_INVALID, COMMAND_NONFINITE, STATE_NONFINITE, all_finite, checked_axes
@@ -58,6 +58,7 @@ from sct_drake.systems.guidance import Guidance, guide_pressed
 from sct_drake.systems.machine_state import MachineState, Mode, replace
 from sct_drake.systems.planner import Planner
 from sct_drake.systems.recheck import Rechecker
+from sct_drake.systems.scratch import declare_scratch
 
 
 def _refusals_with(state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> tuple:
@@ -135,7 +136,8 @@ class SharedControlStateMachine(LeafSystem):
         # The largest twist the Joystick commands (its full deflection); beyond is a bad sample.
         self._twist_limits = np.array([self.max_angular_speed] * 3 + [self.max_linear_speed] * 3) * (1.0 + AXIS_SLACK)
         self._plant = handles.plant
-        self._context = self._plant.CreateDefaultContext()  # FK of the measured state: scratch, not the planner's context
+        # FK of the measured state: a scratch plant context per Context of this system, not the planner's.
+        self._plant_scratch = declare_scratch(self, "plant scratch", self._plant.CreateDefaultContext)
         self._handles = handles
         self._nq = self._plant.num_positions()
         self._axes_port = self.DeclareVectorInputPort("joystick_axes", 3)
@@ -155,8 +157,7 @@ class SharedControlStateMachine(LeafSystem):
         self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults, prerequisites_of_calc=ticket)
         self._walls = walls
         if walls is not None:  # the guard's scratch context, one per Context of this system
-            self._walls_scratch = self.DeclareCacheEntry("virtual walls scratch", ValueProducer(
-                allocate=lambda: AbstractValue.Make(walls.new_scratch()), calc=lambda context, value: None), {self.nothing_ticket()})
+            self._walls_scratch = declare_scratch(self, "virtual walls scratch", walls.new_scratch)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
 
     # -- state access ---------------------------------------------------------------------------
@@ -219,12 +220,14 @@ class SharedControlStateMachine(LeafSystem):
     def _measured(self, context: Context) -> tuple[np.ndarray, RigidTransform]:
         x = self._state_port.Eval(context)
         q = x[: self._nq].copy()
-        self._plant.SetPositions(self._context, q)
-        return q, self._handles.end_effector_frame.CalcPoseInWorld(self._context)
+        plant_context = self._plant_scratch(context)
+        self._plant.SetPositions(plant_context, q)
+        return q, self._handles.end_effector_frame.CalcPoseInWorld(plant_context)
 
-    def _scene_positions(self) -> np.ndarray:
-        """Object and obstacle origins in the scratch context (set by :meth:`_measured` in the same update)."""
-        positions = [frame.CalcPoseInWorld(self._context).translation() for frame in self._handles.model_frames.values()]
+    def _scene_positions(self, context: Context) -> np.ndarray:
+        """Object and obstacle origins in the scratch plant context (set by :meth:`_measured` in the same update)."""
+        plant_context = self._plant_scratch(context)
+        positions = [frame.CalcPoseInWorld(plant_context).translation() for frame in self._handles.model_frames.values()]
         return np.array(positions).reshape(-1, 3)
 
     def _target(self, sct, state: MachineState) -> RigidTransform:
@@ -288,14 +291,14 @@ class SharedControlStateMachine(LeafSystem):
             # Remembered like a refusal: not offered again until the EE moved or the scene changed.
             task_id = state.sct.task.object_id
             state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",),
-                            refused=_refusals_with(state, task_id, X_measured, self._scene_positions()))
+                            refused=_refusals_with(state, task_id, X_measured, self._scene_positions(context)))
             state = replace(state, recheck=rechecker.ended(now, state.recheck)) if rechecker else state
         elif state.mode is Mode.DEFAULT:
             X_before = state.X_command
             guide, plans_before, guided = guide_pressed(self._guide_port, context, faults), len(state.plans), False
             if self._guidance:
                 state, guided = self._guidance.before_check(state, axes=axes, guide=guide, abort=abort, X_measured=X_measured, now=now)
-            state = self._default_step(np.zeros(6) if guided else twist, state, q, X_measured, now)
+            state = self._default_step(context, np.zeros(6) if guided else twist, state, q, X_measured, now)
             if self._guidance:
                 state = self._guidance.after_check(state, plans_before, q, now, activated=state.mode is Mode.ACTIVE, tasks_at=self.planner.tasks_at)
             if self._walls is not None and state.mode is Mode.DEFAULT:
@@ -303,11 +306,11 @@ class SharedControlStateMachine(LeafSystem):
             elif state.walls.holding or state.walls.posture is not None:  # a task took over: its own posture
                 state = replace(state, walls=replace(state.walls, holding=False, stopped=False, posture=None))
             if state.mode is Mode.ACTIVE and rechecker:
-                state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._context, self._handles, state), state.recheck))
+                state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._plant_scratch(context), self._handles, state), state.recheck))
         else:
             if rechecker:  # the verdicts in force, a re-check asked when due; never waits
                 state = rechecker.step(state, now=now, q_full=q, v_full=self._state_port.Eval(context)[self._nq:],
-                                       positions=rechecker.watched(self._context, self._handles, state))
+                                       positions=rechecker.watched(self._plant_scratch(context), self._handles, state))
             if state.recheck.paused is None:  # paused: the commanded pose holds, no transition fires
                 state = self._active_step(axes, hand, state, X_measured)
             if state.mode is Mode.DEFAULT and rechecker:
@@ -319,7 +322,7 @@ class SharedControlStateMachine(LeafSystem):
         """The new command outside a task, unless it would take a robot body into the virtual walls
         or the wheelchair, or lead the arm by more than the leash: then the previous command holds
         (``sct_drake.planning.walls``)."""
-        scratch = self._walls_scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        scratch = self._walls_scratch(context)
         v = self._state_port.Eval(context)[self._nq:]
         verdict = self._walls.judge(scratch, q, v, X_measured, X_before, state.X_command, self.period)
         walls = state.walls
@@ -342,10 +345,11 @@ class SharedControlStateMachine(LeafSystem):
             return state
         return replace(state, faults=tuple(sorted((Counter(dict(state.faults)) + Counter(faults)).items())))
 
-    def _default_step(self, twist: np.ndarray, state: MachineState, q: np.ndarray, X_measured: RigidTransform, now: float) -> MachineState:
+    def _default_step(self, context: Context, twist: np.ndarray, state: MachineState, q: np.ndarray, X_measured: RigidTransform,
+                      now: float) -> MachineState:
         X_command = integrate_twist(state.X_command, twist, self.period)
         state = replace(state, X_command=X_command)
-        objects = self._scene_positions()
+        objects = self._scene_positions(context)
         for task_id, task in (self.planner.tasks_at(q) if self.activation != "off" else {}).items():
             if task_id in state.done_tasks:
                 continue

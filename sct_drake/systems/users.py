@@ -48,6 +48,7 @@ from sct_drake.systems.automaton import APPROACH_GAIN
 from sct_drake.systems.impairments import LEVELS, NONE, PERIOD_S, Impairment, ImpairedInput
 from sct_drake.systems.joystick import MODE_SWITCH_BUTTON, NUM_BUTTONS, ROTATION, TRANSLATION
 from sct_drake.systems.planner import Planner
+from sct_drake.systems.scratch import declare_scratch
 
 #: Without shared control: switch to rotation only within this distance of the via pose (m).
 COARSE_M = 0.03
@@ -125,7 +126,8 @@ class GoalDirectedUser(LeafSystem):
         super().__init__()
         self._planner, self._task_id, self.shared_control, self.wait_s = planner, task_id, bool(shared_control), float(wait_s)
         plant = handles.plant
-        self._plant, self._context, self._frame, self._nq = plant, plant.CreateDefaultContext(), handles.end_effector_frame, plant.num_positions()
+        self._plant, self._frame, self._nq = plant, handles.end_effector_frame, plant.num_positions()
+        self._plant_scratch = declare_scratch(self, "plant scratch", plant.CreateDefaultContext)  # FK of the measured state
         self._status = self.DeclareAbstractInputPort("status", AbstractValue.Make({}))
         self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
         self._mode = self.DeclareVectorInputPort("control_mode", 1)
@@ -143,8 +145,9 @@ class GoalDirectedUser(LeafSystem):
     def _pose(self, context: Context) -> tuple[np.ndarray, RigidTransform]:
         q = self._state.Eval(context)[: self._nq]
         q = np.where(np.isfinite(q), q, 0.0)
-        self._plant.SetPositions(self._context, q)
-        return q, self._frame.CalcPoseInWorld(self._context)
+        plant_context = self._plant_scratch(context)
+        self._plant.SetPositions(plant_context, q)
+        return q, self._frame.CalcPoseInWorld(plant_context)
 
     def _seen(self, context: Context):
         """(q, EE pose, the task placed at the object) of the measured state; the last one is
