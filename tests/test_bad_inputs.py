@@ -483,7 +483,7 @@ class WorkStarted(AssertionError):
 @pytest.fixture
 def tripwires(monkeypatch):
     """The heavy entry points of every subcommand raise WorkStarted."""
-    from sct_drake.apps import demo
+    from sct_drake.apps import demo, diagram_command
     from sct_drake.station import diagram
     from sct_drake.apps import simulation
     from sct_drake.apps import teleop
@@ -505,7 +505,7 @@ def tripwires(monkeypatch):
     monkeypatch.setattr(sweep, "default_trial_function", trip("a sweep trial"))
     monkeypatch.setattr(PlanningSubsystem, "plan_from_start", trip("planning"))
     monkeypatch.setattr(diagram, "make_posture_hold_diagram", trip("the posture hold"))
-    monkeypatch.setattr(cli, "diagram_svg", trip("building the diagram"))
+    monkeypatch.setattr(diagram_command, "diagram_svg", trip("building the diagram"))
     monkeypatch.setattr(runner, "DASK_CONNECT_TIMEOUT_S", 1.5)  # the silent scheduler in-process: the real 10 s is a subprocess case
     monkeypatch.setattr(runner, "DASK_WORKER_WAIT_S", 1.0)  # the scheduler without workers: refused after 1 s, not 30
 

@@ -12,6 +12,7 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sct_drake import cli
+from sct_drake.apps import bench_command
 from sct_drake.experiments import baseline as baseline_module
 from sct_drake.experiments import bench, statistics
 from sct_drake.experiments.baseline import DrakeBaselineConnector
@@ -243,8 +244,8 @@ def test_summarize_cells():
 
 
 def test_cli_knows_the_bench_tasks():
-    assert cli.BENCH_TASKS == tuple(TASKS)
-    assert cli.BENCH_DEFAULT_TRIALS == bench.DEFAULT_TRIALS
+    assert bench_command.BENCH_TASKS == tuple(TASKS)
+    assert bench_command.BENCH_DEFAULT_TRIALS == bench.DEFAULT_TRIALS
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from sct_drake import cli
+from sct_drake.apps import demo_command
 from sct_drake.cli import main
 from sct_drake.errors import OptionError, SctDrakeError
 from sct_drake.scene.scenario import ScenarioError
@@ -61,7 +61,7 @@ def test_a_user_mistake_inside_a_subcommand_is_one_stderr_line_and_exit_2(monkey
         print("started", file=sys.stderr)
         raise error
 
-    monkeypatch.setattr(cli, "cmd_demo", fail)  # build_parser() binds the subcommands when main() runs
+    monkeypatch.setattr(demo_command, "run", fail)  # build_parser() binds the subcommands when main() runs
     assert main(["demo"]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
@@ -72,9 +72,17 @@ def test_a_bug_inside_a_subcommand_keeps_its_traceback(monkeypatch):
     def fail(args):
         raise KeyError("not a user mistake")
 
-    monkeypatch.setattr(cli, "cmd_demo", fail)
+    monkeypatch.setattr(demo_command, "run", fail)
     with pytest.raises(KeyError, match="not a user mistake"):
         main(["demo"])
+
+
+def test_the_sweep_parser_knows_the_sweep_experiments_and_their_default_trials():
+    from sct_drake.apps import sweep_command
+    from sct_drake.experiments import sweep
+
+    assert sweep_command.SWEEP_EXPERIMENTS == sweep.EXPERIMENTS
+    assert sweep_command.SWEEP_DEFAULT_TRIALS == sweep.DEFAULT_TRIALS
 
 
 def test_sweep_out_that_is_a_file_exits_2_naming_the_path(tmp_path):

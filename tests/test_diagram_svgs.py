@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from sct_drake.cli import diagram_svg
+from sct_drake.apps.diagram_command import diagram_svg
 from sct_drake.scene.scenario import DIAGRAMS_DIR, available_scenarios
 
 

@@ -6,14 +6,14 @@
    completes the SCT: the hand grasps and lifts the mug, in the dynamic simulation with contact.
 2. ``container_sideboard`` (Fig. 5): the hand is near the bottle, but the shelf's sideboard is in
    the way: activation is refused, and the reason (the step, the collision pair) is reported.
-3. The fallback on refusal (issue 16, sec. VI-D's future work,
+3. The fallback on refusal (sec. VI-D's future work,
    ``sct_drake.planning.fallback``): for the sideboard, a search for a nearby activation pose from
    which the task would be feasible, shown as a ghost hand with an arrow from the refused hand;
    then the story continues in one run with the state machine's guidance on
    (``sct_drake.systems.guidance``): refused, the search (off the control loop) offers the
    suggestion, the Automaton presses guide and pushes the joystick, shared control guides the hand
    there in default mode, the task is checked again on arrival, activated and completed.
-4. ``mug_table_crossing`` (issue 15): a forearm crosses the approach while the task is active.
+4. ``mug_table_crossing``: a forearm crosses the approach while the task is active.
 
 The mug story is recorded as a self-contained Meshcat replay (HTML), with the TSR samples, the
 refined constraints (Fig. 6) and the planned path drawn in; the refusal gets a second replay in
@@ -209,7 +209,7 @@ def _hide_from(meshcat, path: str, time_s: float) -> None:
 
 
 def _crossing_story(html: Path, *, log=print) -> dict:
-    """Issue 15: ``mug_table_crossing``, a person's forearm crosses the mug approach while the task is
+    """The crossing story, ``mug_table_crossing``: a person's forearm crosses the mug approach while the task is
     active; a re-check fails, the SCT pauses with the reason on screen (the arm holds), resumes once
     the forearm has left, and the task is completed. Its replay goes to ``html``."""
     options.check_output_file(html, "--html (the crossing's replay)")

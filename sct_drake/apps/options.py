@@ -6,7 +6,8 @@ The ``argparse`` type functions below (:func:`seed`, :func:`port`, :func:`positi
 ``argparse.ArgumentTypeError``, which argparse prints as one line ``sct-drake CMD: error:
 argument --OPTION: <message>`` with exit status 2. :func:`check_output_file`,
 :func:`check_output_directory` and :func:`check_port_free` are the same checks for callers outside
-argparse; they raise :class:`~sct_drake.errors.OptionError`.
+argparse; they raise :class:`~sct_drake.errors.OptionError`. :func:`task_of` checks ``--task``
+against the scenario's tasks.
 
 Output paths are checked by trying, not by permission bits (root passes every ``os.access``
 test, and a read-only file system or ``/sys`` refuses anyway): a file that does not exist yet is
@@ -173,6 +174,22 @@ def check_port_free(number: int, option: str = "--port") -> None:
         except OSError as error:
             raise OptionError(f"{option} {number}: cannot listen on this port ({error.strerror or error}); "
                               f"choose another or 0 for any free port") from None
+
+
+def task_of(scenario, task: str | None) -> str:
+    """The task to run: ``task``, or the scenario's only one; :class:`ScenarioError` naming the
+    scenario's tasks when it is not one of them (checked before anything is built)."""
+    from sct_drake.scene.scenario import ScenarioError
+    from sct_drake.scene.tasks import template_for_class
+
+    known = [item.id for item in scenario.objects if template_for_class(item.object_class) is not None]
+    if task is None:
+        if len(known) != 1:
+            raise ScenarioError(f"{scenario.source}: {len(known)} tasks ({', '.join(known) or 'none'}); choose one with --task")
+        return known[0]
+    if task not in known:
+        raise ScenarioError(f"{scenario.source}: unknown task '{task}' (tasks: {', '.join(known) or 'none'})")
+    return task
 
 
 def module_main(add_arguments, prog: str, doc: str, argv=None) -> int:

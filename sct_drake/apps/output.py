@@ -1,4 +1,5 @@
-"""Errors while writing a command's output: a full disk, a closed pipe, a file that cannot grow.
+"""A command's output: its log lines on stderr (:func:`log`), and the errors while writing its
+output: a full disk, a closed pipe, a file that cannot grow.
 
 The command line (``sct_drake.cli.main``) runs every subcommand inside :func:`guarded_stdout`: an
 ``OSError`` while writing to stdout, at any ``print`` or at the final flush, becomes an
@@ -24,6 +25,11 @@ from sct_drake.errors import OutputError
 
 #: errno values that mean "the output cannot be written here", whatever the file.
 DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS})
+
+
+def log(message: str) -> None:
+    """One line of a command's log, on stderr (stdout holds only its result)."""
+    print(message, file=sys.stderr, flush=True)
 
 
 def output_error(error: OSError, path=None) -> OutputError | None:

@@ -37,7 +37,7 @@ are only classified by A1-A2 (B3-B5 would be thrown away):
 * ``A1-B4 (feasible)``: ``feasibility + refinement`` of the feasible trials;
 * ``B5 (feasible)``: ``timing_s['instantiation']`` of the feasible trials.
 
-Where the time goes (issue 17 item 4): the infeasible cell's ``phases`` and the feasible cell's
+Where the time goes: the infeasible cell's ``phases`` and the feasible cell's
 ``phases``, ``a1_a2_phases`` and ``b3_b4_phases`` hold, per phase (``ik``, ``collision``,
 ``rollout``, ``map``, ``other``), the median seconds per trial and the share of the step's time
 (:func:`~sct_drake.experiments.bench_table.phase_cell`); the text output prints them as a table.

@@ -1,6 +1,6 @@
 """The text of ``sct-drake bench`` (Table II, the draws, the baseline) and where the time goes.
 
-Where the time goes (issue 17 item 4): every trial's steps report their seconds per phase
+Where the time goes: every trial's steps report their seconds per phase
 (``PlanResult.phases_s``: IK, collision queries, controller rollouts, reachability-map queries and
 the rest, :mod:`sct_drake.planning.phases`). :func:`phase_cell` summarises a cell's trials: the
 median seconds of each phase over the trials (``median_s``) and each phase's share of the cell's

@@ -1,4 +1,4 @@
-"""Randomized crossings (issue 15): a forearm crosses the mug approach while the task is active,
+"""Randomized crossings: a forearm crosses the mug approach while the task is active,
 with and without re-checks.
 
 Run: ``sct-drake crossings [--trials 20] [--seed 0] [--out FILE.jsonl] [--json]`` (or ``python -m

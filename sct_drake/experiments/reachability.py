@@ -1,5 +1,5 @@
 """``sct-drake reachability SCENARIO``: the reachability map of the scenario's robot, built once and
-cached (issue 17 item 1; the map itself: :mod:`sct_drake.planning.reachability`).
+cached (the map itself: :mod:`sct_drake.planning.reachability`).
 
 Run: ``sct-drake reachability SCENARIO [--samples N] [--voxel M] [--directions K] [--seed S]
 [--rebuild] [--json]`` (or ``python -m sct_drake.experiments.reachability`` with the same options).

@@ -1,4 +1,4 @@
-"""``sct-drake study``: what shared control buys a user with impaired input (issue 19).
+"""``sct-drake study``: what shared control buys a user with impaired input.
 
 Run: ``sct-drake study [--tasks mug container drawer_h] [--starts 3] [--users 4] [--impairment
 none moderate severe] [--workers K] [--scheduler ADDR] [--out DIR] [--seed 0] [--time-limit 60]

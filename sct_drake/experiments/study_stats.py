@@ -1,4 +1,4 @@
-"""The simulated-user study's statistics and figures (issue 19).
+"""The simulated-user study's statistics and figures.
 
 Per cell (impairment level x condition, per task and pooled over the tasks): the success rate
 with its 95% Wilson score interval (:func:`wilson`), the median time to complete of the

@@ -1,4 +1,4 @@
-"""One trial of the simulated-user study (issue 19): a simulated user, one condition, one start.
+"""One trial of the simulated-user study: a simulated user, one condition, one start.
 
 Conditions (:data:`CONDITIONS`), each the state machine's ``activation``:
 

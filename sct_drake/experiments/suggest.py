@@ -1,4 +1,4 @@
-"""``sct-drake suggest-bench``: the fallback search on the bench's infeasible starts (issue 16).
+"""``sct-drake suggest-bench``: the fallback search on the bench's infeasible starts.
 
 For each task of the bench (:data:`~sct_drake.experiments.bench.TASKS`: Mug on ``mug_table``,
 Container on ``container_shelf``, Drawer-H on ``drawer_h_side``) the bench's draws of sec. VI-C
@@ -11,7 +11,7 @@ Automaton, the full dynamic simulation with contact) starts at the suggestion's 
 defaults) with the task checked and activated there, and the task's success criterion decides.
 
 Reported per task and over all: ``starts``; ``suggested`` and ``suggested_share`` (a suggestion
-within the radius; the issue's floor 70%); ``simulated_success`` and ``success_share`` (of the
+within the radius; floor 70%); ``simulated_success`` and ``success_share`` (of the
 suggestions, the share whose simulation succeeded; floor 90%); ``search_time_s`` (median, max;
 floor: median 1 s), and each start's row.
 
@@ -45,7 +45,7 @@ from sct_drake.scene.scenario import Scenario, replace
 
 #: Simulated seconds a suggestion's run may take.
 SIMULATION_TIME_LIMIT_S = 30.0
-#: The issue's floors.
+#: The floors the search must reach (shares).
 FLOOR_SUGGESTED = 0.7
 FLOOR_SUCCESS = 0.9
 FLOOR_MEDIAN_S = 1.0

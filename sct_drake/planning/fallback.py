@@ -73,7 +73,7 @@ from sct_drake.geometry.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 
 #: Default search radius (m, under the pose metric of the module docstring).
 DEFAULT_RADIUS_M = 0.3
-#: Wall-clock cap of one search (s); the issue's budget is 1 s median, 3 s at most.
+#: Wall-clock cap of one search (s); the target is 1 s median, 3 s at most.
 DEFAULT_BUDGET_S = 3.0
 #: TSR samples of the task side (besides the refused entry sample): stratified, 15° apart over a
 #: turn of a free yaw, so that a window of feasible entries 30° wide always holds one.

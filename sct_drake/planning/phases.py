@@ -1,4 +1,4 @@
-"""Where the planner's time goes (issue 17 item 4): seconds spent in each kind of work.
+"""Where the planner's time goes: seconds spent in each kind of work.
 
 A :class:`PhaseTimes` lives on each :class:`~sct_drake.planning.connect.Connector` and only ever
 grows; a step (A1-A2, B3-B4) takes a :meth:`PhaseTimes.snapshot` when it starts and reports

@@ -1,4 +1,4 @@
-"""A reachability map of the arm (issue 17 item 1; paper sec. VI-D: "we intend to decrease these
+"""A reachability map of the arm (paper sec. VI-D: "we intend to decrease these
 times by exploiting reachability maps").
 
 Two parts with different guarantees. Only the first may make the planner refuse anything:

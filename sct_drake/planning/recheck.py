@@ -1,4 +1,4 @@
-"""Re-checking an active task (issue 15: steps A1-A2 again while the scene changes).
+"""Re-checking an active task (steps A1-A2 again while the scene changes).
 
 While an SCT is active the state machine asks, from time to time, whether the rest of the task
 can still be done from where the robot is now with the objects and obstacles where they are now

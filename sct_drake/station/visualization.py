@@ -8,7 +8,7 @@
 * :func:`draw_path`: the planned EE path (the connect waypoints of A1-A2) as a yellow tube;
 * :func:`highlight_bodies`: the bodies of an infeasible reason drawn red, live or from a time of a
   recorded replay on; :func:`collision_point` and :func:`mark_point`: the colliding point;
-* :func:`draw_suggestion`: the fallback's suggestion on a refusal (issue 16): a translucent ghost
+* :func:`draw_suggestion`: the fallback's suggestion on a refusal: a translucent ghost
   of the hand at the suggested configuration and an arrow from the hand to it;
 * :func:`frame_task`: the camera on the task's object;
 * :func:`show_status`: the SCT state and the feasibility status as Meshcat controls (labelled

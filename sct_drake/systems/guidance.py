@@ -1,4 +1,4 @@
-"""Guidance to the fallback's suggestion in the default mode (issue 16, item 3; the paper's sec. VI-D
+"""Guidance to the fallback's suggestion in the default mode (the paper's sec. VI-D
 and VII future work: "fallback options ... in case a task is unfeasible").
 
 When the state machine refuses a task (with ``guidance`` on), the fallback search

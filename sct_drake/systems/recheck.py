@@ -1,4 +1,4 @@
-"""Re-checks of an active SCT while the scene changes (issue 15; the paper's sec. VII "dynamic
+"""Re-checks of an active SCT while the scene changes (the paper's sec. VII "dynamic
 obstacles"), for :class:`~sct_drake.systems.shared_control.SharedControlStateMachine`.
 
 While a task is active, A1-A2 run again for the states still to come (``Planner.recheck``; the

@@ -1,0 +1,54 @@
+"""``sct-drake bench``: the computation times of A1-B5 (Table II) beside the Drake baseline
+(:mod:`sct_drake.experiments.bench`), or with ``--suggest`` the fallback search on the bench's
+infeasible starts (:mod:`sct_drake.experiments.suggest`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from sct_drake.apps import options
+from sct_drake.apps.output import log
+from sct_drake.planning.refinement import RefinementSettings
+from sct_drake.scene.scenario import scenario_path
+
+# The tasks and default trials of sct_drake.experiments.bench (TASKS, DEFAULT_TRIALS), kept here so
+# that building the parser does not import the benchmark.
+BENCH_TASKS = ("mug", "container", "drawer_h")
+BENCH_DEFAULT_TRIALS = 20
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    parser.add_argument("--trials", type=options.trial_count, default=BENCH_DEFAULT_TRIALS,
+                        help="infeasible and feasible trials per task (default: %(default)s)")
+    parser.add_argument("--tasks", nargs="+", choices=BENCH_TASKS, default=list(BENCH_TASKS), metavar="TASK",
+                        help=f"tasks to run ({', '.join(BENCH_TASKS)}; default: all)")
+    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the draws and the refinement (default: %(default)s)")
+    parser.add_argument("--samples", type=options.positive_int, default=RefinementSettings.max_samples, help="roadmap samples of the refinement (default: %(default)s)")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the Drake DiffIK + collision checker baseline")
+    parser.add_argument("--scenario-suffix", default="", metavar="SUFFIX",
+                        help="run the tasks on their scenarios with this suffix, e.g. _jaco2 for the JACO2 (mug_table_jaco2, ...)")
+    parser.add_argument("--suggest", action="store_true", help="instead: the fallback search (check --suggest) on the infeasible "
+                        "starts, each suggestion simulated closed-loop (share suggested, share succeeded, search times)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.set_defaults(run=run)
+    return parser
+
+
+def run(args) -> int:
+    from sct_drake.experiments.bench import TASKS, format_table, run_bench
+
+    for task in args.tasks:  # another robot's scenarios: an unknown one is refused before anything is printed
+        scenario_path(TASKS[task].scenario + args.scenario_suffix)
+    if args.suggest:  # the fallback search on the bench's infeasible starts
+        from sct_drake.experiments.suggest import format_table as suggest_table
+        from sct_drake.experiments.suggest import run_suggest_bench
+
+        report = run_suggest_bench(args.trials, seed=args.seed, tasks=args.tasks, log=log)
+        print(json.dumps(report) if args.json else suggest_table(report))
+        return 0
+    log(f"bench: {args.trials} infeasible + {args.trials} feasible trials per task, tasks {', '.join(args.tasks)}, seed {args.seed}")
+    report = run_bench(args.trials, seed=args.seed, tasks=args.tasks, samples=args.samples, baseline=not args.no_baseline, log=log,
+                       scenario_suffix=args.scenario_suffix)
+    print(json.dumps(report) if args.json else format_table(report))
+    return 0

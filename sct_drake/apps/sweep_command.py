@@ -1,0 +1,58 @@
+"""``sct-drake sweep``: the activation sweeps, prediction against ground truth (Table I, Fig. 8,
+Fig. 9; :mod:`sct_drake.experiments.sweep`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from sct_drake.apps import options
+from sct_drake.apps.output import log
+
+# The experiments and default trials of sct_drake.experiments.sweep (EXPERIMENTS, DEFAULT_TRIALS),
+# kept here so that building the parser does not import the sweep.
+SWEEP_EXPERIMENTS = ("drawer-v", "mug")
+SWEEP_DEFAULT_TRIALS = {"drawer-v": 400, "mug": 20}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    parser.add_argument("experiment", choices=SWEEP_EXPERIMENTS, help="drawer-v (sec. VI-A, Fig. 8) or mug (sec. VI-B, Fig. 9)")
+    parser.add_argument("--trials", type=options.trial_count,
+                        help="trials (default: " + ", ".join(f"{k} {v}" for k, v in SWEEP_DEFAULT_TRIALS.items()) + ")")
+    parser.add_argument("--workers", type=options.positive_int, default=1, help="local worker processes (default: %(default)s)")
+    parser.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead (needs sct-drake[dask])")
+    parser.add_argument("--out", help="output directory, resumed if it holds a trials.csv (default: results/<experiment>/)")
+    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the trial draws (default: %(default)s)")
+    parser.add_argument("--scenario", type=options.nonempty,
+                        help="run the experiment on another scenario of its task, e.g. another robot's (drawer_v_jaco2); "
+                             "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.set_defaults(run=run)
+    return parser
+
+
+def run(args) -> int:
+    from sct_drake.experiments.metrics import format_metrics
+    from sct_drake.experiments.sweep import default_out, run_sweep
+
+    trials = args.trials if args.trials is not None else SWEEP_DEFAULT_TRIALS[args.experiment]
+    out = Path(args.out) if args.out else default_out(args.experiment, args.scenario)
+    if args.scheduler and args.workers != 1:
+        log(f"sweep: --workers {args.workers} is ignored with --scheduler (the cluster has its own workers)")
+    try:
+        report = run_sweep(args.experiment, trials, workers=args.workers, scheduler=args.scheduler, out=out, seed=args.seed, log=log,
+                           scenario=args.scenario)
+    except KeyboardInterrupt:
+        return 130
+    for error in report["errors"]:
+        log(f"sweep: trial {error['trial_id']} failed to run: {error['error']}")
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(format_metrics(args.experiment, report))
+        print(f"rows: {report['csv']}; metrics: {report['metrics']}" + "".join(f"; plot: {p}" for p in report["plots"]))
+    if report["errors"]:
+        log(f"sweep: {len(report['errors'])} trials raised and are not recorded; rerun the same command to retry them")
+        return 1
+    return 0
