@@ -17,3 +17,10 @@ def planning_models():
         return cache[name]
 
     return get
+
+
+# Hypothesis: one profile for the suite (no per-example deadline: these machines are noisy).
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+settings.register_profile("sct", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("sct")

@@ -1,4 +1,4 @@
-"""Fast fake trials for tests/test_sweep.py, importable by the sweep's spawned worker processes.
+"""Fast fake trials for tests/experiments/test_sweep.py, importable by the sweep's spawned worker processes.
 
 ``python tests/sweep_fakes.py OUT N`` runs a sweep of N slow fake trials into OUT on two workers
 (the test kills it with a signal part-way through).

@@ -12,7 +12,7 @@ for the hand). Every joint has a transmission (an actuator) with the peak torque
 class as its effort limit, and a reflected rotor inertia, which keeps the fingers' stiff PD
 loops stable at the simulation time step.
 
-Run ``python models/edan/generate_edan.py`` to rewrite the URDF; ``tests/test_models.py``
+Run ``python models/edan/generate_edan.py`` to rewrite the URDF; ``tests/scene/test_models.py``
 checks that the committed file is this script's output.
 """
 

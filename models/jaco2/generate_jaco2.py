@@ -56,7 +56,7 @@ filtered by Drake; the three fingers, whose primitives overlap by design when th
 filtered among themselves by a collision filter group. Every joint has a transmission (an
 actuator) with [D]'s effort limit.
 
-Run ``python models/jaco2/generate_jaco2.py`` to rewrite the URDF; ``tests/test_jaco2.py``
+Run ``python models/jaco2/generate_jaco2.py`` to rewrite the URDF; ``tests/scene/test_jaco2.py``
 checks that the committed file is this script's output.
 """
 

@@ -12,7 +12,7 @@ with ``r`` the repulsion from the limits inside ``LIMIT_MARGIN_FRACTION`` of eac
 the step scaled down to at most ``MAX_JOINT_STEP`` on every joint, then clipped to the limits.
 
 It computes exactly what the plain formulation computes (the same floating-point operations in
-the same order: ``tests/test_kinematics.py`` compares it bit for bit with a plain transcription),
+the same order: ``tests/planning/test_kinematics.py`` compares it bit for bit with a plain transcription),
 with less Python around them: LAPACK's solve and determinant called without numpy's wrappers, the
 limits' edges precomputed, clipping by ``minimum``/``maximum`` in place, the Jacobian's arm columns
 taken by a slice.

@@ -20,7 +20,7 @@ its pose with velocity feed-forward, applied as an externally applied spatial fo
 of mass (natural frequency :data:`DRIVE_FREQUENCY_HZ`, critically damped, gains scaled by the
 body's mass and rotational inertia). It collides with the robot and the scene like any body; a
 robot pushing on it with the impedance controller's ~10 N moves it by about a millimetre, so it is
-kinematic for every purpose here (tests/test_obstacles.py measures the tracking error), and it
+kinematic for every purpose here (tests/scene/test_obstacles.py measures the tracking error), and it
 pushes free objects it meets. Being a free body of the plant, its pose is part of the plant's
 positions: the planner's model, which is built from the same scenario, sees it (and every object
 it pushed) where it is whenever a planner is given the plant's configuration.

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
-from test_system_shared_control import Machine
+from machine_harness import Machine
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.walls import LEASH_M, WALL_MARGIN_M, WallGuard

@@ -37,7 +37,7 @@ def demo_run(tmp_path_factory):
     return run, html
 
 
-FIGURES = Path(__file__).resolve().parent.parent / "diagrams" / "figures"
+FIGURES = Path(__file__).resolve().parent.parent.parent / "diagrams" / "figures"
 
 
 def _chromium(html: Path, *arguments: str) -> subprocess.CompletedProcess:

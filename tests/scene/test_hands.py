@@ -26,7 +26,7 @@ from sct_drake.apps.simulation import MIN_GRASP_CLOSURE, grasp_closure, grasp_is
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.hand import HandController
 
-GRIPPER = Path(__file__).resolve().parent / "data" / "acme_gripper"
+GRIPPER = Path(__file__).resolve().parent.parent / "data" / "acme_gripper"
 #: The pads' inner faces are 0.10 m apart on the open gripper, each finger travels 0.045 m.
 OPEN_GAP_M = 0.10
 TRAVEL_M = 0.045

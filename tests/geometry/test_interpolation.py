@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -18,15 +18,11 @@ from sct_drake.geometry.interpolation import (
     slerp_pose,
     step_toward,
 )
+from strategies import PI, SETTINGS, poses
 
-PI = math.pi
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+pose_strategy = poses(0.5)
 
-rpy_strategy = st.tuples(st.floats(-PI, PI), st.floats(-PI / 2, PI / 2), st.floats(-PI, PI))
-position_strategy = st.tuples(*(st.floats(-0.5, 0.5) for _ in range(3)))
-pose_strategy = st.builds(
-    lambda rpy, p: RigidTransform(RollPitchYaw(*rpy), list(p)), rpy_strategy, position_strategy
-)
+
 step_strategy = st.floats(1e-3, 0.2)
 
 

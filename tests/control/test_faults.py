@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
-from test_system_shared_control import Machine
+from machine_harness import Machine
 
 from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.control.faults import all_finite, checked_axes, checked_buttons, pose_is_finite

@@ -4,29 +4,20 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.geometry.constraints import ActiveConstraint, GuidanceConstraint, RegionConstraint
 from sct_drake.geometry.interpolation import rotation_angle
 from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
+from strategies import PI, SETTINGS, interval, poses
 
-PI = math.pi
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-rpy_strategy = st.tuples(st.floats(-PI, PI), st.floats(-PI / 2, PI / 2), st.floats(-PI, PI))
-position_strategy = st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3)))
-pose_strategy = st.builds(
-    lambda rpy, p: RigidTransform(RollPitchYaw(*rpy), list(p)), rpy_strategy, position_strategy
-)
+pose_strategy = poses(1.0)
 
 
-def interval(low, high):
-    values = st.floats(low, high, allow_nan=False, allow_infinity=False)
-    return st.one_of(
-        st.tuples(values, values).map(lambda ab: (min(ab), max(ab))), values.map(lambda v: (v, v))
-    )
+
+
 
 
 @st.composite

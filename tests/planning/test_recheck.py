@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform
-from test_system_shared_control import Machine
+from machine_harness import Machine
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scene.scenario import load_scenario

@@ -1,7 +1,7 @@
 """`sct-drake teleop`: it serves the page over HTTP (with its token), keyboard keys move the
 end-effector and drive a task to completion, and the page says what each key does and what the
 robot decides. The sessions here take their input through a ``LiveGate`` (``gate.inject``: the
-checks a browser's frame goes through); ``tests/test_live_gate.py`` connects real websockets."""
+checks a browser's frame goes through); ``tests/station/test_live_gate.py`` connects real websockets."""
 
 import re
 import subprocess

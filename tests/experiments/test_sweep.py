@@ -27,7 +27,7 @@ from sct_drake.experiments import sweep
 from sct_drake.experiments.metrics import at_rest_note, compute_metrics, metrics_report, valid_rows
 from sct_drake.experiments.sweep import run_sweep
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parent.parent  # tests/, beside sweep_fakes.py
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
@@ -15,20 +15,14 @@ from sct_drake.geometry.tsr import (
     TaskSpaceRegion,
     pose_distance,
 )
+from strategies import PI, SETTINGS, interval, poses
 
-PI = math.pi
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+pose_strategy = poses(1.0)
+
 
 # ----------------------------------------------------------------------------------------- strategies
 
 
-def interval(low, high, *, allow_point=True):
-    """A strategy for [min, max] with low <= min <= max <= high (sometimes a single point)."""
-    values = st.floats(low, high, allow_nan=False, allow_infinity=False)
-    pair = st.tuples(values, values).map(lambda ab: (min(ab), max(ab)))
-    if allow_point:
-        return st.one_of(pair, values.map(lambda v: (v, v)))
-    return pair
 
 
 @st.composite
@@ -41,13 +35,6 @@ def bounds_strategy(draw, *, pitch_margin=0.05):
     return np.array(rows)
 
 
-rpy_strategy = st.tuples(
-    st.floats(-PI, PI), st.floats(-PI / 2, PI / 2), st.floats(-PI, PI)
-)
-position_strategy = st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3)))
-pose_strategy = st.builds(
-    lambda rpy, p: RigidTransform(RollPitchYaw(*rpy), list(p)), rpy_strategy, position_strategy
-)
 offsets_strategy = st.lists(pose_strategy, min_size=1, max_size=3)
 
 
