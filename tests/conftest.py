@@ -1,7 +1,7 @@
 import pytest
 
-from sct_drake.scene.scenario import available_scenarios, load_scenario
 from sct_drake.planning.model import PlanningModel
+from sct_drake.scene.scenario import available_scenarios, load_scenario
 
 SCENARIOS = available_scenarios()
 

@@ -75,8 +75,12 @@ class ConnectedPage:
         self._meshcat = meshcat
         self._socket = socket.create_connection(("localhost", meshcat.port()), timeout=timeout)
         key = base64.b64encode(os.urandom(16)).decode()
-        self._socket.sendall((f"GET / HTTP/1.1\r\nHost: localhost:{meshcat.port()}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-                              f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n").encode())
+        self._socket.sendall(
+            (
+                f"GET / HTTP/1.1\r\nHost: localhost:{meshcat.port()}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+            ).encode()
+        )
         assert self._socket.recv(64).startswith(b"HTTP/1.1 101")
         self._wait(lambda: meshcat.GetNumActiveConnections() > 0, timeout, time)
 

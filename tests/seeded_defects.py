@@ -82,11 +82,15 @@ def run_suite(root: Path) -> tuple[bool, str, float]:
     """(failed, the first failure's line, seconds) of the default suite in ``root``."""
     environment = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"], cwd=root, env=environment,
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"], cwd=root, env=environment, capture_output=True, text=True
+    )
     failed_lines = [line for line in result.stdout.splitlines() if line.startswith(("FAILED", "ERROR"))]
-    return result.returncode != 0, (failed_lines[0] if failed_lines else result.stdout.strip().splitlines()[-1:] or [""])[0], \
-        time.perf_counter() - start
+    return (
+        result.returncode != 0,
+        (failed_lines[0] if failed_lines else result.stdout.strip().splitlines()[-1:] or [""])[0],
+        time.perf_counter() - start,
+    )
 
 
 def main(argv: list[str]) -> int:

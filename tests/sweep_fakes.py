@@ -41,13 +41,28 @@ def make_specs(n: int, experiment: str = "drawer-v", sleep_s: float = 0.0, marke
             x = (0.0, -0.15)[k % 2]
             y = (0.05, 0.2, 0.35)[(k // 2) % 3]
             z = (0.4, 0.5)[(k // 6) % 2]
-            specs.append(FakeSpec("drawer-v", f"x{x:.2f}_y{y:.2f}_z{z:.2f}_k{k}", 100 + k, "drawer_v", (x, y + 0.1, z), (x, y, z),
-                                  marker=marker, sleep_s=sleep_s))
+            specs.append(
+                FakeSpec(
+                    "drawer-v", f"x{x:.2f}_y{y:.2f}_z{z:.2f}_k{k}", 100 + k, "drawer_v", (x, y + 0.1, z), (x, y, z), marker=marker, sleep_s=sleep_s
+                )
+            )
         else:
             start = ("near_limit", "good")[k % 2]
             offset = (0.01 * (k % 5) - 0.02, 0.015 * ((k // 5) % 4) - 0.02, 0.0)
-            specs.append(FakeSpec("mug", f"{start}_k{k}", 100 + k, "mug_table", (0.6, -0.2, 0.75), (0.6, -0.2, 0.75),
-                                  start=start, activation_offset=offset, marker=marker, sleep_s=sleep_s))
+            specs.append(
+                FakeSpec(
+                    "mug",
+                    f"{start}_k{k}",
+                    100 + k,
+                    "mug_table",
+                    (0.6, -0.2, 0.75),
+                    (0.6, -0.2, 0.75),
+                    start=start,
+                    activation_offset=offset,
+                    marker=marker,
+                    sleep_s=sleep_s,
+                )
+            )
     return specs
 
 

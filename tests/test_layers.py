@@ -27,7 +27,7 @@ LAYERS = {
 #: TSR module under its contract name.
 ROOT_MODULES = {"__init__.py", "errors.py", "cli.py", "tsr.py"}
 LEVEL = {name: level for level, names in enumerate(LAYERS.values()) for name in names}
-MAX_LINES = 450
+MAX_LINES = 500  # lines as ruff formats them (150 columns)
 
 
 def _module_name(path: Path) -> str:
@@ -59,8 +59,12 @@ def imported_modules(source: str, module: str, *, is_package: bool = False) -> l
                 module = node.module or ""
             found.append((node.lineno, module))
             # ``from sct_drake import tasks`` imports the module sct_drake.scene.tasks
-            found += [(node.lineno, f"{module}.{alias.name}") for alias in node.names if (PACKAGE.parent / f"{module}.{alias.name}".replace(".", "/")).with_suffix(".py").exists()
-                      or (PACKAGE.parent / f"{module}.{alias.name}".replace(".", "/")).is_dir()]
+            found += [
+                (node.lineno, f"{module}.{alias.name}")
+                for alias in node.names
+                if (PACKAGE.parent / f"{module}.{alias.name}".replace(".", "/")).with_suffix(".py").exists()
+                or (PACKAGE.parent / f"{module}.{alias.name}".replace(".", "/")).is_dir()
+            ]
     return [(line, module) for line, module in found if module == "sct_drake" or module.startswith("sct_drake.")]
 
 
@@ -87,8 +91,10 @@ def test_a_module_imports_only_from_its_own_layer_or_below(path):
 
 
 def test_the_layer_check_sees_lazy_relative_type_checking_and_from_package_imports():
-    source = ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from sct_drake.station import diagram\n"
-              "def f():\n    from ..planning import connect\n    from sct_drake.scene import tasks\n    import sct_drake.systems.hand\n")
+    source = (
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from sct_drake.station import diagram\n"
+        "def f():\n    from ..planning import connect\n    from sct_drake.scene import tasks\n    import sct_drake.systems.hand\n"
+    )
     imports = [module for _, module in imported_modules(source, "sct_drake.control.hand")]
     assert {"sct_drake.planning", "sct_drake.scene.tasks", "sct_drake.systems.hand", "sct_drake.station.diagram"} <= set(imports)
     assert layer_of("sct_drake.planning.connect") > layer_of("sct_drake.control.hand") > layer_of("sct_drake.scene.tasks")
@@ -161,8 +167,11 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_no_circle_of_imports():
     """Packages re-export their modules (``from sct_drake.planning import PlanningSubsystem``), so
     an ``__init__`` is left out of the graph: a circle through it is no circle of the code."""
-    graph = {module: {t for t in targets if not (PACKAGE.parent / t.replace(".", "/")).is_dir()}
-             for module, targets in import_graph().items() if not (PACKAGE.parent / module.replace(".", "/")).is_dir()}
+    graph = {
+        module: {t for t in targets if not (PACKAGE.parent / t.replace(".", "/")).is_dir()}
+        for module, targets in import_graph().items()
+        if not (PACKAGE.parent / module.replace(".", "/")).is_dir()
+    }
     assert cycles(graph) == []
 
 
@@ -171,7 +180,9 @@ def test_the_circle_check_finds_a_circle():
     assert cycles({"a": {"b"}, "b": set()}) == []
 
 
-PACKAGES = sorted({_module_name(path) for path in MODULES if path.name == "__init__.py"} | {"sct_drake.cli", "sct_drake.station.diagram", "sct_drake.tsr"})
+PACKAGES = sorted(
+    {_module_name(path) for path in MODULES if path.name == "__init__.py"} | {"sct_drake.cli", "sct_drake.station.diagram", "sct_drake.tsr"}
+)
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -188,6 +199,6 @@ def test_planning_and_systems_import_in_either_order_with_their_reexports(order)
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: _module_name(p))
-def test_no_module_is_longer_than_450_lines(path):
+def test_no_module_is_longer_than_500_lines(path):
     lines = len(path.read_text().splitlines())
     assert lines <= MAX_LINES, f"{_module_name(path)} has {lines} lines; split it by job"

@@ -30,11 +30,22 @@ CELL_TIMEOUT_S = 600
 #: Text that each notebook's outputs must contain (all of it).
 EXPECTED_OUTPUT = {
     "01_task_space_regions": ["eqs. (4), (8) hold: True", "b_entry =", "Meshcat:", "forward the port"],
-    "02_feasibility_checks": ["feasible False", "failed step A1", "shelf::sideboard", "task 'container': feasible True", "StaticHtml:",
-                              "in words: A1: the hand's finger would hit the shelf's sideboard"],
+    "02_feasibility_checks": [
+        "feasible False",
+        "failed step A1",
+        "shelf::sideboard",
+        "task 'container': feasible True",
+        "StaticHtml:",
+        "in words: A1: the hand's finger would hit the shelf's sideboard",
+    ],
     "03_constraint_refinement": ["refined [", "of the refined region's connect", "Meshcat:"],
-    "04_shared_control_simulation": ["success True", "states: approach > pre_grasp > grasp > close_hand > lift", "realtime factor", "replay:",
-                                     "Meshcat:"],
+    "04_shared_control_simulation": [
+        "success True",
+        "states: approach > pre_grasp > grasp > close_hand > lift",
+        "realtime factor",
+        "replay:",
+        "Meshcat:",
+    ],
     "05_evaluation": ["Table II", "Table I", "confusion:", "ours (mug)", "image/png"],  # the sweeps' PNGs
 }
 
@@ -129,17 +140,19 @@ def test_notebook_runs(path, tmp_path, monkeypatch, kernel_path):
         monkeypatch.setenv("JUPYTER_PATH", os.pathsep.join(filter(None, [kernel_path, os.environ.get("JUPYTER_PATH")])))
     nb = nbformat.read(path, as_version=4)
     nb.cells.append(nbformat.v4.new_code_cell(RENDER_FIGURES))
-    client = nbclient.NotebookClient(
-        nb, timeout=CELL_TIMEOUT_S, kernel_name=KERNEL_NAME, resources={"metadata": {"path": str(tmp_path)}}
-    )
+    client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name=KERNEL_NAME, resources={"metadata": {"path": str(tmp_path)}})
     client.execute()  # raises CellExecutionError, naming the cell, if a cell raises
     errors = [output for cell in nb.cells for output in cell.get("outputs", []) if output["output_type"] == "error"]
     assert errors == []
     text = _outputs_text(nb)
     for expected in EXPECTED_OUTPUT[path.stem]:
         assert expected in text, f"{path.name}: '{expected}' not in the outputs"
-    html = "\n".join(output.get("data", {}).get("text/html", "") for cell in nb.cells for output in cell.get("outputs", [])
-                     if output["output_type"] in ("execute_result", "display_data"))
+    html = "\n".join(
+        output.get("data", {}).get("text/html", "")
+        for cell in nb.cells
+        for output in cell.get("outputs", [])
+        if output["output_type"] in ("execute_result", "display_data")
+    )
     for expected in EXPECTED_HTML.get(path.stem, []):
         assert expected in html, f"{path.name}: '{expected}' not in the HTML outputs"
     assert f"rendered {EXPECTED_FIGURES.get(path.stem, 0)} figures" in text

@@ -5,12 +5,12 @@ before the package's own."""
 import json
 import subprocess
 import sys
-import tomllib
 import venv
 from pathlib import Path
 
 import pydrake
 import pytest
+import tomllib
 
 from sct_drake.scene import scenario as scenario_module
 
@@ -19,8 +19,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_every_package_and_model_folder_is_listed_in_pyproject():
     listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    found = {".".join(p.relative_to(ROOT).parts) for p in (ROOT / "sct_drake").rglob("*")
-             if p.is_dir() and "__pycache__" not in p.parts and not p.name.startswith(".")} | {"sct_drake"}
+    found = {
+        ".".join(p.relative_to(ROOT).parts)
+        for p in (ROOT / "sct_drake").rglob("*")
+        if p.is_dir() and "__pycache__" not in p.parts and not p.name.startswith(".")
+    } | {"sct_drake"}
     # The models' folders ship as data packages (setuptools ignores a folder it is not told of).
     found |= {"sct_drake._data.models." + p.name for p in (ROOT / "models").iterdir() if p.is_dir() and not p.name.startswith((".", "_"))}
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
@@ -40,8 +43,9 @@ def test_a_scenario_in_the_working_directory_diagrams_wins_over_the_shipped_one(
 @pytest.mark.slow
 def test_the_built_wheel_installed_in_a_fresh_environment_checks_mug_table_from_any_directory(tmp_path):
     wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)],
-                   check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)], check=True, capture_output=True, timeout=300
+    )
     wheel = next(wheels.glob("sct_drake-*.whl"))
     env_dir = tmp_path / "env"
     venv.create(env_dir, with_pip=True)
@@ -50,18 +54,25 @@ def test_the_built_wheel_installed_in_a_fresh_environment_checks_mug_table_from_
     # The dependencies (drake, numpy) come from this environment's site-packages, added last to
     # the path: no copy of sct_drake is there (it is installed editable, through a finder that a
     # path entry does not run), so the fresh environment runs the wheel's copy.
-    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          check=True, capture_output=True, text=True).stdout.strip()
+    site = subprocess.run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], check=True, capture_output=True, text=True
+    ).stdout.strip()
     Path(site, "dependencies.pth").write_text(str(Path(pydrake.__file__).resolve().parent.parent) + "\n")
     where = tmp_path / "elsewhere"
     where.mkdir()
-    result = subprocess.run([str(env_dir / "bin" / "sct-drake"), "check", "mug_table", "--json"], cwd=where,
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [str(env_dir / "bin" / "sct-drake"), "check", "mug_table", "--json"], cwd=where, capture_output=True, text=True, timeout=300
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     report = json.loads(result.stdout)
     assert report["feasible"] is True and report["refined_bounds"] is not None
-    located = subprocess.run([str(python), "-c", "import sct_drake, sct_drake.scene.scenario as s; print(sct_drake.__file__); print(s.MODELS_DIR)"],
-                             cwd=where, check=True, capture_output=True, text=True).stdout.split()
+    located = subprocess.run(
+        [str(python), "-c", "import sct_drake, sct_drake.scene.scenario as s; print(sct_drake.__file__); print(s.MODELS_DIR)"],
+        cwd=where,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split()
     assert str(env_dir) in located[0] and located[1].endswith("sct_drake/_data/models")
 
 

@@ -48,11 +48,7 @@ FINGER_EFFORT = 8.0
 FINGER_VELOCITY = 2.0
 FINGER_ROTOR_INERTIA = 2e-3
 # name, base position on the palm's top face (x, y), closing direction sign along x
-FINGERS = [
-    ("thumb", (0.045, 0.0), -1),
-    ("finger_a", (-0.045, 0.028), +1),
-    ("finger_b", (-0.045, -0.028), +1),
-]
+FINGERS = [("thumb", (0.045, 0.0), -1), ("finger_a", (-0.045, 0.028), +1), ("finger_b", (-0.045, -0.028), +1)]
 # The tool centre point: on the grasp axis, between the finger pads.
 TCP_Z = PALM_SIZE[2] + 0.055
 
@@ -135,7 +131,13 @@ def make_urdf() -> str:
             # A capsule from the joint to the next joint, as far as it can go without overlapping it.
             shaft = max(length - 2 * radius, 0.005)
             parts.append(
-                _visual_and_collision(link, (0, 0, length / 2), (0, 0, 0), f'<capsule radius="{radius:.6g}" length="{shaft:.6g}"/>', arm_color if index % 2 else joint_color)
+                _visual_and_collision(
+                    link,
+                    (0, 0, length / 2),
+                    (0, 0, 0),
+                    f'<capsule radius="{radius:.6g}" length="{shaft:.6g}"/>',
+                    arm_color if index % 2 else joint_color,
+                )
             )
         parts.append("  </link>\n")
         parts.append(_joint(ARM_JOINT_NAMES[index], "revolute", parent, link, xyz, axis, -limit_deg * DEG, limit_deg * DEG, effort, velocity, 2.0))
@@ -158,16 +160,16 @@ def make_urdf() -> str:
         parts.append(f'  <link name="{link}">\n')
         parts.append(_inertial(FINGER_MASS, (0, 0, FINGER_LENGTH / 2), _box_inertia(FINGER_MASS, thickness, width, FINGER_LENGTH)))
         parts.append(
-            _visual_and_collision(link, (0, 0, FINGER_LENGTH / 2), (0, 0, 0), f'<box size="{thickness:.6g} {width:.6g} {FINGER_LENGTH:.6g}"/>', hand_color)
+            _visual_and_collision(
+                link, (0, 0, FINGER_LENGTH / 2), (0, 0, 0), f'<box size="{thickness:.6g} {width:.6g} {FINGER_LENGTH:.6g}"/>', hand_color
+            )
         )
         parts.append("  </link>\n")
         # The axis is chosen so that a positive angle turns the finger tip toward the grasp axis.
         lower, upper = FINGER_LIMITS
         parts.append(_joint(joint, "revolute", "edan_palm", link, (bx, by, sz), (0, sign, 0), lower, upper, FINGER_EFFORT, FINGER_VELOCITY, 0.05))
         parts.append(_transmission(joint, FINGER_ROTOR_INERTIA))
-    parts.append(
-        '  <frame name="edan_tcp" link="edan_palm" xyz="0 0 %.6g" rpy="0 0 0"/>\n' % TCP_Z
-    )
+    parts.append('  <frame name="edan_tcp" link="edan_palm" xyz="0 0 %.6g" rpy="0 0 0"/>\n' % TCP_Z)
     # Within the hand and the wrist, the primitives of neighbouring links overlap by design.
     parts.append('  <drake:collision_filter_group name="edan_wrist_and_hand">\n')
     for member in ["edan_link_5", "edan_link_6", "edan_link_7", "edan_palm"] + [f"edan_{n}" for n, _, _ in FINGERS]:

@@ -110,10 +110,7 @@ DISTAL_OFFSET = (0.044, -0.003, 0.0)  # the tip joint's origin on the proximal p
 # ("cylinder", centre, rpy, radius, length); ("box", centre, size).
 LINK_SHAPES = {
     # The base: a tube 0.0826 m across from the mounting face to joint 1, and its connector panel.
-    "link_base": [
-        ("cylinder", (0.0, 0.0, 0.0784), (0.0, 0.0, 0.0), 0.0413, 0.1568),
-        ("box", (0.0, 0.027, 0.0947), (0.0766, 0.016, 0.0585)),
-    ],
+    "link_base": [("cylinder", (0.0, 0.0, 0.0784), (0.0, 0.0, 0.0), 0.0413, 0.1568), ("box", (0.0, 0.027, 0.0947), (0.0766, 0.016, 0.0585))],
     # The shoulder: the tube on to joint 2, and the boxy half of joint 2's actuator below it.
     "link_1": [
         ("cylinder", (0.0, 0.0, -0.0325), (0.0, 0.0, 0.0), 0.0413, 0.065),
@@ -125,18 +122,12 @@ LINK_SHAPES = {
     # The upper arm, second half: the tube from joint 3 down to joint 4's actuator.
     "link_3": [("capsule", (0.0, 0.0, -0.02), (0.0, 0.02, -0.205), 0.0413)],
     # The forearm: joint 4's actuator, then a tube narrowing to the small wrist actuators.
-    "link_4": [
-        ("capsule", (0.0, 0.0, -0.02), (0.0, 0.04, -0.016), 0.0413),
-        ("capsule", (0.0, 0.06, -0.0114), (0.0, 0.2073, -0.0114), 0.0316),
-    ],
+    "link_4": [("capsule", (0.0, 0.0, -0.02), (0.0, 0.04, -0.016), 0.0413), ("capsule", (0.0, 0.06, -0.0114), (0.0, 0.2073, -0.0114), 0.0316)],
     # The spherical wrist: two elbows of the small actuators.
     "link_5": [("capsule", (0.0, 0.0, 0.0), (0.0, 0.016, -0.10375), 0.0316)],
     "link_6": [("capsule", (0.0, 0.0, -0.016), (0.0, 0.10375, 0.0), 0.0316)],
     # The hand: the last actuator, and the palm housing the finger motors.
-    "link_7": [
-        ("cylinder", (0.0, 0.0, -0.0175), (0.0, 0.0, 0.0), 0.0335, 0.035),
-        ("box", (0.0, 0.00175, -0.0755), (0.093, 0.1055, 0.081)),
-    ],
+    "link_7": [("cylinder", (0.0, 0.0, -0.0175), (0.0, 0.0, 0.0), 0.0335, 0.035), ("box", (0.0, 0.00175, -0.0755), (0.093, 0.1055, 0.081))],
 }
 # A phalanx in its own frame (x along it, y toward the pad side, z along the joint axis):
 # proximal x -0.007..0.050, distal x -0.005..0.044 beyond the tip joint [D meshes].
@@ -286,7 +277,7 @@ def make_urdf() -> str:
         '<robot name="jaco2" xmlns:drake="http://drake.mit.edu">\n',
     ]
     for index, link in enumerate(LINK_NAMES):
-        key = link[len(PREFIX) + 1:]
+        key = link[len(PREFIX) + 1 :]
         mass, com, (m_inertia, height, radius, axis) = INERTIALS[key]
         parts.append(f'  <link name="{link}">\n')
         parts.append(_inertial(mass, com, _cylinder_inertia(m_inertia, height, radius, axis)))
@@ -302,8 +293,7 @@ def make_urdf() -> str:
         if index > 0:
             xyz, rpy, limits, velocity, effort, rotor = ARM_JOINTS[index - 1]
             joint = ARM_JOINT_NAMES[index - 1]
-            parts.append(_joint(joint, LINK_NAMES[index - 1], link, xyz, rpy, (0, 0, 1), limits or CONTINUOUS_RANGE,
-                                effort, velocity, ARM_DAMPING))
+            parts.append(_joint(joint, LINK_NAMES[index - 1], link, xyz, rpy, (0, 0, 1), limits or CONTINUOUS_RANGE, effort, velocity, ARM_DAMPING))
             parts.append(_transmission(joint, rotor))
 
     hand = LINK_NAMES[-1]

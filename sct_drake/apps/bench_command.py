@@ -19,17 +19,37 @@ BENCH_DEFAULT_TRIALS = 20
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    parser.add_argument("--trials", type=options.trial_count, default=BENCH_DEFAULT_TRIALS,
-                        help="infeasible and feasible trials per task (default: %(default)s)")
-    parser.add_argument("--tasks", nargs="+", choices=BENCH_TASKS, default=list(BENCH_TASKS), metavar="TASK",
-                        help=f"tasks to run ({', '.join(BENCH_TASKS)}; default: all)")
+    parser.add_argument(
+        "--trials", type=options.trial_count, default=BENCH_DEFAULT_TRIALS, help="infeasible and feasible trials per task (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--tasks",
+        nargs="+",
+        choices=BENCH_TASKS,
+        default=list(BENCH_TASKS),
+        metavar="TASK",
+        help=f"tasks to run ({', '.join(BENCH_TASKS)}; default: all)",
+    )
     parser.add_argument("--seed", type=options.seed, default=0, help="seed of the draws and the refinement (default: %(default)s)")
-    parser.add_argument("--samples", type=options.positive_int, default=RefinementSettings.max_samples, help="roadmap samples of the refinement (default: %(default)s)")
+    parser.add_argument(
+        "--samples",
+        type=options.positive_int,
+        default=RefinementSettings.max_samples,
+        help="roadmap samples of the refinement (default: %(default)s)",
+    )
     parser.add_argument("--no-baseline", action="store_true", help="skip the Drake DiffIK + collision checker baseline")
-    parser.add_argument("--scenario-suffix", default="", metavar="SUFFIX",
-                        help="run the tasks on their scenarios with this suffix, e.g. _jaco2 for the JACO2 (mug_table_jaco2, ...)")
-    parser.add_argument("--suggest", action="store_true", help="instead: the fallback search (check --suggest) on the infeasible "
-                        "starts, each suggestion simulated closed-loop (share suggested, share succeeded, search times)")
+    parser.add_argument(
+        "--scenario-suffix",
+        default="",
+        metavar="SUFFIX",
+        help="run the tasks on their scenarios with this suffix, e.g. _jaco2 for the JACO2 (mug_table_jaco2, ...)",
+    )
+    parser.add_argument(
+        "--suggest",
+        action="store_true",
+        help="instead: the fallback search (check --suggest) on the infeasible "
+        "starts, each suggestion simulated closed-loop (share suggested, share succeeded, search times)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -48,7 +68,14 @@ def run(args) -> int:
         print(json.dumps(report) if args.json else suggest_table(report))
         return 0
     log(f"bench: {args.trials} infeasible + {args.trials} feasible trials per task, tasks {', '.join(args.tasks)}, seed {args.seed}")
-    report = run_bench(args.trials, seed=args.seed, tasks=args.tasks, samples=args.samples, baseline=not args.no_baseline, log=log,
-                       scenario_suffix=args.scenario_suffix)
+    report = run_bench(
+        args.trials,
+        seed=args.seed,
+        tasks=args.tasks,
+        samples=args.samples,
+        baseline=not args.no_baseline,
+        log=log,
+        scenario_suffix=args.scenario_suffix,
+    )
     print(json.dumps(report) if args.json else format_table(report))
     return 0

@@ -16,14 +16,30 @@ from sct_drake.scene.scenario import load_scenario
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
     parser.add_argument("--task", type=options.nonempty, help="the task (an object id); default: the scenario's only task")
-    parser.add_argument("--samples", type=options.positive_int, default=RefinementSettings.max_samples, help="roadmap samples of the refinement (default: %(default)s)")
+    parser.add_argument(
+        "--samples",
+        type=options.positive_int,
+        default=RefinementSettings.max_samples,
+        help="roadmap samples of the refinement (default: %(default)s)",
+    )
     parser.add_argument("--seed", type=options.seed, default=0, help="seed of the refinement (default: %(default)s)")
-    parser.add_argument("--suggest", action="store_true",
-                        help="on a refusal, search nearby activation poses from which the task is feasible (JSON: suggestion, suggestion_reason)")
-    parser.add_argument("--radius", type=options.length_up_to(2.0, "distance"), default=0.3,
-                        help="--suggest: search radius in m, position and 0.1 m per rad of rotation (default: %(default)s)")
-    parser.add_argument("--budget", type=options.positive_seconds, default=DEFAULT_SUGGEST_BUDGET_S,
-                        help="--suggest: wall-clock cap of the search in s (default: %(default)s)")
+    parser.add_argument(
+        "--suggest",
+        action="store_true",
+        help="on a refusal, search nearby activation poses from which the task is feasible (JSON: suggestion, suggestion_reason)",
+    )
+    parser.add_argument(
+        "--radius",
+        type=options.length_up_to(2.0, "distance"),
+        default=0.3,
+        help="--suggest: search radius in m, position and 0.1 m per rad of rotation (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--budget",
+        type=options.positive_seconds,
+        default=DEFAULT_SUGGEST_BUDGET_S,
+        help="--suggest: wall-clock cap of the search in s (default: %(default)s)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -55,17 +71,21 @@ def run(args) -> int:
         return 0
     timing = report["timing_s"]
     if result.feasible:
-        print(f"task '{task}': feasible (A1-A2 {timing['feasibility'] * 1000:.1f} ms); refined in "
-              f"{timing['refinement'] * 1000:.1f} ms from {len(result.refinement.samples)} roadmap samples, "
-              f"SCT instantiated in {timing['instantiation'] * 1000:.2f} ms")
+        print(
+            f"task '{task}': feasible (A1-A2 {timing['feasibility'] * 1000:.1f} ms); refined in "
+            f"{timing['refinement'] * 1000:.1f} ms from {len(result.refinement.samples)} roadmap samples, "
+            f"SCT instantiated in {timing['instantiation'] * 1000:.2f} ms"
+        )
         print("template bounds:")
         print("\n".join(_format_bounds(result.bounds)))
         print("refined bounds:")
         print("\n".join(_format_bounds(result.refinement.bounds)))
     else:
         reason = result.reason
-        print(f"task '{task}': infeasible at step {report['failed_step']} (towards via point '{report['failed_via']}'), "
-              f"{timing['feasibility'] * 1000:.1f} ms")
+        print(
+            f"task '{task}': infeasible at step {report['failed_step']} (towards via point '{report['failed_via']}'), "
+            f"{timing['feasibility'] * 1000:.1f} ms"
+        )
         print(f"reason: {reason.kind}: {reason.detail}")
         if reason.bodies:
             print("bodies: " + ", ".join(reason.bodies))
@@ -84,5 +104,11 @@ def _suggestion(planner, task: str, result, args):
     if result.feasible:
         return None
     log(f"searching activation poses within {args.radius:.2f} m from which '{task}' is feasible")
-    return suggest_activation_pose(planner.connector, planner.tasks()[task], planner.model.plant.GetDefaultPositions(),
-                                   radius_m=args.radius, seed=args.seed, budget_s=args.budget)
+    return suggest_activation_pose(
+        planner.connector,
+        planner.tasks()[task],
+        planner.model.plant.GetDefaultPositions(),
+        radius_m=args.radius,
+        seed=args.seed,
+        budget_s=args.budget,
+    )

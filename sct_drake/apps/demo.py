@@ -32,16 +32,15 @@ from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
 
 from sct_drake.apps import options
-
-from sct_drake.station import visualization
-from sct_drake.station.explanation import Caption, WatchedPlanner
+from sct_drake.apps.simulation import run_simulation
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.fallback import Suggestion, suggest_activation_pose, suggestion_in_words
 from sct_drake.planning.ik import resolve_start_pose, solve_ik
-from sct_drake.scene.scenario import Scenario, load_scenario, replace
 from sct_drake.planning.model import PlanningModel
+from sct_drake.scene.scenario import Scenario, load_scenario, replace
+from sct_drake.station import visualization
+from sct_drake.station.explanation import Caption, WatchedPlanner
 from sct_drake.station.replay import Narration, with_overlay
-from sct_drake.apps.simulation import run_simulation
 
 #: How far back (along the approach) and up the demo's arm starts from the scenario's start (m).
 APPROACH_BACK_M = 0.12
@@ -67,8 +66,9 @@ def _object_position(planner, task_id: str) -> np.ndarray:
     return planner.tasks()[task_id].tsr.X_0w.translation()
 
 
-def _narrated_run(scenario: Scenario, name: str, title: str, legend: list[str], *, log=None, first: Caption | None = None,
-                  guidance: bool = False, on_status=None):
+def _narrated_run(
+    scenario: Scenario, name: str, title: str, legend: list[str], *, log=None, first: Caption | None = None, guidance: bool = False, on_status=None
+):
     """Simulates ``scenario`` with the Automaton, recording Meshcat and the captions of every check
     (``first``: a caption shown before them; ``guidance``: the state machine's guidance on;
     ``on_status(t, status)``: called at every check too)."""
@@ -103,18 +103,29 @@ def run_demo(html: Path, *, log=print) -> dict:
     # 1. Mug: approach, activation with feasibility checks and refinement, grasp and lift.
     scenario = backed_off(load_scenario("mug_table"))
     log("[1/6] mug_table: the Automaton drives the EE toward the mug in default mode")
-    legend = ["blue dots: entry poses sampled from the mug's TSR", "green lines: the refined constraints (Fig. 6)",
-              "yellow line: the path planned by A1-A2"]
+    legend = [
+        "blue dots: entry poses sampled from the mug's TSR",
+        "green lines: the refined constraints (Fig. 6)",
+        "yellow line: the path planned by A1-A2",
+    ]
     meshcat, planner, narration, report = _narrated_run(scenario, "mug_table", "mug_table: grasp and lift the mug", legend, log=log)
     log("[2/6] drawing the TSR, the refined constraints and the planned path")
     if report.plan_results:
         plan = report.plan_results[0]  # with the refined region, once it came into force
         visualization.draw_plan(meshcat, planner, plan, np.array(planner.requests[0][0]))
-        summary["mug"] = {"feasible": plan.feasible, "bounds": plan.bounds.tolist(),
-                          "refined_bounds": plan.refinement.bounds.tolist() if plan.refinement else None,
-                          "timing_s": plan.timing_s}
-    summary.setdefault("mug", {}).update(activated=report.activated, success=report.success, states=report.states,
-                                         lift_height_m=report.details.get("lift_height_m"), realtime_factor=report.realtime_factor)
+        summary["mug"] = {
+            "feasible": plan.feasible,
+            "bounds": plan.bounds.tolist(),
+            "refined_bounds": plan.refinement.bounds.tolist() if plan.refinement else None,
+            "timing_s": plan.timing_s,
+        }
+    summary.setdefault("mug", {}).update(
+        activated=report.activated,
+        success=report.success,
+        states=report.states,
+        lift_height_m=report.details.get("lift_height_m"),
+        realtime_factor=report.realtime_factor,
+    )
     visualization.frame_task(meshcat, _object_position(planner, report.task))
     html.parent.mkdir(parents=True, exist_ok=True)
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
@@ -123,10 +134,14 @@ def run_demo(html: Path, *, log=print) -> dict:
     # 2. Container behind the sideboard: refused, with its reason.
     log("[3/6] container_sideboard: the hand is near the bottle, behind the shelf's sideboard")
     sideboard = load_scenario("container_sideboard")
-    legend = ["red: the bodies of the reason; magenta pin: where they meet", "yellow line: the path A1 planned, up to the failure",
-              "blue dots: entry poses sampled from the container's TSR"]
-    meshcat_2, planner_2, narration_2, refusal = _narrated_run(sideboard, "container_sideboard",
-                                                               "container_sideboard: the bottle behind the sideboard (Fig. 5)", legend)
+    legend = [
+        "red: the bodies of the reason; magenta pin: where they meet",
+        "yellow line: the path A1 planned, up to the failure",
+        "blue dots: entry poses sampled from the container's TSR",
+    ]
+    meshcat_2, planner_2, narration_2, refusal = _narrated_run(
+        sideboard, "container_sideboard", "container_sideboard: the bottle behind the sideboard (Fig. 5)", legend
+    )
     reason = refusal.reason
     plan = refusal.plan_results[0] if refusal.plan_results else None
     if plan is not None:
@@ -147,11 +162,17 @@ def run_demo(html: Path, *, log=print) -> dict:
     visualization.frame_task(meshcat_2, _object_position(planner_2, refusal.task))
     refusal_html = html.with_name(html.stem + "_sideboard" + html.suffix)
     refusal_html.write_text(with_overlay(meshcat_2.StaticHtml(), narration_2))
-    summary["sideboard"] = {"activated": refusal.activated, "feasible": refusal.feasible, "reason": reason,
-                            "failed_step": plan.feasibility.failed_step if plan else None, "explanation": explanation,
-                            "timing_s": plan.timing_s if plan else None, "html": str(refusal_html),
-                            "suggestion": fallback.suggestion.to_json() if fallback and fallback.suggestion else None,
-                            "suggestion_reason": fallback.reason if fallback else None}
+    summary["sideboard"] = {
+        "activated": refusal.activated,
+        "feasible": refusal.feasible,
+        "reason": reason,
+        "failed_step": plan.feasibility.failed_step if plan else None,
+        "explanation": explanation,
+        "timing_s": plan.timing_s if plan else None,
+        "html": str(refusal_html),
+        "suggestion": fallback.suggestion.to_json() if fallback and fallback.suggestion else None,
+        "suggestion_reason": fallback.reason if fallback else None,
+    }
     summary["suggestion"] = _suggestion_story(suggestion_html, log=log)
     summary["crossing"] = _crossing_story(html.with_name(html.stem + "_crossing" + html.suffix), log=log)
     log(f"[6/6] replays written: {html}, {refusal_html} and {suggestion_html}")
@@ -169,13 +190,21 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
         suggestion = status.get("suggestion")
         if suggestion is not None and (not offers or offers[-1][1] != suggestion):
             offers.append((t, suggestion))
-            log(f"      t = {t:4.1f} s  suggestion: feasible from {suggestion_in_words(Suggestion(**suggestion))} "
-                f"(found in {suggestion['time_s']:.2f} s); the Automaton presses guide")
+            log(
+                f"      t = {t:4.1f} s  suggestion: feasible from {suggestion_in_words(Suggestion(**suggestion))} "
+                f"(found in {suggestion['time_s']:.2f} s); the Automaton presses guide"
+            )
 
     legend = ["cyan ghost: the suggested hand; arrow: from the refused hand to it", "blue dots: entry poses sampled from the container's TSR"]
-    meshcat, planner, narration, report = _narrated_run(scenario, "container_sideboard",
-                                                        "container_sideboard: refused, guided to a suggestion, and completed",
-                                                        legend, log=log, guidance=True, on_status=on_status)
+    meshcat, planner, narration, report = _narrated_run(
+        scenario,
+        "container_sideboard",
+        "container_sideboard: refused, guided to a suggestion, and completed",
+        legend,
+        log=log,
+        guidance=True,
+        on_status=on_status,
+    )
     activated_at = next((entry.time_s for entry in narration.entries if entry.caption.kind == "active"), None)
     refusals = [q for q, result in planner.requests if not result.feasible]  # the hand where each search started
     refused = next((result for _, result in planner.requests if not result.feasible), None)
@@ -190,13 +219,25 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
     visualization.frame_task(meshcat, _object_position(planner, report.task))
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
     first = offers[0][1] if offers else None
-    story = {"refused": {"failed_step": refused.feasibility.failed_step, "reason": refused.reason.to_dict()} if refused is not None else None,
-             "suggestion": first, "suggestion_reason": None if first else "no suggestion offered",
-             "offers": len(offers), "activated": report.activated, "success": report.success, "states": report.states, "html": str(html),
-             "words": suggestion_in_words(Suggestion(**first)) if first else None, "activated_at_s": activated_at,
-             "completed_at_s": report.details.get("completed_at_s"), "sim_time_s": report.sim_time_s, "wall_time_s": report.wall_time_s}
-    log(f"      {story['offers']} suggestion(s), guided {report.states.count('guided')} time(s); activated at "
-        f"{activated_at if activated_at is not None else float('nan'):.1f} s; success {report.success} ({' > '.join(report.states)})")
+    story = {
+        "refused": {"failed_step": refused.feasibility.failed_step, "reason": refused.reason.to_dict()} if refused is not None else None,
+        "suggestion": first,
+        "suggestion_reason": None if first else "no suggestion offered",
+        "offers": len(offers),
+        "activated": report.activated,
+        "success": report.success,
+        "states": report.states,
+        "html": str(html),
+        "words": suggestion_in_words(Suggestion(**first)) if first else None,
+        "activated_at_s": activated_at,
+        "completed_at_s": report.details.get("completed_at_s"),
+        "sim_time_s": report.sim_time_s,
+        "wall_time_s": report.wall_time_s,
+    }
+    log(
+        f"      {story['offers']} suggestion(s), guided {report.states.count('guided')} time(s); activated at "
+        f"{activated_at if activated_at is not None else float('nan'):.1f} s; success {report.success} ({' > '.join(report.states)})"
+    )
     return story
 
 
@@ -215,19 +256,35 @@ def _crossing_story(html: Path, *, log=print) -> dict:
     options.check_output_file(html, "--html (the crossing's replay)")
     log("[+] mug_table_crossing: a forearm crosses the approach while the task is active (re-checks at 5 Hz)")
     legend = ["the forearm crosses at 0.1 m/s; the caption says PAUSED while a re-check fails", "blue dots: entry poses sampled from the mug's TSR"]
-    meshcat, planner, narration, report = _narrated_run(load_scenario("mug_table_crossing"), "mug_table_crossing",
-                                                        "mug_table_crossing: paused for the forearm, resumed after it left", legend, log=log)
+    meshcat, planner, narration, report = _narrated_run(
+        load_scenario("mug_table_crossing"),
+        "mug_table_crossing",
+        "mug_table_crossing: paused for the forearm, resumed after it left",
+        legend,
+        log=log,
+    )
     visualization.draw_tsr_samples(meshcat, planner.tasks()[report.task].tsr)
     visualization.frame_task(meshcat, _object_position(planner, report.task))
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
     rechecks = report.rechecks or {}
     paused = next((entry.caption for entry in narration.entries if entry.caption.kind == "paused"), None)
-    story = {"activated": report.activated, "success": report.success, "states": report.states, "pauses": rechecks.get("pauses", 0),
-             "resumes": rechecks.get("resumes", 0), "paused_s": rechecks.get("paused_s", 0.0), "rechecks": rechecks.get("count", 0),
-             "pause_caption": paused.detail if paused else None, "robot_obstacle_contacts": report.contacts.get("obstacle_checks", 0),
-             "completed_at_s": report.details.get("completed_at_s"), "html": str(html)}
-    log(f"      paused {story['pauses']} time(s) for {story['paused_s']:.1f} s ({story['pause_caption']}); resumed {story['resumes']}; "
-        f"success {story['success']}, {story['robot_obstacle_contacts']} contacts with the forearm; replay {html}")
+    story = {
+        "activated": report.activated,
+        "success": report.success,
+        "states": report.states,
+        "pauses": rechecks.get("pauses", 0),
+        "resumes": rechecks.get("resumes", 0),
+        "paused_s": rechecks.get("paused_s", 0.0),
+        "rechecks": rechecks.get("count", 0),
+        "pause_caption": paused.detail if paused else None,
+        "robot_obstacle_contacts": report.contacts.get("obstacle_checks", 0),
+        "completed_at_s": report.details.get("completed_at_s"),
+        "html": str(html),
+    }
+    log(
+        f"      paused {story['pauses']} time(s) for {story['paused_s']:.1f} s ({story['pause_caption']}); resumed {story['resumes']}; "
+        f"success {story['success']}, {story['robot_obstacle_contacts']} contacts with the forearm; replay {html}"
+    )
     return story
 
 
@@ -238,20 +295,29 @@ def format_summary(summary: dict) -> str:
     lines = ["== Mug on the table (mug_table)"]
     if "timing_s" in mug:
         t = mug["timing_s"]
-        lines.append(f"feasibility (A1-A2): {'feasible' if mug['feasible'] else 'infeasible'} in {t['feasibility'] * 1000:.1f} ms; "
-                     f"refinement (B3-B4) {t['refinement'] * 1000:.1f} ms; instantiation (B5) {t['instantiation'] * 1000:.2f} ms")
+        lines.append(
+            f"feasibility (A1-A2): {'feasible' if mug['feasible'] else 'infeasible'} in {t['feasibility'] * 1000:.1f} ms; "
+            f"refinement (B3-B4) {t['refinement'] * 1000:.1f} ms; instantiation (B5) {t['instantiation'] * 1000:.2f} ms"
+        )
         lines.append("refined bounds (template -> refined):")
         for name, (lo, hi), (rlo, rhi) in zip(ROW_NAMES, mug["bounds"], mug["refined_bounds"]):
             if hi > lo:
                 lines.append(f"  {name:<5} [{lo:7.3f}, {hi:7.3f}] -> [{rlo:7.3f}, {rhi:7.3f}]")
     lines.append(f"SCT: {' > '.join(mug['states'])}")
     lift = mug.get("lift_height_m")
-    lines.append(f"success: {mug['success']}" + (f" (mug lifted {lift * 100:.1f} cm and held 2 s)" if lift is not None else "")
-                 + f"; realtime factor {mug['realtime_factor']:.1f}")
+    lines.append(
+        f"success: {mug['success']}"
+        + (f" (mug lifted {lift * 100:.1f} cm and held 2 s)" if lift is not None else "")
+        + f"; realtime factor {mug['realtime_factor']:.1f}"
+    )
     lines.append("== Bottle behind the sideboard (container_sideboard, Fig. 5)")
     reason = side["reason"]
-    lines.append(f"activated: {side['activated']}; feasible: {side['feasible']} (failed step {side['failed_step']}, "
-                 f"{side['timing_s']['feasibility'] * 1000:.1f} ms)" if side["timing_s"] else f"activated: {side['activated']}")
+    lines.append(
+        f"activated: {side['activated']}; feasible: {side['feasible']} (failed step {side['failed_step']}, "
+        f"{side['timing_s']['feasibility'] * 1000:.1f} ms)"
+        if side["timing_s"]
+        else f"activated: {side['activated']}"
+    )
     if reason:
         lines.append(f"reason: {reason['kind']}: {reason['detail']}")
         lines.append(f"bodies: {', '.join(reason['bodies'])}")
@@ -267,16 +333,20 @@ def format_summary(summary: dict) -> str:
         if story.get("refused"):
             lines.append(f"refused at {story['refused']['failed_step']}: {story['refused']['reason']['detail']}")
         if story.get("suggestion"):
-            lines.append(f"suggestion: feasible from {story['words']}; the Automaton took the guidance ({story['offers']} suggestion(s), "
-                         f"guided {story['states'].count('guided')} time(s)): activated {story['activated']}, "
-                         f"success {story['success']} ({' > '.join(story['states'])})")
+            lines.append(
+                f"suggestion: feasible from {story['words']}; the Automaton took the guidance ({story['offers']} suggestion(s), "
+                f"guided {story['states'].count('guided')} time(s)): activated {story['activated']}, "
+                f"success {story['success']} ({' > '.join(story['states'])})"
+            )
         else:
             lines.append(f"no suggestion: {story['suggestion_reason']}")
     crossing = summary.get("crossing") or {}
     if crossing:
         lines.append("== A forearm crosses the approach (mug_table_crossing, re-checks while active)")
-        lines.append(f"paused {crossing['pauses']} time(s) for {crossing['paused_s']:.1f} s ({crossing['pause_caption']}); "
-                     f"resumed {crossing['resumes']}; success {crossing['success']}; contacts with the forearm: {crossing['robot_obstacle_contacts']}")
+        lines.append(
+            f"paused {crossing['pauses']} time(s) for {crossing['paused_s']:.1f} s ({crossing['pause_caption']}); "
+            f"resumed {crossing['resumes']}; success {crossing['success']}; contacts with the forearm: {crossing['robot_obstacle_contacts']}"
+        )
     replays = [summary["html"], side["html"]] + [part["html"] for part in (story, crossing) if part.get("html")]
     lines.append(f"replays: {', '.join(replays[:-1])} and {replays[-1]}")
     return "\n".join(lines)

@@ -12,7 +12,9 @@ from sct_drake.apps.output import log
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    parser.add_argument("--html", type=options.output_file, default="sct_drake_demo.html", help="where to write the Meshcat replay (default: %(default)s)")
+    parser.add_argument(
+        "--html", type=options.output_file, default="sct_drake_demo.html", help="where to write the Meshcat replay (default: %(default)s)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser

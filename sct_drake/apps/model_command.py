@@ -28,8 +28,15 @@ def model_summary(handles) -> dict:
     arm = []
     for joint, lo, hi, vel, effort in zip(handles.arm_joints, lower, upper, handles.arm_velocity_limits(), handles.arm_effort_limits()):
         # A continuous joint's limits are null (JSON has no infinity).
-        arm.append({"joint": joint.name(), "lower_rad": float(lo) if np.isfinite(lo) else None, "upper_rad": float(hi) if np.isfinite(hi) else None,
-                    "velocity_rad_s": float(vel), "effort_nm": float(effort)})
+        arm.append(
+            {
+                "joint": joint.name(),
+                "lower_rad": float(lo) if np.isfinite(lo) else None,
+                "upper_rad": float(hi) if np.isfinite(hi) else None,
+                "velocity_rad_s": float(vel),
+                "effort_nm": float(effort),
+            }
+        )
     return {
         "robot_dofs": len(handles.arm_joints),
         "hand_dofs": len(handles.hand_joints),
@@ -64,11 +71,16 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary))
         return 0
-    print(f"scenario {args.scenario}: {summary['robot_dofs']}-DOF arm, {summary['hand_dofs']} finger joints, {summary['plant_positions']} plant positions")
+    print(
+        f"scenario {args.scenario}: {summary['robot_dofs']}-DOF arm, {summary['hand_dofs']} finger joints, {summary['plant_positions']} plant positions"
+    )
     print("arm joint limits (deg):")
     for joint in summary["arm_joints"]:
-        limits = "   continuous   " if joint["lower_rad"] is None or joint["upper_rad"] is None else \
-            f"[{np.degrees(joint['lower_rad']):7.1f}, {np.degrees(joint['upper_rad']):6.1f}]"
+        limits = (
+            "   continuous   "
+            if joint["lower_rad"] is None or joint["upper_rad"] is None
+            else f"[{np.degrees(joint['lower_rad']):7.1f}, {np.degrees(joint['upper_rad']):6.1f}]"
+        )
         print(f"  {joint['joint']:<16} {limits}  {joint['velocity_rad_s']:.1f} rad/s  {joint['effort_nm']:.0f} Nm")
     if summary["passive_joints"]:
         print("passive joints (in neither robot.arm_joints nor robot.hand_joints: no torque): " + ", ".join(summary["passive_joints"]))

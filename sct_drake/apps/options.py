@@ -85,6 +85,7 @@ def positive_seconds(text: str) -> float:
 def length_up_to(upper_m: float, what: str = "length"):
     """The argparse type of a ``what`` in (0, ``upper_m``] metres (NaN, inf, zero and negative
     values are refused)."""
+
     def parse(text: str) -> float:
         try:
             value = float(text)
@@ -172,8 +173,9 @@ def check_port_free(number: int, option: str = "--port") -> None:
         try:
             probe.bind(("", number))
         except OSError as error:
-            raise OptionError(f"{option} {number}: cannot listen on this port ({error.strerror or error}); "
-                              f"choose another or 0 for any free port") from None
+            raise OptionError(
+                f"{option} {number}: cannot listen on this port ({error.strerror or error}); choose another or 0 for any free port"
+            ) from None
 
 
 def task_of(scenario, task: str | None) -> str:

@@ -18,16 +18,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--task", type=options.nonempty, help="the task (an object id); default: the scenario's only task")
     parser.add_argument("--time-limit", type=options.positive_seconds, default=40.0, help="simulated seconds at most (default: %(default)s)")
     parser.add_argument("--html", type=options.output_file, help="write a Meshcat replay here")
-    parser.add_argument("--joystick", metavar="FILE.csv", help="replay a joystick recording (header t,axis0,axis1,axis2,mode,abort) instead of the Automaton")
-    parser.add_argument("--refinement", choices=("deferred", "background", "synchronous"),
-                        help="how the refined region reaches an activated SCT: deferred (deterministic, a fixed simulated delay; "
-                             "the scenario's default), background (a worker thread: the wall time it takes, as in teleop), "
-                             "synchronous (B3-B5 inside the activation)")
-    parser.add_argument("--no-recheck", action="store_true",
-                        help="do not re-check the active task as the scene changes (the counterfactual of sct_drake.systems.recheck)")
-    parser.add_argument("--host", type=live.host_address, metavar="ADDRESS",
-                        help="also serve the live view on ADDRESS (e.g. 0.0.0.0: every interface), behind a token printed "
-                             "in its URL; anyone who can reach it can see the scene (default: Meshcat on 127.0.0.1 only)")
+    parser.add_argument(
+        "--joystick", metavar="FILE.csv", help="replay a joystick recording (header t,axis0,axis1,axis2,mode,abort) instead of the Automaton"
+    )
+    parser.add_argument(
+        "--refinement",
+        choices=("deferred", "background", "synchronous"),
+        help="how the refined region reaches an activated SCT: deferred (deterministic, a fixed simulated delay; "
+        "the scenario's default), background (a worker thread: the wall time it takes, as in teleop), "
+        "synchronous (B3-B5 inside the activation)",
+    )
+    parser.add_argument(
+        "--no-recheck",
+        action="store_true",
+        help="do not re-check the active task as the scene changes (the counterfactual of sct_drake.systems.recheck)",
+    )
+    parser.add_argument(
+        "--host",
+        type=live.host_address,
+        metavar="ADDRESS",
+        help="also serve the live view on ADDRESS (e.g. 0.0.0.0: every interface), behind a token printed "
+        "in its URL; anyone who can reach it can see the scene (default: Meshcat on 127.0.0.1 only)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -48,14 +60,27 @@ def run(args) -> int:
     planner = PlanningSubsystem(scenario)  # refuses a start in collision before anything is said or built
     meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=0)) if args.html or args.host else None  # this machine only
     view = live.open_view(meshcat, args.host, log=log) if args.host else None  # --host: a token-gated view there
-    log(f"simulating '{args.scenario}': " + (f"the recording {args.joystick} drives the joystick" if recording else "the Automaton drives the joystick"))
+    log(
+        f"simulating '{args.scenario}': "
+        + (f"the recording {args.joystick} drives the joystick" if recording else "the Automaton drives the joystick")
+    )
 
     def progress(t, status):
         if abs(t * 10 - round(t * 10)) < 1e-6 and round(t * 10) % 10 == 0:
             log(f"  t = {t:4.1f} s  mode {status['mode']:<7} state {status['sct_state'] or '-'}")
 
-    report = run_simulation(scenario, name=args.scenario, task=task, meshcat=meshcat, time_limit=args.time_limit, progress=progress,
-                            joystick=recording, planner=planner, refinement=args.refinement, recheck=False if args.no_recheck else None)
+    report = run_simulation(
+        scenario,
+        name=args.scenario,
+        task=task,
+        meshcat=meshcat,
+        time_limit=args.time_limit,
+        progress=progress,
+        joystick=recording,
+        planner=planner,
+        refinement=args.refinement,
+        recheck=False if args.no_recheck else None,
+    )
     if view is not None:
         view.close()
     if args.html:
@@ -67,6 +92,8 @@ def run(args) -> int:
         return 0
     for line in report.summary_lines(args.scenario):
         print(line)
-    print(f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f} "
-          f"({report.cpu_realtime_factor:.1f} by CPU time)")
+    print(
+        f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f} "
+        f"({report.cpu_realtime_factor:.1f} by CPU time)"
+    )
     return 0

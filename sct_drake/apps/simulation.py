@@ -15,13 +15,13 @@ import numpy as np
 from pydrake.multibody.tree import PrismaticJoint
 from pydrake.systems.analysis import Simulator
 
+from sct_drake.control.faults import add_counts
 from sct_drake.control.gains import held_still
 from sct_drake.control.hand import HAND_OPEN
-from sct_drake.station.diagram import MakeSharedControlDiagram
-from sct_drake.control.faults import add_counts
 from sct_drake.planning.rollout import REST_SPEED_RAD_S
-from sct_drake.scene.scenario import Scenario
 from sct_drake.scene.plant import model_frame
+from sct_drake.scene.scenario import Scenario
+from sct_drake.station.diagram import MakeSharedControlDiagram
 
 #: Simulated seconds between checks of the task's progress.
 CHECK_INTERVAL_S = 0.1
@@ -99,7 +99,9 @@ class SimulationReport:
         if self.rechecks and self.rechecks["pauses"]:
             lines.append(f"re-checks: {self.rechecks['count']}, paused {self.rechecks['pauses']} time(s) for {self.rechecks['paused_s']:.1f} s")
         if self.contacts.get("obstacle_checks"):
-            lines.append(f"the robot touched a moving obstacle at {self.contacts['first']['time_s']:.1f} s: {', '.join(self.contacts['first']['pairs'])}")
+            lines.append(
+                f"the robot touched a moving obstacle at {self.contacts['first']['time_s']:.1f} s: {', '.join(self.contacts['first']['pairs'])}"
+            )
         if not self.virtual_walls:
             lines.append("virtual walls: off (the scenario sets virtual_walls: false): nothing keeps the arm off the user outside a task")
         elif self.walls_held:
@@ -141,27 +143,38 @@ def unexpected_contacts(handles, contact_results, allowed, *, ignore_self_collis
     and are not ``allowed`` (the expected contacts of the hand with the grasped body); with
     ``ignore_self_collision`` the robot's contacts with itself are left out."""
     robot = handles.robot_bodies
-    found = {f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
-             if (a in robot or b in robot) and frozenset((a, b)) not in allowed
-             and not (ignore_self_collision and a in robot and b in robot)}
+    found = {
+        f"{handles.body_label(a)} / {handles.body_label(b)}"
+        for a, b in _contact_pairs(contact_results)
+        if (a in robot or b in robot) and frozenset((a, b)) not in allowed and not (ignore_self_collision and a in robot and b in robot)
+    }
     return sorted(found)
 
 
 def obstacle_contacts(handles, contact_results) -> list[str]:
     """Labels of the contact pairs of the robot with a moving obstacle (``sct_drake.scene.obstacles``)."""
     robot, obstacles = handles.robot_bodies, handles.obstacle_bodies
-    return sorted({f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
-                   if (a in robot and b in obstacles) or (b in robot and a in obstacles)})
+    return sorted(
+        {
+            f"{handles.body_label(a)} / {handles.body_label(b)}"
+            for a, b in _contact_pairs(contact_results)
+            if (a in robot and b in obstacles) or (b in robot and a in obstacles)
+        }
+    )
 
 
 def protected_contacts(handles, contact_results) -> list[str]:
     """Labels of the contact pairs of any robot body with the virtual walls or the wheelchair (the
     user's body and seat), which no mode may allow."""
     plant, robot = handles.plant, handles.robot_bodies
-    protected = {body for instance in (handles.virtual_walls, handles.wheelchair) if instance is not None
-                 for body in plant.GetBodyIndices(instance)}
-    return sorted({f"{handles.body_label(a)} / {handles.body_label(b)}" for a, b in _contact_pairs(contact_results)
-                   if (a in robot and b in protected) or (b in robot and a in protected)})
+    protected = {body for instance in (handles.virtual_walls, handles.wheelchair) if instance is not None for body in plant.GetBodyIndices(instance)}
+    return sorted(
+        {
+            f"{handles.body_label(a)} / {handles.body_label(b)}"
+            for a, b in _contact_pairs(contact_results)
+            if (a in robot and b in protected) or (b in robot and a in protected)
+        }
+    )
 
 
 def diagram_faults(diagram, root_context) -> dict:
@@ -249,11 +262,25 @@ class _RestWatch:
         return t - self.since
 
 
-def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = None, meshcat=None, time_limit: float = DEFAULT_TIME_LIMIT_S,
-                   planner=None, progress=None, activation: str = "checked", check_interval: float = CHECK_INTERVAL_S,
-                   stop_on_collision: bool = False, ignore_self_collision: bool = False, joystick=None,
-                   refinement: str | None = None, recheck: bool | None = None, guidance: bool = False,
-                   end_at_rest_s: float | None = None) -> SimulationReport:
+def run_simulation(
+    scenario: Scenario,
+    *,
+    name: str = "",
+    task: str | None = None,
+    meshcat=None,
+    time_limit: float = DEFAULT_TIME_LIMIT_S,
+    planner=None,
+    progress=None,
+    activation: str = "checked",
+    check_interval: float = CHECK_INTERVAL_S,
+    stop_on_collision: bool = False,
+    ignore_self_collision: bool = False,
+    joystick=None,
+    refinement: str | None = None,
+    recheck: bool | None = None,
+    guidance: bool = False,
+    end_at_rest_s: float | None = None,
+) -> SimulationReport:
     """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
 
     ``joystick``: a recording ``(times, axes, buttons)`` (``sct_drake.systems.recording``) that
@@ -282,12 +309,31 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
     obstacles, a joystick recording or guidance, whose inputs change on their own.
     """
     if joystick is not None:
-        built = MakeSharedControlDiagram(scenario, meshcat, source="scripted", script=joystick, task=task, planner=planner,
-                                         activation=activation, refinement=refinement, recheck=recheck, guidance=guidance)
+        built = MakeSharedControlDiagram(
+            scenario,
+            meshcat,
+            source="scripted",
+            script=joystick,
+            task=task,
+            planner=planner,
+            activation=activation,
+            refinement=refinement,
+            recheck=recheck,
+            guidance=guidance,
+        )
         time_limit = min(time_limit, float(joystick[0][-1]) + AFTER_RECORDING_S)
     else:
-        built = MakeSharedControlDiagram(scenario, meshcat, source="automaton", task=task, planner=planner, activation=activation,
-                                         refinement=refinement, recheck=recheck, guidance=guidance)
+        built = MakeSharedControlDiagram(
+            scenario,
+            meshcat,
+            source="automaton",
+            task=task,
+            planner=planner,
+            activation=activation,
+            refinement=refinement,
+            recheck=recheck,
+            guidance=guidance,
+        )
     task = task or built.planner.default_task()
     template = built.planner.tasks()[task].template
     success_spec = template.success
@@ -368,16 +414,24 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         built.visualizer.PublishRecording()
     plans = built.plans(root)
     completed = completed_at is not None
-    details = {"completed": completed, "completed_at_s": completed_at, "plans": [plan.to_json() for plan in plans], "collision": collision,
-               "stuck_in": None if completed or not status["activations"] else status["sct_state"],
-               "at_rest_s": rested_at}
+    details = {
+        "completed": completed,
+        "completed_at_s": completed_at,
+        "plans": [plan.to_json() for plan in plans],
+        "collision": collision,
+        "stuck_in": None if completed or not status["activations"] else status["sct_state"],
+        "at_rest_s": rested_at,
+    }
     success = False
     grasp = None
     if completed and success_spec["kind"] == "lift":
         details["lift_height_m"] = float(lift_minimum)
         weight = float(plant.CalcTotalMass(plant_context, [instance]) * np.linalg.norm(plant.gravity_field().gravity_vector()))
-        grasp = {"closure": grasp_closure(built.handles, plant_context), "normal_force_N": float(np.mean(held_forces)) if held_forces else 0.0,
-                 "object_weight_N": weight}
+        grasp = {
+            "closure": grasp_closure(built.handles, plant_context),
+            "normal_force_N": float(np.mean(held_forces)) if held_forces else 0.0,
+            "object_weight_N": weight,
+        }
         details["grasped"] = grasp_is_real(grasp["closure"], grasp["normal_force_N"], weight)
         success = lift_succeeded(lift_minimum, success_spec["height_m"], grasp["closure"], grasp["normal_force_N"], weight)
     elif completed and success_spec["kind"] == "open":
@@ -388,13 +442,29 @@ def run_simulation(scenario: Scenario, *, name: str = "", task: str | None = Non
         success = True
     feasible = plans[0].feasible if plans else None
     return SimulationReport(
-        scenario=name or scenario.source, task=task, activated=bool(status["activations"]), feasible=feasible, success=success,
-        states=list(status["visited"]), sim_time_s=float(t), wall_time_s=float(wall), realtime_factor=float(t / wall) if wall > 0 else float("inf"),
-        cpu_time_s=float(cpu), cpu_realtime_factor=float(t / cpu) if cpu > 0 else float("inf"),
+        scenario=name or scenario.source,
+        task=task,
+        activated=bool(status["activations"]),
+        feasible=feasible,
+        success=success,
+        states=list(status["visited"]),
+        sim_time_s=float(t),
+        wall_time_s=float(wall),
+        realtime_factor=float(t / wall) if wall > 0 else float("inf"),
+        cpu_time_s=float(cpu),
+        cpu_realtime_factor=float(t / cpu) if cpu > 0 else float("inf"),
         reason=plans[0].to_json()["reason"] if plans and not plans[0].feasible else None,
-        faults=diagram_faults(built.diagram, root), grasp=grasp, activation_latency_s=status["activation_latency_s"],
-        refinement_ready_s=status["refinement_ready_s"], update_ms=status["update_ms"], rechecks=status.get("rechecks"), contacts=contacts,
-        virtual_walls=status.get("walls") is not None, walls_held_s=float((status.get("walls") or {}).get("held_s", 0.0)),
-        walls_held=int((status.get("walls") or {}).get("count", 0)), walls_contacts=walls_contacts, details=details,
+        faults=diagram_faults(built.diagram, root),
+        grasp=grasp,
+        activation_latency_s=status["activation_latency_s"],
+        refinement_ready_s=status["refinement_ready_s"],
+        update_ms=status["update_ms"],
+        rechecks=status.get("rechecks"),
+        contacts=contacts,
+        virtual_walls=status.get("walls") is not None,
+        walls_held_s=float((status.get("walls") or {}).get("held_s", 0.0)),
+        walls_held=int((status.get("walls") or {}).get("count", 0)),
+        walls_contacts=walls_contacts,
+        details=details,
         plan_results=list(plans),
     )

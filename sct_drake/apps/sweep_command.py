@@ -18,15 +18,21 @@ SWEEP_DEFAULT_TRIALS = {"drawer-v": 400, "mug": 20}
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("experiment", choices=SWEEP_EXPERIMENTS, help="drawer-v (sec. VI-A, Fig. 8) or mug (sec. VI-B, Fig. 9)")
-    parser.add_argument("--trials", type=options.trial_count,
-                        help="trials (default: " + ", ".join(f"{k} {v}" for k, v in SWEEP_DEFAULT_TRIALS.items()) + ")")
+    parser.add_argument(
+        "--trials", type=options.trial_count, help="trials (default: " + ", ".join(f"{k} {v}" for k, v in SWEEP_DEFAULT_TRIALS.items()) + ")"
+    )
     parser.add_argument("--workers", type=options.positive_int, default=1, help="local worker processes (default: %(default)s)")
-    parser.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead (needs sct-drake[dask])")
+    parser.add_argument(
+        "--scheduler", type=options.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead (needs sct-drake[dask])"
+    )
     parser.add_argument("--out", help="output directory, resumed if it holds a trials.csv (default: results/<experiment>/)")
     parser.add_argument("--seed", type=options.seed, default=0, help="seed of the trial draws (default: %(default)s)")
-    parser.add_argument("--scenario", type=options.nonempty,
-                        help="run the experiment on another scenario of its task, e.g. another robot's (drawer_v_jaco2); "
-                             "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/")
+    parser.add_argument(
+        "--scenario",
+        type=options.nonempty,
+        help="run the experiment on another scenario of its task, e.g. another robot's (drawer_v_jaco2); "
+        "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -41,8 +47,9 @@ def run(args) -> int:
     if args.scheduler and args.workers != 1:
         log(f"sweep: --workers {args.workers} is ignored with --scheduler (the cluster has its own workers)")
     try:
-        report = run_sweep(args.experiment, trials, workers=args.workers, scheduler=args.scheduler, out=out, seed=args.seed, log=log,
-                           scenario=args.scenario)
+        report = run_sweep(
+            args.experiment, trials, workers=args.workers, scheduler=args.scheduler, out=out, seed=args.seed, log=log, scenario=args.scenario
+        )
     except KeyboardInterrupt:
         return 130
     for error in report["errors"]:

@@ -38,41 +38,52 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from sct_drake.station import live
-
 from sct_drake.apps import options
-
-from sct_drake.station import visualization
 from sct_drake.apps.demo import backed_off
+from sct_drake.apps.simulation import diagram_faults
+from sct_drake.control.faults import add_counts
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.scene.scenario import Scenario, load_scenario
+from sct_drake.station import live, visualization
 from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.station.explanation import Caption, WatchedPlanner, describe_status
-from sct_drake.control.faults import add_counts
 from sct_drake.station.live import LOOPBACK, LiveGate, is_loopback, open_warning
-from sct_drake.planning import PlanningSubsystem
 from sct_drake.station.replay import Narration, with_overlay
-from sct_drake.scene.scenario import Scenario, load_scenario
-from sct_drake.apps.simulation import diagram_faults
 from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource
 from sct_drake.systems.recording import JoystickRecorder
 
 #: What each key does, as its control in the page is labelled (the default mode moves the hand in
 #: the world frame: x forward from the wheelchair, y to the left, z up).
 KEY_LABELS = {
-    "KeyW": "W: forward +x (rotate: roll +)", "KeyS": "S: back -x (rotate: roll -)",
-    "KeyA": "A: left +y (rotate: pitch +)", "KeyD": "D: right -y (rotate: pitch -)",
-    "KeyE": "E: up +z (rotate: yaw +)", "KeyQ": "Q: down -z (rotate: yaw -)",
-    "KeyM": "M: switch move / rotate", "KeyX": "X: abort the task",
+    "KeyW": "W: forward +x (rotate: roll +)",
+    "KeyS": "S: back -x (rotate: roll -)",
+    "KeyA": "A: left +y (rotate: pitch +)",
+    "KeyD": "D: right -y (rotate: pitch -)",
+    "KeyE": "E: up +z (rotate: yaw +)",
+    "KeyQ": "Q: down -z (rotate: yaw -)",
+    "KeyM": "M: switch move / rotate",
+    "KeyX": "X: abort the task",
     "KeyG": "G: guide to the suggestion (then W)",
 }
-HELP_LINES = ["In a task: W/S go on / back,", "A/D and E/Q slide in its region.",
-              "Refused: the cyan ghost is where it would work;", "G guides the hand there while W is held.",
-              "Gamepad: left stick = W/S, A/D;", "right stick up/down = E/Q;", "button 0 = M, 1 = X, 2 = G."]
-LEGEND = ["blue dots: the task's TSR samples; green lines: its refined constraints",
-          "yellow: the path A1-A2 planned; red: the bodies of a refusal, magenta pin: where they meet"]
-KEYS_HELP = ("keys: W/S forward/back, A/D left/right, E/Q up/down (in rotate mode roll, pitch, yaw; in a task W/S go on/back "
-             "and A/D, E/Q slide in the region), M switches move/rotate, X aborts the task; after a refusal G guides the hand "
-             "to the suggested place (the cyan ghost) while W is held; a gamepad works too "
-             "(left stick W/S A/D, right stick E/Q, buttons 0 = M, 1 = X, 2 = G). Open the page's controls to see them.")
+HELP_LINES = [
+    "In a task: W/S go on / back,",
+    "A/D and E/Q slide in its region.",
+    "Refused: the cyan ghost is where it would work;",
+    "G guides the hand there while W is held.",
+    "Gamepad: left stick = W/S, A/D;",
+    "right stick up/down = E/Q;",
+    "button 0 = M, 1 = X, 2 = G.",
+]
+LEGEND = [
+    "blue dots: the task's TSR samples; green lines: its refined constraints",
+    "yellow: the path A1-A2 planned; red: the bodies of a refusal, magenta pin: where they meet",
+]
+KEYS_HELP = (
+    "keys: W/S forward/back, A/D left/right, E/Q up/down (in rotate mode roll, pitch, yaw; in a task W/S go on/back "
+    "and A/D, E/Q slide in the region), M switches move/rotate, X aborts the task; after a refusal G guides the hand "
+    "to the suggested place (the cyan ghost) while W is held; a gamepad works too "
+    "(left stick W/S A/D, right stick E/Q, buttons 0 = M, 1 = X, 2 = G). Open the page's controls to see them."
+)
 
 
 #: How far back along the hand's approach axis and how far up (m) the arm is tried, in turn, when the
@@ -151,8 +162,7 @@ class TeleopSession:
         self.page = meshcat if page is None else page
         self.planner = WatchedPlanner(planner, before=self._checking)
         self.narration = Narration(title=f"teleop: {Path(scenario.source).stem}", legend=LEGEND)
-        self.built = MakeSharedControlDiagram(scenario, meshcat, source="none", planner=self.planner, refinement="background",
-                                              guidance=True)
+        self.built = MakeSharedControlDiagram(scenario, meshcat, source="none", planner=self.planner, refinement="background", guidance=True)
         self.diagram, self._recorder = _with_page_input(self.built, self.page, record=record)
         for line in HELP_LINES:
             self.page.AddButton(line)
@@ -208,8 +218,7 @@ class TeleopSession:
         self._draw_suggestion(status.get("suggestion"))
         self._mode = status["mode"]
         self._task = status.get("task") or self._task
-        self._show(describe_status(status, self.built.handles, task=self._task, plan=self.planner.latest_json(),
-                                   control_mode=self.control_mode()))
+        self._show(describe_status(status, self.built.handles, task=self._task, plan=self.planner.latest_json(), control_mode=self.control_mode()))
 
     def _draw_suggestion(self, suggestion: dict | None) -> None:
         """The ghost hand and the arrow from the refused hand while a suggestion is offered or taken."""
@@ -236,9 +245,15 @@ class TeleopSession:
         ``sct_drake.station.live``) and the refused connections."""
         status = self.status()
         faults = add_counts(diagram_faults(self.built.diagram, self.context), self.page.faults() if hasattr(self.page, "faults") else {})
-        return {"ended": ended, "wall_s": round(float(wall_s), 3), "sim_s": round(self.context.get_time(), 3),
-                "tasks_completed": int(status["completed"]), "activations": int(status["activations"]),
-                "faults": dict(sorted(faults.items())), "refused_connections": self.page.refused() if hasattr(self.page, "refused") else {}}
+        return {
+            "ended": ended,
+            "wall_s": round(float(wall_s), 3),
+            "sim_s": round(self.context.get_time(), 3),
+            "tasks_completed": int(status["completed"]),
+            "activations": int(status["activations"]),
+            "faults": dict(sorted(faults.items())),
+            "refused_connections": self.page.refused() if hasattr(self.page, "refused") else {},
+        }
 
     def close(self) -> None:
         """Closes the joystick recording (what was recorded stays)."""
@@ -262,9 +277,11 @@ def _counts(counts: dict) -> str:
 def summary_line(summary: dict) -> str:
     """The one line a session ends with."""
     completed = summary["tasks_completed"]
-    return (f"teleop ended ({summary['ended']}) after {summary['wall_s']:.1f} s ({summary['sim_s']:.1f} s simulated): "
-            f"{completed} task{'' if completed == 1 else 's'} completed, {summary['activations']} activations; "
-            f"faults: {_counts(summary['faults'])}; refused connections: {_counts(summary['refused_connections'])}")
+    return (
+        f"teleop ended ({summary['ended']}) after {summary['wall_s']:.1f} s ({summary['sim_s']:.1f} s simulated): "
+        f"{completed} task{'' if completed == 1 else 's'} completed, {summary['activations']} activations; "
+        f"faults: {_counts(summary['faults'])}; refused connections: {_counts(summary['refused_connections'])}"
+    )
 
 
 class _StopRequests:
@@ -305,8 +322,19 @@ def start_viewer() -> Meshcat:
         drake_log.setLevel(level)
 
 
-def run_teleop(scenario: Scenario, *, port: int = 0, host: str = LOOPBACK, duration: float | None = None, record=None, planner=None,
-               back_off: bool = True, log=print, warn=None, stop: threading.Event | None = None) -> dict:
+def run_teleop(
+    scenario: Scenario,
+    *,
+    port: int = 0,
+    host: str = LOOPBACK,
+    duration: float | None = None,
+    record=None,
+    planner=None,
+    back_off: bool = True,
+    log=print,
+    warn=None,
+    stop: threading.Event | None = None,
+) -> dict:
     """Runs a session in real time until ``duration`` wall seconds, SIGINT or SIGTERM (in the main
     thread) or ``stop`` is set; returns its :meth:`TeleopSession.summary`, also logged as one line.
     The page is served by a :class:`~sct_drake.station.live.LiveGate` on ``host:port`` (``port`` 0: any
@@ -341,6 +369,7 @@ def run_teleop(scenario: Scenario, *, port: int = 0, host: str = LOOPBACK, durat
 
 def _drive(session: TeleopSession, gate: LiveGate, requests: _StopRequests, time_left, log) -> str:
     """The session's loop: why it ended."""
+
     def ending() -> str | None:
         if requests.event.is_set():
             return requests.why
@@ -370,21 +399,32 @@ def _drive(session: TeleopSession, gate: LiveGate, requests: _StopRequests, time
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``sct-drake teleop``; its help ends with the keys (:data:`KEYS_HELP`)."""
-    parser.description = ("Interactive shared control in the browser: open the printed URL (its token is what lets the page "
-                          "drive the arm). The session ends on --duration, Ctrl-C or SIGTERM with a one-line summary.")
+    parser.description = (
+        "Interactive shared control in the browser: open the printed URL (its token is what lets the page "
+        "drive the arm). The session ends on --duration, Ctrl-C or SIGTERM with a one-line summary."
+    )
     parser.epilog = KEYS_HELP[0].upper() + KEYS_HELP[1:]
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
     parser.add_argument("--port", type=options.port, default=0, help="the page's port (default: any free port)")
-    parser.add_argument("--host", type=live.host_address, default=LOOPBACK, metavar="ADDRESS",
-                        help="listen on ADDRESS (e.g. 0.0.0.0: every interface, to drive from another device; anyone who can "
-                             "reach it can see the scene, driving needs the token; default: %(default)s, this machine only)")
+    parser.add_argument(
+        "--host",
+        type=live.host_address,
+        default=LOOPBACK,
+        metavar="ADDRESS",
+        help="listen on ADDRESS (e.g. 0.0.0.0: every interface, to drive from another device; anyone who can "
+        "reach it can see the scene, driving needs the token; default: %(default)s, this machine only)",
+    )
     parser.add_argument("--duration", type=options.positive_seconds, help="stop after this many wall-clock seconds (default: until Ctrl-C)")
-    parser.add_argument("--record", type=options.output_file, metavar="FILE.csv",
-                        help="record the joystick to FILE.csv (replay it with simulate --joystick)")
+    parser.add_argument(
+        "--record", type=options.output_file, metavar="FILE.csv", help="record the joystick to FILE.csv (replay it with simulate --joystick)"
+    )
     parser.add_argument("--overwrite", action="store_true", help="--record: replace FILE.csv if it exists (refused otherwise)")
-    parser.add_argument("--from-start", action="store_true",
-                        help="start at the scenario's start configuration even within a task's activation distance "
-                             "(by default the arm first backs out of it, so that the user drives the approach)")
+    parser.add_argument(
+        "--from-start",
+        action="store_true",
+        help="start at the scenario's start configuration even within a task's activation distance "
+        "(by default the arm first backs out of it, so that the user drives the approach)",
+    )
     parser.set_defaults(run=run_command)
     return parser
 
@@ -398,6 +438,15 @@ def run_command(args) -> int:
     options.check_port_free(args.port)
     scenario = load_scenario(args.scenario)
     planner = PlanningSubsystem(scenario)  # refuses a start in collision before the page opens
-    run_teleop(scenario, port=args.port, host=args.host, duration=args.duration, record=args.record, planner=planner,
-               back_off=not args.from_start, log=lambda m: print(m, flush=True), warn=lambda m: print(m, file=sys.stderr, flush=True))
+    run_teleop(
+        scenario,
+        port=args.port,
+        host=args.host,
+        duration=args.duration,
+        record=args.record,
+        planner=planner,
+        back_off=not args.from_start,
+        log=lambda m: print(m, flush=True),
+        warn=lambda m: print(m, file=sys.stderr, flush=True),
+    )
     return 0

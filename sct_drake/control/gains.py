@@ -137,7 +137,7 @@ def finger_inertias(control: SceneHandles) -> np.ndarray:
     M = np.diag(plant.CalcMassMatrix(plant.CreateDefaultContext()))
     inertia = M[control.hand_velocity_indices].copy()
     for mimic in control.hand_mimics:
-        inertia[mimic.leader] += mimic.multiplier ** 2 * M[mimic.joint.velocity_start()]
+        inertia[mimic.leader] += mimic.multiplier**2 * M[mimic.joint.velocity_start()]
     return inertia
 
 

@@ -64,7 +64,7 @@ class FingerLaw:
     def torques(self, context: Context, x: np.ndarray, command: float) -> np.ndarray:
         """Finger torques for robot state ``x`` and ``command``: gravity compensation plus the
         torque-limited PD toward the commanded positions."""
-        q, v = x[: self._nq], x[self._nq:]
+        q, v = x[: self._nq], x[self._nq :]
         self.plant.SetPositions(context, q)
         generalized = -self.plant.CalcGravityGeneralizedForces(context)
         gravity = generalized[self.hand_velocity_indices]
@@ -81,7 +81,7 @@ class FingerLaw:
         command = 1.0 if command >= 0.5 else 0.0
         if self.num_fingers == 0:  # no hand: it is always where it was told to be
             return command, settled_for + gains.period, HAND_CLOSED if command else HAND_OPEN
-        v = x[self._nq:][self.hand_velocity_indices]
+        v = x[self._nq :][self.hand_velocity_indices]
         finger = self.finger_gains
         at_target = np.all(np.abs(x[: self._nq][self.hand_position_indices] - self.targets(command)) < finger.at_target)
         if command != latest:

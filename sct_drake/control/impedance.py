@@ -52,11 +52,11 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context
 
-from sct_drake.geometry import lapack
 from sct_drake.control.gains import impedance_gains_for
+from sct_drake.geometry import lapack
+from sct_drake.geometry.so3 import rotation_vector_into
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import ImpedanceGains
-from sct_drake.geometry.so3 import rotation_vector_into
 
 
 def as_slice(indices) -> slice | np.ndarray:
@@ -154,7 +154,7 @@ class CartesianImpedanceLaw:
         """The gravity-compensating hold at state ``x``: ``g(q) - d v`` (the joint damping only),
         clipped to the effort limits. What the controller applies when its inputs or its result
         are not finite (``sct_drake.control.faults``)."""
-        q, v = x[: self._nq], x[self._nq:]
+        q, v = x[: self._nq], x[self._nq :]
         self.plant.SetPositions(context, q)
         gravity = -self.plant.CalcGravityGeneralizedForces(context)[self.arm_velocity_indices]
         tau = gravity - self.gains.joint_damping * v[self.arm_velocity_indices]
@@ -222,9 +222,9 @@ class CartesianImpedanceLaw:
         Jt = J.T
         # One factorisation gives M^-1 and M^-1 J^T together: M [M^-1, M^-1 J^T] = [I, J^T].
         rhs = self._identity_and_Jt
-        rhs[:, self._n:] = Jt
+        rhs[:, self._n :] = Jt
         solved = lapack.solve_matrix(M, rhs)
-        M_inv, M_inv_Jt = solved[:, : self._n], solved[:, self._n:]
+        M_inv, M_inv_Jt = solved[:, : self._n], solved[:, self._n :]
         task_inertia = lapack.inv(J @ M_inv_Jt + self._task_regularization)
         # D_ii = 2 zeta sqrt(K_ii Lambda_ii), with the constant 4 zeta^2 K folded in once.
         damping = np.sqrt(self._damping_squared * np.maximum(np.diag(task_inertia), 1e-6))

@@ -24,8 +24,9 @@ class PoseDriveLaw:
         self.I_Bcm_B = np.asarray(I_Bcm_B, dtype=float)
         self.p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
 
-    def wrench(self, X_WB: RigidTransform, V_WB: tuple[np.ndarray, np.ndarray], X_WD: RigidTransform,
-               V_WD: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def wrench(
+        self, X_WB: RigidTransform, V_WB: tuple[np.ndarray, np.ndarray], X_WD: RigidTransform, V_WD: tuple[np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(torque, force) in the world frame, applied at the centre of mass, that drive the body
         pose ``X_WB`` with spatial velocity ``V_WB = (w, v)`` (of its origin) onto ``X_WD``, ``V_WD``."""
         p_cm = X_WB.multiply(self.p_BoBcm_B)

@@ -75,17 +75,11 @@ from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
 from sct_drake.experiments.statistics import counts, median, ratio, summarize
 from sct_drake.geometry.interpolation import interpolate_path_arrays
-from sct_drake.planning.connect import (
-    JOINT_LIMIT_MARGIN,
-    MAX_IK_ITERATIONS,
-    MAX_JOINT_STEP,
-    MIN_MANIPULABILITY,
-    Connector,
-)
-from sct_drake.scene.scenario import Scenario
-from sct_drake.scene.plant import make_parser, populate_plant
-from sct_drake.scene.settings import Tolerances
 from sct_drake.geometry.so3 import rotation_vector
+from sct_drake.planning.connect import JOINT_LIMIT_MARGIN, MAX_IK_ITERATIONS, MAX_JOINT_STEP, MIN_MANIPULABILITY, Connector
+from sct_drake.scene.plant import make_parser, populate_plant
+from sct_drake.scene.scenario import Scenario
+from sct_drake.scene.settings import Tolerances
 
 if TYPE_CHECKING:
     from sct_drake.experiments.bench_tasks import TaskBench, Trial
@@ -201,9 +195,9 @@ class DrakeBaselineConnector:
         self._q_full[self._arm] = q
         self.plant.SetPositions(self._context, self._q_full)
         X = self.plant.CalcRelativeTransform(self._context, self._world, self._frame)
-        J = self.plant.CalcJacobianSpatialVelocity(
-            self._context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world
-        )[:, self._arm_v]
+        J = self.plant.CalcJacobianSpatialVelocity(self._context, JacobianWrtVariable.kV, self._frame, np.zeros(3), self._world, self._world)[
+            :, self._arm_v
+        ]
         return X, J
 
     def solve_local_ik(self, p_target: np.ndarray, R_target: np.ndarray, q_arm: np.ndarray, tolerances: Tolerances):
@@ -237,8 +231,9 @@ class DrakeBaselineConnector:
         p_shoulder = self.plant.CalcRelativeTransform(self._context, self._world, self._shoulder).translation()
         return float(np.linalg.norm(np.asarray(p_goal) - p_shoulder)) > self.like._reach
 
-    def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset(),
-                tolerances: Tolerances | None = None) -> BaselineConnectResult:
+    def connect(
+        self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset(), tolerances: Tolerances | None = None
+    ) -> BaselineConnectResult:
         """Follows the waypoints of our connect from ``q_start`` (arm) with the checks of ours."""
         tolerances = tolerances or self.tolerances
         self._set_allowed(frozenset(allowed))
@@ -270,11 +265,9 @@ class DrakeBaselineConnector:
                 if not self.checker.CheckConfigCollisionFree(self._q_full):
                     kind = "collision"
             if kind is not None:
-                return BaselineConnectResult(False, q, index + 1, kind, index, position_error, rotation_error, stuck,
-                                             q_path, positions, rotations)
+                return BaselineConnectResult(False, q, index + 1, kind, index, position_error, rotation_error, stuck, q_path, positions, rotations)
             q_path.append(q)
-        return BaselineConnectResult(True, q, len(positions), None, None, position_error, rotation_error, stuck,
-                                     q_path, positions, rotations)
+        return BaselineConnectResult(True, q, len(positions), None, None, position_error, rotation_error, stuck, q_path, positions, rotations)
 
     def collision_free(self, q_full: np.ndarray, allowed=frozenset()) -> bool:
         self._set_allowed(frozenset(allowed))
@@ -317,8 +310,9 @@ def run_baseline(baseline: DrakeBaselineConnector, segments, q_full: np.ndarray,
         stuck += result.stuck
         if not result.success:
             detail = f"EE {result.position_error * 1000:.1f} mm / {result.rotation_error:.3f} rad off"
-            return ChainResult(False, waypoints, index, result.kind, result.failed_waypoint, detail, stuck,
-                               result.position_error, result.rotation_error, paths)
+            return ChainResult(
+                False, waypoints, index, result.kind, result.failed_waypoint, detail, stuck, result.position_error, result.rotation_error, paths
+            )
         q = result.q_end
     return ChainResult(True, waypoints, stuck=stuck, paths=paths)
 
@@ -329,8 +323,10 @@ def _errors_at(baseline: DrakeBaselineConnector, result: ChainResult, segment: i
         return None
     q_path, positions, rotations = result.paths[segment]
     X, _ = baseline._kinematics(q_path[waypoint])
-    return (float(np.linalg.norm(positions[waypoint] - X.translation())),
-            float(np.linalg.norm(rotation_vector(rotations[waypoint], X.rotation().matrix()))))
+    return (
+        float(np.linalg.norm(positions[waypoint] - X.translation())),
+        float(np.linalg.norm(rotation_vector(rotations[waypoint], X.rotation().matrix()))),
+    )
 
 
 def parting(baseline: DrakeBaselineConnector, ours: ChainResult, theirs: ChainResult) -> dict:
@@ -364,8 +360,7 @@ def _side(name: str, side: dict) -> str:
     return text
 
 
-def compare_baseline(bench: TaskBench, baseline: DrakeBaselineConnector, trials: list[Trial], *,
-                     log: Callable[[str], None] = _no_log) -> dict:
+def compare_baseline(bench: TaskBench, baseline: DrakeBaselineConnector, trials: list[Trial], *, log: Callable[[str], None] = _no_log) -> dict:
     """Times our connect chain and the baseline's over the A1 + A2 EE paths of ``trials``; logs
     where they part on the trials whose verdicts differ."""
     records = []
@@ -387,14 +382,18 @@ def compare_baseline(bench: TaskBench, baseline: DrakeBaselineConnector, trials:
         where = None
         if ours.success != theirs.success:
             where = {"trial": number, "draw": trial.draw.index, "feasible": trial.feasible, **parting(baseline, ours, theirs)}
-            log(f"{tag} baseline disagrees on trial {number} (draw {trial.draw.index}, {'feasible' if trial.feasible else 'infeasible'}) "
+            log(
+                f"{tag} baseline disagrees on trial {number} (draw {trial.draw.index}, {'feasible' if trial.feasible else 'infeasible'}) "
                 f"from segment {where['segment']} waypoint {where['waypoint']}: {_side('ours', where['ours'])}; "
-                f"{_side('Drake', where['drake'])}; Drake kStuck iterations {theirs.stuck}")
+                f"{_side('Drake', where['drake'])}; Drake kStuck iterations {theirs.stuck}"
+            )
         records.append((ours, ours_s, theirs, theirs_s, where))
     summary = baseline_summary(records)
-    log(f"{tag} baseline over {len(records)} chains: ours median {(summary['ours']['median_s'] or 0) * 1e3:.1f} ms, "
+    log(
+        f"{tag} baseline over {len(records)} chains: ours median {(summary['ours']['median_s'] or 0) * 1e3:.1f} ms, "
         f"Drake DiffIK + SceneGraphCollisionChecker median {(summary['drake']['median_s'] or 0) * 1e3:.1f} ms, "
-        f"ratio median {summary['ratio_median'] or 0:.2f}, agreement {(summary['agreement'] or 0) * 100:.0f}%")
+        f"ratio median {summary['ratio_median'] or 0:.2f}, agreement {(summary['agreement'] or 0) * 100:.0f}%"
+    )
     return summary
 
 
@@ -418,8 +417,7 @@ def baseline_summary(records) -> dict:
             "drake_waypoints_median": median([r[2].waypoints for r in records]),
         },
         "agreement": (sum(r[0].success == r[2].success for r in records) / len(records)) if records else None,
-        "same_stop": (sum((r[0].success, r[0].waypoints) == (r[2].success, r[2].waypoints) for r in records) / len(records))
-        if records else None,
+        "same_stop": (sum((r[0].success, r[0].waypoints) == (r[2].success, r[2].waypoints) for r in records) / len(records)) if records else None,
         "ours_failures": counts(r[0].kind for r in records if not r[0].success),
         "drake_failures": counts(r[2].kind for r in records if not r[2].success),
         "drake_stuck_iterations": sum(r[2].stuck for r in records),
@@ -433,9 +431,9 @@ def baseline_report(per_task: dict) -> dict:
     measured = [s for s in per_task.values() if s["n"]]
     return {
         "method": "Drake DoDifferentialInverseKinematics (one QP per IK iteration) + SceneGraphCollisionChecker."
-                  "CheckConfigCollisionFree per waypoint, over the same interpolate_path waypoints, tolerances (the task's "
-                  "Tolerances: converged, at_goal, on_path), posture, manipulability floor and expected contacts as our "
-                  "Connector; timed over the A1 + A2 EE paths of every trial",
+        "CheckConfigCollisionFree per waypoint, over the same interpolate_path waypoints, tolerances (the task's "
+        "Tolerances: converged, at_goal, on_path), posture, manipulability floor and expected contacts as our "
+        "Connector; timed over the A1 + A2 EE paths of every trial",
         "ratio": "baseline time / our time (our speed as a multiple of the baseline's)",
         "per_task": per_task,
         "ratio_median": median([s["ratio_median"] for s in measured]) if measured else None,
@@ -443,5 +441,14 @@ def baseline_report(per_task: dict) -> dict:
     }
 
 
-__all__ = ["BaselineConnectResult", "ChainResult", "DrakeBaselineConnector", "baseline_report", "baseline_summary",
-           "compare_baseline", "parting", "run_baseline", "run_ours"]
+__all__ = [
+    "BaselineConnectResult",
+    "ChainResult",
+    "DrakeBaselineConnector",
+    "baseline_report",
+    "baseline_summary",
+    "compare_baseline",
+    "parting",
+    "run_baseline",
+    "run_ours",
+]

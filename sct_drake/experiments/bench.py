@@ -56,29 +56,23 @@ JSON (``--json``): ``{task: {step: cell}}`` for the tasks run, plus ``baseline``
 from __future__ import annotations
 
 import dataclasses
-
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-
-from sct_drake.experiments.baseline import (
-    DrakeBaselineConnector,
-    baseline_report,
-    compare_baseline,
-)
+from sct_drake.experiments.baseline import DrakeBaselineConnector, baseline_report, compare_baseline
 from sct_drake.experiments.bench_table import format_table, phase_cell, step_phases
 from sct_drake.experiments.bench_tasks import (  # noqa: F401 (re-exported: the benchmark's tasks)
-    BenchTaskSpec,
     DEFAULT_TRIALS,
-    Draw,
     MAX_DRAWS_PER_TRIAL,
     PAPER_TABLE_II,
     PULL_BACK_M,
-    STEPS,
     STEP_FEASIBLE,
     STEP_INFEASIBLE,
     STEP_INSTANTIATION,
+    STEPS,
     TASKS,
+    BenchTaskSpec,
+    Draw,
     TaskBench,
     Trial,
     _no_log,
@@ -86,6 +80,7 @@ from sct_drake.experiments.bench_tasks import (  # noqa: F401 (re-exported: the 
 from sct_drake.experiments.statistics import counts, median, summarize
 from sct_drake.planning import RefinementSettings
 from sct_drake.scene.scenario import ScenarioError, load_scenario
+
 
 @dataclass
 class TaskRun:
@@ -120,11 +115,14 @@ def collect_trials(bench: TaskBench, trials: int, seed: int, *, max_draws: int |
         t = trial.timing_s
         if trial.feasible:
             what = f"feasible (A1-A2 {t['feasibility'] * 1e3:.1f} ms" + (
-                f", B3-B4 {t['refinement'] * 1e3:.1f} ms)" if t["refinement"] is not None else ")")
+                f", B3-B4 {t['refinement'] * 1e3:.1f} ms)" if t["refinement"] is not None else ")"
+            )
         else:
             what = f"infeasible at {trial.failed_step}, {trial.reason_kind} ({t['feasibility'] * 1e3:.1f} ms)"
-        log(f"{tag} draw {draw.index}: {what}{'' if kept else ', not needed'}; "
-            f"infeasible {len(run.infeasible)}/{trials}, feasible {len(run.feasible)}/{trials}")
+        log(
+            f"{tag} draw {draw.index}: {what}{'' if kept else ', not needed'}; "
+            f"infeasible {len(run.infeasible)}/{trials}, feasible {len(run.feasible)}/{trials}"
+        )
     for name, bucket in (("infeasible", run.infeasible), ("feasible", run.feasible)):
         if len(bucket) < trials:
             log(f"{tag} only {len(bucket)}/{trials} {name} trials in {run.draws} draws (cap {max_draws})")
@@ -228,14 +226,4 @@ def run_bench(
     return report
 
 
-__all__ = [
-    "PAPER_TABLE_II",
-    "STEPS",
-    "TASKS",
-    "DrakeBaselineConnector",
-    "TaskBench",
-    "collect_trials",
-    "format_table",
-    "run_bench",
-    "summarize",
-]
+__all__ = ["PAPER_TABLE_II", "STEPS", "TASKS", "DrakeBaselineConnector", "TaskBench", "collect_trials", "format_table", "run_bench", "summarize"]

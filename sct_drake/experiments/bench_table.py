@@ -46,12 +46,13 @@ def format_phases(report: dict) -> list[str]:
     from sct_drake.experiments.bench_tasks import STEP_FEASIBLE, STEP_INFEASIBLE, TASKS
 
     keys = [key for key in TASKS if key in report]
-    lines = ["Where the time goes: median ms per trial (share of the step's total time over its trials)",
-             f"{'task':<11}{'step':<22}" + "".join(f"{name:>15}" for name in PHASE_COLUMNS)]
+    lines = [
+        "Where the time goes: median ms per trial (share of the step's total time over its trials)",
+        f"{'task':<11}{'step':<22}" + "".join(f"{name:>15}" for name in PHASE_COLUMNS),
+    ]
     for key in keys:
         label = TASKS[key].label
-        for step, name in ((STEP_INFEASIBLE, "phases"), (STEP_FEASIBLE, "phases"), (STEP_FEASIBLE, "a1_a2_phases"),
-                           (STEP_FEASIBLE, "b3_b4_phases")):
+        for step, name in ((STEP_INFEASIBLE, "phases"), (STEP_FEASIBLE, "phases"), (STEP_FEASIBLE, "a1_a2_phases"), (STEP_FEASIBLE, "b3_b4_phases")):
             cell = report[key][step].get(name)
             if not cell or not cell["n"]:
                 continue
@@ -135,5 +136,3 @@ def format_table(report: dict) -> str:
                     f"Drake {'passes' if d['drake']['success'] else d['drake']['kind']}"
                 )
     return "\n".join(lines)
-
-

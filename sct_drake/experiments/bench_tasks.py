@@ -15,7 +15,6 @@ from sct_drake.planning.feasibility import allowed_contacts, check_feasibility
 from sct_drake.planning.ik import solve_ik
 from sct_drake.scene.scenario import Scenario, ScenarioError, load_scenario
 
-
 STEP_INFEASIBLE = "A1-A2 (infeasible)"
 STEP_FEASIBLE = "A1-B4 (feasible)"
 STEP_INSTANTIATION = "B5 (feasible)"
@@ -161,9 +160,17 @@ class TaskBench:
             samples = len(result.refinement.samples) if result.refinement else None
             phases = result.phases_s
         return Trial(
-            draw, q_full, feasibility.feasible, feasibility.failed_step,
-            feasibility.reason.kind if feasibility.reason else None, start_valid, dict(timing),
-            feasibility.b_entry.copy(), feasibility.X_activation, samples, phases,
+            draw,
+            q_full,
+            feasibility.feasible,
+            feasibility.failed_step,
+            feasibility.reason.kind if feasibility.reason else None,
+            start_valid,
+            dict(timing),
+            feasibility.b_entry.copy(),
+            feasibility.X_activation,
+            samples,
+            phases,
         )
 
     def segments(self, trial: Trial) -> list[tuple[RigidTransform, RigidTransform, frozenset]]:

@@ -63,8 +63,12 @@ def crossing_scenario(base, draw: dict):
     rpy = [0.0, 0.0, 90.0]
     start = [CROSSING_X, draw["y_start"], draw["z"]]
     end_t = (Y_END - draw["y_start"]) / draw["speed"]
-    forearm = ObstacleSpec(id="forearm", model=base.obstacles[0].model, pose=ObstaclePose(xyz=start, rpy_deg=rpy),
-                           waypoints=[Waypoint(t=end_t, xyz=[CROSSING_X, Y_END, draw["z"]], rpy_deg=rpy)])
+    forearm = ObstacleSpec(
+        id="forearm",
+        model=base.obstacles[0].model,
+        pose=ObstaclePose(xyz=start, rpy_deg=rpy),
+        waypoints=[Waypoint(t=end_t, xyz=[CROSSING_X, Y_END, draw["z"]], rpy_deg=rpy)],
+    )
     return replace(base, obstacles=[forearm])
 
 
@@ -80,27 +84,42 @@ def run_crossing(draw: dict, *, recheck: bool, time_limit: float = 40.0) -> dict
     report = run_simulation(scenario, name=SCENARIO, recheck=recheck, time_limit=time_limit)
     completed_at = report.details.get("completed_at_s")
     rechecks = report.rechecks or {}
-    return draw | {"recheck": recheck, "collision": bool(report.contacts.get("obstacle_checks")), "success": report.success,
-                   "first_contact_s": (report.contacts.get("first") or {}).get("time_s"),
-                   "completed_after_s": None if completed_at is None else completed_at - left_at(draw),
-                   "pauses": rechecks.get("pauses", 0), "paused_s": rechecks.get("paused_s", 0.0), "wall_time_s": report.wall_time_s}
+    return draw | {
+        "recheck": recheck,
+        "collision": bool(report.contacts.get("obstacle_checks")),
+        "success": report.success,
+        "first_contact_s": (report.contacts.get("first") or {}).get("time_s"),
+        "completed_after_s": None if completed_at is None else completed_at - left_at(draw),
+        "pauses": rechecks.get("pauses", 0),
+        "paused_s": rechecks.get("paused_s", 0.0),
+        "wall_time_s": report.wall_time_s,
+    }
 
 
 def summarize(rows: list[dict]) -> dict:
     n = len(rows)
     after = [r for r in rows if r["success"] and r["completed_after_s"] is not None and r["completed_after_s"] >= 0]
-    return {"trials": n, "collisions": sum(r["collision"] for r in rows), "successes": sum(r["success"] for r in rows),
-            "completed_after_it_left": len(after), "completed_after_it_left_fraction": len(after) / n if n else None,
-            "paused_trials": sum(r["pauses"] > 0 for r in rows),
-            "mean_paused_s": float(np.mean([r["paused_s"] for r in rows])) if rows else None}
+    return {
+        "trials": n,
+        "collisions": sum(r["collision"] for r in rows),
+        "successes": sum(r["success"] for r in rows),
+        "completed_after_it_left": len(after),
+        "completed_after_it_left_fraction": len(after) / n if n else None,
+        "paused_trials": sum(r["pauses"] > 0 for r in rows),
+        "mean_paused_s": float(np.mean([r["paused_s"] for r in rows])) if rows else None,
+    }
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``sct-drake crossings`` (and of ``python -m sct_drake.experiments.crossings``)."""
     parser.add_argument("--trials", type=options.trial_count, default=20, help="randomized crossings (default: %(default)s)")
     parser.add_argument("--seed", type=options.seed, default=0, help="seed of the draws (default: %(default)s)")
-    parser.add_argument("--out", type=options.output_file, metavar="FILE.jsonl",
-                        help="append every run here as a JSON line; the runs already there are not run again (resume)")
+    parser.add_argument(
+        "--out",
+        type=options.output_file,
+        metavar="FILE.jsonl",
+        help="append every run here as a JSON line; the runs already there are not run again (resume)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser

@@ -96,13 +96,17 @@ def plot_fig8(rows: Sequence[dict], path: Path) -> Path:
         ax.set_title(title)
     for (i, j), (n, fp, fn) in labels.items():
         left.text(j, i, str(n), ha="center", va="center", fontsize=8, color="white" if not 15 <= success[i, j] <= 85 else "black")
-        right.text(j, i, f"{correct[i, j]:.0f}\nFP{fp} FN{fn}", ha="center", va="center", fontsize=6.5,
-                   color="white" if correct[i, j] < 60 else "black")
+        right.text(
+            j, i, f"{correct[i, j]:.0f}\nFP{fp} FN{fn}", ha="center", va="center", fontsize=6.5, color="white" if correct[i, j] < 60 else "black"
+        )
     m = compute_metrics(rows)
     agg = ", ".join(f"{x:g}" for x in xs) if xs else "-"
-    fig.suptitle(f"Drawer-V sweep: {m['trials']} trials ({m['failed']} failed), aggregated over x = {agg} m; "
-                 f"accuracy {format_ratio(m['accuracy'])} recall {format_ratio(m['recall'])} "
-                 f"precision {format_ratio(m['precision'])}", fontsize=9)
+    fig.suptitle(
+        f"Drawer-V sweep: {m['trials']} trials ({m['failed']} failed), aggregated over x = {agg} m; "
+        f"accuracy {format_ratio(m['accuracy'])} recall {format_ratio(m['recall'])} "
+        f"precision {format_ratio(m['precision'])}",
+        fontsize=9,
+    )
     fig.savefig(path, dpi=120)
     return path
 
@@ -118,8 +122,10 @@ def plot_fig9(rows: Sequence[dict], path: Path) -> Path:
     from matplotlib.lines import Line2D
 
     names = ("dx", "dy", "dz")
-    offsets = np.array([[np.nan if parse_float(row.get(f"activation_{n}")) is None else parse_float(row.get(f"activation_{n}"))
-                         for n in names] for row in rows], dtype=float).reshape(len(rows), 3)
+    offsets = np.array(
+        [[np.nan if parse_float(row.get(f"activation_{n}")) is None else parse_float(row.get(f"activation_{n}")) for n in names] for row in rows],
+        dtype=float,
+    ).reshape(len(rows), 3)
     spread = np.nan_to_num(np.nanstd(np.where(np.isnan(offsets).all(axis=0), 0.0, offsets), axis=0), nan=0.0) if len(rows) else np.zeros(3)
     if (spread > 1e-9).sum() == 3:
         axes_used = [0, 1, 2]
@@ -154,9 +160,12 @@ def plot_fig9(rows: Sequence[dict], path: Path) -> Path:
                 else:
                     ax.scatter(*p, marker="o", s=60, facecolors="none", edgecolors=color, linewidths=1.8)
         m = compute_metrics([rows[k] for k in index])
-        ax.set_title(f"start '{start}': {m['trials']} trials, {m['failed']} failed\n"
-                     f"acc {format_ratio(m['accuracy'])} recall {format_ratio(m['recall'])} "
-                     f"prec {format_ratio(m['precision'])}", fontsize=9)
+        ax.set_title(
+            f"start '{start}': {m['trials']} trials, {m['failed']} failed\n"
+            f"acc {format_ratio(m['accuracy'])} recall {format_ratio(m['recall'])} "
+            f"prec {format_ratio(m['precision'])}",
+            fontsize=9,
+        )
         ax.set_xlabel(labels[0], fontsize=8)
         ax.set_ylabel(labels[1], fontsize=8)
         if three_d:

@@ -46,8 +46,9 @@ def _specs(folder: Path) -> dict:
 
 
 def _reason(reason) -> dict:
-    return {"kind": None, "measure": None, "detail": ""} if reason is None else {
-        "kind": reason.kind, "measure": reason.measure, "detail": reason.detail}
+    return (
+        {"kind": None, "measure": None, "detail": ""} if reason is None else {"kind": reason.kind, "measure": reason.measure, "detail": reason.detail}
+    )
 
 
 def study_trial(spec: TrialSpec, q_arm: np.ndarray) -> dict:
@@ -61,8 +62,7 @@ def study_trial(spec: TrialSpec, q_arm: np.ndarray) -> dict:
     for name, margins in (("kinematic", Margins.kinematic_only()), ("confirmed", Margins.every_measured())):
         start = time.perf_counter()
         result = check_feasibility(planner.connector, task, q_full, margins=margins)
-        row[name] = {"feasible": result.feasible, "decided_by": result.decided_by, "time_s": time.perf_counter() - start,
-                     **_reason(result.reason)}
+        row[name] = {"feasible": result.feasible, "decided_by": result.decided_by, "time_s": time.perf_counter() - start, **_reason(result.reason)}
     return row
 
 
@@ -84,8 +84,11 @@ def run_study(folder: Path, log=print) -> list[dict]:
                 continue
             raw = specs[trial["trial_id"]]
             spec = TrialSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
-            row = {"trial_id": trial["trial_id"], "failed": trial["failed"] == "True",
-                   **study_trial(spec, np.array(json.loads(trial["start_configuration"])))}
+            row = {
+                "trial_id": trial["trial_id"],
+                "failed": trial["failed"] == "True",
+                **study_trial(spec, np.array(json.loads(trial["start_configuration"]))),
+            }
             sink.write(json.dumps(row) + "\n")
             sink.flush()
             rows[row["trial_id"]] = row
@@ -117,20 +120,29 @@ def summarize(rows: list[dict], *, penetrations=PENETRATIONS_M, deviations=DEVIA
                 if fail:
                     refusal_times.append(t)
             tp, fp, fn = counts["TP"], counts["FP"], counts["FN"]
-            cells.append({"penetration_m": penetration, "deviation_m": deviation, **counts,
-                          "precision": tp / (tp + fp) if tp + fp else None, "recall": tp / (tp + fn) if tp + fn else None,
-                          "confirmed_share": confirmed / len(rows) if rows else None,
-                          "median_s": float(np.median(times)) if times else None,
-                          "refusal_median_s": float(np.median(refusal_times)) if refusal_times else None})
+            cells.append(
+                {
+                    "penetration_m": penetration,
+                    "deviation_m": deviation,
+                    **counts,
+                    "precision": tp / (tp + fp) if tp + fp else None,
+                    "recall": tp / (tp + fn) if tp + fn else None,
+                    "confirmed_share": confirmed / len(rows) if rows else None,
+                    "median_s": float(np.median(times)) if times else None,
+                    "refusal_median_s": float(np.median(refusal_times)) if refusal_times else None,
+                }
+            )
     return cells
 
 
 def format_cells(name: str, cells: list[dict]) -> str:
     lines = [f"{name}: penetration / deviation margins (m) -> confusion, precision, recall, confirmed share, median / refusal median (ms)"]
     for c in cells:
-        lines.append(f"  {c['penetration_m']:5.3f} {c['deviation_m']:5.3f}  TP {c['TP']:3d} FP {c['FP']:3d} TN {c['TN']:3d} FN {c['FN']:3d}  "
-                     f"prec {c['precision'] or 0:.3f} rec {c['recall'] or 0:.3f}  confirmed {c['confirmed_share'] or 0:.2f}  "
-                     f"{(c['median_s'] or 0) * 1e3:6.1f} / {(c['refusal_median_s'] or 0) * 1e3:6.1f}")
+        lines.append(
+            f"  {c['penetration_m']:5.3f} {c['deviation_m']:5.3f}  TP {c['TP']:3d} FP {c['FP']:3d} TN {c['TN']:3d} FN {c['FN']:3d}  "
+            f"prec {c['precision'] or 0:.3f} rec {c['recall'] or 0:.3f}  confirmed {c['confirmed_share'] or 0:.2f}  "
+            f"{(c['median_s'] or 0) * 1e3:6.1f} / {(c['refusal_median_s'] or 0) * 1e3:6.1f}"
+        )
     return "\n".join(lines)
 
 

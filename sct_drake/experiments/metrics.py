@@ -142,8 +142,7 @@ def format_metrics(experiment: str, report: dict) -> str:
         f"{fmt(report['accuracy']):>9}{fmt(report['recall']):>9}{fmt(report['precision']):>10}",
         f"{'paper: ' + paper['label']:<30}{str(paper['trials']) + '(' + str(paper['failed']) + ')':<16}"
         f"{fmt(paper['accuracy']):>9}{fmt(paper['recall']):>9}{fmt(paper['precision']):>10}",
-        f"confusion: TP {report['tp']}  FP {report['fp']}  TN {report['tn']}  FN {report['fn']}; "
-        f"failure share {fmt(report['failure_share'])}",
+        f"confusion: TP {report['tp']}  FP {report['fp']}  TN {report['tn']}  FN {report['fn']}; failure share {fmt(report['failure_share'])}",
     ]
     if report.get("invalid"):
         lines.append(f"not counted: {report['invalid']} trials without a start configuration (valid = False)")
@@ -152,8 +151,10 @@ def format_metrics(experiment: str, report: dict) -> str:
     groups = report.get("groups", {})
     if len(groups.get("metrics", {})) > 1:
         for name, m in groups["metrics"].items():
-            lines.append(f"  {groups['by']} = {name or '-'}: {m['trials']}({m['failed']}) accuracy {fmt(m['accuracy'])} "
-                         f"recall {fmt(m['recall'])} precision {fmt(m['precision'])}")
+            lines.append(
+                f"  {groups['by']} = {name or '-'}: {m['trials']}({m['failed']}) accuracy {fmt(m['accuracy'])} "
+                f"recall {fmt(m['recall'])} precision {fmt(m['precision'])}"
+            )
     for field, label in (("time_prediction_s", "prediction (A1-A2)"), ("time_simulation_s", "simulation")):
         t = report.get("timing_s", {}).get(field)
         if t:

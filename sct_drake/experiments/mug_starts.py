@@ -50,8 +50,9 @@ def describe_start(model: PlanningModel, q_arm: np.ndarray) -> NearLimitStart | 
     return NearLimitStart(tuple(round(float(v), 3) for v in q_arm), float(wall), float(margins[joint]), handles.arm_joints[joint].name())
 
 
-def near_limit_starts(scenario: str = "mug_table", *, candidates: int = 200, seed: int = 0,
-                      wall_m: float = WALL_M, limit_rad: float = LIMIT_RAD) -> list[NearLimitStart]:
+def near_limit_starts(
+    scenario: str = "mug_table", *, candidates: int = 200, seed: int = 0, wall_m: float = WALL_M, limit_rad: float = LIMIT_RAD
+) -> list[NearLimitStart]:
     """Starts at the scenario's nominal activation pose (its start's EE pose) that satisfy the
     rule of the module docstring, from ``candidates`` random IK seeds; nearest the walls first."""
     model = PlanningModel(load_scenario(scenario))

@@ -59,8 +59,10 @@ class OutLock:
         except BlockingIOError:
             owner = _read_owner(fd)
             os.close(fd)
-            raise OptionError(f"--out '{self.directory}' is in use by another sweep (pid {owner or 'unknown'}, lock {self.path}); "
-                              f"wait for it to finish or use another --out") from None
+            raise OptionError(
+                f"--out '{self.directory}' is in use by another sweep (pid {owner or 'unknown'}, lock {self.path}); "
+                f"wait for it to finish or use another --out"
+            ) from None
         except OSError as error:
             os.close(fd)
             raise OptionError(f"--out '{self.directory}': cannot lock {self.path} ({error.strerror or error})") from None
@@ -123,8 +125,17 @@ def _spec_from_json(data: dict):
     return TrialSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
 
 
-def cached_specs(out_dir: Path, experiment: str, n_trials: int, seed: int, build: Callable[..., list],
-                 log: Callable[[str], None], stream=None, progress: bool = True, scenario: str | None = None) -> list:
+def cached_specs(
+    out_dir: Path,
+    experiment: str,
+    n_trials: int,
+    seed: int,
+    build: Callable[..., list],
+    log: Callable[[str], None],
+    stream=None,
+    progress: bool = True,
+    scenario: str | None = None,
+) -> list:
     """The specs of ``build(experiment, n_trials, seed, progress=...)``, from the cache file of
     ``out_dir`` when it matches (see the module docstring), else built and cached."""
     from sct_drake.experiments.trial import TrialSpec
@@ -150,8 +161,13 @@ def cached_specs(out_dir: Path, experiment: str, n_trials: int, seed: int, build
     log(f"sweep {experiment}: {len(specs)} trial specs drawn in {time.perf_counter() - started:.0f} s")
     if specs and all(type(spec) is TrialSpec for spec in specs):
         tmp = path.with_name(path.name + ".tmp")
-        payload = {"experiment": experiment, "trials": int(n_trials), "seed": int(seed), "fingerprint": fingerprint,
-                   "specs": [dataclasses.asdict(spec) for spec in specs]}
+        payload = {
+            "experiment": experiment,
+            "trials": int(n_trials),
+            "seed": int(seed),
+            "fingerprint": fingerprint,
+            "specs": [dataclasses.asdict(spec) for spec in specs],
+        }
         try:
             tmp.write_text(json.dumps(payload) + "\n")
             os.replace(tmp, path)

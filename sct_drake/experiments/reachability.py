@@ -45,11 +45,16 @@ def _directions(text: str) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``sct-drake reachability`` (and of ``python -m sct_drake.experiments.reachability``)."""
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file: the map is its robot's")
-    parser.add_argument("--samples", type=options.positive_int, default=_DEFAULTS.samples,
-                        help="configurations sampled for the capability map (default: %(default)s)")
+    parser.add_argument(
+        "--samples", type=options.positive_int, default=_DEFAULTS.samples, help="configurations sampled for the capability map (default: %(default)s)"
+    )
     parser.add_argument("--voxel", type=options.length_up_to(1.0), default=_DEFAULTS.voxel_m, help="voxel edge in m (default: %(default)s)")
-    parser.add_argument("--directions", type=_directions, default=_DEFAULTS.direction_bins,
-                        help="approach-direction bins per voxel, at most 64 (default: %(default)s)")
+    parser.add_argument(
+        "--directions",
+        type=_directions,
+        default=_DEFAULTS.direction_bins,
+        help="approach-direction bins per voxel, at most 64 (default: %(default)s)",
+    )
     parser.add_argument("--seed", type=options.seed, default=_DEFAULTS.seed, help="seed of the samples (default: %(default)s)")
     parser.add_argument("--rebuild", action="store_true", help="build the map again even if the cache holds it")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -64,8 +69,10 @@ def progress_bar(stream=None, width: int = 40):
 
     def progress(done: int, total: int) -> None:
         filled = int(width * done / total)
-        stream.write(f"\rbuilding the reachability map [{'#' * filled}{'.' * (width - filled)}] {100 * done / total:3.0f}% "
-                     f"{done}/{total} samples, {time.perf_counter() - started:.1f} s")
+        stream.write(
+            f"\rbuilding the reachability map [{'#' * filled}{'.' * (width - filled)}] {100 * done / total:3.0f}% "
+            f"{done}/{total} samples, {time.perf_counter() - started:.1f} s"
+        )
         if done >= total:
             stream.write("\n")
         stream.flush()
@@ -80,8 +87,11 @@ def query_costs(reach_map, model: PlanningModel, count: int = QUERY_POSES, seed:
     poses = [RigidTransform(RollPitchYaw(rng.uniform(-np.pi, np.pi, 3)), base + rng.uniform(-1.0, 1.0, 3)) for _ in range(count)]
     tolerance = model.scenario.control.tolerances.transition_position_m
     costs = {}
-    for name, query in (("beyond_reach", lambda X: reach_map.beyond_reach(X.translation(), tolerance)), ("reached", reach_map.reached),
-                        ("seed", reach_map.seed)):
+    for name, query in (
+        ("beyond_reach", lambda X: reach_map.beyond_reach(X.translation(), tolerance)),
+        ("reached", reach_map.reached),
+        ("seed", reach_map.seed),
+    ):
         times = []
         for X in poses:
             started = time.perf_counter()
@@ -119,10 +129,14 @@ def run(args) -> int:
         print(json.dumps(report))
         return 0
     print(f"reachability map of {report['robot']} ({'loaded from the cache' if cached else 'built'}): {path}")
-    print(f"  {size / 1e6:.1f} MB; built in {report['build_time_s']:.1f} s from {settings.samples} samples; "
-          f"{report['reached_voxels']} of {report['voxels']} voxels of {settings.voxel_m * 100:.0f} cm reached, {settings.direction_bins} directions each")
-    print(f"  shell: {report['shell']['centres']} shoulder places, slack {shell.slack * 1000:.2f} mm, reach {shell.reach:.3f} m"
-          + ("" if shell.enabled else " (off: an arm joint is not revolute)"))
+    print(
+        f"  {size / 1e6:.1f} MB; built in {report['build_time_s']:.1f} s from {settings.samples} samples; "
+        f"{report['reached_voxels']} of {report['voxels']} voxels of {settings.voxel_m * 100:.0f} cm reached, {settings.direction_bins} directions each"
+    )
+    print(
+        f"  shell: {report['shell']['centres']} shoulder places, slack {shell.slack * 1000:.2f} mm, reach {shell.reach:.3f} m"
+        + ("" if shell.enabled else " (off: an arm joint is not revolute)")
+    )
     print("  query by pose: " + ", ".join(f"{name} {us:.1f} us" for name, us in report["query_us"].items()))
     return 0
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures as cf
-from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 import os
 import signal
@@ -39,6 +38,7 @@ import socket
 import sys
 import threading
 import time
+from concurrent.futures.process import BrokenProcessPool
 
 from sct_drake.errors import OptionError
 from sct_drake.experiments.metrics import valid_rows
@@ -93,9 +93,12 @@ class Progress:
         pct = 100.0 * self.done / self.total if self.total else 100.0
         rate = f"{elapsed / run:.1f} s/trial" if run else "-"
         eta = _hms(elapsed / run * (self.total - self.done)) if run else "-"
-        text = (f"[{self.done}/{self.total}] {pct:3.0f}%  {rate}  elapsed {_hms(elapsed)}  eta {eta}  "
-                f"failed {self.failed}  predicted-fail {self.predicted}" + (f"  invalid {self.invalid}" if self.invalid else "")
-                + (f"  errors {self.errors}" if self.errors else ""))
+        text = (
+            f"[{self.done}/{self.total}] {pct:3.0f}%  {rate}  elapsed {_hms(elapsed)}  eta {eta}  "
+            f"failed {self.failed}  predicted-fail {self.predicted}"
+            + (f"  invalid {self.invalid}" if self.invalid else "")
+            + (f"  errors {self.errors}" if self.errors else "")
+        )
         if self.tty:
             self.stream.write("\r" + text + "\033[K")
             self._open_line = True
@@ -122,6 +125,7 @@ def _hms(seconds: float) -> str:
     seconds = int(round(seconds))
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
+
 # --------------------------------------------------------------------------------------------
 # execution
 
@@ -147,6 +151,7 @@ class SigtermAsInterrupt:
     def __enter__(self):
         self._previous = None
         if threading.current_thread() is threading.main_thread():
+
             def handler(signum, frame):
                 raise KeyboardInterrupt(f"signal {signum}")
 
@@ -175,8 +180,7 @@ def run_local(specs, trial_function, workers, handle_result, handle_error, log) 
     queue = list(specs)
     restarts = 0
     while queue:
-        executor = cf.ProcessPoolExecutor(max_workers=min(workers, len(queue)), mp_context=context, initializer=_worker_init,
-                                          initargs=(os.getpid(),))
+        executor = cf.ProcessPoolExecutor(max_workers=min(workers, len(queue)), mp_context=context, initializer=_worker_init, initargs=(os.getpid(),))
         broken: list = []
         try:
             futures = {executor.submit(trial_function, spec): spec for spec in queue}
@@ -219,8 +223,10 @@ def parse_scheduler_address(address: str) -> tuple[str, str, int]:
     where = f"--scheduler '{address}'"
     if scheme == "inproc":
         if not _inproc_scheduler(location):
-            raise OptionError(f"{where}: no Dask scheduler of this process listens there (inproc:// is Dask's in-process "
-                              f"transport: only the process that runs the scheduler reaches it); the address must be {_ADDRESS_FORM}")
+            raise OptionError(
+                f"{where}: no Dask scheduler of this process listens there (inproc:// is Dask's in-process "
+                f"transport: only the process that runs the scheduler reaches it); the address must be {_ADDRESS_FORM}"
+            )
         return scheme, location, 0
     if scheme not in SCHEDULER_SCHEMES:
         raise OptionError(f"{where}: unknown scheme '{scheme}://'; the address must be {_ADDRESS_FORM}")
@@ -233,8 +239,11 @@ def parse_scheduler_address(address: str) -> tuple[str, str, int]:
     else:
         host, colon, port_text = location.rpartition(":")
         if not colon or ":" in host:
-            raise OptionError(f"{where}: not an address of the form {_ADDRESS_FORM} (an IPv6 host goes in brackets)"
-                              if ":" in host else f"{where}: not an address of the form {_ADDRESS_FORM}")
+            raise OptionError(
+                f"{where}: not an address of the form {_ADDRESS_FORM} (an IPv6 host goes in brackets)"
+                if ":" in host
+                else f"{where}: not an address of the form {_ADDRESS_FORM}"
+            )
     if not host:
         raise OptionError(f"{where}: the host is empty; the address must be {_ADDRESS_FORM}")
     if not port_text.isascii() or not port_text.isdigit():
@@ -286,9 +295,11 @@ def untrusted_scheduler_warning(address: str) -> str | None:
     scheme, host, _ = parse_scheduler_address(address)
     if scheme in ("tls", "wss", "inproc") or is_loopback(host):
         return None
-    return (f"sct-drake: warning: --scheduler '{address}' is not a loopback address and is not reached over tls://: the results "
-            f"its workers send are unpickled here, so whoever can run a worker there, or sits on the network between, "
-            f"can run code on this machine")
+    return (
+        f"sct-drake: warning: --scheduler '{address}' is not a loopback address and is not reached over tls://: the results "
+        f"its workers send are unpickled here, so whoever can run a worker there, or sits on the network between, "
+        f"can run code on this machine"
+    )
 
 
 def connect_dask(address: str, timeout: float | None = None, *, worker_wait: float | None = None, log=None):

@@ -57,9 +57,16 @@ def draw_starts(task: str, n: int, seed: int, log=print) -> list[dict]:
         trial = bench.run_trial(draw, classify_only=True)
         if not trial.start_valid or len(found[trial.feasible]) >= n:
             continue
-        found[trial.feasible].append({"start": f"{'feasible' if trial.feasible else 'infeasible'}_{len(found[trial.feasible])}",
-                                      "feasible": bool(trial.feasible), "draw": draw.index, "q_arm": [float(v) for v in draw.q_arm],
-                                      "failed_step": trial.failed_step, "reason": trial.reason_kind})
+        found[trial.feasible].append(
+            {
+                "start": f"{'feasible' if trial.feasible else 'infeasible'}_{len(found[trial.feasible])}",
+                "feasible": bool(trial.feasible),
+                "draw": draw.index,
+                "q_arm": [float(v) for v in draw.q_arm],
+                "failed_step": trial.failed_step,
+                "reason": trial.reason_kind,
+            }
+        )
     for kind, starts in found.items():
         if len(starts) < n:
             log(f"study: {task}: only {len(starts)} {'feasible' if kind else 'infeasible'} starts of {n} in the draws")
@@ -99,15 +106,40 @@ def study_specs(starts: dict, users: int, levels: list[str], seed: int, time_lim
             for user in range(users):
                 for level in levels:
                     for condition in CONDITIONS:
-                        specs.append(StudySpec(f"{task}_{start['start']}_u{user}_{level}_{condition}", task, TASKS[task].scenario, start["start"],
-                                               start["feasible"], tuple(start["q_arm"]), condition, level,
-                                               user_seed(seed, task, start["start"], user), user, time_limit_s))
+                        specs.append(
+                            StudySpec(
+                                f"{task}_{start['start']}_u{user}_{level}_{condition}",
+                                task,
+                                TASKS[task].scenario,
+                                start["start"],
+                                start["feasible"],
+                                tuple(start["q_arm"]),
+                                condition,
+                                level,
+                                user_seed(seed, task, start["start"], user),
+                                user,
+                                time_limit_s,
+                            )
+                        )
     return specs
 
 
-def run_study(*, tasks=None, starts: int = 3, users: int = 4, levels=None, workers: int = 1, scheduler: str | None = None,
-              out="results/study", seed: int = 0, time_limit_s: float = DEFAULT_TIME_LIMIT_S, log=None, progress: bool = True,
-              trial_function=None, figures: bool = True) -> dict:
+def run_study(
+    *,
+    tasks=None,
+    starts: int = 3,
+    users: int = 4,
+    levels=None,
+    workers: int = 1,
+    scheduler: str | None = None,
+    out="results/study",
+    seed: int = 0,
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S,
+    log=None,
+    progress: bool = True,
+    trial_function=None,
+    figures: bool = True,
+) -> dict:
     """Run (or resume) the study (module docstring); returns the report of ``OUT/study.json``."""
     from sct_drake.experiments.outdir import OutLock
     from sct_drake.experiments.runner import Progress, SigtermAsInterrupt, connect_dask, run_dask, run_local
@@ -163,9 +195,20 @@ def run_study(*, tasks=None, starts: int = 3, users: int = 4, levels=None, worke
                 client.close()
         wanted = {spec.trial_id for spec in specs}
         rows = [row for row in trial_log.rows if row["trial_id"] in wanted]
-        report = summarize_study(rows, levels) | {"seed": seed, "specs": len(specs), "ran": len(ran), "complete": len(rows) == len(specs), "errors": errors,
-                                                   "tasks": tasks, "levels": levels, "starts": starts, "users": users,
-                                                   "time_limit_s": time_limit_s, "out": str(out_dir), "csv": str(trial_log.path)}
+        report = summarize_study(rows, levels) | {
+            "seed": seed,
+            "specs": len(specs),
+            "ran": len(ran),
+            "complete": len(rows) == len(specs),
+            "errors": errors,
+            "tasks": tasks,
+            "levels": levels,
+            "starts": starts,
+            "users": users,
+            "time_limit_s": time_limit_s,
+            "out": str(out_dir),
+            "csv": str(trial_log.path),
+        }
         report["figures"] = write_figures(report, out_dir) if figures and rows else []
         (out_dir / REPORT_NAME).write_text(json.dumps(report, indent=1) + "\n")
         report["table"] = format_summary(report)
@@ -175,14 +218,18 @@ def run_study(*, tasks=None, starts: int = 3, users: int = 4, levels=None, worke
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``sct-drake study`` (and of ``python -m sct_drake.experiments.study``)."""
     parser.add_argument("--tasks", nargs="+", choices=TASK_KEYS, default=list(TASK_KEYS), help="bench tasks (default: all)")
-    parser.add_argument("--starts", type=options.positive_int, default=3, help="feasible and as many infeasible starts per task (default: %(default)s)")
+    parser.add_argument(
+        "--starts", type=options.positive_int, default=3, help="feasible and as many infeasible starts per task (default: %(default)s)"
+    )
     parser.add_argument("--users", type=options.positive_int, default=4, help="simulated users (seeds) per start (default: %(default)s)")
     parser.add_argument("--impairment", nargs="+", choices=LEVEL_NAMES, default=list(LEVEL_NAMES), help="impairment levels (default: all)")
     parser.add_argument("--workers", type=options.positive_int, default=1, help="local worker processes (default: %(default)s)")
     parser.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
     parser.add_argument("--out", default="results/study", help="output directory, resumed if it holds a trials.csv (default: %(default)s)")
     parser.add_argument("--seed", type=options.seed, default=0, help="seed of the starts and the users (default: %(default)s)")
-    parser.add_argument("--time-limit", type=options.positive_seconds, default=DEFAULT_TIME_LIMIT_S, help="simulated s per trial (default: %(default)s)")
+    parser.add_argument(
+        "--time-limit", type=options.positive_seconds, default=DEFAULT_TIME_LIMIT_S, help="simulated s per trial (default: %(default)s)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -190,8 +237,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     try:
-        report = run_study(tasks=args.tasks, starts=args.starts, users=args.users, levels=args.impairment, workers=args.workers,
-                           scheduler=args.scheduler, out=args.out, seed=args.seed, time_limit_s=args.time_limit)
+        report = run_study(
+            tasks=args.tasks,
+            starts=args.starts,
+            users=args.users,
+            levels=args.impairment,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            out=args.out,
+            seed=args.seed,
+            time_limit_s=args.time_limit,
+        )
     except KeyboardInterrupt:
         return 130
     table = report.pop("table")

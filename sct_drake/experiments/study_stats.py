@@ -57,7 +57,10 @@ def _cell(rows: list[dict]) -> dict:
     futile = [parse_float(r.get("futile_s")) or 0.0 for r in rows]
     interval = wilson(k, n)
     return {
-        "n": n, "successes": k, "success_rate": k / n if n else None, "ci95": list(interval) if interval else None,
+        "n": n,
+        "successes": k,
+        "success_rate": k / n if n else None,
+        "ci95": list(interval) if interval else None,
         "median_time_s": median(parse_float(r.get("time_s")) for r in wins),
         "mean_futile_s": float(np.mean(futile)) if n else None,
         "median_effort": median(parse_float(r.get("effort")) for r in rows),
@@ -86,6 +89,7 @@ def _differences(cells: dict) -> dict:
 
 def summarize_study(rows: list[dict], levels: list[str]) -> dict:
     """Cells and differences, pooled over the tasks (``all``) and per task, levels in ``levels``' order."""
+
     def ordered(cells):
         return {level: cells[level] for level in levels if level in cells}
 
@@ -100,14 +104,18 @@ def summarize_study(rows: list[dict], levels: list[str]) -> dict:
 
 def format_summary(report: dict) -> str:
     """The pooled cells as a text table."""
-    lines = [f"{'impairment':<10} {'condition':<24} {'n':>4} {'success':>8} {'95% CI':>15} {'time s':>7} {'futile s':>9} {'effort':>7} {'freedom':>8}"]
+    lines = [
+        f"{'impairment':<10} {'condition':<24} {'n':>4} {'success':>8} {'95% CI':>15} {'time s':>7} {'futile s':>9} {'effort':>7} {'freedom':>8}"
+    ]
     for level, by_condition in report["pooled"]["cells"].items():
         for condition, cell in by_condition.items():
             ci = cell["ci95"] or [math.nan, math.nan]
             fmt = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
-            lines.append(f"{level:<10} {CONDITION_LABELS[condition]:<24} {cell['n']:>4} {fmt(cell['success_rate'], 2):>8} "
-                         f"{f'[{ci[0]:.2f}, {ci[1]:.2f}]':>15} {fmt(cell['median_time_s']):>7} {fmt(cell['mean_futile_s']):>9} "
-                         f"{fmt(cell['median_effort']):>7} {fmt(cell['median_freedom'], 3):>8}")
+            lines.append(
+                f"{level:<10} {CONDITION_LABELS[condition]:<24} {cell['n']:>4} {fmt(cell['success_rate'], 2):>8} "
+                f"{f'[{ci[0]:.2f}, {ci[1]:.2f}]':>15} {fmt(cell['median_time_s']):>7} {fmt(cell['mean_futile_s']):>9} "
+                f"{fmt(cell['median_effort']):>7} {fmt(cell['median_freedom'], 3):>8}"
+            )
         for name, diff in report["pooled"]["differences"].get(level, {}).items():
             if diff:
                 lines.append(f"{'':<10} {name:<24} {diff['difference']:+.2f} [{diff['ci95'][0]:+.2f}, {diff['ci95'][1]:+.2f}]")
@@ -147,8 +155,10 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     plt.close(figure)
     paths.append(str(path))
     figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for panel, key, label in ((axes[0], "median_time_s", "median time to complete (s, successes)"),
-                              (axes[1], "mean_futile_s", "mean futile time per trial (s)")):
+    for panel, key, label in (
+        (axes[0], "median_time_s", "median time to complete (s, successes)"),
+        (axes[1], "mean_futile_s", "mean futile time per trial (s)"),
+    ):
         for i, condition in enumerate(CONDITION_ORDER):
             values = [cells[level].get(condition, {}).get(key) for level in levels]
             panel.bar(x + (i - 1) * width, [np.nan if v is None else v for v in values], width, label=CONDITION_LABELS[condition])

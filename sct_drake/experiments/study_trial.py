@@ -113,7 +113,9 @@ class _Watch:
         self.at_limit_before = (q - self.lower < JOINT_LIMIT_MARGIN_RAD) | (self.upper - q < JOINT_LIMIT_MARGIN_RAD)
         self.contacts_port = built.diagram.GetOutputPort("contact_results")
         self.hand_system = built.diagram.GetSubsystemByName("hand_controller")
-        self.weight = float(self.plant.CalcTotalMass(self.plant_context, [self.instance]) * np.linalg.norm(self.plant.gravity_field().gravity_vector()))
+        self.weight = float(
+            self.plant.CalcTotalMass(self.plant_context, [self.instance]) * np.linalg.norm(self.plant.gravity_field().gravity_vector())
+        )
         self.lifted_since = None
         self.trail: list[tuple[float, np.ndarray]] = []
 
@@ -140,12 +142,13 @@ class _Watch:
 
     def succeeded(self, t: float) -> tuple[bool, float | None]:
         """(success established, the time it began)."""
-        from sct_drake.apps.simulation import grasp_closure, grasp_is_real, hand_normal_force, _hand_touches
+        from sct_drake.apps.simulation import _hand_touches, grasp_closure, grasp_is_real, hand_normal_force
 
         contacts = self.contacts_port.Eval(self.root)
         if self.success["kind"] == "lift":
             lifted = self._height() - self.start_height >= self.success["height_m"] and grasp_is_real(
-                grasp_closure(self.handles, self.plant_context), hand_normal_force(self.handles, contacts, self.task_id), self.weight)
+                grasp_closure(self.handles, self.plant_context), hand_normal_force(self.handles, contacts, self.task_id), self.weight
+            )
             if not lifted:
                 self.lifted_since = None
                 return False, None
@@ -161,8 +164,8 @@ class _Watch:
 
 def run_study_trial(spec: StudySpec) -> dict:
     """Runs one trial (module docstring) and returns its CSV row."""
-    from sct_drake.station.diagram import MakeSharedControlDiagram
     from sct_drake.planning import PlanningSubsystem
+    from sct_drake.station.diagram import MakeSharedControlDiagram
     from sct_drake.systems.users import UserModel
 
     started = time.perf_counter()
@@ -171,8 +174,9 @@ def run_study_trial(spec: StudySpec) -> dict:
     scenario = start_scenario(spec)
     planner = PlanningSubsystem(scenario)
     task_id = next(t for t, task in planner.tasks().items() if task.template.name == spec.task)
-    built = MakeSharedControlDiagram(scenario, source="user", user=UserModel.of(spec.impairment, spec.seed), task=task_id, planner=planner,
-                                     activation=CONDITIONS[spec.condition])
+    built = MakeSharedControlDiagram(
+        scenario, source="user", user=UserModel.of(spec.impairment, spec.seed), task=task_id, planner=planner, activation=CONDITIONS[spec.condition]
+    )
     simulator = Simulator(built.diagram)
     root = simulator.get_mutable_context()
     built.initialize(root)
@@ -210,11 +214,29 @@ def run_study_trial(spec: StudySpec) -> dict:
     visited = list(status.get("visited", []))
     effort = float(impaired.GetOutputPort("effort").Eval(impaired.GetMyContextFromRoot(root))[0])
     return {
-        "trial_id": spec.trial_id, "experiment": spec.experiment, "seed": spec.seed, "scenario": spec.scenario, "task": spec.task,
-        "start": spec.start, "start_feasible": bool(spec.start_feasible), "condition": spec.condition, "impairment": spec.impairment,
-        "user": spec.user, "success": bool(success), "failed": not success, "predicted_fail": not spec.start_feasible,
-        "reason": reason if not success else "", "detail": detail, "time_s": float(began) if success else None,
-        "futile_s": 0.0 if success else float(t), "sim_time_s": float(t), "effort": effort, "freedom": freedom,
-        "activations": int(status.get("activations", 0)), "aborts": visited.count("aborted"), "states": " > ".join(visited),
-        "time_limit_s": spec.time_limit_s, "wall_time_s": time.perf_counter() - started,
+        "trial_id": spec.trial_id,
+        "experiment": spec.experiment,
+        "seed": spec.seed,
+        "scenario": spec.scenario,
+        "task": spec.task,
+        "start": spec.start,
+        "start_feasible": bool(spec.start_feasible),
+        "condition": spec.condition,
+        "impairment": spec.impairment,
+        "user": spec.user,
+        "success": bool(success),
+        "failed": not success,
+        "predicted_fail": not spec.start_feasible,
+        "reason": reason if not success else "",
+        "detail": detail,
+        "time_s": float(began) if success else None,
+        "futile_s": 0.0 if success else float(t),
+        "sim_time_s": float(t),
+        "effort": effort,
+        "freedom": freedom,
+        "activations": int(status.get("activations", 0)),
+        "aborts": visited.count("aborted"),
+        "states": " > ".join(visited),
+        "time_limit_s": spec.time_limit_s,
+        "wall_time_s": time.perf_counter() - started,
     }

@@ -77,8 +77,7 @@ def started_at(scenario: Scenario, q_arm) -> Scenario:
     return replace(scenario, robot=robot)
 
 
-def simulate_at(scenario: Scenario, task: str, q_arm, *, name: str = "", time_limit: float = SIMULATION_TIME_LIMIT_S,
-                guidance: bool = False):
+def simulate_at(scenario: Scenario, task: str, q_arm, *, name: str = "", time_limit: float = SIMULATION_TIME_LIMIT_S, guidance: bool = False):
     """The closed-loop run (the Automaton, contact dynamics) of ``task`` in ``scenario`` started
     at arm configuration ``q_arm`` (:func:`started_at`), the task checked and activated there:
     the ``SimulationReport``. ``guidance``: the state machine's (a refusal's search and guidance)."""
@@ -92,12 +91,21 @@ def simulate_from(bench: TaskBench, q_arm, *, time_limit: float = SIMULATION_TIM
     return simulate_at(bench.scenario, bench.task_id, q_arm, name=bench.spec.scenario, time_limit=time_limit, guidance=guidance)
 
 
-def run_suggest_bench(trials: int = 20, *, seed: int = 0, tasks: list[str] | None = None, radius_m: float = DEFAULT_RADIUS_M,
-                      simulate: bool = True, log: Callable[[str], None] = _no_log) -> dict:
+def run_suggest_bench(
+    trials: int = 20,
+    *,
+    seed: int = 0,
+    tasks: list[str] | None = None,
+    radius_m: float = DEFAULT_RADIUS_M,
+    simulate: bool = True,
+    log: Callable[[str], None] = _no_log,
+) -> dict:
     """The measurement of the module docstring as a JSON dict."""
     keys = task_keys(trials, tasks)
-    report: dict = {"tasks": {}, "settings": {"trials": trials, "seed": seed, "radius_m": radius_m, "simulate": simulate,
-                                              "simulation_time_limit_s": SIMULATION_TIME_LIMIT_S}}
+    report: dict = {
+        "tasks": {},
+        "settings": {"trials": trials, "seed": seed, "radius_m": radius_m, "simulate": simulate, "simulation_time_limit_s": SIMULATION_TIME_LIMIT_S},
+    }
     everything = []
     for key in keys:
         bench = TaskBench(TASKS[key])
@@ -105,21 +113,38 @@ def run_suggest_bench(trials: int = 20, *, seed: int = 0, tasks: list[str] | Non
         for draw, q_full, refused in infeasible_starts(bench, trials, seed):
             result = suggest_activation_pose(bench.planner.connector, bench.task, q_full, radius_m=radius_m, seed=seed)
             s = result.suggestion
-            row = {"draw": draw.index, "refused": f"{refused.failed_step} {refused.reason.kind}", "suggested": s is not None,
-                   "search_time_s": result.time_s, "candidates": result.candidates, "full_checks": result.full_checks,
-                   "reason": result.reason, "budget_hit": result.budget_hit}
+            row = {
+                "draw": draw.index,
+                "refused": f"{refused.failed_step} {refused.reason.kind}",
+                "suggested": s is not None,
+                "search_time_s": result.time_s,
+                "candidates": result.candidates,
+                "full_checks": result.full_checks,
+                "reason": result.reason,
+                "budget_hit": result.budget_hit,
+            }
             if s is not None:
                 row.update(displacement_m=s.displacement_m, rotation_rad=s.rotation_rad, source=s.source)
                 if simulate:
                     started = time.perf_counter()
                     sim = simulate_from(bench, np.array(s.q))
-                    row.update(simulated=True, success=bool(sim.success), activated=bool(sim.activated), states=sim.states,
-                               sim_wall_s=time.perf_counter() - started)
+                    row.update(
+                        simulated=True,
+                        success=bool(sim.success),
+                        activated=bool(sim.activated),
+                        states=sim.states,
+                        sim_wall_s=time.perf_counter() - started,
+                    )
             rows.append(row)
-            log(f"[{key}] draw {draw.index} ({row['refused']}): "
-                + (f"suggestion {s.displacement_m * 100:.0f} cm / {np.degrees(s.rotation_rad):.0f} deg ({s.source}) in {result.time_s:.2f} s"
-                   + (f", simulation {'succeeded' if row['success'] else 'failed'} ({' > '.join(row['states'])})" if simulate else "")
-                   if s is not None else f"none in {result.time_s:.2f} s: {result.reason}"))
+            log(
+                f"[{key}] draw {draw.index} ({row['refused']}): "
+                + (
+                    f"suggestion {s.displacement_m * 100:.0f} cm / {np.degrees(s.rotation_rad):.0f} deg ({s.source}) in {result.time_s:.2f} s"
+                    + (f", simulation {'succeeded' if row['success'] else 'failed'} ({' > '.join(row['states'])})" if simulate else "")
+                    if s is not None
+                    else f"none in {result.time_s:.2f} s: {result.reason}"
+                )
+            )
         report["tasks"][key] = summary(rows)
         report["tasks"][key]["rows"] = rows
         everything += rows
@@ -149,15 +174,19 @@ def _share(value) -> str:
 
 
 def format_table(report: dict) -> str:
-    lines = ["| task | infeasible starts | suggestion within 0.3 m | simulation from it succeeds | search time median / max (s) | median displacement (cm) |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| task | infeasible starts | suggestion within 0.3 m | simulation from it succeeds | search time median / max (s) | median displacement (cm) |",
+        "|---|---|---|---|---|---|",
+    ]
     for key, cell in list(report["tasks"].items()) + [("all", report["overall"])]:
         label = TASKS[key].label if key in TASKS else "all"
         t = cell["search_time_s"]
         d = cell["displacement_m_median"]
-        lines.append(f"| {label} | {cell['starts']} | {cell['suggested']} ({_share(cell['suggested_share'])}) | "
-                     f"{cell['simulated_success']}/{cell['simulated']} ({_share(cell['success_share'])}) | "
-                     f"{t['median']:.2f} / {t['max']:.2f} | {'-' if d is None else f'{d * 100:.0f}'} |")
+        lines.append(
+            f"| {label} | {cell['starts']} | {cell['suggested']} ({_share(cell['suggested_share'])}) | "
+            f"{cell['simulated_success']}/{cell['simulated']} ({_share(cell['success_share'])}) | "
+            f"{t['median']:.2f} / {t['max']:.2f} | {'-' if d is None else f'{d * 100:.0f}'} |"
+        )
     return "\n".join(lines)
 
 
@@ -166,9 +195,15 @@ def guided_rounds(report) -> dict:
     their arrival), ``arrival_refusals`` (the checks after the first plan, the refusal, that
     refused again: with guidance those are the checks on arrival), ``activated``, ``success``."""
     plans = report.plan_results
-    return {"rounds": report.states.count("guided"), "arrival_refusals": sum(not plan.feasible for plan in plans[1:]),
-            "activated": bool(report.activated), "success": bool(report.success), "states": report.states,
-            "sim_time_s": report.sim_time_s, "completed_at_s": report.details.get("completed_at_s")}
+    return {
+        "rounds": report.states.count("guided"),
+        "arrival_refusals": sum(not plan.feasible for plan in plans[1:]),
+        "activated": bool(report.activated),
+        "success": bool(report.success),
+        "states": report.states,
+        "sim_time_s": report.sim_time_s,
+        "completed_at_s": report.details.get("completed_at_s"),
+    }
 
 
 def run_guided_bench(trials: int = 4, *, seed: int = 0, tasks: list[str] | None = None, log: Callable[[str], None] = _no_log) -> dict:
@@ -190,8 +225,10 @@ def run_guided_bench(trials: int = 4, *, seed: int = 0, tasks: list[str] | None 
             row = {"draw": draw.index, "refused": f"{refused.failed_step} {refused.reason.kind}"}
             row.update(guided_rounds(simulate_from(bench, draw.q_arm, guidance=True)), wall_s=time.perf_counter() - started)
             rows.append(row)
-            log(f"[{key}] draw {draw.index} ({row['refused']}): {row['rounds']} guidance(s), {row['arrival_refusals']} refusal(s) on "
-                f"arrival; {'completed' if row['success'] else 'not completed'} ({' > '.join(row['states'])})")
+            log(
+                f"[{key}] draw {draw.index} ({row['refused']}): {row['rounds']} guidance(s), {row['arrival_refusals']} refusal(s) on "
+                f"arrival; {'completed' if row['success'] else 'not completed'} ({' > '.join(row['states'])})"
+            )
         report["tasks"][key] = guided_summary(rows) | {"rows": rows}
         everything += rows
     report["overall"] = guided_summary(everything)
@@ -200,15 +237,24 @@ def run_guided_bench(trials: int = 4, *, seed: int = 0, tasks: list[str] | None 
 
 def guided_summary(rows: list[dict]) -> dict:
     guided = [r for r in rows if r["rounds"] >= 1]
-    return {"runs": len(rows), "guided": len(guided), "second_round": sum(r["arrival_refusals"] >= 1 for r in guided),
-            "activated": sum(r["activated"] for r in rows), "success": sum(r["success"] for r in rows)}
+    return {
+        "runs": len(rows),
+        "guided": len(guided),
+        "second_round": sum(r["arrival_refusals"] >= 1 for r in guided),
+        "activated": sum(r["activated"] for r in rows),
+        "success": sum(r["success"] for r in rows),
+    }
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``python -m sct_drake.experiments.suggest`` (``sct-drake bench --suggest`` runs the search bench)."""
     parser.add_argument("--guided", action="store_true", help="the guided runs (module docstring) instead of the search bench")
-    parser.add_argument("--trials", type=options.trial_count, default=None,
-                        help="infeasible starts per task (default: 20 for the search bench, 4 for the guided runs)")
+    parser.add_argument(
+        "--trials",
+        type=options.trial_count,
+        default=None,
+        help="infeasible starts per task (default: 20 for the search bench, 4 for the guided runs)",
+    )
     parser.add_argument("--seed", type=options.seed, default=0, help="seed of the bench's draws (default: %(default)s)")
     parser.add_argument("--tasks", nargs="+", choices=list(TASKS), help="bench tasks (default: all)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -235,7 +281,9 @@ def format_guided(report: dict) -> str:
     lines = ["| task | runs | guided | refused again on arrival | activated | completed |", "|---|---|---|---|---|---|"]
     for key, cell in list(report["tasks"].items()) + [("all", report["overall"])]:
         label = TASKS[key].label if key in TASKS else "all"
-        lines.append(f"| {label} | {cell['runs']} | {cell['guided']} | {cell['second_round']}/{cell['guided']} | {cell['activated']} | {cell['success']} |")
+        lines.append(
+            f"| {label} | {cell['runs']} | {cell['guided']} | {cell['second_round']}/{cell['guided']} | {cell['activated']} | {cell['success']} |"
+        )
     return "\n".join(lines)
 
 

@@ -48,26 +48,12 @@ from collections import Counter
 from pathlib import Path
 from typing import Callable, Sequence
 
-from sct_drake.errors import OptionError, OutputError
 from sct_drake.apps.options import check_output_directory
-from sct_drake.experiments.outdir import OutLock, cached_specs
+from sct_drake.errors import OptionError, OutputError
 from sct_drake.experiments.figures import PLOT_NAMES, plot_fig8, plot_fig9, write_plots  # noqa: F401 (re-exported)
-from sct_drake.experiments.metrics import (  # noqa: F401 (re-exported)
-    PAPER_TABLE_I,
-    compute_metrics,
-    format_metrics,
-    metrics_report,
-    valid_rows,
-)
-from sct_drake.experiments.runner import (  # noqa: F401 (re-exported)
-    MAX_POOL_RESTARTS,
-    Progress,
-    SigtermAsInterrupt,
-    connect_dask,
-    parse_scheduler_address,
-    run_dask,
-    run_local,
-)
+from sct_drake.experiments.metrics import PAPER_TABLE_I, compute_metrics, format_metrics, metrics_report, valid_rows  # noqa: F401 (re-exported)
+from sct_drake.experiments.outdir import OutLock, cached_specs
+from sct_drake.experiments.runner import MAX_POOL_RESTARTS, Progress, SigtermAsInterrupt, connect_dask, parse_scheduler_address, run_dask, run_local  # noqa: F401 (re-exported)
 from sct_drake.experiments.trial_log import REQUIRED_FIELDS, TrialLog, complete_row, parse_bool  # noqa: F401 (re-exported)
 
 EXPERIMENTS = ("drawer-v", "mug")
@@ -170,20 +156,49 @@ def run_sweep(
     with OutLock(out_dir):  # one sweep at a time in out_dir; refused at once, before any work
         client = connect_dask(scheduler, log=emit) if scheduler is not None else None  # fail before any work
         try:
-            return _run_sweep(experiment, int(n_trials), int(workers), client, scheduler, out_dir, seed, specs, trial_function,
-                              plots, emit, progress, progress_stream, on_result, scenario)
+            return _run_sweep(
+                experiment,
+                int(n_trials),
+                int(workers),
+                client,
+                scheduler,
+                out_dir,
+                seed,
+                specs,
+                trial_function,
+                plots,
+                emit,
+                progress,
+                progress_stream,
+                on_result,
+                scenario,
+            )
         finally:
             if client is not None:
                 client.close()
 
 
-def _run_sweep(experiment, n_trials, workers, client, scheduler, out_dir, seed, specs, trial_function, plots, emit, progress,
-               progress_stream, on_result, scenario=None) -> dict:
+def _run_sweep(
+    experiment,
+    n_trials,
+    workers,
+    client,
+    scheduler,
+    out_dir,
+    seed,
+    specs,
+    trial_function,
+    plots,
+    emit,
+    progress,
+    progress_stream,
+    on_result,
+    scenario=None,
+) -> dict:
     trial_log = TrialLog(out_dir / CSV_NAME, log=emit)
     trial_log.refuse_other_sweep(experiment, seed)  # before the specs, which may take a while to draw
     if specs is None:  # drawn once, then read from out_dir's cache
-        specs = cached_specs(out_dir, experiment, n_trials, seed, default_specs, emit, stream=progress_stream,
-                             progress=progress, scenario=scenario)
+        specs = cached_specs(out_dir, experiment, n_trials, seed, default_specs, emit, stream=progress_stream, progress=progress, scenario=scenario)
     specs = list(specs)
     ids = [spec.trial_id for spec in specs]
     duplicates = sorted(i for i, count in Counter(ids).items() if count > 1)
@@ -195,13 +210,14 @@ def _run_sweep(experiment, n_trials, workers, client, scheduler, out_dir, seed, 
     recorded = trial_log.recorded_ids
     wanted = set(ids)
     if recorded - wanted:
-        emit(f"note: {len(recorded - wanted)} rows of {trial_log.path} are not trials of this sweep's spec list "
-             f"(another --trials, or changed specs); they stay in the file but out of the metrics")
+        emit(
+            f"note: {len(recorded - wanted)} rows of {trial_log.path} are not trials of this sweep's spec list "
+            f"(another --trials, or changed specs); they stay in the file but out of the metrics"
+        )
     pending = [spec for spec in specs if spec.trial_id not in recorded]
     resumed = len(specs) - len(pending)
     where = f"dask scheduler {scheduler}" if scheduler else f"{workers} local worker process{'es' if workers > 1 else ''}"
-    emit(f"sweep {experiment}: {len(specs)} trials (seed {seed}), {resumed} already in {trial_log.path}, "
-         f"{len(pending)} to run on {where}")
+    emit(f"sweep {experiment}: {len(specs)} trials (seed {seed}), {resumed} already in {trial_log.path}, {len(pending)} to run on {where}")
 
     bar = Progress(len(specs), resumed, stream=progress_stream, enabled=progress)
     errors: list[dict] = []
@@ -235,8 +251,10 @@ def _run_sweep(experiment, n_trials, workers, client, scheduler, out_dir, seed, 
                     run_local(pending, trial_function, workers, handle_result, handle_error, bar.message)
     except KeyboardInterrupt:
         bar.close()
-        emit(f"interrupted: {len(wanted & trial_log.recorded_ids)} of {len(specs)} trials are in {trial_log.path}; "
-             f"rerun the same command to run the rest")
+        emit(
+            f"interrupted: {len(wanted & trial_log.recorded_ids)} of {len(specs)} trials are in {trial_log.path}; "
+            f"rerun the same command to run the rest"
+        )
         raise
     bar.close()
 
@@ -245,17 +263,19 @@ def _run_sweep(experiment, n_trials, workers, client, scheduler, out_dir, seed, 
     report = {"experiment": experiment, "seed": seed}
     report.update(metrics_report(experiment, rows))
     report["invalid"] = len(recorded_rows) - len(rows)
-    report.update({
-        "specs": len(specs),
-        "ran": ran,
-        "resumed": resumed,
-        "ignored_rows": len(trial_log.rows) - len(recorded_rows),
-        "errors": errors,
-        "complete": len(recorded_rows) == len(specs),
-        "out": str(out_dir),
-        "csv": str(trial_log.path),
-        "plots": [],
-    })
+    report.update(
+        {
+            "specs": len(specs),
+            "ran": ran,
+            "resumed": resumed,
+            "ignored_rows": len(trial_log.rows) - len(recorded_rows),
+            "errors": errors,
+            "complete": len(recorded_rows) == len(specs),
+            "out": str(out_dir),
+            "csv": str(trial_log.path),
+            "plots": [],
+        }
+    )
     metrics_path = out_dir / METRICS_NAME
     kept = f"the {len(recorded_rows)} rows are kept in {trial_log.path}; rerun the same command to write it"
     _write_metrics(metrics_path, report, kept)  # before the figure: a full disk costs the figure, not the numbers

@@ -29,8 +29,8 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sct_drake.errors import OptionError
 from sct_drake.experiments.metrics import at_rest_note
-from sct_drake.scene.scenario import Pose, load_scenario, replace
 from sct_drake.planning.model import PlanningModel
+from sct_drake.scene.scenario import Pose, load_scenario, replace
 
 #: Simulated seconds a trial may take to complete its SCT.
 TIME_LIMIT_S = 25.0
@@ -46,8 +46,18 @@ DRAWER_V_X = (0.0, -0.15)
 DRAWER_V_Y = (0.40, 0.60, 0.80, 1.00, 1.20)
 DRAWER_V_Z = (-0.20, 0.10, 0.40, 0.70, 1.00)
 #: Mug (sec. VI-B): activation position offsets (m) around the nominal activation pose.
-MUG_OFFSETS = ((0.0, 0.0, 0.0), (-0.09, 0.0, 0.0), (0.0, -0.09, 0.0), (0.0, 0.09, 0.0), (0.0, 0.0, 0.09),
-               (-0.09, -0.09, 0.0), (-0.09, 0.09, 0.0), (0.0, 0.0, -0.06), (-0.09, 0.0, 0.09), (0.06, 0.0, 0.06))
+MUG_OFFSETS = (
+    (0.0, 0.0, 0.0),
+    (-0.09, 0.0, 0.0),
+    (0.0, -0.09, 0.0),
+    (0.0, 0.09, 0.0),
+    (0.0, 0.0, 0.09),
+    (-0.09, -0.09, 0.0),
+    (-0.09, 0.09, 0.0),
+    (0.0, 0.0, -0.06),
+    (-0.09, 0.0, 0.09),
+    (0.06, 0.0, 0.06),
+)
 #: Mug: IK restarts from guesses around the start (normal spread, rad) where the first stalls.
 MUG_IK_RESTARTS = 12
 MUG_IK_RESTART_SPREAD_RAD = 0.3
@@ -119,8 +129,16 @@ def drawer_v_specs(n_trials: int = 400, seed: int = 0, *, scenario: str = "drawe
         cell = cells[k % len(cells)]
         repeat = k // len(cells)
         xyz = X_WF @ np.array(cell)
-        specs.append(TrialSpec("drawer-v", f"x{cell[0]:+.2f}_y{cell[1]:.2f}_z{cell[2]:.2f}_k{repeat}", int(seed) * 100_000 + k,
-                               scenario, tuple(float(v) for v in xyz), cell))
+        specs.append(
+            TrialSpec(
+                "drawer-v",
+                f"x{cell[0]:+.2f}_y{cell[1]:.2f}_z{cell[2]:.2f}_k{repeat}",
+                int(seed) * 100_000 + k,
+                scenario,
+                tuple(float(v) for v in xyz),
+                cell,
+            )
+        )
     return specs
 
 
@@ -146,8 +164,10 @@ def mug_specs(n_trials: int = 20, seed: int = 0, *, scenario: str = "mug_table",
     if unknown or not starts:
         raise OptionError(f"mug starts must be 'good' or 'near_limit', got {list(starts)}")
     if "near_limit" in starts and len(mug.robot.arm_joints) != len(MUG_NEAR_LIMIT_SEED):
-        raise OptionError(f"{mug.source}: the mug experiment's near-limit start (trial.MUG_NEAR_LIMIT_SEED, {len(MUG_NEAR_LIMIT_SEED)} joints) "
-                          f"was found for the EDAN-like arm; this robot has {len(mug.robot.arm_joints)} arm joints")
+        raise OptionError(
+            f"{mug.source}: the mug experiment's near-limit start (trial.MUG_NEAR_LIMIT_SEED, {len(MUG_NEAR_LIMIT_SEED)} joints) "
+            f"was found for the EDAN-like arm; this robot has {len(mug.robot.arm_joints)} arm joints"
+        )
     xyz = next(o.pose.xyz for o in mug.objects if o.object_class == "mug")
     offsets = mug_offsets(-(-int(n_trials) // len(starts)), seed)
     specs = []
@@ -158,8 +178,9 @@ def mug_specs(n_trials: int = 20, seed: int = 0, *, scenario: str = "mug_table",
     return specs
 
 
-def reachable_mug_specs(n_trials: int = 20, seed: int = 0, *, scenario: str = "mug_table", starts: tuple = MUG_STARTS,
-                        max_candidates: int | None = None, progress=None) -> list[TrialSpec]:
+def reachable_mug_specs(
+    n_trials: int = 20, seed: int = 0, *, scenario: str = "mug_table", starts: tuple = MUG_STARTS, max_candidates: int | None = None, progress=None
+) -> list[TrialSpec]:
     """The first ``n_trials`` specs of :func:`mug_specs` whose activation position the arm is driven
     to from its start (sec. VI-B: the experimenter drives the EE there; a position the drive and
     the IK cannot reach from the seed configuration is passed over, as an experimenter would pick
@@ -191,8 +212,10 @@ def activation_pose(X_entry: RigidTransform, rpy: np.ndarray, *, pull_back_m: fl
 
 def _scenario_for(spec: TrialSpec, q_arm=None):
     scenario = load_scenario(spec.scenario)
-    objects = [dataclasses.replace(o, pose=Pose(list(spec.object_xyz), list(o.pose.rpy_deg))) if o.object_class in ("drawer_vertical", "mug") else o
-               for o in scenario.objects]
+    objects = [
+        dataclasses.replace(o, pose=Pose(list(spec.object_xyz), list(o.pose.rpy_deg))) if o.object_class in ("drawer_vertical", "mug") else o
+        for o in scenario.objects
+    ]
     # The experiment chooses its own starts and judges collisions by its ground truth.
     scenario = replace(scenario, objects=objects, allow_start_in_collision=True)
     if q_arm is not None:
@@ -255,13 +278,34 @@ def run_trial(spec: TrialSpec) -> dict:
     rng = np.random.default_rng(spec.seed)
     model = PlanningModel(_scenario_for(spec))
     X_activation, q_arm = _draw_start(spec, model, rng)
-    row = {"trial_id": spec.trial_id, "experiment": spec.experiment, "seed": spec.seed, "scenario": spec.scenario,
-           "cell_x": spec.cell[0], "cell_y": spec.cell[1], "cell_z": spec.cell[2], "start": spec.start,
-           "object_xyz": json.dumps([round(v, 5) for v in spec.object_xyz])}
+    row = {
+        "trial_id": spec.trial_id,
+        "experiment": spec.experiment,
+        "seed": spec.seed,
+        "scenario": spec.scenario,
+        "cell_x": spec.cell[0],
+        "cell_y": spec.cell[1],
+        "cell_z": spec.cell[2],
+        "start": spec.start,
+        "object_xyz": json.dumps([round(v, 5) for v in spec.object_xyz]),
+    }
     if q_arm is None:
-        row.update(valid=False, predicted_fail=True, prediction_step="", decided_by="", prediction_reason="no IK solution for the activation pose",
-                   failed=True, ground_truth_reason="no start configuration", activation_pose="", start_configuration="",
-                   time_prediction_s=0.0, time_simulation_s=0.0, sim_time_s=0.0, states="", wall_time_s=time.perf_counter() - started)
+        row.update(
+            valid=False,
+            predicted_fail=True,
+            prediction_step="",
+            decided_by="",
+            prediction_reason="no IK solution for the activation pose",
+            failed=True,
+            ground_truth_reason="no start configuration",
+            activation_pose="",
+            start_configuration="",
+            time_prediction_s=0.0,
+            time_simulation_s=0.0,
+            sim_time_s=0.0,
+            states="",
+            wall_time_s=time.perf_counter() - started,
+        )
         return row
     scenario = _scenario_for(spec, q_arm)
     from sct_drake.planning import PlanningSubsystem
@@ -273,9 +317,18 @@ def run_trial(spec: TrialSpec) -> dict:
     prediction = planner.plan(task_id, q_full, refine_region=False)  # steps A1-A2 only
     time_prediction = time.perf_counter() - t
     mug = spec.experiment == "mug"
-    report = run_simulation(scenario, name=spec.scenario, task=task_id, planner=planner, activation="always",
-                            time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=True, ignore_self_collision=mug,
-                            end_at_rest_s=AT_REST_END_S)
+    report = run_simulation(
+        scenario,
+        name=spec.scenario,
+        task=task_id,
+        planner=planner,
+        activation="always",
+        time_limit=TIME_LIMIT_S,
+        check_interval=0.05,
+        stop_on_collision=True,
+        ignore_self_collision=mug,
+        end_at_rest_s=AT_REST_END_S,
+    )
     details = report.details
     collision = details.get("collision")
     # Mug (sec. VI-B): "regardless of any minor self-collision" (not watched); touching the virtual

@@ -136,8 +136,10 @@ class TrialLog:
                     rewrite = True
                     continue
                 if record[:1] == ["trial_id"]:
-                    raise OptionError(f"{self.path}: record {number} is a second header, with other columns than the first; "
-                                      f"the rows after it cannot be read: use another --out")
+                    raise OptionError(
+                        f"{self.path}: record {number} is a second header, with other columns than the first; "
+                        f"the rows after it cannot be read: use another --out"
+                    )
                 row = dict(zip(header, record))
                 if len(record) != len(header) or not row.get("trial_id") or row["trial_id"] in seen or not _outcomes_parse(row):
                     self.repaired.append(f"malformed or duplicated row (record {number})")
@@ -157,8 +159,9 @@ class TrialLog:
             if row.get("experiment") and row["experiment"] != experiment:
                 raise OptionError(f"{self.path} holds '{row['experiment']}' trials, not '{experiment}'; use another --out")
             if row.get("sweep_seed", "") != "" and row["sweep_seed"] != str(seed):
-                raise OptionError(f"{self.path} was recorded with --seed {row['sweep_seed']}, not {seed}; "
-                                  f"use the same seed to resume or another --out")
+                raise OptionError(
+                    f"{self.path} was recorded with --seed {row['sweep_seed']}, not {seed}; use the same seed to resume or another --out"
+                )
 
     def _format(self, values: Sequence) -> bytes:
         buffer = io.StringIO()
@@ -197,8 +200,10 @@ class TrialLog:
                 f.write(data)
                 os.fsync(f.fileno())
         except OSError as error:  # a full disk: the rows before this one are on disk
-            raise OutputError(f"cannot append to {self.path}: {error.strerror or error} (the {len(self.rows)} rows before "
-                              f"are kept; free space and rerun the same command to run the rest)") from None
+            raise OutputError(
+                f"cannot append to {self.path}: {error.strerror or error} (the {len(self.rows)} rows before "
+                f"are kept; free space and rerun the same command to run the rest)"
+            ) from None
         self.rows.append({k: _cell_text(row.get(k, "")) for k in self.header})
 
 
@@ -209,8 +214,7 @@ def _check_header(path: Path, header: list[str]) -> None:
             raise OptionError(f"{path}: not a sweep CSV (no '{name}' column in its first line); use another --out")
     twice = sorted({name for name in header if header.count(name) > 1})
     if twice:
-        raise OptionError(f"{path}: not a sweep CSV (column {', '.join(repr(n) for n in twice)} named twice in its first line); "
-                          f"use another --out")
+        raise OptionError(f"{path}: not a sweep CSV (column {', '.join(repr(n) for n in twice)} named twice in its first line); use another --out")
 
 
 def _outcomes_parse(row: dict) -> bool:
@@ -265,5 +269,3 @@ def complete_row(result: dict, spec, sweep_seed: int) -> dict:
     ordered = {k: row[k] for k in _LEADING_FIELDS if k in row}
     ordered.update(row)
     return ordered
-
-

@@ -32,8 +32,14 @@ FINITE_DIFFERENCE_STEP = 1e-6  # central differences for the gradient
 SECOND_DIFFERENCE_STEP = 1e-4  # second differences for the Hessian
 
 
-def minimize_bounded(cost_function: Callable[[np.ndarray], np.ndarray], starts: np.ndarray, lower_all: np.ndarray,
-                     upper_all: np.ndarray, free: np.ndarray, periodic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def minimize_bounded(
+    cost_function: Callable[[np.ndarray], np.ndarray],
+    starts: np.ndarray,
+    lower_all: np.ndarray,
+    upper_all: np.ndarray,
+    free: np.ndarray,
+    periodic: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Minimizes ``cost_function`` (a (k, d) batch of points -> (k,) costs) from each row of ``starts``.
 
     Only the columns ``free`` move, inside ``[lower_all, upper_all]``; ``periodic`` (one flag per
@@ -52,8 +58,7 @@ def minimize_bounded(cost_function: Callable[[np.ndarray], np.ndarray], starts: 
     h1, h2 = FINITE_DIFFERENCE_STEP, SECOND_DIFFERENCE_STEP
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     perturbations = np.concatenate(
-        [h1 * identity, -h1 * identity, h2 * identity, -h2 * identity]
-        + [h2 * (identity[i] + identity[j])[None, :] for i, j in pairs]
+        [h1 * identity, -h1 * identity, h2 * identity, -h2 * identity] + [h2 * (identity[i] + identity[j])[None, :] for i, j in pairs]
     )
     num_perturbations = perturbations.shape[0]
     pair_i = np.array([i for i, _ in pairs], dtype=int)
@@ -97,15 +102,11 @@ def minimize_bounded(cost_function: Callable[[np.ndarray], np.ndarray], starts: 
         accepted = indices[improved]
         b[accepted] = candidate[improved]
         cost[accepted] = candidate_cost[improved]
-        damping[indices] = np.where(
-            improved, np.maximum(damping[indices] / 10.0, 1e-9), damping[indices] * 10.0
-        )
+        damping[indices] = np.where(improved, np.maximum(damping[indices] / 10.0, 1e-9), damping[indices] * 10.0)
         # Done when the (projected) step has become negligible or the model promises less than the
         # round-off of c (whether or not round-off let the step lower c), when c stops decreasing
         # in relative terms, or when stuck.
-        predicted_decrease = -(
-            np.einsum("kv,kv->k", gradient, delta) + 0.5 * np.einsum("kv,kvw,kw->k", delta, hessian, delta)
-        )
+        predicted_decrease = -(np.einsum("kv,kv->k", gradient, delta) + 0.5 * np.einsum("kv,kvw,kw->k", delta, hessian, delta))
         at_noise_floor = predicted_decrease <= 1e-13 * np.maximum(c0, 1e-30)
         stationary = (change < 1e-11) | at_noise_floor | (np.max(np.abs(gradient), axis=1) < 1e-15)
         converged = improved & ((relative_gain < 1e-12) | (candidate_cost < 1e-30))

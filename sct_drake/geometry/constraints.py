@@ -95,10 +95,7 @@ class RegionConstraint:
         if isinstance(via_index, bool) or not isinstance(via_index, (int, np.integer)):
             raise ValueError(f"via_index must be an integer, got {via_index!r}")
         if not (0 <= via_index < tsr.num_via_points):
-            raise ValueError(
-                f"via_index must be in [0, {tsr.num_via_points - 1}] for a TSR with "
-                f"{tsr.num_via_points} via points, got {via_index}"
-            )
+            raise ValueError(f"via_index must be in [0, {tsr.num_via_points - 1}] for a TSR with {tsr.num_via_points} via points, got {via_index}")
         self._tsr = tsr
         self._via_index = int(via_index)
         self._X_w_prime_E = tsr.cumulative_offset(self._via_index)
@@ -159,13 +156,7 @@ class GuidanceConstraint:
     the dashed line of Fig. 3 (and may move back along it) but cannot leave it.
     """
 
-    def __init__(
-        self,
-        X_start: RigidTransform,
-        X_goal: RigidTransform,
-        *,
-        rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD,
-    ):
+    def __init__(self, X_start: RigidTransform, X_goal: RigidTransform, *, rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD):
         _check_pose(X_start, "X_start")
         _check_pose(X_goal, "X_goal")
         if not (math.isfinite(rotation_weight) and rotation_weight >= 0.0):
@@ -348,8 +339,9 @@ class SweptRegionConstraint:
         for index in range(grid.size):
             if (index > 0 and distances[index - 1] < distances[index]) or (index + 1 < grid.size and distances[index + 1] < distances[index]):
                 continue
-            s_found, result = self._golden_section(X, float(grid[max(index - 1, 0)]), float(grid[min(index + 1, grid.size - 1)]),
-                                                   float(grid[index]), results[index])
+            s_found, result = self._golden_section(
+                X, float(grid[max(index - 1, 0)]), float(grid[min(index + 1, grid.size - 1)]), float(grid[index]), results[index]
+            )
             if best_result is None or result[0] < best_result[0]:
                 best_s, best_result = s_found, result
             if best_result[0] == 0.0:

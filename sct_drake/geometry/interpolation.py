@@ -27,7 +27,6 @@ same target continues along the same path (the remainder of a geodesic is a geod
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +49,7 @@ __all__ = [
     "path_fractions",
 ]
 
+
 @dataclass
 class SpeedLimits:
     """The interpolator's velocity limits: linear (m/s, a safe speed for an arm beside a person)
@@ -67,6 +67,7 @@ DEFAULT_MAX_ANGULAR_SPEED = SpeedLimits().max_angular_speed
 #: Default period of the interpolator, in s (100 Hz, the rate of the runtime interpolator LeafSystem and
 #: the spacing of the planner's connect paths).
 DEFAULT_TIME_STEP = 0.01
+
 
 def _check_pose(X, name: str) -> None:
     if not isinstance(X, RigidTransform):
@@ -100,13 +101,7 @@ def slerp_pose(X_a: RigidTransform, X_b: RigidTransform, s: float) -> RigidTrans
     return RigidTransform(rotation, position)
 
 
-def step_toward(
-    X_current: RigidTransform,
-    X_target: RigidTransform,
-    *,
-    max_linear_step: float,
-    max_angular_step: float,
-) -> RigidTransform:
+def step_toward(X_current: RigidTransform, X_target: RigidTransform, *, max_linear_step: float, max_angular_step: float) -> RigidTransform:
     """One velocity-limited interpolator step from ``X_current`` towards ``X_target``.
 
     Moves along :func:`slerp_pose` ``(X_current, X_target, s)`` by the largest fraction ``s`` for which
@@ -168,11 +163,7 @@ def interpolate_path_arrays(
     """
     _check_pose(X_a, "X_a")
     _check_pose(X_b, "X_b")
-    for name, value in (
-        ("max_linear_speed", max_linear_speed),
-        ("max_angular_speed", max_angular_speed),
-        ("time_step", time_step),
-    ):
+    for name, value in (("max_linear_speed", max_linear_speed), ("max_angular_speed", max_angular_speed), ("time_step", time_step)):
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be a positive finite number, got {value}")
     s = path_fractions(X_a, X_b, max_linear_step=max_linear_speed * time_step, max_angular_step=max_angular_speed * time_step)

@@ -81,9 +81,7 @@ def rotation_angle(R_a, R_b) -> float:
     Accepts RotationMatrix, RigidTransform (its rotation is used) or 3x3 arrays.
     """
     R_ab = as_rotation_matrix(R_a).T @ as_rotation_matrix(R_b)
-    sin_theta = 0.5 * math.sqrt(
-        (R_ab[2, 1] - R_ab[1, 2]) ** 2 + (R_ab[0, 2] - R_ab[2, 0]) ** 2 + (R_ab[1, 0] - R_ab[0, 1]) ** 2
-    )
+    sin_theta = 0.5 * math.sqrt((R_ab[2, 1] - R_ab[1, 2]) ** 2 + (R_ab[0, 2] - R_ab[2, 0]) ** 2 + (R_ab[1, 0] - R_ab[0, 1]) ** 2)
     cos_theta = min(1.0, max(-1.0, 0.5 * (R_ab[0, 0] + R_ab[1, 1] + R_ab[2, 2] - 1.0)))
     return math.atan2(sin_theta, cos_theta)
 

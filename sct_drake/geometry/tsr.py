@@ -29,14 +29,7 @@ from sct_drake.geometry.bounded_newton import minimize_bounded
 from sct_drake.geometry.so3 import TWO_PI as _TWO_PI
 from sct_drake.geometry.so3 import rotation_angle, rotation_angles, rpy_matrices, wrap_angles_into_bounds
 
-__all__ = [
-    "ROW_NAMES",
-    "ANGLE_ROWS",
-    "ROTATION_WEIGHT_M_PER_RAD",
-    "COORDINATE_TOLERANCE",
-    "pose_distance",
-    "TaskSpaceRegion",
-]
+__all__ = ["ROW_NAMES", "ANGLE_ROWS", "ROTATION_WEIGHT_M_PER_RAD", "COORDINATE_TOLERANCE", "pose_distance", "TaskSpaceRegion"]
 
 #: Names of the rows of a bounds matrix and of the entries of a coordinate vector ``b`` (eq. (3)).
 ROW_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -57,9 +50,7 @@ _WIDE_ANGLE_RANGE = 0.5 * math.pi  # angle rows wider than this get extra starts
 _START_SPACING = math.pi / 3.0  # spacing of those extra starts
 
 
-def pose_distance(
-    X_a: RigidTransform, X_b: RigidTransform, *, rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD
-) -> float:
+def pose_distance(X_a: RigidTransform, X_b: RigidTransform, *, rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD) -> float:
     """Distance between two poses, in metres: ``sqrt(|p_a - p_b|^2 + (w * angle(R_a^T R_b))^2)``.
 
     Position counts in metres; orientation counts through the geodesic angle (in ``[0, pi]``) of the
@@ -86,10 +77,7 @@ def _validated_bounds(bounds, what: str = "bounds") -> np.ndarray:
     except (TypeError, ValueError) as error:
         raise ValueError(f"{what} must be a (6, 2) array of numbers: {error}") from None
     if array.shape != (6, 2):
-        raise ValueError(
-            f"{what} must have shape (6, 2) (rows x y z roll pitch yaw, columns min max), "
-            f"got shape {array.shape}"
-        )
+        raise ValueError(f"{what} must have shape (6, 2) (rows x y z roll pitch yaw, columns min max), got shape {array.shape}")
     for row, name in enumerate(ROW_NAMES):
         for column, column_name in enumerate(("min", "max")):
             value = array[row, column]
@@ -98,9 +86,7 @@ def _validated_bounds(bounds, what: str = "bounds") -> np.ndarray:
             if math.isinf(value):
                 raise ValueError(f"{what} row {row} ({name}): {column_name} is infinite ({value})")
         if array[row, 0] > array[row, 1]:
-            raise ValueError(
-                f"{what} row {row} ({name}): min {array[row, 0]:g} > max {array[row, 1]:g}"
-            )
+            raise ValueError(f"{what} row {row} ({name}): min {array[row, 0]:g} > max {array[row, 1]:g}")
     return array
 
 
@@ -143,10 +129,7 @@ class TaskSpaceRegion:
         self._bounds = _validated_bounds(bounds)
         self._bounds.setflags(write=False)
         if isinstance(offsets, RigidTransform) or not isinstance(offsets, Sequence):
-            raise ValueError(
-                "offsets must be a non-empty list of RigidTransform [X_w'e1, X_e1e2, ...], "
-                f"got {type(offsets).__name__}"
-            )
+            raise ValueError(f"offsets must be a non-empty list of RigidTransform [X_w'e1, X_e1e2, ...], got {type(offsets).__name__}")
         if len(offsets) == 0:
             raise ValueError("offsets must not be empty: at least the end-effector offset X_w'e1 is needed")
         for index, offset in enumerate(offsets):
@@ -199,9 +182,7 @@ class TaskSpaceRegion:
         return RigidTransform(self._cumulative_offsets[int(via_index)])
 
     def __repr__(self) -> str:
-        rows = ", ".join(
-            f"{name}=[{low:.4g}, {high:.4g}]" for name, (low, high) in zip(ROW_NAMES, self._bounds)
-        )
+        rows = ", ".join(f"{name}=[{low:.4g}, {high:.4g}]" for name, (low, high) in zip(ROW_NAMES, self._bounds))
         label = f"{self._name!r}, " if self._name else ""
         return f"TaskSpaceRegion({label}{rows}, num_via_points={self.num_via_points})"
 
@@ -210,9 +191,7 @@ class TaskSpaceRegion:
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         """A coordinate vector ``b`` (eq. (3)) drawn uniformly from the bounds; same seed, same samples."""
         if not isinstance(rng, np.random.Generator):
-            raise ValueError(
-                f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), got {type(rng).__name__}"
-            )
+            raise ValueError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), got {type(rng).__name__}")
         return rng.uniform(self._lower, self._upper)
 
     def frame(self, b) -> RigidTransform:
@@ -284,12 +263,9 @@ class TaskSpaceRegion:
             (new_low, new_high), (old_low, old_high) = new_bounds[row], self._bounds[row]
             if new_low < old_low - tolerance or new_high > old_high + tolerance:
                 raise ValueError(
-                    f"refined bounds row {row} ({row_name}): [{new_low:g}, {new_high:g}] is not inside "
-                    f"the original [{old_low:g}, {old_high:g}]"
+                    f"refined bounds row {row} ({row_name}): [{new_low:g}, {new_high:g}] is not inside the original [{old_low:g}, {old_high:g}]"
                 )
-        return TaskSpaceRegion(
-            self._X_0w, new_bounds, self._offsets, name=self._name if name is None else name
-        )
+        return TaskSpaceRegion(self._X_0w, new_bounds, self._offsets, name=self._name if name is None else name)
 
     # ------------------------------------------------------------------------ closest first EE pose
 
@@ -367,5 +343,4 @@ class TaskSpaceRegion:
         around. Returns ``(b, c(b))`` per start."""
         free = self._free_rows
         periodic = np.isin(free, ANGLE_ROWS) & (self._upper[free] - self._lower[free] >= _TWO_PI - COORDINATE_TOLERANCE)
-        return minimize_bounded(lambda b: self._first_pose_squared_distances(b, target), starts,
-                                self._lower, self._upper, free, periodic)
+        return minimize_bounded(lambda b: self._first_pose_squared_distances(b, target), starts, self._lower, self._upper, free, periodic)

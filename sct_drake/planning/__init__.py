@@ -13,5 +13,17 @@ from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.refinement import RefinementResult, RefinementSettings, refine
 from sct_drake.planning.subsystem import PlanningSubsystem, PlanResult
 
-__all__ = ["Connector", "FeasibilityResult", "PlanResult", "PlanningModel", "PlanningSubsystem", "Reason", "RefinementResult",
-           "RefinementSettings", "SharedControlTemplate", "check_feasibility", "instantiate", "refine"]
+__all__ = [
+    "Connector",
+    "FeasibilityResult",
+    "PlanResult",
+    "PlanningModel",
+    "PlanningSubsystem",
+    "Reason",
+    "RefinementResult",
+    "RefinementSettings",
+    "SharedControlTemplate",
+    "check_feasibility",
+    "instantiate",
+    "refine",
+]

@@ -66,8 +66,8 @@ from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, r
 )
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PhaseTimes
-from sct_drake.planning.results import ConnectResult, Reason  # noqa: F401 (re-exported: planning.connect.Reason)
 from sct_drake.planning.reach import ShoulderReach, chain_reach
+from sct_drake.planning.results import ConnectResult, Reason  # noqa: F401 (re-exported: planning.connect.Reason)
 from sct_drake.planning.rollout import ControllerRollout
 from sct_drake.scene.settings import SpeedLimits, Tolerances
 
@@ -86,6 +86,8 @@ ARM_CLEARANCE_M = 0.0  # off: 0.015 m turned 8 correct Drawer-V predictions into
 #: (:class:`~sct_drake.planning.rollout.ControllerRollout`): there the null-space drift of the
 #: impedance-controlled arm, a few millimetres, decides (sec. VI-D).
 VERIFY_NEAR_M = 0.02
+
+
 class Connector:
     """Connects EE poses with local IK and checks the joint path on a planning model."""
 
@@ -133,7 +135,7 @@ class Connector:
         self._hand_bodies = handles.hand_bodies
         # The clearance applies from the upper arm on (the bodies after the shoulder joint): the
         # base column hardly deviates from the plan, the hand must come close.
-        after_shoulder = handles.arm_joints[handles.arm_joints.index(handles.shoulder_joint) + 1:]
+        after_shoulder = handles.arm_joints[handles.arm_joints.index(handles.shoulder_joint) + 1 :]
         clearance_bodies = {joint.child_body().index() for joint in after_shoulder} - self._hand_bodies
         self._no_clearance = handles.robot_bodies - clearance_bodies
         self._near_at_start = frozenset()
@@ -156,8 +158,11 @@ class Connector:
         """Copies a full plant configuration (arm, hand, objects) into the planning context."""
         self._kinematics.set_configuration(q_full)  # the hand or the objects may have moved: no cached kinematics
         # Pairs already within the clearance here (the arm's base by its mount, say) are exempt.
-        self._near_at_start = frozenset(frozenset((c.body_a, c.body_b)) for c in self.model.robot_near_misses(
-            self.arm_clearance, exclude=self._no_clearance)) if self.arm_clearance > 0 else frozenset()
+        self._near_at_start = (
+            frozenset(frozenset((c.body_a, c.body_b)) for c in self.model.robot_near_misses(self.arm_clearance, exclude=self._no_clearance))
+            if self.arm_clearance > 0
+            else frozenset()
+        )
 
     def set_arm(self, q_arm: np.ndarray) -> None:
         self._kinematics.set_arm(q_arm)
@@ -193,16 +198,23 @@ class Connector:
         ``clearance``; None if there is none."""
         started = time.perf_counter()
         contacts = self.model.robot_contacts(ignore=allowed)
-        near = self.model.robot_near_misses(clearance, exclude=self._no_clearance, exempt=self._near_at_start) \
-            if not contacts and clearance > 0 else None
+        near = (
+            self.model.robot_near_misses(clearance, exclude=self._no_clearance, exempt=self._near_at_start)
+            if not contacts and clearance > 0
+            else None
+        )
         self.times.collision += time.perf_counter() - started
         labels = self.model.handles.body_label
         if near is not None:
             if near:
                 closest = max(near, key=lambda c: c.depth)
                 bodies = sorted({labels(b) for c in near for b in (c.body_a, c.body_b)})
-                return Reason("collision", f"{labels(closest.body_a)} within {(clearance - closest.depth) * 1000:.1f} mm of "
-                              f"{labels(closest.body_b)} (arm clearance {clearance * 1000:.0f} mm)", bodies)
+                return Reason(
+                    "collision",
+                    f"{labels(closest.body_a)} within {(clearance - closest.depth) * 1000:.1f} mm of "
+                    f"{labels(closest.body_b)} (arm clearance {clearance * 1000:.0f} mm)",
+                    bodies,
+                )
         if not contacts:
             return None
         deepest = max(contacts, key=lambda c: c.depth)
@@ -247,8 +259,12 @@ class Connector:
         if beyond is None:
             return None
         shell = self.reachability.shell
-        return Reason("unreachable", f"{what} is {beyond:.3f} m beyond the arm's reach ({shell.reach:.2f} m from the shoulder, "
-                                     f"wherever the joints before it put it; the reachability map)", [])
+        return Reason(
+            "unreachable",
+            f"{what} is {beyond:.3f} m beyond the arm's reach ({shell.reach:.2f} m from the shoulder, "
+            f"wherever the joints before it put it; the reachability map)",
+            [],
+        )
 
     def beyond_reach(self, p_goal: np.ndarray) -> Reason | None:
         """``unreachable`` if ``p_goal`` lies farther from the shoulder (where the arm is now) than
@@ -264,8 +280,16 @@ class Connector:
         """sqrt(det(J J^T)) of an EE Jacobian ``J`` (arm columns)."""
         return self._kinematics.manipulability(J)
 
-    def check_configuration(self, q_arm: np.ndarray, *, allowed=frozenset(), jacobian: np.ndarray | None = None,
-                            clearance: float = 0.0, context_at_q: bool = False, within_limits: bool = False) -> Reason | None:
+    def check_configuration(
+        self,
+        q_arm: np.ndarray,
+        *,
+        allowed=frozenset(),
+        jacobian: np.ndarray | None = None,
+        clearance: float = 0.0,
+        context_at_q: bool = False,
+        within_limits: bool = False,
+    ) -> Reason | None:
         """Joint limits, manipulability and collisions of one arm configuration.
 
         ``jacobian``: the EE Jacobian at ``q_arm`` if the caller has it (saves recomputing it).
@@ -301,8 +325,9 @@ class Connector:
         tolerances = tolerances or self.tolerances
         return self._kinematics.solve(p_target, R_target, q_arm, tolerances.converged_position_m, tolerances.converged_rotation_rad)
 
-    def connect(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset(),
-                tolerances: Tolerances | None = None) -> ConnectResult:
+    def connect(
+        self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *, allowed=frozenset(), tolerances: Tolerances | None = None
+    ) -> ConnectResult:
         """The EE path from ``X_start`` to ``X_goal`` and its joint path from ``q_start`` (arm).
 
         ``allowed``: body pairs whose contact is expected on this path (grasping the target).
@@ -311,12 +336,14 @@ class Connector:
         tolerances = tolerances or self.tolerances
         distance = float(np.linalg.norm(X_goal.translation() - self._p_base))
         if not distance <= self._whole_reach:  # (NaN included)
-            reason = Reason("unreachable", f"the goal is {distance:.3g} m from the arm's first joint, beyond the whole arm's reach "
-                            f"of {self._whole_reach:.2f} m", [])
+            reason = Reason(
+                "unreachable",
+                f"the goal is {distance:.3g} m from the arm's first joint, beyond the whole arm's reach of {self._whole_reach:.2f} m",
+                [],
+            )
             return ConnectResult(False, [], np.zeros((0, 3)), np.zeros((0, 3, 3)), reason, 0)
         positions, rotations = interpolate_path_arrays(
-            X_start, X_goal,
-            max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=self.check_time_step,
+            X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=self.check_time_step
         )
         q = np.array(q_start, dtype=float)
         q_path: list[np.ndarray] = []
@@ -329,22 +356,31 @@ class Connector:
             if not tracked:
                 if at_limit.any():
                     names = [self._joint_names[i] for i in np.flatnonzero(at_limit)]
-                    reason = Reason("joint_limit", f"{', '.join(names)} at its limit; EE {position_error * 1000:.0f} mm off the path", [],
-                                    position_error)
+                    reason = Reason(
+                        "joint_limit", f"{', '.join(names)} at its limit; EE {position_error * 1000:.0f} mm off the path", [], position_error
+                    )
                 else:
                     manipulability = self.manipulability(J)
                     beyond = self.beyond_reach(positions[-1])
                     if beyond is not None:
                         reason = beyond
                     elif manipulability < MIN_MANIPULABILITY * 2:
-                        reason = Reason("singularity", f"manipulability {manipulability:.2g}; EE {position_error * 1000:.0f} mm off the path", [],
-                                        manipulability)
+                        reason = Reason(
+                            "singularity", f"manipulability {manipulability:.2g}; EE {position_error * 1000:.0f} mm off the path", [], manipulability
+                        )
                     else:
-                        reason = Reason("unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [],
-                                        position_error)
+                        reason = Reason(
+                            "unreachable", f"EE {position_error * 1000:.0f} mm / {rotation_error:.2f} rad off the path", [], position_error
+                        )
                 return ConnectResult(False, q_path, positions, rotations, reason, index)
-            reason = self.check_configuration(q, allowed=allowed, jacobian=J, clearance=self.arm_clearance,
-                                              context_at_q=self._kinematics.context_at_result, within_limits=self._kinematics.clipped)
+            reason = self.check_configuration(
+                q,
+                allowed=allowed,
+                jacobian=J,
+                clearance=self.arm_clearance,
+                context_at_q=self._kinematics.context_at_result,
+                within_limits=self._kinematics.clipped,
+            )
             if reason is not None and reason.kind == "singularity":
                 reason = self.beyond_reach(positions[-1]) or reason  # stretched toward a goal out of reach
             if reason is not None:
@@ -380,9 +416,17 @@ class Connector:
         if self._rollout is None:
             self._rollout = ControllerRollout(self.model.handles.scenario, speeds=self.speeds)
 
-    def verify_on_controller_path(self, X_start: RigidTransform, X_goal: RigidTransform, q_start: np.ndarray, *,
-                                  allowed=frozenset(), settle_s: float | None = None, tolerances: Tolerances | None = None,
-                                  until_at_goal: bool = False):
+    def verify_on_controller_path(
+        self,
+        X_start: RigidTransform,
+        X_goal: RigidTransform,
+        q_start: np.ndarray,
+        *,
+        allowed=frozenset(),
+        settle_s: float | None = None,
+        tolerances: Tolerances | None = None,
+        until_at_goal: bool = False,
+    ):
         """Checks the arm's path under the impedance controller (sec. VI-D): the rollout's
         configurations for collisions. Without ``tolerances`` reaching the via point stays the
         kinematic check's call (the rollout settles for a fixed time, while the Automaton goes on

@@ -64,12 +64,12 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from sct_drake.geometry.so3 import rotation_angle
+from sct_drake.geometry.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.fallback_candidates import stratified_samples, task_side_candidates, user_side_candidates, user_side_rotations
 from sct_drake.planning.feasibility import allowed_contacts, check_feasibility, connect_chain, marginal
-from sct_drake.geometry.so3 import rotation_angle
 from sct_drake.scene.tasks import Task
-from sct_drake.geometry.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 
 #: Default search radius (m, under the pose metric of the module docstring).
 DEFAULT_RADIUS_M = 0.3
@@ -116,9 +116,17 @@ class Suggestion:
         return RigidTransform(RollPitchYaw(np.array(self.rpy)), np.array(self.xyz))
 
     def to_json(self) -> dict:
-        return {"xyz": list(self.xyz), "rpy": list(self.rpy), "q": list(self.q), "displacement_m": self.displacement_m,
-                "rotation_rad": self.rotation_rad, "time_s": self.time_s, "offset_xyz": list(self.offset_xyz),
-                "distance_m": self.distance_m, "source": self.source}
+        return {
+            "xyz": list(self.xyz),
+            "rpy": list(self.rpy),
+            "q": list(self.q),
+            "displacement_m": self.displacement_m,
+            "rotation_rad": self.rotation_rad,
+            "time_s": self.time_s,
+            "offset_xyz": list(self.offset_xyz),
+            "distance_m": self.distance_m,
+            "source": self.source,
+        }
 
 
 @dataclass(frozen=True)
@@ -182,9 +190,17 @@ def _kinematic_screen(connector: Connector, task: Task, q_arm: np.ndarray, X: Ri
     return "clean" if ok else "marginal" if marginal(reason) else "fail"
 
 
-def suggest_activation_pose(connector: Connector, task: Task, q_full: np.ndarray, *, radius_m: float = DEFAULT_RADIUS_M,
-                            budget_s: float = DEFAULT_BUDGET_S, seed: int = 0, max_full_checks: int = MAX_FULL_CHECKS,
-                            rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD) -> FallbackResult:
+def suggest_activation_pose(
+    connector: Connector,
+    task: Task,
+    q_full: np.ndarray,
+    *,
+    radius_m: float = DEFAULT_RADIUS_M,
+    budget_s: float = DEFAULT_BUDGET_S,
+    seed: int = 0,
+    max_full_checks: int = MAX_FULL_CHECKS,
+    rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD,
+) -> FallbackResult:
     """The nearest activation pose within ``radius_m`` of the EE at ``q_full`` from which ``task``
     passes A1-A2 and which the arm reaches from ``q_full`` in default mode (module docstring).
 
@@ -338,8 +354,10 @@ def describe_result(result: FallbackResult) -> list[str]:
     s = result.suggestion
     if s is None:
         return [f"no suggestion: {result.reason} (searched {result.time_s:.2f} s)"]
-    return [f"suggestion: feasible from {suggestion_in_words(s)} (directions as seen from the wheelchair: forward +x, left +y, "
-            f"up +z of the world frame, where the wheelchair stands)",
-            f"  move the hand {s.displacement_m * 100:.1f} cm and turn it {np.degrees(s.rotation_rad):.0f} deg, to xyz "
-            f"[{', '.join(f'{v:.3f}' for v in s.xyz)}] m, rpy [{', '.join(f'{v:.3f}' for v in s.rpy)}] rad; reachable from here "
-            f"in default mode, A1-A2 re-checked from there; found in {s.time_s:.2f} s"]
+    return [
+        f"suggestion: feasible from {suggestion_in_words(s)} (directions as seen from the wheelchair: forward +x, left +y, "
+        f"up +z of the world frame, where the wheelchair stands)",
+        f"  move the hand {s.displacement_m * 100:.1f} cm and turn it {np.degrees(s.rotation_rad):.0f} deg, to xyz "
+        f"[{', '.join(f'{v:.3f}' for v in s.xyz)}] m, rpy [{', '.join(f'{v:.3f}' for v in s.rpy)}] rad; reachable from here "
+        f"in default mode, A1-A2 re-checked from there; found in {s.time_s:.2f} s",
+    ]

@@ -12,11 +12,11 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake.geometry.interpolation import slerp_pose
+from sct_drake.geometry.so3 import rotation_angle
+from sct_drake.geometry.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.feasibility import allowed_contacts, connect_chain
-from sct_drake.geometry.so3 import rotation_angle
 from sct_drake.scene.tasks import Task
-from sct_drake.geometry.tsr import ROTATION_WEIGHT_M_PER_RAD, pose_distance
 
 #: Two orientations of the user side closer than this (rad) are one.
 DISTINCT_ROTATION_RAD = 0.05
@@ -26,17 +26,18 @@ BACKWARD_BACKOFF = 2
 BACKWARD_STRIDE = 3
 #: User-side shells (m) and directions: the 6 faces and 8 corners of a cube, normalised.
 USER_SHELLS_M = (0.03, 0.06, 0.1, 0.15, 0.2, 0.25, 0.3)
-USER_DIRECTIONS = tuple(np.array(d) / np.linalg.norm(d) for d in itertools.product((-1, 0, 1), repeat=3)
-                        if sum(map(abs, d)) in (1, 3))
+USER_DIRECTIONS = tuple(np.array(d) / np.linalg.norm(d) for d in itertools.product((-1, 0, 1), repeat=3) if sum(map(abs, d)) in (1, 3))
 #: Local IK calls (each up to the connector's iterations) to put the arm at a task-side entry pose.
 ENTRY_IK_CALLS = 6
+
 
 def _rotation_toward(R_from: RotationMatrix, R_to: RotationMatrix, fraction: float) -> RotationMatrix:
     return slerp_pose(RigidTransform(R_from), RigidTransform(R_to), fraction).rotation()
 
 
-def user_side_rotations(X_cur: RigidTransform, R_entry: RotationMatrix, feasible_entries: list[RigidTransform],
-                        rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD) -> list[RotationMatrix]:
+def user_side_rotations(
+    X_cur: RigidTransform, R_entry: RotationMatrix, feasible_entries: list[RigidTransform], rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD
+) -> list[RotationMatrix]:
     """The hand's orientations of the user side: the current one; half-way toward the refused
     entry's ``R_entry``; that of the nearest (pose metric) of ``feasible_entries``, the task side's
     entries whose chain passed (the nearest only: each orientation adds a hundred candidates, and
@@ -106,8 +107,16 @@ def _clear_part(connector: Connector, X_from: RigidTransform, X_to: RigidTransfo
     return [path[index] for index in sorted(set(range(0, clear, BACKWARD_STRIDE)) | {clear - 1})], back.q_path[clear - 1]
 
 
-def task_side_candidates(connector: Connector, task: Task, X_cur: RigidTransform, q_arm: np.ndarray, b_list: list[np.ndarray],
-                         radius_m: float, rotation_weight: float, deadline: float) -> tuple[list[tuple[RigidTransform, str]], list]:
+def task_side_candidates(
+    connector: Connector,
+    task: Task,
+    X_cur: RigidTransform,
+    q_arm: np.ndarray,
+    b_list: list[np.ndarray],
+    radius_m: float,
+    rotation_weight: float,
+    deadline: float,
+) -> tuple[list[tuple[RigidTransform, str]], list]:
     """Poses on backward connects from entry poses whose chain (through the grasp) passes, toward
     ``X_cur``, within the radius (the module docstring), and the entry poses whose chains passed."""
     found = []

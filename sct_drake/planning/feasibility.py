@@ -145,12 +145,14 @@ def confirm_on_controller_path(connector: Connector, task: Task, segments: list[
     q = np.asarray(q_start, dtype=float)
     ends = []
     for X_start, X_goal, allowed, via_index in segments:
-        reason, q = connector.verify_on_controller_path(X_start, X_goal, q, allowed=allowed, settle_s=CONFIRM_SETTLE_S,
-                                                        tolerances=task.tolerances, until_at_goal=CONFIRM_UNTIL_AT_GOAL)
+        reason, q = connector.verify_on_controller_path(
+            X_start, X_goal, q, allowed=allowed, settle_s=CONFIRM_SETTLE_S, tolerances=task.tolerances, until_at_goal=CONFIRM_UNTIL_AT_GOAL
+        )
         if reason is not None:
             return reason, via_index, ends
         ends.append(q)
     return None, None, ends
+
 
 @dataclass
 class Segment:
@@ -176,8 +178,9 @@ def allowed_contacts(connector: Connector, task: Task, via_index: int):
     return frozenset()
 
 
-def connect_chain(connector: Connector, task: Task, b: np.ndarray, q_first: np.ndarray, *,
-                  segments: list | None = None, poses: list | None = None) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
+def connect_chain(
+    connector: Connector, task: Task, b: np.ndarray, q_first: np.ndarray, *, segments: list | None = None, poses: list | None = None
+) -> tuple[bool, list[np.ndarray], Reason | None, int | None, list[np.ndarray]]:
     """Connects e^1 ... e^n of sample ``b`` (eq. 8) from arm configuration ``q_first`` at e^1.
 
     Returns (success, joint path, reason, index of the via point it failed heading to, the arm
@@ -219,8 +222,21 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
 
     def result(feasible, step, via, reason, path, q_entry=None, via_q=(), decided_by="kinematic", kinematic_reason=None):
         elapsed = time.perf_counter() - start
-        return FeasibilityResult(feasible, step, via, reason, path, b_entry, X_activation, q_entry, list(via_q), elapsed,
-                                 decided_by, kinematic_reason, connector.times.since(phases_before, elapsed))
+        return FeasibilityResult(
+            feasible,
+            step,
+            via,
+            reason,
+            path,
+            b_entry,
+            X_activation,
+            q_entry,
+            list(via_q),
+            elapsed,
+            decided_by,
+            kinematic_reason,
+            connector.times.since(phases_before, elapsed),
+        )
 
     def confirm(first_via: int, q_from, kinematic_path, via_q_before, kinematic_reason):
         """The controller layer from segment ``first_via`` (0: A1) to the last via point."""
@@ -228,8 +244,15 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
         chain = [(starts[k], poses[k], allowed_contacts(connector, task, k), k) for k in range(first_via, len(poses))]
         reason, failed, ends = confirm_on_controller_path(connector, task, chain, q_from)
         if reason is not None:
-            return result(False, "A1" if failed == 0 else "A2", names[failed], reason, kinematic_path, decided_by="controller",
-                          kinematic_reason=kinematic_reason)
+            return result(
+                False,
+                "A1" if failed == 0 else "A2",
+                names[failed],
+                reason,
+                kinematic_path,
+                decided_by="controller",
+                kinematic_reason=kinematic_reason,
+            )
         via_q = list(via_q_before) + ends
         q_entry = ends[0] if first_via == 0 else via_q_before[0]
         return result(True, None, None, None, kinematic_path + ends, q_entry, via_q, decided_by="controller", kinematic_reason=kinematic_reason)
@@ -258,8 +281,14 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     # for every configuration: every path to them fails, kinematically and on the controller's path.
     # The entry's is refused at A1 at once; a later one at A2 once A1 has passed kinematically (a
     # failing A1 is handled as ever, since its confirmation decides between A1 and A2).
-    beyond = next(((index, reason) for index, pose in enumerate(poses)
-                   if (reason := connector.beyond_map(pose.translation(), task.tolerances, what=f"the {names[index]} via point"))), None)
+    beyond = next(
+        (
+            (index, reason)
+            for index, pose in enumerate(poses)
+            if (reason := connector.beyond_map(pose.translation(), task.tolerances, what=f"the {names[index]} via point"))
+        ),
+        None,
+    )
     if beyond is not None and beyond[0] == 0:
         return result(False, "A1", names[0], beyond[1], [])
     # Step A1: activation pose -> closest entry pose.
@@ -295,13 +324,20 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     for segment in segments:
         reason = None
         if connector.rides_limit(segment.q_path):
-            reason, _ = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed,
-                                                            settle_s=CONFIRM_SETTLE_S, tolerances=task.tolerances,
-                                                            until_at_goal=CONFIRM_UNTIL_AT_GOAL)
+            reason, _ = connector.verify_on_controller_path(
+                segment.X_start,
+                segment.X_goal,
+                segment.q_start,
+                allowed=segment.allowed,
+                settle_s=CONFIRM_SETTLE_S,
+                tolerances=task.tolerances,
+                until_at_goal=CONFIRM_UNTIL_AT_GOAL,
+            )
         elif connector.passes_near(segment.q_path, VERIFY_NEAR_M, allowed=segment.allowed):
             reason = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed)
         if reason is not None:
             step = "A1" if segment.via_index == 0 else "A2"
-            return result(False, step, names[segment.via_index], reason, joint_path, q_entry, via_q, decided_by="controller",
-                          kinematic_reason=kinematic_reason)
+            return result(
+                False, step, names[segment.via_index], reason, joint_path, q_entry, via_q, decided_by="controller", kinematic_reason=kinematic_reason
+            )
     return result(True, None, None, None, joint_path, q_entry, via_q, decided_by=decided_by, kinematic_reason=kinematic_reason)

@@ -154,5 +154,9 @@ def aperture_reason(model, task, poses: list[RigidTransform]) -> Reason | None:
     if aperture is None or measured is None or measured[0] <= aperture:
         return None
     width, label = measured
-    return Reason("hand_aperture", f"the {task.object_id} is {width * 1e3:.2f} mm wide where the {task.template.name} task grasps it, "
-                                   f"and the open hand takes {aperture * 1e3:.2f} mm", [label])
+    return Reason(
+        "hand_aperture",
+        f"the {task.object_id} is {width * 1e3:.2f} mm wide where the {task.template.name} task grasps it, "
+        f"and the open hand takes {aperture * 1e3:.2f} mm",
+        [label],
+    )

@@ -67,12 +67,13 @@ def solve_ik(
     for index, value in (fixed or {}).items():
         prog.AddBoundingBoxConstraint(value, value, q[arm[index]])
     ik.AddPositionConstraint(
-        handles.end_effector_frame, [0, 0, 0], plant.world_frame(),
-        X_WE.translation() - POSITION_TOLERANCE_M, X_WE.translation() + POSITION_TOLERANCE_M,
+        handles.end_effector_frame,
+        [0, 0, 0],
+        plant.world_frame(),
+        X_WE.translation() - POSITION_TOLERANCE_M,
+        X_WE.translation() + POSITION_TOLERANCE_M,
     )
-    ik.AddOrientationConstraint(
-        plant.world_frame(), X_WE.rotation(), handles.end_effector_frame, RotationMatrix(), orientation_tolerance
-    )
+    ik.AddOrientationConstraint(plant.world_frame(), X_WE.rotation(), handles.end_effector_frame, RotationMatrix(), orientation_tolerance)
     if collision_free:
         ik.AddMinimumDistanceLowerBoundConstraint(MINIMUM_CLEARANCE_M)
     prog.AddQuadraticErrorCost(np.eye(len(arm)) * 0.01, np.asarray(q_seed), q[arm])
@@ -126,10 +127,12 @@ def resolve_start_pose(scenario: Scenario) -> Scenario:
                 break
         if q is None:
             beyond = shell_only(model.handles).beyond_reach(X_WE.translation(), 0.0)
-            raise ScenarioError(f"{scenario.source}: field 'robot.start_pose': no collision-free configuration of the arm puts the "
-                                f"tool centre point at xyz {list(robot.start_pose.xyz)}, rpy_deg {list(robot.start_pose.rpy_deg)}"
-                                + ("" if beyond is None else f" (it lies {beyond:.2f} m beyond the arm's reach)")
-                                + _collision_at(model, reached))
+            raise ScenarioError(
+                f"{scenario.source}: field 'robot.start_pose': no collision-free configuration of the arm puts the "
+                f"tool centre point at xyz {list(robot.start_pose.xyz)}, rpy_deg {list(robot.start_pose.rpy_deg)}"
+                + ("" if beyond is None else f" (it lies {beyond:.2f} m beyond the arm's reach)")
+                + _collision_at(model, reached)
+            )
         _RESOLVED[key] = replace(scenario, robot=dataclasses.replace(robot, start_configuration=[float(v) for v in q], start_pose=None))
     return _RESOLVED[key]
 
@@ -149,8 +152,10 @@ def _collision_at(model: PlanningModel, q_arm: np.ndarray | None) -> str:
         return ""
     deepest = max(contacts, key=lambda c: c.depth)
     label = model.handles.body_label
-    return (f"; where the arm reaches it, {label(deepest.body_a)} penetrates {label(deepest.body_b)} by "
-            f"{deepest.depth * 1000:.1f} mm{model.self_collision_hint(deepest)}")
+    return (
+        f"; where the arm reaches it, {label(deepest.body_a)} penetrates {label(deepest.body_b)} by "
+        f"{deepest.depth * 1000:.1f} mm{model.self_collision_hint(deepest)}"
+    )
 
 
 def _arm_joints_above(model: PlanningModel) -> dict:

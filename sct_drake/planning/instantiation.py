@@ -15,9 +15,9 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from sct_drake.geometry.constraints import GuidanceConstraint, SweptRegionConstraint
+from sct_drake.geometry.tsr import TaskSpaceRegion
 from sct_drake.planning.feasibility import FeasibilityResult
 from sct_drake.scene.tasks import StateTemplate, Task
-from sct_drake.geometry.tsr import TaskSpaceRegion
 
 
 @dataclass

@@ -26,10 +26,10 @@ import time
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from sct_drake.geometry import lapack
 from sct_drake.control.impedance import as_slice
-from sct_drake.planning.phases import PhaseTimes
+from sct_drake.geometry import lapack
 from sct_drake.geometry.so3 import rotation_vector_into
+from sct_drake.planning.phases import PhaseTimes
 
 #: Damping of the least squares (Buss): dq = J^T (J J^T + DAMPING^2 I)^-1 e.
 DAMPING = 0.02
@@ -125,8 +125,7 @@ class ArmKinematics:
         step += LIMIT_REPULSION_GAIN * (np.maximum(self._low_edge - q, 0.0) - np.maximum(q - self._high_edge, 0.0))
         return step
 
-    def solve(self, p_target: np.ndarray, R_target: np.ndarray, q_arm: np.ndarray, converged_position: float,
-              converged_rotation: float):
+    def solve(self, p_target: np.ndarray, R_target: np.ndarray, q_arm: np.ndarray, converged_position: float, converged_rotation: float):
         """The IK from ``q_arm`` toward the pose (``p_target``, ``R_target``), iterating until the
         errors are below the convergence pair or :data:`MAX_IK_ITERATIONS` steps. Returns (q,
         position error, rotation error, joints at a limit, the Jacobian at q); the context is left

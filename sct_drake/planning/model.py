@@ -15,8 +15,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.planning import RobotDiagram, RobotDiagramBuilder
 
-from sct_drake.scene.scenario import Scenario, ScenarioError
 from sct_drake.scene.plant import make_parser, populate_plant
+from sct_drake.scene.scenario import Scenario, ScenarioError
 from sct_drake.scene.tasks import tasks_for_scenario
 
 
@@ -77,7 +77,8 @@ class PlanningModel:
             raise ScenarioError(
                 f"{self.scenario.source}: field 'robot.start_configuration': the robot starts in collision: "
                 f"{label(deepest.body_a)} penetrates {label(deepest.body_b)} by {deepest.depth * 1000:.1f} mm "
-                f"(set allow_start_in_collision: true to accept it{self.self_collision_hint(deepest)})")
+                f"(set allow_start_in_collision: true to accept it{self.self_collision_hint(deepest)})"
+            )
 
     def self_collision_hint(self, contact: Contact) -> str:
         """For a pair of two robot links: how a scenario filters it (links of a vendor's model
@@ -103,8 +104,9 @@ class PlanningModel:
     def query_object(self):
         return self._query_port.Eval(self.scene_graph_context)
 
-    def robot_near_misses(self, clearance: float, *, exclude: set[BodyIndex] = frozenset(),
-                          exempt: frozenset[frozenset[BodyIndex]] = frozenset()) -> list[Contact]:
+    def robot_near_misses(
+        self, clearance: float, *, exclude: set[BodyIndex] = frozenset(), exempt: frozenset[frozenset[BodyIndex]] = frozenset()
+    ) -> list[Contact]:
         """Pairs of the robot closer than ``clearance`` (depth = clearance - distance), except
         pairs with a body in ``exclude`` and the pairs in ``exempt``."""
         contacts = []

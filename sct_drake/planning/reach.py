@@ -27,7 +27,7 @@ def chain_reach(handles, from_joint=None) -> float:
     configuration)."""
     plant = handles.plant
     context = plant.CreateDefaultContext()
-    joints = handles.arm_joints[handles.arm_joints.index(from_joint or handles.shoulder_joint):]
+    joints = handles.arm_joints[handles.arm_joints.index(from_joint or handles.shoulder_joint) :]
     points = [joint.frame_on_child().CalcPoseInWorld(context).translation() for joint in joints]
     points.append(handles.end_effector_frame.CalcPoseInWorld(context).translation())
     return float(np.sum(np.linalg.norm(np.diff(np.array(points), axis=0), axis=1)))

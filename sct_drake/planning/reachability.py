@@ -44,8 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake.scene.meshes import cache_dir
 from sct_drake.planning.reach import chain_reach, joint_box
+from sct_drake.scene.meshes import cache_dir
 from sct_drake.scene.scenario import package_dirs, resolve_model_path
 
 #: Bumped when the file layout or the construction changes (part of the cache key).
@@ -92,7 +92,7 @@ class ReachShell:
         # the min over all (the triangle inequality), the coarse level's proof of "beyond".
         self._coarse_slack = 0.0
         for chunk in range(0, len(self.centres), 4096):
-            gaps = np.linalg.norm(self.centres[chunk:chunk + 4096, None, :] - self._coarse[None, :, :], axis=2).min(axis=1)
+            gaps = np.linalg.norm(self.centres[chunk : chunk + 4096, None, :] - self._coarse[None, :, :], axis=2).min(axis=1)
             self._coarse_slack = max(self._coarse_slack, float(gaps.max()))
         # And all lie within ``spread`` of their mean: the first test, a single distance.
         self.middle = self.centres.mean(axis=0) if len(self.centres) else np.zeros(3)
@@ -174,8 +174,9 @@ class ReachabilityMap:
     """A robot's shell and capability map (module docstring); queries take poses in the world of
     the planning model it was made for (:meth:`place`)."""
 
-    def __init__(self, shell: ReachShell, *, origin, voxel_m: float, shape, counts, masks, seed_keys, seed_configurations,
-                 directions: np.ndarray, meta: dict):
+    def __init__(
+        self, shell: ReachShell, *, origin, voxel_m: float, shape, counts, masks, seed_keys, seed_configurations, directions: np.ndarray, meta: dict
+    ):
         self.shell = shell
         self.origin = np.asarray(origin, dtype=float)
         self.voxel_m = float(voxel_m)
@@ -291,21 +292,46 @@ class ReachabilityMap:
         np.bitwise_or.at(masks, flat, np.left_shift(np.uint64(1), bins.astype(np.uint64)))
         keys, first = np.unique(flat.astype(np.int64) * settings.direction_bins + bins, return_index=True)
         shell = ReachShell.from_model(handles, settings.shell_slack_m)
-        meta = {"version": MAP_VERSION, "settings": dataclasses.asdict(settings), "key": map_key(handles, settings),
-                "robot_model": str(handles.scenario.robot.model), "build_time_s": time.perf_counter() - started,
-                "reached_voxels": int((counts > 0).sum())}
-        return cls(shell, origin=origin, voxel_m=voxel, shape=shape, counts=counts, masks=masks, seed_keys=keys,
-                   seed_configurations=configurations[first].astype(np.float32), directions=directions, meta=meta).place(handles)
+        meta = {
+            "version": MAP_VERSION,
+            "settings": dataclasses.asdict(settings),
+            "key": map_key(handles, settings),
+            "robot_model": str(handles.scenario.robot.model),
+            "build_time_s": time.perf_counter() - started,
+            "reached_voxels": int((counts > 0).sum()),
+        }
+        return cls(
+            shell,
+            origin=origin,
+            voxel_m=voxel,
+            shape=shape,
+            counts=counts,
+            masks=masks,
+            seed_keys=keys,
+            seed_configurations=configurations[first].astype(np.float32),
+            directions=directions,
+            meta=meta,
+        ).place(handles)
 
     def save(self, path: Path) -> int:
         """Writes the map to ``path`` (.npz); returns its size in bytes."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         temporary = path.with_suffix(".partial.npz")
-        np.savez_compressed(temporary, origin=self.origin, shape=np.array(self.shape), counts=self.counts, masks=self.masks,
-                            seed_keys=self.seed_keys, seed_configurations=self.seed_configurations, directions=self.directions,
-                            shell_centres=self.shell.centres, shell=np.array([self.shell.slack, self.shell.reach, float(self.shell.enabled)]),
-                            voxel=np.array([self.voxel_m]), meta=np.array(json.dumps(self.meta)))
+        np.savez_compressed(
+            temporary,
+            origin=self.origin,
+            shape=np.array(self.shape),
+            counts=self.counts,
+            masks=self.masks,
+            seed_keys=self.seed_keys,
+            seed_configurations=self.seed_configurations,
+            directions=self.directions,
+            shell_centres=self.shell.centres,
+            shell=np.array([self.shell.slack, self.shell.reach, float(self.shell.enabled)]),
+            voxel=np.array([self.voxel_m]),
+            meta=np.array(json.dumps(self.meta)),
+        )
         temporary.replace(path)  # whole or not at all
         return path.stat().st_size
 
@@ -314,9 +340,18 @@ class ReachabilityMap:
         with np.load(path, allow_pickle=False) as data:
             slack, reach, enabled = data["shell"].tolist()
             shell = ReachShell(data["shell_centres"], slack, reach, enabled=bool(enabled))
-            return cls(shell, origin=data["origin"], voxel_m=float(data["voxel"][0]), shape=data["shape"], counts=data["counts"],
-                       masks=data["masks"], seed_keys=data["seed_keys"], seed_configurations=data["seed_configurations"],
-                       directions=data["directions"], meta=json.loads(str(data["meta"])))
+            return cls(
+                shell,
+                origin=data["origin"],
+                voxel_m=float(data["voxel"][0]),
+                shape=data["shape"],
+                counts=data["counts"],
+                masks=data["masks"],
+                seed_keys=data["seed_keys"],
+                seed_configurations=data["seed_configurations"],
+                directions=data["directions"],
+                meta=json.loads(str(data["meta"])),
+            )
 
 
 def kinematic_description(handles) -> dict:
@@ -326,10 +361,14 @@ def kinematic_description(handles) -> dict:
     rounded = lambda values: [round(float(v), 12) + 0.0 for v in np.ravel(values)]  # noqa: E731 (+ 0.0: no -0.0)
     joints = []
     for joint in handles.arm_joints:
-        entry = {"name": joint.name(), "type": joint.type_name(), "lower": rounded(joint.position_lower_limits()),
-                 "upper": rounded(joint.position_upper_limits()),
-                 "parent": rounded(joint.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix34()),
-                 "child": rounded(joint.frame_on_child().GetFixedPoseInBodyFrame().GetAsMatrix34())}
+        entry = {
+            "name": joint.name(),
+            "type": joint.type_name(),
+            "lower": rounded(joint.position_lower_limits()),
+            "upper": rounded(joint.position_upper_limits()),
+            "parent": rounded(joint.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix34()),
+            "child": rounded(joint.frame_on_child().GetFixedPoseInBodyFrame().GetAsMatrix34()),
+        }
         if joint.type_name() == "revolute":
             entry["axis"] = rounded(joint.revolute_axis())
         joints.append(entry)
@@ -339,15 +378,22 @@ def kinematic_description(handles) -> dict:
     handles.plant.SetPositions(context, q)
     last = handles.arm_joints[-1].frame_on_child()
     X_last_tcp = handles.plant.CalcRelativeTransform(context, last, handles.end_effector_frame)
-    return {"joints": joints, "tcp_from_last_joint": rounded(X_last_tcp.GetAsMatrix34()), "shoulder": handles.shoulder_joint.name(),
-            "base_frame": handles.scenario.robot.base_frame}
+    return {
+        "joints": joints,
+        "tcp_from_last_joint": rounded(X_last_tcp.GetAsMatrix34()),
+        "shoulder": handles.shoulder_joint.name(),
+        "base_frame": handles.scenario.robot.base_frame,
+    }
 
 
 def map_key(handles, settings: ReachabilitySettings) -> str:
     """The cache key: sha256 of the kinematic description, the model file's bytes and the settings."""
     digest = hashlib.sha256()
-    digest.update(json.dumps({"version": MAP_VERSION, "kinematics": kinematic_description(handles),
-                              "settings": dataclasses.asdict(settings)}, sort_keys=True).encode())
+    digest.update(
+        json.dumps(
+            {"version": MAP_VERSION, "kinematics": kinematic_description(handles), "settings": dataclasses.asdict(settings)}, sort_keys=True
+        ).encode()
+    )
     try:
         scenario = handles.scenario
         digest.update(resolve_model_path(scenario.robot.model, source=scenario.source, packages=package_dirs(scenario)).read_bytes())
@@ -395,9 +441,18 @@ def shell_only(handles, settings: ReachabilitySettings | None = None) -> Reachab
     if key not in _SHELLS:
         _SHELLS[key] = ReachShell.from_model(handles, settings.shell_slack_m)
     directions = _directions(settings.direction_bins)
-    return ReachabilityMap(_SHELLS[key], origin=np.zeros(3), voxel_m=settings.voxel_m, shape=(1, 1, 1), counts=np.zeros(1, np.uint32),
-                           masks=np.zeros(1, np.uint64), seed_keys=np.zeros(0, np.int64), seed_configurations=np.zeros((0, len(handles.arm_joints))),
-                           directions=directions, meta={"version": MAP_VERSION, "key": key, "shell_only": True}).place(handles)
+    return ReachabilityMap(
+        _SHELLS[key],
+        origin=np.zeros(3),
+        voxel_m=settings.voxel_m,
+        shape=(1, 1, 1),
+        counts=np.zeros(1, np.uint32),
+        masks=np.zeros(1, np.uint64),
+        seed_keys=np.zeros(0, np.int64),
+        seed_configurations=np.zeros((0, len(handles.arm_joints))),
+        directions=directions,
+        meta={"version": MAP_VERSION, "key": key, "shell_only": True},
+    ).place(handles)
 
 
 def planner_map(handles) -> ReachabilityMap:

@@ -60,9 +60,15 @@ class RecheckResult:
     sct: SharedControlTemplate | None = None
 
     def to_json(self) -> dict:
-        return {"task": self.task_id, "feasible": self.feasible, "failed_step": None if self.feasible else "recheck",
-                "failed_via": self.failed_via, "reason": self.reason.to_dict() if self.reason else None,
-                "moved_m": self.moved_m, "time_s": self.time_s}
+        return {
+            "task": self.task_id,
+            "feasible": self.feasible,
+            "failed_step": None if self.feasible else "recheck",
+            "failed_via": self.failed_via,
+            "reason": self.reason.to_dict() if self.reason else None,
+            "moved_m": self.moved_m,
+            "time_s": self.time_s,
+        }
 
 
 def reanchored(sct: SharedControlTemplate, task: Task) -> SharedControlTemplate:
@@ -84,7 +90,7 @@ def _obstacle_placements(model, v_full: np.ndarray | None, horizon_s: float) -> 
     if v_full is not None and horizon_s > 0:
         for body in bodies:
             start = body.floating_velocities_start_in_v()
-            velocities[body.index()] = np.asarray(v_full)[start + 3:start + 6]  # [w, v] of a quaternion floating joint
+            velocities[body.index()] = np.asarray(v_full)[start + 3 : start + 6]  # [w, v] of a quaternion floating joint
     placements = [(0.0, now)]
     for dt in np.arange(HORIZON_STEP_S, horizon_s + 1e-9, HORIZON_STEP_S) if velocities else ():
         placements.append((float(dt), [(body, RigidTransform(X.rotation(), X.translation() + velocities[body.index()] * dt)) for body, X in now]))
@@ -115,10 +121,17 @@ def obstacle_clearance_reason(connector: Connector, q_path: list[np.ndarray], v_
                 distance = margin_m - closest.depth
                 robot, obstacle = (closest.body_a, closest.body_b) if closest.body_b in obstacles else (closest.body_b, closest.body_a)
                 when = "" if dt == 0.0 else f" where it will be in {dt:.2g} s"
-                what = f"penetrates {label(obstacle)} by {-distance * 1000:.0f} mm" if distance < 0 else \
-                    f"comes within {distance * 1000:.0f} mm of {label(obstacle)}"
-                reason = Reason("collision", f"{label(robot)} {what}{when} (clearance {margin_m * 1000:.0f} mm)",
-                                sorted({label(robot), label(obstacle)}), max(-distance, 0.0))
+                what = (
+                    f"penetrates {label(obstacle)} by {-distance * 1000:.0f} mm"
+                    if distance < 0
+                    else f"comes within {distance * 1000:.0f} mm of {label(obstacle)}"
+                )
+                reason = Reason(
+                    "collision",
+                    f"{label(robot)} {what}{when} (clearance {margin_m * 1000:.0f} mm)",
+                    sorted({label(robot), label(obstacle)}),
+                    max(-distance, 0.0),
+                )
                 break
         if reason is not None:
             break
@@ -126,8 +139,18 @@ def obstacle_clearance_reason(connector: Connector, q_path: list[np.ndarray], v_
     return reason
 
 
-def recheck_remaining(connector: Connector, task: Task, b: np.ndarray, first_via: int, q_full: np.ndarray, *, grasped: bool,
-                      v_full: np.ndarray | None = None, margin_m: float = 0.0, horizon_s: float = 0.0) -> tuple[bool, str | None, Reason | None]:
+def recheck_remaining(
+    connector: Connector,
+    task: Task,
+    b: np.ndarray,
+    first_via: int,
+    q_full: np.ndarray,
+    *,
+    grasped: bool,
+    v_full: np.ndarray | None = None,
+    margin_m: float = 0.0,
+    horizon_s: float = 0.0,
+) -> tuple[bool, str | None, Reason | None]:
     """A1-A2 for the via points ``first_via`` ... of sample ``b`` from configuration ``q_full``
     (module docstring): ``(feasible, failed via point name, reason)``."""
     handles = connector.model.handles
@@ -176,8 +199,18 @@ def handled(sct: SharedControlTemplate, state_index: int) -> bool:
     return any(state.template.hand == "closed" for state in sct.states[: state_index + 1])
 
 
-def recheck(connector: Connector, task: Task, sct: SharedControlTemplate, state_index: int, b, q_full: np.ndarray, *,
-            v_full=None, margin_m: float = 0.0, horizon_s: float = 0.0) -> RecheckResult:
+def recheck(
+    connector: Connector,
+    task: Task,
+    sct: SharedControlTemplate,
+    state_index: int,
+    b,
+    q_full: np.ndarray,
+    *,
+    v_full=None,
+    margin_m: float = 0.0,
+    horizon_s: float = 0.0,
+) -> RecheckResult:
     """The re-check of the active ``sct`` in state ``state_index`` at sample ``b``, with ``task``
     placed where its object is in ``q_full`` (module docstring)."""
     start = time.perf_counter()
@@ -187,9 +220,8 @@ def recheck(connector: Connector, task: Task, sct: SharedControlTemplate, state_
     if handled(sct, state_index):  # the task moves its object on purpose: the rest stays where the SCT was placed
         task = sct.task
     moved = float(np.linalg.norm(task.tsr.X_0w.translation() - sct.tsr.X_0w.translation()))
-    ok, failed_via, reason = recheck_remaining(connector, task, b, first_via, q_full, grasped=grasped, v_full=v_full,
-                                               margin_m=margin_m, horizon_s=horizon_s)
+    ok, failed_via, reason = recheck_remaining(
+        connector, task, b, first_via, q_full, grasped=grasped, v_full=v_full, margin_m=margin_m, horizon_s=horizon_s
+    )
     anchored = reanchored(sct, task) if ok and not handled(sct, state_index) and moved > task.tolerances.transition_position_m else None
     return RecheckResult(task.object_id, ok, failed_via, reason, time.perf_counter() - start, moved, anchored)
-
-

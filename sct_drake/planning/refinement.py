@@ -28,10 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sct_drake.geometry.tsr import ANGLE_ROWS, TaskSpaceRegion
 from sct_drake.planning.connect import Connector, Reason
 from sct_drake.planning.feasibility import FeasibilityResult, allowed_contacts, connect_chain
 from sct_drake.scene.tasks import Task
-from sct_drake.geometry.tsr import ANGLE_ROWS, TaskSpaceRegion
 
 #: Neighbourhood of a new sample: metres on position rows, radians on angle rows.
 POSITION_STEP_M = 0.03
@@ -106,8 +106,16 @@ def max_region_bounds(bounds: np.ndarray, b_entry: np.ndarray) -> np.ndarray:
     return limited
 
 
-def evaluate_sample(connector: Connector, task: Task, b_from: np.ndarray, q_from: np.ndarray, b: np.ndarray, *,
-                    poses_from: list | None = None, poses: list | None = None) -> tuple[bool, Reason | None, np.ndarray | None]:
+def evaluate_sample(
+    connector: Connector,
+    task: Task,
+    b_from: np.ndarray,
+    q_from: np.ndarray,
+    b: np.ndarray,
+    *,
+    poses_from: list | None = None,
+    poses: list | None = None,
+) -> tuple[bool, Reason | None, np.ndarray | None]:
     """Step B3's two connections: e^1 of ``b_from`` (arm at ``q_from``) to e^1 of ``b``, then b's
     chain; before any, the reachability map's shell (a via point of ``b`` it proves out of reach
     makes ``b`` infeasible: both connections would fail). ``poses_from``, ``poses``: the via-point
@@ -162,7 +170,9 @@ def grow_roadmap(connector: Connector, task: Task, feasibility: FeasibilityResul
     return samples
 
 
-def largest_box_without_infeasible(b_entry: np.ndarray, feasible: np.ndarray, infeasible: np.ndarray, free: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def largest_box_without_infeasible(
+    b_entry: np.ndarray, feasible: np.ndarray, infeasible: np.ndarray, free: np.ndarray, scale: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Step B4 on the free rows (see the module docstring for how "largest" is decided)."""
     entry = b_entry[free]
     points = feasible[:, free]

@@ -25,10 +25,10 @@ from pydrake.math import RigidTransform, RotationMatrix
 from sct_drake.control.impedance import CartesianImpedanceLaw
 from sct_drake.geometry import lapack
 from sct_drake.geometry.interpolation import interpolate_path_arrays
-from sct_drake.scene.scenario import Scenario
-from sct_drake.scene.plant import make_control_plant
-from sct_drake.scene.settings import SpeedLimits, Tolerances
 from sct_drake.geometry.so3 import rotation_angle
+from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.scenario import Scenario
+from sct_drake.scene.settings import SpeedLimits, Tolerances
 
 #: After the desired pose reaches the goal, the rollout goes on this long (s) for the EE to settle.
 SETTLE_TIME_S = 0.6
@@ -38,8 +38,9 @@ SETTLE_TIME_S = 0.6
 REST_SPEED_RAD_S = 2e-4
 
 
-def semi_implicit_step(A: np.ndarray, rhs: np.ndarray, q: np.ndarray, period: float, lower: np.ndarray,
-                       upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def semi_implicit_step(
+    A: np.ndarray, rhs: np.ndarray, q: np.ndarray, period: float, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """One step ``A v+ = rhs``, ``q+ = q + period v+`` with the joint stops as the plant has
     them: a joint that would pass its limit stops on it by an inelastic impulse acting on its own
     coordinate only, and the other joints' velocities are solved with it (their rows of
@@ -91,9 +92,19 @@ class ControllerRollout:
         # (M + h D) v+ = M v + h (tau - bias): the URDF joint damping D, implicitly, at the law's period.
         self._implicit_damping = np.diag(self._damping * self.law.period)
 
-    def run(self, X_start: RigidTransform, X_goal: RigidTransform, q_arm: np.ndarray, q_hand: np.ndarray,
-            posture: np.ndarray, *, every: int = 5, settle_s: float = SETTLE_TIME_S, stop=None,
-            until_at_goal: Tolerances | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def run(
+        self,
+        X_start: RigidTransform,
+        X_goal: RigidTransform,
+        q_arm: np.ndarray,
+        q_hand: np.ndarray,
+        posture: np.ndarray,
+        *,
+        every: int = 5,
+        settle_s: float = SETTLE_TIME_S,
+        stop=None,
+        until_at_goal: Tolerances | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Arm configurations every ``every`` controller periods from ``q_arm`` (at rest) while the
         desired pose moves from ``X_start`` to ``X_goal`` and then holds; and the final EE error
         (position m, rotation rad). ``q_hand``: the fingers, held still; ``settle_s``: how long the

@@ -122,8 +122,16 @@ class PlanningSubsystem:
             self._placed = (key, tasks)
         return self._placed[1]
 
-    def plan(self, task_id: str, q_full: np.ndarray, *, settings: RefinementSettings | None = None,
-             refine_region: bool = True, instantiate_infeasible: bool = False, narrow: bool = False) -> PlanResult:
+    def plan(
+        self,
+        task_id: str,
+        q_full: np.ndarray,
+        *,
+        settings: RefinementSettings | None = None,
+        refine_region: bool = True,
+        instantiate_infeasible: bool = False,
+        narrow: bool = False,
+    ) -> PlanResult:
         """A1-A2, then (if feasible) B3-B4 and B5, from the full plant configuration ``q_full``.
 
         For the ground truth of the evaluation (sec. VI-A: "an SCT was activated" whatever the
@@ -185,8 +193,9 @@ class PlanningSubsystem:
         self.connector.set_posture(np.asarray(q_full)[self.model.handles.arm_position_indices])  # as A1-A2 did
         return self._refined(narrow.task_id, self.tasks()[narrow.task_id], narrow.feasibility, settings, narrow.timing_s)
 
-    def recheck(self, sct, state_index: int, b, q_full: np.ndarray, *, v_full: np.ndarray | None = None, margin_m: float = 0.0,
-                horizon_s: float = 0.0) -> RecheckResult:
+    def recheck(
+        self, sct, state_index: int, b, q_full: np.ndarray, *, v_full: np.ndarray | None = None, margin_m: float = 0.0, horizon_s: float = 0.0
+    ) -> RecheckResult:
         """A1-A2 again for the states of the active ``sct`` from ``state_index`` on, from ``q_full``
         with the objects and obstacles where they are in it (``sct_drake.planning.recheck``)."""
         self.connector.set_configuration(q_full)
@@ -203,4 +212,3 @@ class PlanningSubsystem:
         """:meth:`plan` from the scenario's start configuration."""
         q = self.model.plant.GetDefaultPositions()
         return self.plan(task_id or self.default_task(), q)
-

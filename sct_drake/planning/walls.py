@@ -21,14 +21,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
 from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
+from sct_drake.geometry.so3 import rotation_vector
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.rollout import REST_SPEED_RAD_S
-from sct_drake.geometry.so3 import rotation_vector
 
 #: The clearance every robot body keeps from the walls and the wheelchair (m).
 WALL_MARGIN_M = 0.03
@@ -102,8 +102,12 @@ class WallGuard:
             else:
                 others.append(geometry_id)
         self.enabled = bool(robot and protected)
-        self.filters = (CollisionFilterDeclaration().ExcludeWithin(GeometrySet(robot)).ExcludeWithin(GeometrySet(protected + others))
-                        .ExcludeBetween(GeometrySet(robot), GeometrySet(others)))
+        self.filters = (
+            CollisionFilterDeclaration()
+            .ExcludeWithin(GeometrySet(robot))
+            .ExcludeWithin(GeometrySet(protected + others))
+            .ExcludeBetween(GeometrySet(robot), GeometrySet(others))
+        )
         self._frame = handles.end_effector_frame
         self._world = plant.world_frame()
         self._arm_q = np.asarray(handles.arm_position_indices, dtype=int)
@@ -167,8 +171,16 @@ class WallGuard:
         (a, b), distance = worst
         return WallVerdict(False, (self._label[a], self._label[b]), distance, **flags)
 
-    def judge(self, scratch: WallScratch, q_full: np.ndarray, v_full: np.ndarray | None, X_measured: RigidTransform,
-              X_from: RigidTransform, X_to: RigidTransform, dt: float) -> WallVerdict:
+    def judge(
+        self,
+        scratch: WallScratch,
+        q_full: np.ndarray,
+        v_full: np.ndarray | None,
+        X_measured: RigidTransform,
+        X_from: RigidTransform,
+        X_to: RigidTransform,
+        dt: float,
+    ) -> WallVerdict:
         """Whether the command may move from ``X_from`` to ``X_to`` (one period ``dt`` of the state
         machine) with the arm measured at ``q_full``, moving at ``v_full`` (its EE at ``X_measured``).
 
@@ -199,7 +211,8 @@ class WallGuard:
         p_measured, R_measured = X_measured.translation(), X_measured.rotation().matrix()
         lead = np.linalg.norm(p_to - p_measured), np.linalg.norm(rotation_vector(R_to, R_measured))
         if (lead[0] > LEASH_M and lead[0] > np.linalg.norm(p_from - p_measured)) or (
-                lead[1] > LEASH_RAD and lead[1] > np.linalg.norm(rotation_vector(R_from, R_measured))):
+            lead[1] > LEASH_RAD and lead[1] > np.linalg.norm(rotation_vector(R_from, R_measured))
+        ):
             return LEASHED  # farther ahead of the arm than the leash, and getting farther
         scale = self.lookahead_s / dt if dt > 0 else 0.0
         # Where the arm heads: the new command, carried on along its motion for the look-ahead.

@@ -81,8 +81,10 @@ def hand_mimics(plant: MultibodyPlant, robot, hand_joints: list[Joint], model_pa
     found = []
     for follower, (leader, multiplier, offset) in _mimics_in_model(model_path).items():
         if follower in names:
-            raise ScenarioError(f"{source}: field 'robot.hand_joints[{names.index(follower)}]': joint '{follower}' mimics '{leader}' "
-                                f"(<mimic>): list '{leader}' only, '{follower}' follows it")
+            raise ScenarioError(
+                f"{source}: field 'robot.hand_joints[{names.index(follower)}]': joint '{follower}' mimics '{leader}' "
+                f"(<mimic>): list '{leader}' only, '{follower}' follows it"
+            )
         if leader in names and plant.HasJointNamed(follower, robot):
             joint = plant.GetJointByName(follower, robot)
             for actuator in _actuators_of(plant, joint):
@@ -116,8 +118,10 @@ def add_missing_actuators(plant: MultibodyPlant, joints: list[Joint], model_path
     for joint in missing:
         effort = efforts.get(joint.name())
         if effort is None or not np.isfinite(effort) or effort <= 0:
-            raise ScenarioError(f"{source}: joint '{joint.name()}' of {model_path} has no actuator and no positive effort limit "
-                                f"(add <limit effort=...> or a <transmission>)")
+            raise ScenarioError(
+                f"{source}: joint '{joint.name()}' of {model_path} has no actuator and no positive effort limit "
+                f"(add <limit effort=...> or a <transmission>)"
+            )
         plant.AddJointActuator(f"{joint.name()}_actuator", joint, effort)
 
 

@@ -61,7 +61,7 @@ def _resolve(reference: str, model_path: Path, packages: dict[str, Path]) -> Pat
             raise MeshError(f"{model_path}: mesh '{reference}': unknown package '{name}' (add it to robot.packages)")
         return packages[name] / rest
     if reference.startswith("file://"):
-        return Path(reference[len("file://"):])
+        return Path(reference[len("file://") :])
     path = Path(reference)
     return path if path.is_absolute() else model_path.parent / path
 
@@ -101,8 +101,9 @@ def convert_mesh(path: Path) -> Path:
     return target
 
 
-def loadable_model(model_path: Path, packages: dict[str, Path], *, collision_filters: list[list[str]] = (),
-                   scenario_source: str = "<scenario>") -> Path:
+def loadable_model(
+    model_path: Path, packages: dict[str, Path], *, collision_filters: list[list[str]] = (), scenario_source: str = "<scenario>"
+) -> Path:
     """``model_path`` itself, or a cached copy whose STL/DAE meshes are OBJ conversions and whose
     URDF is what :func:`sct_drake.scene.vendor_urdf.normalize` makes of it (``collision_filters``: the
     scenario's ``robot.collision_filters``)."""

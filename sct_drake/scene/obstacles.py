@@ -26,7 +26,6 @@ positions: the planner's model, which is built from the same scenario, sees it (
 it pushed) where it is whenever a planner is given the plant's configuration.
 """
 
-
 import math
 from dataclasses import dataclass, field
 
@@ -146,8 +145,10 @@ def validate_obstacles(scenario) -> None:
             if k == 0 and t <= 0.0:
                 raise ScenarioError(f"{source}: field '{where}.waypoints[0].t' must be positive (after the start pose at 0 s), got {t:g}")
             if t <= previous:
-                raise ScenarioError(f"{source}: field '{where}.waypoints[{k}].t': waypoint times must increase, "
-                                    f"{t:g} s is not after the previous waypoint's {previous:g} s")
+                raise ScenarioError(
+                    f"{source}: field '{where}.waypoints[{k}].t': waypoint times must increase, "
+                    f"{t:g} s is not after the previous waypoint's {previous:g} s"
+                )
             previous = t
 
 
@@ -161,7 +162,9 @@ def add_obstacles(plant, scenario, add_model) -> dict:
         instance = add_model(obstacle.model, f"obstacles[{index}].model", obstacle.id)
         bodies = plant.GetBodyIndices(instance)
         if len(bodies) != 1:
-            raise ScenarioError(f"{scenario.source}: field 'obstacles[{index}].model': an obstacle must have one body, '{obstacle.id}' has {len(bodies)}")
+            raise ScenarioError(
+                f"{scenario.source}: field 'obstacles[{index}].model': an obstacle must have one body, '{obstacle.id}' has {len(bodies)}"
+            )
         plant.SetDefaultFloatingBaseBodyPose(plant.get_body(bodies[0]), obstacle.pose.to_rigid_transform())
         plant.set_gravity_enabled(instance, False)
         instances[obstacle.id] = instance

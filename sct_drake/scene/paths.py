@@ -53,7 +53,7 @@ def split_package_uri(uri: str) -> tuple[str, str] | None:
     """``(package name, path inside it)`` of a ``package://NAME/...`` URI, else None."""
     if not uri.startswith("package://"):
         return None
-    name, _, rest = uri[len("package://"):].partition("/")
+    name, _, rest = uri[len("package://") :].partition("/")
     return name, rest
 
 
@@ -69,8 +69,10 @@ def resolve_model_path(uri: str, *, source: str = "<scenario>", field_name: str 
     if package is not None:
         name, rest = package
         if name not in packages:
-            raise ScenarioError(f"{source}: field '{field_name}': unknown package '{name}' in '{uri}' "
-                                f"(known: {', '.join(sorted(packages))}; add it to robot.packages)")
+            raise ScenarioError(
+                f"{source}: field '{field_name}': unknown package '{name}' in '{uri}' "
+                f"(known: {', '.join(sorted(packages))}; add it to robot.packages)"
+            )
         path = packages[name] / rest
     else:
         path = Path(uri)

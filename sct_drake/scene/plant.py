@@ -24,15 +24,19 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import (
-    AddMultibodyPlant,
-    MultibodyPlant,
-    MultibodyPlantConfig,
-)
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, ModelInstanceIndex, PrismaticJoint
 from pydrake.systems.framework import Context, DiagramBuilder
 
-from sct_drake.scene.actuators import HandMimic, actuator_of, add_missing_actuators, drop_uncommanded_actuators, hand_mimics, passive_joints, set_rotor_inertias
+from sct_drake.scene.actuators import (
+    HandMimic,
+    actuator_of,
+    add_missing_actuators,
+    drop_uncommanded_actuators,
+    hand_mimics,
+    passive_joints,
+    set_rotor_inertias,
+)
 from sct_drake.scene.meshes import loadable_model
 from sct_drake.scene.obstacles import add_obstacles
 from sct_drake.scene.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
@@ -166,8 +170,9 @@ def _parse(parser: Parser, path) -> list[ModelInstanceIndex]:
     return parser.AddModels(str(path))
 
 
-def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None,
-               collision_filters: list[list[str]] = ()) -> ModelInstanceIndex:
+def _add_model(
+    parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None, collision_filters: list[list[str]] = ()
+) -> ModelInstanceIndex:
     """Adds one model (``packages``: :func:`~sct_drake.scene.scenario.package_dirs` of the scenario;
     ``collision_filters``: the robot's ``robot.collision_filters``). With ``name`` (an object's or
     an obstacle's id) the model instance is named ``name``, whatever the file calls its model, so
@@ -179,8 +184,10 @@ def _add_model(parser: Parser, uri: str, *, source: str, field_name: str, packag
     plant = parser.plant()
     if name is not None and plant.HasModelInstanceNamed(name):
         field_id = field_name.rsplit(".", 1)[0] + ".id"
-        raise ScenarioError(f"{source}: field '{field_id}': '{name}' is already the name of a model instance of the scene "
-                            f"(the robot's, the wheelchair's or the virtual walls'); choose another id")
+        raise ScenarioError(
+            f"{source}: field '{field_id}': '{name}' is already the name of a model instance of the scene "
+            f"(the robot's, the wheelchair's or the virtual walls'); choose another id"
+        )
     renaming = parser.GetAutoRenaming()
     parser.SetAutoRenaming(name is not None)  # the file's model name may be taken (by an object of the same file)
     try:
@@ -254,8 +261,9 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
         walls = _add_model(parser, scenario.virtual_walls_model, source=source, field_name="virtual_walls_model", packages=packages)
         plant.WeldFrames(plant.world_frame(), model_frame(plant, walls))
 
-    robot = _add_model(parser, robot_spec.model, source=source, field_name="robot.model", packages=packages,
-                       collision_filters=robot_spec.collision_filters)
+    robot = _add_model(
+        parser, robot_spec.model, source=source, field_name="robot.model", packages=packages, collision_filters=robot_spec.collision_filters
+    )
     base = _frame(plant, robot_spec.base_frame, robot, source=source, field_name="robot.base_frame")
     if robot_spec.mount_frame == "world":
         mount = plant.world_frame()
@@ -273,8 +281,11 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
     if not X_tcp.IsExactlyIdentity():
         end_effector = plant.AddFrame(FixedOffsetFrame(f"{end_effector.name()}_tool_centre_point", end_effector, X_tcp))
     roles = {}
-    for field_name, names in (("robot.shoulder_joint", [robot_spec.shoulder_joint] if robot_spec.shoulder_joint else []),
-                              ("robot.wrist_joints", robot_spec.wrist_joints), ("robot.mount_joints", robot_spec.mount_joints)):
+    for field_name, names in (
+        ("robot.shoulder_joint", [robot_spec.shoulder_joint] if robot_spec.shoulder_joint else []),
+        ("robot.wrist_joints", robot_spec.wrist_joints),
+        ("robot.mount_joints", robot_spec.mount_joints),
+    ):
         joints = _joints(plant, names, robot, source=source, field_name=field_name)
         for joint in joints:
             if joint.name() not in robot_spec.arm_joints:
@@ -327,15 +338,23 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
                 # The model frame of a one-link model is its link frame.
                 plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
             objects[item.id] = instance
-    obstacles = add_obstacles(plant, scenario, lambda uri, field_name, name: _add_model(
-        parser, uri, source=source, field_name=field_name, packages=packages, name=name)) if include_objects else {}
+    obstacles = (
+        add_obstacles(
+            plant, scenario, lambda uri, field_name, name: _add_model(parser, uri, source=source, field_name=field_name, packages=packages, name=name)
+        )
+        if include_objects
+        else {}
+    )
 
     try:
         plant.Finalize()
     except RuntimeError as error:  # a loop: the model attaches itself, or base_frame is not its root link
         first = " ".join(str(error).split())
-        hint = (f" (is robot.base_frame '{robot_spec.base_frame}' the robot model's root link, and does the model attach no link "
-                "to the world itself?)") if "loop" in first else ""
+        hint = (
+            (f" (is robot.base_frame '{robot_spec.base_frame}' the robot model's root link, and does the model attach no link to the world itself?)")
+            if "loop" in first
+            else ""
+        )
         raise ScenarioError(f"{source}: the plant cannot be built: {first[:200]}{hint}") from None
     handles = SceneHandles(
         plant=plant,
@@ -364,11 +383,7 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
 
 
 def plant_config(scenario: Scenario) -> MultibodyPlantConfig:
-    return MultibodyPlantConfig(
-        time_step=scenario.time_step,
-        contact_model=scenario.contact_model,
-        discrete_contact_approximation="lagged",
-    )
+    return MultibodyPlantConfig(time_step=scenario.time_step, contact_model=scenario.contact_model, discrete_contact_approximation="lagged")
 
 
 def add_scene(builder: DiagramBuilder, scenario: Scenario) -> tuple[SceneHandles, SceneGraph]:

@@ -16,7 +16,6 @@ A mistake in a scenario raises :class:`ScenarioError` (a :class:`~sct_drake.erro
 that names the file and the field.
 """
 
-
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from dataclasses import dataclass, field
 from pydrake.common.yaml import yaml_load_typed
 
 from sct_drake.errors import SctDrakeError, read_text_file
+from sct_drake.geometry.poses import Pose
 from sct_drake.scene.obstacles import ObstacleSpec, validate_obstacles
 from sct_drake.scene.paths import (  # noqa: F401 (the scenario's path lookup, re-exported here)
     DEFAULT_SCENARIO,
@@ -43,7 +43,6 @@ from sct_drake.scene.paths import (  # noqa: F401 (the scenario's path lookup, r
     scenario_path,
     split_package_uri,
 )
-from sct_drake.geometry.poses import Pose
 from sct_drake.scene.schema import first_mismatch
 from sct_drake.scene.settings import ControlSettings, validate_control_settings
 from sct_drake.scene.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
@@ -52,6 +51,7 @@ from sct_drake.scene.yaml_limits import UNPARSED, check_yaml_file_size, check_ya
 CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 #: Largest simulation time step accepted (s): beyond it contact and the 4 ms controllers fall apart.
 MAX_TIME_STEP_S = 0.05
+
 
 @dataclass
 class RobotSpec:
@@ -268,8 +268,7 @@ def validate_scenario(scenario: Scenario) -> None:
             raise ScenarioError(f"{source}: fields 'robot.start_configuration' and 'robot.start_pose': give one of them, not both")
     elif len(robot.start_configuration) != len(robot.arm_joints):
         raise ScenarioError(
-            f"{source}: field 'robot.start_configuration' has {len(robot.start_configuration)} values "
-            f"for {len(robot.arm_joints)} arm joints"
+            f"{source}: field 'robot.start_configuration' has {len(robot.start_configuration)} values for {len(robot.arm_joints)} arm joints"
         )
     for name in ("hand_open", "hand_closed", "hand_squeeze"):
         values = getattr(robot, name)

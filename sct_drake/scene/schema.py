@@ -29,7 +29,7 @@ def _shown(value) -> str:
     if isinstance(value, (dict, list)):
         return type(value).__name__
     text = repr(value)
-    return text if len(text) <= _SHOWN_CHARS else text[:_SHOWN_CHARS - 3] + "..."
+    return text if len(text) <= _SHOWN_CHARS else text[: _SHOWN_CHARS - 3] + "..."
 
 
 def first_mismatch(schema, value, path: str = "") -> str | None:
@@ -46,8 +46,11 @@ def first_mismatch(schema, value, path: str = "") -> str | None:
         if not isinstance(value, dict):
             return f"{where} must be a mapping of its fields, got {_shown(value)}"
         hints = typing.get_type_hints(schema)
-        children = [(hints[item.name], value[item.name], f"{path}.{item.name}" if path else item.name)
-                    for item in dataclasses.fields(schema) if item.name in value]
+        children = [
+            (hints[item.name], value[item.name], f"{path}.{item.name}" if path else item.name)
+            for item in dataclasses.fields(schema)
+            if item.name in value
+        ]
     elif origin is list:
         if not isinstance(value, list):
             return f"{where} must be a list, got {_shown(value)}"

@@ -19,7 +19,6 @@ The stiffness and damping fields of :class:`ImpedanceGains` and :class:`HandGain
 another's. A number in the scenario's ``control`` block overrides the derived value.
 """
 
-
 import math
 from dataclasses import dataclass, field, fields
 
@@ -178,9 +177,21 @@ class ControlSettings:
 
 
 #: Fields that may be zero (the others must be positive).
-_MAY_BE_ZERO = {"null_space_stiffness", "null_space_damping", "joint_damping", "finger_damping", "at_target_rad", "settled_speed",
-                "settle_time", "retry_distance_m", "refinement_delay_s",
-                "recheck", "recheck_delay_s", "recheck_horizon_s", "recheck_margin_m"}
+_MAY_BE_ZERO = {
+    "null_space_stiffness",
+    "null_space_damping",
+    "joint_damping",
+    "finger_damping",
+    "at_target_rad",
+    "settled_speed",
+    "settle_time",
+    "retry_distance_m",
+    "refinement_delay_s",
+    "recheck",
+    "recheck_delay_s",
+    "recheck_horizon_s",
+    "recheck_margin_m",
+}
 #: Fields that are names, with their values.
 _CHOICES = {"refinement": ("synchronous", "deferred", "background")}
 
@@ -205,7 +216,8 @@ def validate_control_settings(settings: ControlSettings, *, source: str) -> None
                 raise SctDrakeError(f"{source}: field '{where}' must be {'>= 0' if item.name in _MAY_BE_ZERO else 'positive'}, got {value}")
     impedance = settings.impedance
     if impedance.max_discrete_damping >= 2.0:
-        raise SctDrakeError(f"{source}: field 'control.impedance.max_discrete_damping' must be below 2 (the stability limit), "
-                            f"got {impedance.max_discrete_damping}")
+        raise SctDrakeError(
+            f"{source}: field 'control.impedance.max_discrete_damping' must be below 2 (the stability limit), got {impedance.max_discrete_damping}"
+        )
     if settings.hand.period < settings.hand.control_period:
         raise SctDrakeError(f"{source}: field 'control.hand.period' must be at least control.hand.control_period")

@@ -15,7 +15,6 @@ This module knows nothing of systems or plants; placing a task needs only the po
 object's frame, which the caller supplies.
 """
 
-
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -26,9 +25,9 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sct_drake.scene.settings import Tolerances
 from sct_drake.geometry.tsr import ROW_NAMES, TaskSpaceRegion
 from sct_drake.scene.schema import first_mismatch
+from sct_drake.scene.settings import Tolerances
 from sct_drake.scene.yaml_limits import UNPARSED, check_yaml_file_size, check_yaml_limits, load_plain
 
 TEMPLATES_DIR = Path(__file__).resolve().parent / "task_templates"
@@ -356,7 +355,10 @@ def tasks_for_scenario(scenario, frame_pose: Callable[[str, str], RigidTransform
         if task_template is None:
             continue
         X_0w = frame_pose(item.id, task_template.object_frame)
-        tolerances = dataclasses.replace(scenario.control.tolerances, transition_position_m=task_template.position_tolerance,
-                                         transition_rotation_rad=task_template.rotation_tolerance)
+        tolerances = dataclasses.replace(
+            scenario.control.tolerances,
+            transition_position_m=task_template.position_tolerance,
+            transition_rotation_rad=task_template.rotation_tolerance,
+        )
         tasks[item.id] = Task(item.id, item.object_class, task_template, task_template.tsr(X_0w), tolerances)
     return tasks

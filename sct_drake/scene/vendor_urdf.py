@@ -107,8 +107,12 @@ def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] =
     file is fine as it is). An SDF (or anything but a URDF ``<robot>``) is left alone."""
     if root.tag != "robot":
         if collision_filters:
-            raise ScenarioError(f"{source}: field 'robot.collision_filters' needs a URDF robot model "
-                                   "(declare the filters in the SDF itself)")
+            raise ScenarioError(f"{source}: field 'robot.collision_filters' needs a URDF robot model (declare the filters in the SDF itself)")
         return []
     ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
-    return _drop_world(root) + _drop_duplicate_transmissions(root) + _drop_mechanical_reductions(root) + _add_collision_filters(root, list(collision_filters), source=source)
+    return (
+        _drop_world(root)
+        + _drop_duplicate_transmissions(root)
+        + _drop_mechanical_reductions(root)
+        + _add_collision_filters(root, list(collision_filters), source=source)
+    )

@@ -52,8 +52,7 @@ def _size_text(size: int) -> str:
 def check_yaml_size(size: int, *, source: str, error: type[Exception] = SctDrakeError) -> None:
     """``error`` naming :data:`MAX_YAML_BYTES` when a document of ``size`` bytes is too long."""
     if size > MAX_YAML_BYTES:
-        raise error(f"{source}: the YAML document is {_size_text(size)}, more than the limit of "
-                    f"{_size_text(MAX_YAML_BYTES)} (MAX_YAML_BYTES)")
+        raise error(f"{source}: the YAML document is {_size_text(size)}, more than the limit of {_size_text(MAX_YAML_BYTES)} (MAX_YAML_BYTES)")
 
 
 def check_yaml_file_size(path: str | os.PathLike, *, error: type[Exception] = SctDrakeError) -> None:
@@ -77,8 +76,10 @@ def check_yaml_limits(data: str, *, source: str, error: type[Exception] = SctDra
     nodes = 0
 
     def refuse_depth(mark) -> None:
-        raise error(f"{source}: line {mark.line + 1}: mappings and lists nested more than {MAX_YAML_DEPTH} "
-                    f"levels deep (the limit of a YAML document, MAX_YAML_DEPTH)")
+        raise error(
+            f"{source}: line {mark.line + 1}: mappings and lists nested more than {MAX_YAML_DEPTH} "
+            f"levels deep (the limit of a YAML document, MAX_YAML_DEPTH)"
+        )
 
     def child(height: int) -> None:
         if stack:
@@ -110,8 +111,10 @@ def check_yaml_limits(data: str, *, source: str, error: type[Exception] = SctDra
             else:
                 continue
             if nodes > MAX_YAML_NODES:
-                raise error(f"{source}: line {event.start_mark.line + 1}: more than {MAX_YAML_NODES} values "
-                            f"(aliases expanded; the limit of a YAML document, MAX_YAML_NODES)")
+                raise error(
+                    f"{source}: line {event.start_mark.line + 1}: more than {MAX_YAML_NODES} values "
+                    f"(aliases expanded; the limit of a YAML document, MAX_YAML_NODES)"
+                )
     except yaml.YAMLError as problem:
         # libyaml's scanner looks ahead and stops at its own nesting limit (1000) before the
         # events of the first levels arrive; anything else is a syntax error that the loader reports

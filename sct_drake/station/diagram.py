@@ -11,7 +11,6 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role, SceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
@@ -19,8 +18,8 @@ from pydrake.systems.primitives import ConstantVectorSource
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.walls import WallGuard
-from sct_drake.scene.scenario import Scenario
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant
+from sct_drake.scene.scenario import Scenario
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
 from sct_drake.systems.guidance import NullspacePosture
@@ -28,8 +27,8 @@ from sct_drake.systems.hand import HandController
 from sct_drake.systems.impedance import CartesianImpedanceController
 from sct_drake.systems.interpolator import SlerpInterpolator
 from sct_drake.systems.joystick import Joystick
-from sct_drake.systems.obstacle_driver import ObstacleDriver
 from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource, ScriptedJoystickSource
+from sct_drake.systems.obstacle_driver import ObstacleDriver
 from sct_drake.systems.posture import JointPostureController
 from sct_drake.systems.recording import JoystickRecorder
 from sct_drake.systems.shared_control import SharedControlStateMachine
@@ -50,8 +49,7 @@ def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat:
         builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, prefix="illustration")
     )
     MeshcatVisualizer.AddToBuilder(
-        builder, scene_graph, meshcat,
-        MeshcatVisualizerParams(role=Role.kProximity, prefix="collision", visible_by_default=False),
+        builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kProximity, prefix="collision", visible_by_default=False)
     )
     return visualizer
 
@@ -76,9 +74,7 @@ def make_posture_hold_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     plant = handles.plant
     control = make_control_plant(scenario)
     controller = builder.AddNamedSystem("posture_controller", JointPostureController(control))
-    desired = builder.AddNamedSystem(
-        "desired_posture", ConstantVectorSource(plant.GetPositionsFromArray(handles.robot, plant.GetDefaultPositions()))
-    )
+    desired = builder.AddNamedSystem("desired_posture", ConstantVectorSource(plant.GetPositionsFromArray(handles.robot, plant.GetDefaultPositions())))
     builder.Connect(plant.get_state_output_port(handles.robot), controller.GetInputPort("robot_state"))
     builder.Connect(desired.get_output_port(), controller.GetInputPort("desired_positions"))
     builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(handles.robot))
@@ -120,10 +116,22 @@ class SharedControlDiagram:
         return self.state_machine.plans(self.state_machine.GetMyContextFromRoot(root_context))
 
 
-def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, source: str = "automaton", task: str | None = None,
-                             planner=None, script=None, activation: str = "checked", record=None,
-                             refinement: str | None = None, key_labels: dict | None = None, recheck: bool | None = None,
-                             user=None, guidance: bool = False) -> SharedControlDiagram:
+def MakeSharedControlDiagram(
+    scenario: Scenario,
+    meshcat: Meshcat | None = None,
+    *,
+    source: str = "automaton",
+    task: str | None = None,
+    planner=None,
+    script=None,
+    activation: str = "checked",
+    record=None,
+    refinement: str | None = None,
+    key_labels: dict | None = None,
+    recheck: bool | None = None,
+    user=None,
+    guidance: bool = False,
+) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
     joystick source -> Joystick -> SharedControlStateMachine (planning subsystem on its own
@@ -162,8 +170,9 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     start_context = control.plant.CreateDefaultContext()
     X_start = control.end_effector_frame.CalcPoseInWorld(start_context)
 
-    joystick = builder.AddNamedSystem("joystick", Joystick(max_linear_speed=scenario.control.speeds.max_linear_speed,
-                                                           max_angular_speed=scenario.control.speeds.max_angular_speed))
+    joystick = builder.AddNamedSystem(
+        "joystick", Joystick(max_linear_speed=scenario.control.speeds.max_linear_speed, max_angular_speed=scenario.control.speeds.max_angular_speed)
+    )
     machine_settings = scenario.control.state_machine
     if refinement is not None:
         machine_settings = dataclasses.replace(machine_settings, refinement=refinement)
@@ -175,13 +184,24 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
     recheck_worker = PlanningSubsystem(scenario, settings=planner.settings) if rechecks_in_worker else None
     # The virtual walls outside a task, on a scratch context of the planner's model (never its context).
     walls = WallGuard(planner.model) if scenario.virtual_walls and getattr(planner, "model", None) is not None else None
-    fsm = builder.AddNamedSystem("shared_control", SharedControlStateMachine(planner, handles, initial_pose=X_start, activation=activation,
-                                                                             settings=machine_settings, worker_planner=worker,
-                                                                             recheck_planner=recheck_worker, guidance=guidance,
-                                                                             walls=walls))
+    fsm = builder.AddNamedSystem(
+        "shared_control",
+        SharedControlStateMachine(
+            planner,
+            handles,
+            initial_pose=X_start,
+            activation=activation,
+            settings=machine_settings,
+            worker_planner=worker,
+            recheck_planner=recheck_worker,
+            guidance=guidance,
+            walls=walls,
+        ),
+    )
     speeds = scenario.control.speeds
-    interpolator = builder.AddNamedSystem("interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed,
-                                                                            max_angular_speed=speeds.max_angular_speed))
+    interpolator = builder.AddNamedSystem(
+        "interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed, max_angular_speed=speeds.max_angular_speed)
+    )
     impedance = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
     hand = builder.AddNamedSystem("hand_controller", HandController(control))
     actuation = builder.AddNamedSystem("robot_actuation", RobotActuation(handles))
@@ -197,8 +217,17 @@ def MakeSharedControlDiagram(scenario: Scenario, meshcat: Meshcat | None = None,
         builder.Connect(fsm.GetOutputPort("status"), source_system.GetInputPort("status"))
         builder.Connect(plant.get_state_output_port(), source_system.GetInputPort("plant_state"))
     elif source == "user":
-        source_system = add_user(builder, user, planner, handles, task or planner.default_task(), state_machine=fsm, joystick=joystick,
-                                 hand=hand, shared_control=activation != "off")
+        source_system = add_user(
+            builder,
+            user,
+            planner,
+            handles,
+            task or planner.default_task(),
+            state_machine=fsm,
+            joystick=joystick,
+            hand=hand,
+            shared_control=activation != "off",
+        )
     elif source == "scripted":
         times, axes, buttons = script
         source_system = builder.AddNamedSystem("scripted_joystick", ScriptedJoystickSource(times, axes, buttons))

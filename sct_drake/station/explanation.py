@@ -65,7 +65,7 @@ def _part_words(name_words: list[str], model_words: list[str], prefix: list[str]
     dropped when a naming word remains."""
     for front in (model_words, list(prefix)):
         if front and name_words[: len(front)] == front and len(name_words) > len(front):
-            rest = name_words[len(front):]
+            rest = name_words[len(front) :]
             name_words = [front[-1]] + rest if all(_is_index(word) for word in rest) else rest  # "link 4", not "4"
     naming = [word for word in name_words if word not in GENERIC_WORDS and not _is_index(word)]
     if naming:
@@ -101,7 +101,7 @@ def body_phrase(label: str, handles=None) -> str:
         prefix = _common_prefix([words(plant.get_body(index).name()) for index in plant.GetBodyIndices(instance)])
         if instance == handles.robot and plant.HasBodyNamed(body, instance):
             owner = _robot_role(handles, plant.GetBodyByName(body, instance).index())
-    if owner not in ("hand", "arm") and model_words and body_words == model_words[len(model_words) - len(body_words):]:
+    if owner not in ("hand", "arm") and model_words and body_words == model_words[len(model_words) - len(body_words) :]:
         return f"the {owner}"  # the model's main body (shelf::shelf, drawer_cabinet::cabinet)
     if model.lower().startswith("world"):
         return "the world"
@@ -119,7 +119,7 @@ def joint_phrase(name: str, handles=None) -> str:
         owner = " ".join(model_words)
     name_words = words(name)
     if name_words[: len(model_words)] == model_words:
-        name_words = name_words[len(model_words):]  # the index stays: which joint matters
+        name_words = name_words[len(model_words) :]  # the index stays: which joint matters
     return _possessive(owner, name_words)
 
 
@@ -174,8 +174,7 @@ def describe_reason(reason, failed_step: str | None = None, handles=None, *, via
     return f"{failed_step}: {text}" if failed_step else text
 
 
-def describe_status(status: dict, handles=None, *, task: str | None = None, plan: dict | None = None,
-                    control_mode: str | None = None) -> Caption:
+def describe_status(status: dict, handles=None, *, task: str | None = None, plan: dict | None = None, control_mode: str | None = None) -> Caption:
     """The ``status`` of the SCT state machine as a caption.
 
     ``task``: the task last active (a completed task's name; the status no longer has it);
@@ -189,8 +188,11 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
         paused = status["paused"]
         task = status.get("task") or task
         why = describe_reason(paused.get("reason") or {}, None, handles, via=paused.get("failed_via"))
-        return Caption(f"PAUSED: {task} task, state '{status.get('sct_state')}': the arm holds",
-                       f"re-check failed: {why}; it goes on when a re-check passes (or abort)", "paused")
+        return Caption(
+            f"PAUSED: {task} task, state '{status.get('sct_state')}': the arm holds",
+            f"re-check failed: {why}; it goes on when a re-check passes (or abort)",
+            "paused",
+        )
     if status.get("mode") == "ACTIVE":
         task = status.get("task") or task
         parts = [f"A1-A2 feasible: activated in {latency * 1e3:.0f} ms" if latency is not None else "activated"]
@@ -204,8 +206,7 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
         wall, body = (walls.get("pair") or ["the virtual walls", "the arm"])[:2]
         distance = walls.get("distance_m")
         near = f"within {distance * 100:.1f} cm of" if distance is not None else "into"
-        return Caption("DEFAULT: the virtual walls hold the arm",
-                       f"moving on would bring {body} {near} {wall}; move another way to go on", "walls")
+        return Caption("DEFAULT: the virtual walls hold the arm", f"moving on would bring {body} {near} {wall}; move another way to go on", "walls")
     if reason:
         refused = reason.get("task") or task
         headline = f"DEFAULT: shared control stays off for the {refused}"
@@ -216,7 +217,7 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
     if visited and visited[-1] == "completed":
         done = visited[:-1]
         while "completed" in done:
-            done = done[done.index("completed") + 1:]
+            done = done[done.index("completed") + 1 :]
         return Caption(f"DEFAULT: the {task + ' task' if task else 'task'} was completed", " > ".join(done + ["completed"]), "completed")
     if visited and visited[-1] == "aborted":
         return Caption(f"DEFAULT: the {task + ' task' if task else 'task'} was aborted", "shared control is off until the hand moves away", "aborted")
@@ -238,8 +239,11 @@ def _with_guidance(refused: Caption, status: dict, task: str | None) -> Caption:
 
     where = suggestion_in_words(Suggestion(**suggestion)) if suggestion else "the suggested pose"
     if phase == "guiding":
-        return Caption(f"DEFAULT: guiding the hand to where the {task} task is feasible",
-                       f"{where}; push forward to go on (your speed), release to stop, any other input or abort leaves", "guiding")
+        return Caption(
+            f"DEFAULT: guiding the hand to where the {task} task is feasible",
+            f"{where}; push forward to go on (your speed), release to stop, any other input or abort leaves",
+            "guiding",
+        )
     return Caption(refused.headline, f"{refused.detail}; feasible from {where}: press guide and push forward to go there", "refused")
 
 

@@ -102,8 +102,9 @@ def host_address(text: str) -> str:
     try:
         return str(ipaddress.ip_address(text))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not an IP address (127.0.0.1: this machine only, the default; "
-                                         f"0.0.0.0: every interface; or one of this machine's addresses)") from None
+        raise argparse.ArgumentTypeError(
+            f"'{text}' is not an IP address (127.0.0.1: this machine only, the default; 0.0.0.0: every interface; or one of this machine's addresses)"
+        ) from None
 
 
 def open_warning(host: str, *, drives: bool) -> str:
@@ -124,8 +125,16 @@ class LiveGate:
     free one) at once; :meth:`close` stops it. The input methods are the ones the joystick sources
     call on a Meshcat."""
 
-    def __init__(self, meshcat, *, host: str = LOOPBACK, port: int = 0, token: str | None = None,
-                 max_frame_bytes: int = MAX_FRAME_BYTES, start_timeout_s: float = 10.0):
+    def __init__(
+        self,
+        meshcat,
+        *,
+        host: str = LOOPBACK,
+        port: int = 0,
+        token: str | None = None,
+        max_frame_bytes: int = MAX_FRAME_BYTES,
+        start_timeout_s: float = 10.0,
+    ):
         self._meshcat = meshcat
         self._upstream_port = int(meshcat.port())
         self._host = host
@@ -282,12 +291,21 @@ class LiveGate:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         try:
-            server = await serve(self._handle, self._host, self._requested_port, process_request=self._process_request,
-                                 max_size=MAX_MESSAGE_BYTES, compression=None, server_header=None, logger=_quiet,
-                                 close_timeout=CLOSE_TIMEOUT_S)
+            server = await serve(
+                self._handle,
+                self._host,
+                self._requested_port,
+                process_request=self._process_request,
+                max_size=MAX_MESSAGE_BYTES,
+                compression=None,
+                server_header=None,
+                logger=_quiet,
+                close_timeout=CLOSE_TIMEOUT_S,
+            )
         except OSError as error:
-            self._error = OptionError(f"cannot listen on {self._host}:{self._requested_port} ({error.strerror or error}); "
-                                      f"choose another port, or 0 for any free port")
+            self._error = OptionError(
+                f"cannot listen on {self._host}:{self._requested_port} ({error.strerror or error}); choose another port, or 0 for any free port"
+            )
             self._ready.set()
             return
         self._addresses = [sock.getsockname() for sock in server.sockets]
@@ -391,8 +409,15 @@ class LiveGate:
     async def _handle(self, browser) -> None:
         """One authenticated browser connection: Drake's messages down, the browser's frames to :meth:`_accept`."""
         try:
-            upstream = await connect(f"ws://{LOOPBACK}:{self._upstream_port}/", max_size=None, compression=None,
-                                     open_timeout=UPSTREAM_TIMEOUT_S, close_timeout=CLOSE_TIMEOUT_S, ping_interval=None, logger=_quiet)
+            upstream = await connect(
+                f"ws://{LOOPBACK}:{self._upstream_port}/",
+                max_size=None,
+                compression=None,
+                open_timeout=UPSTREAM_TIMEOUT_S,
+                close_timeout=CLOSE_TIMEOUT_S,
+                ping_interval=None,
+                logger=_quiet,
+            )
         except Exception:  # noqa: BLE001
             self._count(UPSTREAM_UNAVAILABLE)
             await browser.close(1011, "viewer unavailable")

@@ -40,8 +40,16 @@ FRAME_UNKNOWN_TYPE = "frame_unknown_type"
 FRAME_UNKNOWN_BUTTON = "frame_unknown_button"
 UPSTREAM_UNAVAILABLE = "upstream_unavailable"  # Drake's Meshcat did not take the connection or the request
 GATE_ERROR = "gate_error"  # an exception in the gate's own handling (caught, counted, and the gate goes on)
-FAULT_KINDS = (FRAME_MALFORMED, FRAME_TEXT, FRAME_OVERSIZED, FRAME_WRONG_TYPE, FRAME_UNKNOWN_TYPE, FRAME_UNKNOWN_BUTTON,
-               UPSTREAM_UNAVAILABLE, GATE_ERROR)
+FAULT_KINDS = (
+    FRAME_MALFORMED,
+    FRAME_TEXT,
+    FRAME_OVERSIZED,
+    FRAME_WRONG_TYPE,
+    FRAME_UNKNOWN_TYPE,
+    FRAME_UNKNOWN_BUTTON,
+    UPSTREAM_UNAVAILABLE,
+    GATE_ERROR,
+)
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,16 @@ OVERLAY_ID = "sct-drake-explanation"
 #: Caption kinds whose detail the timeline list repeats.
 OUTCOMES = ("refused", "completed", "aborted")
 #: Border colour of the caption box per caption kind (no red: red is what the scene highlights).
-KIND_COLORS = {"default": "#9aa4b2", "checking": "#f2c14e", "active": "#4ea3ff", "refused": "#ff9f1c",
-               "completed": "#3ecf6e", "aborted": "#c9a0ff", "guiding": "#2ed3e6", "walls": "#ff4d6d"}
+KIND_COLORS = {
+    "default": "#9aa4b2",
+    "checking": "#f2c14e",
+    "active": "#4ea3ff",
+    "refused": "#ff9f1c",
+    "completed": "#3ecf6e",
+    "aborted": "#c9a0ff",
+    "guiding": "#2ed3e6",
+    "walls": "#ff4d6d",
+}
 
 
 @dataclass(frozen=True)
@@ -69,8 +77,10 @@ class Narration:
         return current
 
     def to_json(self) -> list[dict]:
-        return [{"t": entry.time_s, "headline": entry.caption.headline, "detail": entry.caption.detail, "kind": entry.caption.kind}
-                for entry in self.entries]
+        return [
+            {"t": entry.time_s, "headline": entry.caption.headline, "detail": entry.caption.detail, "kind": entry.caption.kind}
+            for entry in self.entries
+        ]
 
 
 _STYLE = f"""
@@ -128,12 +138,14 @@ def overlay_html(narration: Narration) -> str:
         items.append(f'<li data-t="{entry["t"]:.2f}">{entry["t"]:5.1f} s &nbsp;{text}</li>')
     items = "".join(items)
     legend = "".join(f"<div>{escape(line)}</div>" for line in narration.legend)
-    return (f"<style>{_STYLE}</style>\n"
-            f'<div id="{OVERLAY_ID}" data-entries="{escape(json.dumps(entries))}" data-colors="{escape(json.dumps(KIND_COLORS))}">'
-            f'<div class="title">{escape(narration.title)}</div>'
-            f'<div class="headline">{escape(last["headline"])}</div><div class="detail">{escape(last["detail"])}</div>'
-            f'<ol>{items}</ol>' + (f'<div class="legend">{legend}</div>' if legend else "") + "</div>\n"
-            f"<script>{_SCRIPT % {'id': OVERLAY_ID}}</script>\n")
+    return (
+        f"<style>{_STYLE}</style>\n"
+        f'<div id="{OVERLAY_ID}" data-entries="{escape(json.dumps(entries))}" data-colors="{escape(json.dumps(KIND_COLORS))}">'
+        f'<div class="title">{escape(narration.title)}</div>'
+        f'<div class="headline">{escape(last["headline"])}</div><div class="detail">{escape(last["detail"])}</div>'
+        f"<ol>{items}</ol>" + (f'<div class="legend">{legend}</div>' if legend else "") + "</div>\n"
+        f"<script>{_SCRIPT % {'id': OVERLAY_ID}}</script>\n"
+    )
 
 
 def with_overlay(page: str, narration: Narration) -> str:
@@ -149,5 +161,7 @@ def iframe(page: str, *, height: int = 520) -> str:
     """An ``<iframe srcdoc>`` holding ``page``, for ``IPython.display.HTML`` in a notebook (not
     sandboxed: a sandboxed frame has an opaque origin, and Meshcat's page then cannot load its
     embedded scene)."""
-    return (f'<div class="sct-drake-scene"><iframe srcdoc="{html_lib.escape(page, quote=True)}" '
-            f'style="width: 100%; height: {int(height)}px; border: 0"></iframe></div>')
+    return (
+        f'<div class="sct-drake-scene"><iframe srcdoc="{html_lib.escape(page, quote=True)}" '
+        f'style="width: 100%; height: {int(height)}px; border: 0"></iframe></div>'
+    )

@@ -123,13 +123,16 @@ def _body_geometries(plant, scene_graph, label: str):
     body = plant.GetBodyByName(body_name, plant.GetModelInstanceByName(model))
     inspector = scene_graph.model_inspector()
     frame_id = plant.GetBodyFrameIdOrThrow(body.index())
-    geometries = [(inspector.GetName(g).replace("::", "/"), inspector.GetShape(g), inspector.GetPoseInFrame(g))
-                  for g in inspector.GetGeometries(frame_id, Role.kIllustration)]
+    geometries = [
+        (inspector.GetName(g).replace("::", "/"), inspector.GetShape(g), inspector.GetPoseInFrame(g))
+        for g in inspector.GetGeometries(frame_id, Role.kIllustration)
+    ]
     return inspector.GetName(frame_id).replace("::", "/"), geometries
 
 
-def highlight_bodies(meshcat: Meshcat, labels: list[str], plant, scene_graph, *, prefix: str = "illustration",
-                     time_s: float | None = None, on: bool = True) -> None:
+def highlight_bodies(
+    meshcat: Meshcat, labels: list[str], plant, scene_graph, *, prefix: str = "illustration", time_s: float | None = None, on: bool = True
+) -> None:
     """Draws the bodies named ``model::body`` red (``on=False``: as they were). ``plant`` and
     ``scene_graph``: a plant built from the scenario that Meshcat shows (the planning model's
     will do: the same names). ``time_s``: red from this time of the recording on (publish the
@@ -190,8 +193,7 @@ def mark_point(meshcat: Meshcat, p_W, *, path: str = "explanation/collision_poin
         _set_visible(meshcat, f"/drake/{path}/{node}", True, time_s)
 
 
-def draw_suggestion(meshcat: Meshcat, model, q_full: np.ndarray, q_arm, *, path: str = "explanation/suggestion",
-                    time_s: float | None = None) -> None:
+def draw_suggestion(meshcat: Meshcat, model, q_full: np.ndarray, q_arm, *, path: str = "explanation/suggestion", time_s: float | None = None) -> None:
     """The fallback's suggestion (``sct_drake.planning.fallback``): a translucent ghost of the
     hand (the illustration geometry of every hand body, or of the EE's body if the robot has no
     hand) at arm configuration ``q_arm`` (the suggestion's ``q``), and an arrow from the hand
@@ -281,8 +283,9 @@ def clear_plan(meshcat: Meshcat, planner, plan) -> None:
                 meshcat.Delete(f"/drake/illustration/{found[0]}/{HIGHLIGHT_NODE}")
 
 
-def frame_task(meshcat: Meshcat, p_target, *, p_from=(0.0, 0.0, 0.9), distance: float = 1.15, azimuth_deg: float = -45.0,
-               elevation_deg: float = 28.0) -> None:
+def frame_task(
+    meshcat: Meshcat, p_target, *, p_from=(0.0, 0.0, 0.9), distance: float = 1.15, azimuth_deg: float = -45.0, elevation_deg: float = 28.0
+) -> None:
     """Points the camera at ``p_target`` (the task's object), from ``distance`` behind it as seen
     from ``p_from`` (the user in the wheelchair), turned ``azimuth_deg`` about the vertical and
     raised ``elevation_deg``: the object, the hand and the arm fill the view."""
@@ -353,5 +356,7 @@ def url_note(meshcat: Meshcat) -> str:
     url = meshcat.web_url()
     if os.environ.get(URL_PATTERN_VARIABLE):
         return f"Meshcat: {url} (from {URL_PATTERN_VARIABLE})"
-    return (f"Meshcat: {url} (localhost: on a remote Jupyter forward the port, `ssh -L {meshcat.port()}:localhost:{meshcat.port()} HOST`, "
-            f"or set {URL_PATTERN_VARIABLE}='https://HOST/user/NAME/proxy/{{port}}/' for jupyter-server-proxy before starting Meshcat)")
+    return (
+        f"Meshcat: {url} (localhost: on a remote Jupyter forward the port, `ssh -L {meshcat.port()}:localhost:{meshcat.port()} HOST`, "
+        f"or set {URL_PATTERN_VARIABLE}='https://HOST/user/NAME/proxy/{{port}}/' for jupyter-server-proxy before starting Meshcat)"
+    )

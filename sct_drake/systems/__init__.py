@@ -10,18 +10,26 @@ from sct_drake.systems.hand import HandController
 from sct_drake.systems.impedance import CartesianImpedanceController
 from sct_drake.systems.interpolator import SlerpInterpolator
 from sct_drake.systems.joystick import Joystick
-from sct_drake.systems.joystick_sources import (
-    JoystickMixer,
-    MeshcatGamepadJoystickSource,
-    MeshcatKeyboardJoystickSource,
-    ScriptedJoystickSource,
-)
+from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource, ScriptedJoystickSource
 from sct_drake.systems.planner import Planner, PlanOutcome
 from sct_drake.systems.posture import JointPostureController
 from sct_drake.systems.shared_control import MachineState, Mode, SharedControlStateMachine
 
 __all__ = [
-    "Automaton", "CartesianImpedanceController", "HandController", "JointPostureController", "Joystick", "JoystickMixer", "MachineState",
-    "MeshcatGamepadJoystickSource", "MeshcatKeyboardJoystickSource", "Mode", "PlanOutcome", "Planner", "RobotActuation",
-    "ScriptedJoystickSource", "SharedControlStateMachine", "SlerpInterpolator",
+    "Automaton",
+    "CartesianImpedanceController",
+    "HandController",
+    "JointPostureController",
+    "Joystick",
+    "JoystickMixer",
+    "MachineState",
+    "MeshcatGamepadJoystickSource",
+    "MeshcatKeyboardJoystickSource",
+    "Mode",
+    "PlanOutcome",
+    "Planner",
+    "RobotActuation",
+    "ScriptedJoystickSource",
+    "SharedControlStateMachine",
+    "SlerpInterpolator",
 ]

@@ -57,7 +57,9 @@ class Automaton(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
         # Outputs declare what they read, so Drake caches them between changes of those inputs.
         status_ticket = self.input_port_ticket(self._status_port.get_index())
-        self.DeclareVectorOutputPort("axes", 3, self._calc_axes, prerequisites_of_calc={status_ticket, self.input_port_ticket(self._state_port.get_index())})
+        self.DeclareVectorOutputPort(
+            "axes", 3, self._calc_axes, prerequisites_of_calc={status_ticket, self.input_port_ticket(self._state_port.get_index())}
+        )
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons, prerequisites_of_calc={self.nothing_ticket()})
         self.DeclareVectorOutputPort("guide", 1, self._calc_guide, prerequisites_of_calc={status_ticket})
 

@@ -109,8 +109,14 @@ class GuidanceState:
 
     def summary(self) -> dict:
         """``status["guidance"]``: the phase, the task, the progress, why there is no suggestion."""
-        return {"phase": self.phase, "task": self.task_id, "progress": self.progress, "reason": self.reason,
-                "search_s": self.search_s, "left": self.left}
+        return {
+            "phase": self.phase,
+            "task": self.task_id,
+            "progress": self.progress,
+            "reason": self.reason,
+            "search_s": self.search_s,
+            "left": self.left,
+        }
 
 
 def guide_pressed(port, context, faults: list) -> bool:
@@ -127,8 +133,9 @@ def guide_pressed(port, context, faults: list) -> bool:
 class Guidance:
     """The guidance's steps, called by the state machine in the default mode (module docstring)."""
 
-    def __init__(self, policy: ActivationPolicy, *, period: float, max_linear_speed: float, max_angular_speed: float,
-                 delay_s: float = SEARCH_DELAY_S):
+    def __init__(
+        self, policy: ActivationPolicy, *, period: float, max_linear_speed: float, max_angular_speed: float, delay_s: float = SEARCH_DELAY_S
+    ):
         for what in ("planner", "_worker_planner"):
             planner = getattr(policy, what, None)
             if planner is not None and not callable(getattr(planner, "suggest", None)):
@@ -152,11 +159,22 @@ class Guidance:
 
     def _length(self, X_start: RigidTransform, X_goal: RigidTransform) -> float:
         """The guidance's duration at full deflection (s)."""
-        return max(float(np.linalg.norm(X_goal.translation() - X_start.translation())) / self.max_linear_speed,
-                   rotation_angle(X_start.rotation(), X_goal.rotation()) / self.max_angular_speed)
+        return max(
+            float(np.linalg.norm(X_goal.translation() - X_start.translation())) / self.max_linear_speed,
+            rotation_angle(X_start.rotation(), X_goal.rotation()) / self.max_angular_speed,
+        )
 
-    def step(self, g: GuidanceState | None, *, axes: np.ndarray, guide: bool, abort: bool, X_command: RigidTransform,
-             X_measured: RigidTransform, now: float) -> tuple[GuidanceState | None, RigidTransform | None, bool]:
+    def step(
+        self,
+        g: GuidanceState | None,
+        *,
+        axes: np.ndarray,
+        guide: bool,
+        abort: bool,
+        X_command: RigidTransform,
+        X_measured: RigidTransform,
+        now: float,
+    ) -> tuple[GuidanceState | None, RigidTransform | None, bool]:
         """``(guidance, command, arrived)`` after one update: ``command`` is the guided pose (None:
         the user's own twist commands this update); ``arrived``: the guidance ended there."""
         if g is None:

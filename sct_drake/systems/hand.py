@@ -7,8 +7,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, FingerLaw
 from sct_drake.control.faults import HAND_COMMAND_INVALID, STATE_NONFINITE, all_finite, counts_dict
+from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, FingerLaw
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import HandGains
 
@@ -61,8 +61,9 @@ class HandController(LeafSystem):
         self.DeclareVectorOutputPort("hand_state", 1, self._calc_hand_state, prerequisites_of_calc={self.discrete_state_ticket(self._settle_index)})
         self.DeclarePeriodicDiscreteUpdateEvent(self.gains.period, 0.0, self._update)
         self._fault_index = self.DeclareDiscreteState(len(self.FAULT_KINDS))
-        self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults,
-                                       prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)})
+        self.DeclareAbstractOutputPort(
+            "faults", lambda: AbstractValue.Make({}), self._calc_faults, prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)}
+        )
 
     def targets(self, command: float) -> np.ndarray:
         return self.law.targets(command)

@@ -93,15 +93,39 @@ NONE = Impairment("none")
 #: slowed in motor impairment. Dead band 0.05: small corrections not made. Unintended presses
 #: 1 mode switch and 0.5 aborts per minute, pauses 2 per minute of 1 s mean: chosen, not measured
 #: (no published rates for a joystick of this kind), so that a 30 s task meets about one event.
-MODERATE = Impairment("moderate", tremor_rms=0.08, tremor_hz=6.0, tremor_bandwidth_hz=2.0, drift_std=0.05, drift_tau_s=10.0,
-                      delay_s=0.3, dead_band=0.05, mode_press_per_min=1.0, abort_press_per_min=0.5, pause_per_min=2.0, pause_s=1.0)
+MODERATE = Impairment(
+    "moderate",
+    tremor_rms=0.08,
+    tremor_hz=6.0,
+    tremor_bandwidth_hz=2.0,
+    drift_std=0.05,
+    drift_tau_s=10.0,
+    delay_s=0.3,
+    dead_band=0.05,
+    mode_press_per_min=1.0,
+    abort_press_per_min=0.5,
+    pause_per_min=2.0,
+    pause_s=1.0,
+)
 #: Severe: 5 Hz tremor of 0.2 RMS (twice the dead zone: always through it), 3 Hz wide; drift 0.15
 #: std over 10 s (above the dead zone: the arm creeps when the hand rests); delay 0.6 s (reaction
 #: times of 0.5-0.7 s are reported in motor neurone disease and Parkinson's disease); dead band
 #: 0.15; 4 mode switches and 2 aborts per minute, pauses 4 per minute of 2 s mean (chosen: several
 #: events in every task).
-SEVERE = Impairment("severe", tremor_rms=0.2, tremor_hz=5.0, tremor_bandwidth_hz=3.0, drift_std=0.15, drift_tau_s=10.0,
-                    delay_s=0.6, dead_band=0.15, mode_press_per_min=4.0, abort_press_per_min=2.0, pause_per_min=4.0, pause_s=2.0)
+SEVERE = Impairment(
+    "severe",
+    tremor_rms=0.2,
+    tremor_hz=5.0,
+    tremor_bandwidth_hz=3.0,
+    drift_std=0.15,
+    drift_tau_s=10.0,
+    delay_s=0.6,
+    dead_band=0.15,
+    mode_press_per_min=4.0,
+    abort_press_per_min=2.0,
+    pause_per_min=4.0,
+    pause_s=2.0,
+)
 LEVELS = {level.name: level for level in (NONE, MODERATE, SEVERE)}
 
 
@@ -111,7 +135,7 @@ def resonator(impairment: Impairment, dt: float = PERIOD_S) -> tuple[float, floa
     ``(1 - a2) / ((1 + a2) ((1 - a2)^2 - a1^2))``)."""
     r = math.exp(-math.pi * impairment.tremor_bandwidth_hz * dt)
     a1, a2 = 2.0 * r * math.cos(2.0 * math.pi * impairment.tremor_hz * dt), -r * r
-    variance = (1.0 - a2) / ((1.0 + a2) * ((1.0 - a2) ** 2 - a1 ** 2))
+    variance = (1.0 - a2) / ((1.0 + a2) * ((1.0 - a2) ** 2 - a1**2))
     return a1, a2, 1.0 / math.sqrt(variance)
 
 
@@ -147,9 +171,11 @@ class ImpairedInput(LeafSystem):
         self.impairment, self.seed = impairment, int(seed)
         self._a1, self._a2, self._g = resonator(impairment) if impairment.tremor_rms > 0 else (0.0, 0.0, 0.0)
         self._drift_decay = math.exp(-PERIOD_S / impairment.drift_tau_s) if impairment.drift_std > 0 else 0.0
-        self._drift_kick = impairment.drift_std * math.sqrt(1.0 - self._drift_decay ** 2)
-        self._probability = [1.0 - math.exp(-rate / 60.0 * PERIOD_S) for rate in
-                             (impairment.mode_press_per_min, impairment.abort_press_per_min, impairment.pause_per_min)]
+        self._drift_kick = impairment.drift_std * math.sqrt(1.0 - self._drift_decay**2)
+        self._probability = [
+            1.0 - math.exp(-rate / 60.0 * PERIOD_S)
+            for rate in (impairment.mode_press_per_min, impairment.abort_press_per_min, impairment.pause_per_min)
+        ]
         self._n_delay = delay_steps(impairment)
         self._blocks: dict[int, np.ndarray] = {}
         self._axes_in = self.DeclareVectorInputPort("intended_axes", 3)
@@ -193,10 +219,10 @@ class ImpairedInput(LeafSystem):
         hand = np.clip(_finite(self._hand_in.Eval(context), 1), 0.0, 1.0)
         intent = np.concatenate([axes, buttons, hand])
         if self._n_delay:
-            ring = s[self.STATE:].reshape(self._n_delay, 6)
+            ring = s[self.STATE :].reshape(self._n_delay, 6)
             slot = step % self._n_delay
             intent, ring[slot] = ring[slot].copy(), intent
-            s[self.STATE:] = ring.ravel()
+            s[self.STATE :] = ring.ravel()
         x_now, x_before = s[1:4].copy(), s[4:7]
         s[1:4] = self._a1 * x_now + self._a2 * x_before + self._g * noise[0:3]
         s[4:7] = x_now

@@ -7,8 +7,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Context, LeafSystem
 
-from sct_drake.control.impedance import CartesianImpedanceLaw
 from sct_drake.control.faults import COMMAND_NONFINITE, STATE_NONFINITE, TORQUE_NONFINITE, all_finite, counts_dict, pose_is_finite
+from sct_drake.control.impedance import CartesianImpedanceLaw
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import ImpedanceGains
 
@@ -57,8 +57,9 @@ class CartesianImpedanceController(LeafSystem):
         # The held torques straight from the discrete state (Drake copies them: no Python call per step).
         self.DeclareStateOutputPort("arm_torques", self._torque_index)
         self._fault_index = self.DeclareDiscreteState(len(self.FAULT_KINDS))
-        self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults,
-                                       prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)})
+        self.DeclareAbstractOutputPort(
+            "faults", lambda: AbstractValue.Make({}), self._calc_faults, prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)}
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(self.gains.period, 0.0, self._update)
 
     def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> np.ndarray:

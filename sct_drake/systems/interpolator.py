@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Context, LeafSystem
 
@@ -75,8 +75,9 @@ class SlerpInterpolator(LeafSystem):
         self.DeclareStateOutputPort("pose", self._pose_index)
         self.DeclareStateOutputPort("speeds", self._speed_index)
         self._fault_index = self.DeclareDiscreteState(1)  # command_nonfinite
-        self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults,
-                                       prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)})
+        self.DeclareAbstractOutputPort(
+            "faults", lambda: AbstractValue.Make({}), self._calc_faults, prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)}
+        )
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
     def set_pose(self, context: Context, X: RigidTransform) -> None:
@@ -94,15 +95,18 @@ class SlerpInterpolator(LeafSystem):
         return self._next_speeds(*_distances(X, target), speeds)
 
     def _next_speeds(self, linear_distance: float, angular_distance: float, speeds: np.ndarray) -> tuple[float, float]:
-        linear = min(self.max_linear_speed, speeds[0] + self.linear_acceleration * self.period,
-                     math.sqrt(2.0 * self.linear_acceleration * linear_distance))
-        angular = min(self.max_angular_speed, speeds[1] + self.angular_acceleration * self.period,
-                      math.sqrt(2.0 * self.angular_acceleration * angular_distance))
+        linear = min(
+            self.max_linear_speed, speeds[0] + self.linear_acceleration * self.period, math.sqrt(2.0 * self.linear_acceleration * linear_distance)
+        )
+        angular = min(
+            self.max_angular_speed, speeds[1] + self.angular_acceleration * self.period, math.sqrt(2.0 * self.angular_acceleration * angular_distance)
+        )
         return linear, angular
 
     @staticmethod
-    def step(X: RigidTransform, target: RigidTransform, max_linear_step: float, max_angular_step: float,
-             distances: tuple[float, float] | None = None) -> tuple[RigidTransform, float, float]:
+    def step(
+        X: RigidTransform, target: RigidTransform, max_linear_step: float, max_angular_step: float, distances: tuple[float, float] | None = None
+    ) -> tuple[RigidTransform, float, float]:
         """``step_toward(X, target, ...)`` and how far it moved (m, rad): the largest slerp fraction
         within both steps, or the target itself when it is within both. ``distances``: the
         (linear, angular) distance from ``X`` to ``target`` if known."""
@@ -138,9 +142,14 @@ class SlerpInterpolator(LeafSystem):
             X_next, new_speeds = braked
         state.get_mutable_abstract_state(self._pose_index).set_value(X_next)
         state.get_mutable_discrete_state(self._speed_index).SetFromVector(new_speeds)
-        state.get_mutable_discrete_state(self._velocity_index).SetFromVector(np.concatenate([
-            (X_next.translation() - X.translation()) / self.period,
-            rotation_vector(X_next.rotation().matrix(), X.rotation().matrix()) / self.period]))
+        state.get_mutable_discrete_state(self._velocity_index).SetFromVector(
+            np.concatenate(
+                [
+                    (X_next.translation() - X.translation()) / self.period,
+                    rotation_vector(X_next.rotation().matrix(), X.rotation().matrix()) / self.period,
+                ]
+            )
+        )
 
     def brake(self, X: RigidTransform, target: RigidTransform, speeds: np.ndarray, velocity: np.ndarray):
         """``(the next pose, its two speeds)`` while a reversal brakes (see the class docstring), or

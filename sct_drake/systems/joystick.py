@@ -59,7 +59,13 @@ class Joystick(LeafSystem):
 
     FAULT_KINDS = (AXES_NONFINITE, AXES_OUT_OF_RANGE, BUTTONS_INVALID)
 
-    def __init__(self, *, max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED, max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED, dead_zone: float = DEAD_ZONE):
+    def __init__(
+        self,
+        *,
+        max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
+        max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
+        dead_zone: float = DEAD_ZONE,
+    ):
         super().__init__()
         self.max_linear_speed = max_linear_speed
         self.max_angular_speed = max_angular_speed
@@ -74,8 +80,9 @@ class Joystick(LeafSystem):
         self.DeclareVectorOutputPort("control_mode", 1, self._calc_mode, prerequisites_of_calc={mode_ticket})
         self.DeclareVectorOutputPort("abort", 1, self._calc_abort, prerequisites_of_calc={self.input_port_ticket(self._buttons_port.get_index())})
         self._fault_index = self.DeclareDiscreteState(len(self.FAULT_KINDS))
-        self.DeclareAbstractOutputPort("faults", lambda: AbstractValue.Make({}), self._calc_faults,
-                                       prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)})
+        self.DeclareAbstractOutputPort(
+            "faults", lambda: AbstractValue.Make({}), self._calc_faults, prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)}
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(PERIOD, 0.0, self._update)
 
     def _calc_axes(self, context: Context, output: BasicVector) -> None:

@@ -43,7 +43,9 @@ class ScriptedJoystickSource(LeafSystem):
         super().__init__()
         self._times = np.asarray(times, dtype=float)
         self._axes = np.asarray(axes, dtype=float).reshape(len(self._times), 3)
-        self._buttons = np.zeros((len(self._times), NUM_BUTTONS)) if buttons is None else np.asarray(buttons, dtype=float).reshape(len(self._times), NUM_BUTTONS)
+        self._buttons = (
+            np.zeros((len(self._times), NUM_BUTTONS)) if buttons is None else np.asarray(buttons, dtype=float).reshape(len(self._times), NUM_BUTTONS)
+        )
         if len(self._times) and (np.any(np.diff(self._times) <= 0) or not np.all(np.isfinite(self._times))):
             raise ValueError("ScriptedJoystickSource: times must be finite and increase")
         if not hold_time > 0:
@@ -68,11 +70,7 @@ class ScriptedJoystickSource(LeafSystem):
 
 
 #: Default keys: (axis, direction) for each, plus the mode switch and the abort button.
-DEFAULT_KEYS = {
-    "KeyW": (0, +1.0), "KeyS": (0, -1.0),
-    "KeyA": (1, +1.0), "KeyD": (1, -1.0),
-    "KeyE": (2, +1.0), "KeyQ": (2, -1.0),
-}
+DEFAULT_KEYS = {"KeyW": (0, +1.0), "KeyS": (0, -1.0), "KeyA": (1, +1.0), "KeyD": (1, -1.0), "KeyE": (2, +1.0), "KeyQ": (2, -1.0)}
 MODE_SWITCH_KEY = "KeyM"
 ABORT_KEY = "KeyX"
 GUIDE_KEY = "KeyG"
@@ -98,8 +96,9 @@ class MeshcatKeyboardJoystickSource(LeafSystem):
         - guide
     """
 
-    def __init__(self, page, *, keys: dict | None = None, hold_time: float = NO_INPUT_TIMEOUT_S, period: float = 0.02,
-                 labels: dict[str, str] | None = None):
+    def __init__(
+        self, page, *, keys: dict | None = None, hold_time: float = NO_INPUT_TIMEOUT_S, period: float = 0.02, labels: dict[str, str] | None = None
+    ):
         """``labels``: ``{key code: text}``, the names of the keys' buttons in the page's controls
         panel (default ``joystick <key code>``)."""
         super().__init__()
@@ -216,7 +215,7 @@ class MeshcatGamepadJoystickSource(LeafSystem):
     def _calc_guide(self, context: Context, output: BasicVector) -> None:
         gamepad = self._listening(context)
         values = list(gamepad.button_values) if gamepad is not None else []
-        output.SetFromVector(checked_buttons(values[GUIDE_GAMEPAD_BUTTON:GUIDE_GAMEPAD_BUTTON + 1] or [0.0])[0])
+        output.SetFromVector(checked_buttons(values[GUIDE_GAMEPAD_BUTTON : GUIDE_GAMEPAD_BUTTON + 1] or [0.0])[0])
 
 
 class JoystickMixer(LeafSystem):
@@ -250,8 +249,13 @@ class JoystickMixer(LeafSystem):
         self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
         self._guides = [self.DeclareVectorInputPort(f"guide_{suffix}", 1) for suffix in "ab"]
-        self.DeclareVectorOutputPort("guide", 1, lambda c, o: o.SetFromVector(
-            np.maximum(*(checked_buttons(port.Eval(c))[0] if port.HasValue(c) else np.zeros(1) for port in self._guides))))
+        self.DeclareVectorOutputPort(
+            "guide",
+            1,
+            lambda c, o: o.SetFromVector(
+                np.maximum(*(checked_buttons(port.Eval(c))[0] if port.HasValue(c) else np.zeros(1) for port in self._guides))
+            ),
+        )
 
     def _calc_axes(self, context: Context, output: BasicVector) -> None:
         axes = [checked_axes(port.Eval(context))[0] for port in self._axes]

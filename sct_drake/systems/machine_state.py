@@ -37,9 +37,14 @@ class WallsState:
     posture: tuple | None = None
 
     def summary(self) -> dict:
-        return {"held_s": self.held_s, "count": self.count, "holding": self.holding,
-                "pair": list(self.pair) if self.pair else None, "distance_m": self.distance_m,
-                "posture": list(self.posture) if self.posture is not None else None}
+        return {
+            "held_s": self.held_s,
+            "count": self.count,
+            "holding": self.holding,
+            "pair": list(self.pair) if self.pair else None,
+            "distance_m": self.distance_m,
+            "posture": list(self.posture) if self.posture is not None else None,
+        }
 
 
 @dataclass(frozen=True)
@@ -92,3 +97,32 @@ def replace(state, **changes):
     new.__dict__.update(state.__dict__)
     new.__dict__.update(changes)
     return new
+
+
+def after_walls_verdict(
+    state: MachineState, verdict, *, q_arm, X_measured: RigidTransform, X_before: RigidTransform, period: float, near
+) -> MachineState:
+    """The state after the virtual walls' verdict (``sct_drake.planning.walls.WallVerdict``) on its
+    new command ``state.X_command`` (``X_before``: the previous one; ``near()``: whether a body is
+    within the margin now, asked only while a hold posture is kept)."""
+    walls = state.walls
+    if verdict.leash:  # the command waits for the arm
+        return replace(state, X_command=X_before)
+    if verdict.allowed:
+        if not walls.holding and walls.posture is None:
+            return state
+        posture = walls.posture if walls.posture is not None and near() else None
+        return replace(state, walls=replace(walls, holding=False, stopped=False, posture=posture))
+    posture = walls.posture if walls.posture is not None else tuple(q_arm)
+    held = replace(
+        walls,
+        held_s=walls.held_s + period,
+        count=walls.count + (0 if walls.holding else 1),
+        holding=True,
+        pair=verdict.pair,
+        distance_m=verdict.distance_m,
+        stopped=verdict.stop,
+        posture=posture,
+    )
+    # A stop puts the command where the arm is (once: then it holds there); a refused step keeps the previous command.
+    return replace(state, X_command=X_measured if verdict.stop and not walls.stopped else X_before, walls=held)

@@ -33,8 +33,9 @@ class PlanOutcome(Protocol):
 class Planner(Protocol):
     """Feasibility checks and constraint refinement (paper sec. V) behind two calls."""
 
-    def plan(self, task_id: str, q_full: np.ndarray, *, refine_region: bool = True,
-             instantiate_infeasible: bool = False, narrow: bool = False) -> PlanOutcome:
+    def plan(
+        self, task_id: str, q_full: np.ndarray, *, refine_region: bool = True, instantiate_infeasible: bool = False, narrow: bool = False
+    ) -> PlanOutcome:
         """Steps A1-A2 and, if feasible, B3-B5 from the full plant configuration ``q_full``; with
         ``narrow``, B5 on the path of A1-A2 alone (its TSR collapsed to the entry sample)."""
         ...
@@ -43,8 +44,9 @@ class Planner(Protocol):
         """B3-B5 for a feasible narrow plan made from ``q_full`` (what :meth:`plan` gives at once)."""
         ...
 
-    def recheck(self, sct: object, state_index: int, b, q_full: np.ndarray, *, v_full: np.ndarray | None = None,
-                margin_m: float = 0.0, horizon_s: float = 0.0) -> PlanOutcome:
+    def recheck(
+        self, sct: object, state_index: int, b, q_full: np.ndarray, *, v_full: np.ndarray | None = None, margin_m: float = 0.0, horizon_s: float = 0.0
+    ) -> PlanOutcome:
         """A1-A2 again, while ``sct`` is active in state ``state_index`` at TSR sample ``b``, for
         the states still to come from ``q_full`` (velocities ``v_full``) with the objects and
         obstacles where they are in it: a result with ``feasible``, ``to_json()`` and ``sct`` (the

@@ -83,8 +83,16 @@ class RecheckState:
     def summary(self, now: float) -> dict:
         """The ``rechecks`` of the status and of ``simulate --json``."""
         paused_s = self.paused_s + (now - self.paused["since"] if self.paused else 0.0)
-        return {"count": self.count, "pauses": self.pauses, "resumes": self.resumes, "reanchored": self.reanchored,
-                "paused_s": paused_s, "paused": self.paused is not None, "max_ms": self.max_ms, "last": self.last}
+        return {
+            "count": self.count,
+            "pauses": self.pauses,
+            "resumes": self.resumes,
+            "reanchored": self.reanchored,
+            "paused_s": paused_s,
+            "paused": self.paused is not None,
+            "max_ms": self.max_ms,
+            "last": self.last,
+        }
 
 
 def _moved(before: tuple, now: tuple) -> float:
@@ -162,9 +170,10 @@ class Rechecker:
                     state, rechecks = self._apply(state, rechecks, verdict, now)
         moved = _moved(rechecks.positions, positions)
         due = self._periodic and now - rechecks.asked_at >= self.period_s - 1e-9
-        if rechecks.pending is None and (due or moved > self.move_m or rechecks.paused is not None and now - rechecks.asked_at >= self.period_s - 1e-9):
-            rechecks = replace(rechecks, pending=self._ask(state, q_full, v_full, now), asked_at=now, positions=positions,
-                               count=rechecks.count + 1)
+        if rechecks.pending is None and (
+            due or moved > self.move_m or rechecks.paused is not None and now - rechecks.asked_at >= self.period_s - 1e-9
+        ):
+            rechecks = replace(rechecks, pending=self._ask(state, q_full, v_full, now), asked_at=now, positions=positions, count=rechecks.count + 1)
         return replace(state, recheck=rechecks)
 
     @staticmethod

@@ -64,18 +64,22 @@ def load_recording(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray
     if not values:
         raise RecordingError(f"{path}: no samples after the header")
     if values[-1][0] < 0.0:
-        raise RecordingError(f"{path}: every sample is at a negative time (the last at {values[-1][0]:g} s); "
-                             f"a run starts at 0 s, so nothing of the recording would play")
+        raise RecordingError(
+            f"{path}: every sample is at a negative time (the last at {values[-1][0]:g} s); "
+            f"a run starts at 0 s, so nothing of the recording would play"
+        )
     array = np.array(values, dtype=float)
-    return array[:, 0], array[:, 1:4], array[:, 4:4 + NUM_BUTTONS]
+    return array[:, 0], array[:, 1:4], array[:, 4 : 4 + NUM_BUTTONS]
 
 
 def check_recording_plays(path: str | Path, times: np.ndarray, duration: float, *, option: str = "--time-limit") -> None:
     """:class:`RecordingError` naming the file when every sample of a recording (its ``times``)
     comes at or after the end of a run of ``duration`` seconds (``option``: what sets the duration)."""
     if len(times) and float(times[0]) >= duration:
-        raise RecordingError(f"{path}: the first sample is at {float(times[0]):g} s, not before the run ends "
-                             f"({option} {duration:g} s), so nothing of the recording would play")
+        raise RecordingError(
+            f"{path}: the first sample is at {float(times[0]):g} s, not before the run ends "
+            f"({option} {duration:g} s), so nothing of the recording would play"
+        )
 
 
 class JoystickRecorder(LeafSystem):

@@ -24,6 +24,7 @@ class _Scratch:
 def declare_scratch(system: LeafSystem, description: str, make: Callable[[], object]) -> Callable[[Context], object]:
     """Declares a cache entry of ``system`` holding ``make()`` per Context; returns ``get(context)``
     (``context``: the system's own), which gives that Context's object to work in."""
-    entry = system.DeclareCacheEntry(description, ValueProducer(allocate=lambda: AbstractValue.Make(_Scratch(make)),
-                                                                calc=lambda context, value: None), {system.nothing_ticket()})
+    entry = system.DeclareCacheEntry(
+        description, ValueProducer(allocate=lambda: AbstractValue.Make(_Scratch(make)), calc=lambda context, value: None), {system.nothing_ticket()}
+    )
     return lambda context: entry.get_mutable_cache_entry_value(context).GetMutableValueOrThrow().value

@@ -48,14 +48,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.control.faults import AXIS_SLACK, BUTTONS_INVALID, COMMAND_NONFINITE, STATE_NONFINITE, all_finite, checked_axes
+from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
+from sct_drake.geometry.so3 import rotation_angle
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import SpeedLimits, StateMachineSettings
-from sct_drake.geometry.so3 import rotation_angle
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
 from sct_drake.systems.guidance import Guidance, guide_pressed
-from sct_drake.systems.machine_state import MachineState, Mode, replace
+from sct_drake.systems.machine_state import MachineState, Mode, after_walls_verdict, replace
 from sct_drake.systems.planner import Planner
 from sct_drake.systems.recheck import Rechecker
 from sct_drake.systems.scratch import declare_scratch
@@ -102,10 +102,20 @@ class SharedControlStateMachine(LeafSystem):
         - faults
     """
 
-    def __init__(self, planner: Planner, handles: SceneHandles, *, initial_pose: RigidTransform = RigidTransform(),
-                 activation: str = "checked", settings: StateMachineSettings | None = None, speeds: SpeedLimits | None = None,
-                 worker_planner: Planner | None = None, recheck_planner: Planner | None = None, guidance: bool = False,
-                 walls=None):
+    def __init__(
+        self,
+        planner: Planner,
+        handles: SceneHandles,
+        *,
+        initial_pose: RigidTransform = RigidTransform(),
+        activation: str = "checked",
+        settings: StateMachineSettings | None = None,
+        speeds: SpeedLimits | None = None,
+        worker_planner: Planner | None = None,
+        recheck_planner: Planner | None = None,
+        guidance: bool = False,
+        walls=None,
+    ):
         """``handles``: the plant whose state arrives on ``plant_state`` (its kinematics only: a
         scratch context of it is made here). ``settings`` and ``speeds`` default to the scenario's
         ``control.state_machine`` and ``control.speeds``; ``settings.refinement`` chooses how the
@@ -125,12 +135,17 @@ class SharedControlStateMachine(LeafSystem):
         self.settings = settings or control.state_machine
         speeds = speeds or control.speeds
         self.period = self.settings.period
-        self._activation = ActivationPolicy(planner, self.settings.refinement, delay_s=self.settings.refinement_delay_s,
-                                            worker_planner=worker_planner)
-        self._rechecker = Rechecker(planner, self.settings, worker_planner=recheck_planner) if (
-            self.settings.recheck and activation == "checked") else None
-        self._guidance = Guidance(self._activation, period=self.period, max_linear_speed=speeds.max_linear_speed,
-                                  max_angular_speed=speeds.max_angular_speed) if guidance and activation == "checked" else None
+        self._activation = ActivationPolicy(
+            planner, self.settings.refinement, delay_s=self.settings.refinement_delay_s, worker_planner=worker_planner
+        )
+        self._rechecker = (
+            Rechecker(planner, self.settings, worker_planner=recheck_planner) if (self.settings.recheck and activation == "checked") else None
+        )
+        self._guidance = (
+            Guidance(self._activation, period=self.period, max_linear_speed=speeds.max_linear_speed, max_angular_speed=speeds.max_angular_speed)
+            if guidance and activation == "checked"
+            else None
+        )
         self.max_linear_speed = speeds.max_linear_speed
         self.max_angular_speed = speeds.max_angular_speed
         # The largest twist the Joystick commands (its full deflection); beyond is a bad sample.
@@ -201,19 +216,32 @@ class SharedControlStateMachine(LeafSystem):
 
     def _calc_status(self, context, output) -> None:
         state = self.machine_state(context)
-        status = {"mode": state.mode.name, "activations": state.activations, "completed": state.completed,
-                  "visited": list(state.visited), "reason": state.reason, "sct_state": None, "task": None,
-                  "target": None, "progress": state.progress}
+        status = {
+            "mode": state.mode.name,
+            "activations": state.activations,
+            "completed": state.completed,
+            "visited": list(state.visited),
+            "reason": state.reason,
+            "sct_state": None,
+            "task": None,
+            "target": None,
+            "progress": state.progress,
+        }
         active = self.active_state(state)
         if active is not None:
             sct = state.sct
             status.update(sct_state=active.name, task=sct.task.object_id, target=self._target(sct, state))
-        status.update(activation_latency_s=state.activation_latency_s, refinement_ready_s=state.refinement_ready_s,
-                      refinement_pending=state.pending is not None, update_ms=update_time_summary(state.update_histogram, state.update_max_ms),
-                      paused=state.recheck.paused, rechecks=state.recheck.summary(context.get_time()) if self._rechecker else None,
-                      guidance=state.guidance.summary() if state.guidance else None,
-                      suggestion=state.guidance.suggestion.to_json() if state.guidance and state.guidance.suggestion else None,
-                      walls=state.walls.summary() if self._walls is not None else None)
+        status.update(
+            activation_latency_s=state.activation_latency_s,
+            refinement_ready_s=state.refinement_ready_s,
+            refinement_pending=state.pending is not None,
+            update_ms=update_time_summary(state.update_histogram, state.update_max_ms),
+            paused=state.recheck.paused,
+            rechecks=state.recheck.summary(context.get_time()) if self._rechecker else None,
+            guidance=state.guidance.summary() if state.guidance else None,
+            suggestion=state.guidance.suggestion.to_json() if state.guidance and state.guidance.suggestion else None,
+            walls=state.walls.summary() if self._walls is not None else None,
+        )
         output.set_value(status)
 
     # -- the machine ----------------------------------------------------------------------------
@@ -290,8 +318,12 @@ class SharedControlStateMachine(LeafSystem):
         if state.mode is Mode.ACTIVE and abort:
             # Remembered like a refusal: not offered again until the EE moved or the scene changed.
             task_id = state.sct.task.object_id
-            state = replace(state, mode=Mode.DEFAULT, visited=state.visited + ("aborted",),
-                            refused=_refusals_with(state, task_id, X_measured, self._scene_positions(context)))
+            state = replace(
+                state,
+                mode=Mode.DEFAULT,
+                visited=state.visited + ("aborted",),
+                refused=_refusals_with(state, task_id, X_measured, self._scene_positions(context)),
+            )
             state = replace(state, recheck=rechecker.ended(now, state.recheck)) if rechecker else state
         elif state.mode is Mode.DEFAULT:
             X_before = state.X_command
@@ -306,38 +338,35 @@ class SharedControlStateMachine(LeafSystem):
             elif state.walls.holding or state.walls.posture is not None:  # a task took over: its own posture
                 state = replace(state, walls=replace(state.walls, holding=False, stopped=False, posture=None))
             if state.mode is Mode.ACTIVE and rechecker:
-                state = replace(state, recheck=rechecker.started(now, rechecker.watched(self._plant_scratch(context), self._handles, state), state.recheck))
+                state = replace(
+                    state, recheck=rechecker.started(now, rechecker.watched(self._plant_scratch(context), self._handles, state), state.recheck)
+                )
         else:
             if rechecker:  # the verdicts in force, a re-check asked when due; never waits
-                state = rechecker.step(state, now=now, q_full=q, v_full=self._state_port.Eval(context)[self._nq:],
-                                       positions=rechecker.watched(self._plant_scratch(context), self._handles, state))
+                state = rechecker.step(
+                    state,
+                    now=now,
+                    q_full=q,
+                    v_full=self._state_port.Eval(context)[self._nq :],
+                    positions=rechecker.watched(self._plant_scratch(context), self._handles, state),
+                )
             if state.recheck.paused is None:  # paused: the commanded pose holds, no transition fires
                 state = self._active_step(axes, hand, state, X_measured)
             if state.mode is Mode.DEFAULT and rechecker:
                 state = replace(state, recheck=rechecker.ended(now, state.recheck))
         return self._with_faults(state, faults)
 
-    def _walls_step(self, context: Context, state: MachineState, q: np.ndarray, X_measured: RigidTransform,
-                    X_before: RigidTransform) -> MachineState:
+    def _walls_step(self, context: Context, state: MachineState, q: np.ndarray, X_measured: RigidTransform, X_before: RigidTransform) -> MachineState:
         """The new command outside a task, unless it would take a robot body into the virtual walls
         or the wheelchair, or lead the arm by more than the leash: then the previous command holds
         (``sct_drake.planning.walls``)."""
         scratch = self._walls_scratch(context)
-        v = self._state_port.Eval(context)[self._nq:]
+        v = self._state_port.Eval(context)[self._nq :]
         verdict = self._walls.judge(scratch, q, v, X_measured, X_before, state.X_command, self.period)
-        walls = state.walls
-        if verdict.leash:  # the command waits for the arm
-            return replace(state, X_command=X_before)
-        if verdict.allowed:
-            if not walls.holding and walls.posture is None:
-                return state
-            posture = walls.posture if walls.posture is not None and self._walls.near(scratch, q) else None
-            return replace(state, walls=replace(walls, holding=False, stopped=False, posture=posture))
-        posture = walls.posture if walls.posture is not None else tuple(q[self._handles.arm_position_indices])
-        held = replace(walls, held_s=walls.held_s + self.period, count=walls.count + (0 if walls.holding else 1), holding=True,
-                       pair=verdict.pair, distance_m=verdict.distance_m, stopped=verdict.stop, posture=posture)
-        # A stop puts the command where the arm is (once: then it holds there); a refused step keeps the previous command.
-        return replace(state, X_command=X_measured if verdict.stop and not walls.stopped else X_before, walls=held)
+        arm = self._handles.arm_position_indices
+        return after_walls_verdict(
+            state, verdict, q_arm=q[arm], X_measured=X_measured, X_before=X_before, period=self.period, near=lambda: self._walls.near(scratch, q)
+        )
 
     @staticmethod
     def _with_faults(state: MachineState, faults: list) -> MachineState:
@@ -345,8 +374,9 @@ class SharedControlStateMachine(LeafSystem):
             return state
         return replace(state, faults=tuple(sorted((Counter(dict(state.faults)) + Counter(faults)).items())))
 
-    def _default_step(self, context: Context, twist: np.ndarray, state: MachineState, q: np.ndarray, X_measured: RigidTransform,
-                      now: float) -> MachineState:
+    def _default_step(
+        self, context: Context, twist: np.ndarray, state: MachineState, q: np.ndarray, X_measured: RigidTransform, now: float
+    ) -> MachineState:
         X_command = integrate_twist(state.X_command, twist, self.period)
         state = replace(state, X_command=X_command)
         objects = self._scene_positions(context)
@@ -368,12 +398,25 @@ class SharedControlStateMachine(LeafSystem):
             state = replace(state, plans=state.plans + (result,), activation_latency_s=latency, refinement_ready_s=0.0 if refined_now else None)
             summary = result.to_json()
             if result.sct is None:
-                return replace(state, reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]},
-                               refused=_refusals_with(state, task_id, X_measured, objects))
+                return replace(
+                    state,
+                    reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]},
+                    refused=_refusals_with(state, task_id, X_measured, objects),
+                )
             first = result.sct.states[0]
-            activated = replace(state, mode=Mode.ACTIVE, sct=result.sct, pending=pending, state_index=0, b=tuple(result.sct.b_entry),
-                                progress=0.0, reason=None, activations=state.activations + 1, visited=state.visited + (first.name,),
-                                hand_closed=first.template.hand == "closed")
+            activated = replace(
+                state,
+                mode=Mode.ACTIVE,
+                sct=result.sct,
+                pending=pending,
+                state_index=0,
+                b=tuple(result.sct.b_entry),
+                progress=0.0,
+                reason=None,
+                activations=state.activations + 1,
+                visited=state.visited + (first.name,),
+                hand_closed=first.template.hand == "closed",
+            )
             return replace(activated, X_command=self._command_for(result.sct, activated))
         return state
 
@@ -385,8 +428,10 @@ class SharedControlStateMachine(LeafSystem):
                 continue
             refused_objects = np.array(refused_objects).reshape(-1, 3)
             moved = np.linalg.norm(X_measured.translation() - np.array(position)) >= self.settings.retry_distance_m
-            scene_changed = refused_objects.shape != objects.shape or np.max(
-                np.linalg.norm(refused_objects - objects, axis=1), initial=0.0) > self.settings.recheck_move_m
+            scene_changed = (
+                refused_objects.shape != objects.shape
+                or np.max(np.linalg.norm(refused_objects - objects, axis=1), initial=0.0) > self.settings.recheck_move_m
+            )
             return not (moved or scene_changed)
         return False
 
@@ -396,8 +441,10 @@ class SharedControlStateMachine(LeafSystem):
         # Axis 0: progress toward the target via point, at the user's speed.
         if active.template.constraint == "guidance":
             X_start, X_goal = active.constraint.X_start, active.constraint.X_goal
-            length = max(float(np.linalg.norm(X_goal.translation() - X_start.translation())) / self.max_linear_speed,
-                         rotation_angle(X_start.rotation(), X_goal.rotation()) / self.max_angular_speed)
+            length = max(
+                float(np.linalg.norm(X_goal.translation() - X_start.translation())) / self.max_linear_speed,
+                rotation_angle(X_start.rotation(), X_goal.rotation()) / self.max_angular_speed,
+            )
         else:
             length = active.constraint.length / self.max_linear_speed
         progress = 1.0 if length <= 1e-9 else min(max(state.progress + axes[0] * self.period / length, 0.0), 1.0)
@@ -416,11 +463,19 @@ class SharedControlStateMachine(LeafSystem):
         if not self._transition_fired(sct, state, X_measured, hand):
             return state
         if state.state_index + 1 == len(sct.states):
-            return replace(state, mode=Mode.DEFAULT, completed=state.completed + 1, visited=state.visited + ("completed",),
-                           done_tasks=state.done_tasks + (sct.task.object_id,))
+            return replace(
+                state,
+                mode=Mode.DEFAULT,
+                completed=state.completed + 1,
+                visited=state.visited + ("completed",),
+                done_tasks=state.done_tasks + (sct.task.object_id,),
+            )
         following = replace(state, state_index=state.state_index + 1, progress=0.0)
-        following = replace(following, visited=state.visited + (sct.states[following.state_index].name,),
-                            hand_closed=sct.states[following.state_index].template.hand == "closed")
+        following = replace(
+            following,
+            visited=state.visited + (sct.states[following.state_index].name,),
+            hand_closed=sct.states[following.state_index].template.hand == "closed",
+        )
         return replace(following, X_command=self._command_for(sct, following))
 
     def _transition_fired(self, sct, state: MachineState, X_measured: RigidTransform, hand: float) -> bool:

@@ -45,7 +45,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from sct_drake.control.hand import HAND_CLOSED, HAND_OPEN
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.systems.automaton import APPROACH_GAIN
-from sct_drake.systems.impairments import LEVELS, NONE, PERIOD_S, Impairment, ImpairedInput
+from sct_drake.systems.impairments import LEVELS, NONE, PERIOD_S, ImpairedInput, Impairment
 from sct_drake.systems.joystick import MODE_SWITCH_BUTTON, NUM_BUTTONS, ROTATION, TRANSLATION
 from sct_drake.systems.planner import Planner
 from sct_drake.systems.scratch import declare_scratch
@@ -223,15 +223,17 @@ class GoalDirectedUser(LeafSystem):
         state.get_mutable_abstract_state(self._index).set_value(memory)
 
 
-def add_user(builder, user: UserModel, planner: Planner, handles: SceneHandles, task_id: str, *, state_machine, joystick, hand,
-             shared_control: bool = True) -> ImpairedInput:
+def add_user(
+    builder, user: UserModel, planner: Planner, handles: SceneHandles, task_id: str, *, state_machine, joystick, hand, shared_control: bool = True
+) -> ImpairedInput:
     """A :class:`GoalDirectedUser` and its :class:`ImpairedInput` in ``builder``, wired to the
     state machine's ``status``, the plant's state, the joystick's ``control_mode`` and the hand
     controller's ``hand_state``; without ``shared_control`` the user's hand button drives the hand
     controller's ``hand_command``. Returns the ImpairedInput: its ``axes`` and ``buttons`` are the
     joystick source's."""
-    intent = builder.AddNamedSystem("user", GoalDirectedUser(planner, handles, task_id, shared_control=shared_control,
-                                                             wait_s=LOOK_S + user.impairment.delay_s))
+    intent = builder.AddNamedSystem(
+        "user", GoalDirectedUser(planner, handles, task_id, shared_control=shared_control, wait_s=LOOK_S + user.impairment.delay_s)
+    )
     impaired = builder.AddNamedSystem("impaired_input", ImpairedInput(user.impairment, user.seed))
     builder.Connect(state_machine.GetOutputPort("status"), intent.GetInputPort("status"))
     builder.Connect(handles.plant.get_state_output_port(), intent.GetInputPort("plant_state"))

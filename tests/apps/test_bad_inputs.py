@@ -82,8 +82,10 @@ SCENARIOS = {
     "duplicate_id.yaml": mug("- id: mug", "- id: table"),
     "missing_model.yaml": mug("edan/edan.urdf", "edan/nope.urdf"),
     "other_package.yaml": mug("package://sct_drake_models/edan/edan.urdf", "package://other_models/edan/edan.urdf"),
-    "no_arm_joints.yaml": mug("  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, "
-                              "edan_joint_6, edan_joint_7]", "  arm_joints: []"),
+    "no_arm_joints.yaml": mug(
+        "  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, edan_joint_7]",
+        "  arm_joints: []",
+    ),
     "no_task.yaml": MUG_TABLE.split("  - id: mug")[0],
     # nesting, size and aliases beyond the YAML limits (sct_drake.scene.yaml_limits)
     "deep_lists.yaml": MUG_TABLE + "extra: " + "[" * 5000 + "]" * 5000 + "\n",
@@ -95,8 +97,10 @@ SCENARIOS = {
     "over_size.yaml": MUG_TABLE + "# " + "x" * (256 * 1024) + "\n",
     "laughs.yaml": MUG_TABLE + "".join(f"_l{k}: &l{k} [" + ", ".join([f"*l{k - 1}" if k else "1"] * 10) + "]\n" for k in range(6)),
     # a scalar where a list belongs
-    "arm_joints_string.yaml": mug("  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, "
-                                  "edan_joint_6, edan_joint_7]", "  arm_joints: some_string"),
+    "arm_joints_string.yaml": mug(
+        "  arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, edan_joint_7]",
+        "  arm_joints: some_string",
+    ),
     "hand_joints_string.yaml": mug("hand_joints: [edan_thumb_joint, edan_finger_a_joint, edan_finger_b_joint]", "hand_joints: edan_thumb_joint"),
     "start_number.yaml": mug(MUG_START, "start_configuration: 0.5"),
     "wrist_joints_string.yaml": mug("wrist_joints: [edan_joint_6, edan_joint_7]", "wrist_joints: edan_joint_6"),
@@ -108,14 +112,20 @@ SCENARIOS = {
     # orientations beyond +-1e4 degrees
     "rotated_mug.yaml": mug(MUG_XYZ + ", rpy_deg: [0, 0, 0]", MUG_XYZ + ", rpy_deg: [0, 0, 1e300]"),
     "rotated_table.yaml": mug("xyz: [1.25, -0.45, 0.0], rpy_deg: [0, 0, 0]", "xyz: [1.25, -0.45, 0.0], rpy_deg: [-2.0e4, 0, 0]"),
-    "rotated_mount.yaml": mug("  mount_joints: [edan_joint_0]\n", "  mount_joints: [edan_joint_0]\n  mount_pose: {xyz: [0, 0, 0], rpy_deg: [0, 1.0e5, 0]}\n"),
-    "rotated_obstacle.yaml": (DIAGRAMS_DIR / "mug_table_crossing.yaml").read_text().replace(
-        "{t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 90]}", "{t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 9.0e9]}"),
+    "rotated_mount.yaml": mug(
+        "  mount_joints: [edan_joint_0]\n", "  mount_joints: [edan_joint_0]\n  mount_pose: {xyz: [0, 0, 0], rpy_deg: [0, 1.0e5, 0]}\n"
+    ),
+    "rotated_obstacle.yaml": (DIAGRAMS_DIR / "mug_table_crossing.yaml")
+    .read_text()
+    .replace("{t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 90]}", "{t: 11.0, xyz: [0.85, 0.20, 0.80], rpy_deg: [0, 0, 9.0e9]}"),
     # an object id that another model instance already has
     "id_is_the_robot.yaml": mug("- id: mug", "- id: edan"),
     "id_is_the_wheelchair.yaml": mug("- id: table", "- id: wheelchair"),
-    "two_tasks.yaml": MUG_TABLE + ("  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.sdf\n"
-                                   "    pose: {xyz: [0.95, -0.30, 0.72], rpy_deg: [0, 0, 0]}\n"),
+    "two_tasks.yaml": MUG_TABLE
+    + (
+        "  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.sdf\n"
+        "    pose: {xyz: [0.95, -0.30, 0.72], rpy_deg: [0, 0, 0]}\n"
+    ),
 }
 
 #: Joystick recordings for ``simulate mug_table --joystick``: name -> text (str) or bytes.
@@ -143,8 +153,9 @@ SWEEP_DIRS = {
     "not_a_sweep_csv": "a,b,c\n1,2,3\n",
     "no_failed_column": "trial_id,experiment,predicted_fail\ngood_00,mug,True\n",
     "column_twice": "trial_id,failed,predicted_fail,failed\ngood_00,True,False,True\n",
-    "second_header": ("trial_id,experiment,predicted_fail,failed\ngood_00,mug,True,False\n"
-                      "trial_id,failed,predicted_fail,experiment\ngood_01,True,False,mug\n"),
+    "second_header": (
+        "trial_id,experiment,predicted_fail,failed\ngood_00,mug,True,False\ntrial_id,failed,predicted_fail,experiment\ngood_01,True,False,mug\n"
+    ),
     "other_experiment": "trial_id,experiment,sweep_seed,predicted_fail,failed\nx_k0,drawer-v,0,True,False\n",
     "other_seed": "trial_id,experiment,sweep_seed,predicted_fail,failed\ngood_00,mug,7,True,False\n",
 }
@@ -209,8 +220,11 @@ CASES = [
     ("demo-html-read-only", ["demo", "--html", READ_ONLY + ".html"], "cannot be written"),
     ("demo-html-under-a-file", ["demo", "--html", "{tmp}/a_file.txt/replay.html"], "'{tmp}/a_file.txt' is not a directory"),
     ("demo-html-empty", ["demo", "--html", ""], "is a directory, not a file"),
-    ("demo-second-replay-is-dir", ["demo", "--html", "{tmp}/demo_dir/replay.html"],
-     "--html (the second replay) '{tmp}/demo_dir/replay_sideboard.html' is a directory"),
+    (
+        "demo-second-replay-is-dir",
+        ["demo", "--html", "{tmp}/demo_dir/replay.html"],
+        "--html (the second replay) '{tmp}/demo_dir/replay_sideboard.html' is a directory",
+    ),
     # --- model
     ("model-unknown-scenario", ["model", "kitchen"], "unknown scenario 'kitchen'"),
     ("model-duration-nan", ["model", "--duration", "nan"], "argument --duration: must be a finite number of seconds > 0, got nan"),
@@ -219,68 +233,79 @@ CASES = [
     ("model-duration-zero", ["model", "--duration", "0"], "got 0"),
     ("model-duration-text", ["model", "--duration", "long"], "invalid float value: 'long'"),
     # --- scenario files (through model: the scenario is loaded first)
-    *[(f"model-{name.split('.')[0]}", ["model", f"{{tmp}}/{name}"], message) for name, message in [
-        ("binary.yaml", "not a text file"),
-        ("utf16.yaml", "not a text file"),
-        ("empty.yaml", "the scenario is empty"),
-        ("syntax.yaml", "malformed scenario"),
-        ("list.yaml", "the document must be a mapping of its fields, got list"),
-        ("duplicate_key.yaml", "line 22: duplicate key 'time_step'"),
-        ("duplicate_robot_key.yaml", "duplicate key 'base_frame'"),
-        ("time_step_huge.yaml", "field 'time_step' must be in (0, 0.05] s, got 1e+300"),
-        ("time_step_zero.yaml", "field 'time_step' must be in (0, 0.05] s, got 0"),
-        ("time_step_negative.yaml", "got -0.004"),
-        ("time_step_nan.yaml", "field 'time_step' must be in (0, 0.05] s, got nan"),
-        ("time_step_coarse.yaml", "got 0.06"),
-        ("time_step_text.yaml", "field 'time_step' must be a number, got 'fast'"),
-        ("contact_bogus.yaml", "unknown contact model 'bogus'"),
-        ("squeeze_negative.yaml", "field 'robot.hand_squeeze[0]' must be >= 0"),
-        ("squeeze_short.yaml", "field 'robot.hand_squeeze' has 2 values for 3 hand joints"),
-        ("far_mug.yaml", "field 'objects[1].pose.xyz' lies 1e+06 m from the origin"),
-        ("far_table.yaml", "field 'objects[0].pose.xyz' lies 1e+300 m from the origin (at most 100 m)"),
-        ("nan_mug.yaml", "field 'objects[1].pose.xyz' must be 3 finite numbers"),
-        ("two_numbers.yaml", "field 'objects[1].pose.xyz' must be 3 finite numbers"),
-        ("inf_angle.yaml", "field 'objects[1].pose.rpy_deg' must be 3 finite numbers"),
-        ("start_short.yaml", "field 'robot.start_configuration' has 7 values for 8 arm joints"),
-        ("start_inf.yaml", "field 'robot.start_configuration' holds a value that is not finite"),
-        ("unknown_field.yaml", "unknown field 'colour'"),
-        ("unknown_robot_field.yaml", "unknown field 'colour'"),
-        ("unknown_object_field.yaml", "unknown field 'colour'"),
-        ("unknown_class.yaml", "unknown object class 'teapot'"),
-        ("duplicate_id.yaml", "duplicate id 'table'"),
-        ("missing_model.yaml", "model file not found: package://sct_drake_models/edan/nope.urdf"),
-        ("other_package.yaml", "unknown package 'other_models' in 'package://other_models/edan/edan.urdf'"),
-        ("no_arm_joints.yaml", "field 'robot.arm_joints' is empty"),
-        ("dir.yaml", "{tmp}/dir.yaml: is a directory, not a scenario file"),
-        ("deep_lists.yaml", "deep_lists.yaml: line 32: mappings and lists nested more than 64 levels deep"),
-        ("deep_maps.yaml", "nested more than 64 levels deep (the limit of a YAML document, MAX_YAML_DEPTH)"),
-        ("deep_65.yaml", "nested more than 64 levels deep"),
-        ("deep_block.yaml", "nested more than 64 levels deep"),
-        ("deep_alias.yaml", "nested more than 64 levels deep"),
-        ("huge.yaml", f"huge.yaml: the YAML document is {len(SCENARIOS['huge.yaml']) / 2 ** 20:.1f} MiB, more than the limit of 256 KiB "
-                      "(MAX_YAML_BYTES)"),
-        ("over_size.yaml", "more than the limit of 256 KiB (MAX_YAML_BYTES)"),
-        ("laughs.yaml", "more than 20000 values (aliases expanded; the limit of a YAML document, MAX_YAML_NODES)"),
-        ("arm_joints_string.yaml", "field 'robot.arm_joints' must be a list, got 'some_string'"),
-        ("hand_joints_string.yaml", "field 'robot.hand_joints' must be a list, got 'edan_thumb_joint'"),
-        ("start_number.yaml", "field 'robot.start_configuration' must be a list, got 0.5"),
-        ("wrist_joints_string.yaml", "field 'robot.wrist_joints' must be a list, got 'edan_joint_6'"),
-        ("objects_string.yaml", "field 'objects' must be a list, got 'mug'"),
-        ("rpy_number.yaml", "field 'objects[1].pose.rpy_deg' must be a list, got 90"),
-        ("filters_flat.yaml", "field 'robot.collision_filters[0]' must be a list, got 'edan_link_6'"),
-        ("obstacles_string.yaml", "field 'obstacles' must be a list, got 'forearm'"),
-        ("squeeze_string.yaml", "field 'robot.hand_squeeze' must be a list, got '4.0'"),
-        ("rotated_mug.yaml", "field 'objects[1].pose.rpy_deg' holds an angle of 1e+300 degrees (at most 10000 in magnitude)"),
-        ("rotated_table.yaml", "field 'objects[0].pose.rpy_deg' holds an angle of 2e+04 degrees"),
-        ("rotated_mount.yaml", "field 'robot.mount_pose.rpy_deg' holds an angle of 1e+05 degrees"),
-        ("rotated_obstacle.yaml", "field 'obstacles[0].waypoints[0].rpy_deg' holds an angle of 9e+09 degrees"),
-        ("missing.yaml", "scenario file not found: {tmp}/missing.yaml"),
-    ]],
+    *[
+        (f"model-{name.split('.')[0]}", ["model", f"{{tmp}}/{name}"], message)
+        for name, message in [
+            ("binary.yaml", "not a text file"),
+            ("utf16.yaml", "not a text file"),
+            ("empty.yaml", "the scenario is empty"),
+            ("syntax.yaml", "malformed scenario"),
+            ("list.yaml", "the document must be a mapping of its fields, got list"),
+            ("duplicate_key.yaml", "line 22: duplicate key 'time_step'"),
+            ("duplicate_robot_key.yaml", "duplicate key 'base_frame'"),
+            ("time_step_huge.yaml", "field 'time_step' must be in (0, 0.05] s, got 1e+300"),
+            ("time_step_zero.yaml", "field 'time_step' must be in (0, 0.05] s, got 0"),
+            ("time_step_negative.yaml", "got -0.004"),
+            ("time_step_nan.yaml", "field 'time_step' must be in (0, 0.05] s, got nan"),
+            ("time_step_coarse.yaml", "got 0.06"),
+            ("time_step_text.yaml", "field 'time_step' must be a number, got 'fast'"),
+            ("contact_bogus.yaml", "unknown contact model 'bogus'"),
+            ("squeeze_negative.yaml", "field 'robot.hand_squeeze[0]' must be >= 0"),
+            ("squeeze_short.yaml", "field 'robot.hand_squeeze' has 2 values for 3 hand joints"),
+            ("far_mug.yaml", "field 'objects[1].pose.xyz' lies 1e+06 m from the origin"),
+            ("far_table.yaml", "field 'objects[0].pose.xyz' lies 1e+300 m from the origin (at most 100 m)"),
+            ("nan_mug.yaml", "field 'objects[1].pose.xyz' must be 3 finite numbers"),
+            ("two_numbers.yaml", "field 'objects[1].pose.xyz' must be 3 finite numbers"),
+            ("inf_angle.yaml", "field 'objects[1].pose.rpy_deg' must be 3 finite numbers"),
+            ("start_short.yaml", "field 'robot.start_configuration' has 7 values for 8 arm joints"),
+            ("start_inf.yaml", "field 'robot.start_configuration' holds a value that is not finite"),
+            ("unknown_field.yaml", "unknown field 'colour'"),
+            ("unknown_robot_field.yaml", "unknown field 'colour'"),
+            ("unknown_object_field.yaml", "unknown field 'colour'"),
+            ("unknown_class.yaml", "unknown object class 'teapot'"),
+            ("duplicate_id.yaml", "duplicate id 'table'"),
+            ("missing_model.yaml", "model file not found: package://sct_drake_models/edan/nope.urdf"),
+            ("other_package.yaml", "unknown package 'other_models' in 'package://other_models/edan/edan.urdf'"),
+            ("no_arm_joints.yaml", "field 'robot.arm_joints' is empty"),
+            ("dir.yaml", "{tmp}/dir.yaml: is a directory, not a scenario file"),
+            ("deep_lists.yaml", "deep_lists.yaml: line 32: mappings and lists nested more than 64 levels deep"),
+            ("deep_maps.yaml", "nested more than 64 levels deep (the limit of a YAML document, MAX_YAML_DEPTH)"),
+            ("deep_65.yaml", "nested more than 64 levels deep"),
+            ("deep_block.yaml", "nested more than 64 levels deep"),
+            ("deep_alias.yaml", "nested more than 64 levels deep"),
+            (
+                "huge.yaml",
+                f"huge.yaml: the YAML document is {len(SCENARIOS['huge.yaml']) / 2**20:.1f} MiB, more than the limit of 256 KiB (MAX_YAML_BYTES)",
+            ),
+            ("over_size.yaml", "more than the limit of 256 KiB (MAX_YAML_BYTES)"),
+            ("laughs.yaml", "more than 20000 values (aliases expanded; the limit of a YAML document, MAX_YAML_NODES)"),
+            ("arm_joints_string.yaml", "field 'robot.arm_joints' must be a list, got 'some_string'"),
+            ("hand_joints_string.yaml", "field 'robot.hand_joints' must be a list, got 'edan_thumb_joint'"),
+            ("start_number.yaml", "field 'robot.start_configuration' must be a list, got 0.5"),
+            ("wrist_joints_string.yaml", "field 'robot.wrist_joints' must be a list, got 'edan_joint_6'"),
+            ("objects_string.yaml", "field 'objects' must be a list, got 'mug'"),
+            ("rpy_number.yaml", "field 'objects[1].pose.rpy_deg' must be a list, got 90"),
+            ("filters_flat.yaml", "field 'robot.collision_filters[0]' must be a list, got 'edan_link_6'"),
+            ("obstacles_string.yaml", "field 'obstacles' must be a list, got 'forearm'"),
+            ("squeeze_string.yaml", "field 'robot.hand_squeeze' must be a list, got '4.0'"),
+            ("rotated_mug.yaml", "field 'objects[1].pose.rpy_deg' holds an angle of 1e+300 degrees (at most 10000 in magnitude)"),
+            ("rotated_table.yaml", "field 'objects[0].pose.rpy_deg' holds an angle of 2e+04 degrees"),
+            ("rotated_mount.yaml", "field 'robot.mount_pose.rpy_deg' holds an angle of 1e+05 degrees"),
+            ("rotated_obstacle.yaml", "field 'obstacles[0].waypoints[0].rpy_deg' holds an angle of 9e+09 degrees"),
+            ("missing.yaml", "scenario file not found: {tmp}/missing.yaml"),
+        ]
+    ],
     # --- the same scenario mistakes through every subcommand that takes a scenario
-    *[(f"{command}-{name.split('.')[0]}", [command, f"{{tmp}}/{name}"], message)
-      for command in ("check", "simulate", "teleop", "diagram")
-      for name, message in [("binary.yaml", "not a text file"), ("duplicate_key.yaml", "duplicate key 'time_step'"),
-                            ("unknown_field.yaml", "unknown field 'colour'"), ("missing.yaml", "scenario file not found")]],
+    *[
+        (f"{command}-{name.split('.')[0]}", [command, f"{{tmp}}/{name}"], message)
+        for command in ("check", "simulate", "teleop", "diagram")
+        for name, message in [
+            ("binary.yaml", "not a text file"),
+            ("duplicate_key.yaml", "duplicate key 'time_step'"),
+            ("unknown_field.yaml", "unknown field 'colour'"),
+            ("missing.yaml", "scenario file not found"),
+        ]
+    ],
     ("simulate-time-step-huge", ["simulate", "{tmp}/time_step_huge.yaml"], "field 'time_step'"),
     ("check-squeeze-negative", ["check", "{tmp}/squeeze_negative.yaml"], "hand_squeeze[0]"),
     ("check-far-mug", ["check", "{tmp}/far_mug.yaml"], "lies 1e+06 m from the origin"),
@@ -289,8 +314,11 @@ CASES = [
     ("check-huge", ["check", "{tmp}/huge.yaml"], "more than the limit of 256 KiB (MAX_YAML_BYTES)"),
     ("check-arm-joints-string", ["check", "{tmp}/arm_joints_string.yaml"], "field 'robot.arm_joints' must be a list"),
     ("check-rotated-mug", ["check", "{tmp}/rotated_mug.yaml"], "holds an angle of 1e+300 degrees"),
-    ("check-object-id-is-the-robot", ["check", "{tmp}/id_is_the_robot.yaml", "--task", "edan"],
-     "field 'objects[1].id': 'edan' is already the name of a model instance of the scene"),
+    (
+        "check-object-id-is-the-robot",
+        ["check", "{tmp}/id_is_the_robot.yaml", "--task", "edan"],
+        "field 'objects[1].id': 'edan' is already the name of a model instance of the scene",
+    ),
     ("model-object-id-is-the-wheelchair", ["model", "{tmp}/id_is_the_wheelchair.yaml"], "field 'objects[0].id': 'wheelchair' is already"),
     ("simulate-deep-maps", ["simulate", "{tmp}/deep_maps.yaml"], "nested more than 64 levels deep"),
     ("simulate-rotated-mug", ["simulate", "{tmp}/rotated_mug.yaml"], "holds an angle of 1e+300 degrees"),
@@ -298,10 +326,16 @@ CASES = [
     ("diagram-laughs", ["diagram", "{tmp}/laughs.yaml"], "MAX_YAML_NODES"),
     ("teleop-contact-bogus", ["teleop", "{tmp}/contact_bogus.yaml"], "unknown contact model 'bogus'"),
     # --- starts in collision, named by the pair
-    ("check-start-in-walls", ["check", "{tmp}/start_in_walls.yaml"],
-     "the robot starts in collision: virtual_walls::virtual_walls penetrates edan::edan_link_3 by 96.8 mm"),
-    ("check-start-in-wheelchair", ["check", "{tmp}/start_in_wheelchair.yaml"],
-     "the robot starts in collision: wheelchair::wheelchair_base penetrates edan::edan_link_7 by 136.0 mm"),
+    (
+        "check-start-in-walls",
+        ["check", "{tmp}/start_in_walls.yaml"],
+        "the robot starts in collision: virtual_walls::virtual_walls penetrates edan::edan_link_3 by 96.8 mm",
+    ),
+    (
+        "check-start-in-wheelchair",
+        ["check", "{tmp}/start_in_wheelchair.yaml"],
+        "the robot starts in collision: wheelchair::wheelchair_base penetrates edan::edan_link_7 by 136.0 mm",
+    ),
     ("model-start-in-walls", ["model", "{tmp}/start_in_walls.yaml"], "penetrates edan::edan_link_3 by 96.8 mm"),
     ("teleop-start-in-wheelchair", ["teleop", "{tmp}/start_in_wheelchair.yaml"], "wheelchair::wheelchair_base penetrates"),
     ("simulate-start-in-wheelchair", ["simulate", "{tmp}/start_in_wheelchair.yaml", "--json"], "wheelchair::wheelchair_base penetrates"),
@@ -329,31 +363,48 @@ CASES = [
     ("simulate-html-is-dir", ["simulate", "mug_table", "--html", "{tmp}/a_dir"], "argument --html: '{tmp}/a_dir' is a directory"),
     ("simulate-html-missing-dir", ["simulate", "mug_table", "--html", "{tmp}/nowhere/x.html"], "'{tmp}/nowhere' does not exist"),
     ("simulate-html-read-only", ["simulate", "mug_table", "--html", READ_ONLY + ".html"], "cannot be written"),
-    *[(f"simulate-joystick-{name.split('.')[0]}", ["simulate", "mug_table", "--joystick", f"{{tmp}}/rec_{name}"], message)
-      for name, message in [
-          ("binary.csv", "not a text file"),
-          ("empty.csv", "line 1: the header must be t,axis0,axis1,axis2,mode,abort"),
-          ("header_only.csv", "no samples after the header"),
-          ("bad_header.csv", "line 1: the header must be"),
-          ("short_row.csv", "line 2: 3 fields, expected 6"),
-          ("long_row.csv", "line 2: 7 fields, expected 6"),
-          ("text_cell.csv", "line 2: a field is not a number"),
-          ("nan_time.csv", "line 3: time nan is not finite"),
-          ("time_back.csv", "line 4: time 0.2 s does not increase"),
-          ("time_repeated.csv", "line 3: time 0 s does not increase"),
-          ("missing.csv", "cannot read the joystick recording"),
-      ]],
+    *[
+        (f"simulate-joystick-{name.split('.')[0]}", ["simulate", "mug_table", "--joystick", f"{{tmp}}/rec_{name}"], message)
+        for name, message in [
+            ("binary.csv", "not a text file"),
+            ("empty.csv", "line 1: the header must be t,axis0,axis1,axis2,mode,abort"),
+            ("header_only.csv", "no samples after the header"),
+            ("bad_header.csv", "line 1: the header must be"),
+            ("short_row.csv", "line 2: 3 fields, expected 6"),
+            ("long_row.csv", "line 2: 7 fields, expected 6"),
+            ("text_cell.csv", "line 2: a field is not a number"),
+            ("nan_time.csv", "line 3: time nan is not finite"),
+            ("time_back.csv", "line 4: time 0.2 s does not increase"),
+            ("time_repeated.csv", "line 3: time 0 s does not increase"),
+            ("missing.csv", "cannot read the joystick recording"),
+        ]
+    ],
     ("simulate-joystick-dir", ["simulate", "mug_table", "--joystick", "{tmp}/a_dir"], "cannot read the joystick recording"),
-    ("simulate-joystick-all-negative", ["simulate", "mug_table", "--joystick", "{tmp}/rec_all_negative.csv"],
-     "rec_all_negative.csv: every sample is at a negative time (the last at -0.01 s)"),
-    ("simulate-joystick-one-negative", ["simulate", "mug_table", "--joystick", "{tmp}/rec_one_negative.csv"],
-     "rec_one_negative.csv: every sample is at a negative time"),
-    ("simulate-joystick-after-the-run", ["simulate", "mug_table", "--joystick", "{tmp}/rec_after_the_run.csv"],
-     "rec_after_the_run.csv: the first sample is at 50 s, not before the run ends (--time-limit 40 s)"),
-    ("simulate-joystick-after-a-short-run", ["simulate", "mug_table", "--time-limit", "5", "--joystick", "{tmp}/rec_after_ten_s.csv"],
-     "rec_after_ten_s.csv: the first sample is at 10 s, not before the run ends (--time-limit 5 s)"),
-    ("simulate-joystick-at-the-end", ["simulate", "mug_table", "--time-limit", "10", "--joystick", "{tmp}/rec_after_ten_s.csv"],
-     "the first sample is at 10 s, not before the run ends (--time-limit 10 s)"),
+    (
+        "simulate-joystick-all-negative",
+        ["simulate", "mug_table", "--joystick", "{tmp}/rec_all_negative.csv"],
+        "rec_all_negative.csv: every sample is at a negative time (the last at -0.01 s)",
+    ),
+    (
+        "simulate-joystick-one-negative",
+        ["simulate", "mug_table", "--joystick", "{tmp}/rec_one_negative.csv"],
+        "rec_one_negative.csv: every sample is at a negative time",
+    ),
+    (
+        "simulate-joystick-after-the-run",
+        ["simulate", "mug_table", "--joystick", "{tmp}/rec_after_the_run.csv"],
+        "rec_after_the_run.csv: the first sample is at 50 s, not before the run ends (--time-limit 40 s)",
+    ),
+    (
+        "simulate-joystick-after-a-short-run",
+        ["simulate", "mug_table", "--time-limit", "5", "--joystick", "{tmp}/rec_after_ten_s.csv"],
+        "rec_after_ten_s.csv: the first sample is at 10 s, not before the run ends (--time-limit 5 s)",
+    ),
+    (
+        "simulate-joystick-at-the-end",
+        ["simulate", "mug_table", "--time-limit", "10", "--joystick", "{tmp}/rec_after_ten_s.csv"],
+        "the first sample is at 10 s, not before the run ends (--time-limit 10 s)",
+    ),
     # --- teleop
     ("teleop-port-too-big", ["teleop", "mug_table", "--port", "70000"], "argument --port: must be a port number in 0..65535, got 70000"),
     ("teleop-port-negative", ["teleop", "mug_table", "--port", "-1"], "got -1"),
@@ -402,16 +453,31 @@ CASES = [
     ("sweep-csv-other-seed", ["sweep", "mug", "--out", "{tmp}/other_seed"], "was recorded with --seed 7, not 0"),
     ("sweep-scheduler-empty", ["sweep", "mug", "--scheduler", ""], "argument --scheduler: must not be empty"),
     ("sweep-scheduler-no-port", ["sweep", "mug", "--scheduler", "localhost", "--out", "{tmp}/sched"], "not an address of the form"),
-    ("sweep-scheduler-refused", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:{closed}", "--out", "{tmp}/sched"],
-     "connection refused (nothing listens on port {closed})"),
-    ("sweep-scheduler-unknown-host", ["sweep", "mug", "--scheduler", "tcp://no-such-host.invalid:8786", "--out", "{tmp}/sched"],
-     "unknown host 'no-such-host.invalid'"),
-    ("sweep-scheduler-silent", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:{busy}", "--out", "{tmp}/sched"],
-     "is not a Dask scheduler (it accepted the connection but sent no Dask handshake in time)"),
-    ("sweep-scheduler-inproc", ["sweep", "mug", "--scheduler", "inproc://x", "--out", "{tmp}/sched"],
-     "--scheduler 'inproc://x': no Dask scheduler of this process listens there"),
-    ("sweep-scheduler-port-too-big", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:99999", "--out", "{tmp}/sched"],
-     "--scheduler 'tcp://127.0.0.1:99999': port 99999 is not in 1..65535"),
+    (
+        "sweep-scheduler-refused",
+        ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:{closed}", "--out", "{tmp}/sched"],
+        "connection refused (nothing listens on port {closed})",
+    ),
+    (
+        "sweep-scheduler-unknown-host",
+        ["sweep", "mug", "--scheduler", "tcp://no-such-host.invalid:8786", "--out", "{tmp}/sched"],
+        "unknown host 'no-such-host.invalid'",
+    ),
+    (
+        "sweep-scheduler-silent",
+        ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:{busy}", "--out", "{tmp}/sched"],
+        "is not a Dask scheduler (it accepted the connection but sent no Dask handshake in time)",
+    ),
+    (
+        "sweep-scheduler-inproc",
+        ["sweep", "mug", "--scheduler", "inproc://x", "--out", "{tmp}/sched"],
+        "--scheduler 'inproc://x': no Dask scheduler of this process listens there",
+    ),
+    (
+        "sweep-scheduler-port-too-big",
+        ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:99999", "--out", "{tmp}/sched"],
+        "--scheduler 'tcp://127.0.0.1:99999': port 99999 is not in 1..65535",
+    ),
     ("sweep-scheduler-port-zero", ["sweep", "mug", "--scheduler", "127.0.0.1:0"], "--scheduler '127.0.0.1:0': port 0 is not in 1..65535"),
     ("sweep-scheduler-port-text", ["sweep", "mug", "--scheduler", "tcp://127.0.0.1:dask"], "the port 'dask' is not a number"),
     ("sweep-scheduler-no-host", ["sweep", "mug", "--scheduler", "tcp://:8786"], "--scheduler 'tcp://:8786': the host is empty"),
@@ -419,8 +485,11 @@ CASES = [
     ("sweep-scheduler-ucx", ["sweep", "mug", "--scheduler", "ucx://127.0.0.1:8786"], "unknown scheme 'ucx://'"),
     ("sweep-scheduler-ipv6-unbracketed", ["sweep", "mug", "--scheduler", "tcp://::1:8786"], "an IPv6 host goes in brackets"),
     ("sweep-scheduler-ipv6-no-port", ["sweep", "mug", "--scheduler", "tcp://[::1]"], "not an address of the form"),
-    ("sweep-scheduler-no-workers", ["sweep", "mug", "--scheduler", "{noworkers}", "--out", "{tmp}/sched"],
-     "--scheduler: the Dask scheduler at '{noworkers}' has no workers after 1 s"),
+    (
+        "sweep-scheduler-no-workers",
+        ["sweep", "mug", "--scheduler", "{noworkers}", "--out", "{tmp}/sched"],
+        "--scheduler: the Dask scheduler at '{noworkers}' has no workers after 1 s",
+    ),
     ("study-scheduler-inproc", ["study", "--scheduler", "inproc://x", "--out", "{tmp}/study"], "--scheduler 'inproc://x': no Dask scheduler"),
     ("study-scheduler-port-too-big", ["study", "--scheduler", "tcp://127.0.0.1:70000", "--out", "{tmp}/study"], "port 70000 is not in 1..65535"),
     ("study-scheduler-no-workers", ["study", "--scheduler", "{noworkers}", "--out", "{tmp}/study"], "has no workers after 1 s"),
@@ -435,10 +504,24 @@ CASES = [
 
 #: Cases run as a real command in a process of their own.
 SUBPROCESS_CASES = {
-    "simulate-unknown-task", "check-start-in-walls", "model-binary", "model-duration-nan", "teleop-port-too-big",
-    "demo-html-missing-dir", "sweep-out-locked", "simulate-joystick-nan_time", "bench-seed-negative", "diagram-out-is-dir",
-    "check-seed-negative", "teleop-start-in-walls", "sweep-scheduler-silent", "simulate-start-in-walls",
-    "check-deep-lists", "check-huge", "sweep-scheduler-inproc", "simulate-joystick-all-negative",
+    "simulate-unknown-task",
+    "check-start-in-walls",
+    "model-binary",
+    "model-duration-nan",
+    "teleop-port-too-big",
+    "demo-html-missing-dir",
+    "sweep-out-locked",
+    "simulate-joystick-nan_time",
+    "bench-seed-negative",
+    "diagram-out-is-dir",
+    "check-seed-negative",
+    "teleop-start-in-walls",
+    "sweep-scheduler-silent",
+    "simulate-start-in-walls",
+    "check-deep-lists",
+    "check-huge",
+    "sweep-scheduler-inproc",
+    "simulate-joystick-all-negative",
 }
 CASES.append(("teleop-start-in-walls", ["teleop", "{tmp}/start_in_walls.yaml", "--duration", "1"], "penetrates edan::edan_link_3"))
 
@@ -448,8 +531,10 @@ SUBCOMMANDS = ("demo", "model", "check", "simulate", "teleop", "diagram", "bench
 OUTPUT_CASES = [
     (f"{command or 'sct-drake'}-help-{kind}", [command, "--help"] if command else ["--help"], kind, message)
     for command in ("", *SUBCOMMANDS)
-    for kind, message in (("full", "cannot write to stdout: No space left on device"),
-                          ("closed", "cannot write to stdout: the reading end was closed (a closed pipe)"))
+    for kind, message in (
+        ("full", "cannot write to stdout: No space left on device"),
+        ("closed", "cannot write to stdout: the reading end was closed (a closed pipe)"),
+    )
 ]
 
 assert len({case[0] for case in CASES}) == len(CASES), "case ids must be unique"
@@ -483,12 +568,10 @@ class WorkStarted(AssertionError):
 @pytest.fixture
 def tripwires(monkeypatch):
     """The heavy entry points of every subcommand raise WorkStarted."""
-    from sct_drake.apps import demo, diagram_command
-    from sct_drake.station import diagram
-    from sct_drake.apps import simulation
-    from sct_drake.apps import teleop
+    from sct_drake.apps import demo, diagram_command, simulation, teleop
     from sct_drake.experiments import bench, crossings, runner, sweep
     from sct_drake.planning import PlanningSubsystem
+    from sct_drake.station import diagram
 
     def trip(name):
         def tripped(*args, **kwargs):
@@ -534,11 +617,11 @@ def test_bad_input_in_process(case_id, argv, message, values, tripwires):
 @pytest.fixture(scope="module")
 def subprocess_results(values):
     """Every subprocess case run at once, three at a time: id -> (status, stdout, stderr, seconds)."""
+
     def run(case):
         case_id, argv, _ = case
         started = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "sct_drake.cli", *[fill(a, values) for a in argv]], capture_output=True,
-                              text=True, timeout=120)
+        done = subprocess.run([sys.executable, "-m", "sct_drake.cli", *[fill(a, values) for a in argv]], capture_output=True, text=True, timeout=120)
         return case_id, (done.returncode, done.stdout, done.stderr, time.perf_counter() - started)
 
     with cf.ThreadPoolExecutor(max_workers=3) as pool:
@@ -640,7 +723,7 @@ def test_a_sweep_on_a_full_disk_keeps_its_rows_and_metrics_json_and_ends_in_one_
     monkeypatch.setattr(sweep, "run_local", _serial_run)
 
     def disk_full(rows, path):
-        with open(path, "wb") as figure:  # a figure cut off at 0 bytes
+        with open(path, "wb"):  # a figure cut off at 0 bytes
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(figures, "plot_fig9", disk_full)
@@ -648,9 +731,11 @@ def test_a_sweep_on_a_full_disk_keeps_its_rows_and_metrics_json_and_ends_in_one_
     lines = [line for line in err.splitlines() if line.strip()]
     assert status == 2 and out == "" and "Traceback" not in err, err
     assert [line for line in lines if ": error: " in line] == [lines[-1]], err
-    assert lines[-1] == (f"sct-drake: error: cannot write the figure {tmp_path}/fig9_mug.png: No space left on device "
-                         f"(the 6 rows are kept in {tmp_path}/trials.csv; rerun the same command to write it; "
-                         f"{tmp_path}/metrics.json is written)")
+    assert lines[-1] == (
+        f"sct-drake: error: cannot write the figure {tmp_path}/fig9_mug.png: No space left on device "
+        f"(the 6 rows are kept in {tmp_path}/trials.csv; rerun the same command to write it; "
+        f"{tmp_path}/metrics.json is written)"
+    )
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["ran"] == 6 and metrics["plots"] == []
     with open(tmp_path / "trials.csv", newline="") as rows:

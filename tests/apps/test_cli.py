@@ -50,12 +50,15 @@ def test_malformed_scenario_file_is_one_line(tmp_path):
     assert run.stderr.strip().count("\n") == 0 and "bad.yaml" in run.stderr and "colour" in run.stderr
 
 
-@pytest.mark.parametrize("error", [
-    SctDrakeError("Graphviz 'dot' is not installed"),
-    OptionError("--out 'x' is a file, not a directory"),
-    ScenarioError("bad.yaml: unknown field 'colour'"),
-    OptionError("a message\nthat spans\n  three lines"),
-])
+@pytest.mark.parametrize(
+    "error",
+    [
+        SctDrakeError("Graphviz 'dot' is not installed"),
+        OptionError("--out 'x' is a file, not a directory"),
+        ScenarioError("bad.yaml: unknown field 'colour'"),
+        OptionError("a message\nthat spans\n  three lines"),
+    ],
+)
 def test_a_user_mistake_inside_a_subcommand_is_one_stderr_line_and_exit_2(monkeypatch, capsys, error):
     def fail(args):
         print("started", file=sys.stderr)

@@ -10,8 +10,8 @@ import sys
 
 import pytest
 
-from sct_drake.errors import OutputError, SctDrakeError
 from sct_drake.apps.output import guarded_stdout, output_error
+from sct_drake.errors import OutputError, SctDrakeError
 
 
 class Failing(io.StringIO):
@@ -72,11 +72,11 @@ def test_the_guard_passes_other_attributes_and_errors_through(monkeypatch):
 
 
 def test_a_full_disk_under_a_file_names_the_file_and_other_os_errors_are_not_output_errors():
-    assert str(output_error(OSError(errno.ENOSPC, "No space left on device", "/out/fig.png"))) == \
-        "cannot write /out/fig.png: No space left on device"
+    assert str(output_error(OSError(errno.ENOSPC, "No space left on device", "/out/fig.png"))) == "cannot write /out/fig.png: No space left on device"
     assert str(output_error(OSError(errno.EDQUOT, "Disk quota exceeded"))) == "cannot write an output file: Disk quota exceeded"
-    assert str(output_error(OSError(errno.ENOSPC, "No space left on device"), path="replay.html")) == \
-        "cannot write replay.html: No space left on device"
+    assert (
+        str(output_error(OSError(errno.ENOSPC, "No space left on device"), path="replay.html")) == "cannot write replay.html: No space left on device"
+    )
     assert output_error(FileNotFoundError(errno.ENOENT, "No such file or directory", "x")) is None
     assert output_error(PermissionError(errno.EACCES, "Permission denied")) is None
     assert issubclass(OutputError, SctDrakeError)

@@ -4,9 +4,9 @@ import json
 
 import pytest
 
+from sct_drake.apps.simulation import run_simulation
 from sct_drake.cli import main
 from sct_drake.scene.scenario import load_scenario
-from sct_drake.apps.simulation import run_simulation
 
 pytestmark = pytest.mark.slow
 
@@ -66,15 +66,18 @@ def test_simulate_command_prints_the_design_json_with_both_realtime_factors(caps
     assert result["cpu_time_s"] > 0 and result["cpu_realtime_factor"] == pytest.approx(result["sim_time_s"] / result["cpu_time_s"])
 
 
-@pytest.mark.parametrize("closure, force, real", [
-    ([0.24, 0.24, 0.24], 110.0, True),
-    ([0.0, 0.01, 0.0], 0.24, False),  # wedged in the open hand: no finger moved, a fraction of a newton
-    ([0.3, 0.3, 0.02], 80.0, False),  # one finger never closed
-    ([0.3, 0.3, 0.3], 1.0, False),  # closed, but resting on the fingers rather than squeezed
-    ([], 5.0, True),  # no fingers: the force alone decides
-    ([0.5, 0.46, None], 56.0, True),  # a joint held still (open == closed) has no way to close: not judged
-    ([0.5, 0.02, None], 56.0, False),  # ... the others still are
-])
+@pytest.mark.parametrize(
+    "closure, force, real",
+    [
+        ([0.24, 0.24, 0.24], 110.0, True),
+        ([0.0, 0.01, 0.0], 0.24, False),  # wedged in the open hand: no finger moved, a fraction of a newton
+        ([0.3, 0.3, 0.02], 80.0, False),  # one finger never closed
+        ([0.3, 0.3, 0.3], 1.0, False),  # closed, but resting on the fingers rather than squeezed
+        ([], 5.0, True),  # no fingers: the force alone decides
+        ([0.5, 0.46, None], 56.0, True),  # a joint held still (open == closed) has no way to close: not judged
+        ([0.5, 0.02, None], 56.0, False),  # ... the others still are
+    ],
+)
 def test_a_grasp_is_real_only_if_every_finger_closed_and_squeezed(closure, force, real):
     from sct_drake.apps.simulation import grasp_is_real
 

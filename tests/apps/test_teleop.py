@@ -13,9 +13,10 @@ import urllib.request
 import numpy as np
 import pytest
 from meshcat_input import drive_teleop, press_key
-from sct_drake.station.live import LiveGate
-from sct_drake.scene.scenario import available_scenarios, load_scenario
+
 from sct_drake.apps.teleop import HELP_LINES, KEY_LABELS, make_teleop, start_viewer
+from sct_drake.scene.scenario import available_scenarios, load_scenario
+from sct_drake.station.live import LiveGate
 from sct_drake.station.visualization import HIGHLIGHT_NODE
 
 
@@ -37,8 +38,12 @@ def _page_text(session) -> str:
 
 @pytest.mark.slow
 def test_teleop_prints_its_url_and_answers_http_there():
-    process = subprocess.Popen([sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--duration", "60"],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--duration", "60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         url = None
         deadline = time.monotonic() + 120

@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from machine_harness import Machine
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
-from machine_harness import Machine
 
-from sct_drake.station.diagram import MakeSharedControlDiagram
+from sct_drake.apps.simulation import diagram_faults
 from sct_drake.control.faults import all_finite, checked_axes, checked_buttons, pose_is_finite
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scene.scenario import load_scenario
 from sct_drake.scene.plant import make_control_plant
-from sct_drake.apps.simulation import diagram_faults
+from sct_drake.scene.scenario import load_scenario
+from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.systems import CartesianImpedanceController, HandController, Mode, SlerpInterpolator
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING
 
@@ -150,8 +150,9 @@ def test_a_nan_twist_in_default_mode_leaves_the_command_where_it_was(mug_planner
 # -- random streams with faults mixed in -----------------------------------------------------------
 bad_float = st.sampled_from([np.nan, np.inf, -np.inf, 1e300, -2.0])
 axis = st.one_of(st.floats(-1.0, 1.0), bad_float)
-sample = st.tuples(st.tuples(axis, axis, axis), st.one_of(st.sampled_from([0.0, 1.0]), bad_float),
-                   st.sampled_from([HAND_MOVING, HAND_CLOSED, np.nan]))
+sample = st.tuples(
+    st.tuples(axis, axis, axis), st.one_of(st.sampled_from([0.0, 1.0]), bad_float), st.sampled_from([HAND_MOVING, HAND_CLOSED, np.nan])
+)
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

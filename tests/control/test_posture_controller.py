@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from sct_drake.scene.scenario import load_scenario
 from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.posture import JointPostureController
 
 

@@ -17,8 +17,8 @@ from sct_drake.experiments import baseline as baseline_module
 from sct_drake.experiments import bench, statistics
 from sct_drake.experiments.baseline import DrakeBaselineConnector
 from sct_drake.experiments.bench import PULL_BACK_M, STEPS, TASKS, TaskBench
-from sct_drake.scene.settings import Tolerances
 from sct_drake.geometry.so3 import rotation_angle
+from sct_drake.scene.settings import Tolerances
 
 
 @pytest.fixture(scope="module")
@@ -268,6 +268,20 @@ def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
 def test_text_table_of_all_tasks_shows_the_paper_beside_ours(capsys):
     assert cli.main(["bench", "--trials", "2"]) == 0
     text = capsys.readouterr().out
-    for label in ("Mug", "Container", "Drawer-H", "paper", "430 ± 160", "2860 ± 1040", "80 ± 30", "Baseline", "ratio", "agree",
-                  "Where the time goes", "collision", "rollout", "of which B3-B4"):
+    for label in (
+        "Mug",
+        "Container",
+        "Drawer-H",
+        "paper",
+        "430 ± 160",
+        "2860 ± 1040",
+        "80 ± 30",
+        "Baseline",
+        "ratio",
+        "agree",
+        "Where the time goes",
+        "collision",
+        "rollout",
+        "of which B3-B4",
+    ):
         assert label in text

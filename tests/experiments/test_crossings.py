@@ -11,8 +11,16 @@ from sct_drake.experiments import crossings
 def fake_run(calls):
     def run(draw, *, recheck, time_limit=40.0):
         calls.append((draw["trial"], recheck))
-        return draw | {"recheck": recheck, "collision": not recheck, "success": True, "first_contact_s": None if recheck else 2.0,
-                       "completed_after_s": 8.0, "pauses": int(recheck), "paused_s": 6.0 if recheck else 0.0, "wall_time_s": 0.0}
+        return draw | {
+            "recheck": recheck,
+            "collision": not recheck,
+            "success": True,
+            "first_contact_s": None if recheck else 2.0,
+            "completed_after_s": 8.0,
+            "pauses": int(recheck),
+            "paused_s": 6.0 if recheck else 0.0,
+            "wall_time_s": 0.0,
+        }
 
     return run
 

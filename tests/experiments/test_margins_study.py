@@ -1,7 +1,6 @@
 """The threshold study of the layered verdicts (sct_drake.experiments.margins): the verdict under
 any margins follows from a kinematic run and a confirm-everything run."""
 
-
 from sct_drake.experiments import margins as study
 from sct_drake.planning.feasibility import Margins
 
@@ -27,10 +26,12 @@ def test_a_kinematic_pass_or_a_refusal_without_a_measure_never_reaches_the_contr
 
 
 def test_the_summary_counts_the_confusion_per_margin_pair():
-    rows = [_row("fp_fixed", False, "joint_limit", 0.03, confirmed_feasible=True),
-            _row("tp", True, "joint_limit", 0.05, confirmed_feasible=False),
-            _row("tn", False, kinematic_feasible=True),
-            _row("fn", True, kinematic_feasible=True)]
+    rows = [
+        _row("fp_fixed", False, "joint_limit", 0.03, confirmed_feasible=True),
+        _row("tp", True, "joint_limit", 0.05, confirmed_feasible=False),
+        _row("tn", False, kinematic_feasible=True),
+        _row("fn", True, kinematic_feasible=True),
+    ]
     cells = {(c["penetration_m"], c["deviation_m"]): c for c in study.summarize(rows, penetrations=(0.0,), deviations=(0.0, 0.04))}
     tight, wide = cells[(0.0, 0.0)], cells[(0.0, 0.04)]
     assert (tight["TP"], tight["FP"], tight["TN"], tight["FN"]) == (1, 1, 1, 1)

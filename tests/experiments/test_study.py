@@ -29,9 +29,18 @@ def test_newcombe_difference_interval_matches_the_paper():
 
 
 def _row(condition, level, success, task="mug", time_s=5.0):
-    return {"trial_id": f"{task}{condition}{level}{success}{time_s}", "task": task, "condition": condition, "impairment": level,
-            "success": str(success), "time_s": str(time_s) if success else "", "futile_s": "0.0" if success else "12.0",
-            "effort": "3.0", "freedom": "0.5", "reason": "" if success else "stuck"}
+    return {
+        "trial_id": f"{task}{condition}{level}{success}{time_s}",
+        "task": task,
+        "condition": condition,
+        "impairment": level,
+        "success": str(success),
+        "time_s": str(time_s) if success else "",
+        "futile_s": "0.0" if success else "12.0",
+        "effort": "3.0",
+        "freedom": "0.5",
+        "reason": "" if success else "stuck",
+    }
 
 
 def test_the_summary_has_a_cell_per_level_and_condition_and_the_two_differences():
@@ -78,15 +87,26 @@ def test_every_condition_and_level_meets_the_same_user_on_the_same_start():
 
 
 def _fake_trial(spec):
-    return {"success": spec.condition == "full", "failed": spec.condition != "full", "predicted_fail": not spec.start_feasible,
-            "task": spec.task, "condition": spec.condition, "impairment": spec.impairment, "time_s": 5.0, "futile_s": 0.0,
-            "effort": 1.0, "freedom": 1.0, "reason": "" if spec.condition == "full" else "stuck"}
+    return {
+        "success": spec.condition == "full",
+        "failed": spec.condition != "full",
+        "predicted_fail": not spec.start_feasible,
+        "task": spec.task,
+        "condition": spec.condition,
+        "impairment": spec.impairment,
+        "time_s": 5.0,
+        "futile_s": 0.0,
+        "effort": 1.0,
+        "freedom": 1.0,
+        "reason": "" if spec.condition == "full" else "stuck",
+    }
 
 
 def test_a_rerun_runs_only_the_missing_trials_and_another_seed_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(study, "cached_starts", lambda out_dir, tasks, n, seed, log: STARTS)
-    kwargs = dict(tasks=["mug"], starts=1, users=1, levels=["none"], out=tmp_path, trial_function=_fake_trial, progress=False,
-                  log=lambda m: None, figures=False)
+    kwargs = dict(
+        tasks=["mug"], starts=1, users=1, levels=["none"], out=tmp_path, trial_function=_fake_trial, progress=False, log=lambda m: None, figures=False
+    )
     first = study.run_study(**kwargs)
     assert first["complete"] and first["pooled"]["cells"]["none"]["full"]["success_rate"] == 1.0
     lines = (tmp_path / "trials.csv").read_text().splitlines()
@@ -98,13 +118,16 @@ def test_a_rerun_runs_only_the_missing_trials_and_another_seed_is_refused(tmp_pa
         study.run_study(**kwargs | {"seed": 1})
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["study", "--users", "0"], "--users"),
-    (["study", "--starts", "-1"], "--starts"),
-    (["study", "--impairment", "mild"], "invalid choice"),
-    (["study", "--tasks", "cup"], "invalid choice"),
-    (["study", "--time-limit", "nan"], "--time-limit"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["study", "--users", "0"], "--users"),
+        (["study", "--starts", "-1"], "--starts"),
+        (["study", "--impairment", "mild"], "invalid choice"),
+        (["study", "--tasks", "cup"], "invalid choice"),
+        (["study", "--time-limit", "nan"], "--time-limit"),
+    ],
+)
 def test_bad_study_options_are_one_line_and_exit_status_2(argv, message, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(argv)
@@ -124,8 +147,9 @@ def test_an_out_that_is_a_file_is_one_line_and_exit_status_2(tmp_path, capsys):
 def test_a_small_study_runs_end_to_end_with_figures(tmp_path):
     """1 task, a feasible and an infeasible start, 1 user, levels none and severe, 3 conditions:
     12 short simulations."""
-    report = study.run_study(tasks=["mug"], starts=1, users=1, levels=["none", "severe"], out=tmp_path, time_limit_s=20.0,
-                             progress=False, log=lambda m: None)
+    report = study.run_study(
+        tasks=["mug"], starts=1, users=1, levels=["none", "severe"], out=tmp_path, time_limit_s=20.0, progress=False, log=lambda m: None
+    )
     assert report["complete"] and report["trials"] == 12 and not report["errors"]
     cells = report["pooled"]["cells"]
     assert set(cells) == {"none", "severe"} and all(set(c) == set(CONDITIONS) for c in cells.values())

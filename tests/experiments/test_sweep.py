@@ -59,8 +59,12 @@ def quiet(**kwargs):
 
 def test_metrics_match_hand_computed_values_of_table_i_real_robot():
     # The paper's real-robot row, 20(9), accuracy 0.80, recall 0.89, precision 0.73, is TP 8 FP 3 TN 8 FN 1.
-    rows = ([{"predicted_fail": "True", "failed": "True"}] * 8 + [{"predicted_fail": "True", "failed": "False"}] * 3
-            + [{"predicted_fail": "False", "failed": "False"}] * 8 + [{"predicted_fail": "False", "failed": "True"}])
+    rows = (
+        [{"predicted_fail": "True", "failed": "True"}] * 8
+        + [{"predicted_fail": "True", "failed": "False"}] * 3
+        + [{"predicted_fail": "False", "failed": "False"}] * 8
+        + [{"predicted_fail": "False", "failed": "True"}]
+    )
     m = compute_metrics(rows)
     assert (m["trials"], m["failed"], m["predicted_fail"]) == (20, 9, 11)
     assert (m["tp"], m["fp"], m["tn"], m["fn"]) == (8, 3, 8, 1)
@@ -85,9 +89,11 @@ def test_metrics_zero_denominators_are_none():
 
 
 def test_rows_marked_invalid_are_not_trials_of_the_metrics():
-    rows = [{"predicted_fail": "True", "failed": "True", "valid": "False"},
-            {"predicted_fail": "True", "failed": "False", "valid": "True"},
-            {"predicted_fail": "False", "failed": "False"}]
+    rows = [
+        {"predicted_fail": "True", "failed": "True", "valid": "False"},
+        {"predicted_fail": "True", "failed": "False", "valid": "True"},
+        {"predicted_fail": "False", "failed": "False"},
+    ]
     kept = valid_rows(rows)
     assert kept == rows[1:]
     m = compute_metrics(kept)
@@ -95,8 +101,10 @@ def test_rows_marked_invalid_are_not_trials_of_the_metrics():
 
 
 def test_ground_truth_reasons_are_counted_once_per_reason_whatever_time_the_trial_came_to_rest():
-    rows = [{"predicted_fail": "True", "failed": "True", "ground_truth_reason": "unreachable: no transition from grasp within 25 s" + at_rest_note(t)}
-            for t in (4.2, 10.71, 10.7, 0.04)]
+    rows = [
+        {"predicted_fail": "True", "failed": "True", "ground_truth_reason": "unreachable: no transition from grasp within 25 s" + at_rest_note(t)}
+        for t in (4.2, 10.71, 10.7, 0.04)
+    ]
     rows.append({"predicted_fail": "True", "failed": "True", "ground_truth_reason": "unreachable: no transition from grasp within 25 s"})
     reasons = metrics_report("drawer-v", rows)["ground_truth_reasons"]
     assert reasons == {"unreachable: no transition from grasp within 25 s (came to rest)": 4, "unreachable: no transition from grasp within 25 s": 1}
@@ -140,8 +148,15 @@ def test_interrupted_sweep_resumes_without_duplicates(tmp_path):
     first = read_rows(tmp_path)
     assert len(first) == stop_after
     seen = []
-    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial,
-                       on_result=lambda row, done, total: seen.append(row["trial_id"]), **quiet())
+    report = run_sweep(
+        "drawer-v",
+        workers=2,
+        out=tmp_path,
+        specs=specs,
+        trial_function=sweep_fakes.fake_trial,
+        on_result=lambda row, done, total: seen.append(row["trial_id"]),
+        **quiet(),
+    )
     assert report["resumed"] == stop_after and report["ran"] == len(specs) - stop_after
     assert not set(seen) & {row["trial_id"] for row in first}
     assert_each_once(tmp_path, specs)
@@ -165,8 +180,9 @@ def test_keyboard_interrupt_inside_a_worker_stops_the_sweep(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_signal_to_a_sweep_process_then_rerun(tmp_path, signum):
     n = 16
-    process = subprocess.Popen([sys.executable, str(HERE / "sweep_fakes.py"), str(tmp_path), str(n)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [sys.executable, str(HERE / "sweep_fakes.py"), str(tmp_path), str(n)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     csv_path = tmp_path / "trials.csv"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and process.poll() is None:
@@ -199,8 +215,9 @@ def test_truncated_last_line_and_bad_rows_are_repaired(tmp_path):
     csv.writer(buffer, lineterminator="\n").writerow(first_record)
     csv_path.write_text(text + buffer.getvalue() + f"{specs[3].trial_id},drawer-v,10")
     logs = []
-    report = run_sweep("drawer-v", workers=1, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False,
-                       log=logs.append, progress=False)
+    report = run_sweep(
+        "drawer-v", workers=1, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, log=logs.append, progress=False
+    )
     assert any("repaired" in line and "truncated" in line for line in logs)
     assert report["resumed"] == 3 and report["ran"] == 3
     assert_each_once(tmp_path, specs)
@@ -215,8 +232,17 @@ def test_truncated_last_line_and_bad_rows_are_repaired(tmp_path):
 def test_a_crashed_worker_is_replaced_and_its_trial_rerun(tmp_path):
     specs = make_specs(6, marker=str(tmp_path / "crashed"))
     logs = []
-    report = run_sweep("drawer-v", workers=2, out=tmp_path / "out", specs=specs, trial_function=sweep_fakes.crash_once_trial,
-                       plots=False, log=logs.append, progress=True, progress_stream=io.StringIO())
+    report = run_sweep(
+        "drawer-v",
+        workers=2,
+        out=tmp_path / "out",
+        specs=specs,
+        trial_function=sweep_fakes.crash_once_trial,
+        plots=False,
+        log=logs.append,
+        progress=True,
+        progress_stream=io.StringIO(),
+    )
     assert (tmp_path / "crashed").exists()
     assert report["complete"] and report["errors"] == []
     assert_each_once(tmp_path / "out", specs)
@@ -225,8 +251,17 @@ def test_a_crashed_worker_is_replaced_and_its_trial_rerun(tmp_path):
 def test_a_raising_trial_is_reported_not_recorded_and_retried_on_rerun(tmp_path):
     specs = make_specs(5)
     stream = io.StringIO()
-    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=specs, trial_function=sweep_fakes.raising_trial, plots=False,
-                       log=lambda m: None, progress=True, progress_stream=stream)
+    report = run_sweep(
+        "drawer-v",
+        workers=2,
+        out=tmp_path,
+        specs=specs,
+        trial_function=sweep_fakes.raising_trial,
+        plots=False,
+        log=lambda m: None,
+        progress=True,
+        progress_stream=stream,
+    )
     assert [e["trial_id"] for e in report["errors"]] == [specs[2].trial_id] and "boom" in report["errors"][0]["error"]
     assert not report["complete"] and report["trials"] == 4
     assert "[5/5]" in stream.getvalue() and "errors 1" in stream.getvalue()
@@ -234,8 +269,7 @@ def test_a_raising_trial_is_reported_not_recorded_and_retried_on_rerun(tmp_path)
     assert report["ran"] == 1 and report["complete"]
     assert_each_once(tmp_path, specs)
     # a row without the ground truth is an error too
-    report = run_sweep("drawer-v", workers=1, out=tmp_path / "bad", specs=specs[:2], trial_function=sweep_fakes.bad_row_trial,
-                       plots=False, **quiet())
+    report = run_sweep("drawer-v", workers=1, out=tmp_path / "bad", specs=specs[:2], trial_function=sweep_fakes.bad_row_trial, plots=False, **quiet())
     assert [e["trial_id"] for e in report["errors"]] == [specs[1].trial_id] and "failed" in report["errors"][0]["error"]
 
 
@@ -263,10 +297,12 @@ def test_mug_sweep_writes_fig9(tmp_path):
 
 def test_dask_scheduler(tmp_path):
     import dask.distributed as distributed  # in the dev extra: CI runs this
+
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         specs = make_specs(6)
-        report = run_sweep("drawer-v", scheduler=cluster.scheduler_address, out=tmp_path, specs=specs,
-                           trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
+        report = run_sweep(
+            "drawer-v", scheduler=cluster.scheduler_address, out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, **quiet()
+        )
     assert report["complete"] and report["accuracy"] == expected_metrics(range(6))["accuracy"]
     assert_each_once(tmp_path, specs)
 
@@ -288,8 +324,9 @@ def _wait_for(predicate, timeout: float, what: str, process=None):
 
 def _start_fake_sweep(out: Path, n: int) -> subprocess.Popen:
     """``tests/sweep_fakes.py OUT N`` (N fake trials of 0.15 s on two workers), once it holds the lock."""
-    process = subprocess.Popen([sys.executable, str(HERE / "sweep_fakes.py"), str(out), str(n)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [sys.executable, str(HERE / "sweep_fakes.py"), str(out), str(n)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     lock = out / ".lock"
     _wait_for(lambda: lock.exists() and lock.read_text().strip() == str(process.pid), 60, "the lock", process)
     return process
@@ -308,11 +345,14 @@ def test_a_second_sweep_into_a_locked_out_exits_2_at_once_and_the_first_records_
         assert f"in use by another sweep (pid {first.pid}" in err and str(tmp_path) in err
         assert refused_in < 1.0, refused_in
         # the command itself, in a process of its own: exit status 2, one line
-        second = subprocess.run([sys.executable, "-m", "sct_drake.cli", "sweep", "drawer-v", "--out", str(tmp_path)],
-                                capture_output=True, text=True, timeout=60)
+        second = subprocess.run(
+            [sys.executable, "-m", "sct_drake.cli", "sweep", "drawer-v", "--out", str(tmp_path)], capture_output=True, text=True, timeout=60
+        )
         assert second.returncode == 2 and second.stdout == "", second.stderr
-        assert second.stderr.splitlines() == [f"sct-drake: error: --out '{tmp_path}' is in use by another sweep (pid {first.pid}, "
-                                              f"lock {tmp_path / '.lock'}); wait for it to finish or use another --out"]
+        assert second.stderr.splitlines() == [
+            f"sct-drake: error: --out '{tmp_path}' is in use by another sweep (pid {first.pid}, "
+            f"lock {tmp_path / '.lock'}); wait for it to finish or use another --out"
+        ]
         assert first.poll() is None, "the first sweep should still be running"
     finally:
         _, first_err = first.communicate(timeout=120)
@@ -335,8 +375,7 @@ def test_the_lock_is_held_for_the_whole_sweep_and_released_after_an_error(tmp_pa
             OutLock(tmp_path).acquire()
         seen.append(done)
 
-    run_sweep("drawer-v", out=tmp_path, specs=make_specs(3), trial_function=sweep_fakes.fake_trial, plots=False,
-              on_result=try_second, **quiet())
+    run_sweep("drawer-v", out=tmp_path, specs=make_specs(3), trial_function=sweep_fakes.fake_trial, plots=False, on_result=try_second, **quiet())
     assert seen == [1, 2, 3]
     with pytest.raises(OptionError, match="--seed 0"):  # refused inside the lock ...
         run_sweep("drawer-v", out=tmp_path, seed=1, specs=make_specs(3), trial_function=sweep_fakes.fake_trial, **quiet())
@@ -384,8 +423,7 @@ def test_sigkill_of_a_sweep_leaves_no_process_behind(tmp_path):
     process.communicate(timeout=10)  # the pipes close with the last worker
     recorded = read_rows(tmp_path)
     assert 2 <= len(recorded) < n
-    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=make_specs(n), trial_function=sweep_fakes.fake_trial, plots=False,
-                       **quiet())
+    report = run_sweep("drawer-v", workers=2, out=tmp_path, specs=make_specs(n), trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
     assert report["complete"] and report["resumed"] == len(recorded)
     assert_each_once(tmp_path, make_specs(n))
 
@@ -398,8 +436,7 @@ def test_a_repeated_header_is_no_data_row_and_the_csv_is_repaired(tmp_path):
     header = text.splitlines(keepends=True)[0]
     csv_path.write_text(text + header)  # what two sweeps into one directory used to leave
     logs = []
-    report = run_sweep("drawer-v", out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, log=logs.append,
-                       progress=False)
+    report = run_sweep("drawer-v", out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, log=logs.append, progress=False)
     assert any("repaired" in line and "repeated header" in line for line in logs), logs
     assert report["resumed"] == 2 and report["ran"] == 2 and report["complete"]
     assert_each_once(tmp_path, specs)
@@ -414,12 +451,22 @@ def _csv_text(rows) -> str:
     return buffer.getvalue()
 
 
-@pytest.mark.parametrize("rows, message", [
-    ([["trial_id", "experiment", "predicted_fail", "failed"], ["a", "drawer-v", "True", "False"],
-      ["trial_id", "failed", "predicted_fail", "experiment"], ["b", "True", "False", "drawer-v"]], "second header, with other columns"),
-    ([["trial_id", "experiment", "predicted_fail"], ["a", "drawer-v", "True"]], "no 'failed' column"),
-    ([["trial_id", "failed", "predicted_fail", "failed"], ["a", "True", "False", "True"]], "'failed' named twice"),
-])
+@pytest.mark.parametrize(
+    "rows, message",
+    [
+        (
+            [
+                ["trial_id", "experiment", "predicted_fail", "failed"],
+                ["a", "drawer-v", "True", "False"],
+                ["trial_id", "failed", "predicted_fail", "experiment"],
+                ["b", "True", "False", "drawer-v"],
+            ],
+            "second header, with other columns",
+        ),
+        ([["trial_id", "experiment", "predicted_fail"], ["a", "drawer-v", "True"]], "no 'failed' column"),
+        ([["trial_id", "failed", "predicted_fail", "failed"], ["a", "True", "False", "True"]], "'failed' named twice"),
+    ],
+)
 def test_a_header_that_cannot_be_trusted_is_refused(tmp_path, rows, message):
     (tmp_path / "trials.csv").write_text(_csv_text(rows))
     before = (tmp_path / "trials.csv").read_text()
@@ -431,8 +478,9 @@ def test_a_header_that_cannot_be_trusted_is_refused(tmp_path, rows, message):
 def test_a_row_whose_outcome_is_no_boolean_is_dropped(tmp_path):
     specs = make_specs(3)
     header = ["trial_id", "experiment", "sweep_seed", "predicted_fail", "failed"]
-    (tmp_path / "trials.csv").write_text(_csv_text([header, [specs[0].trial_id, "drawer-v", "0", "True", "False"],
-                                                    [specs[1].trial_id, "drawer-v", "0", "maybe", "False"]]))
+    (tmp_path / "trials.csv").write_text(
+        _csv_text([header, [specs[0].trial_id, "drawer-v", "0", "True", "False"], [specs[1].trial_id, "drawer-v", "0", "maybe", "False"]])
+    )
     report = run_sweep("drawer-v", out=tmp_path, specs=specs, trial_function=sweep_fakes.fake_trial, plots=False, **quiet())
     assert report["resumed"] == 1 and report["ran"] == 2 and report["complete"]
     assert_each_once(tmp_path, specs)
@@ -446,8 +494,10 @@ def _fake_drawer_v_specs(calls):
         for done in range(1, 11):
             if progress is not None:
                 progress(done, 10, "IK probes of the grid cells:")
-        return [TrialSpec("drawer-v", f"x+0.00_y0.40_z{0.1 * k:.2f}_k0", seed * 100_000 + k, scenario, (1.0, -0.1, 0.1 * k),
-                          (0.0, 0.4, 0.1 * k)) for k in range(n_trials)]
+        return [
+            TrialSpec("drawer-v", f"x+0.00_y0.40_z{0.1 * k:.2f}_k0", seed * 100_000 + k, scenario, (1.0, -0.1, 0.1 * k), (0.0, 0.4, 0.1 * k))
+            for k in range(n_trials)
+        ]
 
     return drawer_v_specs
 
@@ -503,35 +553,41 @@ def test_dask_connect_to_a_silent_server_or_a_closed_port_fails_in_one_line_with
         connect_dask("localhost")
 
 
-@pytest.mark.parametrize(("address", "parsed"), [
-    ("127.0.0.1:8786", ("tcp", "127.0.0.1", 8786)),
-    ("tcp://scheduler.example:1", ("tcp", "scheduler.example", 1)),
-    ("TLS://10.0.0.5:65535", ("tls", "10.0.0.5", 65535)),
-    ("ws://h:8786/", ("ws", "h", 8786)),
-    ("wss://[::1]:8786", ("wss", "::1", 8786)),
-])
+@pytest.mark.parametrize(
+    ("address", "parsed"),
+    [
+        ("127.0.0.1:8786", ("tcp", "127.0.0.1", 8786)),
+        ("tcp://scheduler.example:1", ("tcp", "scheduler.example", 1)),
+        ("TLS://10.0.0.5:65535", ("tls", "10.0.0.5", 65535)),
+        ("ws://h:8786/", ("ws", "h", 8786)),
+        ("wss://[::1]:8786", ("wss", "::1", 8786)),
+    ],
+)
 def test_a_scheduler_address_is_parsed_into_scheme_host_and_port(address, parsed):
     from sct_drake.experiments.runner import parse_scheduler_address
 
     assert parse_scheduler_address(address) == parsed
 
 
-@pytest.mark.parametrize(("address", "message"), [
-    ("inproc://x", "no Dask scheduler of this process listens there"),
-    ("inproc://192.0.2.9/1/1", "no Dask scheduler of this process listens there"),
-    ("tcp://127.0.0.1:99999", "port 99999 is not in 1..65535"),
-    ("tcp://127.0.0.1:0", "port 0 is not in 1..65535"),
-    ("tcp://127.0.0.1:-5", "the port '-5' is not a number"),
-    ("tcp://127.0.0.1:", "the port '' is not a number"),
-    ("tcp://127.0.0.1:８７８６", "is not a number"),  # full-width digits are no port
-    ("tcp://:8786", "the host is empty"),
-    ("tcp://[]:8786", "the host is empty"),
-    ("http://127.0.0.1:8786", "unknown scheme 'http://'"),
-    ("ucx://127.0.0.1:8786", "unknown scheme 'ucx://'"),
-    ("tcp://::1:8786", "an IPv6 host goes in brackets"),
-    ("tcp://[::1]8786", "not an address of the form"),
-    ("localhost", "not an address of the form"),
-])
+@pytest.mark.parametrize(
+    ("address", "message"),
+    [
+        ("inproc://x", "no Dask scheduler of this process listens there"),
+        ("inproc://192.0.2.9/1/1", "no Dask scheduler of this process listens there"),
+        ("tcp://127.0.0.1:99999", "port 99999 is not in 1..65535"),
+        ("tcp://127.0.0.1:0", "port 0 is not in 1..65535"),
+        ("tcp://127.0.0.1:-5", "the port '-5' is not a number"),
+        ("tcp://127.0.0.1:", "the port '' is not a number"),
+        ("tcp://127.0.0.1:８７８６", "is not a number"),  # full-width digits are no port
+        ("tcp://:8786", "the host is empty"),
+        ("tcp://[]:8786", "the host is empty"),
+        ("http://127.0.0.1:8786", "unknown scheme 'http://'"),
+        ("ucx://127.0.0.1:8786", "unknown scheme 'ucx://'"),
+        ("tcp://::1:8786", "an IPv6 host goes in brackets"),
+        ("tcp://[::1]8786", "not an address of the form"),
+        ("localhost", "not an address of the form"),
+    ],
+)
 def test_a_malformed_scheduler_address_is_refused_before_connecting(address, message, monkeypatch):
     import socket
 
@@ -549,8 +605,7 @@ def test_a_malformed_scheduler_address_is_refused_before_connecting(address, mes
 def test_a_malformed_scheduler_address_is_refused_before_out_is_created(tmp_path):
     out = tmp_path / "never"
     with pytest.raises(OptionError, match="port 99999"):
-        run_sweep("mug", scheduler="tcp://127.0.0.1:99999", out=out, specs=make_specs(2, "mug"), trial_function=sweep_fakes.fake_trial,
-                  **quiet())
+        run_sweep("mug", scheduler="tcp://127.0.0.1:99999", out=out, specs=make_specs(2, "mug"), trial_function=sweep_fakes.fake_trial, **quiet())
     assert not out.exists()
 
 
@@ -577,16 +632,26 @@ def test_a_scheduler_beyond_the_loopback_without_tls_is_taken_with_a_one_line_wa
     from sct_drake.experiments import runner
 
     warning = runner.untrusted_scheduler_warning("tcp://203.0.113.7:8786")
-    assert warning.startswith("sct-drake: warning: --scheduler 'tcp://203.0.113.7:8786' is not a loopback address and is not reached "
-                              "over tls://") and "unpickled" in warning and "\n" not in warning
+    assert (
+        warning.startswith("sct-drake: warning: --scheduler 'tcp://203.0.113.7:8786' is not a loopback address and is not reached over tls://")
+        and "unpickled" in warning
+        and "\n" not in warning
+    )
     assert runner.untrusted_scheduler_warning("203.0.113.7:8786").startswith("sct-drake: warning:")
-    for trusted in ("tls://203.0.113.7:8786", "wss://203.0.113.7:8786", "tcp://127.0.0.1:8786", "localhost:8786",
-                    "tcp://[::1]:8786", "tcp://127.8.9.10:1"):
+    for trusted in (
+        "tls://203.0.113.7:8786",
+        "wss://203.0.113.7:8786",
+        "tcp://127.0.0.1:8786",
+        "localhost:8786",
+        "tcp://[::1]:8786",
+        "tcp://127.8.9.10:1",
+    ):
         assert runner.untrusted_scheduler_warning(trusted) is None, trusted
     monkeypatch.setattr(runner.socket, "getaddrinfo", lambda host, port: [(None, None, None, "", ("127.0.1.1", 0))])
     assert runner.is_loopback("my-laptop")  # a name whose every address is a loopback one
-    monkeypatch.setattr(runner.socket, "getaddrinfo", lambda host, port: [(None, None, None, "", ("127.0.1.1", 0)),
-                                                                         (None, None, None, "", ("192.0.2.4", 0))])
+    monkeypatch.setattr(
+        runner.socket, "getaddrinfo", lambda host, port: [(None, None, None, "", ("127.0.1.1", 0)), (None, None, None, "", ("192.0.2.4", 0))]
+    )
     assert not runner.is_loopback("my-laptop")
 
 
@@ -600,8 +665,7 @@ def test_a_real_scheduler_on_a_non_loopback_address_logs_the_warning_once():
     if runner.is_loopback(ip):
         pytest.skip("this machine has no address beyond the loopback")
     logs: list[str] = []
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host=ip, protocol="tcp",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host=ip, protocol="tcp", dashboard_address=None) as cluster:
         runner.connect_dask(cluster.scheduler_address, log=logs.append).close()
     assert len(logs) == 1 and logs[0].startswith(f"sct-drake: warning: --scheduler '{cluster.scheduler_address}' is not a loopback")
 
@@ -695,12 +759,15 @@ def test_dask_connect_with_the_default_timeout_gives_up_within_15_s(tmp_path):
 # the command line
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["sweep", "drawer-h"], "invalid choice"),
-    (["sweep", "drawer-v", "--trials", "0"], "must be >= 1"),
-    (["sweep", "mug", "--workers", "0"], "must be >= 1"),
-    (["sweep", "mug", "--trials", "many"], "invalid int value"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["sweep", "drawer-h"], "invalid choice"),
+        (["sweep", "drawer-v", "--trials", "0"], "must be >= 1"),
+        (["sweep", "mug", "--workers", "0"], "must be >= 1"),
+        (["sweep", "mug", "--trials", "many"], "invalid int value"),
+    ],
+)
 def test_cli_bad_arguments_exit_2_in_one_line(argv, message):
     status, out, err = run_cli(argv)
     assert status == 2 and out == ""
@@ -729,12 +796,15 @@ def test_sweep_names_of_the_job_modules_are_importable_from_sweep():
     assert sweep.Progress is runner.Progress and sweep.MAX_POOL_RESTARTS == runner.MAX_POOL_RESTARTS
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"experiment": "drawer-h"}, "unknown experiment 'drawer-h'"),
-    ({"n_trials": 0}, "--trials must be >= 1"),
-    ({"workers": 0}, "--workers must be >= 1"),
-    ({"seed": -1}, "--seed must be >= 0"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"experiment": "drawer-h"}, "unknown experiment 'drawer-h'"),
+        ({"n_trials": 0}, "--trials must be >= 1"),
+        ({"workers": 0}, "--workers must be >= 1"),
+        ({"seed": -1}, "--seed must be >= 0"),
+    ],
+)
 def test_bad_options_raise_option_error(tmp_path, kwargs, message):
     arguments = {"experiment": "mug", "out": tmp_path, "specs": make_specs(2, "mug"), "trial_function": sweep_fakes.fake_trial}
     arguments.update(kwargs)
@@ -806,7 +876,12 @@ def test_cli_json_with_fake_trials(tmp_path, monkeypatch):
     assert {"trials", "failed", "accuracy", "recall", "precision", "out", "csv", "plots"} <= set(report)
     want = expected_metrics(range(6))
     assert (report["trials"], report["failed"], report["accuracy"], report["recall"], report["precision"]) == (
-        6, want["failed"], want["accuracy"], want["recall"], want["precision"])
+        6,
+        want["failed"],
+        want["accuracy"],
+        want["recall"],
+        want["precision"],
+    )
     assert report["out"] == str(tmp_path) and Path(report["csv"]).exists() and all(Path(p).exists() for p in report["plots"])
     assert "sweep mug: 6 trials" in err and "[6/6]" in err
     status, out, err = run_cli(["sweep", "mug", "--trials", "6", "--out", str(tmp_path)])
@@ -815,8 +890,7 @@ def test_cli_json_with_fake_trials(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_real_drawer_v_sweep_of_4_trials_on_2_workers(tmp_path):
-    command = [sys.executable, "-m", "sct_drake.cli", "sweep", "drawer-v", "--trials", "4", "--workers", "2",
-               "--out", str(tmp_path), "--json"]
+    command = [sys.executable, "-m", "sct_drake.cli", "sweep", "drawer-v", "--trials", "4", "--workers", "2", "--out", str(tmp_path), "--json"]
     done = subprocess.run(command, capture_output=True, text=True, timeout=1200)
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads(done.stdout)
@@ -826,8 +900,20 @@ def test_real_drawer_v_sweep_of_4_trials_on_2_workers(tmp_path):
         assert report[key] is None or 0.0 <= report[key] <= 1.0
     rows = read_rows(tmp_path)
     assert len(rows) == report["specs"] == len({row["trial_id"] for row in rows})
-    required = {"trial_id", "experiment", "seed", "cell_x", "cell_y", "cell_z", "predicted_fail", "prediction_reason", "failed",
-                "ground_truth_reason", "time_prediction_s", "time_simulation_s"}
+    required = {
+        "trial_id",
+        "experiment",
+        "seed",
+        "cell_x",
+        "cell_y",
+        "cell_z",
+        "predicted_fail",
+        "prediction_reason",
+        "failed",
+        "ground_truth_reason",
+        "time_prediction_s",
+        "time_simulation_s",
+    }
     assert required <= set(rows[0])
     if report["trials"]:
         assert (tmp_path / "fig8_heatmaps.png").stat().st_size > 0

@@ -30,7 +30,7 @@ def test_mug_sweep_follows_the_paper_one_fixed_start_at_20_activation_positions(
 
 def test_mug_offsets_beyond_the_listed_ones_stay_in_their_box_and_repeat_with_the_seed():
     box = np.array(trial.MUG_OFFSETS)
-    drawn = np.array(trial.mug_offsets(40, seed=3)[len(box):])
+    drawn = np.array(trial.mug_offsets(40, seed=3)[len(box) :])
     assert len(drawn) == 40 - len(box)
     assert (drawn >= box.min(axis=0) - 1e-9).all() and (drawn <= box.max(axis=0) + 1e-9).all()
     assert trial.mug_offsets(40, seed=3) == trial.mug_offsets(40, seed=3) != trial.mug_offsets(40, seed=4)
@@ -72,7 +72,7 @@ def test_an_unknown_mug_start_is_refused_naming_it():
 
 
 def test_every_mug_activation_pose_gets_a_collision_free_start_that_puts_the_ee_there(mug_starts):
-    for trial_id, (spec, model, X, q) in mug_starts.items():
+    for trial_id, (_spec, model, X, q) in mug_starts.items():
         assert q is not None, trial_id
         q_full = model.plant.GetDefaultPositions()
         q_full[model.handles.arm_position_indices] = q
@@ -109,9 +109,9 @@ def test_the_near_limit_start_satisfies_the_rule_of_its_search():
 @pytest.mark.slow
 def test_a_trial_that_comes_to_rest_short_of_its_goal_ends_there_with_the_verdict_of_the_full_time_limit():
     # A Drawer-V trial of seed 0 whose arm stops short of the approach's via point 4.2 s in.
+    from sct_drake.apps.simulation import run_simulation
     from sct_drake.experiments.trial import AT_REST_END_S, TIME_LIMIT_S, TrialSpec, _scenario_for, run_trial
     from sct_drake.planning import PlanningSubsystem
-    from sct_drake.apps.simulation import run_simulation
 
     spec = TrialSpec("drawer-v", "x+0.00_y0.60_z0.10_k1", 38, "drawer_v", (0.65, -0.4, 0.62), (0.0, 0.6, 0.1))
     row = run_trial(spec)
@@ -120,10 +120,25 @@ def test_a_trial_that_comes_to_rest_short_of_its_goal_ends_there_with_the_verdic
     # The same start run to the time limit: nothing moved after the rest, the same states, no completion.
     scenario = _scenario_for(spec, json.loads(row["start_configuration"]))
     planner = PlanningSubsystem(scenario)
-    full = run_simulation(scenario, task=planner.default_task(), planner=planner, activation="always", time_limit=TIME_LIMIT_S,
-                          check_interval=0.05, stop_on_collision=True)
+    full = run_simulation(
+        scenario,
+        task=planner.default_task(),
+        planner=planner,
+        activation="always",
+        time_limit=TIME_LIMIT_S,
+        check_interval=0.05,
+        stop_on_collision=True,
+    )
     assert full.sim_time_s == pytest.approx(TIME_LIMIT_S) and not full.details["completed"] and full.details["at_rest_s"] is None
     assert " > ".join(full.states) == row["states"] and full.details["stuck_in"] == row["states"].split(" > ")[-1]
-    rested = run_simulation(scenario, task=planner.default_task(), planner=planner, activation="always", time_limit=TIME_LIMIT_S,
-                            check_interval=0.05, stop_on_collision=True, end_at_rest_s=AT_REST_END_S)
+    rested = run_simulation(
+        scenario,
+        task=planner.default_task(),
+        planner=planner,
+        activation="always",
+        time_limit=TIME_LIMIT_S,
+        check_interval=0.05,
+        stop_on_collision=True,
+        end_at_rest_s=AT_REST_END_S,
+    )
     assert rested.details["at_rest_s"] is not None and rested.sim_time_s == pytest.approx(rested.details["at_rest_s"] + AT_REST_END_S, abs=0.051)

@@ -7,17 +7,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
+from strategies import PI, SETTINGS, interval, poses
 
 from sct_drake.geometry.constraints import ActiveConstraint, GuidanceConstraint, RegionConstraint
 from sct_drake.geometry.interpolation import rotation_angle
 from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
-from strategies import PI, SETTINGS, interval, poses
 
 pose_strategy = poses(1.0)
-
-
-
-
 
 
 @st.composite
@@ -85,11 +81,7 @@ def test_region_projection_of_a_pose_outside_lies_on_the_boundary(constraint, X)
 
 def test_region_projection_clamps_each_coordinate_for_a_drawer_handle():
     # Paper eq. (6): along a horizontal handle only y is free, in [-0.2, 0.2].
-    tsr = TaskSpaceRegion(
-        RigidTransform([0.6, 0.0, 0.8]),
-        [[0, 0], [-0.2, 0.2], [0, 0], [0, 0], [0, 0], [0, 0]],
-        [RigidTransform([-0.1, 0.0, 0.0])],
-    )
+    tsr = TaskSpaceRegion(RigidTransform([0.6, 0.0, 0.8]), [[0, 0], [-0.2, 0.2], [0, 0], [0, 0], [0, 0], [0, 0]], [RigidTransform([-0.1, 0.0, 0.0])])
     constraint = RegionConstraint(tsr, 0)
     X = RigidTransform(RollPitchYaw(0.3, 0.0, 0.4), [0.45, 0.5, 0.9])
     projected = constraint.project(X)
@@ -111,9 +103,7 @@ def test_region_projection_for_a_later_via_point_uses_the_cumulative_offset():
     projected = constraint.project(X)
     expected = tsr.poses([0, 0, 0.3, 0, 0, PI / 4])[1]
     assert projected.IsNearlyEqualTo(expected, 1e-12)
-    np.testing.assert_allclose(
-        projected.translation(), [-0.05 * math.cos(PI / 4), -0.05 * math.sin(PI / 4), 0.3], atol=1e-12
-    )
+    np.testing.assert_allclose(projected.translation(), [-0.05 * math.cos(PI / 4), -0.05 * math.sin(PI / 4), 0.3], atol=1e-12)
 
 
 def test_region_constraint_rejects_a_via_index_outside_the_chain():
@@ -153,9 +143,7 @@ def test_guidance_progress_for_a_straight_translation():
     assert guidance.progress(RigidTransform([0.3, 0.5, 0.0])) == pytest.approx(0.3, abs=1e-7)
     assert guidance.progress(RigidTransform([-1.0, 0.0, 0.0])) == 0.0
     assert guidance.progress(RigidTransform([2.0, 0.0, 0.0])) == 1.0
-    np.testing.assert_allclose(
-        guidance.project(RigidTransform([0.7, -0.2, 0.4])).translation(), [0.7, 0.0, 0.0], atol=1e-7
-    )
+    np.testing.assert_allclose(guidance.project(RigidTransform([0.7, -0.2, 0.4])).translation(), [0.7, 0.0, 0.0], atol=1e-7)
 
 
 def test_guidance_progress_weighs_rotation_by_the_rotation_weight():

@@ -8,6 +8,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from strategies import PI, SETTINGS, poses
 
 from sct_drake.geometry.interpolation import (
     DEFAULT_MAX_ANGULAR_SPEED,
@@ -18,7 +19,6 @@ from sct_drake.geometry.interpolation import (
     slerp_pose,
     step_toward,
 )
-from strategies import PI, SETTINGS, poses
 
 pose_strategy = poses(0.5)
 
@@ -70,9 +70,7 @@ def test_slerp_moves_position_linearly_and_rotation_at_a_constant_rate(X_a, X_b,
     total_angle = rotation_distance(X_a, X_b)
     assume(total_angle < PI - 1e-6)  # at exactly pi the shortest arc is not unique
     X_s = slerp_pose(X_a, X_b, s)
-    np.testing.assert_allclose(
-        X_s.translation(), (1 - s) * X_a.translation() + s * X_b.translation(), atol=1e-12
-    )
+    np.testing.assert_allclose(X_s.translation(), (1 - s) * X_a.translation() + s * X_b.translation(), atol=1e-12)
     assert rotation_distance(X_a, X_s) == pytest.approx(s * total_angle, abs=1e-9)
     assert rotation_distance(X_s, X_b) == pytest.approx((1 - s) * total_angle, abs=1e-9)
 
@@ -165,22 +163,15 @@ def test_step_toward_rejects_limits_that_are_not_positive_and_finite(limit):
     max_angular_speed=st.floats(0.2, 2.0),
     time_step=st.floats(0.01, 0.05),
 )
-def test_interpolate_path_reaches_the_target_within_the_speed_limits(
-    X_a, X_b, max_linear_speed, max_angular_speed, time_step
-):
-    path = interpolate_path(
-        X_a, X_b, max_linear_speed=max_linear_speed, max_angular_speed=max_angular_speed, time_step=time_step
-    )
+def test_interpolate_path_reaches_the_target_within_the_speed_limits(X_a, X_b, max_linear_speed, max_angular_speed, time_step):
+    path = interpolate_path(X_a, X_b, max_linear_speed=max_linear_speed, max_angular_speed=max_angular_speed, time_step=time_step)
     assert path[-1].IsExactlyEqualTo(X_b)
     previous = X_a
     for X in path:
         assert translation_distance(previous, X) <= max_linear_speed * time_step * (1 + 1e-9)
         assert rotation_distance(previous, X) <= max_angular_speed * time_step * (1 + 1e-6) + 1e-12
         previous = X
-    needed = max(
-        translation_distance(X_a, X_b) / (max_linear_speed * time_step),
-        rotation_distance(X_a, X_b) / (max_angular_speed * time_step),
-    )
+    needed = max(translation_distance(X_a, X_b) / (max_linear_speed * time_step), rotation_distance(X_a, X_b) / (max_angular_speed * time_step))
     assert math.ceil(needed - 1e-9) <= len(path) <= math.ceil(needed) + 1
 
 
@@ -191,9 +182,7 @@ def test_interpolate_path_stays_on_the_slerp_between_its_end_points(X_a, X_b):
     assume(rotation_distance(X_a, X_b) < PI - 1e-3)
     path = interpolate_path(X_a, X_b, max_linear_speed=0.5, max_angular_speed=2.0, time_step=0.02)
     linear, angular = translation_distance(X_a, X_b), rotation_distance(X_a, X_b)
-    fraction_per_step = min(
-        0.01 / linear if linear > 0 else math.inf, 0.04 / angular if angular > 0 else math.inf
-    )
+    fraction_per_step = min(0.01 / linear if linear > 0 else math.inf, 0.04 / angular if angular > 0 else math.inf)
     for index, X in enumerate(path):
         s = min(1.0, (index + 1) * fraction_per_step)
         assert X.IsNearlyEqualTo(slerp_pose(X_a, X_b, s), 1e-7)

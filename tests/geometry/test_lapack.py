@@ -1,7 +1,8 @@
 """sct_drake.geometry.lapack: numpy's results bit for bit, for the float matrices the loops pass."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from sct_drake.geometry import lapack

@@ -9,10 +9,10 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sct_drake.scene import tasks
 from sct_drake.geometry.constraints import RegionConstraint, SweptRegionConstraint
 from sct_drake.geometry.interpolation import slerp_pose
 from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
+from sct_drake.scene import tasks
 
 PI = math.pi
 SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -179,9 +179,11 @@ def test_to_via_must_be_from_via_or_the_next_one():
 def test_a_pose_inside_in_a_narrow_basin_of_the_progress_search_is_found():
     # Found by hypothesis: the distance over s has a local minimum near s = 0.49 and the pose's
     # own s = 0.625 in a basin between two of the (then 11) progress samples.
-    offsets = [RigidTransform(RollPitchYaw(0.5625, 0.0, 0.0), [0.0, 0.046875, 0.0]),
-               RigidTransform(RollPitchYaw(-0.4375, -0.25, 0.5), [0.109375, 0.0, -0.03125]),
-               RigidTransform(RollPitchYaw(0.78125, 0.5, -0.75), [0.0, 0.1875, -0.078125])]
+    offsets = [
+        RigidTransform(RollPitchYaw(0.5625, 0.0, 0.0), [0.0, 0.046875, 0.0]),
+        RigidTransform(RollPitchYaw(-0.4375, -0.25, 0.5), [0.109375, 0.0, -0.03125]),
+        RigidTransform(RollPitchYaw(0.78125, 0.5, -0.75), [0.0, 0.1875, -0.078125]),
+    ]
     bounds = [[0.0, 0.25], [0.0, 0.25], [0.0, 0.0], [0.0, 0.8125], [0.25, 1.0], [0.0, 1.0]]
     constraint = SweptRegionConstraint(TaskSpaceRegion(RigidTransform(), bounds, offsets), 1, 2)
     X = _inside(constraint, [1.0, 0.0, 0.0, 0.8125, 0.0, 0.0], 0.625)

@@ -7,22 +7,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
-
-from sct_drake.geometry.tsr import (
-    ANGLE_ROWS,
-    ROTATION_WEIGHT_M_PER_RAD,
-    ROW_NAMES,
-    TaskSpaceRegion,
-    pose_distance,
-)
 from strategies import PI, SETTINGS, interval, poses
+
+from sct_drake.geometry.tsr import ANGLE_ROWS, ROTATION_WEIGHT_M_PER_RAD, ROW_NAMES, TaskSpaceRegion, pose_distance
 
 pose_strategy = poses(1.0)
 
 
 # ----------------------------------------------------------------------------------------- strategies
-
-
 
 
 @st.composite
@@ -61,9 +53,7 @@ def angle_difference(a, b):
 def container_region():
     """Paper eq. (5): a container approached from any yaw, entry 0.15 m back along -x of w'."""
     bounds = [[0, 0], [0, 0], [0.05, 0.2], [0, 0], [0, 0], [-2 * PI, 2 * PI]]
-    return TaskSpaceRegion(
-        RigidTransform(), bounds, [RigidTransform([-0.15, 0.0, 0.0]), RigidTransform([0.1, 0.0, 0.0])]
-    )
+    return TaskSpaceRegion(RigidTransform(), bounds, [RigidTransform([-0.15, 0.0, 0.0]), RigidTransform([0.1, 0.0, 0.0])])
 
 
 # ----------------------------------------------------------------------------------------- sampling
@@ -164,11 +154,7 @@ def test_frame_inverts_coordinates_for_any_pose(region, X):
 def test_coordinates_pick_the_alternate_representation_when_only_it_is_inside():
     # (r, p, y) ~ (r + pi, pi - p, y + pi). Drake reports pitch 1.0 for this rotation; with pitch
     # bounds [2.0, 2.5] the equivalent triple with pitch pi - 1.0 = 2.14 is inside.
-    region = TaskSpaceRegion(
-        RigidTransform(),
-        [[-1, 1], [-1, 1], [-1, 1], [-2 * PI, 2 * PI], [2.0, 2.5], [-2 * PI, 2 * PI]],
-        [RigidTransform()],
-    )
+    region = TaskSpaceRegion(RigidTransform(), [[-1, 1], [-1, 1], [-1, 1], [-2 * PI, 2 * PI], [2.0, 2.5], [-2 * PI, 2 * PI]], [RigidTransform()])
     X = RigidTransform(RollPitchYaw(0.2, 1.0, -0.3), [0.1, 0.2, 0.3])
     b = region.coordinates(X)
     assert b[4] == pytest.approx(PI - 1.0)
@@ -180,9 +166,7 @@ def test_coordinates_pick_the_alternate_representation_when_only_it_is_inside():
 
 def test_coordinates_return_the_angle_nearest_the_bounds_when_none_is_inside():
     # yaw bounds [0.1, 0.2], pose yaw -3.0: -3.0 is 3.1 below, -3.0 + 2 pi = 3.283 is 3.083 above.
-    region = TaskSpaceRegion(
-        RigidTransform(), [[0, 0], [0, 0], [0, 0], [0, 0], [0, 0], [0.1, 0.2]], [RigidTransform()]
-    )
+    region = TaskSpaceRegion(RigidTransform(), [[0, 0], [0, 0], [0, 0], [0, 0], [0, 0], [0.1, 0.2]], [RigidTransform()])
     b = region.coordinates(RigidTransform(RollPitchYaw(0, 0, -3.0), [0, 0, 0]))
     assert b[5] == pytest.approx(-3.0 + 2 * PI)
     assert not region.contains(b)
@@ -198,9 +182,7 @@ def test_every_yaw_lies_inside_a_two_turn_yaw_region(yaw, z):
 
 
 def test_yaw_bounds_wider_than_two_pi_are_allowed():
-    region = TaskSpaceRegion(
-        RigidTransform(), [[0, 0], [0, 0], [0, 0], [0, 0], [0, 0], [-3 * PI, 3 * PI]], [RigidTransform()]
-    )
+    region = TaskSpaceRegion(RigidTransform(), [[0, 0], [0, 0], [0, 0], [0, 0], [0, 0], [-3 * PI, 3 * PI]], [RigidTransform()])
     assert region.bounds[5, 1] == pytest.approx(3 * PI)
 
 
@@ -229,9 +211,7 @@ def test_clip_leaves_coordinates_inside_unchanged(region_and_b):
 
 
 def test_clip_wraps_angles_before_clamping():
-    region = TaskSpaceRegion(
-        RigidTransform(), [[0, 0], [0, 0], [0, 0], [0, 0], [0, 0], [3.0, 3.2]], [RigidTransform()]
-    )
+    region = TaskSpaceRegion(RigidTransform(), [[0, 0], [0, 0], [0, 0], [0, 0], [0, 0], [3.0, 3.2]], [RigidTransform()])
     # -3.1 is 3.1832 after wrapping: inside, so only wrapped.
     assert region.clip([0, 0, 0, 0, 0, -3.1])[5] == pytest.approx(-3.1 + 2 * PI)
     # 0.0: 3.0 below the interval (2 pi is 3.08 above it), so clamped to the minimum.

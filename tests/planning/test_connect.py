@@ -7,10 +7,10 @@ from pydrake.math import RigidTransform
 
 from sct_drake.geometry.interpolation import rotation_angle
 from sct_drake.planning.connect import Connector
-from sct_drake.scene.settings import Tolerances
 from sct_drake.planning.feasibility import allowed_contacts, check_feasibility
-from sct_drake.scene.scenario import DIAGRAMS_DIR, load_scenario, load_scenario_from_string
 from sct_drake.planning.model import PlanningModel
+from sct_drake.scene.scenario import DIAGRAMS_DIR, load_scenario, load_scenario_from_string
+from sct_drake.scene.settings import Tolerances
 
 # A thin panel standing across the straight path in front of the hand of the mug_table start (the
 # EE there is at about (0.80, -0.45, 0.88), approach axis along world +x).
@@ -201,8 +201,9 @@ def test_expected_contacts_cover_the_hand_only_not_the_arm(mug_grasp):
     grasp = task.template.via_index("grasp")
     X_grasp = task.tsr.poses(feasibility.b_entry)[grasp]
     # 5 cm further the wrist link reaches the mug: still a collision on the grasp segment.
-    result = connector.connect(X_grasp, X_grasp @ RigidTransform([0.0, 0.0, 0.05]), feasibility.via_q[grasp],
-                               allowed=allowed_contacts(connector, task, grasp))
+    result = connector.connect(
+        X_grasp, X_grasp @ RigidTransform([0.0, 0.0, 0.05]), feasibility.via_q[grasp], allowed=allowed_contacts(connector, task, grasp)
+    )
     assert not result.success and result.reason.kind == "collision"
     assert "mug::mug" in result.reason.bodies
     assert any(body.startswith("edan::edan_link_") for body in result.reason.bodies)

@@ -7,16 +7,16 @@ import re
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from cli_helpers import run_cli
 from sct_drake.experiments.bench import TASKS, TaskBench
 from sct_drake.experiments.suggest import infeasible_starts, simulate_at, simulate_from
+from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.fallback import Suggestion, stratified_samples, suggest_activation_pose, suggestion_in_words, user_side_rotations
 from sct_drake.planning.feasibility import check_feasibility
 from sct_drake.scene.scenario import load_scenario, scenario_path
-from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
 
 
 @pytest.fixture(scope="module")
@@ -39,8 +39,7 @@ def mug_refusals(mug_bench):
 
 @pytest.fixture(scope="module")
 def mug_suggestions(mug_bench, mug_refusals):
-    return [suggest_activation_pose(mug_bench.planner.connector, mug_bench.task, q_full, seed=0, budget_s=BUDGET_S)
-            for _, q_full, _ in mug_refusals]
+    return [suggest_activation_pose(mug_bench.planner.connector, mug_bench.task, q_full, seed=0, budget_s=BUDGET_S) for _, q_full, _ in mug_refusals]
 
 
 def _with_arm(bench, q_full, q_arm):
@@ -107,8 +106,7 @@ def test_bad_search_arguments_are_refused(mug_bench, mug_refusals):
 
 
 def test_the_words_name_the_directions_in_the_wheelchair_frame():
-    s = Suggestion(xyz=(0, 0, 0), rpy=(0, 0, 0), q=(), displacement_m=0.13, rotation_rad=0.35, time_s=0.1,
-                   offset_xyz=(0.004, 0.12, -0.05))
+    s = Suggestion(xyz=(0, 0, 0), rpy=(0, 0, 0), q=(), displacement_m=0.13, rotation_rad=0.35, time_s=0.1, offset_xyz=(0.004, 0.12, -0.05))
     assert suggestion_in_words(s) == "12 cm to the left, 5 cm lower and the hand turned 20°"
     assert suggestion_in_words(Suggestion((0, 0, 0), (0, 0, 0), (), 0.0, 0.0, 0.1)) == "where the hand is now (within 1 cm)"
 
@@ -201,8 +199,7 @@ def test_the_jaco2_sideboard_is_refused_from_its_start_and_completed_from_its_su
 
 
 def test_stratified_samples_put_one_sample_in_each_stratum_of_every_free_row():
-    tsr = TaskSpaceRegion(RigidTransform(), np.array([[0, 0], [-0.1, 0.3], [0, 0], [0, 0], [0, 0], [-2 * np.pi, 2 * np.pi]]),
-                          [RigidTransform()])
+    tsr = TaskSpaceRegion(RigidTransform(), np.array([[0, 0], [-0.1, 0.3], [0, 0], [0, 0], [0, 0], [-2 * np.pi, 2 * np.pi]]), [RigidTransform()])
     samples = np.array(stratified_samples(tsr, 8, np.random.default_rng(3)))
     assert samples.shape == (8, 6) and all(tsr.contains(b) for b in samples)
     np.testing.assert_array_equal(samples[:, [0, 2, 3, 4]], 0.0)

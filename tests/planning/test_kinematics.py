@@ -5,16 +5,17 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import JacobianWrtVariable
 
+from sct_drake.geometry.so3 import rotation_vector, rotation_vector_into
 from sct_drake.planning import kinematics
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PHASES, PhaseTimes, add_phases
 from sct_drake.scene.scenario import load_scenario
-from sct_drake.geometry.so3 import rotation_vector, rotation_vector_into
 
 
 @pytest.fixture(scope="module")
@@ -68,8 +69,12 @@ unit = st.floats(-1.0, 1.0, allow_nan=False)
 
 
 @settings(max_examples=40, deadline=None)
-@given(start=st.lists(st.floats(0.0, 1.0), min_size=8, max_size=8), offset=st.tuples(unit, unit, unit),
-       tilt=st.tuples(unit, unit, unit), scale=st.sampled_from([0.001, 0.01, 0.05, 0.3]))
+@given(
+    start=st.lists(st.floats(0.0, 1.0), min_size=8, max_size=8),
+    offset=st.tuples(unit, unit, unit),
+    tilt=st.tuples(unit, unit, unit),
+    scale=st.sampled_from([0.001, 0.01, 0.05, 0.3]),
+)
 def test_the_fast_ik_is_the_plain_damped_least_squares_bit_for_bit(mug_table, start, offset, tilt, scale):
     model, connector = mug_table
     kin = connector._kinematics

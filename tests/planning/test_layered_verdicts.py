@@ -15,17 +15,20 @@ from sct_drake.planning.model import PlanningModel
 from sct_drake.scene.scenario import load_scenario
 
 
-@pytest.mark.parametrize("reason, expected", [
-    (Reason("collision", "", [], 0.003), True),
-    (Reason("collision", "", [], CONFIRM_PENETRATION_M + 1e-4), False),  # deep: clear
-    (Reason("joint_limit", "", [], 0.03), True),
-    (Reason("unreachable", "", [], CONFIRM_DEVIATION_M + 0.01), False),
-    (Reason("singularity", "", [], 0.6 * MIN_MANIPULABILITY), True),
-    (Reason("singularity", "", [], 0.2 * MIN_MANIPULABILITY), False),
-    (Reason("unreachable", "the goal is 1.4 m from the shoulder", []), False),  # beyond reach: no measure, clear
-    (Reason("no_hand", "", []), False),
-    (None, False),
-])
+@pytest.mark.parametrize(
+    "reason, expected",
+    [
+        (Reason("collision", "", [], 0.003), True),
+        (Reason("collision", "", [], CONFIRM_PENETRATION_M + 1e-4), False),  # deep: clear
+        (Reason("joint_limit", "", [], 0.03), True),
+        (Reason("unreachable", "", [], CONFIRM_DEVIATION_M + 0.01), False),
+        (Reason("singularity", "", [], 0.6 * MIN_MANIPULABILITY), True),
+        (Reason("singularity", "", [], 0.2 * MIN_MANIPULABILITY), False),
+        (Reason("unreachable", "the goal is 1.4 m from the shoulder", []), False),  # beyond reach: no measure, clear
+        (Reason("no_hand", "", []), False),
+        (None, False),
+    ],
+)
 def test_a_failure_is_marginal_only_within_its_kind_s_margin(reason, expected):
     assert marginal(reason) is expected
 
@@ -54,8 +57,7 @@ def test_a_marginal_kinematic_refusal_the_controller_passes_is_feasible_decided_
     assert kinematic.feasible and kinematic.decided_by == "controller", kinematic.reason
 
 
-@pytest.mark.parametrize("reason", [Reason("collision", "", [], 0.3), Reason("joint_limit", "", [], 0.5),
-                                    Reason("singularity", "", [], 1e-6)])
+@pytest.mark.parametrize("reason", [Reason("collision", "", [], 0.3), Reason("joint_limit", "", [], 0.5), Reason("singularity", "", [], 1e-6)])
 def test_the_study_s_margins_confirm_every_measured_failure_and_the_kinematic_margins_none(reason):
     assert marginal(reason, Margins.every_measured())
     assert not marginal(reason, Margins.kinematic_only())
@@ -71,8 +73,9 @@ def test_a_kinematic_path_riding_a_joint_limit_is_refused_when_the_controller_s_
     # Seed 2 of the Drawer-V sweep, x 0 y 0.80 z 0.40 (k3): the IK slides along a joint limit to
     # the entry; the simulated robot's joint stops there and its EE never reaches the entry
     # ("no transition from approach within 25 s"). The kinematic layer alone passed it.
-    planner = _drawer_v_start("x+0.00_y0.80_z0.40_k3", (0.85, -0.4, 0.92), (0.0, 0.8, 0.4),
-                              [-1.05088, 0.82234, 0.91977, 0.15324, 1.75658, -1.04502, -1.74482, 2.33232])
+    planner = _drawer_v_start(
+        "x+0.00_y0.80_z0.40_k3", (0.85, -0.4, 0.92), (0.0, 0.8, 0.4), [-1.05088, 0.82234, 0.91977, 0.15324, 1.75658, -1.04502, -1.74482, 2.33232]
+    )
     task = planner.tasks()[planner.default_task()]
     q_full = planner.model.plant.GetDefaultPositions()
     result = check_feasibility(planner.connector, task, q_full)
@@ -85,8 +88,9 @@ def test_the_kinematic_reason_is_kept_where_the_controller_layer_decided():
     # Seed 2, x 0 y 0.60 z -0.20 (k0): refused kinematically at a joint limit close to passing;
     # the confirming rollout (the joint stopped at its limit, the rest of the arm pushed on) gets
     # there, and the simulated robot completed the task.
-    planner = _drawer_v_start("x+0.00_y0.60_z-0.20_k0", (0.65, -0.4, 0.32), (0.0, 0.6, -0.2),
-                              [-0.85796, 1.14585, 1.90628, -0.01632, 1.71628, 0.05381, -1.53374, 1.15388])
+    planner = _drawer_v_start(
+        "x+0.00_y0.60_z-0.20_k0", (0.65, -0.4, 0.32), (0.0, 0.6, -0.2), [-0.85796, 1.14585, 1.90628, -0.01632, 1.71628, 0.05381, -1.53374, 1.15388]
+    )
     task = planner.tasks()[planner.default_task()]
     q_full = planner.model.plant.GetDefaultPositions()
     layered = check_feasibility(planner.connector, task, q_full)

@@ -11,16 +11,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sct_drake.geometry.constraints import GuidanceConstraint, SweptRegionConstraint
-from sct_drake.planning import PlanningSubsystem
-from sct_drake.planning.refinement import (
-    RefinementSettings,
-    evaluate_sample,
-    largest_box_without_infeasible,
-    refine,
-    sampling_steps,
-)
-from sct_drake.scene.scenario import load_scenario
 from sct_drake.geometry.tsr import pose_distance
+from sct_drake.planning import PlanningSubsystem
+from sct_drake.planning.refinement import RefinementSettings, evaluate_sample, largest_box_without_infeasible, refine, sampling_steps
+from sct_drake.scene.scenario import load_scenario
 
 FEASIBLE = ["container_shelf", "mug_table"]
 SCENARIOS = ["container_sideboard", *FEASIBLE]
@@ -331,7 +325,9 @@ def test_largest_box_cuts_just_inside_the_infeasible_point_on_a_hand_worked_exam
     feasible[:, 2] = [-2, -1, 0, 1, 2]
     infeasible = np.zeros((1, 6))
     infeasible[0, 2] = 1.5
-    lo, hi = largest_box_without_infeasible(entry, feasible, infeasible, free, sampling_steps(np.array([[0, 0]] * 2 + [[-2, 2]] + [[0, 0]] * 3))[free])
+    lo, hi = largest_box_without_infeasible(
+        entry, feasible, infeasible, free, sampling_steps(np.array([[0, 0]] * 2 + [[-2, 2]] + [[0, 0]] * 3))[free]
+    )
     np.testing.assert_array_equal(lo, [-2.0])
     np.testing.assert_array_equal(hi, [1.0])
 

@@ -9,7 +9,8 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake import cli
@@ -18,6 +19,7 @@ from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.feasibility import check_feasibility
 from sct_drake.planning.model import PlanningModel
+from sct_drake.planning.reach import SHOULDER_GRID, ShoulderReach, joint_box
 from sct_drake.planning.reachability import (
     ReachabilityMap,
     ReachabilitySettings,
@@ -28,7 +30,6 @@ from sct_drake.planning.reachability import (
     planner_map,
     shell_only,
 )
-from sct_drake.planning.reach import SHOULDER_GRID, ShoulderReach, joint_box
 from sct_drake.planning.refinement import evaluate_sample
 from sct_drake.scene.scenario import load_scenario
 
@@ -107,7 +108,8 @@ def test_every_place_of_the_shoulder_lies_within_the_slack_of_a_grid_point(robot
     q = model.plant.GetDefaultPositions()
     n = len(handles.arm_joints)
     q[handles.arm_position_indices] = np.where(np.isfinite(lower), lower, -np.pi) + np.asarray(fraction[:n]) * (
-        np.where(np.isfinite(upper), upper, np.pi) - np.where(np.isfinite(lower), lower, -np.pi))
+        np.where(np.isfinite(upper), upper, np.pi) - np.where(np.isfinite(lower), lower, -np.pi)
+    )
     model.plant.SetPositions(context, q)
     shoulder = reach_map.to_base(handles.shoulder_joint.frame_on_child().CalcPoseInWorld(context).translation())
     shell = reach_map.shell
@@ -128,7 +130,7 @@ def test_the_shoulder_grid_holds_the_shoulder_placed_at_its_pair_of_mount_joint_
     context = model.plant.CreateDefaultContext()
     model.plant.SetPositions(context, q)
     index = i * SHOULDER_GRID + j if before == 2 else j
-    assert len(reach.positions) == SHOULDER_GRID ** before
+    assert len(reach.positions) == SHOULDER_GRID**before
     np.testing.assert_allclose(reach.positions[index], handles.shoulder_joint.frame_on_child().CalcPoseInWorld(context).translation(), atol=1e-12)
 
 
@@ -287,11 +289,14 @@ def test_the_command_builds_reports_and_then_loads_from_the_cache(tmp_path, monk
     assert loaded["cached"] and loaded["file"] == built["file"] and loaded["size_bytes"] == built["size_bytes"]
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (["reachability", "kitchen"], "unknown scenario 'kitchen'"),
-    (["reachability", "mug_table", "--voxel", "0"], "--voxel"),
-    (["reachability", "mug_table", "--directions", "65"], "at most 64"),
-])
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["reachability", "kitchen"], "unknown scenario 'kitchen'"),
+        (["reachability", "mug_table", "--voxel", "0"], "--voxel"),
+        (["reachability", "mug_table", "--directions", "65"], "at most 64"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_status_2(arguments, message, capsys):
     try:
         status = cli.main(arguments)
@@ -322,6 +327,7 @@ def test_a_start_pose_no_restart_solves_is_solved_from_the_map_s_seed(small_map,
     model.plant.SetPositions(context, q)
     X = handles.end_effector_frame.CalcPoseInWorld(context)
     from pydrake.math import RollPitchYaw
+
     pose = Pose(list(X.translation()), list(np.degrees(RollPitchYaw(X.rotation()).vector())))
     scenario = replace(handles.scenario, robot=dataclasses.replace(handles.scenario.robot, start_configuration=[], start_pose=pose))
     map_seed = reach_map.seed(X)

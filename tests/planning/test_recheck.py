@@ -6,8 +6,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
 from machine_harness import Machine
+from pydrake.math import RigidTransform
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scene.scenario import load_scenario
@@ -129,8 +129,11 @@ class Refusal:
     feasible: bool = False
 
     def to_json(self):
-        return {"feasible": False, "failed_step": "A1", "reason": {"kind": "collision", "detail": "edan::edan_hand penetrates forearm::forearm",
-                                                                    "bodies": ["forearm::forearm"]}}
+        return {
+            "feasible": False,
+            "failed_step": "A1",
+            "reason": {"kind": "collision", "detail": "edan::edan_hand penetrates forearm::forearm", "bodies": ["forearm::forearm"]},
+        }
 
 
 def test_a_task_refused_for_an_obstacle_is_asked_again_once_the_obstacle_moved_more_than_a_centimetre(crossing_planner):

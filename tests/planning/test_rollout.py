@@ -88,8 +88,11 @@ def test_a_rollout_until_the_transition_ends_at_the_first_check_after_arrival_wi
     early, error = rollout.run(X, X_goal, q_arm, q_hand, q_arm, every=every, settle_s=4.0, until_at_goal=tolerances)
     assert tolerances.at_goal(*error) and len(early) < len(settled)
     np.testing.assert_array_equal(early, settled[: len(early)])  # the same rollout, cut short
-    steps = len(interpolate_path_arrays(X, X_goal, max_linear_speed=rollout.max_linear_speed, max_angular_speed=rollout.max_angular_speed,
-                                        time_step=rollout.law.period)[0])
+    steps = len(
+        interpolate_path_arrays(
+            X, X_goal, max_linear_speed=rollout.max_linear_speed, max_angular_speed=rollout.max_angular_speed, time_step=rollout.law.period
+        )[0]
+    )
     arrived = -(-steps // every)  # out[k] follows step k * every - 1: the first with the desired pose at the goal
 
     def at_goal(q):

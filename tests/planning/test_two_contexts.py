@@ -8,8 +8,8 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from sct_drake.apps.demo import backed_off
-from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.scene.scenario import load_scenario
+from sct_drake.station.diagram import MakeSharedControlDiagram
 
 DURATION_S = 4.0
 STEP_S = 0.1

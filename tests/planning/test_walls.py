@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from machine_harness import Machine
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
-from machine_harness import Machine
 
+from sct_drake.apps.simulation import run_simulation
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.walls import LEASH_M, WALL_MARGIN_M, WallGuard
 from sct_drake.scene.scenario import load_scenario, load_scenario_from_string
-from sct_drake.apps.simulation import run_simulation
 from sct_drake.systems.shared_control import Mode, SharedControlStateMachine
 
 
@@ -62,8 +62,9 @@ def toward_wall_twist(guard, q, speed: float) -> np.ndarray:
     plant, handles = guard.model.plant, guard.model.handles
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q)
-    J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, handles.end_effector_frame, np.zeros(3),
-                                          plant.world_frame(), plant.world_frame())
+    J = plant.CalcJacobianSpatialVelocity(
+        context, JacobianWrtVariable.kV, handles.end_effector_frame, np.zeros(3), plant.world_frame(), plant.world_frame()
+    )
     twist = J[:, handles.arm_velocity_indices[0]]
     return twist * speed / np.linalg.norm(twist[3:])
 
@@ -122,8 +123,7 @@ def test_guard_with_no_motion_allows_without_a_query(guard):
 
 
 @settings(max_examples=25, deadline=None)
-@given(direction=st.lists(st.floats(-1, 1), min_size=6, max_size=6).filter(lambda v: np.linalg.norm(v) > 0.1),
-       speed=st.floats(0.2, 1.0))
+@given(direction=st.lists(st.floats(-1, 1), min_size=6, max_size=6).filter(lambda v: np.linalg.norm(v) > 0.1), speed=st.floats(0.2, 1.0))
 def test_guard_allows_every_direction_far_from_the_walls(guard, direction, speed):
     """At the mug scene's start (7 cm from the walls) any twist up to the joystick's full speed passes."""
     q = guard.model.plant.GetDefaultPositions()
@@ -203,8 +203,12 @@ def test_state_machine_without_the_guard_lets_the_command_into_the_wall(planner,
 def far_scene():
     """The mug scene with the table and the mug 1.5 m farther: no task within reach."""
     path = load_scenario("mug_table").source
-    text = open(path).read().replace("xyz: [1.25, -0.45, 0.0]", "xyz: [2.75, -0.45, 0.0]").replace(
-        "xyz: [1.05, -0.42, 0.72]", "xyz: [2.55, -0.42, 0.72]")
+    text = (
+        open(path)
+        .read()
+        .replace("xyz: [1.25, -0.45, 0.0]", "xyz: [2.75, -0.45, 0.0]")
+        .replace("xyz: [1.05, -0.42, 0.72]", "xyz: [2.55, -0.42, 0.72]")
+    )
     return load_scenario_from_string(text, source=path)
 
 

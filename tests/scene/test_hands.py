@@ -16,13 +16,13 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from sct_drake.apps.simulation import MIN_GRASP_CLOSURE, grasp_closure, grasp_is_real, hand_normal_force, lift_succeeded
 from sct_drake.control.gains import REFERENCE_ERROR_M, finger_gains_for, impedance_gains_for
 from sct_drake.planning import PlanningModel, PlanningSubsystem
 from sct_drake.planning.grasp import aperture_reason, grasp_via_index, hand_aperture
-from sct_drake.scene.scenario import DIAGRAMS_DIR, MODELS_DIR, ScenarioError, load_scenario
 from sct_drake.scene.plant import add_scene, make_control_plant
+from sct_drake.scene.scenario import DIAGRAMS_DIR, MODELS_DIR, ScenarioError, load_scenario
 from sct_drake.scene.settings import HandGains, ImpedanceGains
-from sct_drake.apps.simulation import MIN_GRASP_CLOSURE, grasp_closure, grasp_is_real, hand_normal_force, lift_succeeded
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.hand import HandController
 
@@ -42,8 +42,14 @@ def _block(tmp_path, name: str, width: float, z: float, *, fixed: bool = False, 
     the pivoting that a box's corner contacts allow)."""
     path = tmp_path / f"{name}.sdf"
     shape = f"<box><size>{width} {depth} {height}</size></box>" if fixed else f"<sphere><radius>{width / 2}</radius></sphere>"
-    inertial = "" if fixed else ("<inertial><mass>0.1</mass><inertia><ixx>5e-5</ixx><iyy>5e-5</iyy><izz>5e-5</izz>"
-                                 "<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>")
+    inertial = (
+        ""
+        if fixed
+        else (
+            "<inertial><mass>0.1</mass><inertia><ixx>5e-5</ixx><iyy>5e-5</iyy><izz>5e-5</izz>"
+            "<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>"
+        )
+    )
     path.write_text(f"""<?xml version="1.0"?>
 <sdf version="1.9"><model name="{name}"><link name="{name}">{inertial}
   <visual name="v"><geometry>{shape}</geometry></visual>
@@ -64,13 +70,19 @@ def gripper_scenario(tmp_path, *, mimic: bool = False, block_width: float = 0.06
     if pedestal:
         top = TCP_Z - block_height / 2
         stand = _block(tmp_path, "pedestal", 0.03, top / 2, fixed=True, depth=0.03, height=top)
-        objects.append(f"  - {{id: pedestal, object_class: table, model: {stand}, pose: {{xyz: [0, 0, {top / 2}], rpy_deg: [0, 0, 0]}}, fixed: true}}")
-    hand = ("  hand_joints: [acme_finger_left_joint]\n  hand_open: [0.0]\n  hand_closed: [0.045]\n  hand_squeeze: [20.0]\n" if mimic else
-            "  hand_joints: [acme_finger_left_joint, acme_finger_right_joint]\n  hand_open: [0.0, 0.0]\n  hand_closed: [0.045, 0.045]\n"
-            "  hand_squeeze: [20.0, 20.0]\n")
-    text = (textwrap.dedent(f"""\
+        objects.append(
+            f"  - {{id: pedestal, object_class: table, model: {stand}, pose: {{xyz: [0, 0, {top / 2}], rpy_deg: [0, 0, 0]}}, fixed: true}}"
+        )
+    hand = (
+        "  hand_joints: [acme_finger_left_joint]\n  hand_open: [0.0]\n  hand_closed: [0.045]\n  hand_squeeze: [20.0]\n"
+        if mimic
+        else "  hand_joints: [acme_finger_left_joint, acme_finger_right_joint]\n  hand_open: [0.0, 0.0]\n  hand_closed: [0.045, 0.045]\n"
+        "  hand_squeeze: [20.0, 20.0]\n"
+    )
+    text = (
+        textwrap.dedent(f"""\
         robot:
-          model: package://acme_gripper/urdf/{'acme_gripper_mimic' if mimic else 'acme_gripper'}.urdf
+          model: package://acme_gripper/urdf/{"acme_gripper_mimic" if mimic else "acme_gripper"}.urdf
           packages: {{acme_gripper: {GRIPPER}}}
           base_frame: acme_base
           mount_frame: world
@@ -78,7 +90,13 @@ def gripper_scenario(tmp_path, *, mimic: bool = False, block_width: float = 0.06
           arm_joints: [acme_lift]
           end_effector_frame: acme_tcp_link
           start_configuration: [0.0]
-        """) + hand + extra + "virtual_walls: false\ntime_step: 0.002\nobjects:\n" + "\n".join(objects) + "\n")
+        """)
+        + hand
+        + extra
+        + "virtual_walls: false\ntime_step: 0.002\nobjects:\n"
+        + "\n".join(objects)
+        + "\n"
+    )
     path = tmp_path / "gripper.yaml"
     path.write_text(text)
     return load_scenario(str(path))
@@ -116,7 +134,9 @@ def lift_with_the_hand(scenario, *, close: bool, t_close: float = 0.1, t_lift: f
     hand = builder.AddSystem(HandController(control))
     lift = builder.AddSystem(LiftController(control, t_lift))
     actuation = builder.AddSystem(RobotActuation(handles))
-    command = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold([0.0, t_close, 100.0], np.array([[0.0, float(close), float(close)]]))))
+    command = builder.AddSystem(
+        TrajectorySource(PiecewisePolynomial.ZeroOrderHold([0.0, t_close, 100.0], np.array([[0.0, float(close), float(close)]])))
+    )
     state = plant.get_state_output_port(handles.robot)
     builder.Connect(state, hand.GetInputPort("robot_state"))
     builder.Connect(state, lift.get_input_port())
@@ -175,7 +195,10 @@ def test_a_mimic_finger_follows_the_commanded_one_and_is_no_command_of_its_own(t
     assert [m.joint.name() for m in handles.hand_mimics] == ["acme_finger_right_joint"] and handles.hand_mimics[0].leader == 0
     # One finger command, one finger actuator: the mimic is moved by the coupler constraint.
     assert hand.GetOutputPort("finger_torques").size() == 1
-    assert sorted(plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(handles.robot)) == ["acme_finger_left_joint", "acme_lift"]
+    assert sorted(plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(handles.robot)) == [
+        "acme_finger_left_joint",
+        "acme_lift",
+    ]
     # The closure reports the mimic too: both fingers closed on the block, symmetrically.
     assert len(closure) == 2 and abs(closure[0] - closure[1]) < 0.02
     np.testing.assert_allclose(closure, (OPEN_GAP_M - 0.06) / 2 / TRAVEL_M, atol=0.03)
@@ -230,7 +253,9 @@ def test_a_declared_hand_aperture_overrides_the_measured_one_and_a_bad_one_is_a_
     model = PlanningModel(_mug_table_with(tmp_path, radius=0.07, robot_extra="  hand_aperture_m: 0.16\n"))
     assert hand_aperture(model) == 0.16
     task = model.tasks()["mug"]
-    assert aperture_reason(model, task, task.tsr.poses(task.tsr.closest(model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context)))) is None
+    assert (
+        aperture_reason(model, task, task.tsr.poses(task.tsr.closest(model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context)))) is None
+    )
     with pytest.raises(ScenarioError) as error:
         _mug_table_with(tmp_path, radius=0.04, robot_extra="  hand_aperture_m: -0.1\n")
     assert "robot.hand_aperture_m" in str(error.value) and "\n" not in str(error.value)
@@ -277,8 +302,9 @@ def test_default_finger_gains_follow_the_squeeze_the_travel_and_the_joint_type(t
     gripper = finger_gains_for(light, HandGains())  # N/m, bounded by the 50 g finger's digital PD
     np.testing.assert_allclose(gripper.stiffness, 0.05 * (0.5 / HandGains().control_period) ** 2)
     # A mimic adds its inertia to the joint it follows: the bound doubles, the squeeze rule decides.
-    mimic = finger_gains_for(make_control_plant(gripper_scenario(tmp_path / "m", mimic=True) if (tmp_path / "m").mkdir() is None else None),
-                             HandGains())
+    mimic = finger_gains_for(
+        make_control_plant(gripper_scenario(tmp_path / "m", mimic=True) if (tmp_path / "m").mkdir() is None else None), HandGains()
+    )
     np.testing.assert_allclose(mimic.stiffness, 1.875 * 20.0 / TRAVEL_M)
     assert finger_gains_for(light, HandGains(finger_stiffness=50.0, settled_speed=0.01)).stiffness.tolist() == [50.0, 50.0]
 
@@ -287,19 +313,29 @@ def test_a_transmission_on_a_mimic_finger_is_dropped_so_it_is_never_driven_on_it
     package = tmp_path / "acme_gripper"
     (package / "urdf").mkdir(parents=True)
     (package / "package.xml").write_text((GRIPPER / "package.xml").read_text())
-    urdf = (GRIPPER / "urdf" / "acme_gripper_mimic.urdf").read_text().replace("</robot>", """  <transmission name="right_transmission">
+    urdf = (
+        (GRIPPER / "urdf" / "acme_gripper_mimic.urdf")
+        .read_text()
+        .replace(
+            "</robot>",
+            """  <transmission name="right_transmission">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="acme_finger_right_joint"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="acme_finger_right_actuator"/>
   </transmission>
-</robot>""")
+</robot>""",
+        )
+    )
     (package / "urdf" / "acme_gripper_mimic.urdf").write_text(urdf)
     scenario = gripper_scenario(tmp_path, mimic=True)
     text = Path(scenario.source).read_text().replace(f"acme_gripper: {GRIPPER}", f"acme_gripper: {package}")
     Path(scenario.source).write_text(text)
     control = make_control_plant(load_scenario(scenario.source))
     plant = control.plant
-    assert sorted(plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(control.robot)) == ["acme_finger_left_joint", "acme_lift"]
+    assert sorted(plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(control.robot)) == [
+        "acme_finger_left_joint",
+        "acme_lift",
+    ]
     assert RobotActuation(control).GetOutputPort("actuation").size() == 2
 
 

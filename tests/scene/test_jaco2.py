@@ -16,8 +16,8 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from sct_drake.cli import main
-from sct_drake.scene.scenario import MODELS_DIR, load_scenario
 from sct_drake.scene.plant import model_frame
+from sct_drake.scene.scenario import MODELS_DIR, load_scenario
 
 JACO2_DIR = MODELS_DIR / "jaco2"
 URDF = JACO2_DIR / "jaco2.urdf"
@@ -60,10 +60,12 @@ def test_three_fingers_close_from_zero_to_1_51_rad_with_2_nm(model):
     assert [j.name() for j in handles.hand_joints] == [f"j2s7s300_joint_finger_{i}" for i in (1, 2, 3)]
     for joint in handles.hand_joints:
         assert joint.position_lower_limits()[0] == 0.0 and joint.position_upper_limits()[0] == pytest.approx(1.51)
-    efforts = {plant.get_joint_actuator(i).joint().name(): plant.get_joint_actuator(i).effort_limit()
-               for i in plant.GetJointActuatorIndices(handles.robot)}
+    efforts = {
+        plant.get_joint_actuator(i).joint().name(): plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices(handles.robot)
+    }
     assert {name: efforts[name] for name in (j.name() for j in handles.hand_joints)} == pytest.approx(
-        {f"j2s7s300_joint_finger_{i}": 2.0 for i in (1, 2, 3)})
+        {f"j2s7s300_joint_finger_{i}": 2.0 for i in (1, 2, 3)}
+    )
 
 
 def test_every_joint_has_an_actuator_with_a_rotor_inertia(model):
@@ -111,8 +113,9 @@ def test_tool_centre_point_axes_follow_the_templates_convention(model):
     context = plant.CreateDefaultContext()
     X_WT = handles.end_effector_frame.CalcPoseInWorld(context)
     hand = plant.GetFrameByName("j2s7s300_link_7").CalcPoseInWorld(context)
-    thumb, finger_2, finger_3 = (plant.GetJointByName(f"j2s7s300_joint_finger_{i}").frame_on_parent().CalcPoseInWorld(context).translation()
-                                 for i in (1, 2, 3))
+    thumb, finger_2, finger_3 = (
+        plant.GetJointByName(f"j2s7s300_joint_finger_{i}").frame_on_parent().CalcPoseInWorld(context).translation() for i in (1, 2, 3)
+    )
     out_of_palm = X_WT.translation() - hand.translation()
     assert X_WT.rotation().col(2) @ out_of_palm / np.linalg.norm(out_of_palm) > 0.999
     closing = thumb - (finger_2 + finger_3) / 2
@@ -182,8 +185,11 @@ def test_scenario_loads_and_starts_collision_free_near_its_object(name, planning
     model.check_start()  # raises if the start touches anything
     model.set_positions(model.plant.GetDefaultPositions())
     tcp = model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context).translation()
-    objects = [model_frame(model.plant, instance).CalcPoseInWorld(model.plant_context).translation()
-               for object_id, instance in model.handles.objects.items() if object_id not in ("table", "shelf")]
+    objects = [
+        model_frame(model.plant, instance).CalcPoseInWorld(model.plant_context).translation()
+        for object_id, instance in model.handles.objects.items()
+        if object_id not in ("table", "shelf")
+    ]
     assert min(np.linalg.norm(tcp[:2] - p[:2]) for p in objects) < 0.35  # the hand near the object, as on the EDAN
 
 

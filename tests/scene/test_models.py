@@ -5,18 +5,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.common.value import Value
 from pydrake.geometry import Role
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
-from pydrake.common.value import Value
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 
-from sct_drake.scene.scenario import MODELS_DIR
 from sct_drake.scene.plant import model_frame
+from sct_drake.scene.scenario import MODELS_DIR
 
 MODEL_FILES = sorted(p for p in MODELS_DIR.rglob("*") if p.suffix in (".sdf", ".urdf"))
 
@@ -37,8 +36,17 @@ def test_every_model_parses(path):
 
 def test_model_files_include_robot_wheelchair_walls_and_objects():
     names = {p.name for p in MODEL_FILES}
-    assert {"edan.urdf", "wheelchair.sdf", "virtual_walls.sdf", "mug.sdf", "container.sdf",
-            "drawer_cabinet.sdf", "vertical_bar.sdf", "shelf.sdf", "table.sdf"} <= names
+    assert {
+        "edan.urdf",
+        "wheelchair.sdf",
+        "virtual_walls.sdf",
+        "mug.sdf",
+        "container.sdf",
+        "drawer_cabinet.sdf",
+        "vertical_bar.sdf",
+        "shelf.sdf",
+        "table.sdf",
+    } <= names
 
 
 def test_committed_robot_urdf_is_the_generator_output():
@@ -119,8 +127,12 @@ def test_vertical_bar_has_no_collision_geometry_and_no_mass(planning_models):
 
 
 def test_objects_name_the_frames_that_tasks_refer_to(planning_models):
-    for scenario, object_id, frame in [("mug_table", "mug", "task_frame"), ("container_shelf", "container", "task_frame"),
-                                       ("drawer_h", "drawer", "handle_frame"), ("drawer_v", "bar", "handle_frame")]:
+    for scenario, object_id, frame in [
+        ("mug_table", "mug", "task_frame"),
+        ("container_shelf", "container", "task_frame"),
+        ("drawer_h", "drawer", "handle_frame"),
+        ("drawer_v", "bar", "handle_frame"),
+    ]:
         model = planning_models(scenario)
         assert model.plant.HasFrameNamed(frame, model.handles.objects[object_id])
 

@@ -7,9 +7,9 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.station.diagram import make_posture_hold_diagram
 from sct_drake.scene.obstacles import ObstaclePose, ObstacleSpec, ObstacleTrajectory, Waypoint
 from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string
+from sct_drake.station.diagram import make_posture_hold_diagram
 from sct_drake.systems.obstacle_driver import ObstacleDriver
 
 
@@ -29,23 +29,30 @@ def test_the_trajectory_is_piecewise_linear_from_the_start_pose_and_holds_the_la
     assert trajectory.max_speed() == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("waypoints, field", [
-    ("[{t: 2.0, xyz: [0.85, 0, 0.8]}, {t: 1.0, xyz: [0.85, 0.1, 0.8]}]", "obstacles[0].waypoints[1].t"),
-    ("[{t: 0.0, xyz: [0.85, 0, 0.8]}]", "obstacles[0].waypoints[0].t"),
-    ("[{t: 1.0, xyz: [0.85, 0.8]}]", "obstacles[0].waypoints[0].xyz"),
-    ("[{t: 1.0, xyz: [0.85, 0, 0.8], rpy_deg: [0, 0, 0, 0]}]", "obstacles[0].waypoints[0].rpy_deg"),
-])
+@pytest.mark.parametrize(
+    "waypoints, field",
+    [
+        ("[{t: 2.0, xyz: [0.85, 0, 0.8]}, {t: 1.0, xyz: [0.85, 0.1, 0.8]}]", "obstacles[0].waypoints[1].t"),
+        ("[{t: 0.0, xyz: [0.85, 0, 0.8]}]", "obstacles[0].waypoints[0].t"),
+        ("[{t: 1.0, xyz: [0.85, 0.8]}]", "obstacles[0].waypoints[0].xyz"),
+        ("[{t: 1.0, xyz: [0.85, 0, 0.8], rpy_deg: [0, 0, 0, 0]}]", "obstacles[0].waypoints[0].rpy_deg"),
+    ],
+)
 def test_a_malformed_waypoint_is_a_one_line_error_naming_its_field(waypoints, field):
-    yaml = _crossing_yaml(f"obstacles:\n  - {{id: arm, model: package://sct_drake_models/objects/forearm.sdf, pose: {{xyz: [0.85, -0.9, 0.8]}}, "
-                          f"waypoints: {waypoints}}}\n")
+    yaml = _crossing_yaml(
+        f"obstacles:\n  - {{id: arm, model: package://sct_drake_models/objects/forearm.sdf, pose: {{xyz: [0.85, -0.9, 0.8]}}, "
+        f"waypoints: {waypoints}}}\n"
+    )
     with pytest.raises(ScenarioError) as error:
         load_scenario_from_string(yaml, source="crossing.yaml")
     assert field in str(error.value) and "\n" not in str(error.value)
 
 
 def test_an_obstacle_id_shared_with_an_object_or_a_missing_model_is_an_error_naming_the_field():
-    for obstacle, field in (("{id: mug, model: package://sct_drake_models/objects/forearm.sdf}", "obstacles[0].id"),
-                            ("{id: arm, model: package://sct_drake_models/objects/no_such.sdf}", "obstacles[0].model")):
+    for obstacle, field in (
+        ("{id: mug, model: package://sct_drake_models/objects/forearm.sdf}", "obstacles[0].id"),
+        ("{id: arm, model: package://sct_drake_models/objects/no_such.sdf}", "obstacles[0].model"),
+    ):
         with pytest.raises(ScenarioError, match=field.replace("[", r"\[").replace("]", r"\]")):
             load_scenario_from_string(_crossing_yaml(f"obstacles:\n  - {obstacle}\n"), source="crossing.yaml")
 

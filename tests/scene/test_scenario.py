@@ -4,8 +4,8 @@ import re
 
 import pytest
 
-from sct_drake.scene.scenario import PACKAGE_ROOT, ScenarioError, available_scenarios, load_scenario, load_scenario_from_string
 from sct_drake.planning.model import PlanningModel
+from sct_drake.scene.scenario import PACKAGE_ROOT, ScenarioError, available_scenarios, load_scenario, load_scenario_from_string
 
 REQUIRED_SCENARIOS = {"mug_table", "container_shelf", "container_sideboard", "drawer_h", "drawer_v"}
 
@@ -78,13 +78,16 @@ def test_malformed_yaml_is_one_line():
     assert "broken.yaml" in str(error.value) and "\n" not in str(error.value)
 
 
-@pytest.mark.parametrize(("old", "new", "expected"), [
-    ("time_step: 0.004", "time_step: fast", r"field 'time_step' must be a number, got 'fast'"),
-    ("start_configuration: [-0.846,", "start_configuration: [abc,", r"field 'robot.start_configuration\[0\]' must be a number, got 'abc'"),
-    ("virtual_walls: true", "virtual_walls: true\nobstacles: 3", r"field 'obstacles' must be a list, got 3"),
-    ("fixed: true", "fixed: [1]", r"field 'objects\[0\].fixed' must be true or false, got list"),
-    ("pose: {xyz: [1.05, -0.42, 0.72]", "pose: {xyz: 1.05", r"field 'objects\[1\].pose.xyz' must be a list, got 1.05"),
-])
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        ("time_step: 0.004", "time_step: fast", r"field 'time_step' must be a number, got 'fast'"),
+        ("start_configuration: [-0.846,", "start_configuration: [abc,", r"field 'robot.start_configuration\[0\]' must be a number, got 'abc'"),
+        ("virtual_walls: true", "virtual_walls: true\nobstacles: 3", r"field 'obstacles' must be a list, got 3"),
+        ("fixed: true", "fixed: [1]", r"field 'objects\[0\].fixed' must be true or false, got list"),
+        ("pose: {xyz: [1.05, -0.42, 0.72]", "pose: {xyz: 1.05", r"field 'objects\[1\].pose.xyz' must be a list, got 1.05"),
+    ],
+)
 def test_a_value_of_the_wrong_type_is_named_by_its_field(old, new, expected):
     with pytest.raises(ScenarioError, match=r"^bad.yaml: " + expected + "$"):
         _load_modified(old, new)
@@ -92,8 +95,10 @@ def test_a_value_of_the_wrong_type_is_named_by_its_field(old, new, expected):
 
 def test_arm_joints_given_one_string_names_the_field_instead_of_splitting_it_into_letters():
     with pytest.raises(ScenarioError, match=r"^bad.yaml: field 'robot.arm_joints' must be a list, got 'some_string'$"):
-        _load_modified("arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, "
-                       "edan_joint_7]", "arm_joints: some_string")
+        _load_modified(
+            "arm_joints: [edan_joint_0, edan_joint_1, edan_joint_2, edan_joint_3, edan_joint_4, edan_joint_5, edan_joint_6, edan_joint_7]",
+            "arm_joints: some_string",
+        )
 
 
 def test_numbers_written_without_a_dot_still_load():
@@ -102,14 +107,26 @@ def test_numbers_written_without_a_dot_still_load():
     assert scenario.time_step == 0.004
 
 
-@pytest.mark.parametrize(("old", "new", "expected"), [
-    ("xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]", "xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 1e300]",
-     r"field 'objects\[1\].pose.rpy_deg' holds an angle of 1e\+300 degrees"),
-    ("xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]", "xyz: [1.05, -0.42, 0.72], rpy_deg: [-10000.5, 0, 0]",
-     r"field 'objects\[1\].pose.rpy_deg' holds an angle of 1e\+04 degrees"),
-    ("mount_joints: [edan_joint_0]", "mount_joints: [edan_joint_0]\n  end_effector_offset: {rpy_deg: [0, 2.0e4, 0]}",
-     r"field 'robot.end_effector_offset.rpy_deg' holds an angle of 2e\+04 degrees"),
-])
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        (
+            "xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]",
+            "xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 1e300]",
+            r"field 'objects\[1\].pose.rpy_deg' holds an angle of 1e\+300 degrees",
+        ),
+        (
+            "xyz: [1.05, -0.42, 0.72], rpy_deg: [0, 0, 0]",
+            "xyz: [1.05, -0.42, 0.72], rpy_deg: [-10000.5, 0, 0]",
+            r"field 'objects\[1\].pose.rpy_deg' holds an angle of 1e\+04 degrees",
+        ),
+        (
+            "mount_joints: [edan_joint_0]",
+            "mount_joints: [edan_joint_0]\n  end_effector_offset: {rpy_deg: [0, 2.0e4, 0]}",
+            r"field 'robot.end_effector_offset.rpy_deg' holds an angle of 2e\+04 degrees",
+        ),
+    ],
+)
 def test_an_orientation_beyond_1e4_degrees_is_refused_like_a_far_position(old, new, expected):
     with pytest.raises(ScenarioError, match=r"^bad.yaml: " + expected + r" \(at most 10000 in magnitude\)$"):
         _load_modified(old, new)

@@ -5,9 +5,9 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.station.diagram import make_posture_hold_diagram
-from sct_drake.scene.scenario import DIAGRAMS_DIR, available_scenarios, load_scenario
 from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.scenario import DIAGRAMS_DIR, available_scenarios, load_scenario
+from sct_drake.station.diagram import make_posture_hold_diagram
 
 
 @pytest.mark.parametrize("name", available_scenarios())
@@ -113,11 +113,15 @@ def test_model_frame_is_the_sdf_model_frame_or_the_urdf_root_link_welded_or_free
     parser.SetAutoRenaming(True)
     link = '<link name="{0}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
     # the child link is listed first: the root is found by the joints, not by the order
-    urdf = ('<robot name="two">' + link.format("tip") + link.format("base") +
-            '<joint name="j" type="revolute"><parent link="base"/><child link="tip"/><axis xyz="0 0 1"/>'
-            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
+    urdf = (
+        '<robot name="two">'
+        + link.format("tip")
+        + link.format("base")
+        + '<joint name="j" type="revolute"><parent link="base"/><child link="tip"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>'
+    )
     welded, free = parser.AddModelsFromString(urdf, "urdf")[0], parser.AddModelsFromString(urdf, "urdf")[0]
-    sdf = ('<sdf version="1.9"><model name="s"><link name="body"><inertial><mass>1</mass></inertial></link></model></sdf>')
+    sdf = '<sdf version="1.9"><model name="s"><link name="body"><inertial><mass>1</mass></inertial></link></model></sdf>'
     (model,) = parser.AddModelsFromString(sdf, "sdf")
     plant.WeldFrames(plant.world_frame(), model_frame(plant, welded))
     plant.Finalize()
@@ -126,16 +130,17 @@ def test_model_frame_is_the_sdf_model_frame_or_the_urdf_root_link_welded_or_free
     assert model_frame(plant, model).name() == "__model__"
 
 
-TWO_MUGS = ((DIAGRAMS_DIR / "mug_table.yaml").read_text()
-            + "  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.sdf\n"
-              "    pose: {xyz: [0.95, -0.30, 0.72], rpy_deg: [0, 0, 0]}\n")
+TWO_MUGS = (
+    (DIAGRAMS_DIR / "mug_table.yaml").read_text() + "  - id: mug2\n    object_class: mug\n    model: package://sct_drake_models/objects/mug.sdf\n"
+    "    pose: {xyz: [0.95, -0.30, 0.72], rpy_deg: [0, 0, 0]}\n"
+)
 
 
 def test_two_objects_of_one_model_file_load_each_instance_named_by_its_id():
     from pydrake.multibody.plant import MultibodyPlant
 
-    from sct_drake.scene.scenario import load_scenario_from_string
     from sct_drake.scene.plant import populate_plant
+    from sct_drake.scene.scenario import load_scenario_from_string
 
     handles = populate_plant(MultibodyPlant(time_step=0.0), load_scenario_from_string(TWO_MUGS, source="two_mugs.yaml"))
     plant = handles.plant
@@ -154,8 +159,8 @@ def test_two_objects_of_one_model_file_load_each_instance_named_by_its_id():
 def test_an_object_id_that_another_model_instance_has_is_refused_naming_the_id_field():
     from pydrake.multibody.plant import MultibodyPlant
 
-    from sct_drake.scene.scenario import ScenarioError, load_scenario_from_string
     from sct_drake.scene.plant import populate_plant
+    from sct_drake.scene.scenario import ScenarioError, load_scenario_from_string
 
     for taken, index in (("edan", 1), ("wheelchair", 1), ("virtual_walls", 0)):
         text = TWO_MUGS.replace("- id: mug\n", f"- id: {taken}\n") if index else TWO_MUGS.replace("- id: table\n", f"- id: {taken}\n")

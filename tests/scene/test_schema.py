@@ -67,8 +67,6 @@ def test_a_long_value_is_cut_short_in_the_message():
 def _container_fields(schema, path=""):
     """(path, 'list' or 'dict') of every list and dict field under a dataclass schema; a list of
     dataclasses is entered at its first element."""
-    import dataclasses
-    import typing
 
     for item in dataclasses.fields(schema):
         kind = typing.get_type_hints(schema)[item.name]
@@ -106,8 +104,16 @@ def test_every_list_field_of_the_scenario_schema_given_a_scalar_names_the_field(
 
     fields = list(_container_fields(Scenario))
     lists = [path for path, kind in fields if kind == "list"]
-    assert {"robot.arm_joints", "robot.hand_joints", "robot.start_configuration", "objects", "objects[0].pose.xyz",
-            "robot.collision_filters[0]", "obstacles[0].waypoints", "obstacles[0].waypoints[0].rpy_deg"} <= set(lists)
+    assert {
+        "robot.arm_joints",
+        "robot.hand_joints",
+        "robot.start_configuration",
+        "objects",
+        "objects[0].pose.xyz",
+        "robot.collision_filters[0]",
+        "obstacles[0].waypoints",
+        "obstacles[0].waypoints[0].rpy_deg",
+    } <= set(lists)
     for path in lists:
         assert first_mismatch(Scenario, _document_with(path, "some_string")) == f"field '{path}' must be a list, got 'some_string'", path
         assert first_mismatch(Scenario, _document_with(path, 3)) == f"field '{path}' must be a list, got 3", path
@@ -121,8 +127,11 @@ def test_a_scalar_for_a_list_field_of_a_real_scenario_is_refused_naming_it_not_s
     from sct_drake.scene.scenario import DIAGRAMS_DIR, Scenario, ScenarioError, load_scenario_from_string
 
     base = yaml.safe_load((DIAGRAMS_DIR / "mug_table.yaml").read_text())
-    paths = [path for path, kind in _container_fields(Scenario)  # the fields mug_table holds or could hold at once
-             if kind == "list" and ("[0]" not in path or path.startswith("objects[0].")) and not path.startswith("control.")]
+    paths = [
+        path
+        for path, kind in _container_fields(Scenario)  # the fields mug_table holds or could hold at once
+        if kind == "list" and ("[0]" not in path or path.startswith("objects[0].")) and not path.startswith("control.")
+    ]
     assert len(paths) >= 15
     for path in paths:
         document = yaml.safe_load(yaml.safe_dump(base))

@@ -10,12 +10,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.planning import PlanningModel
 from sct_drake.planning.rollout import ControllerRollout
-from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string
 from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string
 from sct_drake.scene.settings import ControlSettings, HandGains, ImpedanceGains, StateMachineSettings, Tolerances
+from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.systems import HandController, Planner, SharedControlStateMachine
 from sct_drake.systems.hand import HAND_CLOSED, HAND_OPEN
 
@@ -35,8 +35,10 @@ def test_a_scenario_without_a_control_block_has_the_documented_defaults():
 
 
 def test_control_overrides_reach_the_controller_the_rollout_the_connector_and_the_state_machine():
-    scenario = _mug_with("  impedance: {translational_stiffness: 500.0, period: 0.002}\n  speeds: {max_linear_speed: 0.05}\n"
-                         "  state_machine: {retry_distance_m: 0.08}\n  tolerances: {path_deviation_m: 0.04}\n")
+    scenario = _mug_with(
+        "  impedance: {translational_stiffness: 500.0, period: 0.002}\n  speeds: {max_linear_speed: 0.05}\n"
+        "  state_machine: {retry_distance_m: 0.08}\n  tolerances: {path_deviation_m: 0.04}\n"
+    )
     built = MakeSharedControlDiagram(scenario, source="none")
     impedance = built.diagram.GetSubsystemByName("impedance_controller")
     assert impedance.gains.translational_stiffness == 500.0 and impedance.gains.period == 0.002
@@ -50,15 +52,18 @@ def test_control_overrides_reach_the_controller_the_rollout_the_connector_and_th
     assert task.tolerances.path_deviation_m == 0.04 and task.tolerances.transition_position_m == task.template.position_tolerance
 
 
-@pytest.mark.parametrize("control_yaml, field", [
-    ("  impedance: {translational_stiffness: -1.0}\n", "control.impedance.translational_stiffness"),
-    ("  impedance: {period: 0.0}\n", "control.impedance.period"),
-    ("  impedance: {max_discrete_damping: 2.5}\n", "control.impedance.max_discrete_damping"),
-    ("  hand: {finger_stiffness: .nan}\n", "control.hand.finger_stiffness"),
-    ("  speeds: {max_angular_speed: .inf}\n", "control.speeds.max_angular_speed"),
-    ("  tolerances: {transition_position_m: 0.0}\n", "control.tolerances.transition_position_m"),
-    ("  state_machine: {bogus: 1.0}\n", "bogus"),
-])
+@pytest.mark.parametrize(
+    "control_yaml, field",
+    [
+        ("  impedance: {translational_stiffness: -1.0}\n", "control.impedance.translational_stiffness"),
+        ("  impedance: {period: 0.0}\n", "control.impedance.period"),
+        ("  impedance: {max_discrete_damping: 2.5}\n", "control.impedance.max_discrete_damping"),
+        ("  hand: {finger_stiffness: .nan}\n", "control.hand.finger_stiffness"),
+        ("  speeds: {max_angular_speed: .inf}\n", "control.speeds.max_angular_speed"),
+        ("  tolerances: {transition_position_m: 0.0}\n", "control.tolerances.transition_position_m"),
+        ("  state_machine: {bogus: 1.0}\n", "bogus"),
+    ],
+)
 def test_a_bad_control_value_is_a_one_line_error_naming_the_field(control_yaml, field):
     with pytest.raises(ScenarioError) as error:
         _mug_with(control_yaml)

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
+from test_vendor_robot import scenario_file, vendor_arm
 
 from sct_drake.planning import PlanningModel, PlanningSubsystem
-from sct_drake.scene.scenario import ScenarioError, load_scenario
 from sct_drake.scene.plant import make_control_plant
-from test_vendor_robot import scenario_file, vendor_arm
+from sct_drake.scene.scenario import ScenarioError, load_scenario
 
 JOINTS = ["acme_joint_0", "acme_joint_1", "acme_joint_2"]
 
@@ -37,9 +37,11 @@ def _make_continuous(package, i: int) -> None:
 
 
 def _transmission(name: str, joint: str, interface: str) -> str:
-    return (f'<transmission name="{name}"><type>transmission_interface/SimpleTransmission</type>'
-            f'<joint name="{joint}"><hardwareInterface>hardware_interface/{interface}</hardwareInterface></joint>'
-            f'<actuator name="{joint}_motor"><mechanicalReduction>1</mechanicalReduction></actuator></transmission>')
+    return (
+        f'<transmission name="{name}"><type>transmission_interface/SimpleTransmission</type>'
+        f'<joint name="{joint}"><hardwareInterface>hardware_interface/{interface}</hardwareInterface></joint>'
+        f'<actuator name="{joint}_motor"><mechanicalReduction>1</mechanicalReduction></actuator></transmission>'
+    )
 
 
 def test_a_gazebo_urdf_welded_to_its_own_world_link_with_a_transmission_per_interface_loads_at_the_mount(tmp_path):
@@ -53,7 +55,7 @@ def test_a_gazebo_urdf_welded_to_its_own_world_link_with_a_transmission_per_inte
     assert control.plant.num_actuators() == 3  # one per joint, the first transmission's
     X_base = control.plant.GetFrameByName("acme_base").CalcPoseInWorld(control.plant.CreateDefaultContext())
     assert X_base.IsNearlyEqualTo(RigidTransform(RollPitchYaw(0, 0, np.pi / 2), [0.2, 0.0, 0.5]), 1e-12)  # the scenario's mount
-    assert "<link name=\"world\"/>" in (package / "urdf" / "acme.urdf").read_text()  # the vendor's file is untouched
+    assert '<link name="world"/>' in (package / "urdf" / "acme.urdf").read_text()  # the vendor's file is untouched
     assert len(PlanningSubsystem(scenario).connector.arm()) == 3  # the planner's model loads it too
 
 
@@ -71,10 +73,14 @@ def _with_overlapping_sublink(tmp_path):
     """The arm with a self-collision sub-link on link 0 (franka_description's ``_sc`` links): a
     ball welded to link 0 that reaches into link 1 in every configuration."""
     package = vendor_arm(tmp_path, [0.3, 0.3, 0.3])
-    _edit_urdf(package, "\n</robot>", """
+    _edit_urdf(
+        package,
+        "\n</robot>",
+        """
   <link name="acme_link_0_sc"><collision><origin xyz="0 0 0.3"/><geometry><sphere radius="0.06"/></geometry></collision></link>
   <joint name="acme_link_0_sc_joint" type="fixed"><parent link="acme_link_0"/><child link="acme_link_0_sc"/></joint>
-</robot>""")
+</robot>""",
+    )
     return package
 
 
@@ -82,8 +88,9 @@ def test_links_that_overlap_by_design_are_named_with_the_remedy_and_filtered_by_
     package = _with_overlapping_sublink(tmp_path)
     with pytest.raises(ScenarioError) as error:
         PlanningModel(load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1]))).check_start()
-    assert "add [acme_link_0_sc, acme_link_1] to robot.collision_filters" in str(error.value) or \
-        "add [acme_link_1, acme_link_0_sc] to robot.collision_filters" in str(error.value)
+    assert "add [acme_link_0_sc, acme_link_1] to robot.collision_filters" in str(
+        error.value
+    ) or "add [acme_link_1, acme_link_0_sc] to robot.collision_filters" in str(error.value)
     filters = "  collision_filters: [[acme_link_0_sc, acme_link_1]]\n"
     scenario = load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1], robot_extra=filters, name="filtered.yaml"))
     model = PlanningModel(scenario)
@@ -92,10 +99,13 @@ def test_links_that_overlap_by_design_are_named_with_the_remedy_and_filtered_by_
     make_control_plant(scenario)
 
 
-@pytest.mark.parametrize("filters, message", [
-    ("[[acme_link_0_sc, acme_nowhere]]", "robot.collision_filters[0]': no link 'acme_nowhere'"),
-    ("[[acme_link_0_sc]]", "robot.collision_filters[0]' must name two links"),
-])
+@pytest.mark.parametrize(
+    "filters, message",
+    [
+        ("[[acme_link_0_sc, acme_nowhere]]", "robot.collision_filters[0]': no link 'acme_nowhere'"),
+        ("[[acme_link_0_sc]]", "robot.collision_filters[0]' must name two links"),
+    ],
+)
 def test_a_collision_filter_naming_no_link_of_the_model_is_a_one_line_error(tmp_path, filters, message):
     package = _with_overlapping_sublink(tmp_path)
     scenario = load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1], robot_extra=f"  collision_filters: {filters}\n"))
@@ -130,8 +140,10 @@ def test_the_model_command_holds_a_start_pose_solved_clear_of_a_table_its_joint_
 
     package = vendor_arm(tmp_path, [0.3, 0.3, 0.3], axes=["0 0 1", "0 1 0", "0 1 0"])
     xyz, rpy = _fk_pose(tmp_path, package, [0.0, 1.2, 0.3])
-    table = ("objects:\n  - id: table\n    object_class: table\n    model: package://sct_drake_models/objects/table.sdf\n"
-             "    pose: {xyz: [0.2, 0.0, 0.55], rpy_deg: [0, 0, 0]}\n    fixed: true\n")
+    table = (
+        "objects:\n  - id: table\n    object_class: table\n    model: package://sct_drake_models/objects/table.sdf\n"
+        "    pose: {xyz: [0.2, 0.0, 0.55], rpy_deg: [0, 0, 0]}\n    fixed: true\n"
+    )
     path = scenario_file(tmp_path, package, JOINTS, [0.0, 0.0, 0.0], name="table.yaml")
     text = open(path).read().replace("  start_configuration: [0.0, 0.0, 0.0]\n", f"  start_pose: {{xyz: {xyz}, rpy_deg: {rpy}}}\n")
     (tmp_path / "table.yaml").write_text(text + table)
@@ -148,7 +160,10 @@ def test_a_start_pose_is_solved_for_a_hand_whose_parts_sit_closer_than_the_ik_cl
 
     package = vendor_arm(tmp_path, [0.3, 0.3, 0.3], axes=["0 0 1", "0 1 0", "0 1 0"])
     # A one-finger hand on the flange: its pad 2 mm from the palm whatever the arm does.
-    _edit_urdf(package, "\n</robot>", """
+    _edit_urdf(
+        package,
+        "\n</robot>",
+        """
   <link name="acme_palm"><inertial><mass value="0.2"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
     <collision><origin xyz="0 0 0.01"/><geometry><box size="0.06 0.06 0.02"/></geometry></collision></link>
   <joint name="acme_palm_joint" type="fixed"><parent link="acme_flange"/><child link="acme_palm"/></joint>
@@ -157,9 +172,10 @@ def test_a_start_pose_is_solved_for_a_hand_whose_parts_sit_closer_than_the_ik_cl
   <joint name="acme_pad_joint" type="fixed"><parent link="acme_finger"/><child link="acme_pad"/></joint>
   <joint name="acme_finger_joint" type="prismatic"><parent link="acme_palm"/><child link="acme_finger"/><origin xyz="0 0 0.022"/>
     <axis xyz="-1 0 0"/><limit lower="0" upper="0.03" effort="20" velocity="0.1"/></joint>
-</robot>""")
+</robot>""",
+    )
     xyz, rpy = _fk_pose(tmp_path, package, [0.3, 0.8, 0.6])
-    hand = ("  hand_joints: [acme_finger_joint]\n  hand_open: [0.0]\n  hand_closed: [0.03]\n  hand_squeeze: [10.0]\n")
+    hand = "  hand_joints: [acme_finger_joint]\n  hand_open: [0.0]\n  hand_closed: [0.03]\n  hand_squeeze: [10.0]\n"
     path = scenario_file(tmp_path, package, JOINTS, [0.0, 0.0, 0.0], name="hand.yaml")
     text = open(path).read().replace("  start_configuration: [0.0, 0.0, 0.0]\n", f"  start_pose: {{xyz: {xyz}, rpy_deg: {rpy}}}\n")
     for name in ("hand_joints", "hand_open", "hand_closed", "hand_squeeze"):
@@ -216,7 +232,10 @@ def _with_two_phalanx_finger(tmp_path, *, distal_transmission=True):
     transmissions = _transmission("proximal_trans", "acme_proximal_joint", "EffortJointInterface")
     if distal_transmission:
         transmissions += _transmission("distal_trans", "acme_distal_joint", "EffortJointInterface")
-    _edit_urdf(package, "\n</robot>", f"""
+    _edit_urdf(
+        package,
+        "\n</robot>",
+        f"""
   <link name="acme_proximal">{inertial}{phalanx}</link>
   <joint name="acme_proximal_joint" type="revolute"><parent link="acme_flange"/><child link="acme_proximal"/><origin xyz="0.03 0 0.02"/>
     <axis xyz="0 1 0"/><limit lower="0" upper="1.5" effort="2" velocity="1"/></joint>
@@ -224,7 +243,8 @@ def _with_two_phalanx_finger(tmp_path, *, distal_transmission=True):
   <joint name="acme_distal_joint" type="revolute"><parent link="acme_proximal"/><child link="acme_distal"/><origin xyz="0.04 0 0"/>
     <axis xyz="0 1 0"/><limit lower="0" upper="2" effort="2" velocity="1"/></joint>
   {transmissions}
-</robot>""")
+</robot>""",
+    )
     hand = "  hand_joints: [acme_proximal_joint]\n  hand_open: [0.0]\n  hand_closed: [1.2]\n  hand_squeeze: [1.0]\n"
     text = Path(scenario_file(tmp_path, package, JOINTS, [0.0, 0.3, 0.3])).read_text()
     for name in ("hand_joints", "hand_open", "hand_closed", "hand_squeeze"):
@@ -289,9 +309,11 @@ def test_robot_rotor_inertia_sets_the_reflected_inertia_of_commanded_joints_and_
     for name, inertia in (("acme_joint_2", 0.1), ("acme_proximal_joint", 0.002)):
         i = control.plant.GetJointByName(name).velocity_start()
         assert M[i] == pytest.approx(M_bare[i] + inertia, abs=1e-12)
-    for entry, message in (("acme_nowhere: 0.1", "'robot.rotor_inertia.acme_nowhere': no joint 'acme_nowhere'"),
-                           ("acme_distal_joint: 0.1", "joint 'acme_distal_joint' is not commanded (list it in robot.arm_joints or robot.hand_joints)"),
-                           ("acme_joint_2: -1.0", "'robot.rotor_inertia.acme_joint_2' must be a finite inertia >= 0")):
+    for entry, message in (
+        ("acme_nowhere: 0.1", "'robot.rotor_inertia.acme_nowhere': no joint 'acme_nowhere'"),
+        ("acme_distal_joint: 0.1", "joint 'acme_distal_joint' is not commanded (list it in robot.arm_joints or robot.hand_joints)"),
+        ("acme_joint_2: -1.0", "'robot.rotor_inertia.acme_joint_2' must be a finite inertia >= 0"),
+    ):
         Path(path).write_text(text.replace("acme_joint_2: 0.1, acme_proximal_joint: 0.002", entry))
         with pytest.raises(ScenarioError) as error:
             make_control_plant(load_scenario(path))
@@ -302,8 +324,14 @@ def test_a_transmission_gear_reduction_is_dropped_in_the_cached_copy_without_dra
     import logging
 
     package = vendor_arm(tmp_path, [0.3, 0.3, 0.3])
-    _edit_urdf(package, "\n</robot>", _transmission("t0", "acme_joint_0", "EffortJointInterface").replace(
-        "<mechanicalReduction>1</mechanicalReduction>", "<mechanicalReduction>160</mechanicalReduction>") + "\n</robot>")
+    _edit_urdf(
+        package,
+        "\n</robot>",
+        _transmission("t0", "acme_joint_0", "EffortJointInterface").replace(
+            "<mechanicalReduction>1</mechanicalReduction>", "<mechanicalReduction>160</mechanicalReduction>"
+        )
+        + "\n</robot>",
+    )
     with caplog.at_level(logging.WARNING):
         control = make_control_plant(load_scenario(scenario_file(tmp_path, package, JOINTS, [0.0, 0.1, 0.1])))
     assert control.plant.num_actuators() == 3

@@ -10,8 +10,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.reach import chain_reach
-from sct_drake.scene.scenario import ScenarioError, load_scenario
 from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.scenario import ScenarioError, load_scenario
 
 
 def _link(name: str, length: float) -> str:
@@ -29,9 +29,11 @@ def vendor_arm(tmp_path, lengths, *, effort_on_last=True, axes=None) -> str:
     link i of length lengths[i]), no transmissions; returns the package directory."""
     package = tmp_path / "acme_description"
     (package / "urdf").mkdir(parents=True)
-    (package / "package.xml").write_text("<package format='2'><name>acme_description</name><version>1.0.0</version>"
-                                         "<description>test</description><maintainer email='a@b.c'>a</maintainer>"
-                                         "<license>BSD</license></package>")
+    (package / "package.xml").write_text(
+        "<package format='2'><name>acme_description</name><version>1.0.0</version>"
+        "<description>test</description><maintainer email='a@b.c'>a</maintainer>"
+        "<license>BSD</license></package>"
+    )
     axes = axes or ["0 0 1" if i % 2 == 0 else "0 1 0" for i in range(len(lengths))]
     parts = [_link("acme_base", 0.05)]
     parent, offset = "acme_base", 0.05
@@ -52,22 +54,26 @@ def vendor_arm(tmp_path, lengths, *, effort_on_last=True, axes=None) -> str:
 
 
 def scenario_file(tmp_path, package, joints, start, *, robot_extra: str = "", name: str = "acme.yaml") -> str:
-    text = textwrap.dedent(f"""\
+    text = (
+        textwrap.dedent(f"""\
         robot:
           model: package://acme_description/urdf/acme.urdf
           packages: {{acme_description: {package.name}}}
           base_frame: acme_base
           mount_frame: world
           mount_pose: {{xyz: [0.2, 0.0, 0.5], rpy_deg: [0, 0, 90]}}
-          arm_joints: [{', '.join(joints)}]
+          arm_joints: [{", ".join(joints)}]
           end_effector_frame: acme_flange
           end_effector_offset: {{xyz: [0.0, 0.0, 0.1], rpy_deg: [0, 0, 0]}}
           hand_joints: []
           hand_open: []
           hand_closed: []
           hand_squeeze: []
-          start_configuration: [{', '.join(str(v) for v in start)}]
-        """) + robot_extra + "virtual_walls: false\ntime_step: 0.004\n"
+          start_configuration: [{", ".join(str(v) for v in start)}]
+        """)
+        + robot_extra
+        + "virtual_walls: false\ntime_step: 0.004\n"
+    )
     path = tmp_path / name
     path.write_text(text)
     return str(path)
@@ -121,16 +127,20 @@ def test_a_joint_with_neither_actuator_nor_effort_limit_is_an_error_naming_it(tm
         make_control_plant(scenario)
 
 
-@pytest.mark.parametrize("change, message", [
-    (("packages: {acme_description: acme_description}", "packages: {acme_description: nowhere}"), "robot.packages.acme_description"),
-    (("package://acme_description/", "package://other_description/"), "unknown package 'other_description'"),
-    (("shoulder_joint: acme_joint_1", "shoulder_joint: acme_joint_9"), "robot.shoulder_joint"),
-    (("mount_pose: {xyz: [0.2, 0.0, 0.5]", "mount_pose: {xyz: [2e3, 0.0, 0.5]"), "robot.mount_pose.xyz"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (("packages: {acme_description: acme_description}", "packages: {acme_description: nowhere}"), "robot.packages.acme_description"),
+        (("package://acme_description/", "package://other_description/"), "unknown package 'other_description'"),
+        (("shoulder_joint: acme_joint_1", "shoulder_joint: acme_joint_9"), "robot.shoulder_joint"),
+        (("mount_pose: {xyz: [0.2, 0.0, 0.5]", "mount_pose: {xyz: [2e3, 0.0, 0.5]"), "robot.mount_pose.xyz"),
+    ],
+)
 def test_a_bad_robot_block_is_a_one_line_error_naming_the_field(tmp_path, change, message):
     package = vendor_arm(tmp_path, [0.3, 0.3, 0.3])
-    path = scenario_file(tmp_path, package, ["acme_joint_0", "acme_joint_1", "acme_joint_2"], [0.0, 0.1, 0.1],
-                         robot_extra="  shoulder_joint: acme_joint_1\n")
+    path = scenario_file(
+        tmp_path, package, ["acme_joint_0", "acme_joint_1", "acme_joint_2"], [0.0, 0.1, 0.1], robot_extra="  shoulder_joint: acme_joint_1\n"
+    )
     text = open(path).read().replace(*change)
     (tmp_path / "bad.yaml").write_text(text)
     with pytest.raises(ScenarioError) as error:
@@ -200,10 +210,13 @@ def test_a_robot_without_a_hand_is_refused_a_grasping_task_with_reason_no_hand(t
     assert not result.feasible and result.feasibility.failed_step == "A1" and result.reason.kind == "no_hand"
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["sweep", "drawer-v", "--scenario", "nowhere_robot"], "unknown scenario 'nowhere_robot'"),
-    (["bench", "--scenario-suffix", "_nowhere"], "unknown scenario 'mug_table_nowhere'"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["sweep", "drawer-v", "--scenario", "nowhere_robot"], "unknown scenario 'nowhere_robot'"),
+        (["bench", "--scenario-suffix", "_nowhere"], "unknown scenario 'mug_table_nowhere'"),
+    ],
+)
 def test_experiments_on_another_robot_refuse_an_unknown_scenario_before_any_work(argv, message, tmp_path, capsys, monkeypatch):
     from sct_drake.cli import main
 
@@ -246,10 +259,12 @@ def _mesh_arm(tmp_path, *, broken: bool = False):
         old = f'<link name="acme_link_{i}">'
         start = text.index(old)
         end = text.index("</link>", start)
-        body = (f'{old}\n    <inertial><origin xyz="0 0 0.15"/><mass value="1.0"/>'
-                f'<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.002"/></inertial>\n'
-                f'    <visual><geometry><mesh filename="package://acme_description/meshes/link.dae"/></geometry></visual>\n'
-                f'    <collision><geometry><mesh filename="package://acme_description/meshes/link.stl"/></geometry></collision>\n  ')
+        body = (
+            f'{old}\n    <inertial><origin xyz="0 0 0.15"/><mass value="1.0"/>'
+            f'<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.002"/></inertial>\n'
+            f'    <visual><geometry><mesh filename="package://acme_description/meshes/link.dae"/></geometry></visual>\n'
+            f'    <collision><geometry><mesh filename="package://acme_description/meshes/link.stl"/></geometry></collision>\n  '
+        )
         text = text[:start] + body + text[end:]
     urdf.write_text(text)
     return package

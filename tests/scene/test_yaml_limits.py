@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from sct_drake.scene import yaml_limits
 from sct_drake.errors import SctDrakeError
+from sct_drake.scene import yaml_limits
 from sct_drake.scene.yaml_limits import MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, UNPARSED, check_yaml_limits, load_plain
 
 
@@ -81,7 +81,7 @@ def test_the_size_cap_is_checked_before_parsing_and_names_the_limit(monkeypatch)
     monkeypatch.setattr(yaml, "parse", no_parse)
     started = time.perf_counter()
     with pytest.raises(SctDrakeError, match=r"^big.yaml: the YAML document is 5.0 MiB, more than the limit of 256 KiB \(MAX_YAML_BYTES\)"):
-        check_yaml_limits("# " + "x" * (5 * 2 ** 20 - 2), source="big.yaml")
+        check_yaml_limits("# " + "x" * (5 * 2**20 - 2), source="big.yaml")
     assert time.perf_counter() - started < 0.5
     with pytest.raises(SctDrakeError, match="MAX_YAML_BYTES"):
         check_yaml_limits("#" + "x" * MAX_YAML_BYTES, source="big.yaml")
@@ -90,7 +90,7 @@ def test_the_size_cap_is_checked_before_parsing_and_names_the_limit(monkeypatch)
 def test_a_file_is_refused_by_its_size_on_disk_before_it_is_read(tmp_path):
     path = tmp_path / "big.yaml"
     with open(path, "wb") as file:
-        file.truncate(2 ** 30)  # a sparse 1 GiB file: reading it would take a while
+        file.truncate(2**30)  # a sparse 1 GiB file: reading it would take a while
     started = time.perf_counter()
     with pytest.raises(SctDrakeError, match=f"{path}: the YAML document is 1024.0 MiB"):
         yaml_limits.check_yaml_file_size(path)

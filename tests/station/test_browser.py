@@ -21,12 +21,23 @@ import pytest
 pytestmark = pytest.mark.slow
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
-                  "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--disable-dev-shm-usage", "--window-size=1200,800",
-                  # Screenshot once the page has loaded, at the latest after 15 s. (A virtual-time
-                  # budget never runs out on Meshcat's animated WebGL page: Chromium hangs.)
-                  "--timeout=15000"]
+CHROMIUM_FLAGS = [
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-gl=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+    "--window-size=1200,800",
+    # Screenshot once the page has loaded, at the latest after 15 s. (A virtual-time
+    # budget never runs out on Meshcat's animated WebGL page: Chromium hangs.)
+    "--timeout=15000",
+]
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +58,9 @@ def _chromium(html: Path, *arguments: str) -> subprocess.CompletedProcess:
             pytest.fail(message)
         pytest.skip(message)
     with tempfile.TemporaryDirectory() as profile:
-        return subprocess.run([CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *arguments, html.as_uri()],
-                              capture_output=True, text=True, timeout=120)
+        return subprocess.run(
+            [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *arguments, html.as_uri()], capture_output=True, text=True, timeout=120
+        )
 
 
 def _screenshot(html: Path, png: Path, *, figure: str | None = None) -> np.ndarray:
@@ -108,7 +120,7 @@ def test_demo_ends_with_the_summary_and_the_replay_files(demo_run):
     text = html.read_text()
     # Self-contained: the scene and its animation are embedded, no script is fetched from a server.
     assert len(text) > 1_000_000
-    assert "<script src=\"http" not in text and "<script src='http" not in text
+    assert '<script src="http' not in text and "<script src='http" not in text
 
 
 def test_replay_screenshot_shows_the_robot_the_wheelchair_and_the_mug(demo_run, tmp_path):
@@ -145,8 +157,12 @@ def test_sideboard_replay_page_says_the_failed_step_and_the_reason_in_words(demo
 def test_mug_replay_page_says_the_mode_the_states_and_the_completion(demo_run):
     _, html = demo_run
     text = _overlay_text(html)
-    for said in ("DEFAULT: you move the hand", "ACTIVE: mug task, state 'approach'", "ACTIVE: mug task, state 'lift'",
-                 "DEFAULT: the mug task was completed"):
+    for said in (
+        "DEFAULT: you move the hand",
+        "ACTIVE: mug task, state 'approach'",
+        "ACTIVE: mug task, state 'lift'",
+        "DEFAULT: the mug task was completed",
+    ):
         assert said in text
 
 
@@ -158,11 +174,11 @@ def test_crossing_replay_page_says_the_pause_its_reason_and_the_completion(demo_
 
 
 def test_teleop_snapshot_mid_task_shows_the_refined_constraints(tmp_path):
+    from meshcat_input import drive_teleop
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    from meshcat_input import drive_teleop
-    from sct_drake.scene.scenario import load_scenario
     from sct_drake.apps.teleop import make_teleop
+    from sct_drake.scene.scenario import load_scenario
 
     session = make_teleop(load_scenario("mug_table"), Meshcat(MeshcatParams(port=0)))
     drive_teleop(session, "mug", lambda s: s["sct_state"] == "pre_grasp" and s["refinement_ready_s"] is not None)
@@ -178,8 +194,9 @@ def test_teleop_snapshot_mid_task_shows_the_refined_constraints(tmp_path):
 def test_the_live_teleop_page_connects_through_the_gate_in_chromium(tmp_path):
     """A real browser opens the printed token URL: the page loads Drake's script through the gate,
     its websocket is accepted (the session starts, its first caption is logged), nothing is refused."""
-    teleop = subprocess.Popen([sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--duration", "60"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    teleop = subprocess.Popen(
+        [sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--duration", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
         url = None
         for line in teleop.stdout:

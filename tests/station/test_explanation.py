@@ -11,15 +11,18 @@ def handles(planning_models):
     return planning_models("container_sideboard").handles
 
 
-@pytest.mark.parametrize("label, words", [
-    ("edan::edan_finger_a", "the hand's finger"),  # a hand body: the model's name and the index dropped
-    ("edan::edan_thumb", "the hand's thumb"),
-    ("edan::edan_link_4", "the arm's link 4"),  # "link" names no part: its index stays
-    ("shelf::sideboard", "the shelf's sideboard"),
-    ("shelf::shelf", "the shelf"),  # the model's main body
-    ("wheelchair::wheelchair_base", "the wheelchair's base"),
-    ("virtual_walls::virtual_walls", "the virtual walls"),
-])
+@pytest.mark.parametrize(
+    "label, words",
+    [
+        ("edan::edan_finger_a", "the hand's finger"),  # a hand body: the model's name and the index dropped
+        ("edan::edan_thumb", "the hand's thumb"),
+        ("edan::edan_link_4", "the arm's link 4"),  # "link" names no part: its index stays
+        ("shelf::sideboard", "the shelf's sideboard"),
+        ("shelf::shelf", "the shelf"),  # the model's main body
+        ("wheelchair::wheelchair_base", "the wheelchair's base"),
+        ("virtual_walls::virtual_walls", "the virtual walls"),
+    ],
+)
 def test_a_body_label_reads_as_words_from_the_model_and_body_names(handles, label, words):
     assert body_phrase(label, handles) == words
 
@@ -30,19 +33,25 @@ def test_the_words_every_body_of_a_robot_starts_with_are_left_out(planning_model
     assert body_phrase("jaco2::j2s7s300_link_4", handles) == "the arm's link 4"
 
 
-@pytest.mark.parametrize("label, words", [
-    ("drawer_cabinet::drawer", "the drawer cabinet's drawer"),
-    ("drawer_cabinet::cabinet", "the drawer cabinet"),  # the end of the model's name: the whole model
-    ("kinova::kinova_link_finger_1", "the kinova's finger"),  # without the scene: the model's name is the owner
-    ("mug::handle", "the mug's handle"),
-])
+@pytest.mark.parametrize(
+    "label, words",
+    [
+        ("drawer_cabinet::drawer", "the drawer cabinet's drawer"),
+        ("drawer_cabinet::cabinet", "the drawer cabinet"),  # the end of the model's name: the whole model
+        ("kinova::kinova_link_finger_1", "the kinova's finger"),  # without the scene: the model's name is the owner
+        ("mug::handle", "the mug's handle"),
+    ],
+)
 def test_labels_of_robots_and_objects_never_seen_read_as_words_too(label, words):
     assert body_phrase(label) == words
 
 
 def test_a_collision_reads_as_what_would_hit_what_at_which_step(handles):
-    reason = {"kind": "collision", "detail": "edan::edan_finger_a penetrates shelf::sideboard by 2.6 mm",
-              "bodies": ["edan::edan_finger_a", "edan::edan_thumb", "shelf::sideboard"]}
+    reason = {
+        "kind": "collision",
+        "detail": "edan::edan_finger_a penetrates shelf::sideboard by 2.6 mm",
+        "bodies": ["edan::edan_finger_a", "edan::edan_thumb", "shelf::sideboard"],
+    }
     assert describe_reason(reason, "A1", handles) == "A1: the hand's finger would hit the shelf's sideboard"
 
 
@@ -74,23 +83,40 @@ def test_unreachable_singular_and_unknown_reasons_keep_their_detail(handles):
 
 
 def _status(**fields):
-    status = {"mode": "DEFAULT", "activations": 0, "completed": 0, "visited": [], "reason": None, "sct_state": None, "task": None,
-              "activation_latency_s": None, "refinement_ready_s": None, "refinement_pending": False}
+    status = {
+        "mode": "DEFAULT",
+        "activations": 0,
+        "completed": 0,
+        "visited": [],
+        "reason": None,
+        "sct_state": None,
+        "task": None,
+        "activation_latency_s": None,
+        "refinement_ready_s": None,
+        "refinement_pending": False,
+    }
     status.update(fields)
     return status
 
 
 def test_the_status_captions_say_the_mode_the_state_a_refusal_and_a_completion(handles):
     assert describe_status(_status(), control_mode="translation") == Caption(
-        "DEFAULT: you move the hand (translation)", "near an object, its task is checked before shared control starts", "default")
+        "DEFAULT: you move the hand (translation)", "near an object, its task is checked before shared control starts", "default"
+    )
     active = describe_status(_status(mode="ACTIVE", sct_state="grasp", task="mug", activation_latency_s=0.012, refinement_pending=True))
     assert active.headline == "ACTIVE: mug task, state 'grasp'" and "refining the region (B3-B4)" in active.detail
     assert active.kind == "active" and "12 ms" in active.detail
-    reason = {"kind": "collision", "detail": "edan::edan_finger_a penetrates shelf::sideboard by 2.6 mm", "bodies": [],
-              "task": "container", "failed_step": "A1"}
+    reason = {
+        "kind": "collision",
+        "detail": "edan::edan_finger_a penetrates shelf::sideboard by 2.6 mm",
+        "bodies": [],
+        "task": "container",
+        "failed_step": "A1",
+    }
     refused = describe_status(_status(reason=reason, activation_latency_s=0.005), handles)
-    assert refused == Caption("DEFAULT: shared control stays off for the container (checked in 5 ms)",
-                              "A1: the hand's finger would hit the shelf's sideboard", "refused")
+    assert refused == Caption(
+        "DEFAULT: shared control stays off for the container (checked in 5 ms)", "A1: the hand's finger would hit the shelf's sideboard", "refused"
+    )
     done = describe_status(_status(completed=1, visited=["approach", "lift", "completed"]), task="mug")
     assert done == Caption("DEFAULT: the mug task was completed", "approach > lift > completed", "completed")
     aborted = describe_status(_status(visited=["approach", "aborted"]), task="mug")
@@ -100,8 +126,10 @@ def test_the_status_captions_say_the_mode_the_state_a_refusal_and_a_completion(h
 def test_the_caption_says_when_the_virtual_walls_hold_the_arm():
     walls = {"held_s": 0.4, "count": 1, "holding": True, "pair": ["virtual_walls::torso_wall", "edan::edan_link_3"], "distance_m": 0.021}
     held = describe_status(_status(walls=walls, visited=["approach", "aborted"]), task="mug")
-    assert held == Caption("DEFAULT: the virtual walls hold the arm",
-                           "moving on would bring edan::edan_link_3 within 2.1 cm of virtual_walls::torso_wall; move another way to go on",
-                           "walls")
+    assert held == Caption(
+        "DEFAULT: the virtual walls hold the arm",
+        "moving on would bring edan::edan_link_3 within 2.1 cm of virtual_walls::torso_wall; move another way to go on",
+        "walls",
+    )
     released = describe_status(_status(walls=dict(walls, holding=False), visited=["approach", "aborted"]), task="mug")
     assert released.kind == "aborted"

@@ -30,6 +30,8 @@ from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
+from sct_drake.apps.teleop import KEY_LABELS, make_teleop, start_viewer
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.station import visualization
 from sct_drake.station.live import MAX_MESSAGE_BYTES, LiveGate, host_address, open_warning
 from sct_drake.station.live_input import (
@@ -42,8 +44,6 @@ from sct_drake.station.live_input import (
     MAX_FRAME_BYTES,
     parse_gamepad,
 )
-from sct_drake.scene.scenario import load_scenario
-from sct_drake.apps.teleop import KEY_LABELS, make_teleop, start_viewer
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -68,8 +68,7 @@ def _origin(gate: LiveGate) -> str:
 @contextlib.contextmanager
 def _page(gate: LiveGate, *, url: str | None = None, origin: str | None = "own"):
     """A websocket client as the page is: the token in the URL and the gate's Origin (by default)."""
-    with connect(url or _ws_url(gate), origin=_origin(gate) if origin == "own" else origin, open_timeout=10, max_queue=None,
-                 max_size=None) as ws:
+    with connect(url or _ws_url(gate), origin=_origin(gate) if origin == "own" else origin, open_timeout=10, max_queue=None, max_size=None) as ws:
         _wait(lambda: gate.GetNumActiveConnections() > 0, what="the gate to count the connection")
         yield ws
 
@@ -104,7 +103,7 @@ def _listening_addresses(port: int) -> set[str]:
                 if len(raw) == 4:
                     found.add(".".join(str(b) for b in raw[::-1]))
                 else:
-                    words = [raw[i:i + 4][::-1] for i in range(0, 16, 4)]
+                    words = [raw[i : i + 4][::-1] for i in range(0, 16, 4)]
                     import ipaddress
 
                     found.add(str(ipaddress.IPv6Address(b"".join(words))))
@@ -164,7 +163,7 @@ class Session:
         for _ in range(times):
             clicks = self.gate.GetButtonClicks(name)
             ws.send(_button(name))
-            _wait(lambda: self.gate.GetButtonClicks(name) > clicks, what="the gate to count the click")
+            _wait(lambda name=name, clicks=clicks: self.gate.GetButtonClicks(name) > clicks, what="the gate to count the click")
             self.teleop.advance(0.25)
 
     def close(self) -> None:
@@ -262,8 +261,9 @@ def test_with_the_token_and_its_origin_a_key_press_moves_the_hand(session):
 
 def test_the_page_on_localhost_is_its_own_origin_too(session):
     start = session.hand()
-    with _page(session.gate, url=f"ws://localhost:{session.gate.port()}/?token={session.gate.token}",
-               origin=f"http://localhost:{session.gate.port()}") as ws:
+    with _page(
+        session.gate, url=f"ws://localhost:{session.gate.port()}/?token={session.gate.token}", origin=f"http://localhost:{session.gate.port()}"
+    ) as ws:
         session.press(ws, "KeyA", times=6)  # A: left, +y
         session.teleop.advance(1.0)
     assert (session.hand() - start)[1] > 0.05
@@ -348,14 +348,22 @@ def test_a_bad_frame_is_counted_by_kind_and_changes_nothing(name):
             assert gate.GetGamepad().axes[0] == 0.5
 
 
-_json = st.recursive(st.none() | st.booleans() | st.integers(-2**63, 2**64 - 1) | st.floats() | st.text(max_size=8) | st.binary(max_size=8),
-                     lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4),
-                     max_leaves=12)
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**63), 2**64 - 1) | st.floats() | st.text(max_size=8) | st.binary(max_size=8),
+    lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4),
+    max_leaves=12,
+)
 
 
-@given(st.one_of(st.binary(max_size=256), st.text(max_size=64), _json.map(msgpack.packb),
-                 st.dictionaries(st.sampled_from(["type", "name", "gamepad"]), _json, max_size=3).map(msgpack.packb),
-                 st.fixed_dictionaries({"type": st.just("gamepad"), "gamepad": _json}).map(msgpack.packb)))
+@given(
+    st.one_of(
+        st.binary(max_size=256),
+        st.text(max_size=64),
+        _json.map(msgpack.packb),
+        st.dictionaries(st.sampled_from(["type", "name", "gamepad"]), _json, max_size=3).map(msgpack.packb),
+        st.fixed_dictionaries({"type": st.just("gamepad"), "gamepad": _json}).map(msgpack.packb),
+    )
+)
 @settings(max_examples=300, deadline=None)
 def test_any_frame_is_taken_or_counted_and_never_raises(frame):
     with LiveGate(_Viewer()) as gate:
@@ -387,8 +395,15 @@ def test_parse_gamepad_takes_what_the_page_sends_and_nothing_else():
     assert parse_gamepad({}).index is None
     pad = parse_gamepad({"index": 1, "button_values": [0, 1, 0.5], "axes": [-1, 0.25, 1, 0]})
     assert pad.index == 1 and pad.button_values == (0.0, 1.0, 0.5) and pad.axes == (-1.0, 0.25, 1.0, 0.0)
-    for bad in (None, [], {"index": 0}, {"index": -1, "button_values": [], "axes": []}, {"index": 0, "button_values": [2], "axes": []},
-                {"index": 0, "button_values": [], "axes": [math.inf]}, {"index": 0.0, "button_values": [], "axes": []}):
+    for bad in (
+        None,
+        [],
+        {"index": 0},
+        {"index": -1, "button_values": [], "axes": []},
+        {"index": 0, "button_values": [2], "axes": []},
+        {"index": 0, "button_values": [], "axes": [math.inf]},
+        {"index": 0.0, "button_values": [], "axes": []},
+    ):
         assert parse_gamepad(bad) is None
 
 
@@ -448,8 +463,12 @@ def test_run_teleop_holds_while_the_page_is_gone_takes_it_back_and_ends_when_ask
 
 def _start_teleop(*arguments: str) -> tuple[subprocess.Popen, str, list[str]]:
     """``sct-drake teleop mug_table`` in a subprocess, its URL, and its output so far (read on in a thread)."""
-    process = subprocess.Popen([sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--port", "0", *arguments],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--port", "0", *arguments],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     lines: list[str] = []
     url = None
     deadline = time.monotonic() + 120
@@ -468,8 +487,7 @@ def _start_teleop(*arguments: str) -> tuple[subprocess.Popen, str, list[str]]:
 @contextlib.contextmanager
 def _teleop_page(url: str):
     port = int(re.search(r":(\d+)/", url).group(1))
-    with connect(url.replace("http://", "ws://", 1), origin=f"http://127.0.0.1:{port}", open_timeout=10, max_queue=None,
-                 max_size=None) as ws:
+    with connect(url.replace("http://", "ws://", 1), origin=f"http://127.0.0.1:{port}", open_timeout=10, max_queue=None, max_size=None) as ws:
         yield ws
 
 
@@ -516,13 +534,18 @@ def test_teleop_listens_on_127_0_0_1_only_and_ends_at_its_duration_with_a_summar
 def test_teleop_record_refuses_an_existing_file_unless_overwrite(tmp_path):
     existing = tmp_path / "earlier.csv"
     existing.write_text("t,axis0,axis1,axis2,mode,abort\n0,0,0,0,0,0\n")
-    run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--record", str(existing)],
-                         capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--record", str(existing)], capture_output=True, text=True, timeout=120
+    )
     assert run.returncode == 2
     assert run.stderr.strip().count("\n") == 0 and str(existing) in run.stderr and "--overwrite" in run.stderr
     assert existing.read_text() == "t,axis0,axis1,axis2,mode,abort\n0,0,0,0,0,0\n"
-    run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--record", str(existing), "--overwrite",
-                          "--duration", "1"], capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-m", "sct_drake.cli", "teleop", "mug_table", "--record", str(existing), "--overwrite", "--duration", "1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 0, run.stderr
     assert "teleop ended (duration reached)" in run.stdout
     assert existing.read_text().startswith("t,axis0,axis1,axis2,mode,abort")
@@ -532,6 +555,14 @@ def test_teleop_help_lists_the_keys():
     run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "teleop", "--help"], capture_output=True, text=True, timeout=60)
     text = " ".join(run.stdout.split())
     assert run.returncode == 0
-    for words in ("W/S forward/back", "A/D left/right", "E/Q up/down", "M switches move/rotate", "X aborts the task", "G guides",
-                  "--host ADDRESS", "--overwrite"):
+    for words in (
+        "W/S forward/back",
+        "A/D left/right",
+        "E/Q up/down",
+        "M switches move/rotate",
+        "X aborts the task",
+        "G guides",
+        "--host ADDRESS",
+        "--overwrite",
+    ):
         assert words in text, words

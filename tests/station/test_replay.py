@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from pydrake.geometry import Meshcat, MeshcatParams
 
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.station import visualization
 from sct_drake.station.diagram import make_posture_hold_diagram
 from sct_drake.station.explanation import Caption
 from sct_drake.station.replay import OVERLAY_ID, Narration, iframe, with_overlay
-from sct_drake.scene.scenario import load_scenario
 
 PAGE = "<html><body><div id='meshcat-pane'></div><script id=\"embedded-json\"></script></body>\n</html>"
 SIDEBOARD = ["edan::edan_finger_a", "shelf::sideboard"]
@@ -38,7 +38,9 @@ def sideboard_scene(planning_models):
 def test_the_overlay_puts_every_caption_into_the_page():
     narration = Narration(title="demo", legend=["red: the bodies of the reason"])
     narration.say(0.0, Caption("DEFAULT: you move the hand", "near an object, ..."))
-    narration.say(1.5, Caption("DEFAULT: shared control stays off for the container", "A1: the hand's finger would hit the shelf's sideboard", "refused"))
+    narration.say(
+        1.5, Caption("DEFAULT: shared control stays off for the container", "A1: the hand's finger would hit the shelf's sideboard", "refused")
+    )
     page = with_overlay(PAGE, narration)
     assert page.index(f'id="{OVERLAY_ID}"') < page.rindex("</body>")
     for text in ("DEFAULT: you move the hand", "A1: the hand&#x27;s finger would hit the shelf&#x27;s sideboard", "red: the bodies of the reason"):

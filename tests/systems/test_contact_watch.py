@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
-from sct_drake.planning.ik import solve_ik
-from sct_drake.scene.scenario import load_scenario
-from sct_drake.planning.model import PlanningModel
 from sct_drake.apps.simulation import unexpected_contacts
+from sct_drake.planning.ik import solve_ik
+from sct_drake.planning.model import PlanningModel
+from sct_drake.scene.scenario import load_scenario
 
 
 class _Contacts:
@@ -27,8 +27,10 @@ class _Contacts:
 
 
 # bodies 1-3 are the robot (3 the hand), 7 the mug, 8 the virtual walls, 9 the table
-HANDLES = SimpleNamespace(robot_bodies={1, 2, 3}, body_label=lambda i: {1: "edan::link_3", 2: "edan::link_5", 3: "edan::palm",
-                                                                          7: "mug::mug", 8: "walls::walls", 9: "table::top"}[i])
+HANDLES = SimpleNamespace(
+    robot_bodies={1, 2, 3},
+    body_label=lambda i: {1: "edan::link_3", 2: "edan::link_5", 3: "edan::palm", 7: "mug::mug", 8: "walls::walls", 9: "table::top"}[i],
+)
 ALLOWED = frozenset({frozenset((3, 7))})
 
 

@@ -60,7 +60,12 @@ class Machine:
         return self.handles.end_effector_frame.CalcPoseInWorld(context)
 
     def set(self, *, q=None, axes=None, twist=None, abort=None, guide=None):
-        ports = {"joystick_axes": axes, "joystick_twist": twist, "abort": None if abort is None else [abort], "guide": None if guide is None else [guide]}
+        ports = {
+            "joystick_axes": axes,
+            "joystick_twist": twist,
+            "abort": None if abort is None else [abort],
+            "guide": None if guide is None else [guide],
+        }
         if q is not None:
             ports["plant_state"] = np.concatenate([q, np.zeros(self.plant.num_velocities())])
         for name, value in ports.items():
@@ -142,8 +147,10 @@ def test_guidance_moves_the_command_toward_the_suggestion_at_the_joystick_speed(
     state = machine.guiding()
     X_start, X_goal = state.guidance.X_start, state.guidance.suggestion.pose
     fsm = machine.fsm
-    length = max(np.linalg.norm(X_goal.translation() - X_start.translation()) / fsm.max_linear_speed,
-                 math.acos(np.clip((np.trace(X_start.rotation().inverse().multiply(X_goal.rotation()).matrix()) - 1) / 2, -1, 1)) / fsm.max_angular_speed)
+    length = max(
+        np.linalg.norm(X_goal.translation() - X_start.translation()) / fsm.max_linear_speed,
+        math.acos(np.clip((np.trace(X_start.rotation().inverse().multiply(X_goal.rotation()).matrix()) - 1) / 2, -1, 1)) / fsm.max_angular_speed,
+    )
     machine.set(axes=[0.5, 0.0, 0.0], twist=[0, 0, 0, 0.5 * fsm.max_linear_speed, 0, 0])  # the twist is not applied
     state = machine.step(4)
     assert state.guidance.phase == "guiding"
@@ -181,10 +188,12 @@ def test_any_other_input_or_abort_leaves_the_guidance_at_once(bench, refused_sta
     state = machine.step(3)
     X_left = state.X_command
     speed = machine.fsm.max_linear_speed
-    inputs = {"axis 1": dict(axes=[1.0, 1.0, 0.0], twist=[0, 0, 0, speed, speed, 0]),
-              "axis 2": dict(axes=[0.0, 0.0, -1.0], twist=[0, 0, 0, 0, 0, -speed]),
-              "axis 0 back": dict(axes=[-1.0, 0.0, 0.0], twist=[0, 0, 0, -speed, 0, 0]),
-              "abort": dict(axes=np.zeros(3), twist=np.zeros(6), abort=1.0)}[other]
+    inputs = {
+        "axis 1": dict(axes=[1.0, 1.0, 0.0], twist=[0, 0, 0, speed, speed, 0]),
+        "axis 2": dict(axes=[0.0, 0.0, -1.0], twist=[0, 0, 0, 0, 0, -speed]),
+        "axis 0 back": dict(axes=[-1.0, 0.0, 0.0], twist=[0, 0, 0, -speed, 0, 0]),
+        "abort": dict(axes=np.zeros(3), twist=np.zeros(6), abort=1.0),
+    }[other]
     machine.set(**inputs)
     state = machine.step()
     assert state.guidance.phase == "offered" and state.guidance.left == 1 and state.mode is Mode.DEFAULT
@@ -272,12 +281,19 @@ def _automaton_outputs(bench, status, q_full):
     return automaton.GetOutputPort("axes").Eval(context).copy(), automaton.GetOutputPort("guide").Eval(context)[0]
 
 
-@pytest.mark.parametrize("phase, axes, guide", [("searching", [0, 0, 0], 0.0), ("offered", [0, 0, 0], 1.0),
-                                                 ("guiding", [1, 0, 0], 0.0), ("none", [0, 0, 0], 0.0)])
+@pytest.mark.parametrize(
+    "phase, axes, guide", [("searching", [0, 0, 0], 0.0), ("offered", [0, 0, 0], 1.0), ("guiding", [1, 0, 0], 0.0), ("none", [0, 0, 0], 0.0)]
+)
 def test_the_automaton_presses_guide_when_offered_and_pushes_until_it_arrives(bench, refused_start, phase, axes, guide):
     _, q_full = refused_start
-    status = {"mode": "DEFAULT", "activations": 0, "completed": 0, "visited": [], "reason": {"task": bench.task_id},
-              "guidance": {"phase": phase, "task": bench.task_id}}
+    status = {
+        "mode": "DEFAULT",
+        "activations": 0,
+        "completed": 0,
+        "visited": [],
+        "reason": {"task": bench.task_id},
+        "guidance": {"phase": phase, "task": bench.task_id},
+    }
     got_axes, got_guide = _automaton_outputs(bench, status, q_full)
     np.testing.assert_array_equal(got_axes, axes)
     assert got_guide == guide
@@ -291,7 +307,9 @@ def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_complet
     from sct_drake.apps.simulation import run_simulation
 
     q_arm, _ = refused_start
-    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None))
+    scenario = replace(
+        bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None)
+    )
     report = run_simulation(scenario, name="mug_refused", task=bench.task_id, guidance=True, time_limit=30.0)
     assert report.plan_results[0].feasible is False  # refused where it started
     assert report.success and report.details["collision"] is None
@@ -304,8 +322,17 @@ def test_the_caption_says_the_search_the_suggestion_in_words_and_the_guidance():
     from sct_drake.station.explanation import describe_status
 
     reason = {"kind": "collision", "detail": "edan::edan_palm penetrates table::table by 3.0 mm", "bodies": [], "task": "mug", "failed_step": "A1"}
-    suggestion = {"xyz": [0.5, 0.1, 0.9], "rpy": [0.0, 0.0, 0.0], "q": [0.0] * 7, "displacement_m": 0.05, "rotation_rad": 0.0,
-                  "time_s": 0.4, "offset_xyz": [0.0, 0.03, 0.04], "distance_m": 0.05, "source": "user"}
+    suggestion = {
+        "xyz": [0.5, 0.1, 0.9],
+        "rpy": [0.0, 0.0, 0.0],
+        "q": [0.0] * 7,
+        "displacement_m": 0.05,
+        "rotation_rad": 0.0,
+        "time_s": 0.4,
+        "offset_xyz": [0.0, 0.03, 0.04],
+        "distance_m": 0.05,
+        "source": "user",
+    }
     status = {"mode": "DEFAULT", "reason": reason, "visited": [], "activation_latency_s": None}
     searching = describe_status(status | {"guidance": {"phase": "searching", "task": "mug"}})
     assert searching.kind == "refused" and "looking for a place nearby" in searching.detail
@@ -318,13 +345,15 @@ def test_the_caption_says_the_search_the_suggestion_in_words_and_the_guidance():
 
 
 def test_in_teleop_the_ghost_is_drawn_on_refusal_and_g_then_w_guide_the_hand_to_the_task(bench, refused_start):
+    from meshcat_input import press_key
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    from meshcat_input import press_key
     from sct_drake.apps.teleop import make_teleop
 
     q_arm, _ = refused_start
-    scenario = replace(bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None))
+    scenario = replace(
+        bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None)
+    )
     meshcat = Meshcat(MeshcatParams(port=0))
     session = make_teleop(scenario, meshcat, back_off=False)
     deadline = time.monotonic() + 30.0
@@ -375,8 +404,11 @@ class Posture:
 
 
 def _status(phase, q=Q_SUGGESTED) -> dict:
-    return {"mode": "DEFAULT", "guidance": None if phase is None else {"phase": phase, "task": "mug"},
-            "suggestion": None if q is None else {"q": list(q), "xyz": [0.5, 0.0, 0.9]}}
+    return {
+        "mode": "DEFAULT",
+        "guidance": None if phase is None else {"phase": phase, "task": "mug"},
+        "suggestion": None if q is None else {"q": list(q), "xyz": [0.5, 0.0, 0.9]},
+    }
 
 
 def test_the_posture_is_the_start_configuration_until_the_guidance_starts():
@@ -425,8 +457,9 @@ def test_with_guidance_the_diagram_feeds_the_state_machine_s_status_to_the_imped
     posture = guided.GetSubsystemByName("nullspace_posture")
     assert isinstance(posture, GuidancePosture)
     context = guided.CreateDefaultContext()
-    np.testing.assert_array_equal(posture.GetOutputPort("nullspace_posture").Eval(posture.GetMyContextFromRoot(context)),
-                                  bench.scenario.robot.start_configuration)
+    np.testing.assert_array_equal(
+        posture.GetOutputPort("nullspace_posture").Eval(posture.GetMyContextFromRoot(context)), bench.scenario.robot.start_configuration
+    )
     # Without guidance and without the virtual walls' hold the posture is a constant.
     unwalled = dataclasses.replace(bench.scenario, virtual_walls=False)
     plain = MakeSharedControlDiagram(unwalled, planner=PlanningSubsystem(unwalled)).diagram

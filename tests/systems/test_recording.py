@@ -7,8 +7,8 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from sct_drake.scene.scenario import load_scenario
 from sct_drake.apps.simulation import run_simulation
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.joystick_sources import ScriptedJoystickSource
 from sct_drake.systems.recording import HEADER, JoystickRecorder, RecordingError, load_recording
 
@@ -28,18 +28,21 @@ def test_a_recording_loads_as_times_axes_and_buttons(tmp_path):
     np.testing.assert_array_equal(buttons, [[0, 0], [1, 0]])
 
 
-@pytest.mark.parametrize("text, message", [
-    ("", "line 1: the header"),
-    ("time,a,b,c,d,e\n0,0,0,0,0,0\n", "line 1: the header"),
-    ("t,axis0,axis1,axis2,mode,abort\n", "no samples"),
-    ("t,axis0,axis1,axis2,mode,abort\n0.0,1,0,0,0\n", "line 2: 5 fields"),
-    ("t,axis0,axis1,axis2,mode,abort\n0.0,1,0,0,0,0,9\n", "line 2: 7 fields"),
-    ("t,axis0,axis1,axis2,mode,abort\n0.0,one,0,0,0,0\n", "line 2: a field is not a number"),
-    ("t,axis0,axis1,axis2,mode,abort\n0.1,1,0,0,0,0\n0.1,1,0,0,0,0\n", "line 3: time 0.1 s does not increase"),
-    ("t,axis0,axis1,axis2,mode,abort\n0.1,1,0,0,0,0\n0.05,1,0,0,0,0\n", "line 3: time 0.05 s does not increase"),
-    ("t,axis0,axis1,axis2,mode,abort\nnan,1,0,0,0,0\n", "line 2: time nan is not finite"),
-    (b"\x89PNG\r\n\x1a\n\x00\xff", "not a text file"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("", "line 1: the header"),
+        ("time,a,b,c,d,e\n0,0,0,0,0,0\n", "line 1: the header"),
+        ("t,axis0,axis1,axis2,mode,abort\n", "no samples"),
+        ("t,axis0,axis1,axis2,mode,abort\n0.0,1,0,0,0\n", "line 2: 5 fields"),
+        ("t,axis0,axis1,axis2,mode,abort\n0.0,1,0,0,0,0,9\n", "line 2: 7 fields"),
+        ("t,axis0,axis1,axis2,mode,abort\n0.0,one,0,0,0,0\n", "line 2: a field is not a number"),
+        ("t,axis0,axis1,axis2,mode,abort\n0.1,1,0,0,0,0\n0.1,1,0,0,0,0\n", "line 3: time 0.1 s does not increase"),
+        ("t,axis0,axis1,axis2,mode,abort\n0.1,1,0,0,0,0\n0.05,1,0,0,0,0\n", "line 3: time 0.05 s does not increase"),
+        ("t,axis0,axis1,axis2,mode,abort\nnan,1,0,0,0,0\n", "line 2: time nan is not finite"),
+        (b"\x89PNG\r\n\x1a\n\x00\xff", "not a text file"),
+    ],
+)
 def test_a_malformed_recording_is_a_one_line_error_naming_file_and_line(tmp_path, text, message):
     path = _file(tmp_path, text)
     with pytest.raises(RecordingError) as error:

@@ -10,8 +10,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sct_drake.scene.scenario import load_scenario
 from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.actuation import RobotActuation
 
 ARM_ORDER = [3, 0, 7, 1, 6, 2, 5, 4]

@@ -21,8 +21,17 @@ def automaton(planner):
 
 
 def _status(mode="DEFAULT", *, reason=None, completed=0):
-    return {"mode": mode, "activations": 0, "completed": completed, "visited": [], "reason": reason,
-            "sct_state": None, "task": None, "target": None, "progress": 0.0}
+    return {
+        "mode": mode,
+        "activations": 0,
+        "completed": completed,
+        "visited": [],
+        "reason": reason,
+        "sct_state": None,
+        "task": None,
+        "target": None,
+        "progress": 0.0,
+    }
 
 
 def _outputs(planner, automaton, status, q=None):

@@ -8,12 +8,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
-from sct_drake.scene.scenario import load_scenario
-from sct_drake.scene.plant import add_scene, make_control_plant
-from sct_drake.systems.actuation import RobotActuation
 from sct_drake.control.gains import finger_gains_for
+from sct_drake.scene.plant import add_scene, make_control_plant
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.scene.settings import HandGains
+from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, HandController
+from sct_drake.systems.impedance import CartesianImpedanceController
 
 GAINS = HandGains()  # the defaults, which mug_table keeps
 CONTROL_PERIOD = GAINS.control_period
@@ -24,7 +25,6 @@ FINGERS = finger_gains_for(make_control_plant(load_scenario("mug_table")), GAINS
 FINGER_STIFFNESS = float(FINGERS.stiffness[0])
 FINGER_DAMPING = float(FINGERS.damping[0])
 SETTLED_SPEED = float(FINGERS.settled_speed[0])
-from sct_drake.systems.impedance import CartesianImpedanceController
 
 
 class Setup:

@@ -9,9 +9,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.scene.scenario import load_scenario
-from sct_drake.scene.plant import make_control_plant
 from sct_drake.control.gains import impedance_gains_for
+from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.scenario import load_scenario
 from sct_drake.scene.settings import ImpedanceGains
 from sct_drake.systems.impedance import CartesianImpedanceController
 
@@ -218,7 +218,9 @@ def _reference_torques(setup, x, X_desired, q_posture, gains):
     offset=st.tuples(*(st.floats(-0.05, 0.05) for _ in range(3))),
     rpy=st.tuples(*(st.floats(-0.5, 0.5) for _ in range(3))),
 )
-def test_the_rate_bounds_are_above_the_damping_rate_and_the_torques_are_those_with_the_eigenvalues_every_period(setup, fractions, speeds, offset, rpy):
+def test_the_rate_bounds_are_above_the_damping_rate_and_the_torques_are_those_with_the_eigenvalues_every_period(
+    setup, fractions, speeds, offset, rpy
+):
     plant, law = setup.plant, setup.controller.law
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     q = lower + np.array(fractions) * (upper - lower)

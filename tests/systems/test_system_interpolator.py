@@ -11,12 +11,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
 from sct_drake.geometry.interpolation import rotation_angle, step_toward
-from sct_drake.systems.interpolator import (
-    DEFAULT_ANGULAR_ACCELERATION,
-    DEFAULT_LINEAR_ACCELERATION,
-    DEFAULT_PERIOD,
-    SlerpInterpolator,
-)
+from sct_drake.systems.interpolator import DEFAULT_ANGULAR_ACCELERATION, DEFAULT_LINEAR_ACCELERATION, DEFAULT_PERIOD, SlerpInterpolator
 
 PI = math.pi
 #: Round-off allowance on per-step distances (m, rad).
@@ -201,7 +196,12 @@ def test_a_step_is_step_toward_and_reports_how_far_it_moved(start, target, linea
     assert moved_angular == pytest.approx(rotation_angle(start.rotation(), expected.rotation()), rel=1e-7, abs=1e-7)
 
 
-unit = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).map(np.array).filter(lambda v: np.linalg.norm(v) > 0.1).map(lambda v: v / np.linalg.norm(v))
+unit = (
+    st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1))
+    .map(np.array)
+    .filter(lambda v: np.linalg.norm(v) > 0.1)
+    .map(lambda v: v / np.linalg.norm(v))
+)
 
 
 @settings(max_examples=25, deadline=None)

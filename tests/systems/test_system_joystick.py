@@ -6,12 +6,11 @@ that feeds the server the msgpack message a browser would send (``{"type": "butt
 for a key press, ``{"type": "gamepad", "gamepad": {...}}`` for the Gamepad API).
 """
 
-from meshcat_input import ConnectedPage, press_key, set_gamepad
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from meshcat_input import ConnectedPage, press_key, set_gamepad
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
 
@@ -30,8 +29,8 @@ from sct_drake.systems.joystick import (
 from sct_drake.systems.joystick_sources import (
     ABORT_KEY,
     DEFAULT_KEYS,
-    JoystickMixer,
     MODE_SWITCH_KEY,
+    JoystickMixer,
     MeshcatGamepadJoystickSource,
     MeshcatKeyboardJoystickSource,
     ScriptedJoystickSource,
@@ -164,9 +163,12 @@ def _scripted_outputs(source: ScriptedJoystickSource, t: float):
 def test_scripted_source_holds_each_sample_until_the_next():
     source = ScriptedJoystickSource([0.5, 1.0, 1.2], [[1, 0, 0], [0, -0.5, 0], [0, 0, 0.25]], [[0, 0], [1, 0], [0, 1]], hold_time=0.6)
     for t, axes, buttons in [
-        (0.5, [1, 0, 0], [0, 0]), (0.99, [1, 0, 0], [0, 0]),
-        (1.0, [0, -0.5, 0], [1, 0]), (1.19, [0, -0.5, 0], [1, 0]),
-        (1.2, [0, 0, 0.25], [0, 1]), (1.79, [0, 0, 0.25], [0, 1]),
+        (0.5, [1, 0, 0], [0, 0]),
+        (0.99, [1, 0, 0], [0, 0]),
+        (1.0, [0, -0.5, 0], [1, 0]),
+        (1.19, [0, -0.5, 0], [1, 0]),
+        (1.2, [0, 0, 0.25], [0, 1]),
+        (1.79, [0, 0, 0.25], [0, 1]),
     ]:
         got_axes, got_buttons = _scripted_outputs(source, t)
         np.testing.assert_array_equal(got_axes, axes, err_msg=f"t={t}")
@@ -186,8 +188,13 @@ def test_a_script_gives_zero_before_its_first_sample_and_after_the_last_plus_hol
 def test_a_script_goes_silent_between_samples_further_apart_than_hold_time():
     # A recording with a gap: the last sample is not repeated through the user's silence.
     source = ScriptedJoystickSource([0.0, 0.1, 2.1], [[1, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1], [0, 1], [0, 0]])
-    for t, axes, buttons in [(0.05, [1, 0, 0], [0, 1]), (0.3, [1, 0, 0], [0, 1]), (0.36, [0, 0, 0], [0, 0]),
-                             (2.0, [0, 0, 0], [0, 0]), (2.2, [0, 1, 0], [0, 0])]:
+    for t, axes, buttons in [
+        (0.05, [1, 0, 0], [0, 1]),
+        (0.3, [1, 0, 0], [0, 1]),
+        (0.36, [0, 0, 0], [0, 0]),
+        (2.0, [0, 0, 0], [0, 0]),
+        (2.2, [0, 1, 0], [0, 0]),
+    ]:
         got_axes, got_buttons = _scripted_outputs(source, t)
         np.testing.assert_array_equal(got_axes, axes, err_msg=f"t={t}")
         np.testing.assert_array_equal(got_buttons, buttons, err_msg=f"t={t}")
@@ -323,8 +330,15 @@ def test_a_gamepad_with_too_few_axes_gives_zero_axes():
 
 
 # -- bad samples: no command, counted ------------------------------------------------------------
-@pytest.mark.parametrize("axes, kind", [([np.nan, 0.5, 0.0], "axes_nonfinite"), ([0.0, np.inf, 0.0], "axes_nonfinite"),
-                                        ([0.0, 0.0, -1e300], "axes_out_of_range"), ([1.5, 0.0, 0.0], "axes_out_of_range")])
+@pytest.mark.parametrize(
+    "axes, kind",
+    [
+        ([np.nan, 0.5, 0.0], "axes_nonfinite"),
+        ([0.0, np.inf, 0.0], "axes_nonfinite"),
+        ([0.0, 0.0, -1e300], "axes_out_of_range"),
+        ([1.5, 0.0, 0.0], "axes_out_of_range"),
+    ],
+)
 @pytest.mark.parametrize("mode_button", [0.0, 1.0])
 def test_a_bad_axis_sample_is_no_command_in_either_mode_and_counted(axes, kind, mode_button):
     joystick = Joystick()
@@ -355,8 +369,10 @@ def test_a_good_stream_counts_no_fault():
     assert joystick.GetOutputPort("faults").Eval(context) == {}
 
 
-@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1.0, 1.0)), min_size=3, max_size=3),
-       st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, 1.0])), min_size=2, max_size=2))
+@given(
+    st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1.0, 1.0)), min_size=3, max_size=3),
+    st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, 1.0])), min_size=2, max_size=2),
+)
 @settings(max_examples=200, deadline=None)
 def test_any_joystick_sample_gives_a_finite_twist_within_the_speed_limits(axes, buttons):
     joystick = Joystick(max_linear_speed=0.1, max_angular_speed=0.5)

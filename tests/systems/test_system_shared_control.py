@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from machine_harness import Machine
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
@@ -16,10 +17,9 @@ from sct_drake.geometry.constraints import GuidanceConstraint, SweptRegionConstr
 from sct_drake.geometry.interpolation import rotation_angle
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scene.scenario import load_scenario
-from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.scene.settings import StateMachineSettings
+from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.systems.shared_control import Mode
-from machine_harness import Machine
 
 PERIOD = StateMachineSettings().period
 RETRY_DISTANCE_M = StateMachineSettings().retry_distance_m
@@ -82,8 +82,10 @@ def test_axis_zero_advances_along_the_approach_guidance_at_the_user_speed(mug_pl
     sct = machine.state().sct
     guidance = sct.states[0].constraint
     X_a, X_b = guidance.X_start, guidance.X_goal
-    duration = max(np.linalg.norm(X_b.translation() - X_a.translation()) / machine.fsm.max_linear_speed,
-                   rotation_angle(X_a.rotation(), X_b.rotation()) / machine.fsm.max_angular_speed)
+    duration = max(
+        np.linalg.norm(X_b.translation() - X_a.translation()) / machine.fsm.max_linear_speed,
+        rotation_angle(X_a.rotation(), X_b.rotation()) / machine.fsm.max_angular_speed,
+    )
     machine.set_inputs(axes=[0.5, 0.0, 0.0])
     state = machine.step(3)
     assert math.isclose(state.progress, 3 * 0.5 * PERIOD / duration, rel_tol=1e-12)
@@ -290,6 +292,8 @@ def test_in_the_diagram_the_mug_task_activates_and_axis_zero_moves_the_ee_toward
     distance = np.linalg.norm(built.handles.end_effector_frame.CalcPoseInWorld(plant_context).translation() - entry)
     # The command is on the guidance at the progress made; the EE follows it (behind the
     # interpolator's ramp and the impedance).
-    _assert_same_pose(diagram.GetOutputPort("commanded_pose").Eval(root),
-                      built.state_machine.machine_state(built.state_machine.GetMyContextFromRoot(root)).sct.states[0].constraint.pose_at(status["progress"]))
+    _assert_same_pose(
+        diagram.GetOutputPort("commanded_pose").Eval(root),
+        built.state_machine.machine_state(built.state_machine.GetMyContextFromRoot(root)).sct.states[0].constraint.pose_at(status["progress"]),
+    )
     assert distance < start_distance - 0.005

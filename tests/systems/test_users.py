@@ -7,17 +7,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from pydrake.math import RigidTransform, RotationMatrix, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.automaton import APPROACH_GAIN
-from sct_drake.systems.impairments import LEVELS, MODERATE, NONE, PERIOD_S, SEVERE, Impairment, ImpairedInput, delay_steps
+from sct_drake.systems.impairments import LEVELS, MODERATE, NONE, PERIOD_S, SEVERE, ImpairedInput, Impairment, delay_steps
 from sct_drake.systems.joystick import ABORT_BUTTON, MODE_SWITCH_BUTTON, ROTATION, TRANSLATION
 from sct_drake.systems.users import PRESS_S, GoalDirectedUser, UserMemory, UserModel
-
 
 # -- ImpairedInput ----------------------------------------------------------------------------
 
@@ -66,9 +65,12 @@ def test_a_nonfinite_intent_is_no_command():
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(axes=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=3, max_size=3),
-       buttons=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=2, max_size=2),
-       level=st.sampled_from(sorted(LEVELS)), seed=st.integers(0, 2**31))
+@given(
+    axes=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=3, max_size=3),
+    buttons=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=2, max_size=2),
+    level=st.sampled_from(sorted(LEVELS)),
+    seed=st.integers(0, 2**31),
+)
 def test_outputs_are_finite_within_the_joystick_range_and_buttons_are_binary(axes, buttons, level, seed):
     out_axes, out_buttons, _, _ = _drive(LEVELS[level], seed, [(np.array(axes), np.array(buttons))] * 20)
     assert np.all(np.isfinite(out_axes)) and np.all(np.abs(out_axes) <= 1.0)
@@ -85,12 +87,11 @@ def test_tremor_rms_matches_its_amplitude_and_its_spectrum_peaks_in_the_band():
     tremor = Impairment(tremor_rms=0.1, tremor_hz=6.0, tremor_bandwidth_hz=2.0)
     axes, _, _, _ = _constant(tremor, 3, 60.0)
     axes = axes[200:]  # past the filter's start from rest
-    rms = np.sqrt(np.mean(axes ** 2, axis=0))
+    rms = np.sqrt(np.mean(axes**2, axis=0))
     np.testing.assert_allclose(rms, 0.1, rtol=0.12)
     segment = 512  # averaged periodogram (Welch, no overlap, Hann window)
     window = np.hanning(segment)
-    spectra = [np.abs(np.fft.rfft(window * axes[i:i + segment, axis])) ** 2
-               for axis in range(3) for i in range(0, len(axes) - segment, segment)]
+    spectra = [np.abs(np.fft.rfft(window * axes[i : i + segment, axis])) ** 2 for axis in range(3) for i in range(0, len(axes) - segment, segment)]
     frequencies = np.fft.rfftfreq(segment, PERIOD_S)
     peak = frequencies[int(np.argmax(np.mean(spectra, axis=0)))]
     assert 4.0 <= peak <= 12.0
