@@ -27,13 +27,13 @@ same target continues along the same path (the remainder of a geodesic is a geod
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake.geometry.so3 import axis_angle_rotations, relative_axis_angle, rotation_angle, rotation_vector
+from sct_drake.geometry.speeds import SpeedLimits
 
 __all__ = [
     "DEFAULT_MAX_LINEAR_SPEED",
@@ -48,15 +48,6 @@ __all__ = [
     "interpolate_path_arrays",
     "path_fractions",
 ]
-
-
-@dataclass
-class SpeedLimits:
-    """The interpolator's velocity limits: linear (m/s, a safe speed for an arm beside a person)
-    and angular (rad/s)."""
-
-    max_linear_speed: float = 0.1
-    max_angular_speed: float = 0.5
 
 
 #: Default speed limits of the interpolator (m/s, rad/s): :class:`SpeedLimits`,

@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from sct_drake.errors import SctDrakeError
-from sct_drake.geometry.interpolation import SpeedLimits  # the interpolator's own; a scenario's control.speeds
+from sct_drake.geometry.speeds import SpeedLimits  # the interpolator's own; a scenario's control.speeds
 
 
 @dataclass

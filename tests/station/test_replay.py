@@ -109,7 +109,7 @@ def test_a_notebook_iframe_holds_the_page_escaped():
 def test_the_meshcat_url_follows_a_proxy_pattern_or_says_how_to_forward_the_port(monkeypatch):
     monkeypatch.delenv(visualization.URL_PATTERN_VARIABLE, raising=False)
     local = visualization.start_meshcat()
-    assert local.web_url().startswith("http://localhost:") and "ssh -L" in visualization.url_note(local)
+    assert local.web_url().startswith(("http://127.0.0.1:", "http://localhost:")) and "ssh -L" in visualization.url_note(local)
     monkeypatch.setenv(visualization.URL_PATTERN_VARIABLE, "https://hub.example.org/user/me/proxy/{port}/")
     proxied = visualization.start_meshcat()
     assert proxied.web_url() == f"https://hub.example.org/user/me/proxy/{proxied.port()}/"
