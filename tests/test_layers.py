@@ -185,12 +185,14 @@ PACKAGES = sorted(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("package", PACKAGES)
 def test_a_package_imports_first_in_a_fresh_interpreter(package):
     result = subprocess.run([sys.executable, "-c", f"import {package}"], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr.strip().splitlines()[-1:]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order", [("sct_drake.planning", "sct_drake.systems"), ("sct_drake.systems", "sct_drake.planning")])
 def test_planning_and_systems_import_in_either_order_with_their_reexports(order):
     code = f"import {order[0]}, {order[1]}; from sct_drake.planning import PlanningSubsystem; from sct_drake.systems import SharedControlStateMachine"

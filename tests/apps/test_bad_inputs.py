@@ -607,6 +607,7 @@ def assert_refused(status, out, err, message, seconds):
 IN_PROCESS = [case for case in CASES if case[0] not in SUBPROCESS_CASES]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case_id, argv, message", IN_PROCESS, ids=[case[0] for case in IN_PROCESS])
 def test_bad_input_in_process(case_id, argv, message, values, tripwires):
     started = time.perf_counter()
@@ -631,6 +632,7 @@ def subprocess_results(values):
 SUBPROCESS = [case for case in CASES if case[0] in SUBPROCESS_CASES]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case_id, argv, message", SUBPROCESS, ids=[case[0] for case in SUBPROCESS])
 def test_bad_input_as_a_command(case_id, argv, message, values, subprocess_results):
     status, out, err, seconds = subprocess_results[case_id]
@@ -691,6 +693,7 @@ def assert_one_error_line(done: subprocess.CompletedProcess, message: str) -> No
     assert len(errors) == 1 and lines[-1] == errors[0] and message in errors[0], done.stderr
 
 
+@pytest.mark.slow
 def test_check_json_to_a_full_device_or_a_closed_pipe_is_one_error_line_and_status_2():
     with open("/dev/full", "w") as full:
         assert_one_error_line(_run_to(full, ["check", "mug_table", "--json"]), "cannot write to stdout: No space left on device")
@@ -713,6 +716,7 @@ def _serial_run(specs, trial_function, workers, handle_result, handle_error, log
         handle_result(spec, trial_function(spec))
 
 
+@pytest.mark.slow
 def test_a_sweep_on_a_full_disk_keeps_its_rows_and_metrics_json_and_ends_in_one_line(tmp_path, monkeypatch):
     from sweep_fakes import fake_trial, make_specs
 

@@ -21,6 +21,7 @@ def test_model_prints_the_summary_and_holds_the_start_posture(capsys):
     assert summary["end_effector_drift_m"] < 0.01
 
 
+@pytest.mark.slow
 def test_every_subcommand_has_help():
     for command in ("demo", "model", "check", "simulate", "teleop", "diagram", "bench", "sweep", "crossings"):
         run = subprocess.run([sys.executable, "-m", "sct_drake.cli", command, "--help"], capture_output=True, text=True)
@@ -35,6 +36,7 @@ def test_every_subcommand_has_help():
         (["model", "--duration", "abc"], "invalid float value"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
     run = subprocess.run([sys.executable, "-m", "sct_drake.cli", *arguments], capture_output=True, text=True)
     assert run.returncode == 2

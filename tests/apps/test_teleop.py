@@ -66,6 +66,7 @@ def test_teleop_prints_its_url_and_answers_http_there():
         assert process.wait(timeout=30) == 0
 
 
+@pytest.mark.slow
 def test_keyboard_keys_move_the_end_effector(meshcat, gate):
     session = make_teleop(load_scenario("container_sideboard"), meshcat, page=gate, back_off=False)  # refused: stays in default mode
     frame = session.built.handles.end_effector_frame

@@ -155,6 +155,7 @@ sample = st.tuples(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(stream=st.lists(sample, min_size=1, max_size=10))
 def test_any_stream_with_faults_keeps_the_command_finite_and_inside_the_active_constraint(mug_planner, stream):

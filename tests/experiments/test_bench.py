@@ -257,6 +257,7 @@ def test_cli_knows_the_bench_tasks():
         (["--tasks", "cup"], "argument --tasks: invalid choice: 'cup'"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
     run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "bench", *arguments], capture_output=True, text=True, check=False)
     assert run.returncode == 2
@@ -265,6 +266,7 @@ def test_bad_input_is_one_line_and_exit_status_2(arguments, message):
     assert run.stdout == ""
 
 
+@pytest.mark.slow
 def test_text_table_of_all_tasks_shows_the_paper_beside_ours(capsys):
     assert cli.main(["bench", "--trials", "2"]) == 0
     text = capsys.readouterr().out

@@ -177,6 +177,7 @@ def test_keyboard_interrupt_inside_a_worker_stops_the_sweep(tmp_path):
     assert_each_once(tmp_path, specs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_signal_to_a_sweep_process_then_rerun(tmp_path, signum):
     n = 16

@@ -71,6 +71,7 @@ def test_an_unknown_mug_start_is_refused_naming_it():
         trial.mug_specs(4, starts=("bad",))
 
 
+@pytest.mark.slow
 def test_every_mug_activation_pose_gets_a_collision_free_start_that_puts_the_ee_there(mug_starts):
     for trial_id, (_spec, model, X, q) in mug_starts.items():
         assert q is not None, trial_id

@@ -129,6 +129,7 @@ def test_guidance_projection_lies_on_the_segment_and_is_idempotent(X_start, X_go
     assert guidance.project(projected).IsNearlyEqualTo(projected, 1e-7)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(X_start=pose_strategy, X_goal=pose_strategy, X=pose_strategy)
 def test_guidance_projection_is_the_nearest_pose_on_the_segment(X_start, X_goal, X):

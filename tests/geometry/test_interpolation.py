@@ -210,6 +210,7 @@ def _random_pose(rng):
     return RigidTransform(RollPitchYaw(*rng.uniform(-3, 3, 3)), rng.uniform(-1, 1, 3))
 
 
+@pytest.mark.slow
 @given(st.integers(min_value=0, max_value=10_000))
 @settings(max_examples=60, deadline=None)
 def test_closed_form_path_is_the_repeated_step_toward_path(seed):

@@ -54,6 +54,7 @@ def _ee_pose(bench, q_full) -> RigidTransform:
     return connector.end_effector_pose()
 
 
+@pytest.mark.slow
 def test_a_suggestion_rechecked_by_a1_a2_from_its_configuration_is_feasible(mug_bench, mug_refusals, mug_suggestions):
     assert all(result.suggestion is not None for result in mug_suggestions), [r.reason for r in mug_suggestions]
     for (_, q_full, refused), result in zip(mug_refusals, mug_suggestions):
@@ -157,6 +158,7 @@ def sideboard():
     return scenario, planner, planner.suggest("container", q_start, budget_s=BUDGET_S)
 
 
+@pytest.mark.slow
 def test_container_sideboard_is_refused_for_the_sideboard_and_suggests_the_shelf_s_open_side():
     """The bottle behind the sideboard (Fig. 5): refused from the start, the sideboard named; the
     search finds a pose to the left, in front of the shelf's open side, from which A1-A2 pass."""
@@ -169,6 +171,7 @@ def test_container_sideboard_is_refused_for_the_sideboard_and_suggests_the_shelf
     assert s["distance_m"] <= 0.3 and s["offset_xyz"][1] > 0.05  # to the left: around the sideboard's front edge
 
 
+@pytest.mark.slow
 def test_the_sideboard_s_suggestion_rechecked_by_a1_a2_is_feasible(sideboard):
     _, planner, result = sideboard
     assert result.suggestion is not None, result.reason
@@ -177,6 +180,7 @@ def test_the_sideboard_s_suggestion_rechecked_by_a1_a2_is_feasible(sideboard):
     assert check_feasibility(planner.connector, planner.tasks()["container"], q).feasible
 
 
+@pytest.mark.slow
 def test_simulating_from_the_sideboard_s_suggestion_completes_the_task(sideboard):
     """A scenario whose start is the suggestion's configuration: checked, activated and completed
     there (the closed loop with contact)."""
@@ -186,6 +190,7 @@ def test_simulating_from_the_sideboard_s_suggestion_completes_the_task(sideboard
     assert report.states[-1] == "completed" and report.details["collision"] is None
 
 
+@pytest.mark.slow
 def test_the_jaco2_sideboard_is_refused_from_its_start_and_completed_from_its_suggestion():
     scenario = load_scenario("container_sideboard_jaco2")
     planner = PlanningSubsystem(scenario)
@@ -229,6 +234,7 @@ def test_a_bad_radius_is_one_line_and_status_2(radius):
     assert len(err.strip().splitlines()) == 1 and "--radius" in err
 
 
+@pytest.mark.slow
 def test_a_simulation_from_a_suggestion_completes_the_task(tmp_path, mug_bench, mug_refusals, mug_suggestions):
     """The scenario whose start is the suggestion's configuration, written to a file: the task is
     checked, activated there and completed (the closed loop with contact)."""

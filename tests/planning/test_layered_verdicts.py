@@ -84,6 +84,7 @@ def test_a_kinematic_path_riding_a_joint_limit_is_refused_when_the_controller_s_
     assert planner.connector.rides_limit(result.joint_path)
 
 
+@pytest.mark.slow
 def test_the_kinematic_reason_is_kept_where_the_controller_layer_decided():
     # Seed 2, x 0 y 0.60 z -0.20 (k0): refused kinematically at a joint limit close to passing;
     # the confirming rollout (the joint stopped at its limit, the rest of the arm pushed on) gets

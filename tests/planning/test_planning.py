@@ -74,6 +74,7 @@ def _share_feasible(planner, task, feasibility, tsr, *, count=100, seed=0):
     return successes / count
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", FEASIBLE)
 def test_samples_of_the_refined_region_connect_far_more_often_than_samples_of_the_template(planners, plans, name):
     planner, result = planners[name], plans[name]
@@ -177,6 +178,7 @@ def test_guidance_runs_from_the_activation_pose_to_the_entry(plans, name):
     assert guidance.contains(sct.X_activation) and guidance.contains(entry)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", FEASIBLE)
 def test_every_state_allows_its_own_via_poses_and_projects_every_via_pose_into_itself(plans, name):
     sct = plans[name].sct
@@ -218,6 +220,7 @@ def _check(*arguments):
     return subprocess.run([sys.executable, "-m", "sct_drake.cli", "check", *arguments], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_check_json_of_a_feasible_task_has_the_design_keys():
     run = _check("mug_table", "--json")
     assert run.returncode == 0, run.stderr
@@ -229,6 +232,7 @@ def test_check_json_of_a_feasible_task_has_the_design_keys():
     assert all(isinstance(value, float) and value > 0 for value in report["timing_s"].values())
 
 
+@pytest.mark.slow
 def test_check_json_of_an_infeasible_task_names_step_reason_and_bodies():
     run = _check("container_sideboard", "--json")
     assert run.returncode == 0, run.stderr  # an infeasible task is a completed check
@@ -257,6 +261,7 @@ def _malformed(tmp_path):
     ],
     ids=["unknown-scenario", "unknown-task", "malformed-file"],
 )
+@pytest.mark.slow
 def test_check_bad_input_is_one_line_on_stderr_and_exit_status_2(tmp_path, arguments, message):
     run = _check(*arguments(tmp_path), "--json")
     assert run.returncode == 2

@@ -58,6 +58,7 @@ fractions = st.lists(st.floats(0.0, 1.0), min_size=8, max_size=8)  # the first n
 unit_vectors = st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda v: np.linalg.norm(v) > 1e-3).map(lambda v: np.asarray(v) / np.linalg.norm(v))
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(fraction=fractions, direction=unit_vectors, along=st.floats(0.0, 1.0), tolerance=st.sampled_from([0.0, 0.005, 0.02]))
 def test_the_shell_never_refuses_a_position_within_the_tolerance_of_a_reached_tcp(robot, fraction, direction, along, tolerance):
@@ -177,6 +178,7 @@ def drawer_bench():
     return TaskBench(TASKS["drawer_h"])
 
 
+@pytest.mark.slow
 def test_the_planner_refuses_with_the_map_what_it_refuses_without_at_the_same_step(drawer_bench):
     planner = drawer_bench.planner
     assert planner.connector.reachability is not None

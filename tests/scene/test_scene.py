@@ -80,6 +80,7 @@ def test_control_plant_holds_only_the_robot_on_its_wheelchair():
     assert control.objects == {} and control.virtual_walls is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", available_scenarios())
 def test_robot_holds_its_start_posture_for_two_seconds(name):
     built = make_posture_hold_diagram(load_scenario(name))

@@ -8,6 +8,7 @@ from sct_drake.apps.diagram_command import diagram_svg
 from sct_drake.scene.scenario import DIAGRAMS_DIR, available_scenarios
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", available_scenarios())
 def test_committed_diagram_svg_matches_the_current_diagram(name):
     svg = DIAGRAMS_DIR / f"{name}.svg"

@@ -249,6 +249,7 @@ def test_a_websocket_with_the_token_but_a_foreign_origin_is_refused_and_moves_no
     assert _moved(session, start) < 0.005
 
 
+@pytest.mark.slow
 def test_with_the_token_and_its_origin_a_key_press_moves_the_hand(session):
     start = session.hand()
     with _page(session.gate) as ws:
@@ -259,6 +260,7 @@ def test_with_the_token_and_its_origin_a_key_press_moves_the_hand(session):
     assert session.gate.faults() == {}
 
 
+@pytest.mark.slow
 def test_the_page_on_localhost_is_its_own_origin_too(session):
     start = session.hand()
     with _page(
@@ -269,6 +271,7 @@ def test_the_page_on_localhost_is_its_own_origin_too(session):
     assert (session.hand() - start)[1] > 0.05
 
 
+@pytest.mark.slow
 def test_a_gamepad_frame_with_the_token_drives_the_arm_and_the_arm_holds_when_the_page_goes_away(session):
     start = session.hand()
     with _page(session.gate) as ws:
@@ -299,6 +302,7 @@ def test_browser_frames_never_reach_drakes_meshcat(session):
     assert name in session.meshcat.GetButtonNames()  # the control is shown in the page
 
 
+@pytest.mark.slow
 def test_a_stopped_gate_reads_as_no_connection_and_the_arm_holds(session):
     with _page(session.gate) as ws:
         ws.send(_gamepad([0.0, 1.0, 0.0, 0.0]))
@@ -364,6 +368,7 @@ _json = st.recursive(
         st.fixed_dictionaries({"type": st.just("gamepad"), "gamepad": _json}).map(msgpack.packb),
     )
 )
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 def test_any_frame_is_taken_or_counted_and_never_raises(frame):
     with LiveGate(_Viewer()) as gate:
@@ -376,6 +381,7 @@ def test_any_frame_is_taken_or_counted_and_never_raises(frame):
         assert pad.index is None or all(math.isfinite(v) and -1 <= v <= 1 for v in pad.axes)
 
 
+@pytest.mark.slow
 def test_garbage_on_the_gate_port_is_dropped_and_the_page_still_connects(session):
     import socket
 
@@ -407,6 +413,7 @@ def test_parse_gamepad_takes_what_the_page_sends_and_nothing_else():
         assert parse_gamepad(bad) is None
 
 
+@pytest.mark.slow
 def test_malformed_frames_over_the_websocket_are_counted_and_the_session_goes_on(session):
     gate = session.gate
     with _page(gate) as ws:
@@ -426,6 +433,7 @@ def test_malformed_frames_over_the_websocket_are_counted_and_the_session_goes_on
     assert session.teleop.summary(1.0, ended="test")["faults"] == expected
 
 
+@pytest.mark.slow
 def test_a_message_over_the_protocol_limit_closes_that_connection_counted_and_the_page_can_reconnect(session):
     gate = session.gate
     with _page(gate) as ws:
@@ -491,6 +499,7 @@ def _teleop_page(url: str):
         yield ws
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=lambda number: number.name)
 def test_a_signal_ends_teleop_with_a_summary_line_and_exit_0(stop):
     process, url, lines = _start_teleop("--duration", "3600")
@@ -515,6 +524,7 @@ def test_a_signal_ends_teleop_with_a_summary_line_and_exit_0(stop):
     assert re.search(r"\d+ tasks? completed, \d+ activations", summary[0])
 
 
+@pytest.mark.slow
 def test_teleop_listens_on_127_0_0_1_only_and_ends_at_its_duration_with_a_summary():
     process, url, lines = _start_teleop("--duration", "4")
     try:
@@ -531,6 +541,7 @@ def test_teleop_listens_on_127_0_0_1_only_and_ends_at_its_duration_with_a_summar
     assert any(line.startswith("teleop ended (duration reached)") for line in lines), "".join(lines)
 
 
+@pytest.mark.slow
 def test_teleop_record_refuses_an_existing_file_unless_overwrite(tmp_path):
     existing = tmp_path / "earlier.csv"
     existing.write_text("t,axis0,axis1,axis2,mode,abort\n0,0,0,0,0,0\n")

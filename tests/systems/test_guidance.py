@@ -179,6 +179,7 @@ def test_releasing_the_joystick_stops_the_guidance_where_it_is(bench, refused_st
     np.testing.assert_array_equal(state.X_command.GetAsMatrix4(), X_held.GetAsMatrix4())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("other", ["axis 1", "axis 2", "axis 0 back", "abort"])
 def test_any_other_input_or_abort_leaves_the_guidance_at_once(bench, refused_start, other):
     _, q_full = refused_start
@@ -232,6 +233,7 @@ def test_arriving_at_the_suggestion_rechecks_the_task_and_activates_it(bench, re
     assert machine.status()["guidance"] is None and machine.status()["task"] == bench.task_id
 
 
+@pytest.mark.slow
 def test_the_guidance_arrives_only_once_the_measured_ee_is_at_rest_within_the_tolerance(bench, refused_start):
     """The arm lags the command: within the tolerance but still moving is not there yet."""
     _, q_full = refused_start
@@ -303,6 +305,7 @@ def test_the_automaton_presses_guide_when_offered_and_pushes_until_it_arrives(be
     assert other_guide == 0.0
 
 
+@pytest.mark.slow
 def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_completes_the_task(bench, refused_start):
     from sct_drake.apps.simulation import run_simulation
 
@@ -344,6 +347,7 @@ def test_the_caption_says_the_search_the_suggestion_in_words_and_the_guidance():
     assert "no place nearby found (nothing within 0.3 m)" in none.detail
 
 
+@pytest.mark.slow
 def test_in_teleop_the_ghost_is_drawn_on_refusal_and_g_then_w_guide_the_hand_to_the_task(bench, refused_start):
     from meshcat_input import press_key
     from pydrake.geometry import Meshcat, MeshcatParams

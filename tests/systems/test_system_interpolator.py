@@ -111,6 +111,7 @@ def test_it_reaches_a_fixed_target_exactly_and_stays_there(start, target):
     np.testing.assert_array_equal(stepper.speeds(), [0.0, 0.0])
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(start=pose_strategy, target=pose_strategy)
 def test_it_starts_and_stops_smoothly(start, target):

@@ -230,6 +230,7 @@ def activated(mug_planner):
 axes_strategy = st.lists(st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3))), min_size=1, max_size=8)
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(state_index=st.integers(0, 4), progress=st.floats(0.0, 1.0), axes_sequence=axes_strategy)
 def test_in_active_mode_the_commanded_pose_always_satisfies_the_active_constraint(mug_planner, activated, state_index, progress, axes_sequence):

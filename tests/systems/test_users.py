@@ -112,6 +112,7 @@ def _onsets(pressed: np.ndarray) -> int:
     return int(np.sum(pressed[1:] & ~pressed[:-1]) + pressed[0])
 
 
+@pytest.mark.slow
 def test_unintended_presses_come_at_their_poisson_rates():
     presses = Impairment(mode_press_per_min=30.0, abort_press_per_min=12.0, press_s=0.1)
     seconds = 240.0
@@ -126,6 +127,7 @@ def test_unintended_presses_come_at_their_poisson_rates():
     assert np.all(held == int(round(0.1 / PERIOD_S)))
 
 
+@pytest.mark.slow
 def test_moments_of_no_input_come_at_their_rate_with_their_mean_duration():
     pauses = Impairment(pause_per_min=6.0, pause_s=1.0)
     seconds = 400.0
