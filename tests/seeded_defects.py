@@ -86,11 +86,9 @@ def run_suite(root: Path) -> tuple[bool, str, float]:
         [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"], cwd=root, env=environment, capture_output=True, text=True
     )
     failed_lines = [line for line in result.stdout.splitlines() if line.startswith(("FAILED", "ERROR"))]
-    return (
-        result.returncode != 0,
-        (failed_lines[0] if failed_lines else result.stdout.strip().splitlines()[-1:] or [""])[0],
-        time.perf_counter() - start,
-    )
+    last_lines = result.stdout.strip().splitlines()[-1:]
+    first = failed_lines[0] if failed_lines else (last_lines[0] if last_lines else "")
+    return result.returncode != 0, first, time.perf_counter() - start
 
 
 def main(argv: list[str]) -> int:

@@ -1,5 +1,5 @@
 """A table of bad inputs over every subcommand: each exits with status 2 and one stderr line naming
-the problem, never a traceback, never a hang, and before any work is done (issue 13).
+the problem, never a traceback, never a hang, and before any work is done.
 
 Most cases run ``sct_drake.cli.main`` in this process, with the heavy entry points (the
 simulation, the demo, teleop, the bench, drawing sweep specs, planning, the posture hold,

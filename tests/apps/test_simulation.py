@@ -1,4 +1,4 @@
-"""Closed-loop simulations of the four tasks, driven by the Automaton (issue 5's must-show)."""
+"""Closed-loop simulations of the four tasks, driven by the Automaton."""
 
 import json
 

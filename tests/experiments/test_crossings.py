@@ -1,4 +1,4 @@
-"""``sct-drake crossings`` (issue 15): the randomized draws, and the resume from its output file
+"""``sct-drake crossings``: the randomized draws, and the resume from its output file
 (a fake run per crossing: no simulation here)."""
 
 import json

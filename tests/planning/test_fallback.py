@@ -1,4 +1,4 @@
-"""The fallback search on refusal (issue 16, paper sec. VI-D future work): suggestions are feasible
+"""The fallback search on refusal (paper sec. VI-D future work): suggestions are feasible
 by construction, lie within the radius, are deterministic for a seed; ``check --suggest``; the
 bottle behind the sideboard (Fig. 5) has a suggestion, from which the task is completed."""
 

@@ -1,5 +1,5 @@
 """The connect step's local IK (``sct_drake.planning.kinematics``) computes exactly what the plain
-damped-least-squares formulation computes, and the phase timers add up (issue 17, items 2 and 4)."""
+damped-least-squares formulation computes, and the phase timers add up."""
 
 import math
 

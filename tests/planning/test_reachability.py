@@ -1,4 +1,4 @@
-"""The reachability map (issue 17 item 1, ``sct_drake.planning.reachability``): the shell never refuses
+"""The reachability map (``sct_drake.planning.reachability``): the shell never refuses
 what the arm reaches (a property over random configurations), it does refuse what lies beyond, the
 planner refuses with it exactly what the map-free planner refuses; the sampled map's queries round
 trip; the cache; ``sct-drake reachability``."""

@@ -1,4 +1,4 @@
-"""Re-checks while an SCT is active (issue 15): a failing re-check pauses the SCT (the commanded
+"""Re-checks while an SCT is active: a failing re-check pauses the SCT (the commanded
 pose holds), a passing one resumes it; the grasped object is no obstacle; the planner sees a
 moving obstacle where it is and where it will be; --no-recheck is the counterfactual."""
 

@@ -1,4 +1,4 @@
-"""Guidance to the fallback's suggestion in default mode (issue 16, item 3; sct_drake.systems.guidance):
+"""Guidance to the fallback's suggestion in default mode (sct_drake.systems.guidance):
 the state machine alone with its inputs fixed (FixValue), on the bench's first refused Mug start
 (the demo's), the Automaton taking it, and the closed loop from that start to the completed task;
 the null-space posture while guided (GuidancePosture, its status fixed) and in the diagram."""

@@ -1,4 +1,4 @@
-"""What triggers a re-check (issue 15): moves of objects and obstacles; the fixed rate only in a
+"""What triggers a re-check: moves of objects and obstacles; the fixed rate only in a
 scene with obstacles (or when asked for); never the task's own object once grasped."""
 
 import pytest
