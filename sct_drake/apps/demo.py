@@ -1,25 +1,13 @@
 """``sct-drake demo``: the default story of the paper, end to end.
 
-1. ``mug_table``: the arm starts back from the mug; the Automaton drives the EE toward it in the
-   default mode; within the activation distance the planning subsystem checks feasibility
-   (A1-A2), refines the TSR (B3-B4) and instantiates the refined SCT (B5); the Automaton then
-   completes the SCT: the hand grasps and lifts the mug, in the dynamic simulation with contact.
-2. ``container_sideboard`` (Fig. 5): the hand is near the bottle, but the shelf's sideboard is in
-   the way: activation is refused, and the reason (the step, the collision pair) is reported.
-3. The fallback on refusal (sec. VI-D's future work,
-   ``sct_drake.planning.fallback``): for the sideboard, a search for a nearby activation pose from
-   which the task would be feasible, shown as a ghost hand with an arrow from the refused hand;
-   then the story continues in one run with the state machine's guidance on
-   (``sct_drake.systems.guidance``): refused, the search (off the control loop) offers the
-   suggestion, the Automaton presses guide and pushes the joystick, shared control guides the hand
-   there in default mode, the task is checked again on arrival, activated and completed.
+1. ``mug_table``: the Automaton drives to the mug; A1-A2, B3-B4 and B5 run; the hand grasps and
+   lifts the mug in the dynamic simulation with contact.
+2. ``container_sideboard`` (Fig. 5): the sideboard is in the way; activation is refused with its reason.
+3. The fallback on refusal: a suggested activation pose, then the same story with guidance on
+   (refused, suggested, guided there, checked again, completed).
 4. ``mug_table_crossing``: a forearm crosses the approach while the task is active.
 
-The mug story is recorded as a self-contained Meshcat replay (HTML), with the TSR samples, the
-refined constraints (Fig. 6) and the planned path drawn in; the refusal gets a second replay in
-which the bodies of the reason turn red at the refusal and the colliding point is marked. Both
-pages carry captions that follow the animation (``sct_drake.station.replay``): the mode, the SCT state,
-and the refusal's failed step and reason in words; the camera looks at the task's object.
+The stories are recorded as self-contained Meshcat replays with captions (docs/design-notes.md).
 """
 
 from __future__ import annotations
@@ -181,7 +169,7 @@ def run_demo(html: Path, *, log=print) -> dict:
 
 def _suggestion_story(html: Path, *, log=print) -> dict:
     """Part 3: the Fig. 5 story continued in one run with the state machine's guidance on: the
-    sideboard's refusal, the suggestion, the guidance there, the task completed (module docstring)."""
+    sideboard's refusal, the suggestion, the guidance there, the task completed (docs/design-notes.md)."""
     log("[5/6] container_sideboard, continued: shared control suggests where to put the hand and guides it there")
     scenario = load_scenario("container_sideboard")
     offers: list[tuple[float, dict]] = []  # (time, suggestion) of every suggestion offered

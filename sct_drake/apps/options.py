@@ -2,18 +2,10 @@
 
 The ``argparse`` type functions below (:func:`seed`, :func:`port`, :func:`positive_int`,
 :func:`trial_count`, :func:`positive_seconds`, :func:`length_up_to`, :func:`output_file`,
-:func:`nonempty`) raise
-``argparse.ArgumentTypeError``, which argparse prints as one line ``sct-drake CMD: error:
-argument --OPTION: <message>`` with exit status 2. :func:`check_output_file`,
-:func:`check_output_directory` and :func:`check_port_free` are the same checks for callers outside
-argparse; they raise :class:`~sct_drake.errors.OptionError`. :func:`task_of` checks ``--task``
-against the scenario's tasks.
-
-Output paths are checked by trying, not by permission bits (root passes every ``os.access``
-test, and a read-only file system or ``/sys`` refuses anyway): a file that does not exist yet is
-created and removed again, an existing one is opened for appending (its contents untouched), a
-directory gets a probe file that is removed at once. A missing parent directory of an output file
-is an error, not created: a typo in a path should not make directories.
+:func:`nonempty`) raise ``argparse.ArgumentTypeError`` (one line, exit status 2);
+:func:`check_output_file`, :func:`check_output_directory` and :func:`check_port_free` do the same
+checks outside argparse, raising :class:`~sct_drake.errors.OptionError`; :func:`task_of` checks
+``--task``. Output paths are checked by trying, not by permission bits (docs/design-notes.md).
 """
 
 from __future__ import annotations
@@ -140,7 +132,7 @@ def check_output_file(path, option: str) -> Path:
 
 
 def output_file(text: str) -> Path:
-    """argparse type of an output file path (see the module docstring)."""
+    """argparse type of an output file path (see docs/design-notes.md)."""
     problem = _problem_with_output_file(Path(text))
     if problem:
         raise argparse.ArgumentTypeError(f"'{text}'{problem}")

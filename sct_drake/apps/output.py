@@ -1,17 +1,9 @@
 """A command's output: its log lines on stderr (:func:`log`), and the errors while writing its
 output: a full disk, a closed pipe, a file that cannot grow.
 
-The command line (``sct_drake.cli.main``) runs every subcommand inside :func:`guarded_stdout`: an
-``OSError`` while writing to stdout, at any ``print`` or at the final flush, becomes an
-:class:`~sct_drake.errors.OutputError` ("cannot write to stdout: No space left on device"), which
-``main`` prints as one line on stderr with exit status 2, like any other user-side problem. A
-closed pipe (``sct-drake check --json | head -c0``) is treated the same way, one line and status
-2, rather than the silent death by SIGPIPE of some tools; afterwards stdout is pointed at
-``/dev/null`` so that the interpreter's own flush at exit finds nothing left to fail on.
-
-:func:`output_error` turns an ``OSError`` that is about the disk (full, over quota, a file too
-large, a read-only file system) into an :class:`~sct_drake.errors.OutputError` naming the file
-(when the error knows it); any other ``OSError`` is not a matter of output and stays as it is.
+:func:`guarded_stdout` turns an ``OSError`` while writing to stdout (a full disk, a closed pipe)
+into an :class:`~sct_drake.errors.OutputError`, one line on stderr and exit status 2;
+:func:`output_error` does the same for a disk error on a named file. Details: docs/design-notes.md.
 """
 
 from __future__ import annotations

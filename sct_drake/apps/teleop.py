@@ -1,26 +1,10 @@
 """``sct-drake teleop``: drive the robot yourself in a browser, with shared control.
 
-Keyboard keys and a gamepad (the browser's Gamepad API) drive the joystick; the simulation runs in
-real time and Meshcat shows it live. The page is opened through the session's
-:class:`~sct_drake.station.live.LiveGate` (``http://127.0.0.1:PORT/?token=TOKEN``): Drake's Meshcat listens
-on this machine only and never sees what the browser sends; the gate checks the token and the
-page's Origin and decodes the keys and the gamepad itself (``docs/safety.md``).
-
-The page's controls (Meshcat's "Open Controls") name what each key and gamepad button does
-(:data:`KEY_LABELS`, :data:`HELP_LINES`) and below them say, in words, what the robot decides (``sct_drake.station.explanation``): the mode, the SCT state, the check of
-a task while it runs ("checking ..."), a refusal with its failed step and reason, a completed or
-aborted task. While a task is active its TSR samples, the refined constraints and the planned path
-are drawn; a refused collision turns the bodies involved red and marks where they meet. A refusal
-starts the fallback search in the background (``sct_drake.systems.guidance``); its suggestion is
-drawn as a ghost hand with an arrow from the refused hand (``visualization.draw_suggestion``), and
-G (gamepad button 2) guides the hand there in default mode while W is held (your speed; release to
-stop, any other key or X leaves); there the task is checked again.
-
-The arm starts backed off from the scenario's start when that start is already within a task's
-activation distance (``back_off``), so the check happens when the user drives there, with the
-page open, not before; the session starts once a browser is connected (:func:`run_teleop`).
-With the page gone the arm holds (no connection: zero command) and the session goes on until the
-page is back. A session ends on ``duration``, SIGINT (Ctrl-C) or SIGTERM, with a summary line.
+Keyboard keys and a gamepad drive the joystick; the simulation runs in real time and Meshcat shows
+it live, through the session's :class:`~sct_drake.station.live.LiveGate` (``docs/safety.md``). The
+page's controls name the keys (:data:`KEY_LABELS`, :data:`HELP_LINES`) and say what the robot
+decides; refusals are drawn and start the fallback search, whose suggestion G guides the hand to.
+Entry point: :func:`run_teleop`. The session's behaviour in detail: docs/design-notes.md.
 """
 
 from __future__ import annotations

@@ -1,19 +1,9 @@
 """Run-time input checks: a bad sample is no command, counted, never a crash or a runaway.
 
-A person sits next to this arm, so every value that enters the control loop from outside (the
-joystick's axes and buttons, the commanded pose, the measured state, the hand command) is checked
-where it enters, by the functions below. A non-finite or out-of-range sample is treated as "no
-command" for that tick (zero axes, no button pressed, the pose held, the torques of the
-gravity-compensating hold) and counted by kind; each checking LeafSystem reports its counts on a
-``faults`` output port (``{kind: count}``), and ``sct-drake simulate --json`` sums them in
-``faults``.
-
-Kinds (:data:`FAULT_KINDS`): ``axes_nonfinite``, ``axes_out_of_range`` (an axis beyond
-``[-1, 1]`` by more than :data:`AXIS_SLACK`), ``buttons_invalid`` (a button that is not finite or
-not in ``[0, 1]``), ``command_nonfinite`` (a commanded pose or twist with a non-finite entry),
-``state_nonfinite`` (a measured state with a non-finite entry), ``torque_nonfinite`` (a computed
-torque that is not finite: replaced by the gravity-compensating hold), ``hand_command_invalid``.
-
+Every value that enters the control loop from outside (joystick axes and buttons, commanded pose,
+measured state, hand command) is checked where it enters, by the functions below; a bad sample is
+"no command" for that tick and counted by kind (:data:`FAULT_KINDS`) on each checking system's
+``faults`` output port. The kinds and what each replaces: docs/design-notes.md.
 Pure numpy; the lowest layer of the package.
 """
 

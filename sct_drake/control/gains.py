@@ -1,45 +1,9 @@
 """Default gains scaled from the robot: its effort limits, its lengths and its inertia.
 
-The scenario's ``control.impedance`` and ``control.hand`` blocks may set every gain; a field left
-out (``None`` in :mod:`sct_drake.scene.settings`) is derived here once, when a controller is built, from
-the controller's robot-only plant. Nothing here depends on the configuration (a sweep that moves
-the start keeps the gains), and the reference numbers below are the EDAN-like arm's constants
-expressed as ratios, so that arm keeps the gains its figures were measured with (803 N/m instead
-of 800, everything else equal) while another arm gets gains in proportion to its own strength.
-
-Cartesian impedance (:func:`impedance_gains_for`), with ``tau_i`` the effort limit of arm joint i
-and ``r_i`` the stretched chain's length from joint i to the tool centre point (the longest lever
-a force at the tool centre point can have about joint i, whatever the configuration)::
-
-    translational_stiffness = min_i(tau_i / r_i) / REFERENCE_ERROR_M
-    rotational_stiffness    = min_i(tau_i) / REFERENCE_ERROR_RAD
-    null_space_stiffness    = min_i(tau_i) / POSTURE_REFERENCE_ERROR_RAD
-    null_space_damping      = 2 * POSTURE_DAMPING_RATIO * sqrt(null_space_stiffness * m)
-    joint_damping           = null_space_damping / 2
-
-so the spring at an EE error of ``REFERENCE_ERROR_M`` (or ``REFERENCE_ERROR_RAD``) asks no joint
-for more than its effort limit, on any configuration; ``m`` is the mean of the diagonal of the
-arm's joint-space mass matrix at the centre of its joint box (continuous joints at 0). The
-Cartesian damping is already scaled by the task-space inertia (``damping_ratio``, see
-``sct_drake.control.impedance``).
-
-Fingers (:func:`finger_gains_for`), per hand joint j, in the joint's own units (rad and Nm for a
-revolute finger, m and N for a prismatic one), with ``span_j = |hand_closed_j - hand_open_j|``,
-``S`` the largest ``hand_squeeze`` among the hand joints of the same type (their effort limit if
-the squeeze is zero) and ``m_j`` the finger's joint-space inertia (its mass or moment of inertia,
-with the rotor's and the fingers that ``<mimic>`` it)::
-
-    finger_stiffness = min(FULL_SCALE_SQUEEZE_RATIO * S / span_j, m_j * (MAX_DISCRETE_FREQUENCY / control_period)^2)
-    finger_damping   = 2 * FINGER_DAMPING_RATIO * sqrt(finger_stiffness * m_j)
-    settled_speed    = SETTLED_SPEED_PER_SPAN * span_j
-    at_target        = AT_TARGET_PER_SPAN * span_j
-
-(a joint held still, ``hand_open_j == hand_closed_j``, settles by the largest span among the
-hand joints of its type)
-
-so the strongest finger's PD saturates at its squeeze once stopped 1 / FULL_SCALE_SQUEEZE_RATIO
-(8/15) of the way from open to closed, the digital PD stays well inside its stability limit
-(``omega * period <= 0.5``), and the settle test scales with the fingers' travel.
+A gain the scenario's ``control.impedance`` or ``control.hand`` block leaves ``None`` is derived here
+once, when a controller is built, from the controller's robot-only plant; the reference ratios keep
+the EDAN-like arm's measured gains. Entry points: :func:`impedance_gains_for` (Cartesian impedance)
+and :func:`finger_gains_for` (the fingers' PD and settle test). The formulas: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -92,7 +56,7 @@ def mean_arm_inertia(control: SceneHandles) -> float:
 
 
 def impedance_gains_for(control: SceneHandles, gains: ImpedanceGains | None = None) -> ImpedanceGains:
-    """``gains`` with every ``None`` field derived from the robot (module docstring)."""
+    """``gains`` with every ``None`` field derived from the robot (docs/design-notes.md)."""
     gains = gains or ImpedanceGains()
     efforts = control.arm_effort_limits()
     derived = {}
@@ -142,7 +106,7 @@ def finger_inertias(control: SceneHandles) -> np.ndarray:
 
 
 def finger_gains_for(control: SceneHandles, gains: HandGains | None = None) -> FingerGains:
-    """The per-finger gains: ``gains``' numbers where set, else derived (module docstring)."""
+    """The per-finger gains: ``gains``' numbers where set, else derived (docs/design-notes.md)."""
     gains = gains or HandGains()
     robot = control.scenario.robot
     n = len(control.hand_joints)

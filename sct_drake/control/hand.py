@@ -1,20 +1,10 @@
 """The hand's control law: a torque-limited PD per finger, and when it has settled.
 
-Any hand: revolute fingers (torques in Nm) or prismatic ones (forces in N), any count, fingers
-that ``<mimic>`` a commanded one (they follow by the plant's coupler constraint; their gravity
-load is compensated through the joint they follow), or none. The gains are per finger, in the
-finger's units, from the scenario's ``control.hand`` or derived from the hand
-(``sct_drake.control.gains.finger_gains_for``).
-
-Grasps are held by friction contact, not by a weld: the fingers close under the PD toward
-``hand_closed`` and, blocked by the object, keep squeezing it with their saturated torque (the
-scenario's ``robot.hand_squeeze``); the object is then carried by friction forces of the simulated
-contact. A weld switched on at closure would hold any object, feasible grasp or not, and hide the
-failures the experiments measure; friction keeps the ground truth physical.
-
-The hand reports :data:`HAND_CLOSED` (or :data:`HAND_OPEN`) once it has settled on the latest
-command for ``gains.settle_time``: every finger still, or at its target (a hand closing on
-nothing). On an object the closed hand settles before its target positions.
+Any hand: revolute or prismatic fingers, any count, fingers that ``<mimic>`` a commanded one, or
+none; gains per finger from ``control.hand`` or ``sct_drake.control.gains.finger_gains_for``. Grasps
+are held by friction contact, not by a weld. The hand reports :data:`HAND_CLOSED` (or
+:data:`HAND_OPEN`) once it has settled on the latest command for ``gains.settle_time``.
+Why friction and not a weld: docs/design-notes.md.
 """
 
 from __future__ import annotations

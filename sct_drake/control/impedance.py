@@ -1,46 +1,14 @@
 """The Cartesian impedance law with null-space posture stiffness (paper sec. III, [14]).
 
-One law, two users: the runtime ``CartesianImpedanceController`` LeafSystem
-(``sct_drake.systems.impedance``) and the planner's ``ControllerRollout``
-(``sct_drake.planning.rollout``), which replays it on the robot's dynamics to predict the
-controller's null-space drift near obstacles (sec. VI-D). Both call :meth:`CartesianImpedanceLaw.torques_and_dynamics`
-with the same :class:`~sct_drake.scene.settings.ImpedanceGains`, so the planner's model of the
-controller cannot drift from the controller.
+One law, two users: the runtime ``CartesianImpedanceController`` (``sct_drake.systems.impedance``) and
+the planner's ``ControllerRollout`` (``sct_drake.planning.rollout``) both call
+:meth:`CartesianImpedanceLaw.torques_and_dynamics` with the same gains:
 
     tau = g(q) + J^T (K e - D J v) + N^T (K_n (q_n - q) - D_n v) - d v,
 
-with e the pose error (rotation vector, position) in the world, J the EE's spatial Jacobian w.r.t.
-the arm joints, D = 2 zeta sqrt(K Lambda_ii) from the task-space inertia Lambda = (J M^-1 J^T)^-1,
-and N = I - J^T (M^-1 J^T Lambda)^T the dynamically consistent null-space projector, which keeps
-the posture task from disturbing the EE. The three damping terms together, -B v in joint space,
-are scaled down where ``period * lambda_max(M^-1 B)`` exceeds ``gains.max_discrete_damping``:
-near a singularity Lambda, hence D, grows without bound, and the damping held over one period
-would flip sign every period (measured as a chattering stall). Torques are clipped to the
-actuators' effort limits.
-
-The eigenvalues of ``M^-1 B`` are needed only where they could exceed the limit. Every period a
-cheap upper bound of ``lambda_max`` is checked first (:meth:`CartesianImpedanceLaw.rate_bound`):
-with ``M = L L^T``, ``M^-1 B`` is similar to ``L^-1 B L^-T = L^-1 S L^-T + d_n (I - Q) L^-1 L^-T``
-where ``S = J^T D J + d I`` and ``Q = L^-1 J^T Lambda J L^-T`` has its eigenvalues in [0, 1), so
-
-    max Re lambda(M^-1 B) <= ||L^-1 B L^-T||_2 <= lambda_max(M^-1 S) + |d_n| lambda_max(M^-1)
-                          <= tr((M^-1 S)^p)^(1/p) + |d_n| tr(M^-p)^(1/p)
-
-for any even p (both matrices have real eigenvalues, being similar to symmetric ones; the p-th
-power trace overestimates a lambda_max by at most n^(1/p): 2.8 for p = 2, 1.3 for p = 8 with 8
-joints). The bound with p = 2 (one product and one trace) is checked first, the one with p = 8
-(three more products) only where it is not below the limit. Where a bound is below the
-limit the scale is 1 without any eigenvalue computation, exactly as the eigenvalues would have
-decided; elsewhere the eigenvalues decide. The torques are thus the same as with the
-eigenvalues computed every period (to rounding: ``M^-1`` is one inverse reused, not two solves).
-Where the damping was scaled in the last call (an arm held stretched near a singularity, as in a
-rollout toward a via point out of reach), the eigenvalues are computed first: if they are above
-the limit again, both bounds are too (each is above ``lambda_max``), so the bounds are skipped;
-otherwise the bounds are checked as ever, so the torques do not depend on the order.
-
-The law is evaluated on the controller's robot-only plant (``make_control_plant``) in a plant
-context that the caller owns (:meth:`CartesianImpedanceLaw.create_context`): every call sets the
-context's positions and velocities first, so no result depends on what the context held before.
+its damping scaled down where ``period * lambda_max(M^-1 B)`` exceeds ``gains.max_discrete_damping``
+(a cheap bound first, :meth:`CartesianImpedanceLaw.rate_bound`), torques clipped to effort limits.
+The terms, the bound's derivation and the caller-owned context: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -73,7 +41,7 @@ _BOUND_MARGIN = 1e-6
 
 
 class CartesianImpedanceLaw:
-    """The impedance law (module docstring) of one robot with one set of gains."""
+    """The impedance law (docs/design-notes.md) of one robot with one set of gains."""
 
     def __init__(self, control: SceneHandles, gains: ImpedanceGains | None = None):
         self.gains = gains = impedance_gains_for(control, gains)  # None fields: derived from the robot
@@ -129,7 +97,7 @@ class CartesianImpedanceLaw:
         gains = self.gains
         posture_torque = gains.null_space_stiffness * (q_posture - x[self._arm_q])
         B = rate = None
-        if self._scaled_last:  # the eigenvalues first (module docstring): the bounds would not decide
+        if self._scaled_last:  # the eigenvalues first (docs/design-notes.md): the bounds would not decide
             B = self._damping(null_projector, S)
             rate = self._rate(M_inv, B)
             self._scaled_last = rate > gains.max_discrete_damping

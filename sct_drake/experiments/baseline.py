@@ -1,57 +1,10 @@
 """The bench's Drake baseline: our connect step built from Drake's stock parts, timed against ours.
 
-:class:`DrakeBaselineConnector` is :meth:`sct_drake.planning.connect.Connector.connect` with its two
-workhorses replaced by Drake's: a ``DoDifferentialInverseKinematics`` QP per IK iteration instead
-of our damped-least-squares step, and a ``SceneGraphCollisionChecker`` (built once per scenario on
-its own RobotDiagram by :func:`sct_drake.scene.plant.populate_plant`, so the collision geometry and
-filters are the planning model's; robot model instance only, zero padding) with
-``CheckConfigCollisionFree`` instead of our SceneGraph penetration query. Both are timed over the
-same EE paths, the A1 + A2 chain of every collected trial (activation pose -> closest entry -> ...
--> last via point; ``closest()`` and the start-configuration check excluded), each stopping at its
-first failure (:func:`compare_baseline`).
-
-The same as ours:
-
-* the waypoints: ``interpolate_path_arrays`` with the connector's speeds and check step (the QP's
-  time step is that check step, 0.1 s);
-* the stopping rule, from the task's :class:`~sct_drake.scene.settings.Tolerances` (the object our
-  connect gets in A1-A2): iterate on a waypoint until ``tolerances.converged`` or
-  :data:`~sct_drake.planning.connect.MAX_IK_ITERATIONS` steps; fail at the last waypoint of a
-  segment unless ``tolerances.at_goal``, on the way unless ``tolerances.on_path``;
-* the error: the world-frame rotation vector (:func:`sct_drake.geometry.so3.rotation_vector`) and the
-  position difference; the QP is asked for it in one time step (``V = e / dt``);
-* the secondary task: our null-space step ``g`` (:meth:`Connector.null_space_gradient`: towards the
-  posture, which :func:`run_ours` and :func:`run_baseline` set to the start configuration as
-  :func:`check_feasibility` does, plus the repulsion from the joint limits) through DiffIK's joint
-  centring, ``K = I / dt`` and the nominal position ``q + g`` set per iteration, so that the QP's
-  null-space target velocity is ``g / dt``;
-* the step size: DiffIK's joint velocity limits are ``MAX_JOINT_STEP / dt`` (our largest joint
-  change per iteration), its position limits the arm's joint limits (and ``q`` clipped to them);
-* the checks at every waypoint after the tracking test: the manipulability floor
-  :data:`~sct_drake.planning.connect.MIN_MANIPULABILITY`, then collisions, with the expected
-  contacts of the grasp segments allowed (collision filters switched on those segments); failure
-  kinds named as ours name them (``joint_limit``, ``unreachable``, ``singularity``, ``collision``).
-
-What differs (Drake's parts allow no closer match), and the disagreements it causes (about 2-3% of
-the trials, feasible ones that ours passes):
-
-* the step: DiffIK keeps ``J v`` exactly parallel to the error and scales it (``alpha <= 1``) to
-  meet the velocity and position limits, undamped and with the exact null-space projection; ours
-  is a damped pseudo-inverse step (damping 0.02) scaled as a whole to the largest joint step, then
-  clipped at the joint limits. Near a singularity the damped step gives up a little tracking and
-  keeps the arm away from it, the QP tracks exactly into it (``singularity`` below the floor, or a
-  larger error at a stretched via point). With a joint at its limit that the error direction
-  needs (the wrist roll on Container's lift), the QP stalls (``alpha`` ~ 0, ``kStuck``) and the
-  position error grows, while ours clips and trades a little rotation (within 0.15 rad) for
-  position;
-* the collision query: the checker's signed-distance test against our penetration pairs; the same
-  geometry, but the two may differ on contacts within the solvers' tolerances.
-
-Reported (per task): both times, the per-trial ratio baseline/ours (its median is the headline
-ratio), the ratio of the medians, the same per waypoint processed (the two may stop at different
-waypoints), ``agreement`` (the share of trials with the same verdict) and, for each trial where the
-verdicts differ, where the two part (:func:`parting`: the first failing waypoint, both kinds, both
-errors there).
+:class:`DrakeBaselineConnector` is :meth:`sct_drake.planning.connect.Connector.connect` with
+``DoDifferentialInverseKinematics`` in place of our damped-least-squares step and a
+``SceneGraphCollisionChecker`` in place of our penetration query; :func:`compare_baseline` times
+both over the A1 + A2 EE paths of every trial (:func:`run_ours`, :func:`run_baseline`,
+:func:`parting`). What is the same, what differs and what is reported: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -126,7 +79,7 @@ class ChainResult:
 
 
 class DrakeBaselineConnector:
-    """The connect step from Drake's stock parts (see the module docstring).
+    """The connect step from Drake's stock parts (see docs/design-notes.md).
 
     ``like``: our Connector, whose speeds, check step, posture and tolerances it copies;
     ``tolerances``: the default of :meth:`connect` (default: ``like``'s).

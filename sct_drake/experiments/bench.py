@@ -1,56 +1,11 @@
 """``sct-drake bench``: the computation-time benchmark of the paper (sec. VI-C, Table II).
 
-For each task (Mug on ``mug_table``, Container on ``container_shelf``, Drawer-H on
-``drawer_h_side``, whose cabinet far to the right adds the kinematic limitations the paper added on
-purpose) start configurations are drawn as in sec. VI-C and the planner (:meth:`PlanningSubsystem.plan`)
-is run from each, until N infeasible and N feasible trials are collected (N = ``--trials``) or
-``MAX_DRAWS_PER_TRIAL * N`` draws are spent (the cell is then reported short).
-
-A draw (:meth:`TaskBench.draw`):
-
-* position: ``b`` uniform in the template bounds, the position of its entry pose ``poses(b)[0]``
-  (the TSR's first offset), then pulled back along the approach axis (the unit vector from the
-  entry to the pre-grasp via point of the same ``b``) by a uniform 0.02-0.12 m, so the hand starts
-  before the entry and A1 has a path to check (on the entry itself A1 would be a single waypoint);
-* orientation: the entry pose's orientation perturbed by a uniform roll/pitch/yaw within the
-  paper's ranges (Mug & Container r +-0.8, p +-0.2, y +-0.3 rad; Drawer-H r +-0.3, p +-1.58,
-  y +-0.3 rad), applied in the EE frame: ``R_WE = R_W,entry * RollPitchYaw(r, p, y)`` (Drake's
-  RPY, ``Rz(y) Ry(p) Rx(r)``). With the EE convention of the templates (z the approach, x the
-  fingers' closing direction) roll tilts the approach about the closing direction, pitch turns
-  it about the EE y axis (for Drawer-H: about the handle bar, i.e. grasping the bar from above or
-  below) and yaw turns the hand about the approach axis;
-* the configuration by global IK, ``solve_ik(model, X_WE, q_seed=<the scenario's start arm
-  configuration>, collision_free=False)``; draws where IK fails are skipped (and counted). The rest
-  of the plant (hand open, objects) stays at the scenario's defaults.
-
-The random stream of a task is ``np.random.default_rng([seed, k])`` with ``k`` the task's fixed
-index in :data:`TASKS`, and every draw consumes the same numbers whatever its outcome, so the
-draws of a task do not depend on the other tasks run or on the planner's results.
-
-Measured steps (per task; cells hold ``mean_s``, ``std_s`` (sample std), ``median_s``, ``n``, and
-``min_s``, ``max_s``, ``target_n``, ``short``). Once a task's feasible cell is full, further draws
-are only classified by A1-A2 (B3-B5 would be thrown away):
-
-* ``A1-A2 (infeasible)``: ``timing_s['feasibility']`` of the infeasible trials (also: counts by
-  failed step and reason kind, ``start_invalid``, the starts that IK put in collision or at a
-  singularity, which fail A1 at once, and ``valid_start_median_s``, the median of the others);
-* ``A1-B4 (feasible)``: ``feasibility + refinement`` of the feasible trials;
-* ``B5 (feasible)``: ``timing_s['instantiation']`` of the feasible trials.
-
-Where the time goes: the infeasible cell's ``phases`` and the feasible cell's
-``phases``, ``a1_a2_phases`` and ``b3_b4_phases`` hold, per phase (``ik``, ``collision``,
-``rollout``, ``map``, ``other``), the median seconds per trial and the share of the step's time
-(:func:`~sct_drake.experiments.bench_table.phase_cell`); the text output prints them as a table.
-
-Baseline: the same A1 + A2 EE paths of every trial are connected by our connect step and by a
-connect built from Drake's stock parts, both timed (:mod:`sct_drake.experiments.baseline`, which
-says what is the same and what differs).
-
-JSON (``--json``): ``{task: {step: cell}}`` for the tasks run, plus ``baseline`` (``per_task.<task>``:
-``ratio_median``, ``agreement`` and the rest of :func:`~sct_drake.experiments.baseline.baseline_summary`;
-``ratio_median``, the median over the tasks),
-``draws`` (per task: draws, IK failures, infeasible by failed step and reason kind, and so on) and
-``settings``.
+For each task (Mug, Container, Drawer-H) start configurations are drawn as in sec. VI-C
+(:meth:`TaskBench.draw`) and the planner (:meth:`PlanningSubsystem.plan`) is run from each, until N
+infeasible and N feasible trials are collected (N = ``--trials``) or the draws run out. Cells hold
+the times of ``A1-A2 (infeasible)``, ``A1-B4 (feasible)`` and ``B5 (feasible)`` with their phases;
+the Drake baseline (:mod:`sct_drake.experiments.baseline`) is timed on the same paths.
+The draw, the cells and the JSON: docs/design-notes.md (and docs/cli-json.md).
 """
 
 from __future__ import annotations

@@ -1,25 +1,10 @@
 """Randomized crossings: a forearm crosses the mug approach while the task is active,
 with and without re-checks.
 
-Run: ``sct-drake crossings [--trials 20] [--seed 0] [--out FILE.jsonl] [--json]`` (or ``python -m
-sct_drake.experiments.crossings`` with the same options). With ``--out`` every run is appended to
-the file as one JSON line when it ends, and a command that finds runs of the same draws there
-(same seed) does not run them again: an interrupted comparison resumes where it stopped. A file
-whose rows are not this seed's draws is refused (one line, exit status 2).
-
-Each trial is ``diagrams/mug_table_crossing.yaml`` with the forearm's crossing drawn from
-``np.random.default_rng(seed)``: its start time, as the time ``arrive_s`` ~ U(1.4, 2.4) s at
-which its fingertips reach the hand's path (the SCT is activated at about 1.2 s, the hand is
-then about 0.1 m before the crossing), a height ``z`` ~ U(0.78, 0.86) m (the approach line runs
-from 0.88 m down to 0.785 m; the hand is about 0.1 m tall) and a speed ~ U(0.05, 0.10) m/s; it
-crosses the approach line 0.85 m in front of the wheelchair, from the right to the left
-(y = +0.20 m). A forearm that arrives after the hand has passed the crossing meets the robot's
-own forearm, which a stop cannot protect: the draws leave that case out. Every trial is simulated twice, with re-checks (the default) and with
-``recheck=False`` (``simulate --no-recheck``), driven by the Automaton.
-
-Per run: ``collision`` (the robot touched the forearm at some check, every 0.1 s), ``success``
-(the mug grasped and lifted), ``completed_after_s`` (the task's completion minus the time the
-forearm's last end passed the approach line), ``pauses`` and ``paused_s``.
+Run: ``sct-drake crossings [--trials 20] [--seed 0] [--out FILE.jsonl] [--json]``. Each trial is
+``diagrams/mug_table_crossing.yaml`` with the forearm's crossing drawn from the seed, simulated
+twice (with re-checks and without), driven by the Automaton; ``--out`` appends each run and
+resumes. The draw and what is measured: docs/design-notes.md.
 """
 
 from __future__ import annotations

@@ -1,20 +1,10 @@
 """The threshold study of the layered verdicts: how precision, recall and time move with the margins.
 
-``python -m sct_drake.experiments.margins SWEEP_DIR [SWEEP_DIR ...] [--json]``, on the output
-folders of finished sweeps (``sct-drake sweep drawer-v --out DIR``: each holds ``trials.csv``, with
-every trial's ground truth and start configuration, and the specs file).
-
-For every valid trial, steps A1-A2 run twice from the trial's start: with the kinematic layer
-alone (:meth:`Margins.kinematic_only`) and with every measured kinematic failure confirmed on the
-controller's path (:meth:`Margins.every_measured`). The controller layer's verdict on a failure
-does not depend on the thresholds, so the verdict under any margins follows from the two runs: a
-kinematic refusal whose measure lies within the margins gets the confirming run's verdict (and
-time), any other trial the kinematic run's. One JSON line per trial is written to
-``SWEEP_DIR/margins.jsonl`` as it goes (a rerun resumes), and the grid of
-:data:`PENETRATIONS_M` x :data:`DEVIATIONS_M` is summarised: confusion counts, precision, recall,
-the share of trials the controller layer confirmed, and the median time of the predictions and of
-the refusals. The manipulability fraction stays at its default (no Drawer-V or mug trial fails on a
-singularity with a measure).
+``python -m sct_drake.experiments.margins SWEEP_DIR [SWEEP_DIR ...] [--json]``, on finished sweeps'
+output folders. Each trial's A1-A2 runs twice (:meth:`Margins.kinematic_only`,
+:meth:`Margins.every_measured`), from which the verdict under any margins of
+:data:`PENETRATIONS_M` x :data:`DEVIATIONS_M` follows; rows go to ``SWEEP_DIR/margins.jsonl``
+(resumable). The method: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -52,7 +42,7 @@ def _reason(reason) -> dict:
 
 
 def study_trial(spec: TrialSpec, q_arm: np.ndarray) -> dict:
-    """The two runs of one trial (module docstring)."""
+    """The two runs of one trial (docs/design-notes.md)."""
     from sct_drake.planning import PlanningSubsystem
 
     planner = PlanningSubsystem(_scenario_for(spec, q_arm))

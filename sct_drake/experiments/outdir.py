@@ -1,22 +1,9 @@
 """A sweep's output directory: its lock and its cache of trial specs.
 
-Lock. One sweep at a time writes into ``OUT``: :class:`OutLock` holds an exclusive
-``fcntl.flock`` on ``OUT/.lock`` for the whole sweep and writes the owner's pid into it. A second
-sweep into the same directory does not wait: it raises :class:`~sct_drake.errors.OptionError`
-naming the owner's pid (exit status 2 on the command line). The kernel drops the lock when its
-process ends, however it ends (SIGKILL included), so a stale ``.lock`` file never blocks a rerun;
-its pid is only a hint for the user. The lock file's descriptor is not inherited by the worker
-processes (Python opens files non-inheritable and ``spawn`` closes the rest).
-
-Spec cache. Drawing the drawer-v trial specs takes about a minute (IK probes of every grid
-cell); :func:`cached_specs` keeps the list in ``OUT/specs-<experiment>-n<trials>-seed<seed>.json``
-(written atomically) and reads it back on a rerun with the same experiment, ``--trials`` and
-``--seed``, so a resume with nothing left to run takes seconds. The file also holds a fingerprint
-of what the specs are drawn from (the trial module's source and the scenario file); when it does
-not match, or the file does not parse, the specs are drawn again and the file replaced. Delete it
-to force a redraw after changing the IK or a model. Only lists of
-:class:`~sct_drake.experiments.trial.TrialSpec` are cached (injected test specs are not).
-While specs are drawn a progress line goes to stderr.
+:class:`OutLock` holds an exclusive ``fcntl.flock`` on ``OUT/.lock`` for the whole sweep (a second
+sweep into ``OUT`` is refused at once, naming the owner's pid). :func:`cached_specs` keeps the drawn
+trial specs in ``OUT/specs-<experiment>-n<trials>-seed<seed>.json`` with a fingerprint of what they
+are drawn from, and draws again when it does not match. Details: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -137,7 +124,7 @@ def cached_specs(
     scenario: str | None = None,
 ) -> list:
     """The specs of ``build(experiment, n_trials, seed, progress=...)``, from the cache file of
-    ``out_dir`` when it matches (see the module docstring), else built and cached."""
+    ``out_dir`` when it matches (see docs/design-notes.md), else built and cached."""
     from sct_drake.experiments.trial import TrialSpec
 
     path = spec_cache_path(out_dir, experiment, n_trials, seed, scenario)

@@ -2,17 +2,8 @@
 cached (the map itself: :mod:`sct_drake.planning.reachability`).
 
 Run: ``sct-drake reachability SCENARIO [--samples N] [--voxel M] [--directions K] [--seed S]
-[--rebuild] [--json]`` (or ``python -m sct_drake.experiments.reachability`` with the same options).
-The map is built with a progress bar on stderr and written to
-``<cache>/reachability/<key>.npz`` (``$SCT_DRAKE_CACHE``, else ``~/.cache/sct_drake``; the key a hash
-of the arm's kinematics, the model file and the settings); a second run finds it there and loads
-it (``cached``). Reported: the file, its size, the build time, the voxels reached, the shell
-(grid points, slack, reach) and what a query by pose costs (microseconds, the median of
-:data:`QUERY_POSES` random poses): ``beyond_reach`` (the shell's proof), ``reached`` and ``seed``.
-
-Planners use the map's shell (computed with the planner, some 40 ms, the same as the file's),
-the only part that refuses anything, so the verdicts do not depend on the map being built; the
-sampled part seeds the start-pose IK where every other start failed (``planning.ik``).
+[--rebuild] [--json]``. Reported: the file, its size, the build time, the voxels reached, the shell
+and what a query costs. Details: docs/design-notes.md.
 """
 
 from __future__ import annotations

@@ -1,30 +1,10 @@
 """Running a sweep's trials: in local worker processes or on a Dask cluster, with a progress line.
 
-Execution. Trials run in worker processes of a ``concurrent.futures.ProcessPoolExecutor`` with the
-``spawn`` start method (pydrake objects do not survive ``fork``; each worker imports the trial
-module afresh), ``workers`` of them (:func:`run_local`); or, with ``scheduler=ADDRESS``, on a Dask
-distributed cluster (:func:`connect_dask`, :func:`run_dask`: ``dask.distributed.Client(ADDRESS)``,
-``client.submit(trial_function, spec)``, ``as_completed``; the optional extra ``sct-drake[dask]``;
-every Dask worker needs ``sct-drake`` installed). The address is checked before anything connects
-(:func:`parse_scheduler_address`: ``[SCHEME://]HOST:PORT``, scheme tcp, tls, ws or wss, a port in
-1..65535). Connecting to a scheduler is bounded by :data:`DASK_CONNECT_TIMEOUT_S` in all,
-handshake included, and a failure says which: refused, unreachable, unknown host, or not a Dask
-scheduler (it accepted the connection but did not answer as one); a scheduler that has no worker
-after :data:`DASK_WORKER_WAIT_S` is refused too. Dask unpickles the results the workers send, so a
-scheduler on another host reached without ``tls://`` is taken with a one-line warning on stderr
-that its workers are trusted. Worker processes of the local pool ignore SIGINT and exit by themselves when the main
-process goes away (a watchdog thread in each polls ``os.getppid()`` every
-:data:`WATCHDOG_INTERVAL_S`: after a SIGKILL of the sweep no worker is left behind); on Ctrl-C (or SIGTERM, within :class:`SigtermAsInterrupt`) the main process cancels what
-is queued, terminates the workers and re-raises ``KeyboardInterrupt``: the trials that were
-running are lost, every finished one is already on disk. A worker that dies (a crash inside
-Drake) breaks the pool; its unfinished trials are then re-queued on a fresh pool, at most
-``MAX_POOL_RESTARTS`` times. A trial that raises an ordinary exception is logged, not recorded (a
-rerun retries it) and listed in the report's ``errors``.
-
-Both runners hand every outcome to the caller's ``handle_result(spec, result)`` or
-``handle_error(spec, error)`` in the main process, in the order the trials finish, and log
-through ``log(message)`` (the :class:`Progress` line's :meth:`Progress.message`, which does not
-tear the bar).
+:func:`run_local` runs trials in ``spawn`` worker processes (watchdogs, Ctrl-C handling, pool
+restarts after a crash); :func:`connect_dask` and :func:`run_dask` run them on a Dask cluster
+(address checked by :func:`parse_scheduler_address`, bounded connection). Both hand every outcome to
+the caller's ``handle_result`` or ``handle_error`` in the main process; :class:`Progress` is the
+progress line. Signals, restarts and Dask's checks: docs/design-notes.md.
 """
 
 from __future__ import annotations

@@ -1,26 +1,10 @@
 """``sct-drake study``: what shared control buys a user with impaired input.
 
-Run: ``sct-drake study [--tasks mug container drawer_h] [--starts 3] [--users 4] [--impairment
-none moderate severe] [--workers K] [--scheduler ADDR] [--out DIR] [--seed 0] [--time-limit 60]
-[--json]`` (or ``python -m sct_drake.experiments.study``). Every combination of task, start,
-user, impairment level and condition is one trial (:mod:`.study_trial`): with the defaults
-3 x 6 x 4 x 3 x 3 = 648.
-
-Starts: the bench's draws of each task (:mod:`.bench`, sec. VI-C: the same random stream,
-``np.random.default_rng([seed, task index])``), those whose configuration is valid (no collision,
-no singularity: a start already in collision says nothing about a user), classified by A1-A2; the
-first ``--starts`` feasible and the first ``--starts`` infeasible ones (at most
-``MAX_DRAWS_PER_START`` draws per start asked). They are drawn once and kept in ``OUT/starts.json``.
-A user's seed is drawn from ``(seed, task, start, user)``: the three conditions and the levels
-meet the same user on the same start.
-
-On the sweep runner (:mod:`.runner`, :mod:`.trial_log`): trials run in ``--workers`` spawn worker
-processes or on a Dask cluster (``--scheduler``); each row is appended, fsync'ed, to
-``OUT/trials.csv`` as it finishes, and a rerun of the same command runs only the trials not
-there (a file of another ``--seed`` is refused). At the end: ``OUT/study.json`` (the statistics
-of :mod:`.study_stats`: per cell the success rate with a 95% Wilson interval, the differences
-(b) - (c) and (a) - (c) with Newcombe's interval) and the figures ``study_success.png``,
-``study_time.png``. Bad input is one line and exit status 2.
+Run: ``sct-drake study [--tasks ...] [--starts 3] [--users 4] [--impairment none moderate severe]
+[--workers K] [--scheduler ADDR] [--out DIR] [--seed 0] [--time-limit 60] [--json]``. Every
+combination of task, start, user, impairment level and condition is one trial
+(:mod:`.study_trial`), run on the sweep runner into ``OUT/trials.csv`` (resumable); the statistics
+(:mod:`.study_stats`) go to ``OUT/study.json`` with two figures. Details: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -140,7 +124,7 @@ def run_study(
     trial_function=None,
     figures: bool = True,
 ) -> dict:
-    """Run (or resume) the study (module docstring); returns the report of ``OUT/study.json``."""
+    """Run (or resume) the study (docs/design-notes.md); returns the report of ``OUT/study.json``."""
     from sct_drake.experiments.outdir import OutLock
     from sct_drake.experiments.runner import Progress, SigtermAsInterrupt, connect_dask, run_dask, run_local
     from sct_drake.experiments.study_stats import format_summary, summarize_study, write_figures

@@ -1,38 +1,10 @@
 """One trial of the simulated-user study: a simulated user, one condition, one start.
 
-Conditions (:data:`CONDITIONS`), each the state machine's ``activation``:
-
-* ``default_only`` (a, ``off``): no shared control. The state machine stays in default mode; the
-  user drives the EE by hand through the template's states (translation, rotation after a mode
-  switch), closes and opens the hand with its own button
-  (:class:`~sct_drake.systems.users.GoalDirectedUser` without shared control);
-* ``distance_only`` (b, ``always``): the SCT is activated by distance alone, with the template's
-  region: no feasibility check and no refinement (the paper's limitation 2);
-* ``full`` (c, ``checked``): the framework: A1-A2 before activation, an infeasible task refused
-  with its reason on screen (the user then lets go), B3-B4 refining the region (the scenario's
-  refinement policy, ``deferred``), B5.
-
-The trial ends at the first of (checked every :data:`CHECK_S` of simulated time):
-
-* success, by the template's criterion measured the same way in every condition: a lift task's
-  object up at least ``height_m`` with a real grasp (every finger closed on it and squeezing,
-  :func:`~sct_drake.apps.simulation.grasp_is_real`) for ``hold_s`` on end; the drawer open at least
-  ``distance_m`` with the hand open and off it. ``time_s`` is when the success began (the lift
-  reached, the drawer released);
-* ``collision``: a contact of the robot with the scene or the virtual walls other than the hand
-  on the task's object (the robot touching itself is not watched, as in the paper's mug
-  experiment: "regardless of any minor self-collision");
-* ``joint limit``: an arm joint within :data:`JOINT_LIMIT_MARGIN_RAD` of a limit it was not at
-  when the trial began (the real arm stops there);
-* ``refused``: the full framework refused the task (its time is the refusal's; the trial is
-  watched :data:`AFTER_REFUSAL_S` more for a re-activation);
-* ``stuck``: the EE moved less than :data:`STUCK_M` in the last :data:`STUCK_S`;
-* ``time out``: the time limit.
-
-Measured: ``futile_s`` (the trial's time when it failed, 0 on success), ``effort`` (the integral
-of ``sum |axes|`` of the user's command, s), ``freedom`` (the refined region's volume over the
-template's on the template's free rows, the product of their width ratios: 1 for
-``distance_only``, none for ``default_only``), ``activations``, ``aborts``.
+Conditions (:data:`CONDITIONS`): ``default_only`` (a, no shared control), ``distance_only`` (b, the SCT
+activated by distance alone) and ``full`` (c, the framework). A trial ends at success, a collision,
+a joint limit, a refusal, getting stuck or the time limit (checked every :data:`CHECK_S`), and
+measures ``futile_s``, ``effort``, ``freedom``, ``activations`` and ``aborts``.
+The conditions, end criteria and measures in detail: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -92,7 +64,7 @@ def freedom_left(plans, template_bounds: np.ndarray) -> float | None:
 
 
 class _Watch:
-    """The trial's success and failure checks on one diagram (module docstring)."""
+    """The trial's success and failure checks on one diagram (docs/design-notes.md)."""
 
     def __init__(self, built, task_id: str, root):
         from sct_drake.apps.simulation import _object_height, _slide_joint
@@ -163,7 +135,7 @@ class _Watch:
 
 
 def run_study_trial(spec: StudySpec) -> dict:
-    """Runs one trial (module docstring) and returns its CSV row."""
+    """Runs one trial (docs/design-notes.md) and returns its CSV row."""
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.station.diagram import MakeSharedControlDiagram
     from sct_drake.systems.users import UserModel

@@ -1,28 +1,10 @@
 """``sct-drake suggest-bench``: the fallback search on the bench's infeasible starts.
 
-For each task of the bench (:data:`~sct_drake.experiments.bench.TASKS`: Mug on ``mug_table``,
-Container on ``container_shelf``, Drawer-H on ``drawer_h_side``) the bench's draws of sec. VI-C
-(:meth:`TaskBench.draws`, the same seeds and streams as ``sct-drake bench``) are classified by
-A1-A2 until ``trials`` infeasible starts are collected: the bench's infeasible trials. On each,
-:func:`~sct_drake.planning.fallback.suggest_activation_pose` runs (radius 0.3 m, seed = the
-bench's seed); where it suggests a pose, a closed-loop simulation (``run_simulation``: the
-Automaton, the full dynamic simulation with contact) starts at the suggestion's configuration
-(the scenario's ``start_configuration`` set to it, the hand open and the objects at their
-defaults) with the task checked and activated there, and the task's success criterion decides.
-
-Reported per task and over all: ``starts``; ``suggested`` and ``suggested_share`` (a suggestion
-within the radius; floor 70%); ``simulated_success`` and ``success_share`` (of the
-suggestions, the share whose simulation succeeded; floor 90%); ``search_time_s`` (median, max;
-floor: median 1 s), and each start's row.
-
-The guided runs (:func:`run_guided_bench`, ``python -m sct_drake.experiments.suggest --guided``):
-from each of the first ``trials`` infeasible starts of a task whose arm is clear of everything (a
-scenario may not start in collision), one closed-loop run with the state machine's guidance on
-(``sct_drake.systems.guidance``): the refusal, the search, the Automaton taking the guidance, the
-check on arrival, and on. Reported: ``guided`` (runs in which the guidance was taken),
-``second_round`` (of those, the runs whose check at an arrival refused again, so that another
-search and guidance followed), ``activated``, ``success``, and each run's row (``rounds``: the
-guidances taken, ``arrival_refusals``).
+For each bench task the bench's infeasible starts are collected; on each,
+:func:`~sct_drake.planning.fallback.suggest_activation_pose` runs and a closed-loop simulation from
+the suggestion decides success. The guided runs (:func:`run_guided_bench`, ``--guided``) instead run
+each start with the state machine's guidance on: refusal, search, guidance, the check on arrival.
+What is reported: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -100,7 +82,7 @@ def run_suggest_bench(
     simulate: bool = True,
     log: Callable[[str], None] = _no_log,
 ) -> dict:
-    """The measurement of the module docstring as a JSON dict."""
+    """The measurement of docs/design-notes.md as a JSON dict."""
     keys = task_keys(trials, tasks)
     report: dict = {
         "tasks": {},
@@ -207,7 +189,7 @@ def guided_rounds(report) -> dict:
 
 
 def run_guided_bench(trials: int = 4, *, seed: int = 0, tasks: list[str] | None = None, log: Callable[[str], None] = _no_log) -> dict:
-    """The guided runs of the module docstring as a JSON dict (per task and over all)."""
+    """The guided runs of docs/design-notes.md as a JSON dict (per task and over all)."""
     keys = task_keys(trials, tasks)
     report: dict = {"tasks": {}, "settings": {"trials": trials, "seed": seed, "simulation_time_limit_s": SIMULATION_TIME_LIMIT_S}}
     everything = []

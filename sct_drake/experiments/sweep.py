@@ -1,42 +1,11 @@
 """``sct-drake sweep``: the activation sweeps of the paper (sec. VI-A, VI-B; Table I, Fig. 8, Fig. 9).
 
-One *trial* is one call of :func:`sct_drake.experiments.trial.run_trial` on a ``TrialSpec``: the
-feasibility prediction (steps A1-A2) and the ground truth (the Automaton completing the task in
-the closed-loop simulation), returned as one flat CSV row. A sweep only schedules trials, records
-them, and turns the recorded rows into the paper's metrics and figures:
-
-* ``drawer-v`` (sec. VI-A, Fig. 8): the specs of ``drawer_v_specs(n, seed)`` (the bar on a grid in
-  yz at fixed x values; default ``n`` = 400, the paper ran 447);
-* ``mug`` (sec. VI-B, Fig. 9): the specs of ``reachable_mug_specs(n, seed)`` (20 by default: as
-  in the paper, one fixed start configuration near a joint limit and the virtual walls, the EE
-  activation position varied about a nominal one; positions that the arm cannot be driven to
-  from the start are passed over, so all ``n`` trials are valid).
-
-This module is the orchestration (:func:`run_sweep`); each job is a module of its own:
-
-* :mod:`~sct_drake.experiments.runner`: running the trials in ``spawn`` worker processes or on a
-  Dask cluster (signals, pool restarts) and the progress line;
-* :mod:`~sct_drake.experiments.trial_log`: ``OUT/trials.csv``, appended one fsync'ed row at a
-  time, repaired and resumed on a rerun;
-* :mod:`~sct_drake.experiments.outdir`: the exclusive lock on ``OUT`` (a second sweep into it is
-  refused at once, naming the owner's pid) and the cache of the drawn trial specs;
-* :mod:`~sct_drake.experiments.metrics`: accuracy, recall, precision (Table I) into
-  ``OUT/metrics.json``;
-* :mod:`~sct_drake.experiments.figures`: Fig. 8 / Fig. 9 as PNG files in ``OUT``.
-
-``metrics.json`` is written before the figure (and again with the figure's path once it is
-drawn), each atomically: on a full disk the numbers are kept, whatever happens to the figure. An
-``OSError`` while writing either is an :class:`~sct_drake.errors.OutputError` naming the file (one
-line on the command line, exit status 2); the rows stay in ``trials.csv``, and a rerun of the same
-command, with nothing left to run, writes the outputs again.
-
-Metrics and plots are computed from the CSV's rows whose ``trial_id`` is in the current spec list
-(rows of other specs, e.g. of a larger earlier sweep, stay in the file and are counted as
-``ignored_rows``). Bad input (an unknown experiment, ``--trials``/``--workers`` < 1, a negative
-``--seed``, an ``--out`` that is a file, not writable, locked by another sweep or holding another
-sweep's CSV, a ``--scheduler`` that cannot be used) raises :class:`~sct_drake.errors.OptionError`, which the command line prints as one line
-with exit status 2. The names of the job modules that callers used to import from here are
-re-exported.
+One *trial* is one call of :func:`sct_drake.experiments.trial.run_trial` (the A1-A2 prediction and its
+closed-loop ground truth, one CSV row); ``drawer-v`` (Fig. 8) and ``mug`` (Fig. 9) are the sweeps.
+This module is the orchestration (:func:`run_sweep`); the jobs are :mod:`~sct_drake.experiments.runner`,
+:mod:`~sct_drake.experiments.trial_log`, :mod:`~sct_drake.experiments.outdir`,
+:mod:`~sct_drake.experiments.metrics` and :mod:`~sct_drake.experiments.figures`, whose main names are
+re-exported here. Outputs, resuming and errors: docs/design-notes.md.
 """
 
 from __future__ import annotations

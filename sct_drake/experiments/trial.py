@@ -1,20 +1,9 @@
 """One trial of the paper's evaluation (sec. VI-A, VI-B): a prediction and its ground truth.
 
 A trial places the target, samples an activation pose, puts the arm there by IK, records the
-prediction of steps A1-A2 from that configuration, and then, whatever the prediction (as in the
-paper), activates the task's SCT and lets the Automaton drive it in the full dynamic simulation
-with contact. Ground truth failure:
-
-* Drawer-V (sec. VI-A): a collision of the robot with itself, the scene or the virtual walls
-  (the hand on the grasped body aside), or the EE not reaching a transition frame within the
-  template's tolerances (0.02 m, 0.15 rad) within :data:`TIME_LIMIT_S`;
-* Mug (sec. VI-B): the mug not grasped and lifted, or the robot touching the virtual walls or the
-  scene (the hand on the mug aside; the real robot stops at its virtual walls), "regardless of any
-  minor self-collision".
-
-The sweep frame of Drawer-V (Fig. 8B, "with respect to the arm origin"): the origin at the robot's
-base frame, y forward (world +x), z up, x to the right (world -y); x = -0.15 m puts the bar 0.15 m
-toward the user.
+prediction of steps A1-A2, and then, whatever the prediction, lets the Automaton drive the SCT in
+the full dynamic simulation with contact (:func:`run_trial`). The ground-truth failure criteria of
+Drawer-V and Mug and the Drawer-V sweep frame: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -89,7 +78,7 @@ class TrialSpec:
 
 
 def sweep_frame(model: PlanningModel) -> RigidTransform:
-    """The Drawer-V sweep frame in the world (see the module docstring)."""
+    """The Drawer-V sweep frame in the world (see docs/design-notes.md)."""
     handles = model.handles
     base = model.plant.GetFrameByName(handles.scenario.robot.base_frame, handles.robot)
     X_WB = base.CalcPoseInWorld(model.plant.CreateDefaultContext())
@@ -271,7 +260,7 @@ def _pose_string(X: RigidTransform) -> str:
 
 
 def run_trial(spec: TrialSpec) -> dict:
-    """Runs one trial and returns its CSV row (see the module docstring for ground truth)."""
+    """Runs one trial and returns its CSV row (see docs/design-notes.md for ground truth)."""
     from sct_drake.apps.simulation import run_simulation
 
     started = time.perf_counter()

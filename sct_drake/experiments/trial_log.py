@@ -1,26 +1,10 @@
 """The CSV trial log of a sweep, ``OUT/trials.csv``: recording, resuming and repairing it.
 
-Recording. Every finished trial is appended to ``OUT/trials.csv`` at once, as one unbuffered
-write followed by ``os.fsync`` (the header is written once, with the first row). To each row the
-sweep adds (:func:`complete_row`), where the trial function did not set them itself, the inputs
-it knows from the spec: ``trial_id``, ``experiment``, ``seed``, ``scenario``, ``cell_x/y/z``,
-``object_x/y/z``, ``start``, ``activation_dx/dy/dz``, and always ``sweep_seed`` (the sweep's
-``--seed``). The CSV's columns are those of its first row; a later row with other keys is written
-with the missing fields empty and the extra ones dropped (a warning names them), so ``run_trial``
-should return the same keys for every trial.
-
-Resuming. A rerun with the same ``OUT`` reads the CSV first: a last line cut short by a kill (no
-final newline) is dropped, and so is any row that does not parse (wrong field count, a duplicated
-``trial_id``, a ``predicted_fail``/``failed`` that is no boolean) and any repetition of the header
-line (as two sweeps writing one file used to leave; the lock of :mod:`.outdir` now prevents it),
-rewriting the file atomically; the trial ids recorded are then skipped. Refused
-(:class:`OptionError`): a first line that is no sweep header (no ``trial_id``, ``predicted_fail``
-or ``failed`` column, a column named twice), a header line inside the file that differs from the
-first (the rows after it could not be read), a CSV of another experiment or recorded with another
-``--seed`` (:meth:`TrialLog.refuse_other_sweep`), since trial ids alone would not tell the draws
-apart.
-
-Cells are read back as text; :func:`parse_bool` and :func:`parse_float` turn them into values.
+Every finished trial is appended at once (one write, then ``os.fsync``), completed with the spec's
+inputs (:func:`complete_row`). A rerun reads the log first, drops a cut-off last line and rows that
+do not parse, and skips the trials recorded; a log of another sweep is refused
+(:meth:`TrialLog.refuse_other_sweep`). :func:`parse_bool` and :func:`parse_float` read cells back.
+The rules: docs/design-notes.md.
 """
 
 from __future__ import annotations

@@ -2,21 +2,9 @@
 
 Used by :meth:`sct_drake.geometry.tsr.TaskSpaceRegion.closest` (the entry pose of step A1, paper sec. V-A)
 to minimize the squared first-pose distance over a TSR's free coordinates from several starts in
-one numpy batch.
-
-Method (Levenberg-Marquardt style). Gradient (central differences, step
-:data:`FINITE_DIFFERENCE_STEP`) and Hessian (second differences, step :data:`SECOND_DIFFERENCE_STEP`)
-of the cost ``c`` come from finite differences, all starts and perturbations evaluated in one call
-of the batched cost. A plain Gauss-Newton model ``J^T J`` of the TSR residual
-``[p(b) - p, w log(R^T R(b))]`` was tried first: the residual is strongly curved (an offset swings
-the EE around ``w'``) and far from zero at the entry pose, and its log part is discontinuous at pi,
-so Gauss-Newton overshoots and crawls; the full Hessian of ``c`` converges in a handful of
-iterations. The step solves ``(H + mu I) delta = -g``, ``mu = max(0, -1.5 lambda_min(H)) + damping *
-scale`` (so the model is convex), and is accepted if it lowers ``c`` (damping / 10), else rejected
-(damping * 10). Coordinates at a bound whose gradient points outwards are held for the step and
-trial points are clamped into the bounds (the projection); periodic coordinates wrap around.
-
-Pure numpy.
+one numpy batch. Gradient and Hessian come from finite differences; the step solves
+``(H + mu I) delta = -g`` with Levenberg-Marquardt damping, bounds held by projection.
+The method and why it is not Gauss-Newton: docs/design-notes.md. Pure numpy.
 """
 
 from __future__ import annotations

@@ -1,22 +1,10 @@
 """Active constraints of an instantiated SCT (paper sec. IV-C).
 
-"The bounds B^w of the TSR define a region in end-effector space. This region is converted to a
-projection function that transforms poses *outside* of the region to poses *on* the region boundary
-... This is straight-forward, as the boundaries of the region are linear" (sec. IV-C). And: "the first
-state is also responsible for guiding the end-effector from the activation pose to T_e1^w'" (the dashed
-line of Fig. 3).
-
-Two constraint types implement the :class:`ActiveConstraint` protocol (``project`` and ``contains``):
-
-* :class:`RegionConstraint` -- the set of EE poses ``{poses(b)[via_index] : b in B^w}`` of a (refined)
-  TSR: SCT state ``j`` constrains the EE to via point ``e_j``. Its projection is the per-coordinate
-  clamp in TSR coordinates.
-* :class:`GuidanceConstraint` -- the straight (slerp) segment from the activation pose to the entry
-  pose, along which the first SCT state guides the EE.
-* :class:`SweptRegionConstraint` -- the region of one via point swept along the offset to the next:
-  the constraint of an SCT state that moves between via points.
-
-Pure numpy + ``pydrake.math``; no systems.
+Three constraint types implement the :class:`ActiveConstraint` protocol (``project`` and ``contains``):
+:class:`RegionConstraint` (the EE poses of a via point over a refined TSR; projection by a clamp in
+TSR coordinates), :class:`GuidanceConstraint` (the slerp segment from the activation pose to the
+entry pose, the dashed line of Fig. 3) and :class:`SweptRegionConstraint` (a via point's region
+swept along the offset to the next). Pure numpy + ``pydrake.math``; no systems.
 """
 
 from __future__ import annotations

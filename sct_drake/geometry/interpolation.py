@@ -1,27 +1,10 @@
-"""The one spherical linear interpolator of end-effector poses.
+"""The one spherical linear interpolator of end-effector poses (paper sec. III, sec. V-A).
 
-Paper sec. III: the pose that comes out of the active constraints "is provided to a spherical linear
-interpolator, which ensures EE constraints are resolved smoothly and with velocity limits for safety".
-Paper sec. V-A, "Connecting and checking": the EE paths of the feasibility checks are generated "with the
-spherical linear interpolator approach used in SCTs ... to ensure consistency of the paths generated on
-the robot *during* shared control, and those generated *beforehand* in simulation".
-
-So this module is the single implementation that both the planner's connect step
-(:func:`interpolate_path`) and the runtime interpolator LeafSystem (:func:`step_toward`, once per time
-step, with a target that may move) call. Because :func:`interpolate_path` is literally repeated
-:func:`step_toward`, the planner's path and the runtime path from the same start towards the same fixed
-target are the same sequence of poses.
-
-The interpolation between two poses ``X_a`` and ``X_b`` (:func:`slerp_pose`) is
-
-* position: linear, ``p(s) = (1 - s) p_a + s p_b``;
-* orientation: slerp on the shortest arc, ``R(s) = R_a * AngleAxis(s * theta, axis)`` where
-  ``(theta, axis)`` is the axis-angle of ``R_a^T R_b`` with ``theta`` in ``[0, pi]`` (the quaternion
-  double cover ``q`` / ``-q`` is resolved towards the shorter rotation).
-
-Both parts advance at a constant rate in ``s``, so a step of fraction ``s`` moves the position by
-``s * |p_b - p_a|`` and rotates by exactly ``s * theta``. Stepping from an intermediate pose towards the
-same target continues along the same path (the remainder of a geodesic is a geodesic).
+Both the planner's connect step (:func:`interpolate_path`) and the runtime interpolator LeafSystem
+(:func:`step_toward`, once per time step) call it, so the planned and the executed paths from the
+same start towards the same target are the same poses. :func:`slerp_pose` interpolates position
+linearly and orientation by slerp on the shortest arc, both at a constant rate.
+The paper's reasons and the path's properties: docs/design-notes.md.
 """
 
 from __future__ import annotations

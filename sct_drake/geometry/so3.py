@@ -1,16 +1,9 @@
 """Rotations: the one SO(3) module (log, angle, Rodrigues, roll-pitch-yaw, angle wrapping).
 
-Every rotation error of the package comes from here: the interpolator's slerp, the TSR's
-``closest`` and :func:`~sct_drake.geometry.tsr.pose_distance`, the guidance constraint's projection, the
-planner's IK and the impedance controller (:func:`rotation_vector`), the rollout and the bench's
-baseline. Scalar functions take 3x3 arrays (or Drake ``RotationMatrix`` / ``RigidTransform``
-where noted); the batched ones take (k, 3, 3) stacks and are plain numpy.
-
-Angles use ``atan2(|v|, (trace - 1) / 2)`` with ``v`` the vee of the skew part, accurate near 0 and
-near pi alike (``acos`` of the trace loses half the digits near 0); :func:`rotation_vector`, the
-controllers' error, keeps ``acos`` with its small-angle branch (below 1e-9 rad the skew part is the
-vector), which is what the measured figures were computed with.
-
+Every rotation error of the package comes from here (the interpolator, the TSR's ``closest``, the
+guidance constraint, the planner's IK, the impedance controller's :func:`rotation_vector`). Scalar
+functions take 3x3 arrays (or Drake ``RotationMatrix`` / ``RigidTransform`` where noted); the
+batched ones take (k, 3, 3) stacks. The accuracy notes: docs/design-notes.md.
 Pure numpy + ``pydrake.math``; the lowest layer of the package.
 """
 

@@ -1,19 +1,9 @@
 """Task Space Regions with a chain of end-effector offsets (paper sec. IV, eqs. (1)-(9)).
 
-A TSR (Berenson et al., paper eq. (1)) is ``{X_0w, B^w, X_w'e}``: a fixed frame ``w`` in the world, a
-6x2 matrix of bounds ``B^w`` on the coordinates ``b = [x y z roll pitch yaw]`` of a moving frame ``w'``
-in ``w`` (eqs. (2), (3)), and an end-effector offset ``X_w'e``. The paper extends it (eq. (7)) with a
-chain of offsets ``[X_w'e1, X_e1e2, ..., X_e(n-1)en]``, one per via point / SCT state, so that a single
-coordinate vector ``b`` gives all the via-point poses of one way of doing the task:
-
-* eq. (4): ``X_0e1 = X_0w * f(b) * X_w'e1`` with ``f(b) = X_ww'``;
-* eq. (8): ``X_0ej = X_0e1 * prod_{k=2..j} X_e(k-1)ek``.
-
-Conventions (docs/architecture.md): monogram notation (``X_0w`` is the pose of ``w`` in the world ``0``), SI
-units, radians. ``f(b) = RigidTransform(RollPitchYaw(roll, pitch, yaw), [x, y, z])``, i.e. Drake's
-roll-pitch-yaw, ``R = Rz(yaw) Ry(pitch) Rx(roll)``. Angle bounds may be wider than ``2 pi`` (the
-container's yaw in ``[-2 pi, 2 pi]``, eq. (5)); an angle row is then "free".
-
+A TSR ``{X_0w, B^w, X_w'e}`` (eq. (1)) with the paper's chain of offsets (eq. (7)), one per via
+point, so that one coordinate vector ``b = [x y z roll pitch yaw]`` gives all via-point poses:
+eq. (4) ``X_0e1 = X_0w * f(b) * X_w'e1``; eq. (8) ``X_0ej = X_0e1 * prod_{k=2..j} X_e(k-1)ek``.
+Monogram notation, SI units, radians, Drake's roll-pitch-yaw (conventions: docs/design-notes.md).
 Pure numpy + ``pydrake.math``; no systems, no plants.
 """
 

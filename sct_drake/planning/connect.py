@@ -1,49 +1,13 @@
 """Connecting two end-effector poses and checking the path (paper sec. V-A, "Connecting and checking").
 
-The EE path is the runtime interpolator's slerp path (``sct_drake.geometry.interpolation.interpolate_path``,
-the same function and the same speed limits as the interpolator LeafSystem), sampled at
-:data:`CHECK_TIME_STEP` (1 cm / 0.05 rad at the default speeds; the geodesic is the same whatever
-the sampling). The joint path follows it by local inverse kinematics: the Jacobian pseudo-inverse
-with damped least squares (Buss [32]) and, as a secondary task in the null space, joint-limit
-avoidance. The secondary task models the runtime controller's null space, so that the kinematic
-prediction follows the joint path the robot will take (the paper's explanation of its false
-positives, sec. VI-D): an attraction to a posture (the activation configuration, which is the
-impedance controller's null-space posture) and a repulsion from the joint limits within
-:data:`LIMIT_MARGIN_FRACTION` of their range (the 8-DOF arm's redundancy, which the dynamic robot
-exploits as well: without it the predictor reports joint limits that the robot avoids). Only the arm
-joints move; the hand and the objects stay as the caller put them in the planning context.
+The EE path is the runtime interpolator's slerp path sampled at :data:`CHECK_TIME_STEP`; the joint
+path follows it by damped-least-squares IK (Buss [32]) with a null-space task that models the
+runtime controller (posture attraction, joint-limit repulsion). Every waypoint is checked for
+``joint_limit``, ``unreachable``, ``singularity`` and ``collision``. Segments that pass near an
+obstacle are verified again on the controller's own path (:meth:`Connector.verify_on_controller_path`).
 
-At every waypoint the path is checked for
-
-* ``joint_limit``: the IK step would leave a joint's limits (the joint is held at its limit, and if
-  the tracking error then exceeds the tolerance, the joint is named);
-* ``unreachable``: the tracking error at the goal (the via point) stays above the transition
-  tolerance (:class:`~sct_drake.scene.settings.Tolerances`: what the task needs, the same object the
-  SCT's transitions use) after :data:`MAX_IK_ITERATIONS` iterations, or on the way it exceeds the
-  tolerance's path deviation (the impedance controller, too, lags a path it cannot follow exactly
-  and still reaches the via point); the IK stops iterating on a waypoint once it has converged
-  (the tolerance's convergence pair);
-* ``singularity``: the manipulability sqrt(det(J J^T)) drops below :data:`MIN_MANIPULABILITY`;
-* ``collision``: a penetrating pair of the robot (every link and finger) with itself, the scene or the
-  virtual walls, by a SceneGraph query on the planning context; expected contacts (the hand with
-  the target object, on the segments that grasp) are allowed.
-
-The kinematic model cannot follow the controller's null-space drift exactly (a few millimetres
-over a segment, which the paper blames for its false negatives). Where that matters, near an
-obstacle, the feasibility check (steps A1-A2, ``feasibility.py``) asks for more: once the whole
-kinematic chain has passed, each segment whose joint path brings the arm within
-:data:`VERIFY_NEAR_M` of anything (:meth:`Connector.passes_near`) is checked again on the path the
-impedance controller itself takes (:meth:`Connector.verify_on_controller_path`, a rollout of the
-runtime control law on the robot's dynamics, ``rollout.py``). Infeasible chains and paths clear of
-everything skip it, and the constraint refinement (B3-B4), which connects many samples, stays
-kinematic.
-
-Everything runs on one :class:`~sct_drake.planning.model.PlanningModel` (plant, context, query port built
-once); nothing is allocated per step but small numpy arrays. The IK and the forward kinematics are
-:class:`~sct_drake.planning.kinematics.ArmKinematics`; the connector times its IK, collision
-queries, rollouts and map queries (:attr:`Connector.times`, ``planning.phases``), and with a
-reachability map (:attr:`Connector.reachability`) refuses goals its shell proves out of reach
-(:meth:`Connector.beyond_map`).
+Entry point: :class:`Connector` (:meth:`Connector.connect`, :meth:`Connector.passes_near`,
+:meth:`Connector.beyond_map`, :attr:`Connector.times`). The checks in detail: docs/design-notes.md.
 """
 
 from __future__ import annotations

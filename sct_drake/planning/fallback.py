@@ -1,59 +1,12 @@
 """Fallback on refusal: where near the hand the task *would* be feasible (paper sec. VI-D, VII).
 
-The paper's future work: "fallback options with global solutions in case a task is unfeasible", a
-search "bidirectionally between the goal and the start" (sec. VI-D), and better explanations
-(sec. VII). :func:`suggest_activation_pose` looks, after a refusal, for an activation pose
-
-* near the user's current EE pose ``X_cur``: within ``radius_m`` (default
-  :data:`DEFAULT_RADIUS_M`, 0.3 m) under the metric of :func:`sct_drake.geometry.tsr.pose_distance`,
-  ``sqrt(|p - p_cur|^2 + (w * angle(R_cur^T R))^2)`` with ``w`` =
-  :data:`~sct_drake.geometry.tsr.ROTATION_WEIGHT_M_PER_RAD` (0.1 m per rad: a turn of 0.5 rad counts as
-  5 cm), the metric by which A1 picks its entry pose; and within the task's activation distance, so
-  that arriving there makes the state machine check the task again;
-* that the arm reaches from its current configuration in the default mode: one connect (the
-  connect step of sec. V-A, slerp path, damped-least-squares IK with the current configuration
-  as the null-space posture, every link collision-checked) from the current configuration; a
-  start already in contact (the palm in the table) may leave that contact but not push deeper
-  into it (:data:`START_CONTACT_SLACK_M`);
-* from whose configuration at the end of that connect the task passes A1-A2
-  (:func:`~sct_drake.planning.feasibility.check_feasibility`, the layered verdict included): the
-  suggestion is *this* re-check's configuration, so a returned suggestion is feasible by
-  construction.
-
-Candidates come from both sides (sec. VI-D "bidirectionally between the goal and the start"):
-
-* the task side (:func:`task_side_candidates`): the entry sample A1 refused (``closest(X_cur)``)
-  and :data:`TASK_SAMPLES` samples ``b`` of the TSR (:func:`stratified_samples`, seeded: a Latin
-  hypercube, so that the samples spread over every free coordinate, a container's yaw every 15°,
-  where as many independent draws leave gaps of 40° and more); for each, the configuration at the
-  entry pose e^1(b) by local IK from the current configuration, the chain e^1 ... e^n (A2's
-  connect, through the grasp) checked from there, and then a *backward* connect from e^1 toward
-  ``X_cur``: the poses on that path before it fails (less :data:`BACKWARD_BACKOFF` waypoints)
-  that lie within the radius are candidates. When that path is blocked before it comes within the
-  radius (it runs into the very obstacle that caused the refusal, the sideboard between hand and
-  bottle of Fig. 5), the hand backs out the way it would come in (from e^1 away from e^2, as far
-  as e^2 is from e^1) and connects toward ``X_cur`` from there: the poses of both paths within
-  the radius are candidates, the detour around the obstacle's edge;
-* the user side (:func:`user_side_candidates`): ``X_cur`` moved by :data:`USER_SHELLS_M` along
-  :data:`USER_DIRECTIONS` (14: the faces and corners of a cube), with the hand's orientation kept,
-  turned half-way toward the refused entry pose's, or turned to that of the nearest entry whose
-  chain passed on the task side (:func:`user_side_rotations`: where the task can be done from, a
-  pose beside the hand already turned that way is a straight reach away and A1 goes on to the
-  entry in another straight line).
-
-All candidates are tried in order of their distance to ``X_cur`` (the smallest displacement
-first; ties by generation order), each first through the cheap kinematic screen (the reach
-connect, then A1 and A2's kinematic connects, a few milliseconds) and, if that passes, through
-the full A1-A2 check (tens to hundreds of milliseconds: the controller-path verification). The
-first candidate that passes is returned. Candidates whose kinematic A1-A2 fails only marginally
-(:func:`~sct_drake.planning.feasibility.marginal`: the controller layer may still pass them) are
-fully checked as they come only for the first one (:data:`MARGINAL_FIRST_PASS`), the rest in a second
-pass, in the same order, if no clean one passed: the controller layer passes them for Container's
-starts and hardly ever for Drawer-H's (none of 30), and a full check costs as much as twenty
-screens. The search is deterministic for a seed: it stops after
-:data:`MAX_FULL_CHECKS` full checks or when all candidates are tried; ``budget_s`` (wall clock,
-default 3 s) is a cap (no full check starts that would, by the longest one so far, end past it),
-and a result cut by it says so (``budget_hit``).
+:func:`suggest_activation_pose` looks, after a refusal, for an activation pose near the user's
+current EE pose ``X_cur`` (within ``radius_m`` under :func:`sct_drake.geometry.tsr.pose_distance`)
+that the arm reaches from its current configuration in default mode and from which the task
+passes A1-A2, so a returned suggestion is feasible by construction. Candidates come from the task
+side (:func:`task_side_candidates`) and the user side (:func:`user_side_candidates`), tried nearest
+first through a cheap kinematic screen, then the full check, within ``budget_s``.
+The search in detail: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -71,14 +24,14 @@ from sct_drake.planning.fallback_candidates import stratified_samples, task_side
 from sct_drake.planning.feasibility import allowed_contacts, check_feasibility, connect_chain, marginal
 from sct_drake.scene.tasks import Task
 
-#: Default search radius (m, under the pose metric of the module docstring).
+#: Default search radius (m, under the pose metric of docs/design-notes.md).
 DEFAULT_RADIUS_M = 0.3
 #: Wall-clock cap of one search (s); the target is 1 s median, 3 s at most.
 DEFAULT_BUDGET_S = 3.0
 #: TSR samples of the task side (besides the refused entry sample): stratified, 15° apart over a
 #: turn of a free yaw, so that a window of feasible entries 30° wide always holds one.
 TASK_SAMPLES = 24
-#: Marginal screens (see the module docstring) fully checked in the first pass at most: the
+#: Marginal screens (see docs/design-notes.md) fully checked in the first pass at most: the
 #: controller layer passes them for some tasks (Container) and hardly ever for others (Drawer-H).
 MARGINAL_FIRST_PASS = 1
 #: Full A1-A2 checks at most per search (the deterministic budget).
@@ -202,7 +155,7 @@ def suggest_activation_pose(
     rotation_weight: float = ROTATION_WEIGHT_M_PER_RAD,
 ) -> FallbackResult:
     """The nearest activation pose within ``radius_m`` of the EE at ``q_full`` from which ``task``
-    passes A1-A2 and which the arm reaches from ``q_full`` in default mode (module docstring).
+    passes A1-A2 and which the arm reaches from ``q_full`` in default mode (docs/design-notes.md).
 
     ``connector``: the planner's (its planning context is overwritten; the simulation's never
     touched); ``task``: placed where the objects are in ``q_full``."""

@@ -118,7 +118,7 @@ def task_side_candidates(
     deadline: float,
 ) -> tuple[list[tuple[RigidTransform, str]], list]:
     """Poses on backward connects from entry poses whose chain (through the grasp) passes, toward
-    ``X_cur``, within the radius (the module docstring), and the entry poses whose chains passed."""
+    ``X_cur``, within the radius (docs/design-notes.md), and the entry poses whose chains passed."""
     found = []
     passed = []
 

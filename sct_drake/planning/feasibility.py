@@ -1,26 +1,11 @@
 """Feasibility checking, steps A1 and A2 of the paper (sec. V-A).
 
-Initialization: the check starts from the activation pose (the current EE pose), not from a TSR
-sample. Step A1 connects the activation pose to the closest entry pose e^1_entry of the TSR
-(``TaskSpaceRegion.closest``); step A2 connects the via points e^1_entry ... e^n_entry of that
-sample (eq. 8) in order. The task is infeasible if either step fails; then shared control is not
-activated and B3-B5 are not run. Once both pass, the segments whose kinematic path brings the arm within
-``VERIFY_NEAR_M`` of an obstacle are checked again on the impedance controller's own path
-(``Connector.verify_on_controller_path``; sec. VI-D's kinematic-versus-controller gap).
-
-Layered verdicts (sec. VI-D: "a fast kinematic layer and only if necessary a more expensive
-dynamic one"): a kinematic failure that is *marginal* (:func:`marginal`: a penetration of at most
-:data:`CONFIRM_PENETRATION_M`, a joint at its limit or a tracking failure with the EE at most
-:data:`CONFIRM_DEVIATION_M` off, a manipulability of at least :data:`CONFIRM_MANIPULABILITY_FRACTION`
-of the floor) is checked again on the controller's path before the task is refused: the failing
-segment and every one after it are rolled out in turn (each from where the previous one ended),
-their configurations collision-checked and their EE required within the transition tolerance
-after :data:`CONFIRM_SETTLE_S`. If they pass, the task is feasible and the result says
-``decided_by = "controller"``. A clear failure (a deep collision, beyond the arm's reach, a start
-in collision, no hand, an object wider than the open hand: ``hand_aperture``) is refused at
-once by the kinematic layer. The clear refusals are tried in the order no hand, a start in
-collision (which needs no entry: the entry, a bounded optimisation over the TSR that takes a few
-milliseconds, is sought only after it), an object wider than the hand, a via point out of reach.
+Step A1 connects the activation pose (the current EE pose) to the closest entry pose of the TSR;
+step A2 connects the via points of that sample (eq. 8) in order; the task is infeasible if either
+fails. Near-obstacle segments are checked again on the controller's path, and a *marginal*
+kinematic failure (:func:`marginal`) is confirmed on the controller's path before the task is
+refused (``decided_by = "controller"``). Entry point: :func:`check_feasibility`.
+The layered verdicts and the order of the clear refusals: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -103,7 +88,7 @@ class FeasibilityResult:
 @dataclass(frozen=True)
 class Margins:
     """How close to passing a kinematic failure must be to be confirmed on the controller's path
-    (the layered verdicts of the module docstring): a penetration of at most ``penetration_m``, a
+    (the layered verdicts of docs/design-notes.md): a penetration of at most ``penetration_m``, a
     joint at its limit or a tracking failure with the EE at most ``deviation_m`` off the path, a
     manipulability of at least ``manipulability_fraction`` of the floor. The defaults are the
     module's ``CONFIRM_*`` values (chosen by the study in the README, Table I)."""

@@ -1,20 +1,9 @@
 """Does the object fit in the open hand? The ``hand_aperture`` check before activation.
 
-*The hand's opening* (:func:`hand_aperture`) is measured once from the robot itself: with every
-finger at ``hand_open`` (the plant's default positions), twice the distance from the tool centre
-point to the nearest collision geometry of a finger (a body moved by a hand joint or by a joint
-that mimics one; not the palm): the diameter of the largest ball centred on the tool centre point
-that the open fingers take without touching. A scenario may declare it instead
-(``robot.hand_aperture_m``), for a hand whose collision geometry is coarser than its fingers.
-
-*The object's width* (:func:`grasp_width`) is that of the part the hand closes around: at the
-task's grasp via point (the pose of the state that closes the hand), the collision geometry of
-the grasped body (the body of the template's object frame) nearest the tool centre point, its
-extent along the closing direction (the tool centre point's x axis, the templates' convention):
-2 r for a mug's cylinder across its axis, whatever its handle does.
-
-A task whose grasped part is wider than the hand opens (:func:`aperture_reason`) is refused at A1
-with reason ``hand_aperture``: no path can close the hand around it.
+:func:`hand_aperture` measures the open hand's opening from the robot's collision geometry (or takes
+``robot.hand_aperture_m``); :func:`grasp_width` is the grasped part's extent along the closing
+direction at the grasp via point; :func:`aperture_reason` refuses at A1, with reason
+``hand_aperture``, a task whose grasped part is wider. How each is measured: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -72,7 +61,7 @@ class _DefaultPose:
 
 
 def measured_hand_aperture(model) -> float | None:
-    """The open hand's opening measured from the model (module docstring), m; None for a robot
+    """The open hand's opening measured from the model (docs/design-notes.md), m; None for a robot
     without fingers or without finger collision geometry."""
     handles = model.handles
     fingers = _geometries_of(model, _finger_bodies(handles))

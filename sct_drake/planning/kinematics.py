@@ -1,21 +1,13 @@
 """The arm's kinematics on the planning context, and the connect step's local IK (paper sec. V-A).
 
 :class:`ArmKinematics` holds what every waypoint of :meth:`~sct_drake.planning.connect.Connector.connect`
-needs, made once: the plant and its context, the end-effector frame, the arm's indices (slices
-where they are contiguous), the joint limits and the edges derived from them, and the posture of
-the null-space task. :meth:`ArmKinematics.solve` is the damped-least-squares IK (Buss [32]) with
+needs, made once. :meth:`ArmKinematics.solve` is the damped-least-squares IK (Buss [32]) with
 joint-limit avoidance as the secondary task:
 
     dq = J^T (J J^T + DAMPING^2 I)^-1 (e - J g) + g,   g = NULL_SPACE_GAIN (q_posture - q) + LIMIT_REPULSION_GAIN r(q),
 
-with ``r`` the repulsion from the limits inside ``LIMIT_MARGIN_FRACTION`` of each joint's range,
-the step scaled down to at most ``MAX_JOINT_STEP`` on every joint, then clipped to the limits.
-
-It computes exactly what the plain formulation computes (the same floating-point operations in
-the same order: ``tests/planning/test_kinematics.py`` compares it bit for bit with a plain transcription),
-with less Python around them: LAPACK's solve and determinant called without numpy's wrappers, the
-limits' edges precomputed, clipping by ``minimum``/``maximum`` in place, the Jacobian's arm columns
-taken by a slice.
+the step scaled to at most ``MAX_JOINT_STEP`` per joint, then clipped to the limits. It is bit for
+bit the plain formulation, with less Python around it (docs/design-notes.md).
 """
 
 from __future__ import annotations

@@ -1,20 +1,9 @@
 """Where the planner's time goes: seconds spent in each kind of work.
 
-A :class:`PhaseTimes` lives on each :class:`~sct_drake.planning.connect.Connector` and only ever
-grows; a step (A1-A2, B3-B4) takes a :meth:`PhaseTimes.snapshot` when it starts and reports
-:meth:`PhaseTimes.since` when it ends. The phases are exclusive, so they add up to the step's
-time with ``other``:
-
-* ``ik``: the local damped-least-squares IK (``Connector.solve_local_ik``: forward kinematics,
-  Jacobians, the steps);
-* ``collision``: the SceneGraph queries (penetration, and the distance queries of
-  ``passes_near``), also those on the configurations of a controller rollout;
-* ``rollout``: the controller rollouts (``planning.rollout``), less their collision queries;
-* ``map``: queries of the reachability map (``planning.reachability``);
-* ``other``: the rest (paths, the TSR, the bookkeeping of the roadmap, B4's box).
-
-A measurement is two ``time.perf_counter`` calls (well under a microsecond), so the timing itself
-costs under 1% of a step.
+A :class:`PhaseTimes` lives on each :class:`~sct_drake.planning.connect.Connector` and only grows; a
+step takes a :meth:`PhaseTimes.snapshot` when it starts and reports :meth:`PhaseTimes.since` when it
+ends. The phases are exclusive: ``ik``, ``collision``, ``rollout``, ``map`` and ``other``
+(what each counts: docs/design-notes.md).
 """
 
 from __future__ import annotations

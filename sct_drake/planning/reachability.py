@@ -1,35 +1,11 @@
 """A reachability map of the arm (paper sec. VI-D: "we intend to decrease these
 times by exploiting reachability maps").
 
-Two parts with different guarantees. Only the first may make the planner refuse anything:
-
-* :class:`ReachShell`, a position-only outer bound of where the tool centre point (TCP) can be,
-  proved, not sampled. Every configuration within the joint limits puts the TCP within ``reach``
-  (the stretched chain from the shoulder, :func:`~sct_drake.planning.reach.chain_reach`: the
-  triangle inequality over the joint origins, which revolute joints keep at fixed distances) of
-  the shoulder's origin S; S itself moves only with the joints before it, and a grid over those
-  joints holds every place of S within ``slack`` of a grid point: moving joint i by d moves S by at
-  most ``r_i |d|``, with ``r_i`` the distance of joint i's axis from the next joint's origin plus the
-  chain from there to S, and every value within the limits lies within half a grid step ``h_i`` of
-  a grid value, so ``slack = sum_i r_i h_i / 2`` (the grid is made fine enough for
-  :attr:`ReachabilitySettings.shell_slack_m`). A position p with ``min_g |p - S_g| - slack - reach``
-  above a tolerance is therefore farther than that from the TCP of *every* configuration: the
-  map-free planner, which needs the EE within the transition tolerance of each via point at the
-  end of its segment (kinematically and on the controller's path alike), cannot pass it either.
-  A robot whose arm has a joint that is not revolute gets a shell that refuses nothing.
-* The capability map (Zacharias et al.), sampled: configurations drawn uniformly within the joint
-  limits, their TCP poses binned by position (voxels of :attr:`ReachabilitySettings.voxel_m` in
-  the robot's base frame) and approach direction (the TCP's z axis, one of
-  :attr:`ReachabilitySettings.direction_bins` directions spread over the sphere). A bin it holds
-  was reached; a bin it lacks proves nothing. It answers :meth:`ReachabilityMap.reached`,
-  :meth:`ReachabilityMap.reachability` (the share of directions reached in a voxel) and
-  :meth:`ReachabilityMap.seed` (a configuration that reached the bin: a start for a global IK).
-
-Everything is in the robot's base frame (``robot.base_frame``, welded where the scenario mounts
-it), so one map serves every scenario of the robot. :func:`load_or_build` keeps maps in
-``<cache>/reachability/<key>.npz`` (the cache of :func:`sct_drake.scene.meshes.cache_dir`), the key a
-hash of the arm's kinematic description (joint types, axes, frames, limits, the TCP), the model
-file's bytes and the settings.
+Two parts: :class:`ReachShell`, a proved position-only outer bound of where the tool centre point
+can be (the only part that may make the planner refuse anything), and a sampled capability map
+(Zacharias et al.) of positions and approach directions reached, which proves nothing by a missing
+bin (:class:`ReachabilityMap`). Both are in the robot's base frame; :func:`load_or_build` caches maps.
+The shell's proof and the map's bins: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -79,7 +55,7 @@ def _base_pose(handles, context):
 
 
 class ReachShell:
-    """The proved outer bound of the TCP's positions (module docstring), in the base frame."""
+    """The proved outer bound of the TCP's positions (docs/design-notes.md), in the base frame."""
 
     def __init__(self, centres: np.ndarray, slack: float, reach: float, *, enabled: bool = True):
         self.centres = np.asarray(centres, dtype=float).reshape(-1, 3)
@@ -171,7 +147,7 @@ def _directions(count: int) -> np.ndarray:
 
 
 class ReachabilityMap:
-    """A robot's shell and capability map (module docstring); queries take poses in the world of
+    """A robot's shell and capability map (docs/design-notes.md); queries take poses in the world of
     the planning model it was made for (:meth:`place`)."""
 
     def __init__(

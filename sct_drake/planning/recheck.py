@@ -1,30 +1,10 @@
 """Re-checking an active task (steps A1-A2 again while the scene changes).
 
-While an SCT is active the state machine asks, from time to time, whether the rest of the task
-can still be done from where the robot is now with the objects and obstacles where they are now
-(:func:`recheck_remaining`). The check is A1-A2 of ``feasibility.py`` on the states still to
-come: the measured EE pose is connected to the current state's target via point of the SCT's
-sample ``b`` (A1), then the chain goes on through the via points after it (A2), each segment
-with the contacts its via point expects. A marginal kinematic failure is confirmed on the
-controller's path as in A1-A2 (the layered verdict); the near-obstacle verification of A1-A2 is
-not repeated (the path was verified at activation; a re-check must be quick).
-
-Two differences from A1-A2, both for things that move:
-
-* After the grasp (the current state's hand is closed) the grasped object moves with the hand on
-  purpose: its contacts with the hand are expected on every remaining segment (the pairs of
-  ``SceneHandles.expected_contacts``, as the simulation's contact watch allows them).
-* Moving obstacles (``sct_drake.scene.obstacles``) are checked with a clearance ``margin_m`` where they
-  are and where they will be within ``horizon_s`` if they keep their velocity (translation only,
-  sampled every :data:`HORIZON_STEP_S`): the arm must stop before an obstacle reaches its path,
-  not when it is there. The joint path of the chain (and the configuration now) is checked
-  against each extrapolated placement (conservative: the union over the horizon, whenever the
-  arm gets there).
-
-The task is placed where its object is now (``tasks_at`` of the configuration): if the object
-moved (pushed, say) farther than the transition tolerance from where the SCT was placed, the check
-is made at its new place and the result carries the SCT re-anchored there
-(:func:`reanchored`: the same region in the object's frame, the same sample ``b``).
+:func:`recheck_remaining` asks whether the rest of an active task can still be done from the
+measured configuration with objects and obstacles where they are now: A1-A2 on the states still
+to come, with the grasped object's contacts expected after the grasp, moving obstacles checked
+where they will be within ``horizon_s`` with a clearance ``margin_m``, and the task re-anchored
+where its object is now (:func:`reanchored`). The differences from A1-A2: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -99,7 +79,7 @@ def _obstacle_placements(model, v_full: np.ndarray | None, horizon_s: float) -> 
 
 def obstacle_clearance_reason(connector: Connector, q_path: list[np.ndarray], v_full, *, margin_m: float, horizon_s: float) -> Reason | None:
     """The first configuration of ``q_path`` within ``margin_m`` of an obstacle placed where it is or
-    will be within ``horizon_s`` (module docstring), as a collision reason; None if clear."""
+    will be within ``horizon_s`` (docs/design-notes.md), as a collision reason; None if clear."""
     model = connector.model
     obstacles = model.handles.obstacle_bodies
     if not obstacles or not q_path:
@@ -152,7 +132,7 @@ def recheck_remaining(
     horizon_s: float = 0.0,
 ) -> tuple[bool, str | None, Reason | None]:
     """A1-A2 for the via points ``first_via`` ... of sample ``b`` from configuration ``q_full``
-    (module docstring): ``(feasible, failed via point name, reason)``."""
+    (docs/design-notes.md): ``(feasible, failed via point name, reason)``."""
     handles = connector.model.handles
     connector.set_configuration(q_full)
     # A measured joint a hair past its limit (the plant's limits are stiff springs, a push
@@ -212,7 +192,7 @@ def recheck(
     horizon_s: float = 0.0,
 ) -> RecheckResult:
     """The re-check of the active ``sct`` in state ``state_index`` at sample ``b``, with ``task``
-    placed where its object is in ``q_full`` (module docstring)."""
+    placed where its object is in ``q_full`` (docs/design-notes.md)."""
     start = time.perf_counter()
     state = sct.states[state_index].template
     first_via = state.to_via

@@ -1,23 +1,10 @@
 """Constraint refinement, steps B3 and B4 of the paper (sec. V-B).
 
-Step B3 grows a roadmap of TSR coordinate samples from b_entry, the entry of the one path that
-A1-A2 found. A new sample b_i is drawn in the vicinity of a feasible roadmap node (uniformly within
-:attr:`RefinementSettings.step` on every free row, clipped to the template's bounds and to the
-maximum region size around b_entry), then two connections are checked: the node's first offset
-e^1 to e_i^1 (for the root node that is e^1_entry, as in the paper), and the chain e_i^1 ... e_i^n
-(as in A2). If both succeed b_i is feasible and becomes a node that the roadmap grows from;
-otherwise it is infeasible and the roadmap does not grow past it. A node that keeps proposing
-samples too close to existing ones is retired. Growth stops when no node is left, or at the caller's
-bounds on samples and time.
-
-Step B4 turns the roadmap into B_ref: the box, over the free rows, that contains b_entry, has only
-feasible samples at its limits and contains no infeasible sample. "Largest" is decided greedily:
-start from the bounding box of all feasible samples; while an infeasible sample lies inside (limits
-included), cut one free row just inside that sample (to the nearest feasible value between it and
-b_entry) and re-tighten to the feasible samples left; among the possible cuts take the one that
-keeps the largest sum of row widths, each normalised by its sampling step (ties: more feasible
-samples kept). The result holds exactly for the samples it has: no infeasible sample is in B_ref,
-every limit is a feasible sample's coordinate, and B_ref lies inside B.
+Step B3 grows a roadmap of TSR coordinate samples from b_entry (the entry of the one path A1-A2
+found), each new sample connected from a feasible node and along its chain as in A2. Step B4 turns
+the roadmap into B_ref: the box over the free rows that contains b_entry, has only feasible samples
+at its limits and contains no infeasible sample, found by greedy cuts.
+The growth and the cut rule: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -173,7 +160,7 @@ def grow_roadmap(connector: Connector, task: Task, feasibility: FeasibilityResul
 def largest_box_without_infeasible(
     b_entry: np.ndarray, feasible: np.ndarray, infeasible: np.ndarray, free: np.ndarray, scale: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Step B4 on the free rows (see the module docstring for how "largest" is decided)."""
+    """Step B4 on the free rows (see docs/design-notes.md for how "largest" is decided)."""
     entry = b_entry[free]
     points = feasible[:, free]
     bad = infeasible[:, free] if infeasible.size else np.zeros((0, free.size))

@@ -1,20 +1,10 @@
 """The impedance controller replayed on the robot's dynamics, without contact (paper sec. VI-D).
 
-The kinematic connect step (``connect.py``) follows the EE path with damped least squares and a
-model of the null space. The paper explains its prediction errors by that kinematic model
-against the controller's null-space motion: the robot's joints drift where the dynamics, not a
-pseudo-inverse, put them. Near an obstacle those few millimetres decide. A :class:`ControllerRollout`
-closes that gap where it matters: it runs the runtime's own control law
-(:class:`~sct_drake.control.impedance.CartesianImpedanceLaw`, the scenario's gains, the same
-zero-order hold period) on the robot-only
-control plant (``make_control_plant``: the controller's dynamics model) behind a desired pose that
-moves along the interpolator's slerp path at its speed limits, and integrates the arm's forward
-dynamics (semi-implicit Euler at the controller period; the URDF joint damping implicitly; joint
-limits as stops). Contact is not simulated: the caller checks the rolled-out configurations for
-collisions on the planning model.
-
-Everything (plant, contexts, law) is built once per planner; a rollout allocates only small
-numpy arrays.
+A :class:`ControllerRollout` runs the runtime's own control law
+(:class:`~sct_drake.control.impedance.CartesianImpedanceLaw`, the scenario's gains and period) on the
+robot-only control plant behind a desired pose moving along the interpolator's slerp path, and
+integrates the arm's forward dynamics (semi-implicit Euler, joint limits as stops). Contact is not
+simulated: the caller checks the configurations for collisions. Why: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -72,7 +62,7 @@ def semi_implicit_step(
 
 
 class ControllerRollout:
-    """Rolls the impedance-controlled arm along an EE path (see the module docstring)."""
+    """Rolls the impedance-controlled arm along an EE path (see docs/design-notes.md)."""
 
     def __init__(self, scenario: Scenario, *, speeds: SpeedLimits | None = None):
         self.control = make_control_plant(scenario)

@@ -1,19 +1,10 @@
 """The virtual walls in every mode: a look-ahead that stops a commanded motion before any robot
 body comes within a margin of the walls, the wheelchair or its user.
 
-Inside a task the SCT's refined constraints keep the arm clear (the planner checked them). In the
-default mode, while guided, and after an abort the user's joystick moves the commanded pose
-freely; :class:`WallGuard` judges every new command before the state machine takes it. From the
-measured configuration, the arm's configuration at the commanded pose carried on along its motion
-for ``lookahead_s`` is estimated by one damped least-squares step of the EE Jacobian; where that
-brings a robot body (every link, elbow and forearm included, not only the hand) within
-``margin_m`` of a protected body and nearer than it is now, the command is refused: the state
-machine keeps its previous command, so the arm stops short of the wall and never pushes through.
-Motion away from a wall, or along it outside the margin, is allowed.
-
-The protected bodies are the scenario's virtual walls and its wheelchair; the queries run on a
-scratch context of the planning model's diagram (never the simulation's, never the planner's),
-with collision filters that leave only robot-protected pairs.
+:class:`WallGuard` judges every new command outside a task (default mode, guided, after an abort)
+before the state machine takes it: where the configuration estimated ``lookahead_s`` ahead brings a
+robot body within ``margin_m`` of a protected body and nearer than now, the command is refused and
+the previous one kept. How it estimates and queries: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -77,7 +68,7 @@ class WallScratch:
 
 
 class WallGuard:
-    """Judges commanded EE motions against the virtual walls and the wheelchair (module docstring)."""
+    """Judges commanded EE motions against the virtual walls and the wheelchair (docs/design-notes.md)."""
 
     def __init__(self, model: PlanningModel, *, margin_m: float = WALL_MARGIN_M, lookahead_s: float = WALL_LOOKAHEAD_S):
         if not (margin_m > 0 and lookahead_s >= 0):

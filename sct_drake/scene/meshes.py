@@ -1,19 +1,9 @@
 """Meshes Drake cannot read, converted once into a cache: a vendor's model loads as shipped.
 
-Drake reads OBJ, VTK and glTF meshes, not STL or COLLADA (DAE), which most vendors' URDFs use
-(Kinova's, Franka's). :func:`loadable_model` returns the model file itself when it needs no
-conversion, else a rewritten copy in the cache whose STL/DAE meshes point to OBJ conversions:
-
-* each mesh is converted with trimesh (a maintained mesh library; DAE through pycollada) into
-  ``<cache>/meshes/<sha256 of the file>.obj``, once: the cache key is the file's content, so an
-  edited mesh is converted again and the original is never touched;
-* the rewritten model lies in ``<cache>/models/<sha256 of the model and its meshes>/``, with every
-  mesh reference made absolute (so the copy loads from anywhere);
-* ``package://NAME/...`` references resolve through the scenario's packages, relative ones
-  against the model file's folder;
-* a mesh that is missing or cannot be read is a one-line :class:`ScenarioError` naming it.
-
-The cache is ``$SCT_DRAKE_CACHE`` if set, else ``$XDG_CACHE_HOME/sct_drake`` (``~/.cache/sct_drake``).
+:func:`loadable_model` returns the model file itself when it needs no conversion, else a rewritten
+copy in the cache whose STL/DAE meshes point to OBJ conversions (trimesh), keyed by content.
+:func:`cache_dir` is ``$SCT_DRAKE_CACHE`` if set, else ``$XDG_CACHE_HOME/sct_drake``
+(``~/.cache/sct_drake``). The cache's layout: docs/design-notes.md.
 """
 
 from __future__ import annotations

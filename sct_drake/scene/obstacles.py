@@ -1,29 +1,10 @@
-"""Moving obstacles of a scenario (the paper's sec. VII future work: "dynamic obstacles").
+"""Moving obstacles of a scenario: bodies that move on their own, played back in simulated time.
 
-A scenario's ``obstacles:`` list names bodies that move on their own, played back in simulated
-time: a box that slides into the approach path, a person's forearm reaching across, a hand that
-pushes the bottle along the shelf. Each obstacle is::
-
-    - id: forearm                                   # unique among objects and obstacles
-      model: package://sct_drake_models/objects/forearm.sdf   # one body, resolved like objects' models
-      pose: {xyz: [1.0, -0.9, 0.8], rpy_deg: [0, 0, 0]}       # at t = 0
-      waypoints:                                    # times strictly increasing, > 0
-        - {t: 2.0, xyz: [1.0, -0.9, 0.8], rpy_deg: [0, 0, 0]} # (holds the start until 2 s)
-        - {t: 8.0, xyz: [1.0, 0.0, 0.8], rpy_deg: [0, 0, 0]}  # then crosses at 0.15 m/s
-
-The pose is piecewise linear in time between the knots (0, ``pose``), (t1, waypoint 1), ... (the
-rotation by slerp) and holds the last waypoint after it (:class:`ObstacleTrajectory`).
-
-How it moves (``sct_drake.systems.obstacle_driver``): every obstacle is a free body of the
-simulation plant, gravity off for its model instance, driven onto its trajectory by a stiff PD on
-its pose with velocity feed-forward, applied as an externally applied spatial force at its centre
-of mass (natural frequency :data:`DRIVE_FREQUENCY_HZ`, critically damped, gains scaled by the
-body's mass and rotational inertia). It collides with the robot and the scene like any body; a
-robot pushing on it with the impedance controller's ~10 N moves it by about a millimetre, so it is
-kinematic for every purpose here (tests/scene/test_obstacles.py measures the tracking error), and it
-pushes free objects it meets. Being a free body of the plant, its pose is part of the plant's
-positions: the planner's model, which is built from the same scenario, sees it (and every object
-it pushed) where it is whenever a planner is given the plant's configuration.
+A scenario's ``obstacles:`` list gives each an ``id``, a one-body ``model``, a ``pose`` at t = 0 and
+``waypoints`` (``t``, ``xyz``, ``rpy_deg``); the pose is piecewise linear in time between them
+(rotation by slerp) and holds the last one (:class:`ObstacleTrajectory`). The simulation drives each
+as a free body (``sct_drake.systems.obstacle_driver``). The YAML form and how the drive works:
+docs/design-notes.md.
 """
 
 import math
@@ -55,7 +36,7 @@ ObstaclePose = Pose
 
 @dataclass
 class ObstacleSpec:
-    """A moving obstacle (module docstring): ``id``, ``model`` (a one-body URDF/SDF), ``pose`` at
+    """A moving obstacle (docs/design-notes.md): ``id``, ``model`` (a one-body URDF/SDF), ``pose`` at
     t = 0 and ``waypoints`` played back in simulated time (may be empty: the obstacle stands)."""
 
     id: str = ""

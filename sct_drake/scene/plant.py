@@ -2,16 +2,9 @@
 
 One function, :func:`populate_plant`, adds the robot, the wheelchair, the virtual walls and the
 objects of a :class:`~sct_drake.scene.scenario.Scenario` to a plant, so the simulation plant
-(:func:`add_scene`), the planner's separate plant (``sct_drake.planning.model.PlanningModel``) and the controller's
-robot-only plant (:func:`make_control_plant`) can never drift apart in geometry.
-
-Collision filters: bodies joined by a joint are filtered by the plant
-(``adjacent_bodies_collision_filters``); the robot model declares filter groups for the wrist and
-hand and for the base column, whose primitives overlap by design; bodies welded to the world
-(wheelchair, walls, furniture) are filtered among themselves by Drake. The planner's model
-(``sct_drake.planning.model.PlanningModel``) also filters every pair that does not involve the
-robot (a mug resting on a table is not a kinematic limitation). Contacts between the hand and the object being grasped are *expected contacts*
-(:meth:`SceneHandles.expected_contacts`), which the planner ignores while grasping.
+(:func:`add_scene`), the planner's plant (``sct_drake.planning.model.PlanningModel``) and the
+controller's robot-only plant (:func:`make_control_plant`) can never drift apart in geometry.
+Collision filters and expected contacts: docs/design-notes.md.
 """
 
 from __future__ import annotations

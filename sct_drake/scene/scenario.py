@@ -1,19 +1,9 @@
 """Scenarios: what a simulation or a planning model is built from, as data.
 
 A scenario is a YAML file (see ``diagrams/*.yaml``) loaded with Drake's ``yaml_load_typed`` into
-the :class:`Scenario` dataclass below. Tests build scenarios from inline YAML strings with
-:func:`load_scenario_from_string`.
-
-Everything robot-specific (model file, joint names, end-effector frame, hand joints, start
-configuration) is in the scenario; the package hard-codes no joint or link name of the models.
-
-Before the typed loader sees a document, it is held to the limits of :mod:`sct_drake.scene.yaml_limits`
-(its size, its nesting depth, its number of values) and to the schema's types
-(:func:`sct_drake.scene.schema.first_mismatch`: a scalar where a list belongs names the field, rather
-than being read as a list of its letters).
-
-A mistake in a scenario raises :class:`ScenarioError` (a :class:`~sct_drake.errors.SctDrakeError`) with a one-line message
-that names the file and the field.
+the :class:`Scenario` dataclass below (:func:`load_scenario`; :func:`load_scenario_from_string` for
+inline YAML). Everything robot-specific is in the scenario; the package hard-codes no joint or link
+name. A mistake raises :class:`ScenarioError` with a one-line message naming the file and the field.
 """
 
 import dataclasses

@@ -1,22 +1,10 @@
 """Gains, speeds and tolerances as data: one dataclass each, read from the scenario.
 
-A scenario may set any of them in its ``control`` block (see :class:`ControlSettings`); what it
-leaves out keeps the documented default below. Every runtime system and the planner read the
-same objects, so the planner's model of the controller cannot drift from the controller:
-
-* :class:`Tolerances`: when the IK has converged, when an SCT transition fires, how far the EE may
-  lag its path: used by the connect step (sec. V-A), the SCT transitions (sec. III) and the bench's
-  Drake baseline. A task template's ``transition_tolerance`` overrides the transition pair.
-* :class:`SpeedLimits`: the slerp interpolator's velocity limits (sec. III), which also set the
-  joystick's full-deflection speeds and the planner's EE paths (sec. V-A: the same interpolator).
-* :class:`ImpedanceGains`: the Cartesian impedance controller ([14]) and its digital period.
-* :class:`HandGains`: the fingers' torque-limited PD and the "settled" test.
-* :class:`StateMachineSettings`: the SCT state machine's period and active-mode speeds.
-
-The stiffness and damping fields of :class:`ImpedanceGains` and :class:`HandGains` default to
-``None``: derived from the robot's own effort limits and inertia when its controller is built
-(``sct_drake.control.gains``, whose docstring gives the formulas), so one arm's constants are not
-another's. A number in the scenario's ``control`` block overrides the derived value.
+A scenario may set any of them in its ``control`` block (:class:`ControlSettings`); what it leaves
+out keeps the default below. Every runtime system and the planner read the same objects, so the
+planner's model of the controller cannot drift from the controller: :class:`Tolerances`,
+:class:`SpeedLimits`, :class:`ImpedanceGains`, :class:`HandGains`, :class:`StateMachineSettings`.
+Stiffness and damping left ``None`` are derived from the robot (``sct_drake.control.gains``).
 """
 
 import math

@@ -1,18 +1,9 @@
 """Task templates (paper sec. VI, Fig. 7) and the object database (sec. III).
 
-A task template is a data file in ``sct_drake/scene/task_templates/``: the object frame that is the
-TSR origin w, the bounds B^w (eq. 2), the chain of end-effector offsets (eq. 7) as named via
-points, the SCT states with their active constraints and transitions, the transition tolerance
-and the activation distance. :func:`load_template` validates a file and raises ValueError naming
-the file and the field; a file beyond the limits of :mod:`sct_drake.scene.yaml_limits` (size, nesting
-depth, number of values) is refused before it is loaded.
-
-The object database maps object classes, arranged in a small hierarchy, to templates: a class
-gets the template of its nearest ancestor that has one, so every object in a scenario gets the
-SCT of its class, placed at its pose (:func:`tasks_for_scenario`). Furniture has no template.
-
-This module knows nothing of systems or plants; placing a task needs only the pose of the
-object's frame, which the caller supplies.
+A task template is a data file in ``sct_drake/scene/task_templates/``: the TSR origin, the bounds
+B^w (eq. 2), the chain of offsets (eq. 7) as named via points, the SCT states, the transition
+tolerance and the activation distance (:func:`load_template`). The object database maps object
+classes, in a small hierarchy, to templates (:func:`tasks_for_scenario`). No systems or plants.
 """
 
 import dataclasses

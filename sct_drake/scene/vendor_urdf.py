@@ -1,26 +1,9 @@
 """What a vendor's URDF carries that Drake's parser refuses, and the scenario's collision filters.
 
 :func:`normalize` edits a parsed URDF (an ``ElementTree`` root) in place and returns what it
-changed (one phrase each, empty when the file loads as it is, which is the case for every model
-``models/`` ships: then nothing is rewritten). ``sct_drake.scene.meshes.loadable_model`` calls it and
-writes the edited copy into its cache beside the mesh conversions; the vendor's file is never
-touched.
-
-* ``<link name="world">`` and the joints that attach the robot to it: Gazebo descriptions weld
-  the base to the world themselves (franka_description with ``gazebo:=true``), which would make a
-  loop with the scenario's mount weld. The scenario places the robot (``robot.mount_frame``,
-  ``mount_pose``).
-* A second ``SimpleTransmission`` on a joint: ROS descriptions declare one per hardware interface
-  (position, velocity, effort: franka_description again), Drake makes an actuator of each and
-  refuses the duplicate name. The first is kept (the effort limit is the joint's all the same).
-* ``<mechanicalReduction>`` other than 1 in a transmission's actuator: Drake ignores it with a
-  warning at every parse (the effort limit is the joint's; the reflected inertia it would scale
-  is ``robot.rotor_inertia``), so it is dropped.
-* ``robot.collision_filters`` of the scenario: pairs of robot links whose collisions are not
-  checked (links that overlap by design, such as a parallel-linkage gripper's knuckles and
-  fingers, or a base's sub-links) become Drake collision filter groups
-  (``<drake:collision_filter_group>``), so the simulation, the planner and the controller's
-  model all filter them.
+changed (empty for every model ``models/`` ships); ``sct_drake.scene.meshes.loadable_model`` writes
+the edited copy into its cache, never touching the vendor's file. What it edits and why:
+docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -103,7 +86,7 @@ def _add_collision_filters(root: ElementTree.Element, pairs: list[list[str]], *,
 
 
 def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] = (), source: str = "<scenario>") -> list[str]:
-    """Edits the URDF ``root`` in place (module docstring); returns what it changed (empty: the
+    """Edits the URDF ``root`` in place (docs/design-notes.md); returns what it changed (empty: the
     file is fine as it is). An SDF (or anything but a URDF ``<robot>``) is left alone."""
     if root.tag != "robot":
         if collision_filters:

@@ -1,22 +1,9 @@
 """Limits on a user's YAML document (a scenario, a task template), checked before it is loaded.
 
-PyYAML and Drake's typed loader build a document recursively and in pure Python: a few thousand
-nested brackets overflow Python's stack (a RecursionError), a megabyte of numbers keeps Drake's
-loader busy for many seconds, and a few kilobytes of aliases (``*name``) that refer to lists of
-aliases expand to millions of values. So a document is refused, with a one-line error naming the
-limit, when it is:
-
-* longer than :data:`MAX_YAML_BYTES` (checked before anything is parsed; a file by its size on
-  disk, before it is read);
-* nested deeper than :data:`MAX_YAML_DEPTH` mappings and lists, an alias counting as deep as the
-  node it refers to;
-* more than :data:`MAX_YAML_NODES` values (scalars, mappings, lists), aliases expanded.
-
-The shipped scenarios are at most 2.3 KB, 4 levels deep and 170 values. Depth and count are
-measured in one pass over the parser's events (:func:`yaml.parse`, libyaml's parser when PyYAML
-has it), which keeps a stack of the open collections and never recurses. A document that does not
-parse passes: the loader reports its syntax error. :func:`load_plain` then loads it with libyaml
-(when available) and refuses a key given twice in one mapping.
+A document longer than :data:`MAX_YAML_BYTES`, nested deeper than :data:`MAX_YAML_DEPTH` or with more
+than :data:`MAX_YAML_NODES` values (aliases expanded) is refused with a one-line error naming the
+limit, measured in one non-recursive pass over the parser's events. :func:`load_plain` loads a
+document and refuses a key given twice. Why these limits: docs/design-notes.md.
 """
 
 from __future__ import annotations

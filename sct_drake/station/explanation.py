@@ -1,20 +1,9 @@
 """What the robot decided, in words a user understands (the captions of the live page and the replays).
 
-* :func:`body_phrase`: a body label ``model::body`` as words: ``arm8::arm8_finger_a`` (a hand body
-  of a robot named arm8) is "the hand's finger", ``shelf::sideboard`` "the shelf's sideboard". The
-  words come from the names
-  alone, with the scene's structure for the robot: a body of the robot's model instance is the
-  hand's (a body of :attr:`~sct_drake.scene.plant.SceneHandles.hand_bodies`) or the arm's, any other
-  body belongs to its model instance (``virtual_walls`` is "the virtual walls"). The part is the
-  body name less the model's name at its front (or the words all the model's bodies start with,
-  ``j2s7s300_`` of a robot named jaco2), less generic words (``link``) when others remain
-  and less a trailing index (``_a``, ``_1``) after a word that names the part: there is no table
-  of this robot's names.
-* :func:`describe_reason`: the planner's reason ``{kind, detail, bodies}`` as one sentence, with
-  the failed step first ("A1: the hand's finger would hit the shelf's sideboard").
-* :func:`describe_status`: the state machine's ``status`` as a :class:`Caption` (the mode, the SCT
-  state, a completed task, a refusal and its reason, and the guidance to the fallback's suggestion:
-  searching, the suggestion in words and how to take it, the way there, none and why).
+:func:`body_phrase` turns a body label ``model::body`` into words ("the hand's finger", "the shelf's
+sideboard") from the names alone; :func:`describe_reason` turns the planner's reason into one
+sentence with the failed step first; :func:`describe_status` turns the state machine's ``status``
+into a :class:`Caption`. How names become words: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -88,7 +77,7 @@ def _possessive(owner: str, part: list[str]) -> str:
 
 
 def body_phrase(label: str, handles=None) -> str:
-    """``model::body`` in words (see the module's docstring); ``handles``
+    """``model::body`` in words (see docs/design-notes.md); ``handles``
     (:class:`~sct_drake.scene.plant.SceneHandles`) tells the robot's hand and arm apart."""
     model, separator, body = label.partition("::")
     if not separator:

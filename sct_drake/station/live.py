@@ -1,30 +1,11 @@
 """The live session's gate: the one way from a browser into a running session (``sct-drake teleop``).
 
-Drake's Meshcat draws the scene, but it has no access control and it aborts the whole process on a
-websocket message it cannot parse. So it listens on 127.0.0.1 only, on a port of its own, and nothing
-a browser sends ever reaches it. A :class:`LiveGate` is what the user opens instead
-(``http://127.0.0.1:PORT/?token=TOKEN``): a small HTTP and websocket server in a daemon thread that
-
-* serves Drake's page and its files (plain GETs passed on to Drake's server); the page itself only
-  with the session's token (``secrets.token_urlsafe``) in the query, 403 otherwise;
-* accepts a websocket only with the token (compared in constant time) and an ``Origin`` that is the
-  gate's own (``http://127.0.0.1:PORT``, ``http://localhost:PORT``, the ``--host`` address; with a
-  wildcard host, ``http://`` + the request's ``Host`` when that is an IP address); anything else is
-  403 and counts as a refused connection (:meth:`LiveGate.refused`), nothing more;
-* relays what Drake's Meshcat sends (one upstream websocket per browser connection) to the browser
-  as it is, and decodes what the browser sends itself (:mod:`sct_drake.station.live_input`), never passing
-  it on: a click of a button registered with :meth:`LiveGate.AddButton` is counted, a gamepad
-  frame sets the gamepad, any other frame is dropped and counted by kind (:meth:`LiveGate.faults`).
-
-The joystick sources (``sct_drake.systems.joystick_sources``) read the gate as they would read a
-Meshcat: ``GetButtonClicks``, ``GetGamepad``, ``GetNumActiveConnections``. The gate's handlers
-catch and count every exception; should its thread end anyway, it reports no connection, which
-the sources turn into a zero command. A browser that goes away leaves the arm holding (no
-connection: zero command, the gamepad cleared); the gate keeps accepting the page's reconnect.
-
-The gate never calls Drake's Meshcat from its own thread (Drake's Meshcat is bound to the thread
-that made it): :meth:`LiveGate.AddButton` and :meth:`LiveGate.DeleteButton` pass the control on to
-Drake's Meshcat in the caller's thread, so the page shows it.
+Drake's Meshcat has no access control and aborts on a message it cannot parse, so it listens on
+127.0.0.1 only and a :class:`LiveGate` is what the user opens (``http://127.0.0.1:PORT/?token=TOKEN``):
+a small HTTP and websocket server that serves Drake's page only with the session's token, accepts
+websockets only with the token and the gate's own ``Origin``, relays what Drake sends, and decodes
+what the browser sends itself (:mod:`sct_drake.station.live_input`), never passing it on.
+Its rules and threads: docs/design-notes.md (and docs/safety.md).
 """
 
 from __future__ import annotations
@@ -121,7 +102,7 @@ def _url_host(host: str) -> str:
 
 
 class LiveGate:
-    """The gate in front of ``meshcat`` (module docstring), listening on ``host:port`` (port 0: any
+    """The gate in front of ``meshcat`` (docs/design-notes.md), listening on ``host:port`` (port 0: any
     free one) at once; :meth:`close` stops it. The input methods are the ones the joystick sources
     call on a Meshcat."""
 

@@ -1,21 +1,9 @@
 """What a browser may send a live session, as the gate (:mod:`sct_drake.station.live`) decodes it.
 
-A frame is one websocket message. The page sends binary msgpack maps; two kinds are taken:
-
-* ``{"type": "button", "name": NAME}``: a click of the control NAME (a string of at most
-  :data:`MAX_NAME_CHARS`);
-* ``{"type": "gamepad", "gamepad": {"index": int, "button_values": [...], "axes": [...]}}``: the
-  browser's gamepad (``"gamepad": {}``: none), :func:`parse_gamepad`.
-
-Anything else is dropped with its fault kind (:data:`FAULT_KINDS`): not msgpack, or more than one
-value (``frame_malformed``); a text frame (``frame_text``); over :data:`MAX_FRAME_BYTES`
-(``frame_oversized``); not a map with a string ``type``, a field missing, of the wrong type or out
-of range (``frame_wrong_type``); another ``type`` (``frame_unknown_type``). A gamepad frame that is
-wrong is also no command: it reads as no gamepad until the next good one (a stick left at its last
-value by a broken frame would move the arm by itself). The gate adds ``frame_unknown_button`` (a
-click of a control it does not know), ``upstream_unavailable`` and ``gate_error``.
-
-Pure Python and msgpack.
+A frame is one websocket message, a binary msgpack map; two kinds are taken: ``{"type": "button",
+"name": NAME}`` and ``{"type": "gamepad", "gamepad": {...}}`` (:func:`parse_gamepad`). Anything else
+is dropped with its fault kind (:data:`FAULT_KINDS`); a bad gamepad frame reads as no gamepad.
+The kinds: docs/design-notes.md. Pure Python and msgpack.
 """
 
 from __future__ import annotations

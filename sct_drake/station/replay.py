@@ -1,16 +1,9 @@
 """Replays that explain themselves: captions over the Meshcat StaticHtml, following its animation.
 
-``Meshcat.StaticHtml()`` is a self-contained page (the scene, the recorded animation) without the
-controls of the live page, so a status shown as a Meshcat button is lost. :func:`with_overlay`
-puts the captions into the page itself: a box over the scene whose headline and detail follow the
-animation's time (``viewer.animator.time`` of the page's Meshcat viewer, read every frame), and
-below it the whole timeline as a list, so every caption is text in the page (offline, and in
-Chromium's ``--dump-dom``) whatever the time. A page without an animation (a snapshot of a live
-session) shows the last caption.
-
-:class:`Narration` collects the captions of a run; :meth:`Narration.observe` turns the state
-machine's status at each check of a run into captions, and :func:`iframe` embeds a page in a
-notebook output (``srcdoc``), where it stays self-contained.
+:func:`with_overlay` puts the captions into the self-contained page: a box over the scene that
+follows the animation's time, and the whole timeline as a list below it. :class:`Narration`
+collects the captions of a run (:meth:`Narration.observe`); :func:`iframe` embeds a page in a
+notebook output. Details: docs/design-notes.md.
 """
 
 from __future__ import annotations

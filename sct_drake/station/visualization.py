@@ -1,28 +1,9 @@
 """Meshcat drawings of the planning subsystem's results (paper Figs. 5 and 6).
 
-* :func:`draw_tsr_samples`: entry poses sampled from a task's TSR, as small spheres;
-* :func:`draw_refined_constraints`: the refined region drawn as in Fig. 6, green lines (thin tubes:
-  WebGL lines are one pixel wide) from the object at
-  the refined limits (for a yaw range: rays from the object's axis at yaw_min and yaw_max, at the
-  lowest and highest refined height; for a position range: the segment it spans);
-* :func:`draw_path`: the planned EE path (the connect waypoints of A1-A2) as a yellow tube;
-* :func:`highlight_bodies`: the bodies of an infeasible reason drawn red, live or from a time of a
-  recorded replay on; :func:`collision_point` and :func:`mark_point`: the colliding point;
-* :func:`draw_suggestion`: the fallback's suggestion on a refusal: a translucent ghost
-  of the hand at the suggested configuration and an arrow from the hand to it;
-* :func:`frame_task`: the camera on the task's object;
-* :func:`show_status`: the SCT state and the feasibility status as Meshcat controls (labelled
-  buttons, one per line; Drake's Meshcat has no text geometry, and a StaticHtml replay has no
-  controls: its captions are ``sct_drake.station.replay``'s overlay);
-* :func:`start_meshcat` and :func:`url_note`: a Meshcat on this machine, and how a remote browser reaches it.
-
-Drawing red: Meshcat sets a property on the objects under a path that exist when the property
-arrives, and a StaticHtml page replays the scene tree parents first, so a colour set on a body's
-node never reaches the geometry created below it. :func:`highlight_bodies` therefore hides each
-illustration geometry of the body (its own node) and shows a red copy of the shape next to it
-under the body's node, so the copy moves with the body; in a recording both are ``visible``
-keys of the animation (the only property Meshcat animates on any object), so the replay turns
-red at the refusal's time.
+:func:`draw_tsr_samples`, :func:`draw_refined_constraints` (Fig. 6), :func:`draw_path`,
+:func:`highlight_bodies` with :func:`collision_point` and :func:`mark_point`, :func:`draw_suggestion`,
+:func:`frame_task`, :func:`show_status` (Meshcat controls), and :func:`start_meshcat` with
+:func:`url_note`. What each draws and how bodies are drawn red in a replay: docs/design-notes.md.
 """
 
 from __future__ import annotations

@@ -3,22 +3,10 @@ background worker has it (the paper's sec. VI-D: "the initialization of shared c
 single path computed in Step A1-A2, which is then replaced with the entire region soon
 afterwards").
 
-Three policies (``StateMachineSettings.refinement``):
-
-* ``synchronous``: the paper's order, B3-B5 inside the activation request; the SCT starts with the
-  refined region (the activation waits for the roadmap).
-* ``deferred`` (the default for simulations, tests and sweeps): the SCT is activated at once on
-  the narrow region (the TSR collapsed to the entry sample ``b_entry`` that the path of A1-A2
-  satisfies); B3-B5 are computed in the same update but come into force
-  ``refinement_delay_s`` of simulated time later: deterministic, whatever the machine's speed.
-* ``background`` (teleop): activated at once on the narrow region; B3-B5 run in a worker thread
-  with a planner of its own (its own plant and context), and the refined region comes into
-  force at the first update after the worker is done: the state machine's update never waits.
-
-The swap is continuous: the state's TSR coordinates ``b`` stay at ``b_entry`` in the narrow
-region (it has no free row) and ``b_entry`` lies in the refined region (B4 keeps it), so the
-commanded pose is the same in both SCTs at the swap. A pending refinement that arrives after the
-task ended (completed, aborted) is dropped.
+Three policies (``StateMachineSettings.refinement``): ``synchronous`` (B3-B5 inside the activation
+request), ``deferred`` (activated at once on the narrow region, the refined one in force
+``refinement_delay_s`` of simulated time later; the default) and ``background`` (B3-B5 in a worker
+thread; teleop). The swap is continuous. Details: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -100,7 +88,7 @@ class PendingRefinement:
 
 
 class ActivationPolicy:
-    """Makes the activation plan and delivers its refinement per the policy (module docstring)."""
+    """Makes the activation plan and delivers its refinement per the policy (docs/design-notes.md)."""
 
     def __init__(self, planner, policy: str, *, delay_s: float = 0.1, worker_planner=None):
         if policy not in POLICIES:

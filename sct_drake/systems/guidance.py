@@ -1,60 +1,13 @@
 """Guidance to the fallback's suggestion in the default mode (the paper's sec. VI-D
 and VII future work: "fallback options ... in case a task is unfeasible").
 
-When the state machine refuses a task (with ``guidance`` on), the fallback search
-(``sct_drake.planning.fallback``, behind the planner's ``suggest(task_id, q_full)``) looks for a
-nearby activation pose from which the task is feasible. The search runs off the control loop by the
-state machine's refinement policy (:meth:`~sct_drake.systems.activation.ActivationPolicy.off_loop`):
-``deferred`` (simulations, tests) computes it in the update and brings it into force
-:data:`SEARCH_DELAY_S` of simulated time later (deterministic, about the search's 1 s budget);
-``background`` (teleop) runs it in the refinement's worker thread on the worker planner, so the
-update never waits; ``synchronous`` has it at once.
-
-The phases of a :class:`GuidanceState` (``status["guidance"]["phase"]``):
-
-* ``searching``: the search is on its way;
-* ``none``: it found no suggestion (``reason`` says why); the user goes on by hand;
-* ``offered``: a suggestion exists (``status["suggestion"]``: its ``xyz``, ``rpy``, ``q``, ...); a
-  press of the ``guide`` button (its rising edge) starts the guidance;
-* ``guiding``: the commanded pose moves along the straight line (slerp) from where the command was
-  at the press to the suggested pose. The user keeps the speed: the forward deflection of axis 0
-  (whatever the joystick's move/rotate mode) is the fraction of the speed limits (as in the SCTs'
-  guided states: the slower of position and rotation sets the pace); released, the command holds.
-  Any other input (axis 0 back, axis 1 or 2) or the abort button leaves the guidance at once (back
-  to ``offered``: a later press starts again from where the command is), and that update's twist
-  is the user's own command. Arriving (the progress at 1, the measured EE within the task's
-  transition tolerance of the suggested pose and at rest there: since the last update it moved
-  less than :data:`REST_FRACTION` of what the speed limits allow in one update) ends the guidance
-  (``"guided"`` in ``visited``) and drops the task's refusal, so the same update checks it again:
-  activation as usual. At rest, because the impedance-controlled arm lags the command: at the
-  guidance's full speed the EE enters the tolerance still moving, at its edge (2 cm short of the
-  suggestion), and a check from there is not the one the search made (from the suggested
-  configuration itself): it refused again where the arm was on its way. While guiding, the refused task is not re-checked on the way (the EE moving ``retry_distance_m``
-  would otherwise ask it again every few centimetres); other tasks are, as usual.
-
-From where the search started, the line to the suggestion is about the connect the search
-verified (the connect's slerp path; the impedance controller's null space differs). From anywhere
-else it is a straight line like the user's own default-mode moves, which nothing checks either;
-the check on arrival is what decides. A new refusal (of any task) replaces the guidance with a new
-search; an activation ends it.
-
-The arm's posture while guided (:class:`GuidancePosture`): the impedance controller's null space
-holds a posture, the scenario's start configuration without guidance. Guided there, the EE would
-reach the suggested pose with the rest of the arm wherever that old posture pulls it, not in the
-suggestion's configuration ``q`` that the search verified (the paper's null-space drift, sec. VI-D).
-From the press of guide on, the null-space posture is therefore the suggestion's ``q``, and it stays
-that after the arrival: the check there assumes, as every A1-A2 does, that the controller holds the
-configuration at activation (``check_feasibility`` sets the connect's posture to it), so the task
-is executed with the posture it was checked with. A later guidance to another suggestion takes that
-one's ``q``. Measured on the bench's first six collision-free infeasible starts per task
-(``python -m sct_drake.experiments.suggest --guided``): with neither, 3 of 18 guided runs were
-refused again on arrival (all Mug, from 2 cm short of the suggestion) and 15 completed; the posture
-alone left the 3, the rest test alone removed them; with both, none and 18 completed.
-
-Bad input is no command: the ``guide`` button not connected reads as not pressed, a non-finite
-value as not pressed and a fault (``buttons_invalid``); the axes are the state machine's checked
-ones; a suggestion whose ``q`` is not finite or not one value per arm joint leaves the posture as
-it was.
+After a refusal (with ``guidance`` on) the fallback search (``sct_drake.planning.fallback``) runs off
+the control loop by the refinement policy; a :class:`GuidanceState` then goes through the phases
+``searching``, ``none``, ``offered`` and ``guiding``: the ``guide`` button leads the commanded pose
+along a straight line to the suggestion at the user's pace, and arrival (at rest, within the
+transition tolerance) drops the refusal so the task is checked again. :class:`GuidancePosture` holds
+the suggestion's configuration as the null-space posture from the press on.
+The phases, the posture and the measurements behind them: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -83,7 +36,7 @@ SEARCHING, NONE, OFFERED, GUIDING = "searching", "none", "offered", "guiding"
 
 @dataclass(frozen=True)
 class GuidanceState:
-    """The guidance of one refused task (module docstring); immutable, replaced in updates.
+    """The guidance of one refused task (docs/design-notes.md); immutable, replaced in updates.
 
     ``suggestion``: the fallback's ``Suggestion`` (``pose``, ``to_json()``); ``tolerances``: the
     task's (``at_goal``); ``X_start``: where the command was when the guidance started;
@@ -131,7 +84,7 @@ def guide_pressed(port, context, faults: list) -> bool:
 
 
 class Guidance:
-    """The guidance's steps, called by the state machine in the default mode (module docstring)."""
+    """The guidance's steps, called by the state machine in the default mode (docs/design-notes.md)."""
 
     def __init__(
         self, policy: ActivationPolicy, *, period: float, max_linear_speed: float, max_angular_speed: float, delay_s: float = SEARCH_DELAY_S

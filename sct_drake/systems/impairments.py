@@ -1,37 +1,10 @@
 """Impaired input: what a person's hand makes of the command they intend (the simulated users).
 
-:class:`ImpairedInput` takes an intended joystick command (``axes``, ``buttons`` and the hand
-button of the no-shared-control condition, ``hand``) and outputs what reaches the joystick, after
-impairments that can be combined (:class:`Impairment`, every one off at zero):
-
-* a **dead band of intent**: an intended axis smaller than ``dead_band`` (fraction of full
-  deflection) is not made at all (a person does not produce deflections that small on purpose);
-* a **reaction delay** of ``delay_s``: the command is what was intended ``delay_s`` ago (a
-  ring buffer of intents);
-* **moments of no input**: Poisson onsets at ``pause_per_min``, each an exponentially distributed
-  ``pause_s`` (mean) in which the hand is off the stick: axes and intended buttons are zero (the
-  hand command, a toggle's state, holds);
-* **tremor**: per axis, Gaussian white noise through a 2nd-order resonator (an AR(2) filter, its
-  poles at radius ``exp(-pi * tremor_bandwidth_hz * dt)`` and angle ``2 pi tremor_hz dt``), scaled
-  to ``tremor_rms`` stationary RMS, added to the axes;
-* **drift**: per axis, a slowly wandering bias, an Ornstein-Uhlenbeck process of stationary
-  standard deviation ``drift_std`` and time constant ``drift_tau_s`` (started from its stationary
-  distribution), added to the axes;
-* **unintended presses** of the mode switch and the abort button, Poisson onsets at
-  ``mode_press_per_min`` and ``abort_press_per_min``, each held ``press_s`` (a new one of the same
-  button starts only after the last one ended).
-
-The axes are then clipped to the joystick's [-1, 1]; a non-finite intended axis is taken as 0 and
-a non-finite button as not pressed, so no NaN is ever produced. Every random number is a pure
-function of ``(seed, step)`` (drawn in blocks of :data:`BLOCK` steps from
-``np.random.default_rng([seed, block])``), so a run is the same for a seed whatever order Drake
-evaluates things in. The update runs every :data:`PERIOD_S` (the joystick's period); the outputs
-are the state the last update wrote (no direct feedthrough, so no algebraic loop with a user that
-watches the joystick), which is part of the delay: the total delay is ``max(delay_s, PERIOD_S)``.
-``effort`` is the integral of ``sum(|axes|)`` of the output (s).
-
-The three named levels are :data:`LEVELS` (see :data:`MODERATE` and :data:`SEVERE` for the numbers
-and why).
+:class:`ImpairedInput` takes an intended joystick command (``axes``, ``buttons``, ``hand``) and
+outputs what reaches the joystick after impairments that can be combined (:class:`Impairment`, each
+off at zero): a dead band of intent, a reaction delay, moments of no input, tremor, drift and
+unintended presses. Every random number is a pure function of ``(seed, step)``. The named levels
+are :data:`LEVELS`. The models and their parameters: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -53,7 +26,7 @@ _NOISE = 10
 
 @dataclass(frozen=True)
 class Impairment:
-    """The parameters of :class:`ImpairedInput` (see the module docstring); all off by default."""
+    """The parameters of :class:`ImpairedInput` (see docs/design-notes.md); all off by default."""
 
     name: str = "custom"
     tremor_rms: float = 0.0
@@ -150,7 +123,7 @@ def _finite(values, size: int) -> np.ndarray:
 
 
 class ImpairedInput(LeafSystem):
-    """An intended joystick command through an :class:`Impairment` (module docstring).
+    """An intended joystick command through an :class:`Impairment` (docs/design-notes.md).
 
     .. pydrake_system::
 

@@ -1,19 +1,11 @@
 """Where joystick input comes from: a script, keyboard keys or a gamepad in the browser page.
 
 Each source outputs ``axes`` (3) and ``buttons`` (2: mode switch, abort) for the
-:class:`~sct_drake.systems.joystick.Joystick`; the keyboard, the gamepad and their mixer also
-output ``guide`` (1: the guidance to a refused task's suggestion, ``sct_drake.systems.guidance``),
-which goes to the state machine's ``guide`` input (a script has none: not pressed). A source that has not heard from the user for
-:data:`~sct_drake.control.faults.NO_INPUT_TIMEOUT_S` (0.25 s by default) gives a zero command: a script
-(or a recording) between samples further apart and after its last sample, the keyboard when no
-key was pressed, a gamepad whose page has no open connection or that is disconnected. A person
-sits next to the arm: silence is no command, never the last command repeated.
-
-The keyboard and gamepad sources read the page through an input object with Meshcat's input
-methods (``AddButton``, ``GetButtonClicks``, ``GetGamepad``, ``GetNumActiveConnections``): in a
-live session the :class:`~sct_drake.station.live.LiveGate`, which checks the session's token and the
-page's Origin and decodes the browser's frames itself; a Drake ``Meshcat`` also works (its own,
-unauthenticated input: tests and notebooks on this machine).
+:class:`~sct_drake.systems.joystick.Joystick`; the keyboard, the gamepad and their mixer also output
+``guide`` (1). A source that has not heard from the user for
+:data:`~sct_drake.control.faults.NO_INPUT_TIMEOUT_S` gives a zero command: silence is no command.
+The page is read through a Meshcat-like input object (a :class:`~sct_drake.station.live.LiveGate`
+live, a Drake ``Meshcat`` in tests); details in docs/design-notes.md.
 """
 
 from __future__ import annotations

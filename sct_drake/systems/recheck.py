@@ -1,31 +1,11 @@
 """Re-checks of an active SCT while the scene changes (the paper's sec. VII "dynamic
 obstacles"), for :class:`~sct_drake.systems.shared_control.SharedControlStateMachine`.
 
-While a task is active, A1-A2 run again for the states still to come (``Planner.recheck``; the
-planning side in ``sct_drake.planning.recheck``) from the measured configuration, with the
-objects and obstacles where they are: whenever an object or obstacle moved more than
-``recheck_move_m`` (1 cm) since the last request, and, in a scene with obstacles (things that
-move by themselves) or while paused, every ``recheck_period_s`` (5 Hz by default). A scene of
-objects alone changes only when something pushes them, which the move trigger sees: there the
-periodic re-checks would cost the loop for nothing. The
-task's own object moves on purpose once grasped (lifted, a drawer pulled open, then released):
-from the state whose hand closes on it to the end of the task it is not watched for moves, and
-the rest of the task stays where the SCT was placed (``planning.recheck.handled``).
-
-The verdict never blocks the loop, as the refinement does not (``sct_drake.systems.activation``,
-whose policies it follows): with ``background`` the re-check runs in a worker thread on a
-planner with a model of its own and its verdict is taken at the first update after it is done;
-with ``deferred`` (simulations, tests) it is computed at the request and comes into force
-``recheck_delay_s`` of simulated time later (deterministic; the same latency whatever the
-machine); ``synchronous`` takes it at once. One re-check is in flight at a time.
-
-A failing verdict pauses the SCT: the state machine holds the commanded pose (the joystick moves
-nothing along the constraint, no transition fires), and the reason is in the ``status`` (and
-its caption). The re-checks go on; the first that passes resumes the SCT where it stopped. The
-abort button ends the task as ever. A passing verdict whose task moved with its object (pushed
-beyond the transition tolerance) re-anchors the SCT there (``sct`` of the result): the state,
-its progress and the sample ``b`` stay, the commanded pose follows the object (at the
-interpolator's speed); a refinement still pending for the old place is dropped.
+While a task is active, A1-A2 run again for the states still to come (``Planner.recheck``) when an
+object or obstacle moved more than ``recheck_move_m`` and, with obstacles or while paused, every
+``recheck_period_s``. Verdicts never block the loop (the refinement's policies apply). A failing
+verdict pauses the SCT until one passes; a passing one may re-anchor it where its object moved.
+When re-checks are asked and how verdicts apply: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -103,7 +83,7 @@ def _moved(before: tuple, now: tuple) -> float:
 
 
 class Rechecker:
-    """Asks for re-checks and delivers their verdicts per the policy (module docstring)."""
+    """Asks for re-checks and delivers their verdicts per the policy (docs/design-notes.md)."""
 
     def __init__(self, planner, settings, *, worker_planner=None):
         policy = settings.refinement
@@ -157,7 +137,7 @@ class Rechecker:
 
     def step(self, state, *, now: float, q_full, v_full, positions: tuple):
         """The active machine state with the latest verdict applied (pause, resume, re-anchor) and
-        a new re-check asked when one is due. Never waits (module docstring)."""
+        a new re-check asked when one is due. Never waits (docs/design-notes.md)."""
         rechecks = state.recheck
         if rechecks.pending is not None:
             verdict = self._verdict(rechecks.pending, now)

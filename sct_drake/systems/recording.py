@@ -1,23 +1,11 @@
 """Joystick recordings: ``t,axis0,axis1,axis2,mode,abort`` CSV files, read and written.
 
-The format (one header line, then one row per sample): ``t`` in seconds (finite, strictly
-increasing), the three axes (in [-1, 1]) and the two buttons (``mode``: the mode switch, ``abort``;
-0 or 1). ``sct-drake simulate SCENARIO --joystick FILE.csv`` replays a file through
-:class:`~sct_drake.systems.joystick_sources.ScriptedJoystickSource` (each row held until the next,
-at most :data:`~sct_drake.control.faults.NO_INPUT_TIMEOUT_S`: a gap in the recording is silence, not the
-last row repeated); ``sct-drake teleop SCENARIO --record FILE.csv`` writes one with
-:class:`JoystickRecorder`.
-
-What is wrong with a file is reported in one of two ways:
-
-* at load, as a one-line :class:`RecordingError` naming the file and the line: a missing or
-  different header, a row with a missing or extra field, a field that is not a number, a time that
-  is not finite or does not increase, no rows at all, every row at a negative time (a run starts at
-  0 s: nothing of it would play); and, by :func:`check_recording_plays` where the run's duration
-  is known, every row after the end of the run;
-* at run time, as faults (``sct_drake.control.faults``), because a real device can send them too: a value
-  that is NaN or infinite, an axis beyond [-1, 1], a button that is not 0 or 1. Those rows are
-  replayed as they are, and the Joystick turns each into no command and counts it.
+One header line, then one row per sample: ``t`` in seconds (finite, strictly increasing), three axes
+in [-1, 1], two buttons (0 or 1). ``sct-drake simulate --joystick FILE.csv`` replays a file through
+:class:`~sct_drake.systems.joystick_sources.ScriptedJoystickSource`; ``sct-drake teleop --record``
+writes one with :class:`JoystickRecorder`. A malformed file is a :class:`RecordingError` at load
+(:func:`check_recording_plays` once the duration is known); bad values are run-time faults.
+What is refused where: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -40,7 +28,7 @@ class RecordingError(SctDrakeError):
 
 
 def load_recording(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(times (n,), axes (n, 3), buttons (n, 2))`` of a recording (see the module docstring)."""
+    """``(times (n,), axes (n, 3), buttons (n, 2))`` of a recording (see docs/design-notes.md)."""
     path = Path(path)
     text = read_text_file(path, what=f"joystick recording (a CSV with header {','.join(HEADER)})", error=RecordingError)
     rows = list(csv.reader(text.splitlines()))

@@ -1,41 +1,12 @@
 """The SCT state machine: default mode, feasibility-checked activation, active constraints.
 
-Paper sec. III and V: in the default mode the user's joystick twist is integrated into the
-commanded EE pose. When the EE comes within a task's activation distance of an object with an
-SCT, the planning subsystem runs A1-A2 (and, if feasible, B3-B5) on a copy of the current
-configuration in its own planning context. An infeasible task leaves the machine in default mode
-with the reason on the ``reason`` port, and it is not asked again until the EE has moved
-``settings.retry_distance_m`` or an object or a moving obstacle has moved more than
-``settings.recheck_move_m`` (1 cm, the re-checks' trigger): a task refused because an obstacle
-blocked it is asked again once the obstacle moved. A feasible task activates its refined SCT.
-
-Active mode. The three joystick axes drive the task coordinates of the current state, so the
-commanded pose satisfies the state's active constraint by construction (and is projected onto it
-once more): axis 0 is the progress toward the state's target via point (the user sets the speed,
-forward or back; the first state guides along the dashed line of Fig. 3), axes 1 and 2 move the
-first and second free rows of the refined TSR. Transitions fire when the measured EE is within the
-template's tolerance of the state's target via-point frame (after full progress), or on hand
-closure / opening; the abort button returns to default mode. After the last state the task is
-complete and the machine returns to default mode, the hand as the last state left it. While a
-task is active it is re-checked as the scene changes (``sct_drake.systems.recheck``): a failing
-re-check pauses it (the commanded pose holds) until a later one passes.
-
-All run-time state is in the Context: one abstract state value, :class:`MachineState` (the mode
-as an Enum, the commanded pose, the instantiated SCT of the active task, and every plan result),
-replaced only in the periodic unrestricted update; output calculations only read it. The state
-value and what it holds (SCTs, plan results) are immutable once made, so copying it (Drake clones
-abstract state by ``copy.deepcopy``) shares them instead of copying. The planner is any
-:class:`~sct_drake.systems.planner.Planner`; it is called in the update with a copy of the
-measured configuration and works on a model of its own. The forward kinematics of the measured
-state use a scratch plant context of this system, fully overwritten before every use.
-
-Bad input is no command (``sct_drake.control.faults``): a joystick sample (axes, twist) with a non-finite
-entry or a twist beyond the speed limits is taken as zero, a non-finite abort or hand state as
-not pressed / moving, and a measured state with a non-finite entry skips the update (the machine
-holds its state and command); each is counted in the state and on the ``faults`` port.
-
-With ``guidance`` a refusal starts the fallback search off the control loop, and the ``guide``
-button guides the EE to its suggestion in default mode (``sct_drake.systems.guidance``).
+Paper sec. III and V: in the default mode the joystick twist is integrated into the commanded EE
+pose; within a task's activation distance the planner runs A1-A2 (and B3-B5); a feasible task
+activates its refined SCT, whose states the three axes drive along their active constraints, with
+transitions on reaching via points or on hand closure, and abort back to default mode. Active tasks
+are re-checked as the scene changes (``sct_drake.systems.recheck``); a refusal may start the
+fallback guidance (``sct_drake.systems.guidance``). All run-time state is one abstract state value,
+:class:`MachineState`. Entry point: :class:`SharedControlStateMachine`; details in docs/design-notes.md.
 """
 
 from __future__ import annotations

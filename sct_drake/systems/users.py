@@ -1,36 +1,11 @@
 """Simulated users as joystick sources: a goal-directed driver whose command passes through
 impairments (:mod:`sct_drake.systems.impairments`).
 
-:class:`GoalDirectedUser` is what the person intends. It sees only what a person sees: the hand
-and the object (the plant's state, and where the task's grasp region is on the object:
-:meth:`Planner.tasks_at`, the template placed at the object, never a plan or its refined
-region), the state machine's mode and on-screen message (``status``: ``mode``, ``reason``,
-``completed``), the joystick's translation/rotation mode indicator (``control_mode``) and whether
-the fingers are open or closed (``hand_state``).
-
-With shared control (conditions b and c of the study) it drives as the Automaton does
-(:mod:`sct_drake.systems.automaton`): in default mode it translates toward the nearest entry pose
-of its task, in active mode it pushes the progress axis forward, after a completion or a refusal
-it lets go. After an unintended abort it is in default mode again and drives toward the entry,
-which re-activates the task once the EE moved the state machine's retry distance.
-
-Without shared control (condition a: the state machine never activates, the user's own hand
-button drives the hand, ``hand``: 1 closed) a person does by hand what the SCT would have guided:
-it walks through the template's states in order, each toward its via pose (the entry of the
-nearest grasp first; once there, the via poses of that grasp frozen in the world, as a person
-fixes a plan of where to grasp). Toward a via pose it translates (translation mode) until within
-:data:`COARSE_M`, then, if the orientation is off by more than its tolerance, switches to
-rotation mode and turns the hand about the EE, then translates the rest; a via pose is reached
-within :data:`TOLERANCE_FRACTION` of the template's transition tolerance (a person aims at least as
-well as the SCT's transitions demand). A state that closes (opens) the hand sets the hand button
-and waits until the fingers are closed (open). After the last state it lets go.
-
-Whenever the mode indicator shows another mode than the one it wants, it presses the mode switch
-(held :data:`PRESS_S`) and moves no axis; it looks again only after ``wait_s`` (default
-:data:`LOOK_S` plus the impairment's delay: a person waits to see the effect of a press).
-
-Its memory (the state, the grasp chosen, the last press) is abstract state, updated every
-:data:`PERIOD_S`; outputs are computed from it and the inputs.
+:class:`GoalDirectedUser` is what the person intends. It sees only what a person sees (the hand,
+the object and its grasp region, the on-screen status, the mode indicator, the hand state). With
+shared control it drives as the Automaton does; without it, it walks through the template's states
+by hand, translating and rotating toward each via pose and pressing the hand button.
+How it drives in each condition: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -104,7 +79,7 @@ def _toward(error: np.ndarray, gain: float) -> np.ndarray:
 
 
 class GoalDirectedUser(LeafSystem):
-    """The intended joystick command of a person completing ``task_id`` (module docstring).
+    """The intended joystick command of a person completing ``task_id`` (docs/design-notes.md).
 
     ``shared_control``: False for the no-shared-control condition (the template's states by hand).
 
