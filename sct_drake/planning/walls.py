@@ -23,6 +23,10 @@ from sct_drake.planning.rollout import REST_SPEED_RAD_S
 
 #: The clearance every robot body keeps from the walls and the wheelchair (m).
 WALL_MARGIN_M = 0.03
+#: The base column (the robot's bodies inboard of its shoulder joint: the mount lever, the first
+#: links), which sits beside the wheelchair's frame and cannot reach the user, keeps only this
+#: clearance from it: no contact, but no stop for passing 5 mm from a wheel as it turns (m).
+BASE_MARGIN_M = 0.002
 #: How far ahead along the commanded motion the arm is judged (s at the commanded speed): the
 #: interpolator's braking and the impedance controller's lag carry the arm on after a stop.
 WALL_LOOKAHEAD_S = 0.3
@@ -82,11 +86,15 @@ class WallGuard:
         inspector = model.scene_graph.model_inspector()
         robot, protected, others = [], [], []
         self._label = {}
+        outboard = set(plant.GetBodiesKinematicallyAffectedBy([handles.shoulder_joint.index()])) if handles.shoulder_joint else None
+        self._geometry_margin = {}  # robot geometry -> its clearance
         for geometry_id in inspector.GetAllGeometryIds(Role.kProximity):
             body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
             self._label[geometry_id] = f"{handles.body_label(body.index())}"
             if body.model_instance() == handles.robot:
                 robot.append(geometry_id)
+                base = outboard is not None and body.index() not in outboard
+                self._geometry_margin[geometry_id] = min(BASE_MARGIN_M, self.margin_m) if base else self.margin_m
             elif body.model_instance() in protected_instances:
                 protected.append(geometry_id)
                 self._label[geometry_id] = inspector.GetName(geometry_id)  # scoped: virtual_walls::torso_wall
@@ -107,7 +115,16 @@ class WallGuard:
         # Pairs within the margin at the start configuration (a base link by its mount post) are
         # near by design: each keeps half its distance there instead of the margin.
         at_start = self._distances(self.new_scratch(), plant.GetDefaultPositions()) if self.enabled else {}
-        self._pair_margin = {pair: distance / 2 for pair, distance in at_start.items()}
+        self._pair_margin = {pair: min(distance / 2, self._robot_margin(pair)) for pair, distance in at_start.items()}
+
+    def _robot_margin(self, pair) -> float:
+        a, b = pair
+        return self._geometry_margin.get(a, self._geometry_margin.get(b, self.margin_m))
+
+    def _margin(self, pair) -> float:
+        """The clearance a pair keeps: the margin, the base column's, or half its start distance."""
+        margin = self._pair_margin.get(pair)
+        return self._robot_margin(pair) if margin is None else margin
 
     def new_scratch(self) -> WallScratch:
         return WallScratch(self)
@@ -139,14 +156,14 @@ class WallGuard:
     def near(self, scratch: WallScratch, q_full: np.ndarray) -> bool:
         """Whether any robot body is within the margin of a protected body at ``q_full`` (pairs
         near by design within theirs)."""
-        return any(distance < self._pair_margin.get(pair, self.margin_m) for pair, distance in self._distances(scratch, q_full).items())
+        return any(distance < self._margin(pair) for pair, distance in self._distances(scratch, q_full).items())
 
     def _nearest_refused(self, ahead: dict, now: dict):
         """The nearest pair of ``ahead`` that is refused against ``now`` ((pair, distance) or None):
         nearer than now within its margin, or deep in it (half of it) and not moving away."""
         worst = None
         for pair, distance in ahead.items():
-            margin = self._pair_margin.get(pair, self.margin_m)
+            margin = self._margin(pair)
             if distance >= margin:
                 continue
             before = now.get(pair, np.inf)

@@ -293,3 +293,28 @@ def test_nullspace_posture_follows_the_walls_hold_then_returns_to_the_default():
     port.FixValue(context, {"walls": {"posture": [np.nan, 0, 0]}})  # a bad posture is none
     simulator.AdvanceTo(0.05)
     assert np.allclose(system.GetOutputPort("nullspace_posture").Eval(context), q_default)
+
+
+def test_the_base_column_keeps_only_a_contact_clearance_and_the_arm_the_full_margin(guard):
+    """The bodies inboard of the shoulder (the mount lever beside a wheel) keep BASE_MARGIN_M;
+    every body from the shoulder on keeps the full margin."""
+    from sct_drake.planning.walls import BASE_MARGIN_M
+
+    handles, inspector = guard.model.handles, guard.model.scene_graph.model_inspector()
+    plant = guard.model.plant
+    outboard = set(plant.GetBodiesKinematicallyAffectedBy([handles.shoulder_joint.index()]))
+    margins = {}
+    for geometry_id, margin in guard._geometry_margin.items():
+        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index()
+        margins.setdefault(body in outboard, set()).add(margin)
+    assert margins[False] == {BASE_MARGIN_M} and margins[True] == {WALL_MARGIN_M}
+
+
+@pytest.mark.slow
+def test_the_demo_approach_to_the_mug_is_never_held_by_the_walls():
+    """Backed off from the mug (the demo's start) the Automaton's approach passes the wheelchair's
+    wheel with the mount lever a few millimetres from it: no stop, no hold."""
+    from sct_drake.apps.demo import backed_off
+
+    report = run_simulation(backed_off(load_scenario("mug_table")))
+    assert report.success and report.walls_held == 0 and report.walls_contacts["checks"] == 0
