@@ -27,7 +27,8 @@ robot:
 wheelchair_model: package://sct_drake_models/wheelchair/wheelchair.sdf
 virtual_walls_model: package://sct_drake_models/wheelchair/virtual_walls.sdf
 virtual_walls: true
-time_step: 0.004
+plant_config:
+  time_step: 0.004
 objects:
   - id: shelf
     object_class: shelf

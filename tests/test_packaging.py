@@ -36,7 +36,7 @@ def test_a_scenario_in_the_working_directory_diagrams_wins_over_the_shipped_one(
     (tmp_path / "diagrams" / "my_scene.yaml").write_text(text)
     monkeypatch.chdir(tmp_path)
     assert scenario_module.scenario_path("mug_table") == tmp_path / "diagrams" / "mug_table.yaml"
-    assert scenario_module.load_scenario("mug_table").time_step == 0.002
+    assert scenario_module.load_scenario("mug_table").plant_config.time_step == 0.002
     assert {"my_scene", "drawer_v"} <= set(scenario_module.available_scenarios())
 
 

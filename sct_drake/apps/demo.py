@@ -20,12 +20,12 @@ from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
 
 from sct_drake.apps import options
-from sct_drake.apps.simulation import run_simulation
+from sct_drake.apps.simulation import RunOptions, run_simulation
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.fallback import Suggestion, suggest_activation_pose, suggestion_in_words
 from sct_drake.planning.ik import resolve_start_pose, solve_ik
 from sct_drake.planning.model import PlanningModel
-from sct_drake.scene.scenario import Scenario, load_scenario, replace
+from sct_drake.scene.scenario import Scenario, load_scenario, replace, with_state_machine
 from sct_drake.station import visualization
 from sct_drake.station.explanation import Caption, WatchedPlanner
 from sct_drake.station.replay import Narration, with_overlay
@@ -77,7 +77,8 @@ def _narrated_run(
             log(f"      t = {t:4.1f} s  {status['mode']:<7} {status['sct_state'] or ''}")
             last["state"] = state
 
-    report = run_simulation(scenario, name=name, meshcat=meshcat, planner=planner, progress=progress, guidance=guidance)
+    scenario = with_state_machine(scenario, guidance=guidance)
+    report = run_simulation(scenario, RunOptions(name=name), meshcat=meshcat, planner=planner, progress=progress)
     return meshcat, planner, narration, report
 
 

@@ -11,7 +11,8 @@ import subprocess
 from pathlib import Path
 
 from sct_drake.apps import options
-from sct_drake.scene.scenario import DIAGRAMS_DIR, REPOSITORY_ROOT, load_scenario, scenario_path
+from sct_drake.scene.joysticks import ExternalJoystick
+from sct_drake.scene.scenario import DIAGRAMS_DIR, REPOSITORY_ROOT, load_scenario, replace, scenario_path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -25,7 +26,7 @@ def diagram_svg(scenario_name: str) -> tuple[str, str]:
     """(normalized Graphviz source, its sha256) of the shared-control diagram of a scenario."""
     from sct_drake.station.diagram import MakeSharedControlDiagram
 
-    built = MakeSharedControlDiagram(load_scenario(scenario_name), source="none")
+    built = MakeSharedControlDiagram(replace(load_scenario(scenario_name), joystick=ExternalJoystick()))
     text = built.diagram.GetGraphvizString(max_depth=1)
     # Drake names nodes by process-wide system ids; number them in order of appearance instead.
     ids: dict[str, str] = {}

@@ -4,12 +4,15 @@ a joystick recording) drives the joystick (:func:`sct_drake.apps.simulation.run_
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
 from sct_drake.apps import options
 from sct_drake.apps.output import log
-from sct_drake.scene.scenario import load_scenario
+from sct_drake.errors import OptionError
+from sct_drake.scene.joysticks import AutomatonJoystick, BrowserJoystick, ExternalJoystick, RecordedJoystick
+from sct_drake.scene.scenario import load_scenario, replace, with_state_machine
 from sct_drake.station import live
 
 
@@ -48,39 +51,48 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 def run(args) -> int:
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    from sct_drake.apps.simulation import run_simulation
+    from sct_drake.apps.simulation import RunOptions, run_simulation
     from sct_drake.planning import PlanningSubsystem
+    from sct_drake.station.diagram import recorded_samples
     from sct_drake.systems.recording import check_recording_plays, load_recording
 
     scenario = load_scenario(args.scenario)
-    task = options.task_of(scenario, args.task)
-    recording = load_recording(args.joystick) if args.joystick else None
+    source = scenario.joystick
+    task = options.task_of(scenario, args.task or getattr(source, "task", "") or None)
+    if isinstance(source, (BrowserJoystick, ExternalJoystick)) and not args.joystick:
+        raise OptionError(f"{scenario.source}: field 'joystick': a !{type(source).__name__} needs a person (sct-drake teleop) or --joystick FILE.csv")
+    recording = None
+    if args.joystick:
+        recording = load_recording(args.joystick)
+        source = RecordedJoystick.of(*recording)
+    elif isinstance(source, RecordedJoystick):
+        recording = recorded_samples(source, scenario)
     if recording is not None:
-        check_recording_plays(args.joystick, recording[0], args.time_limit)
+        check_recording_plays(args.joystick or source.file or scenario.source, recording[0], args.time_limit)
+    scenario = replace(scenario, joystick=dataclasses.replace(source, task=task))  # the flags, applied to the scenario
+    if args.refinement:
+        scenario = with_state_machine(scenario, refinement=args.refinement)
+    if args.no_recheck:
+        scenario = with_state_machine(scenario, recheck=False)
     planner = PlanningSubsystem(scenario)  # refuses a start in collision before anything is said or built
     meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=0)) if args.html or args.host else None  # this machine only
     view = live.open_view(meshcat, args.host, log=log) if args.host else None  # --host: a token-gated view there
     log(
         f"simulating '{args.scenario}': "
-        + (f"the recording {args.joystick} drives the joystick" if recording else "the Automaton drives the joystick")
+        + (
+            f"the recording {args.joystick or source.file or '(inline)'} drives the joystick"
+            if recording is not None
+            else "the Automaton drives the joystick"
+            if isinstance(source, AutomatonJoystick)
+            else f"a simulated user ({source.impairment}) drives the joystick"
+        )
     )
 
     def progress(t, status):
         if abs(t * 10 - round(t * 10)) < 1e-6 and round(t * 10) % 10 == 0:
             log(f"  t = {t:4.1f} s  mode {status['mode']:<7} state {status['sct_state'] or '-'}")
 
-    report = run_simulation(
-        scenario,
-        name=args.scenario,
-        task=task,
-        meshcat=meshcat,
-        time_limit=args.time_limit,
-        progress=progress,
-        joystick=recording,
-        planner=planner,
-        refinement=args.refinement,
-        recheck=False if args.no_recheck else None,
-    )
+    report = run_simulation(scenario, RunOptions(name=args.scenario, time_limit=args.time_limit), meshcat=meshcat, planner=planner, progress=progress)
     if view is not None:
         view.close()
     if args.html:

@@ -262,79 +262,58 @@ class _RestWatch:
         return t - self.since
 
 
-def run_simulation(
-    scenario: Scenario,
-    *,
-    name: str = "",
-    task: str | None = None,
-    meshcat=None,
-    time_limit: float = DEFAULT_TIME_LIMIT_S,
-    planner=None,
-    progress=None,
-    activation: str = "checked",
-    check_interval: float = CHECK_INTERVAL_S,
-    stop_on_collision: bool = False,
-    ignore_self_collision: bool = False,
-    joystick=None,
-    refinement: str | None = None,
-    recheck: bool | None = None,
-    guidance: bool = False,
-    end_at_rest_s: float | None = None,
-) -> SimulationReport:
-    """Simulates ``scenario`` with the Automaton driving ``task`` (default: the only task).
+@dataclass(frozen=True)
+class RunOptions:
+    """How :func:`run_simulation` watches and ends a run (what is simulated is the scenario's).
 
-    ``joystick``: a recording ``(times, axes, buttons)`` (``sct_drake.systems.recording``) that
-    drives the joystick instead of the Automaton; the run then ends at the latest
-    :data:`AFTER_RECORDING_S` after the recording's last sample. ``refinement``: the state
-    machine's refinement policy and ``recheck`` whether the active task is re-checked as the scene
-    changes (see :func:`MakeSharedControlDiagram`; ``simulate --no-recheck`` is ``recheck=False``).
-    ``guidance``: a refusal's fallback search, and the Automaton takes the guidance to its
-    suggestion (``sct_drake.systems.guidance``); the run then does not end at the refusal.
-    Robot contacts with moving obstacles are counted at every check (``contacts``).
-
-    With ``meshcat`` the run is recorded for a replay (publish it with the returned
-    visualizer-less report's caller: ``meshcat.StaticHtml()`` after this returns).
-    ``progress(sim_time, status)`` is called at every check. ``activation`` as in
-    :func:`MakeSharedControlDiagram`. Every ``check_interval`` the contacts of the robot are
-    watched: the first unexpected one (anything but the hand on the grasped body) is recorded in
-    ``details["collision"]`` (and ends the run with ``stop_on_collision``); with
-    ``ignore_self_collision`` the robot touching itself is not watched.
-
-    ``end_at_rest_s`` (the experiments' trials): an active task that has not completed ends once
-    nothing has moved for that long: every velocity of the plant below the planner's rollout's
-    rest speed (``planning.rollout.REST_SPEED_RAD_S``, rad/s or m/s), the
-    interpolated pose, the SCT state and the hand's state unchanged at every check. The Automaton
-    and the state machine then see the same inputs at every period, so the run would rest there
-    until its time limit (``details["at_rest_s"]``: when the rest began). Not with moving
-    obstacles, a joystick recording or guidance, whose inputs change on their own.
+    Fields:
+        name: the scenario's name in the report (default: its source).
+        time_limit (s): the run ends here; a ``!RecordedJoystick`` run at the latest
+            :data:`AFTER_RECORDING_S` after its last sample.
+        activation: ``checked``, ``always`` or ``off`` (:func:`MakeSharedControlDiagram`).
+        check_interval (s): every so often the contacts are watched and ``progress`` is called;
+            the first unexpected contact (anything but the hand on the grasped body) is recorded in
+            ``details["collision"]``.
+        stop_on_collision: end the run at that contact.
+        ignore_self_collision: the robot touching itself is not watched.
+        end_at_rest_s (s; the experiments' trials): an active task that has not completed ends once
+            nothing has moved for that long: every velocity of the plant below the planner's
+            rollout's rest speed (``planning.rollout.REST_SPEED_RAD_S``), the interpolated pose, the
+            SCT state and the hand's state unchanged at every check. The Automaton and the state
+            machine then see the same inputs at every period, so the run would rest there until
+            its time limit (``details["at_rest_s"]``: when the rest began). Not with moving
+            obstacles, a recording or guidance, whose inputs change on their own.
     """
-    if joystick is not None:
-        built = MakeSharedControlDiagram(
-            scenario,
-            meshcat,
-            source="scripted",
-            script=joystick,
-            task=task,
-            planner=planner,
-            activation=activation,
-            refinement=refinement,
-            recheck=recheck,
-            guidance=guidance,
-        )
-        time_limit = min(time_limit, float(joystick[0][-1]) + AFTER_RECORDING_S)
-    else:
-        built = MakeSharedControlDiagram(
-            scenario,
-            meshcat,
-            source="automaton",
-            task=task,
-            planner=planner,
-            activation=activation,
-            refinement=refinement,
-            recheck=recheck,
-            guidance=guidance,
-        )
-    task = task or built.planner.default_task()
+
+    name: str = ""
+    time_limit: float = DEFAULT_TIME_LIMIT_S
+    activation: str = "checked"
+    check_interval: float = CHECK_INTERVAL_S
+    stop_on_collision: bool = False
+    ignore_self_collision: bool = False
+    end_at_rest_s: float | None = None
+
+
+def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, meshcat=None, planner=None, progress=None) -> SimulationReport:
+    """Simulates ``scenario`` (its joystick source drives its task; default the Automaton and the
+    only task) and reports what happened, watched as ``options`` say.
+
+    With guidance on (``control.state_machine.guidance``) a refusal's fallback search runs and the
+    Automaton takes the guidance to its suggestion; the run then does not end at the refusal.
+    Robot contacts with moving obstacles are counted at every check (``contacts``), contacts with
+    the virtual walls and the wheelchair too (``walls_contacts``). With ``meshcat`` the run is
+    recorded for a replay (``meshcat.StaticHtml()`` after this returns). ``planner``: the planning
+    subsystem to use (default: one built for the scenario). ``progress(sim_time, status)`` is
+    called at every check.
+    """
+    options = options or RunOptions()
+    time_limit, check_interval, end_at_rest_s = options.time_limit, options.check_interval, options.end_at_rest_s
+    guidance = scenario.control.state_machine.guidance
+    built = MakeSharedControlDiagram(scenario, meshcat, planner=planner, activation=options.activation)
+    recorded = built.joystick_end_s is not None
+    if recorded:
+        time_limit = min(time_limit, built.joystick_end_s + AFTER_RECORDING_S)
+    task = built.task
     template = built.planner.tasks()[task].template
     success_spec = template.success
     simulator = Simulator(built.diagram)
@@ -361,7 +340,7 @@ def run_simulation(
     max_opening = 0.0
     status = status_port.Eval(root)
     rested_at = None
-    rest = _RestWatch(built, root) if end_at_rest_s is not None and not obstacle_bodies and joystick is None and not guidance else None
+    rest = _RestWatch(built, root) if end_at_rest_s is not None and not obstacle_bodies and not recorded and not guidance else None
     t = 0.0
     while t < time_limit - 1e-9:
         t = min(t + check_interval, time_limit)
@@ -377,10 +356,10 @@ def run_simulation(
             walls_contacts["checks"] += 1
             walls_contacts["first"] = walls_contacts["first"] or {"time_s": float(t), "pairs": touching}
         if collision is None:
-            pairs = unexpected_contacts(built.handles, contact_port.Eval(root), allowed, ignore_self_collision=ignore_self_collision)
+            pairs = unexpected_contacts(built.handles, contact_port.Eval(root), allowed, ignore_self_collision=options.ignore_self_collision)
             if pairs:
                 collision = {"time_s": float(t), "pairs": pairs}
-                if stop_on_collision:
+                if options.stop_on_collision:
                     break
         if progress is not None:
             progress(t, status)
@@ -442,7 +421,7 @@ def run_simulation(
         success = True
     feasible = plans[0].feasible if plans else None
     return SimulationReport(
-        scenario=name or scenario.source,
+        scenario=options.name or scenario.source,
         task=task,
         activated=bool(status["activations"]),
         feasible=feasible,

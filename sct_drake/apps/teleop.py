@@ -20,21 +20,19 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
 from sct_drake.apps import options
 from sct_drake.apps.demo import backed_off
 from sct_drake.apps.simulation import diagram_faults
 from sct_drake.control.faults import add_counts
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scene.scenario import Scenario, load_scenario
+from sct_drake.scene.joysticks import BrowserJoystick
+from sct_drake.scene.scenario import Scenario, load_scenario, replace, with_state_machine
 from sct_drake.station import live, visualization
 from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.station.explanation import Caption, WatchedPlanner, describe_status
 from sct_drake.station.live import LOOPBACK, LiveGate, is_loopback, open_warning
 from sct_drake.station.replay import Narration, with_overlay
-from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource
-from sct_drake.systems.recording import JoystickRecorder
 
 #: What each key does, as its control in the page is labelled (the default mode moves the hand in
 #: the world frame: x forward from the wheelchair, y to the left, z up).
@@ -102,34 +100,6 @@ def backed_out(scenario: Scenario, planner) -> Scenario:
     return farthest
 
 
-def _with_page_input(built, page, *, record=None):
-    """The diagram of ``built`` (a shared-control diagram with ``source="none"``) driven by the
-    keyboard and the gamepad of ``page`` (a :class:`~sct_drake.station.live.LiveGate` or a Meshcat),
-    mixed; its outputs exported; ``record``: a path where the mixed joystick is recorded.
-    ``(diagram, recorder or None)``."""
-    builder = DiagramBuilder()
-    inner = builder.AddSystem(built.diagram)
-    keyboard = builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(page, labels=KEY_LABELS))
-    gamepad = builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(page))
-    mixer = builder.AddNamedSystem("joystick_mixer", JoystickMixer())
-    for suffix, part in (("a", keyboard), ("b", gamepad)):
-        for port in ("axes", "buttons", "guide"):
-            builder.Connect(part.GetOutputPort(port), mixer.GetInputPort(f"{port}_{suffix}"))
-    for port in ("axes", "buttons", "guide"):
-        builder.Connect(mixer.GetOutputPort(port), inner.GetInputPort(f"joystick_{port}"))
-    recorder = None
-    if record is not None:
-        recorder = builder.AddNamedSystem("joystick_recorder", JoystickRecorder(record))
-        builder.Connect(mixer.GetOutputPort("axes"), recorder.GetInputPort("axes"))
-        builder.Connect(mixer.GetOutputPort("buttons"), recorder.GetInputPort("buttons"))
-    for index in range(inner.num_output_ports()):
-        port = inner.get_output_port(index)
-        builder.ExportOutput(port, port.get_name())
-    diagram = builder.Build()
-    diagram.set_name("teleop")
-    return diagram, recorder
-
-
 class TeleopSession:
     """One teleoperation session: the shared-control diagram driven by the page's keyboard (its
     controls labelled with :data:`KEY_LABELS`) and gamepad, its simulator, and the page it keeps up
@@ -146,8 +116,13 @@ class TeleopSession:
         self.page = meshcat if page is None else page
         self.planner = WatchedPlanner(planner, before=self._checking)
         self.narration = Narration(title=f"teleop: {Path(scenario.source).stem}", legend=LEGEND)
-        self.built = MakeSharedControlDiagram(scenario, meshcat, source="none", planner=self.planner, refinement="background", guidance=True)
-        self.diagram, self._recorder = _with_page_input(self.built, self.page, record=record)
+        # The page's keys and gamepad drive the joystick; B3-B5 and the re-checks in a worker thread
+        # (wall time, as a person sees it); a refusal offers the fallback's guidance.
+        scenario = replace(scenario, joystick=BrowserJoystick(key_labels=dict(KEY_LABELS)))
+        scenario = with_state_machine(scenario, refinement="background", guidance=True)
+        self.built = MakeSharedControlDiagram(scenario, meshcat, planner=self.planner, record=record, page=self.page)
+        self.diagram = self.built.diagram
+        self._recorder = self.diagram.GetSubsystemByName("joystick_recorder") if record is not None else None
         for line in HELP_LINES:
             self.page.AddButton(line)
         self.simulator = Simulator(self.diagram)

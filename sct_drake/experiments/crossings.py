@@ -19,7 +19,7 @@ import numpy as np
 from sct_drake.apps import options
 from sct_drake.errors import OptionError
 from sct_drake.scene.obstacles import ObstaclePose, ObstacleSpec, Waypoint
-from sct_drake.scene.scenario import load_scenario, replace
+from sct_drake.scene.scenario import load_scenario, replace, with_state_machine
 
 SCENARIO = "mug_table_crossing"
 CROSSING_X = 0.85
@@ -63,10 +63,10 @@ def left_at(draw: dict) -> float:
 
 
 def run_crossing(draw: dict, *, recheck: bool, time_limit: float = 40.0) -> dict:
-    from sct_drake.apps.simulation import run_simulation
+    from sct_drake.apps.simulation import RunOptions, run_simulation
 
-    scenario = crossing_scenario(load_scenario(SCENARIO), draw)
-    report = run_simulation(scenario, name=SCENARIO, recheck=recheck, time_limit=time_limit)
+    scenario = with_state_machine(crossing_scenario(load_scenario(SCENARIO), draw), recheck=recheck)
+    report = run_simulation(scenario, RunOptions(name=SCENARIO, time_limit=time_limit))
     completed_at = report.details.get("completed_at_s")
     rechecks = report.rechecks or {}
     return draw | {

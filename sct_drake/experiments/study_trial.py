@@ -17,6 +17,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from sct_drake.control.hand import HAND_OPEN
+from sct_drake.scene.joysticks import SimulatedUserJoystick
 from sct_drake.scene.scenario import load_scenario, replace
 
 CONDITIONS = {"default_only": "off", "distance_only": "always", "full": "checked"}
@@ -138,7 +139,6 @@ def run_study_trial(spec: StudySpec) -> dict:
     """Runs one trial (docs/design-notes.md) and returns its CSV row."""
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.station.diagram import MakeSharedControlDiagram
-    from sct_drake.systems.users import UserModel
 
     started = time.perf_counter()
     if spec.condition not in CONDITIONS:
@@ -146,9 +146,8 @@ def run_study_trial(spec: StudySpec) -> dict:
     scenario = start_scenario(spec)
     planner = PlanningSubsystem(scenario)
     task_id = next(t for t, task in planner.tasks().items() if task.template.name == spec.task)
-    built = MakeSharedControlDiagram(
-        scenario, source="user", user=UserModel.of(spec.impairment, spec.seed), task=task_id, planner=planner, activation=CONDITIONS[spec.condition]
-    )
+    scenario = replace(scenario, joystick=SimulatedUserJoystick(impairment=spec.impairment, seed=spec.seed, task=task_id))
+    built = MakeSharedControlDiagram(scenario, planner=planner, activation=CONDITIONS[spec.condition])
     simulator = Simulator(built.diagram)
     root = simulator.get_mutable_context()
     built.initialize(root)

@@ -23,7 +23,8 @@ from sct_drake.experiments.bench import TASKS, TaskBench, task_keys
 from sct_drake.experiments.statistics import median
 from sct_drake.planning.fallback import DEFAULT_RADIUS_M, suggest_activation_pose
 from sct_drake.planning.feasibility import check_feasibility
-from sct_drake.scene.scenario import Scenario, replace
+from sct_drake.scene.joysticks import AutomatonJoystick
+from sct_drake.scene.scenario import Scenario, replace, with_state_machine
 
 #: Simulated seconds a suggestion's run may take.
 SIMULATION_TIME_LIMIT_S = 30.0
@@ -63,9 +64,10 @@ def simulate_at(scenario: Scenario, task: str, q_arm, *, name: str = "", time_li
     """The closed-loop run (the Automaton, contact dynamics) of ``task`` in ``scenario`` started
     at arm configuration ``q_arm`` (:func:`started_at`), the task checked and activated there:
     the ``SimulationReport``. ``guidance``: the state machine's (a refusal's search and guidance)."""
-    from sct_drake.apps.simulation import run_simulation
+    from sct_drake.apps.simulation import RunOptions, run_simulation
 
-    return run_simulation(started_at(scenario, q_arm), name=name, task=task, time_limit=time_limit, guidance=guidance)
+    started = with_state_machine(replace(started_at(scenario, q_arm), joystick=AutomatonJoystick(task=task)), guidance=guidance)
+    return run_simulation(started, RunOptions(name=name, time_limit=time_limit))
 
 
 def simulate_from(bench: TaskBench, q_arm, *, time_limit: float = SIMULATION_TIME_LIMIT_S, guidance: bool = False):

@@ -19,6 +19,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from sct_drake.errors import OptionError
 from sct_drake.experiments.metrics import at_rest_note
 from sct_drake.planning.model import PlanningModel
+from sct_drake.scene.joysticks import AutomatonJoystick
 from sct_drake.scene.scenario import Pose, load_scenario, replace
 
 #: Simulated seconds a trial may take to complete its SCT.
@@ -261,7 +262,7 @@ def _pose_string(X: RigidTransform) -> str:
 
 def run_trial(spec: TrialSpec) -> dict:
     """Runs one trial and returns its CSV row (see docs/design-notes.md for ground truth)."""
-    from sct_drake.apps.simulation import run_simulation
+    from sct_drake.apps.simulation import RunOptions, run_simulation
 
     started = time.perf_counter()
     rng = np.random.default_rng(spec.seed)
@@ -306,11 +307,8 @@ def run_trial(spec: TrialSpec) -> dict:
     prediction = planner.plan(task_id, q_full, refine_region=False)  # steps A1-A2 only
     time_prediction = time.perf_counter() - t
     mug = spec.experiment == "mug"
-    report = run_simulation(
-        scenario,
+    watch = RunOptions(
         name=spec.scenario,
-        task=task_id,
-        planner=planner,
         activation="always",
         time_limit=TIME_LIMIT_S,
         check_interval=0.05,
@@ -318,6 +316,7 @@ def run_trial(spec: TrialSpec) -> dict:
         ignore_self_collision=mug,
         end_at_rest_s=AT_REST_END_S,
     )
+    report = run_simulation(replace(scenario, joystick=AutomatonJoystick(task=task_id)), watch, planner=planner)
     details = report.details
     collision = details.get("collision")
     # Mug (sec. VI-B): "regardless of any minor self-collision" (not watched); touching the virtual

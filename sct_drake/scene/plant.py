@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, Frame, Joint, ModelInstanceIndex, PrismaticJoint
 from pydrake.systems.framework import Context, DiagramBuilder
 
@@ -375,13 +375,9 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
     return handles
 
 
-def plant_config(scenario: Scenario) -> MultibodyPlantConfig:
-    return MultibodyPlantConfig(time_step=scenario.time_step, contact_model=scenario.contact_model, discrete_contact_approximation="lagged")
-
-
 def add_scene(builder: DiagramBuilder, scenario: Scenario) -> tuple[SceneHandles, SceneGraph]:
     """Adds the simulation plant and scene graph of ``scenario`` to ``builder``."""
-    plant, scene_graph = AddMultibodyPlant(plant_config(scenario), builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
     handles = populate_plant(plant, scenario)
     return handles, scene_graph

@@ -6,14 +6,17 @@ inline YAML). Everything robot-specific is in the scenario; the package hard-cod
 name. A mistake raises :class:`ScenarioError` with a one-line message naming the file and the field.
 """
 
+import copyreg
 import dataclasses
 import math
 from dataclasses import dataclass, field
 
 from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
 
 from sct_drake.errors import SctDrakeError, read_text_file
 from sct_drake.geometry.poses import Pose
+from sct_drake.scene.joysticks import AutomatonJoystick, JoystickSource, joystick_task, validate_joystick
 from sct_drake.scene.obstacles import ObstacleSpec, validate_obstacles
 from sct_drake.scene.paths import (  # noqa: F401 (the scenario's path lookup, re-exported here)
     DEFAULT_SCENARIO,
@@ -39,8 +42,30 @@ from sct_drake.scene.yaml_limits import UNPARSED, check_yaml_file_size, check_ya
 
 #: Drake's MultibodyPlantConfig.contact_model values.
 CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+#: Drake's MultibodyPlantConfig.discrete_contact_approximation values ("": Drake's default, TAMSI).
+CONTACT_APPROXIMATIONS = ("", "tamsi", "sap", "similar", "lagged")
+#: Drake's MultibodyPlantConfig.contact_surface_representation values.
+SURFACE_REPRESENTATIONS = ("triangle", "polygon")
 #: Largest simulation time step accepted (s): beyond it contact and the 4 ms controllers fall apart.
 MAX_TIME_STEP_S = 0.05
+#: Top-level fields of earlier releases, now in ``plant_config``.
+MOVED_FIELDS = {"time_step": "plant_config.time_step", "contact_model": "plant_config.contact_model"}
+
+
+def default_plant_config() -> MultibodyPlantConfig:
+    """The simulation plant unless the scenario says otherwise: a 2 ms discrete step, point contact,
+    SAP's lagged approximation (Drake's defaults for the rest)."""
+    return MultibodyPlantConfig(time_step=0.002, contact_model="point", discrete_contact_approximation="lagged")
+
+
+def _plant_config_from(values: dict) -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(**values)
+
+
+# Scenarios travel to sweep workers: MultibodyPlantConfig pickles by its fields.
+copyreg.pickle(
+    MultibodyPlantConfig, lambda config: (_plant_config_from, ({item.name: getattr(config, item.name) for item in MultibodyPlantConfig.__fields__},))
+)
 
 
 @dataclass
@@ -160,9 +185,12 @@ class Scenario:
         virtual_walls: whether the virtual walls are added (to the simulation and the planner).
         objects: the scene objects (see :class:`SceneObject`).
         obstacles: moving obstacles played back in simulated time (``sct_drake.scene.obstacles``).
-        time_step: the discrete time step of the simulation plant (s), in (0, 0.05].
-        contact_model: MultibodyPlantConfig.contact_model, one of ``point`` (keeps contact cheap),
-            ``hydroelastic``, ``hydroelastic_with_fallback``.
+        plant_config: Drake's ``MultibodyPlantConfig`` of the simulation plant (default
+            :func:`default_plant_config`); ``time_step`` in (0, 0.05] s, ``contact_model`` one of
+            ``point`` (keeps contact cheap), ``hydroelastic``, ``hydroelastic_with_fallback``. The
+            planner's model is kinematic and does not read it.
+        joystick: where the joystick's input comes from (``sct_drake.scene.joysticks``; default
+            ``!AutomatonJoystick {}``).
         allow_start_in_collision: accept a start configuration in which the robot touches the
             scene, the walls or itself (otherwise a one-line error names the pair); for experiments
             that study such starts.
@@ -177,8 +205,8 @@ class Scenario:
     virtual_walls: bool = True
     objects: list[SceneObject] = field(default_factory=list)
     obstacles: list[ObstacleSpec] = field(default_factory=list)
-    time_step: float = 0.002
-    contact_model: str = "point"
+    plant_config: MultibodyPlantConfig = field(default_factory=default_plant_config)
+    joystick: JoystickSource = field(default_factory=AutomatonJoystick)
     control: ControlSettings = field(default_factory=ControlSettings)
     allow_start_in_collision: bool = False
     # Where the scenario came from, for error messages (set by the loader).
@@ -208,6 +236,10 @@ def _load(*, data: str, source: str) -> Scenario:
         raise ScenarioError(f"{source}: the scenario is empty (see the fields of sct_drake.scene.scenario.Scenario)")
     check_yaml_limits(data, source=source, error=ScenarioError)  # size, depth, values: before anything recurses
     document = load_plain(data, source=source, error=ScenarioError)  # a key given twice is refused here
+    if isinstance(document, dict):
+        for old, new in MOVED_FIELDS.items():
+            if old in document:
+                raise ScenarioError(f"{source}: field '{old}' is now '{new}' (write plant_config: {{{new.split('.')[1]}: ...}})")
     if document is not UNPARSED:  # a field of the wrong type (a scalar for a list) names the field
         mismatch = first_mismatch(Scenario, document)
         if mismatch:
@@ -276,10 +308,8 @@ def validate_scenario(scenario: Scenario) -> None:
         resolve_model_path(scenario.wheelchair_model, source=source, field_name="wheelchair_model", packages=packages)
     if scenario.virtual_walls:
         resolve_model_path(scenario.virtual_walls_model, source=source, field_name="virtual_walls_model", packages=packages)
-    if not (0 < scenario.time_step <= MAX_TIME_STEP_S):
-        raise ScenarioError(f"{source}: field 'time_step' must be in (0, {MAX_TIME_STEP_S}] s, got {scenario.time_step}")
-    if scenario.contact_model not in CONTACT_MODELS:
-        raise ScenarioError(f"{source}: field 'contact_model': unknown contact model '{scenario.contact_model}' (known: {', '.join(CONTACT_MODELS)})")
+    _check_plant_config(scenario.plant_config, source=source)
+    validate_joystick(scenario.joystick, source_name=source, packages=packages)
     try:
         validate_control_settings(scenario.control, source=source)
     except SctDrakeError as error:
@@ -298,6 +328,31 @@ def validate_scenario(scenario: Scenario) -> None:
         resolve_model_path(item.model, source=source, field_name=f"{where}.model", packages=packages)
         _check_pose(item.pose, source=source, where=f"{where}.pose")
     validate_obstacles(scenario)
+    task = joystick_task(scenario.joystick)
+    known = [item.id for item in scenario.objects if tasks.template_for_class(item.object_class) is not None]
+    if task and task not in known:
+        raise ScenarioError(f"{source}: field 'joystick.task': no task '{task}' in the scenario (tasks: {', '.join(known) or 'none'})")
+
+
+def _check_plant_config(config: MultibodyPlantConfig, *, source: str) -> None:
+    """The simulation plant's settings that Drake would refuse only once the plant is built, or
+    that the discrete controllers cannot run with."""
+    where = f"{source}: field 'plant_config"
+    if not (0 < config.time_step <= MAX_TIME_STEP_S):
+        raise ScenarioError(f"{where}.time_step' must be in (0, {MAX_TIME_STEP_S}] s, got {config.time_step}")
+    for name, known in (
+        ("contact_model", CONTACT_MODELS),
+        ("discrete_contact_approximation", CONTACT_APPROXIMATIONS),
+        ("contact_surface_representation", SURFACE_REPRESENTATIONS),
+    ):
+        if getattr(config, name) not in known:
+            raise ScenarioError(
+                f"{where}.{name}': unknown {name.replace('_', ' ')} '{getattr(config, name)}' (known: {', '.join(repr(k) for k in known)})"
+            )
+    for name in ("penetration_allowance", "stiction_tolerance", "sap_near_rigid_threshold"):
+        value = getattr(config, name)
+        if not (math.isfinite(value) and value > 0):
+            raise ScenarioError(f"{where}.{name}' must be a positive number, got {value}")
 
 
 def _check_pose(pose: Pose, *, source: str, where: str) -> None:
@@ -318,3 +373,10 @@ def replace(scenario: Scenario, **changes) -> Scenario:
     copy = dataclasses.replace(scenario, **changes)
     copy.source = scenario.source
     return copy
+
+
+def with_state_machine(scenario: Scenario, **changes) -> Scenario:
+    """A copy of ``scenario`` with fields of ``control.state_machine`` changed (a command's flags:
+    ``simulate --refinement``, ``--no-recheck``)."""
+    machine = dataclasses.replace(scenario.control.state_machine, **changes)
+    return replace(scenario, control=dataclasses.replace(scenario.control, state_machine=machine))

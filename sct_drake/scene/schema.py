@@ -4,7 +4,8 @@ Drake's ``yaml_load_typed`` reports a value of the wrong type without the field 
 ("could not convert string to float: 'fast'"); :func:`first_mismatch` walks the parsed document
 against the same dataclasses and names the first field that does not fit, for the one-line error
 (``field 'time_step' must be a number, got 'fast'``). It follows the annotations: numbers, strings,
-booleans, ``list[...]``, ``dict[str, ...]``, ``X | None`` and nested dataclasses; anything else it
+booleans, ``list[...]``, ``dict[str, ...]``, ``X | None``, nested dataclasses and pydrake's bound
+structs (``MultibodyPlantConfig``: their ``__fields__``); anything else it
 accepts (the typed loader stays the judge). A value passes where the typed loader converts it (a
 string that reads as a number, ``1e-3``); one the loader would misread, such as a string where a
 list belongs (which it would split into letters), does not.
@@ -40,7 +41,15 @@ def first_mismatch(schema, value, path: str = "") -> str | None:
         options = [a for a in args if a is not type(None)]
         if value is None and len(options) < len(args):
             return None
-        return first_mismatch(options[0], value, path) if len(options) == 1 else None
+        if len(options) == 1:
+            return first_mismatch(options[0], value, path)
+        # A tagged union (``!ClassName {...}``): the member the tag names; untagged, the first one.
+        tag = getattr(value, "tag", None)
+        chosen = next((option for option in options if getattr(option, "__name__", None) == tag), None) if tag else options[0]
+        if chosen is None:
+            known = ", ".join("!" + getattr(option, "__name__", str(option)) for option in options)
+            return f"{where}: unknown type !{tag} (known: {known})"
+        return first_mismatch(chosen, value, path)
     children = None  # (type, value, path) of the entries of a mapping or a list
     if dataclasses.is_dataclass(schema):
         if not isinstance(value, dict):
@@ -51,6 +60,10 @@ def first_mismatch(schema, value, path: str = "") -> str | None:
             for item in dataclasses.fields(schema)
             if item.name in value
         ]
+    elif hasattr(schema, "__fields__") and isinstance(schema.__fields__, tuple):  # a pydrake struct
+        if not isinstance(value, dict):
+            return f"{where} must be a mapping of its fields, got {_shown(value)}"
+        children = [(item.type, value[item.name], f"{path}.{item.name}" if path else item.name) for item in schema.__fields__ if item.name in value]
     elif origin is list:
         if not isinstance(value, list):
             return f"{where} must be a list, got {_shown(value)}"

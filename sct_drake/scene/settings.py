@@ -130,6 +130,10 @@ class StateMachineSettings:
             it takes); with ``background`` it runs in a worker thread and takes the wall time it takes.
         recheck_horizon_s (s), recheck_margin_m (m): moving obstacles are kept this clearance from
             the remaining path where they are and where they will be within the horizon.
+        guidance: on a refusal, search for a pose nearby from which the task is feasible and
+            guide the EE there when the user presses ``guide`` (``sct_drake.systems.guidance``; the
+            searches run by the refinement policy). Off by default; teleop and the demo's
+            guided story turn it on.
     """
 
     period: float = 0.02
@@ -145,6 +149,7 @@ class StateMachineSettings:
     recheck_delay_s: float = 0.05
     recheck_horizon_s: float = 1.0
     recheck_margin_m: float = 0.02
+    guidance: bool = False
 
 
 @dataclass
@@ -176,6 +181,7 @@ _MAY_BE_ZERO = {
     "retry_distance_m",
     "refinement_delay_s",
     "recheck",
+    "guidance",
     "recheck_delay_s",
     "recheck_horizon_s",
     "recheck_margin_m",

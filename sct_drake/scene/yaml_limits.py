@@ -116,9 +116,17 @@ class _Unparsed:
 UNPARSED = _Unparsed()
 
 
+class TaggedMapping(dict):
+    """A mapping that was tagged ``!tag`` in the YAML (the member of a tagged union it names)."""
+
+    def __init__(self, items, *, tag: str):
+        super().__init__(items)
+        self.tag = tag
+
+
 def load_plain(data: str, *, source: str, error: type[Exception] = SctDrakeError):
-    """The plain data of ``data`` (dicts, lists, scalars), or :data:`UNPARSED` when it does not
-    parse (or holds a tag PyYAML's safe loader does not know); ``error`` naming the line of the
+    """The plain data of ``data`` (dicts, lists, scalars; a local tag such as ``!RecordedJoystick``
+    dropped, its value kept), or :data:`UNPARSED` when it does not parse; ``error`` naming the line of the
     first key given twice in one mapping (YAML would keep the last silently). Call it after
     :func:`check_yaml_limits`: building the data recurses as deep as the document."""
     yaml = _yaml_module()
@@ -141,6 +149,15 @@ def load_plain(data: str, *, source: str, error: type[Exception] = SctDrakeError
         return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
     _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+
+    def construct_tagged(loader, suffix, node):  # a tagged union's ``!ClassName {...}``: its plain data
+        if isinstance(node, yaml.MappingNode):
+            return TaggedMapping(construct_mapping(loader, node, deep=True), tag=suffix)
+        if isinstance(node, yaml.SequenceNode):
+            return loader.construct_sequence(node, deep=True)
+        return loader.construct_scalar(node)
+
+    _Loader.add_multi_constructor("!", construct_tagged)
     try:
         return yaml.load(data, Loader=_Loader)
     except yaml.YAMLError:

@@ -7,7 +7,6 @@ same scene.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +17,16 @@ from pydrake.systems.primitives import ConstantVectorSource
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.walls import WallGuard
+from sct_drake.scene.joysticks import (
+    NUM_BUTTONS,
+    AutomatonJoystick,
+    BrowserJoystick,
+    ExternalJoystick,
+    RecordedJoystick,
+    SimulatedUserJoystick,
+    joystick_task,
+)
+from sct_drake.scene.paths import ScenarioError, package_dirs, resolve_model_path
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant
 from sct_drake.scene.scenario import Scenario
 from sct_drake.systems.actuation import RobotActuation
@@ -30,9 +39,9 @@ from sct_drake.systems.joystick import Joystick
 from sct_drake.systems.joystick_sources import JoystickMixer, MeshcatGamepadJoystickSource, MeshcatKeyboardJoystickSource, ScriptedJoystickSource
 from sct_drake.systems.obstacle_driver import ObstacleDriver
 from sct_drake.systems.posture import JointPostureController
-from sct_drake.systems.recording import JoystickRecorder
+from sct_drake.systems.recording import JoystickRecorder, load_recording
 from sct_drake.systems.shared_control import SharedControlStateMachine
-from sct_drake.systems.users import add_user
+from sct_drake.systems.users import UserModel, add_user
 
 
 @dataclass
@@ -97,6 +106,8 @@ class SharedControlDiagram:
     interpolator: SlerpInterpolator
     joystick: Joystick
     source: object | None
+    task: str  # the task the joystick source drives or is judged on
+    joystick_end_s: float | None  # a recording's last sample (s); None for other sources
     visualizer: MeshcatVisualizer | None = None
 
     def initialize(self, root_context) -> None:
@@ -117,49 +128,29 @@ class SharedControlDiagram:
 
 
 def MakeSharedControlDiagram(
-    scenario: Scenario,
-    meshcat: Meshcat | None = None,
-    *,
-    source: str = "automaton",
-    task: str | None = None,
-    planner=None,
-    script=None,
-    activation: str = "checked",
-    record=None,
-    refinement: str | None = None,
-    key_labels: dict | None = None,
-    recheck: bool | None = None,
-    user=None,
-    guidance: bool = False,
+    scenario: Scenario, meshcat: Meshcat | None = None, *, planner=None, activation: str = "checked", record=None, page=None
 ) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
     joystick source -> Joystick -> SharedControlStateMachine (planning subsystem on its own
     plant) -> SlerpInterpolator -> CartesianImpedanceController (+ HandController) -> plant.
 
-    ``source``: ``automaton`` (the Automaton drives the joystick toward ``task``), ``scripted``
-    (``script = (times, axes, buttons)``), ``keyboard``, ``gamepad`` or ``keyboard+gamepad`` (through
-    ``meshcat``), or
-    ``none`` (the joystick inputs are left to the caller, exported as ``joystick_axes`` and
-    ``joystick_buttons``), or ``user`` (a simulated user, ``user``: a
-    :class:`~sct_drake.systems.users.UserModel`, drives ``task``). ``activation``: ``checked`` (the
-    paper's framework: only feasible tasks are activated), ``always`` (the evaluation's ground
-    truth: every task is activated with its template SCT, A1-A2 only predict) or ``off`` (no shared
-    control: default mode only; with ``source="user"`` the user's hand button drives the hand). ``record``: a path where a
+    The scenario says everything else: the joystick source (``scenario.joystick``,
+    ``sct_drake.scene.joysticks``), the state machine's refinement policy, re-checks and fallback
+    guidance (``scenario.control.state_machine``), the plant (``scenario.plant_config``).
+    ``planner``: the planning subsystem to use (default: one built for the scenario).
+    ``activation``: ``checked`` (the paper's framework: only feasible tasks are activated),
+    ``always`` (the evaluation's ground truth: every task is activated with its template SCT,
+    A1-A2 only predict) or ``off`` (no shared control: default mode only; a simulated user's hand
+    button drives the hand). ``record``: a path where a
     :class:`~sct_drake.systems.recording.JoystickRecorder` writes what the source sends
-    (``t,axis0,axis1,axis2,mode,abort``), replayable with ``source="scripted"``. ``refinement``:
-    the state machine's refinement policy (``synchronous``, ``deferred``, ``background``; default
-    the scenario's ``control.state_machine.refinement``); ``background`` builds a second planner,
-    with a model of its own, for the worker (and one more for the re-checks). ``recheck``: re-check
-    the active task as the scene changes (default the scenario's ``control.state_machine.recheck``;
-    ``sct_drake.systems.recheck``). ``key_labels``: ``{key code: label}``, the names of
-    the keyboard's controls in the Meshcat page (default: ``joystick KeyW`` ...). ``guidance``: on a
-    refusal the fallback search, and the ``guide`` button guides the EE to its suggestion
-    (``sct_drake.systems.guidance``; the searches run by the refinement policy, on the worker
-    planner with ``background``), the impedance controller's null space holding the suggestion's
-    configuration from the press on (``NullspacePosture``, instead of the start configuration); a
-    source with a ``guide`` output (the Automaton, the keyboard, the gamepad) drives the state
-    machine's ``guide`` input, exported as ``joystick_guide`` with ``none``.
+    (``t,axis0,axis1,axis2,mode,abort``), replayable as a ``!RecordedJoystick``. ``page``: where a
+    ``!BrowserJoystick`` reads its keys and gamepad (a :class:`~sct_drake.station.live.LiveGate`;
+    default ``meshcat`` itself). The ``background`` refinement policy builds a second planner, with
+    a model of its own, for the worker (and one more for the re-checks). With guidance on, the
+    impedance controller's null space holds the suggestion's configuration from the ``guide``
+    press on (``NullspacePosture``), which a source with a ``guide`` output drives (the Automaton,
+    the keyboard, the gamepad; exported as ``joystick_guide`` with ``!ExternalJoystick``).
     """
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
@@ -174,10 +165,12 @@ def MakeSharedControlDiagram(
         "joystick", Joystick(max_linear_speed=scenario.control.speeds.max_linear_speed, max_angular_speed=scenario.control.speeds.max_angular_speed)
     )
     machine_settings = scenario.control.state_machine
-    if refinement is not None:
-        machine_settings = dataclasses.replace(machine_settings, refinement=refinement)
-    if recheck is not None:
-        machine_settings = dataclasses.replace(machine_settings, recheck=bool(recheck))
+    guidance = machine_settings.guidance
+    choice = scenario.joystick
+    task = joystick_task(choice) or planner.default_task()
+    if task not in planner.tasks():
+        raise ScenarioError(f"{scenario.source}: field 'joystick.task': no task '{task}' in the scenario (tasks: {', '.join(planner.tasks())})")
+    script = recorded_samples(choice, scenario) if isinstance(choice, RecordedJoystick) else None
     background = machine_settings.refinement == "background"
     worker = PlanningSubsystem(scenario, settings=planner.settings) if background else None
     rechecks_in_worker = background and machine_settings.recheck and activation == "checked"
@@ -212,39 +205,24 @@ def MakeSharedControlDiagram(
         posture = builder.AddNamedSystem("nullspace_posture", ConstantVectorSource(np.array(scenario.robot.start_configuration)))
 
     source_system = None
-    if source == "automaton":
-        source_system = builder.AddNamedSystem("automaton", Automaton(planner, handles, task or planner.default_task()))
+    if isinstance(choice, AutomatonJoystick):
+        source_system = builder.AddNamedSystem("automaton", Automaton(planner, handles, task))
         builder.Connect(fsm.GetOutputPort("status"), source_system.GetInputPort("status"))
         builder.Connect(plant.get_state_output_port(), source_system.GetInputPort("plant_state"))
-    elif source == "user":
+    elif isinstance(choice, SimulatedUserJoystick):
+        try:
+            user = UserModel.of(choice.impairment, choice.seed)
+        except ValueError as error:
+            raise ScenarioError(f"{scenario.source}: field 'joystick.impairment': {error}") from None
         source_system = add_user(
-            builder,
-            user,
-            planner,
-            handles,
-            task or planner.default_task(),
-            state_machine=fsm,
-            joystick=joystick,
-            hand=hand,
-            shared_control=activation != "off",
+            builder, user, planner, handles, task, state_machine=fsm, joystick=joystick, hand=hand, shared_control=activation != "off"
         )
-    elif source == "scripted":
-        times, axes, buttons = script
-        source_system = builder.AddNamedSystem("scripted_joystick", ScriptedJoystickSource(times, axes, buttons))
-    elif source == "keyboard":
-        source_system = builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(meshcat, labels=key_labels))
-    elif source == "gamepad":
-        source_system = builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(meshcat))
-    elif source == "keyboard+gamepad":
-        keyboard = builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(meshcat, labels=key_labels))
-        gamepad = builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(meshcat))
-        source_system = builder.AddNamedSystem("joystick_mixer", JoystickMixer())
-        for suffix, part in (("a", keyboard), ("b", gamepad)):
-            builder.Connect(part.GetOutputPort("axes"), source_system.GetInputPort(f"axes_{suffix}"))
-            builder.Connect(part.GetOutputPort("buttons"), source_system.GetInputPort(f"buttons_{suffix}"))
-            builder.Connect(part.GetOutputPort("guide"), source_system.GetInputPort(f"guide_{suffix}"))
-    elif source != "none":
-        raise ValueError(f"unknown joystick source '{source}'")
+    elif isinstance(choice, RecordedJoystick):
+        source_system = builder.AddNamedSystem("scripted_joystick", ScriptedJoystickSource(*script))
+    elif isinstance(choice, BrowserJoystick):
+        source_system = add_browser_joystick(builder, choice, page if page is not None else meshcat)
+    elif not isinstance(choice, ExternalJoystick):
+        raise ScenarioError(f"{scenario.source}: field 'joystick': unknown joystick source {type(choice).__name__}")
     if source_system is not None:
         builder.Connect(source_system.GetOutputPort("axes"), joystick.GetInputPort("axes"))
         builder.Connect(source_system.GetOutputPort("buttons"), joystick.GetInputPort("buttons"))
@@ -265,7 +243,7 @@ def MakeSharedControlDiagram(
     builder.Connect(plant.get_state_output_port(), fsm.GetInputPort("plant_state"))
     builder.Connect(hand.GetOutputPort("hand_state"), fsm.GetInputPort("hand_state"))
     builder.Connect(fsm.GetOutputPort("commanded_pose"), interpolator.GetInputPort("commanded_pose"))
-    if not (source == "user" and activation == "off"):  # without shared control the user closes the hand
+    if not (isinstance(choice, SimulatedUserJoystick) and activation == "off"):  # without shared control the user closes the hand
         builder.Connect(fsm.GetOutputPort("hand_command"), hand.GetInputPort("hand_command"))
     robot_state = plant.get_state_output_port(handles.robot)
     builder.Connect(robot_state, impedance.GetInputPort("robot_state"))
@@ -283,4 +261,35 @@ def MakeSharedControlDiagram(
     visualizer = add_visualization(builder, scene_graph, meshcat) if meshcat is not None else None
     diagram = builder.Build()
     diagram.set_name("shared_control")
-    return SharedControlDiagram(diagram, handles, scene_graph, planner, fsm, interpolator, joystick, source_system, visualizer)
+    end_s = float(script[0][-1]) if script is not None and len(script[0]) else None
+    return SharedControlDiagram(diagram, handles, scene_graph, planner, fsm, interpolator, joystick, source_system, task, end_s, visualizer)
+
+
+def recorded_samples(choice: RecordedJoystick, scenario: Scenario) -> tuple:
+    """``(times, axes, buttons)`` of a ``!RecordedJoystick``: its file read, or its inline samples."""
+    if choice.file:
+        return load_recording(resolve_model_path(choice.file, source=scenario.source, field_name="joystick.file", packages=package_dirs(scenario)))
+    times = np.asarray(choice.times, dtype=float)
+    axes = np.asarray(choice.axes, dtype=float).reshape(len(times), 3)
+    buttons = np.asarray(choice.buttons, dtype=float).reshape(len(times), NUM_BUTTONS) if choice.buttons else np.zeros((len(times), NUM_BUTTONS))
+    return times, axes, buttons
+
+
+def add_browser_joystick(builder: DiagramBuilder, choice: BrowserJoystick, page):
+    """The keyboard and/or gamepad of ``page`` (a Meshcat or a LiveGate), mixed when both; the
+    system whose ``axes``, ``buttons`` and ``guide`` drive the joystick."""
+    if page is None:
+        raise ValueError("a !BrowserJoystick needs a Meshcat page (meshcat= or page=)")
+    labels = dict(choice.key_labels) or None
+    parts = []
+    if choice.keyboard:
+        parts.append(builder.AddNamedSystem("keyboard_joystick", MeshcatKeyboardJoystickSource(page, labels=labels)))
+    if choice.gamepad:
+        parts.append(builder.AddNamedSystem("gamepad_joystick", MeshcatGamepadJoystickSource(page)))
+    if len(parts) == 1:
+        return parts[0]
+    mixer = builder.AddNamedSystem("joystick_mixer", JoystickMixer())
+    for suffix, part in zip(("a", "b"), parts):
+        for port in ("axes", "buttons", "guide"):
+            builder.Connect(part.GetOutputPort(port), mixer.GetInputPort(f"{port}_{suffix}"))
+    return mixer

@@ -11,6 +11,7 @@ from sct_drake.control.faults import HAND_COMMAND_INVALID, STATE_NONFINITE, all_
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, FingerLaw
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import HandGains
+from sct_drake.systems.scratch import declare_scratch
 
 __all__ = ["HAND_CLOSED", "HAND_MOVING", "HAND_OPEN", "HandController"]
 
@@ -47,7 +48,8 @@ class HandController(LeafSystem):
         super().__init__()
         self.law = FingerLaw(control, gains or control.scenario.control.hand)
         self.gains = self.law.gains
-        self._scratch = self.law.create_context()
+        self._scratch = self.law.create_context()  # for the context-free helper below (tests, tools)
+        self._context_scratch = declare_scratch(self, "law scratch", self.law.create_context)  # a run's, per Context
         plant = control.plant
         n = self.law.num_fingers
         self._command_port = self.DeclareVectorInputPort("hand_command", 1)
@@ -68,9 +70,9 @@ class HandController(LeafSystem):
     def targets(self, command: float) -> np.ndarray:
         return self.law.targets(command)
 
-    def compute_torques(self, x: np.ndarray, command: float) -> np.ndarray:
-        """Finger torques for robot state ``x`` and ``command`` (the law's)."""
-        return self.law.torques(self._scratch, x, command)
+    def compute_torques(self, x: np.ndarray, command: float, *, scratch=None) -> np.ndarray:
+        """Finger torques for robot state ``x`` and ``command`` (the law's; ``scratch``: its context)."""
+        return self.law.torques(self._scratch if scratch is None else scratch, x, command)
 
     def _command(self, context: Context) -> tuple[float, bool]:
         """(the command in force, whether the input's sample was valid)."""
@@ -81,7 +83,11 @@ class HandController(LeafSystem):
 
     def _update_torques(self, context: Context, discrete_state) -> None:
         x = self._state_port.Eval(context)
-        torques = self.compute_torques(x, self._command(context)[0]) if all_finite(x) else np.zeros(self.law.num_fingers)
+        torques = (
+            self.compute_torques(x, self._command(context)[0], scratch=self._context_scratch(context))
+            if all_finite(x)
+            else np.zeros(self.law.num_fingers)
+        )
         if not all_finite(torques):
             torques = np.zeros(self.law.num_fingers)
         discrete_state.get_mutable_vector(self._torque_index).SetFromVector(torques)

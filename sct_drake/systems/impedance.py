@@ -11,6 +11,7 @@ from sct_drake.control.faults import COMMAND_NONFINITE, STATE_NONFINITE, TORQUE_
 from sct_drake.control.impedance import CartesianImpedanceLaw
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import ImpedanceGains
+from sct_drake.systems.scratch import declare_scratch
 
 
 class CartesianImpedanceController(LeafSystem):
@@ -46,7 +47,8 @@ class CartesianImpedanceController(LeafSystem):
         super().__init__()
         self.law = CartesianImpedanceLaw(control, gains or control.scenario.control.impedance)
         self.gains = self.law.gains
-        self._scratch = self.law.create_context()
+        self._scratch = self.law.create_context()  # for the context-free helpers below (tests, tools)
+        self._context_scratch = declare_scratch(self, "law scratch", self.law.create_context)  # a run's, per Context
         plant = control.plant
         n = len(control.arm_velocity_indices)
         self.effort_limits = self.law.effort_limits
@@ -62,27 +64,31 @@ class CartesianImpedanceController(LeafSystem):
         )
         self.DeclarePeriodicDiscreteUpdateEvent(self.gains.period, 0.0, self._update)
 
-    def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> np.ndarray:
+    def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, *, scratch=None) -> np.ndarray:
         """The law's torques at robot state ``x``."""
-        return self.law.torques(self._scratch, x, X_desired, q_posture)
+        return self.law.torques(self._scratch if scratch is None else scratch, x, X_desired, q_posture)
 
     def damping_rate(self, q: np.ndarray) -> float:
         """``period * lambda_max(M^-1 B)`` of the unscaled velocity feedback at ``q``."""
         return self.law.damping_rate(self._scratch, q)
 
-    def checked_torques(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray) -> tuple[np.ndarray, str | None]:
-        """``(torques, fault)``: the law's torques, or the guard's replacement and the fault's kind."""
+    def checked_torques(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, *, scratch=None) -> tuple[np.ndarray, str | None]:
+        """``(torques, fault)``: the law's torques, or the guard's replacement and the fault's kind
+        (``scratch``: the law's context to work in; default the helpers' own)."""
+        scratch = self._scratch if scratch is None else scratch
         if not all_finite(x):
             return np.zeros(len(self.effort_limits)), STATE_NONFINITE
         if not (pose_is_finite(X_desired) and all_finite(q_posture)):
-            return self.law.hold_torques(self._scratch, x), COMMAND_NONFINITE
-        torques = self.compute(x, X_desired, q_posture)
+            return self.law.hold_torques(scratch, x), COMMAND_NONFINITE
+        torques = self.compute(x, X_desired, q_posture, scratch=scratch)
         if not all_finite(torques):
-            return self.law.hold_torques(self._scratch, x), TORQUE_NONFINITE
+            return self.law.hold_torques(scratch, x), TORQUE_NONFINITE
         return torques, None
 
     def _update(self, context: Context, discrete_state) -> None:
-        torques, fault = self.checked_torques(self._state_port.Eval(context), self._pose_port.Eval(context), self._posture_port.Eval(context))
+        torques, fault = self.checked_torques(
+            self._state_port.Eval(context), self._pose_port.Eval(context), self._posture_port.Eval(context), scratch=self._context_scratch(context)
+        )
         discrete_state.get_mutable_vector(self._torque_index).SetFromVector(torques)
         if fault is not None:
             counts = context.get_discrete_state(self._fault_index).get_value().copy()

@@ -10,6 +10,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.control.faults import AXES_NONFINITE, AXES_OUT_OF_RANGE, BUTTONS_INVALID, checked_axes, checked_buttons, counts_dict
 from sct_drake.geometry.interpolation import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
+from sct_drake.scene.joysticks import NUM_BUTTONS
 
 DEAD_ZONE = 0.1
 PERIOD = 0.01
@@ -18,7 +19,6 @@ ROTATION = 1
 #: Button order of the ``buttons`` input.
 MODE_SWITCH_BUTTON = 0
 ABORT_BUTTON = 1
-NUM_BUTTONS = 2
 
 
 def apply_dead_zone(axes: np.ndarray, dead_zone: float = DEAD_ZONE) -> np.ndarray:

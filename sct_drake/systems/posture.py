@@ -7,6 +7,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from sct_drake.control.posture import JointPostureLaw
 from sct_drake.scene.plant import SceneHandles
+from sct_drake.systems.scratch import declare_scratch
 
 
 class JointPostureController(LeafSystem):
@@ -29,7 +30,7 @@ class JointPostureController(LeafSystem):
     def __init__(self, control: SceneHandles, *, stiffness: np.ndarray | None = None, damping: np.ndarray | None = None):
         super().__init__()
         self.law = JointPostureLaw(control, stiffness=stiffness, damping=damping)
-        self._scratch = self.law.create_context()
+        self._scratch = declare_scratch(self, "law scratch", self.law.create_context)  # per Context
         plant = control.plant
         nq, nv = plant.num_positions(), plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("robot_state", nq + nv)
@@ -41,4 +42,4 @@ class JointPostureController(LeafSystem):
         return self.law.effort_limits.copy()
 
     def _calc_actuation(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self.law.actuation(self._scratch, self._state_port.Eval(context), self._desired_port.Eval(context)))
+        output.SetFromVector(self.law.actuation(self._scratch(context), self._state_port.Eval(context), self._desired_port.Eval(context)))

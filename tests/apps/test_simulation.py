@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from sct_drake.apps.simulation import run_simulation
+from sct_drake.apps.simulation import RunOptions, run_simulation
 from sct_drake.cli import main
 from sct_drake.scene.scenario import load_scenario
 
@@ -17,7 +17,7 @@ def reports():
 
     def get(name):
         if name not in cache:
-            cache[name] = run_simulation(load_scenario(name), name=name)
+            cache[name] = run_simulation(load_scenario(name), RunOptions(name=name))
         return cache[name]
 
     return get

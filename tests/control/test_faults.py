@@ -15,8 +15,10 @@ from pydrake.systems.analysis import Simulator
 from sct_drake.apps.simulation import diagram_faults
 from sct_drake.control.faults import all_finite, checked_axes, checked_buttons, pose_is_finite
 from sct_drake.planning import PlanningSubsystem
+from sct_drake.scene.joysticks import ExternalJoystick
 from sct_drake.scene.plant import make_control_plant
 from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.scenario import replace as replace_fields
 from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.systems import CartesianImpedanceController, HandController, Mode, SlerpInterpolator
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING
@@ -174,7 +176,7 @@ def test_any_stream_with_faults_keeps_the_command_finite_and_inside_the_active_c
 @pytest.mark.slow
 def test_the_diagram_keeps_running_through_bad_joystick_samples_with_finite_bounded_torques():
     scenario = load_scenario("mug_table")
-    built = MakeSharedControlDiagram(scenario, source="none")
+    built = MakeSharedControlDiagram(replace_fields(scenario, joystick=ExternalJoystick()))
     diagram = built.diagram
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()

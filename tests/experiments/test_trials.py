@@ -1,6 +1,7 @@
 """The mug trials' start configurations (sec. VI-B): every activation pose of the sweep gets one,
 reached as if driven there from its start; a trial that comes to rest short of its goal ends there."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -110,7 +111,7 @@ def test_the_near_limit_start_satisfies_the_rule_of_its_search():
 @pytest.mark.slow
 def test_a_trial_that_comes_to_rest_short_of_its_goal_ends_there_with_the_verdict_of_the_full_time_limit():
     # A Drawer-V trial of seed 0 whose arm stops short of the approach's via point 4.2 s in.
-    from sct_drake.apps.simulation import run_simulation
+    from sct_drake.apps.simulation import RunOptions, run_simulation
     from sct_drake.experiments.trial import AT_REST_END_S, TIME_LIMIT_S, TrialSpec, _scenario_for, run_trial
     from sct_drake.planning import PlanningSubsystem
 
@@ -121,25 +122,9 @@ def test_a_trial_that_comes_to_rest_short_of_its_goal_ends_there_with_the_verdic
     # The same start run to the time limit: nothing moved after the rest, the same states, no completion.
     scenario = _scenario_for(spec, json.loads(row["start_configuration"]))
     planner = PlanningSubsystem(scenario)
-    full = run_simulation(
-        scenario,
-        task=planner.default_task(),
-        planner=planner,
-        activation="always",
-        time_limit=TIME_LIMIT_S,
-        check_interval=0.05,
-        stop_on_collision=True,
-    )
+    watch = RunOptions(activation="always", time_limit=TIME_LIMIT_S, check_interval=0.05, stop_on_collision=True)
+    full = run_simulation(scenario, watch, planner=planner)
     assert full.sim_time_s == pytest.approx(TIME_LIMIT_S) and not full.details["completed"] and full.details["at_rest_s"] is None
     assert " > ".join(full.states) == row["states"] and full.details["stuck_in"] == row["states"].split(" > ")[-1]
-    rested = run_simulation(
-        scenario,
-        task=planner.default_task(),
-        planner=planner,
-        activation="always",
-        time_limit=TIME_LIMIT_S,
-        check_interval=0.05,
-        stop_on_collision=True,
-        end_at_rest_s=AT_REST_END_S,
-    )
+    rested = run_simulation(scenario, dataclasses.replace(watch, end_at_rest_s=AT_REST_END_S), planner=planner)
     assert rested.details["at_rest_s"] is not None and rested.sim_time_s == pytest.approx(rested.details["at_rest_s"] + AT_REST_END_S, abs=0.051)

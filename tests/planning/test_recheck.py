@@ -10,7 +10,7 @@ from machine_harness import Machine
 from pydrake.math import RigidTransform
 
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.scenario import load_scenario, with_state_machine
 from sct_drake.scene.settings import StateMachineSettings
 from sct_drake.systems import Mode, SharedControlStateMachine
 
@@ -200,11 +200,11 @@ def test_the_grasped_object_moving_with_the_hand_does_not_fail_a_recheck_nor_cou
 
 @pytest.mark.slow
 def test_the_crossing_pauses_the_arm_before_the_forearm_and_completes_after_it_left_and_without_rechecks_it_collides():
-    from sct_drake.apps.simulation import run_simulation
+    from sct_drake.apps.simulation import RunOptions, run_simulation
 
     scenario = load_scenario("mug_table_crossing")
-    rechecked = run_simulation(scenario, name="mug_table_crossing")
+    rechecked = run_simulation(scenario, RunOptions(name="mug_table_crossing"))
     assert rechecked.success and rechecked.contacts["obstacle_checks"] == 0
     assert rechecked.rechecks["pauses"] >= 1 and rechecked.rechecks["resumes"] >= 1
-    blind = run_simulation(scenario, name="mug_table_crossing", recheck=False)
+    blind = run_simulation(with_state_machine(scenario, recheck=False), RunOptions(name="mug_table_crossing"))
     assert blind.contacts["obstacle_checks"] > 0 and blind.rechecks is None

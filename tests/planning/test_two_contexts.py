@@ -8,7 +8,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from sct_drake.apps.demo import backed_off
+from sct_drake.scene.joysticks import ExternalJoystick
 from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.scenario import replace as replace_fields
 from sct_drake.station.diagram import MakeSharedControlDiagram
 
 DURATION_S = 4.0
@@ -63,7 +65,7 @@ def _assert_same(a: dict, b: dict) -> None:
 @pytest.mark.slow
 def test_two_contexts_of_one_diagram_interleaved_match_two_separate_diagrams():
     scenario = backed_off(load_scenario("mug_table"))  # out of activation distance at the start
-    shared = MakeSharedControlDiagram(scenario, source="none")
+    shared = MakeSharedControlDiagram(replace_fields(scenario, joystick=ExternalJoystick()))
     toward = _toward_the_mug(shared)
     inputs = {"approach": toward, "away": -toward * np.array([1.0, 1.0, 0.0])}
     interleaved = {name: _start(shared, axes) for name, axes in inputs.items()}
@@ -75,7 +77,7 @@ def test_two_contexts_of_one_diagram_interleaved_match_two_separate_diagrams():
     assert together["approach"]["plans"] and together["approach"]["mode"] == "ACTIVE"
     assert not together["away"]["plans"] and together["away"]["mode"] == "DEFAULT"
     for name, axes in inputs.items():
-        alone = MakeSharedControlDiagram(scenario, source="none")
+        alone = MakeSharedControlDiagram(replace_fields(scenario, joystick=ExternalJoystick()))
         simulator = _start(alone, axes)
         simulator.AdvanceTo(DURATION_S)
         _assert_same(together[name], _snapshot(alone, simulator))

@@ -13,7 +13,9 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from sct_drake.apps.simulation import run_simulation
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.walls import LEASH_M, WALL_MARGIN_M, WallGuard
+from sct_drake.scene.joysticks import ExternalJoystick, RecordedJoystick
 from sct_drake.scene.scenario import load_scenario, load_scenario_from_string
+from sct_drake.scene.scenario import replace as replace_fields
 from sct_drake.systems.shared_control import Mode, SharedControlStateMachine
 
 
@@ -146,10 +148,10 @@ def test_diagram_has_no_guard_with_the_virtual_walls_off():
 
     path = load_scenario("mug_table").source
     scenario = load_scenario_from_string(open(path).read().replace("virtual_walls: true", "virtual_walls: false"), source=path)
-    built = MakeSharedControlDiagram(scenario, source="none")
+    built = MakeSharedControlDiagram(replace_fields(scenario, joystick=ExternalJoystick()))
     context = built.diagram.CreateDefaultContext()
     assert built.state_machine.GetOutputPort("status").Eval(built.state_machine.GetMyContextFromRoot(context))["walls"] is None
-    walled = MakeSharedControlDiagram(load_scenario("mug_table"), source="none")
+    walled = MakeSharedControlDiagram(replace_fields(load_scenario("mug_table"), joystick=ExternalJoystick()))
     status = walled.state_machine.GetOutputPort("status").Eval(walled.state_machine.GetMyContextFromRoot(walled.diagram.CreateDefaultContext()))
     assert status["walls"] == {"held_s": 0.0, "count": 0, "holding": False, "pair": None, "distance_m": None, "posture": None}
 
@@ -227,13 +229,13 @@ def held_stick(axes, *, rotate=False, abort_at=None, forward_until=0.0, duration
             buttons[i, 0] = 1
         if t >= start:
             axes_out[i] = axes
-    return times, axes_out, buttons
+    return RecordedJoystick.of(times, axes_out, buttons)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("axes, rotate", [((0, 1, 0), False), ((-1, 0, 0), True)], ids=["left_toward_the_user", "rotate_roll_back"])
 def test_default_mode_at_full_deflection_toward_the_user_touches_no_wall(axes, rotate):
-    report = run_simulation(far_scene(), joystick=held_stick(axes, rotate=rotate))
+    report = run_simulation(replace_fields(far_scene(), joystick=held_stick(axes, rotate=rotate)))
     assert report.activated is False
     assert report.walls_contacts == {"checks": 0, "first": None}
     assert report.walls_held_s > 0 and report.walls_held >= 1
@@ -241,7 +243,7 @@ def test_default_mode_at_full_deflection_toward_the_user_touches_no_wall(axes, r
 
 @pytest.mark.slow
 def test_after_an_abort_mid_grasp_the_stick_toward_the_user_touches_no_wall():
-    report = run_simulation(load_scenario("mug_table"), joystick=held_stick((0, 1, 0), abort_at=3.8, forward_until=3.8))
+    report = run_simulation(replace_fields(load_scenario("mug_table"), joystick=held_stick((0, 1, 0), abort_at=3.8, forward_until=3.8)))
     assert report.states[-2:] == ["close_hand", "aborted"]
     assert report.walls_contacts["checks"] == 0
     assert report.walls_held_s > 0

@@ -93,7 +93,7 @@ def gripper_scenario(tmp_path, *, mimic: bool = False, block_width: float = 0.06
         """)
         + hand
         + extra
-        + "virtual_walls: false\ntime_step: 0.002\nobjects:\n"
+        + "virtual_walls: false\nplant_config: {time_step: 0.002}\nobjects:\n"
         + "\n".join(objects)
         + "\n"
     )

@@ -81,7 +81,7 @@ def test_malformed_yaml_is_one_line():
 @pytest.mark.parametrize(
     ("old", "new", "expected"),
     [
-        ("time_step: 0.004", "time_step: fast", r"field 'time_step' must be a number, got 'fast'"),
+        ("time_step: 0.004", "time_step: fast", r"field 'plant_config.time_step' must be a number, got 'fast'"),
         ("start_configuration: [-0.846,", "start_configuration: [abc,", r"field 'robot.start_configuration\[0\]' must be a number, got 'abc'"),
         ("virtual_walls: true", "virtual_walls: true\nobstacles: 3", r"field 'obstacles' must be a list, got 3"),
         ("fixed: true", "fixed: [1]", r"field 'objects\[0\].fixed' must be true or false, got list"),
@@ -104,7 +104,7 @@ def test_arm_joints_given_one_string_names_the_field_instead_of_splitting_it_int
 def test_numbers_written_without_a_dot_still_load():
     # PyYAML reads 4e-3 as a string; the typed loader converts it, and so the type check lets it pass
     scenario = _load_modified("time_step: 0.004", "time_step: 4e-3")
-    assert scenario.time_step == 0.004
+    assert scenario.plant_config.time_step == 0.004
 
 
 @pytest.mark.parametrize(

@@ -12,8 +12,10 @@ from pydrake.systems.analysis import Simulator
 
 from sct_drake.planning import PlanningModel
 from sct_drake.planning.rollout import ControllerRollout
+from sct_drake.scene.joysticks import ExternalJoystick
 from sct_drake.scene.plant import make_control_plant
 from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string
+from sct_drake.scene.scenario import replace as replace_fields
 from sct_drake.scene.settings import ControlSettings, HandGains, ImpedanceGains, StateMachineSettings, Tolerances
 from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.systems import HandController, Planner, SharedControlStateMachine
@@ -39,7 +41,7 @@ def test_control_overrides_reach_the_controller_the_rollout_the_connector_and_th
         "  impedance: {translational_stiffness: 500.0, period: 0.002}\n  speeds: {max_linear_speed: 0.05}\n"
         "  state_machine: {retry_distance_m: 0.08}\n  tolerances: {path_deviation_m: 0.04}\n"
     )
-    built = MakeSharedControlDiagram(scenario, source="none")
+    built = MakeSharedControlDiagram(replace_fields(scenario, joystick=ExternalJoystick()))
     impedance = built.diagram.GetSubsystemByName("impedance_controller")
     assert impedance.gains.translational_stiffness == 500.0 and impedance.gains.period == 0.002
     assert built.state_machine.settings.retry_distance_m == 0.08 and built.state_machine.max_linear_speed == 0.05

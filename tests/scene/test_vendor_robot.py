@@ -72,7 +72,7 @@ def scenario_file(tmp_path, package, joints, start, *, robot_extra: str = "", na
           start_configuration: [{", ".join(str(v) for v in start)}]
         """)
         + robot_extra
-        + "virtual_walls: false\ntime_step: 0.004\n"
+        + "virtual_walls: false\nplant_config: {time_step: 0.004}\n"
     )
     path = tmp_path / name
     path.write_text(text)

@@ -101,7 +101,7 @@ def test_a_file_is_refused_by_its_size_on_disk_before_it_is_read(tmp_path):
 def test_a_syntax_error_passes_the_limits_for_the_loader_to_report():
     check_yaml_limits("a: [unclosed\n", source="bad.yaml")
     assert load_plain("a: [unclosed\n", source="bad.yaml") is UNPARSED
-    assert load_plain("a: !custom 3\n", source="tag.yaml") is UNPARSED  # a tag for the typed loader to judge
+    assert load_plain("a: !Custom {b: 3}\nc: !Other [1]\n", source="tag.yaml") == {"a": {"b": 3}, "c": [1]}  # a tagged union's value
 
 
 def test_load_plain_refuses_a_key_given_twice_in_one_mapping_by_its_line():

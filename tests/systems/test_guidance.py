@@ -16,7 +16,9 @@ from sct_drake.experiments.bench import TASKS, TaskBench
 from sct_drake.experiments.suggest import infeasible_starts
 from sct_drake.geometry.interpolation import slerp_pose
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.scene.scenario import replace
+from sct_drake.scene.joysticks import AutomatonJoystick
+from sct_drake.scene.scenario import replace, with_state_machine
+from sct_drake.scene.scenario import replace as replace_fields
 from sct_drake.scene.settings import StateMachineSettings
 from sct_drake.systems.automaton import Automaton
 from sct_drake.systems.guidance import REST_FRACTION, SEARCH_DELAY_S, GuidancePosture
@@ -307,13 +309,16 @@ def test_the_automaton_presses_guide_when_offered_and_pushes_until_it_arrives(be
 
 @pytest.mark.slow
 def test_from_the_refused_mug_start_the_automaton_takes_the_guidance_and_completes_the_task(bench, refused_start):
-    from sct_drake.apps.simulation import run_simulation
+    from sct_drake.apps.simulation import RunOptions, run_simulation
 
     q_arm, _ = refused_start
     scenario = replace(
         bench.scenario, robot=dataclasses.replace(bench.scenario.robot, start_configuration=[float(v) for v in q_arm], start_pose=None)
     )
-    report = run_simulation(scenario, name="mug_refused", task=bench.task_id, guidance=True, time_limit=30.0)
+    report = run_simulation(
+        with_state_machine(replace_fields(scenario, joystick=AutomatonJoystick(task=bench.task_id)), guidance=True),
+        RunOptions(name="mug_refused", time_limit=30.0),
+    )
     assert report.plan_results[0].feasible is False  # refused where it started
     assert report.success and report.details["collision"] is None
     assert report.states[0] == "guided" and report.states[-1] == "completed"
@@ -457,7 +462,7 @@ def test_bad_posture_arguments_are_refused(kwargs):
 def test_with_guidance_the_diagram_feeds_the_state_machine_s_status_to_the_impedance_controller_s_posture(bench):
     from sct_drake.station.diagram import MakeSharedControlDiagram
 
-    guided = MakeSharedControlDiagram(bench.scenario, planner=bench.planner, guidance=True).diagram
+    guided = MakeSharedControlDiagram(with_state_machine(bench.scenario, guidance=True), planner=bench.planner).diagram
     posture = guided.GetSubsystemByName("nullspace_posture")
     assert isinstance(posture, GuidancePosture)
     context = guided.CreateDefaultContext()

@@ -8,7 +8,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from sct_drake.apps.simulation import run_simulation
+from sct_drake.scene.joysticks import RecordedJoystick
 from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.scenario import replace as replace_fields
 from sct_drake.systems.joystick_sources import ScriptedJoystickSource
 from sct_drake.systems.recording import HEADER, JoystickRecorder, RecordingError, load_recording
 
@@ -92,7 +94,7 @@ def test_a_recording_with_nan_rows_and_a_two_second_gap_completes_the_mug_task(t
             continue  # the gap: silence, so the arm waits
         rows.append(f"{t:.2f},{'nan' if 3.0 <= t < 3.2 else '1'},0,0,0,{'nan' if 8.0 <= t < 8.1 else '0'}")
     recording = load_recording(_file(tmp_path, "\n".join(rows) + "\n"))
-    report = run_simulation(load_scenario("mug_table"), joystick=recording)
+    report = run_simulation(replace_fields(load_scenario("mug_table"), joystick=RecordedJoystick.of(*recording)))
     assert report.activated and report.success, report.to_json()
     assert report.faults == {"axes_nonfinite": 20, "buttons_invalid": 10}
     assert report.states[-1] == "completed"
@@ -125,3 +127,22 @@ def test_a_recording_that_starts_after_the_run_ends_is_refused_naming_the_file_a
     with pytest.raises(RecordingError, match="not before the run ends"):
         check_recording_plays(path, times, 50.0)
     check_recording_plays(path, times, 50.5)
+
+
+@pytest.mark.slow
+def test_a_scenario_naming_its_recording_runs_as_simulate_joystick_with_that_file_does(tmp_path, capsys):
+    import json
+
+    from sct_drake.cli import main
+
+    rows = [",".join(HEADER)] + [f"{0.05 * k:.2f},{1 if k < 40 else 0},0,0,0,0" for k in range(60)]
+    (tmp_path / "push.csv").write_text("\n".join(rows) + "\n")
+    scenario = tmp_path / "mug_recorded.yaml"
+    scenario.write_text(open(load_scenario("mug_table").source).read() + "\njoystick: !RecordedJoystick {file: push.csv}\n")
+    assert main(["simulate", str(scenario), "--json"]) == 0
+    named = json.loads(capsys.readouterr().out)
+    assert main(["simulate", "mug_table", "--joystick", str(tmp_path / "push.csv"), "--json"]) == 0
+    flag = json.loads(capsys.readouterr().out)
+    assert named["sim_time_s"] == pytest.approx(2.95 + 3.0, abs=0.051)  # the last sample, then AFTER_RECORDING_S
+    for key in ("activated", "states", "sim_time_s", "success", "faults", "walls_held"):
+        assert named[key] == flag[key], key

@@ -16,7 +16,9 @@ from pydrake.systems.analysis import Simulator
 from sct_drake.geometry.constraints import GuidanceConstraint, SweptRegionConstraint
 from sct_drake.geometry.interpolation import rotation_angle
 from sct_drake.planning import PlanningSubsystem
+from sct_drake.scene.joysticks import ExternalJoystick
 from sct_drake.scene.scenario import load_scenario
+from sct_drake.scene.scenario import replace as replace_fields
 from sct_drake.scene.settings import StateMachineSettings
 from sct_drake.systems.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN
 from sct_drake.systems.shared_control import Mode
@@ -273,7 +275,7 @@ def test_after_a_refusal_the_user_keeps_driving_in_default_mode(sideboard_planne
 def test_in_the_diagram_the_mug_task_activates_and_axis_zero_moves_the_ee_toward_the_entry(mug_planner):
     from sct_drake.station.diagram import MakeSharedControlDiagram
 
-    built = MakeSharedControlDiagram(load_scenario("mug_table"), source="none", planner=mug_planner)
+    built = MakeSharedControlDiagram(replace_fields(load_scenario("mug_table"), joystick=ExternalJoystick()), planner=mug_planner)
     diagram = built.diagram
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
