@@ -292,7 +292,7 @@ CASES = [
             ("other_package.yaml", "unknown package 'other_models' in 'package://other_models/edan/edan.urdf'"),
             ("no_arm_joints.yaml", "field 'robot.arm_joints' is empty"),
             ("dir.yaml", "{tmp}/dir.yaml: is a directory, not a scenario file"),
-            ("deep_lists.yaml", "deep_lists.yaml: line 32: mappings and lists nested more than 64 levels deep"),
+            ("deep_lists.yaml", "deep_lists.yaml: line 33: mappings and lists nested more than 64 levels deep"),
             ("deep_maps.yaml", "nested more than 64 levels deep (the limit of a YAML document, MAX_YAML_DEPTH)"),
             ("deep_65.yaml", "nested more than 64 levels deep"),
             ("deep_block.yaml", "nested more than 64 levels deep"),
