@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sct_drake.apps.options import task_of
+from sct_drake.apps.arguments import task_of
 from sct_drake.errors import SctDrakeError
 
 __all__ = ["COMMANDS", "EXIT_BAD_INPUT", "build_parser", "error_line", "main", "task_of"]
@@ -33,9 +33,9 @@ COMMANDS = {
     "diagram": ("sct_drake.apps.diagram_command", "write the shared-control diagram's Graphviz as diagrams/<scenario>.svg"),
     "bench": ("sct_drake.apps.bench_command", "computation times of A1-B5 (Table II) and the Drake baseline"),
     "sweep": ("sct_drake.apps.sweep_command", "activation sweeps: prediction vs ground truth (Table I, Fig. 8, Fig. 9)"),
-    "crossings": ("sct_drake.experiments.crossings", "randomized forearm crossings of the mug approach, with and without re-checks"),
-    "study": ("sct_drake.experiments.study", "simulated users with impaired input: no shared control, SCTs by distance, the framework"),
-    "reachability": ("sct_drake.experiments.reachability", "build (once, cached) and describe the robot's reachability map"),
+    "crossings": ("sct_drake.experiments.beyond.crossings", "randomized forearm crossings of the mug approach, with and without re-checks"),
+    "study": ("sct_drake.experiments.study.study", "simulated users with impaired input: no shared control, SCTs by distance, the framework"),
+    "reachability": ("sct_drake.apps.reachability_command", "build (once, cached) and describe the robot's reachability map"),
 }
 
 

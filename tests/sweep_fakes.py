@@ -15,7 +15,7 @@ from pathlib import Path
 
 @dataclass(frozen=True)
 class FakeSpec:
-    """Duck-types sct_drake.experiments.trial.TrialSpec (plus test knobs)."""
+    """Duck-types sct_drake.experiments.table1.trial.TrialSpec (plus test knobs)."""
 
     experiment: str
     trial_id: str
@@ -126,7 +126,7 @@ def crash_once_trial(spec) -> dict:
 if __name__ == "__main__":
     from sweep_fakes import fake_trial, make_specs  # by module name, as the workers import it
 
-    from sct_drake.experiments.sweep import run_sweep
+    from sct_drake.experiments.table1.sweep import run_sweep
 
     out, n = sys.argv[1], int(sys.argv[2])
     try:

@@ -1,18 +1,18 @@
 """``sct-drake bench``: the computation times of A1-B5 (Table II) beside the Drake baseline
-(:mod:`sct_drake.experiments.bench`), or with ``--suggest`` the fallback search on the bench's
-infeasible starts (:mod:`sct_drake.experiments.suggest`)."""
+(:mod:`sct_drake.experiments.table2.bench`), or with ``--suggest`` the fallback search on the bench's
+infeasible starts (:mod:`sct_drake.experiments.beyond.suggest`)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 from sct_drake.planning.refinement import RefinementSettings
 from sct_drake.scene.scenario import scenario_path
 
-# The tasks and default trials of sct_drake.experiments.bench (TASKS, DEFAULT_TRIALS), kept here so
+# The tasks and default trials of sct_drake.experiments.table2.bench (TASKS, DEFAULT_TRIALS), kept here so
 # that building the parser does not import the benchmark.
 BENCH_TASKS = ("mug", "container", "drawer_h")
 BENCH_DEFAULT_TRIALS = 20
@@ -20,7 +20,7 @@ BENCH_DEFAULT_TRIALS = 20
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument(
-        "--trials", type=options.trial_count, default=BENCH_DEFAULT_TRIALS, help="infeasible and feasible trials per task (default: %(default)s)"
+        "--trials", type=arguments.trial_count, default=BENCH_DEFAULT_TRIALS, help="infeasible and feasible trials per task (default: %(default)s)"
     )
     parser.add_argument(
         "--tasks",
@@ -30,10 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="TASK",
         help=f"tasks to run ({', '.join(BENCH_TASKS)}; default: all)",
     )
-    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the draws and the refinement (default: %(default)s)")
+    parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the draws and the refinement (default: %(default)s)")
     parser.add_argument(
         "--samples",
-        type=options.positive_int,
+        type=arguments.positive_int,
         default=RefinementSettings.max_samples,
         help="roadmap samples of the refinement (default: %(default)s)",
     )
@@ -56,13 +56,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from sct_drake.experiments.bench import TASKS, format_table, run_bench
+    from sct_drake.experiments.table2.bench import TASKS, format_table, run_bench
 
     for task in args.tasks:  # another robot's scenarios: an unknown one is refused before anything is printed
         scenario_path(TASKS[task].scenario + args.scenario_suffix)
     if args.suggest:  # the fallback search on the bench's infeasible starts
-        from sct_drake.experiments.suggest import format_table as suggest_table
-        from sct_drake.experiments.suggest import run_suggest_bench
+        from sct_drake.experiments.beyond.suggest import format_table as suggest_table
+        from sct_drake.experiments.beyond.suggest import run_suggest_bench
 
         report = run_suggest_bench(args.trials, seed=args.seed, tasks=args.tasks, log=log)
         print(json.dumps(report) if args.json else suggest_table(report))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 from sct_drake.planning.fallback import DEFAULT_BUDGET_S as DEFAULT_SUGGEST_BUDGET_S
 from sct_drake.planning.refinement import RefinementSettings
@@ -15,14 +15,14 @@ from sct_drake.scene.scenario import load_scenario
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
-    parser.add_argument("--task", type=options.nonempty, help="the task (an object id); default: the scenario's only task")
+    parser.add_argument("--task", type=arguments.nonempty, help="the task (an object id); default: the scenario's only task")
     parser.add_argument(
         "--samples",
-        type=options.positive_int,
+        type=arguments.positive_int,
         default=RefinementSettings.max_samples,
         help="roadmap samples of the refinement (default: %(default)s)",
     )
-    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the refinement (default: %(default)s)")
+    parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the refinement (default: %(default)s)")
     parser.add_argument(
         "--suggest",
         action="store_true",
@@ -30,13 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--radius",
-        type=options.length_up_to(2.0, "distance"),
+        type=arguments.length_up_to(2.0, "distance"),
         default=0.3,
         help="--suggest: search radius in m, position and 0.1 m per rad of rotation (default: %(default)s)",
     )
     parser.add_argument(
         "--budget",
-        type=options.positive_seconds,
+        type=arguments.positive_seconds,
         default=DEFAULT_SUGGEST_BUDGET_S,
         help="--suggest: wall-clock cap of the search in s (default: %(default)s)",
     )
@@ -55,7 +55,7 @@ def run(args) -> int:
     from sct_drake.planning import PlanningSubsystem, RefinementSettings
 
     scenario = load_scenario(args.scenario)
-    task = options.task_of(scenario, args.task)
+    task = arguments.task_of(scenario, args.task)
     planner = PlanningSubsystem(scenario, settings=RefinementSettings(max_samples=args.samples, seed=args.seed))
     log(f"checking task '{task}' of '{args.scenario}' from its start configuration")
     result = planner.plan_from_start(task)

@@ -19,7 +19,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.apps.simulation import RunOptions, run_simulation
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.fallback import Suggestion, suggest_activation_pose, suggestion_in_words
@@ -87,7 +87,7 @@ def _refusal_time(narration: Narration) -> float | None:
 
 
 def run_demo(html: Path, *, log=print) -> dict:
-    suggestion_html = options.check_output_file(html.with_name(html.stem + "_suggestion" + html.suffix), "--html (the third replay)")
+    suggestion_html = arguments.check_output_file(html.with_name(html.stem + "_suggestion" + html.suffix), "--html (the third replay)")
     summary: dict = {}
     # 1. Mug: approach, activation with feasibility checks and refinement, grasp and lift.
     scenario = backed_off(load_scenario("mug_table"))
@@ -242,7 +242,7 @@ def _crossing_story(html: Path, *, log=print) -> dict:
     """The crossing story, ``mug_table_crossing``: a person's forearm crosses the mug approach while the task is
     active; a re-check fails, the SCT pauses with the reason on screen (the arm holds), resumes once
     the forearm has left, and the task is completed. Its replay goes to ``html``."""
-    options.check_output_file(html, "--html (the crossing's replay)")
+    arguments.check_output_file(html, "--html (the crossing's replay)")
     log("[+] mug_table_crossing: a forearm crosses the approach while the task is active (re-checks at 5 Hz)")
     legend = ["the forearm crosses at 0.1 m/s; the caption says PAUSED while a re-check fails", "blue dots: entry poses sampled from the mug's TSR"]
     meshcat, planner, narration, report = _narrated_run(

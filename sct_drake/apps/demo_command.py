@@ -7,13 +7,13 @@ import argparse
 import json
 from pathlib import Path
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument(
-        "--html", type=options.output_file, default="sct_drake_demo.html", help="where to write the Meshcat replay (default: %(default)s)"
+        "--html", type=arguments.output_file, default="sct_drake_demo.html", help="where to write the Meshcat replay (default: %(default)s)"
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
@@ -24,7 +24,7 @@ def run(args) -> int:
     from sct_drake.apps.demo import format_summary, run_demo
 
     html = Path(args.html)  # the mug replay; the refusal's goes next to it
-    options.check_output_file(html.with_name(html.stem + "_sideboard" + html.suffix), "--html (the second replay)")
+    arguments.check_output_file(html.with_name(html.stem + "_sideboard" + html.suffix), "--html (the second replay)")
     summary = run_demo(html, log=log)
     if args.json:
         print(json.dumps(summary))

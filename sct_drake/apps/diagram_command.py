@@ -10,14 +10,14 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.scene.joysticks import ExternalJoystick
 from sct_drake.scene.scenario import DIAGRAMS_DIR, REPOSITORY_ROOT, load_scenario, replace, scenario_path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
-    parser.add_argument("--out", type=options.output_file, help="where to write the SVG (default: diagrams/<scenario>.svg)")
+    parser.add_argument("--out", type=arguments.output_file, help="where to write the SVG (default: diagrams/<scenario>.svg)")
     parser.set_defaults(run=run)
     return parser
 
@@ -44,7 +44,7 @@ def run(args) -> int:
     load_scenario(args.scenario)  # a bad scenario is refused before the output path and the diagram
     # In a checkout the SVG goes next to the scenarios; from an installed package, here.
     default_dir = DIAGRAMS_DIR if DIAGRAMS_DIR == REPOSITORY_ROOT / "diagrams" else Path.cwd()
-    out = args.out if args.out else options.check_output_file(default_dir / f"{name}.svg", "the diagram (choose a path with --out)")
+    out = args.out if args.out else arguments.check_output_file(default_dir / f"{name}.svg", "the diagram (choose a path with --out)")
     source, digest = diagram_svg(args.scenario)
     dot = shutil.which("dot")
     if dot is None:

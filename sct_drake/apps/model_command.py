@@ -9,13 +9,13 @@ import time
 
 import numpy as np
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.scene.scenario import DEFAULT_SCENARIO, load_scenario
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="scenario name or file (default: %(default)s)")
-    parser.add_argument("--duration", type=options.positive_seconds, default=2.0, help="simulated seconds (default: %(default)s)")
+    parser.add_argument("--duration", type=arguments.positive_seconds, default=2.0, help="simulated seconds (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser

@@ -8,7 +8,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 from sct_drake.errors import OptionError
 from sct_drake.scene.joysticks import AutomatonJoystick, BrowserJoystick, ExternalJoystick, RecordedJoystick
@@ -18,9 +18,9 @@ from sct_drake.station import live
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
-    parser.add_argument("--task", type=options.nonempty, help="the task (an object id); default: the scenario's only task")
-    parser.add_argument("--time-limit", type=options.positive_seconds, default=40.0, help="simulated seconds at most (default: %(default)s)")
-    parser.add_argument("--html", type=options.output_file, help="write a Meshcat replay here")
+    parser.add_argument("--task", type=arguments.nonempty, help="the task (an object id); default: the scenario's only task")
+    parser.add_argument("--time-limit", type=arguments.positive_seconds, default=40.0, help="simulated seconds at most (default: %(default)s)")
+    parser.add_argument("--html", type=arguments.output_file, help="write a Meshcat replay here")
     parser.add_argument(
         "--joystick", metavar="FILE.csv", help="replay a joystick recording (header t,axis0,axis1,axis2,mode,abort) instead of the Automaton"
     )
@@ -58,7 +58,7 @@ def run(args) -> int:
 
     scenario = load_scenario(args.scenario)
     source = scenario.joystick
-    task = options.task_of(scenario, args.task or getattr(source, "task", "") or None)
+    task = arguments.task_of(scenario, args.task or getattr(source, "task", "") or None)
     if isinstance(source, (BrowserJoystick, ExternalJoystick)) and not args.joystick:
         raise OptionError(f"{scenario.source}: field 'joystick': a !{type(source).__name__} needs a person (sct-drake teleop) or --joystick FILE.csv")
     recording = None
@@ -96,7 +96,7 @@ def run(args) -> int:
     if view is not None:
         view.close()
     if args.html:
-        Path(args.html).write_text(meshcat.StaticHtml())  # checked writable by options.output_file before the run
+        Path(args.html).write_text(meshcat.StaticHtml())  # checked writable by arguments.output_file before the run
         log(f"replay written to {args.html}")
     result = report.to_json()
     if args.json:

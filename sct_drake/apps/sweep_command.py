@@ -1,5 +1,5 @@
 """``sct-drake sweep``: the activation sweeps, prediction against ground truth (Table I, Fig. 8,
-Fig. 9; :mod:`sct_drake.experiments.sweep`)."""
+Fig. 9; :mod:`sct_drake.experiments.table1.sweep`)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import argparse
 import json
 from pathlib import Path
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 
-# The experiments and default trials of sct_drake.experiments.sweep (EXPERIMENTS, DEFAULT_TRIALS),
+# The experiments and default trials of sct_drake.experiments.table1.sweep (EXPERIMENTS, DEFAULT_TRIALS),
 # kept here so that building the parser does not import the sweep.
 SWEEP_EXPERIMENTS = ("drawer-v", "mug")
 SWEEP_DEFAULT_TRIALS = {"drawer-v": 400, "mug": 20}
@@ -19,17 +19,17 @@ SWEEP_DEFAULT_TRIALS = {"drawer-v": 400, "mug": 20}
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("experiment", choices=SWEEP_EXPERIMENTS, help="drawer-v (sec. VI-A, Fig. 8) or mug (sec. VI-B, Fig. 9)")
     parser.add_argument(
-        "--trials", type=options.trial_count, help="trials (default: " + ", ".join(f"{k} {v}" for k, v in SWEEP_DEFAULT_TRIALS.items()) + ")"
+        "--trials", type=arguments.trial_count, help="trials (default: " + ", ".join(f"{k} {v}" for k, v in SWEEP_DEFAULT_TRIALS.items()) + ")"
     )
-    parser.add_argument("--workers", type=options.positive_int, default=1, help="local worker processes (default: %(default)s)")
+    parser.add_argument("--workers", type=arguments.positive_int, default=1, help="local worker processes (default: %(default)s)")
     parser.add_argument(
-        "--scheduler", type=options.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead (needs sct-drake[dask])"
+        "--scheduler", type=arguments.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead (needs sct-drake[dask])"
     )
     parser.add_argument("--out", help="output directory, resumed if it holds a trials.csv (default: results/<experiment>/)")
-    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the trial draws (default: %(default)s)")
+    parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the trial draws (default: %(default)s)")
     parser.add_argument(
         "--scenario",
-        type=options.nonempty,
+        type=arguments.nonempty,
         help="run the experiment on another scenario of its task, e.g. another robot's (drawer_v_jaco2); "
         "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/",
     )
@@ -39,8 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from sct_drake.experiments.metrics import format_metrics
-    from sct_drake.experiments.sweep import default_out, run_sweep
+    from sct_drake.experiments.table1.metrics import format_metrics
+    from sct_drake.experiments.table1.sweep import default_out, run_sweep
 
     trials = args.trials if args.trials is not None else SWEEP_DEFAULT_TRIALS[args.experiment]
     out = Path(args.out) if args.out else default_out(args.experiment, args.scenario)

@@ -21,7 +21,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.apps.demo import backed_off
 from sct_drake.apps.simulation import diagram_faults
 from sct_drake.control.faults import add_counts
@@ -364,7 +364,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     )
     parser.epilog = KEYS_HELP[0].upper() + KEYS_HELP[1:]
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
-    parser.add_argument("--port", type=options.port, default=0, help="the page's port (default: any free port)")
+    parser.add_argument("--port", type=arguments.port, default=0, help="the page's port (default: any free port)")
     parser.add_argument(
         "--host",
         type=live.host_address,
@@ -373,9 +373,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="listen on ADDRESS (e.g. 0.0.0.0: every interface, to drive from another device; anyone who can "
         "reach it can see the scene, driving needs the token; default: %(default)s, this machine only)",
     )
-    parser.add_argument("--duration", type=options.positive_seconds, help="stop after this many wall-clock seconds (default: until Ctrl-C)")
+    parser.add_argument("--duration", type=arguments.positive_seconds, help="stop after this many wall-clock seconds (default: until Ctrl-C)")
     parser.add_argument(
-        "--record", type=options.output_file, metavar="FILE.csv", help="record the joystick to FILE.csv (replay it with simulate --joystick)"
+        "--record", type=arguments.output_file, metavar="FILE.csv", help="record the joystick to FILE.csv (replay it with simulate --joystick)"
     )
     parser.add_argument("--overwrite", action="store_true", help="--record: replace FILE.csv if it exists (refused otherwise)")
     parser.add_argument(
@@ -393,8 +393,8 @@ def run_command(args) -> int:
     file is refused without ``--overwrite``), then :func:`run_teleop`; the log on stdout, warnings
     on stderr."""
     if args.record is not None and args.record.exists() and not args.overwrite:
-        raise options.OptionError(f"--record {args.record}: the file exists; pass --overwrite to replace it")
-    options.check_port_free(args.port)
+        raise arguments.OptionError(f"--record {args.record}: the file exists; pass --overwrite to replace it")
+    arguments.check_port_free(args.port)
     scenario = load_scenario(args.scenario)
     planner = PlanningSubsystem(scenario)  # refuses a start in collision before the page opens
     run_teleop(

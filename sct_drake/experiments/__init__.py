@@ -1,2 +1,4 @@
-"""Experiments of the paper's sec. VI (``sct-drake bench``, ``sct-drake sweep``): the top layer, with
-the command line; nothing below imports from here."""
+"""Experiments, by what they reproduce: ``table1/`` (the activation sweeps: Table I, Figs. 8 and
+9), ``table2/`` (the computation-time benchmark and its Drake baseline), ``study/`` (simulated
+users), ``beyond/`` (crossings, the fallback search); beside them what they share: the trial
+runner (local processes or Dask), a sweep's output directory, and small statistics."""

@@ -94,7 +94,7 @@ def spec_cache_path(out_dir: Path, experiment: str, n_trials: int, seed: int, sc
 
 
 def _fingerprint(experiment: str, scenario: str | None = None) -> str:
-    from sct_drake.experiments import trial
+    from sct_drake.experiments.table1 import trial
     from sct_drake.scene.scenario import scenario_path
 
     digest = hashlib.sha256(f"v{SPEC_CACHE_VERSION} {experiment}".encode())
@@ -104,7 +104,7 @@ def _fingerprint(experiment: str, scenario: str | None = None) -> str:
 
 
 def _spec_from_json(data: dict):
-    from sct_drake.experiments.trial import TrialSpec
+    from sct_drake.experiments.table1.trial import TrialSpec
 
     names = {f.name for f in dataclasses.fields(TrialSpec)}
     if set(data) != names:
@@ -125,7 +125,7 @@ def cached_specs(
 ) -> list:
     """The specs of ``build(experiment, n_trials, seed, progress=...)``, from the cache file of
     ``out_dir`` when it matches (see docs/design-notes.md), else built and cached."""
-    from sct_drake.experiments.trial import TrialSpec
+    from sct_drake.experiments.table1.trial import TrialSpec
 
     path = spec_cache_path(out_dir, experiment, n_trials, seed, scenario)
     fingerprint = _fingerprint(experiment, scenario)

@@ -21,8 +21,8 @@ import time
 from concurrent.futures.process import BrokenProcessPool
 
 from sct_drake.errors import OptionError
-from sct_drake.experiments.metrics import valid_rows
-from sct_drake.experiments.trial_log import parse_bool
+from sct_drake.experiments.table1.metrics import valid_rows
+from sct_drake.experiments.table1.trial_log import parse_bool
 
 MAX_POOL_RESTARTS = 3
 #: How often a worker process checks that the main process is still its parent (s).

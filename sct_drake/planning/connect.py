@@ -18,6 +18,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from sct_drake.geometry.interpolation import interpolate_path_arrays
+from sct_drake.planning.arm_reach import ShoulderReach, chain_reach
 from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, re-exported)
     DAMPING,
     JOINT_LIMIT_MARGIN,
@@ -30,7 +31,6 @@ from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, r
 )
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PhaseTimes
-from sct_drake.planning.reach import ShoulderReach, chain_reach
 from sct_drake.planning.results import ConnectResult, Reason  # noqa: F401 (re-exported: planning.connect.Reason)
 from sct_drake.planning.rollout import ControllerRollout
 from sct_drake.scene.settings import SpeedLimits, Tolerances
@@ -104,7 +104,7 @@ class Connector:
         self._no_clearance = handles.robot_bodies - clearance_bodies
         self._near_at_start = frozenset()
         self._rollout = None  # built on first use (the controller's plant)
-        #: A :class:`~sct_drake.planning.reachability.ReachabilityMap` (the planner sets it), whose
+        #: A :class:`~sct_drake.planning.reachability_map.ReachabilityMap` (the planner sets it), whose
         #: proved shell refuses via points no configuration reaches (:meth:`beyond_map`); None: no map.
         self.reachability = None
         #: The expected contacts per (object, frame), computed once (``feasibility.allowed_contacts``).
@@ -203,7 +203,7 @@ class Connector:
         return self._kinematics.null_space_gradient(q)
 
     def out_of_reach(self, p_goal: np.ndarray) -> Reason | None:
-        """``unreachable`` if no posture of the arm reaches ``p_goal`` (:class:`~sct_drake.planning.reach.ShoulderReach`):
+        """``unreachable`` if no posture of the arm reaches ``p_goal`` (:class:`~sct_drake.planning.arm_reach.ShoulderReach`):
         the pre-check of A1-A2 on the via points, before any path is built; else None."""
         distance = self._shoulder_reach.distance_beyond(p_goal, self._reach + self.tolerances.transition_position_m)
         if distance is None:

@@ -22,7 +22,7 @@ from sct_drake.planning.grasp import aperture_reason
 from sct_drake.scene.tasks import Task
 
 #: A kinematic failure within these margins is confirmed on the controller's path (module
-#: docstring). Chosen by the threshold study (``sct_drake.experiments.margins`` on the Drawer-V
+#: docstring). Chosen by the threshold study (``sct_drake.experiments.table1.margins`` on the Drawer-V
 #: sweeps of seeds 0 and 2, 800 trials; the README's Table I section): precision rises with the
 #: deviation margin up to 6 cm and not beyond (no controller verdict overturned a refusal more
 #: than 5.2 cm off), and with the penetration margin up to 1 cm; at 2 cm the controller passed

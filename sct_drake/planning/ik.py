@@ -17,9 +17,9 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.tree import JointIndex
 from pydrake.solvers import Solve
 
+from sct_drake.planning.arm_reach import joint_box
 from sct_drake.planning.model import PlanningModel
-from sct_drake.planning.reach import joint_box
-from sct_drake.planning.reachability import cached_map, planner_map, shell_only
+from sct_drake.planning.reachability_map import cached_map, planner_map, shell_only
 from sct_drake.scene.scenario import Scenario, ScenarioError, replace
 
 POSITION_TOLERANCE_M = 1e-4

@@ -20,9 +20,9 @@ from sct_drake.planning.feasibility import FeasibilityResult, check_feasibility
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.instantiation import SharedControlTemplate, instantiate
 from sct_drake.planning.model import PlanningModel
-from sct_drake.planning.reachability import ReachabilityMap, planner_map
-from sct_drake.planning.recheck import RecheckResult, recheck
+from sct_drake.planning.reachability_map import ReachabilityMap, planner_map
 from sct_drake.planning.refinement import RefinementResult, RefinementSettings, refine
+from sct_drake.planning.remaining import RecheckResult, recheck
 from sct_drake.scene.scenario import Scenario, ScenarioError
 from sct_drake.scene.tasks import tasks_for_scenario
 
@@ -197,7 +197,7 @@ class PlanningSubsystem:
         self, sct, state_index: int, b, q_full: np.ndarray, *, v_full: np.ndarray | None = None, margin_m: float = 0.0, horizon_s: float = 0.0
     ) -> RecheckResult:
         """A1-A2 again for the states of the active ``sct`` from ``state_index`` on, from ``q_full``
-        with the objects and obstacles where they are in it (``sct_drake.planning.recheck``)."""
+        with the objects and obstacles where they are in it (``sct_drake.planning.remaining``)."""
         self.connector.set_configuration(q_full)
         task = self.tasks()[sct.task.object_id]  # placed where the object is now
         return recheck(self.connector, task, sct, state_index, b, q_full, v_full=v_full, margin_m=margin_m, horizon_s=horizon_s)

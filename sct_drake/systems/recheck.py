@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sct_drake.planning.recheck import handled
+from sct_drake.planning.remaining import handled
 from sct_drake.systems.activation import POLICIES, WorkerThread
 
 

@@ -599,7 +599,10 @@ class WorkStarted(AssertionError):
 def tripwires(monkeypatch):
     """The heavy entry points of every subcommand raise WorkStarted."""
     from sct_drake.apps import demo, diagram_command, simulation, teleop
-    from sct_drake.experiments import bench, crossings, runner, sweep
+    from sct_drake.experiments import runner
+    from sct_drake.experiments.beyond import crossings
+    from sct_drake.experiments.table1 import sweep
+    from sct_drake.experiments.table2 import bench
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.station import diagram
 
@@ -750,7 +753,7 @@ def _serial_run(specs, trial_function, workers, handle_result, handle_error, log
 def test_a_sweep_on_a_full_disk_keeps_its_rows_and_metrics_json_and_ends_in_one_line(tmp_path, monkeypatch):
     from sweep_fakes import fake_trial, make_specs
 
-    from sct_drake.experiments import figures, sweep
+    from sct_drake.experiments.table1 import figures, sweep
 
     monkeypatch.setattr(sweep, "default_specs", lambda experiment, n, seed, **kwargs: make_specs(n, experiment))
     monkeypatch.setattr(sweep, "default_trial_function", lambda: fake_trial)
@@ -796,12 +799,12 @@ def test_the_deep_and_the_huge_scenarios_are_refused_within_2_s(files):
 
 
 def test_an_output_path_is_checked_by_trying_and_leaves_nothing_behind(tmp_path):
-    from sct_drake.apps import options
+    from sct_drake.apps import arguments
 
     target = tmp_path / "replay.html"
-    assert options.output_file(str(target)) == target and not target.exists()  # probed, then removed
+    assert arguments.output_file(str(target)) == target and not target.exists()  # probed, then removed
     target.write_text("kept")
-    options.check_output_file(target, "--html")
+    arguments.check_output_file(target, "--html")
     assert target.read_text() == "kept"  # an existing file is opened for appending only
-    assert options.check_output_directory(tmp_path / "new" / "out") == tmp_path / "new" / "out"
+    assert arguments.check_output_directory(tmp_path / "new" / "out") == tmp_path / "new" / "out"
     assert list((tmp_path / "new" / "out").iterdir()) == []

@@ -84,7 +84,7 @@ def test_a_bug_inside_a_subcommand_keeps_its_traceback(monkeypatch):
 
 def test_the_sweep_parser_knows_the_sweep_experiments_and_their_default_trials():
     from sct_drake.apps import sweep_command
-    from sct_drake.experiments import sweep
+    from sct_drake.experiments.table1 import sweep
 
     assert sweep_command.SWEEP_EXPERIMENTS == sweep.EXPERIMENTS
     assert sweep_command.SWEEP_DEFAULT_TRIALS == sweep.DEFAULT_TRIALS

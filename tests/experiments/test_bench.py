@@ -13,10 +13,11 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sct_drake import cli
 from sct_drake.apps import bench_command
-from sct_drake.experiments import baseline as baseline_module
-from sct_drake.experiments import bench, statistics
-from sct_drake.experiments.baseline import DrakeBaselineConnector
-from sct_drake.experiments.bench import PULL_BACK_M, STEPS, TASKS, TaskBench
+from sct_drake.experiments import statistics
+from sct_drake.experiments.table2 import baseline as baseline_module
+from sct_drake.experiments.table2 import bench
+from sct_drake.experiments.table2.baseline import DrakeBaselineConnector
+from sct_drake.experiments.table2.bench import PULL_BACK_M, STEPS, TASKS, TaskBench
 from sct_drake.geometry.so3 import rotation_angle
 from sct_drake.scene.settings import Tolerances
 

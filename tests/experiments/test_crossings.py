@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from sct_drake.experiments import crossings
+from sct_drake.experiments.beyond import crossings
 
 
 def fake_run(calls):

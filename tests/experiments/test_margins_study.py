@@ -1,7 +1,7 @@
-"""The threshold study of the layered verdicts (sct_drake.experiments.margins): the verdict under
+"""The threshold study of the layered verdicts (sct_drake.experiments.table1.margins): the verdict under
 any margins follows from a kinematic run and a confirm-everything run."""
 
-from sct_drake.experiments import margins as study
+from sct_drake.experiments.table1 import margins as study
 from sct_drake.planning.feasibility import Margins
 
 

@@ -8,9 +8,9 @@ import pytest
 
 from sct_drake.cli import main
 from sct_drake.errors import OptionError
-from sct_drake.experiments import study
-from sct_drake.experiments.study_stats import newcombe, summarize_study, wilson
-from sct_drake.experiments.study_trial import CONDITIONS, freedom_left
+from sct_drake.experiments.study import study
+from sct_drake.experiments.study.stats import newcombe, summarize_study, wilson
+from sct_drake.experiments.study.trial import CONDITIONS, freedom_left
 
 
 def test_wilson_interval_matches_known_values():

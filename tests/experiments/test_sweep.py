@@ -23,9 +23,9 @@ from cli_helpers import closed_port, run_cli, silent_server
 from sweep_fakes import make_specs, outcome
 
 from sct_drake.errors import OptionError, SctDrakeError
-from sct_drake.experiments import sweep
-from sct_drake.experiments.metrics import at_rest_note, compute_metrics, metrics_report, valid_rows
-from sct_drake.experiments.sweep import run_sweep
+from sct_drake.experiments.table1 import sweep
+from sct_drake.experiments.table1.metrics import at_rest_note, compute_metrics, metrics_report, valid_rows
+from sct_drake.experiments.table1.sweep import run_sweep
 
 HERE = Path(__file__).resolve().parent.parent  # tests/, beside sweep_fakes.py
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -488,7 +488,7 @@ def test_a_row_whose_outcome_is_no_boolean_is_dropped(tmp_path):
 
 
 def _fake_drawer_v_specs(calls):
-    from sct_drake.experiments.trial import TrialSpec
+    from sct_drake.experiments.table1.trial import TrialSpec
 
     def drawer_v_specs(n_trials, seed=0, *, scenario="drawer_v", progress=None):
         calls.append((n_trials, seed))
@@ -504,7 +504,8 @@ def _fake_drawer_v_specs(calls):
 
 
 def test_drawn_specs_are_cached_in_out_so_a_resume_does_not_draw_them_again(tmp_path, monkeypatch):
-    from sct_drake.experiments import outdir, trial
+    from sct_drake.experiments import outdir
+    from sct_drake.experiments.table1 import trial
 
     calls = []
     monkeypatch.setattr(trial, "drawer_v_specs", _fake_drawer_v_specs(calls))
@@ -672,7 +673,7 @@ def test_a_real_scheduler_on_a_non_loopback_address_logs_the_warning_once():
 
 
 def test_metrics_json_is_written_before_the_figure(tmp_path, monkeypatch):
-    from sct_drake.experiments import figures
+    from sct_drake.experiments.table1 import figures
 
     seen = []
     drawn = figures.plot_fig9
@@ -694,7 +695,7 @@ def test_a_figure_that_cannot_be_written_is_one_error_naming_it_and_leaves_no_cu
     import errno
 
     from sct_drake.errors import OutputError
-    from sct_drake.experiments import figures
+    from sct_drake.experiments.table1 import figures
 
     def disk_full(rows, path):
         Path(path).write_bytes(b"\x89PNG")  # cut off
@@ -730,7 +731,7 @@ def test_a_row_that_cannot_be_appended_is_one_error_naming_trials_csv(tmp_path, 
     import errno
 
     from sct_drake.errors import OutputError
-    from sct_drake.experiments.trial_log import TrialLog
+    from sct_drake.experiments.table1.trial_log import TrialLog
 
     log = TrialLog(tmp_path / "trials.csv", log=lambda message: None)
     log.append({"trial_id": "a", "predicted_fail": True, "failed": False})
@@ -787,7 +788,8 @@ def test_cli_out_that_is_a_file_exits_2(tmp_path):
 
 def test_sweep_names_of_the_job_modules_are_importable_from_sweep():
     # the split into runner / trial_log / metrics / figures keeps the old import paths working
-    from sct_drake.experiments import figures, metrics, runner, trial_log
+    from sct_drake.experiments import runner
+    from sct_drake.experiments.table1 import figures, metrics, trial_log
 
     assert sweep.compute_metrics is metrics.compute_metrics and sweep.format_metrics is metrics.format_metrics
     assert sweep.valid_rows is metrics.valid_rows and sweep.PAPER_TABLE_I is metrics.PAPER_TABLE_I

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from sct_drake.experiments import trial
+from sct_drake.experiments.table1 import trial
 from sct_drake.planning.model import PlanningModel
 
 
@@ -100,7 +100,7 @@ def test_near_limit_starts_keep_the_elbow_near_its_limit_and_start_at_the_seed_i
 
 
 def test_the_near_limit_start_satisfies_the_rule_of_its_search():
-    from sct_drake.experiments import mug_starts
+    from sct_drake.experiments.table1 import mug_starts
     from sct_drake.scene.scenario import load_scenario
 
     start = mug_starts.describe_start(PlanningModel(load_scenario("mug_table")), np.array(trial.MUG_NEAR_LIMIT_SEED))
@@ -112,7 +112,7 @@ def test_the_near_limit_start_satisfies_the_rule_of_its_search():
 def test_a_trial_that_comes_to_rest_short_of_its_goal_ends_there_with_the_verdict_of_the_full_time_limit():
     # A Drawer-V trial of seed 0 whose arm stops short of the approach's via point 4.2 s in.
     from sct_drake.apps.simulation import RunOptions, run_simulation
-    from sct_drake.experiments.trial import AT_REST_END_S, TIME_LIMIT_S, TrialSpec, _scenario_for, run_trial
+    from sct_drake.experiments.table1.trial import AT_REST_END_S, TIME_LIMIT_S, TrialSpec, _scenario_for, run_trial
     from sct_drake.planning import PlanningSubsystem
 
     spec = TrialSpec("drawer-v", "x+0.00_y0.60_z0.10_k1", 38, "drawer_v", (0.65, -0.4, 0.62), (0.0, 0.6, 0.1))

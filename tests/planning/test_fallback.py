@@ -10,8 +10,8 @@ import pytest
 from cli_helpers import run_cli
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from sct_drake.experiments.bench import TASKS, TaskBench
-from sct_drake.experiments.suggest import infeasible_starts, simulate_at, simulate_from
+from sct_drake.experiments.beyond.suggest import infeasible_starts, simulate_at, simulate_from
+from sct_drake.experiments.table2.bench import TASKS, TaskBench
 from sct_drake.geometry.tsr import TaskSpaceRegion, pose_distance
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.fallback import Suggestion, stratified_samples, suggest_activation_pose, suggestion_in_words, user_side_rotations

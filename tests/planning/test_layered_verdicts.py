@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from sct_drake.experiments import trial
+from sct_drake.experiments.table1 import trial
 from sct_drake.planning import PlanningSubsystem, Reason
 from sct_drake.planning.connect import MIN_MANIPULABILITY
 from sct_drake.planning.feasibility import CONFIRM_DEVIATION_M, CONFIRM_PENETRATION_M, Margins, check_feasibility, marginal
@@ -112,7 +112,7 @@ def test_a_goal_no_shoulder_position_brings_within_reach_is_refused_before_any_p
 
 
 def test_a_start_in_collision_is_refused_before_the_entry_is_sought_which_is_computed_when_asked():
-    from sct_drake.experiments.bench import TASKS, TaskBench
+    from sct_drake.experiments.table2.bench import TASKS, TaskBench
 
     bench = TaskBench(TASKS["mug"])
     connector = bench.planner.connector

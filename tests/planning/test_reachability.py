@@ -1,4 +1,4 @@
-"""The reachability map (``sct_drake.planning.reachability``): the shell never refuses
+"""The reachability map (``sct_drake.planning.reachability_map``): the shell never refuses
 what the arm reaches (a property over random configurations), it does refuse what lies beyond, the
 planner refuses with it exactly what the map-free planner refuses; the sampled map's queries round
 trip; the cache; ``sct-drake reachability``."""
@@ -14,13 +14,13 @@ from hypothesis import strategies as st
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sct_drake import cli
-from sct_drake.experiments.bench import TASKS, TaskBench
+from sct_drake.experiments.table2.bench import TASKS, TaskBench
 from sct_drake.planning import PlanningSubsystem
+from sct_drake.planning.arm_reach import SHOULDER_GRID, ShoulderReach, joint_box
 from sct_drake.planning.connect import Connector
 from sct_drake.planning.feasibility import check_feasibility
 from sct_drake.planning.model import PlanningModel
-from sct_drake.planning.reach import SHOULDER_GRID, ShoulderReach, joint_box
-from sct_drake.planning.reachability import (
+from sct_drake.planning.reachability_map import (
     ReachabilityMap,
     ReachabilitySettings,
     ReachShell,
@@ -356,7 +356,7 @@ def test_the_command_has_help_and_runs_as_a_module_too():
     import subprocess
     import sys
 
-    run = subprocess.run([sys.executable, "-m", "sct_drake.experiments.reachability", "--help"], capture_output=True, text=True, timeout=120)
+    run = subprocess.run([sys.executable, "-m", "sct_drake.apps.reachability_command", "--help"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0 and "--samples" in run.stdout and "--rebuild" in run.stdout and "reachability map" in run.stdout
     help_text = io.StringIO()
     with contextlib.redirect_stdout(help_text), pytest.raises(SystemExit) as stop:

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform
 
-from sct_drake.experiments import trial
+from sct_drake.experiments.table1 import trial
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.connect import VERIFY_NEAR_M, Connector
 from sct_drake.planning.feasibility import allowed_contacts

@@ -9,7 +9,7 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.planning.reach import chain_reach
+from sct_drake.planning.arm_reach import chain_reach
 from sct_drake.scene.plant import make_control_plant
 from sct_drake.scene.scenario import ScenarioError, load_scenario
 
@@ -228,14 +228,14 @@ def test_experiments_on_another_robot_refuse_an_unknown_scenario_before_any_work
 
 def test_the_mug_experiment_names_why_it_does_not_run_on_an_arm_of_another_joint_count():
     from sct_drake.errors import OptionError
-    from sct_drake.experiments.trial import mug_specs
+    from sct_drake.experiments.table1.trial import mug_specs
 
     with pytest.raises(OptionError, match="near-limit start .* 7 arm joints"):
         mug_specs(2, 0, scenario="mug_table_jaco2")
 
 
 def test_the_bench_runs_a_task_on_the_jaco2_with_the_suffix():
-    from sct_drake.experiments.bench import run_bench
+    from sct_drake.experiments.table2.bench import run_bench
 
     report = run_bench(1, tasks=["mug"], baseline=False, scenario_suffix="_jaco2", max_draws=8)
     assert report["settings"]["scenarios"] == {"mug": "mug_table_jaco2"} and report["draws"]["mug"]["scenario"] == "mug_table_jaco2"
@@ -316,8 +316,8 @@ def test_an_unreadable_mesh_is_a_one_line_error_naming_it(tmp_path, monkeypatch)
 
 @pytest.mark.parametrize("order", [(0, 1), (1, 0)])
 def test_the_shoulder_grid_is_the_shoulder_placed_at_every_pair_of_mount_joint_values_whatever_their_order(tmp_path, order):
+    from sct_drake.planning.arm_reach import SHOULDER_GRID, ShoulderReach, joint_box
     from sct_drake.planning.model import PlanningModel
-    from sct_drake.planning.reach import SHOULDER_GRID, ShoulderReach, joint_box
 
     # Both mount joints move the shoulder (the second tilts the link below it about y, the first
     # turns that about z); listed root to tip the grid is composed, swapped it is placed point by point.

@@ -12,8 +12,8 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.experiments.bench import TASKS, TaskBench
-from sct_drake.experiments.suggest import infeasible_starts
+from sct_drake.experiments.beyond.suggest import infeasible_starts
+from sct_drake.experiments.table2.bench import TASKS, TaskBench
 from sct_drake.geometry.interpolation import slerp_pose
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scene.joysticks import AutomatonJoystick

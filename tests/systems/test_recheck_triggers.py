@@ -5,7 +5,7 @@ import pytest
 from test_recheck import BlockablePlanner, _machine
 
 from sct_drake.planning import PlanningSubsystem
-from sct_drake.planning.recheck import handled
+from sct_drake.planning.remaining import handled
 from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems import Mode
 

@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sct_drake.errors import OptionError
-from sct_drake.experiments.metrics import at_rest_note
+from sct_drake.experiments.table1.metrics import at_rest_note
 from sct_drake.planning.model import PlanningModel
 from sct_drake.scene.joysticks import AutomatonJoystick
 from sct_drake.scene.scenario import Pose, load_scenario, replace

@@ -1,10 +1,10 @@
 """``sct-drake sweep``: the activation sweeps of the paper (sec. VI-A, VI-B; Table I, Fig. 8, Fig. 9).
 
-One *trial* is one call of :func:`sct_drake.experiments.trial.run_trial` (the A1-A2 prediction and its
+One *trial* is one call of :func:`sct_drake.experiments.table1.trial.run_trial` (the A1-A2 prediction and its
 closed-loop ground truth, one CSV row); ``drawer-v`` (Fig. 8) and ``mug`` (Fig. 9) are the sweeps.
 This module is the orchestration (:func:`run_sweep`); the jobs are :mod:`~sct_drake.experiments.runner`,
-:mod:`~sct_drake.experiments.trial_log`, :mod:`~sct_drake.experiments.outdir`,
-:mod:`~sct_drake.experiments.metrics` and :mod:`~sct_drake.experiments.figures`, whose main names are
+:mod:`~sct_drake.experiments.table1.trial_log`, :mod:`~sct_drake.experiments.outdir`,
+:mod:`~sct_drake.experiments.table1.metrics` and :mod:`~sct_drake.experiments.table1.figures`, whose main names are
 re-exported here. Outputs, resuming and errors: docs/design-notes.md.
 """
 
@@ -17,13 +17,13 @@ from collections import Counter
 from pathlib import Path
 from typing import Callable, Sequence
 
-from sct_drake.apps.options import check_output_directory
+from sct_drake.apps.arguments import check_output_directory
 from sct_drake.errors import OptionError, OutputError
-from sct_drake.experiments.figures import PLOT_NAMES, plot_fig8, plot_fig9, write_plots  # noqa: F401 (re-exported)
-from sct_drake.experiments.metrics import PAPER_TABLE_I, compute_metrics, format_metrics, metrics_report, valid_rows  # noqa: F401 (re-exported)
 from sct_drake.experiments.outdir import OutLock, cached_specs
 from sct_drake.experiments.runner import MAX_POOL_RESTARTS, Progress, SigtermAsInterrupt, connect_dask, parse_scheduler_address, run_dask, run_local  # noqa: F401 (re-exported)
-from sct_drake.experiments.trial_log import REQUIRED_FIELDS, TrialLog, complete_row, parse_bool  # noqa: F401 (re-exported)
+from sct_drake.experiments.table1.figures import PLOT_NAMES, plot_fig8, plot_fig9, write_plots  # noqa: F401 (re-exported)
+from sct_drake.experiments.table1.metrics import PAPER_TABLE_I, compute_metrics, format_metrics, metrics_report, valid_rows  # noqa: F401 (re-exported)
+from sct_drake.experiments.table1.trial_log import REQUIRED_FIELDS, TrialLog, complete_row, parse_bool  # noqa: F401 (re-exported)
 
 EXPERIMENTS = ("drawer-v", "mug")
 DEFAULT_TRIALS = {"drawer-v": 400, "mug": 20}
@@ -44,7 +44,7 @@ def default_specs(experiment: str, n_trials: int, seed: int, progress=None, scen
     on ``scenario`` (default: the experiment's, ``trial.EXPERIMENT_SCENARIOS``; another robot's
     scenario of the same task runs the experiment on that robot) (``progress(done, total, what)``
     while the drawer-v cells are probed)."""
-    from sct_drake.experiments import trial
+    from sct_drake.experiments.table1 import trial
 
     scenario = scenario or trial.EXPERIMENT_SCENARIOS[experiment]
     if experiment == "drawer-v":
@@ -55,7 +55,7 @@ def default_specs(experiment: str, n_trials: int, seed: int, progress=None, scen
 
 
 def default_trial_function() -> TrialFunction:
-    from sct_drake.experiments.trial import run_trial
+    from sct_drake.experiments.table1.trial import run_trial
 
     return run_trial
 

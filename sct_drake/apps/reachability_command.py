@@ -1,5 +1,5 @@
 """``sct-drake reachability SCENARIO``: the reachability map of the scenario's robot, built once and
-cached (the map itself: :mod:`sct_drake.planning.reachability`).
+cached (the map itself: :mod:`sct_drake.planning.reachability_map`).
 
 Run: ``sct-drake reachability SCENARIO [--samples N] [--voxel M] [--directions K] [--seed S]
 [--rebuild] [--json]``. Reported: the file, its size, the build time, the voxels reached, the shell
@@ -16,9 +16,9 @@ import time
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.planning.model import PlanningModel
-from sct_drake.planning.reachability import ReachabilitySettings, load_or_build
+from sct_drake.planning.reachability_map import ReachabilitySettings, load_or_build
 from sct_drake.scene.scenario import load_scenario
 
 #: Random poses the query costs are measured on.
@@ -27,26 +27,29 @@ _DEFAULTS = ReachabilitySettings()
 
 
 def _directions(text: str) -> int:
-    value = options.positive_int(text)
+    value = arguments.positive_int(text)
     if value > 64:
         raise argparse.ArgumentTypeError(f"must be at most 64, got {text}")
     return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``sct-drake reachability`` (and of ``python -m sct_drake.experiments.reachability``)."""
+    """The options of ``sct-drake reachability`` (and of ``python -m sct_drake.apps.reachability_command``)."""
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file: the map is its robot's")
     parser.add_argument(
-        "--samples", type=options.positive_int, default=_DEFAULTS.samples, help="configurations sampled for the capability map (default: %(default)s)"
+        "--samples",
+        type=arguments.positive_int,
+        default=_DEFAULTS.samples,
+        help="configurations sampled for the capability map (default: %(default)s)",
     )
-    parser.add_argument("--voxel", type=options.length_up_to(1.0), default=_DEFAULTS.voxel_m, help="voxel edge in m (default: %(default)s)")
+    parser.add_argument("--voxel", type=arguments.length_up_to(1.0), default=_DEFAULTS.voxel_m, help="voxel edge in m (default: %(default)s)")
     parser.add_argument(
         "--directions",
         type=_directions,
         default=_DEFAULTS.direction_bins,
         help="approach-direction bins per voxel, at most 64 (default: %(default)s)",
     )
-    parser.add_argument("--seed", type=options.seed, default=_DEFAULTS.seed, help="seed of the samples (default: %(default)s)")
+    parser.add_argument("--seed", type=arguments.seed, default=_DEFAULTS.seed, help="seed of the samples (default: %(default)s)")
     parser.add_argument("--rebuild", action="store_true", help="build the map again even if the cache holds it")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
@@ -133,7 +136,7 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    return options.module_main(add_arguments, "python -m sct_drake.experiments.reachability", __doc__, argv)
+    return arguments.module_main(add_arguments, "python -m sct_drake.apps.reachability_command", __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ from sct_drake.scene.scenario import Scenario
 from sct_drake.scene.settings import Tolerances
 
 if TYPE_CHECKING:
-    from sct_drake.experiments.bench_tasks import TaskBench, Trial
+    from sct_drake.experiments.table2.tasks import TaskBench, Trial
 
 _STUCK = DifferentialInverseKinematicsStatus.kStuck
 

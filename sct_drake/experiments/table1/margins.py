@@ -1,6 +1,6 @@
 """The threshold study of the layered verdicts: how precision, recall and time move with the margins.
 
-``python -m sct_drake.experiments.margins SWEEP_DIR [SWEEP_DIR ...] [--json]``, on finished sweeps'
+``python -m sct_drake.experiments.table1.margins SWEEP_DIR [SWEEP_DIR ...] [--json]``, on finished sweeps'
 output folders. Each trial's A1-A2 runs twice (:meth:`Margins.kinematic_only`,
 :meth:`Margins.every_measured`), from which the verdict under any margins of
 :data:`PENETRATIONS_M` x :data:`DEVIATIONS_M` follows; rows go to ``SWEEP_DIR/margins.jsonl``
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake.experiments.trial import TrialSpec, _scenario_for
+from sct_drake.experiments.table1.trial import TrialSpec, _scenario_for
 from sct_drake.planning.connect import Reason
 from sct_drake.planning.feasibility import Margins, check_feasibility, marginal
 
@@ -137,7 +137,7 @@ def format_cells(name: str, cells: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sct_drake.experiments.margins", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m sct_drake.experiments.table1.margins", description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", type=Path, help="output folders of finished sweeps")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     args = parser.parse_args(argv)

@@ -1,6 +1,6 @@
 """The tasks of the computation-time benchmark (Table II): the measured steps, the task
 specifications and the paper's figures, and :class:`TaskBench`, which draws a task's start
-configurations and runs the planner from them (``sct_drake.experiments.bench`` says how)."""
+configurations and runs the planner from them (``sct_drake.experiments.table2.bench`` says how)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sct_drake.experiments.trial import activation_pose
+from sct_drake.experiments.table1.trial import activation_pose
 from sct_drake.planning import PlanningSubsystem, RefinementSettings
 from sct_drake.planning.feasibility import allowed_contacts, check_feasibility
 from sct_drake.planning.ik import solve_ik

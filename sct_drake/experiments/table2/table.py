@@ -43,7 +43,7 @@ def step_phases(trial_phases: dict, step: str) -> dict | None:
 def format_phases(report: dict) -> list[str]:
     """The lines of the "where the time goes" table: per task and step, each phase's median ms per
     trial and its share of the step's time."""
-    from sct_drake.experiments.bench_tasks import STEP_FEASIBLE, STEP_INFEASIBLE, TASKS
+    from sct_drake.experiments.table2.tasks import STEP_FEASIBLE, STEP_INFEASIBLE, TASKS
 
     keys = [key for key in TASKS if key in report]
     lines = [
@@ -72,7 +72,7 @@ def _ms(value: float | None, digits: int = 1) -> str:
 def format_table(report: dict) -> str:
     """The text of ``sct-drake bench``: Table II beside the paper's, the draws, where the time
     goes (:func:`format_phases`) and the baseline."""
-    from sct_drake.experiments.bench_tasks import PAPER_TABLE_II, STEP_FEASIBLE, STEP_INFEASIBLE, STEP_INSTANTIATION, STEPS, TASKS
+    from sct_drake.experiments.table2.tasks import PAPER_TABLE_II, STEP_FEASIBLE, STEP_INFEASIBLE, STEP_INSTANTIATION, STEPS, TASKS
 
     keys = [key for key in TASKS if key in report]
     width = 30

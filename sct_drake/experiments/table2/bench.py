@@ -4,7 +4,7 @@ For each task (Mug, Container, Drawer-H) start configurations are drawn as in se
 (:meth:`TaskBench.draw`) and the planner (:meth:`PlanningSubsystem.plan`) is run from each, until N
 infeasible and N feasible trials are collected (N = ``--trials``) or the draws run out. Cells hold
 the times of ``A1-A2 (infeasible)``, ``A1-B4 (feasible)`` and ``B5 (feasible)`` with their phases;
-the Drake baseline (:mod:`sct_drake.experiments.baseline`) is timed on the same paths.
+the Drake baseline (:mod:`sct_drake.experiments.table2.baseline`) is timed on the same paths.
 The draw, the cells and the JSON: docs/design-notes.md (and docs/cli-json.md).
 """
 
@@ -14,9 +14,10 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from sct_drake.experiments.baseline import DrakeBaselineConnector, baseline_report, compare_baseline
-from sct_drake.experiments.bench_table import format_table, phase_cell, step_phases
-from sct_drake.experiments.bench_tasks import (  # noqa: F401 (re-exported: the benchmark's tasks)
+from sct_drake.experiments.statistics import counts, median, summarize
+from sct_drake.experiments.table2.baseline import DrakeBaselineConnector, baseline_report, compare_baseline
+from sct_drake.experiments.table2.table import format_table, phase_cell, step_phases
+from sct_drake.experiments.table2.tasks import (  # noqa: F401 (re-exported: the benchmark's tasks)
     DEFAULT_TRIALS,
     MAX_DRAWS_PER_TRIAL,
     PAPER_TABLE_II,
@@ -32,7 +33,6 @@ from sct_drake.experiments.bench_tasks import (  # noqa: F401 (re-exported: the 
     Trial,
     _no_log,
 )
-from sct_drake.experiments.statistics import counts, median, summarize
 from sct_drake.planning import RefinementSettings
 from sct_drake.scene.scenario import ScenarioError, load_scenario
 

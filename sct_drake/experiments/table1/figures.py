@@ -15,8 +15,8 @@ import os
 from pathlib import Path
 from typing import Callable, Sequence
 
-from sct_drake.experiments.metrics import compute_metrics, format_ratio
-from sct_drake.experiments.trial_log import parse_bool, parse_float
+from sct_drake.experiments.table1.metrics import compute_metrics, format_ratio
+from sct_drake.experiments.table1.trial_log import parse_bool, parse_float
 
 PLOT_NAMES = {"drawer-v": "fig8_heatmaps.png", "mug": "fig9_mug.png"}
 

@@ -18,7 +18,7 @@ import re
 from collections import Counter
 from typing import Iterable, Sequence
 
-from sct_drake.experiments.trial_log import parse_bool, parse_float
+from sct_drake.experiments.table1.trial_log import parse_bool, parse_float
 
 # Table I of the paper: trials (failed), accuracy, recall, precision of the infeasibility prediction.
 PAPER_TABLE_I = {

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake.planning.reach import chain_reach, joint_box
+from sct_drake.planning.arm_reach import chain_reach, joint_box
 from sct_drake.scene.meshes import cache_dir
 from sct_drake.scene.scenario import package_dirs, resolve_model_path
 

@@ -18,9 +18,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sct_drake.apps import options
-from sct_drake.experiments.bench import TASKS, TaskBench, task_keys
+from sct_drake.apps import arguments
 from sct_drake.experiments.statistics import median
+from sct_drake.experiments.table2.bench import TASKS, TaskBench, task_keys
 from sct_drake.planning.fallback import DEFAULT_RADIUS_M, suggest_activation_pose
 from sct_drake.planning.feasibility import check_feasibility
 from sct_drake.scene.joysticks import AutomatonJoystick
@@ -231,15 +231,15 @@ def guided_summary(rows: list[dict]) -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``python -m sct_drake.experiments.suggest`` (``sct-drake bench --suggest`` runs the search bench)."""
+    """The options of ``python -m sct_drake.experiments.beyond.suggest`` (``sct-drake bench --suggest`` runs the search bench)."""
     parser.add_argument("--guided", action="store_true", help="the guided runs (module docstring) instead of the search bench")
     parser.add_argument(
         "--trials",
-        type=options.trial_count,
+        type=arguments.trial_count,
         default=None,
         help="infeasible starts per task (default: 20 for the search bench, 4 for the guided runs)",
     )
-    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the bench's draws (default: %(default)s)")
+    parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the bench's draws (default: %(default)s)")
     parser.add_argument("--tasks", nargs="+", choices=list(TASKS), help="bench tasks (default: all)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
@@ -272,7 +272,7 @@ def format_guided(report: dict) -> str:
 
 
 def main(argv=None) -> int:
-    return options.module_main(add_arguments, "python -m sct_drake.experiments.suggest", __doc__, argv)
+    return arguments.module_main(add_arguments, "python -m sct_drake.experiments.beyond.suggest", __doc__, argv)
 
 
 if __name__ == "__main__":

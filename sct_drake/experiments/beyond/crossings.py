@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.errors import OptionError
 from sct_drake.scene.obstacles import ObstaclePose, ObstacleSpec, Waypoint
 from sct_drake.scene.scenario import load_scenario, replace, with_state_machine
@@ -96,12 +96,12 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``sct-drake crossings`` (and of ``python -m sct_drake.experiments.crossings``)."""
-    parser.add_argument("--trials", type=options.trial_count, default=20, help="randomized crossings (default: %(default)s)")
-    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the draws (default: %(default)s)")
+    """The options of ``sct-drake crossings`` (and of ``python -m sct_drake.experiments.beyond.crossings``)."""
+    parser.add_argument("--trials", type=arguments.trial_count, default=20, help="randomized crossings (default: %(default)s)")
+    parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the draws (default: %(default)s)")
     parser.add_argument(
         "--out",
-        type=options.output_file,
+        type=arguments.output_file,
         metavar="FILE.jsonl",
         help="append every run here as a JSON line; the runs already there are not run again (resume)",
     )
@@ -158,7 +158,7 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    return options.module_main(add_arguments, "python -m sct_drake.experiments.crossings", __doc__, argv)
+    return arguments.module_main(add_arguments, "python -m sct_drake.experiments.beyond.crossings", __doc__, argv)
 
 
 if __name__ == "__main__":

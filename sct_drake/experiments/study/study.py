@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake.apps import options
+from sct_drake.apps import arguments
 from sct_drake.errors import OptionError
-from sct_drake.experiments.study_trial import CONDITIONS, DEFAULT_TIME_LIMIT_S, StudySpec
+from sct_drake.experiments.study.trial import CONDITIONS, DEFAULT_TIME_LIMIT_S, StudySpec
 
 TASK_KEYS = ("mug", "container", "drawer_h")
 LEVEL_NAMES = ("none", "moderate", "severe")
@@ -29,7 +29,7 @@ STARTS_NAME, CSV_NAME, REPORT_NAME = "starts.json", "trials.csv", "study.json"
 
 def draw_starts(task: str, n: int, seed: int, log=print) -> list[dict]:
     """The first ``n`` feasible and ``n`` infeasible valid bench starts of ``task``."""
-    from sct_drake.experiments.bench import TASKS, TaskBench
+    from sct_drake.experiments.table2.bench import TASKS, TaskBench
 
     bench = TaskBench(TASKS[task])
     found = {True: [], False: []}
@@ -82,7 +82,7 @@ def user_seed(seed: int, task: str, start: str, user: int) -> int:
 
 
 def study_specs(starts: dict, users: int, levels: list[str], seed: int, time_limit_s: float) -> list[StudySpec]:
-    from sct_drake.experiments.bench import TASKS
+    from sct_drake.experiments.table2.bench import TASKS
 
     specs = []
     for task, task_starts in starts.items():
@@ -127,9 +127,9 @@ def run_study(
     """Run (or resume) the study (docs/design-notes.md); returns the report of ``OUT/study.json``."""
     from sct_drake.experiments.outdir import OutLock
     from sct_drake.experiments.runner import Progress, SigtermAsInterrupt, connect_dask, run_dask, run_local
-    from sct_drake.experiments.study_stats import format_summary, summarize_study, write_figures
-    from sct_drake.experiments.study_trial import run_study_trial
-    from sct_drake.experiments.trial_log import TrialLog, complete_row
+    from sct_drake.experiments.study.stats import format_summary, summarize_study, write_figures
+    from sct_drake.experiments.study.trial import run_study_trial
+    from sct_drake.experiments.table1.trial_log import TrialLog, complete_row
 
     emit = log or (lambda message: print(message, file=sys.stderr, flush=True))
     tasks, levels = list(dict.fromkeys(tasks or TASK_KEYS)), list(dict.fromkeys(levels or LEVEL_NAMES))
@@ -144,7 +144,7 @@ def run_study(
             raise OptionError(f"unknown impairment '{level}' (levels: {', '.join(LEVEL_NAMES)})")
     if not time_limit_s > 0:
         raise OptionError(f"--time-limit must be > 0, got {time_limit_s}")
-    out_dir = options.check_output_directory(out, "--out")
+    out_dir = arguments.check_output_directory(out, "--out")
     with OutLock(out_dir):
         client = connect_dask(scheduler) if scheduler else None
         try:
@@ -200,19 +200,19 @@ def run_study(
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``sct-drake study`` (and of ``python -m sct_drake.experiments.study``)."""
+    """The options of ``sct-drake study`` (and of ``python -m sct_drake.experiments.study.study``)."""
     parser.add_argument("--tasks", nargs="+", choices=TASK_KEYS, default=list(TASK_KEYS), help="bench tasks (default: all)")
     parser.add_argument(
-        "--starts", type=options.positive_int, default=3, help="feasible and as many infeasible starts per task (default: %(default)s)"
+        "--starts", type=arguments.positive_int, default=3, help="feasible and as many infeasible starts per task (default: %(default)s)"
     )
-    parser.add_argument("--users", type=options.positive_int, default=4, help="simulated users (seeds) per start (default: %(default)s)")
+    parser.add_argument("--users", type=arguments.positive_int, default=4, help="simulated users (seeds) per start (default: %(default)s)")
     parser.add_argument("--impairment", nargs="+", choices=LEVEL_NAMES, default=list(LEVEL_NAMES), help="impairment levels (default: all)")
-    parser.add_argument("--workers", type=options.positive_int, default=1, help="local worker processes (default: %(default)s)")
-    parser.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
+    parser.add_argument("--workers", type=arguments.positive_int, default=1, help="local worker processes (default: %(default)s)")
+    parser.add_argument("--scheduler", type=arguments.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
     parser.add_argument("--out", default="results/study", help="output directory, resumed if it holds a trials.csv (default: %(default)s)")
-    parser.add_argument("--seed", type=options.seed, default=0, help="seed of the starts and the users (default: %(default)s)")
+    parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the starts and the users (default: %(default)s)")
     parser.add_argument(
-        "--time-limit", type=options.positive_seconds, default=DEFAULT_TIME_LIMIT_S, help="simulated s per trial (default: %(default)s)"
+        "--time-limit", type=arguments.positive_seconds, default=DEFAULT_TIME_LIMIT_S, help="simulated s per trial (default: %(default)s)"
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
@@ -240,7 +240,7 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    return options.module_main(add_arguments, "python -m sct_drake.experiments.study", __doc__, argv)
+    return arguments.module_main(add_arguments, "python -m sct_drake.experiments.study.study", __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sct_drake.experiments.statistics import counts, median
-from sct_drake.experiments.trial_log import parse_bool, parse_float
+from sct_drake.experiments.table1.trial_log import parse_bool, parse_float
 
 Z95 = 1.959963984540054
 CONDITION_ORDER = ("default_only", "distance_only", "full")

@@ -1,0 +1,1 @@
+"""The simulated-user study (``sct-drake study``): its trials and its statistics."""
