@@ -44,14 +44,24 @@ class _ArgumentParser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of every command in :data:`COMMANDS` (each module imported here, not before)."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of the commands in :data:`COMMANDS`, each module imported here, not before.
+    ``only``: the command about to run; the others are listed with their help but their modules
+    (and what those import: the planner, Drake's plant) are not loaded."""
     parser = _ArgumentParser(prog="sct-drake", description="Shared Control Templates with feasibility checks, on Drake.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
     for name, (module, help_text) in COMMANDS.items():
-        # __import__, not importlib.import_module: ``python -X importtime`` reports only the former
-        __import__(module, fromlist=["add_arguments"]).add_arguments(commands.add_parser(name, help=help_text))
+        subparser = commands.add_parser(name, help=help_text)
+        if only is None or name == only:
+            # __import__, not importlib.import_module: ``python -X importtime`` reports only the former
+            __import__(module, fromlist=["add_arguments"]).add_arguments(subparser)
     return parser
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The command ``argv`` names (its first argument that is not an option), if it is one."""
+    first = next((arg for arg in argv if not arg.startswith("-")), None)
+    return first if first in COMMANDS else None
 
 
 def error_line(error: SctDrakeError) -> str:
@@ -68,7 +78,9 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         with guarded_stdout():
-            args = build_parser().parse_args(argv)
+            argv = sys.argv[1:] if argv is None else list(argv)
+            command = _command_of(argv)
+            args = build_parser(only=command or "").parse_args(argv)
             return args.run(args)
     except SctDrakeError as error:
         print(error_line(error), file=sys.stderr)

@@ -96,3 +96,22 @@ def test_sweep_out_that_is_a_file_exits_2_naming_the_path(tmp_path):
     run = subprocess.run([sys.executable, "-m", "sct_drake.cli", "sweep", "mug", "--out", str(target)], capture_output=True, text=True)
     assert run.returncode == 2 and run.stdout == "" and "Traceback" not in run.stderr
     assert run.stderr.splitlines() == [f"sct-drake: error: --out '{target}' is a file, not a directory"]
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["sweep", "--help"], ["demo", "--help"]])
+def test_help_loads_only_the_named_commands_module_and_not_drake(argv):
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, contextlib, io\n"
+        "from sct_drake.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    try:\n"
+        f"        main({argv!r})\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('pydrake', 'sct_drake.planning', 'sct_drake.station'))))\n"
+    )
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == "[]", loaded
