@@ -11,6 +11,7 @@ from pathlib import Path
 from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 from sct_drake.errors import OptionError
+from sct_drake.scene.drivers import Simulated, TorqueLcm, is_lcm
 from sct_drake.scene.joysticks import AutomatonJoystick, BrowserJoystick, ExternalJoystick, RecordedJoystick
 from sct_drake.scene.scenario import load_scenario, replace, with_state_machine
 from sct_drake.station import live
@@ -35,6 +36,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "--no-recheck",
         action="store_true",
         help="do not re-check the active task as the scene changes (the counterfactual of sct_drake.systems.recheck)",
+    )
+    parser.add_argument(
+        "--through-lcm",
+        action="store_true",
+        help="the rehearsal of a real arm: the controller drives the scenario's LCM driver (!TorqueLcm where it names none) "
+        "and a simulated driver answers, both in this process over memq://",
+    )
+    parser.add_argument(
+        "--lcm-log", type=arguments.output_file, metavar="PATH", help="with --through-lcm: write every LCM message to PATH (LCM's log format)"
     )
     parser.add_argument(
         "--host",
@@ -70,6 +80,13 @@ def run(args) -> int:
     if recording is not None:
         check_recording_plays(args.joystick or source.file or scenario.source, recording[0], args.time_limit)
     scenario = replace(scenario, joystick=dataclasses.replace(source, task=task))  # the flags, applied to the scenario
+    if args.lcm_log and not args.through_lcm:
+        raise OptionError("--lcm-log needs --through-lcm (without it no message is sent)")
+    if args.through_lcm:  # the scenario's driver, on an in-process bus: no traffic leaves this process
+        lcm_driver = scenario.driver if is_lcm(scenario.driver) else TorqueLcm()
+        scenario = replace(scenario, driver=dataclasses.replace(lcm_driver, lcm_url="memq://"))
+    elif is_lcm(scenario.driver):  # simulate drives the simulated plant itself; --through-lcm rehearses the driver
+        scenario = replace(scenario, driver=Simulated())
     if args.refinement:
         scenario = with_state_machine(scenario, refinement=args.refinement)
     if args.no_recheck:
@@ -92,7 +109,8 @@ def run(args) -> int:
         if abs(t * 10 - round(t * 10)) < 1e-6 and round(t * 10) % 10 == 0:
             log(f"  t = {t:4.1f} s  mode {status['mode']:<7} state {status['sct_state'] or '-'}")
 
-    report = run_simulation(scenario, RunOptions(name=args.scenario, time_limit=args.time_limit), meshcat=meshcat, planner=planner, progress=progress)
+    watch = RunOptions(name=args.scenario, time_limit=args.time_limit, lcm_log=str(args.lcm_log) if args.lcm_log else None)
+    report = run_simulation(scenario, watch, meshcat=meshcat, planner=planner, progress=progress)
     if view is not None:
         view.close()
     if args.html:

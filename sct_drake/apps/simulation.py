@@ -22,6 +22,7 @@ from sct_drake.planning.rollout import REST_SPEED_RAD_S
 from sct_drake.scene.plant import model_frame
 from sct_drake.scene.scenario import Scenario
 from sct_drake.station.diagram import MakeSharedControlDiagram
+from sct_drake.station.lcm_log import LcmLogRecorder
 
 #: Simulated seconds between checks of the task's progress.
 CHECK_INTERVAL_S = 0.1
@@ -82,6 +83,12 @@ class SimulationReport:
     #: Contacts of any robot body with the virtual walls or the wheelchair: ``checks`` (checks at
     #: which one touched), ``first`` ({time_s, pairs} or None).
     walls_contacts: dict = field(default_factory=lambda: {"checks": 0, "first": None})
+    #: Over an LCM driver: what the supervisor did ({holds, clipped, estops, stale_status_s,
+    #: holding}), what the simulated driver did ({timeouts, held_s, holding}), the log written
+    #: ({path, messages: {channel: count}}); None with the plant in the same diagram.
+    supervisor: dict | None = None
+    driver: dict | None = None
+    lcm_log: dict | None = None
     details: dict = field(default_factory=dict)
     #: The planner's results (``PlanResult``) of every activation request; not in the JSON.
     plan_results: list = field(default_factory=list, repr=False)
@@ -109,6 +116,16 @@ class SimulationReport:
         if self.walls_contacts["checks"]:
             first = self.walls_contacts["first"]
             lines.append(f"the robot touched the virtual walls or the wheelchair at {first['time_s']:.1f} s: {', '.join(first['pairs'])}")
+        if self.supervisor is not None:
+            held = self.supervisor
+            lines.append(
+                f"supervisor: {held['holds']} hold(s), {held['clipped']} period(s) clipped, {held['estops']} e-stop(s), "
+                f"status stale {held['stale_status_s']:.3f} s; holding: {held['holding']}"
+            )
+        if self.driver is not None:
+            lines.append(f"driver: {self.driver['timeouts']} command timeout(s), held {self.driver['held_s']:.3f} s")
+        if self.lcm_log is not None:
+            lines.append(f"LCM log: {self.lcm_log['path']} ({sum(self.lcm_log['messages'].values())} messages)")
         if self.faults:
             lines.append("faults (bad input samples, taken as no command): " + ", ".join(f"{k} {v}" for k, v in self.faults.items()))
         return lines
@@ -175,6 +192,14 @@ def protected_contacts(handles, contact_results) -> list[str]:
             if (a in robot and b in protected) or (b in robot and a in protected)
         }
     )
+
+
+def _driver_summary(built, root_context) -> dict | None:
+    """The simulated driver's summary, when the diagram holds one."""
+    if not built.diagram.HasSubsystemNamed("driver_watchdog"):
+        return None
+    watchdog = built.diagram.GetSubsystemByName("driver_watchdog")
+    return watchdog.GetOutputPort("summary").Eval(watchdog.GetMyContextFromRoot(root_context))
 
 
 def diagram_faults(diagram, root_context) -> dict:
@@ -283,6 +308,8 @@ class RunOptions:
             machine then see the same inputs at every period, so the run would rest there until
             its time limit (``details["at_rest_s"]``: when the rest began). Not with moving
             obstacles, a recording or guidance, whose inputs change on their own.
+        lcm_log: with an LCM driver, every message on its bus is written to this LCM log
+            (``sct_drake.station.lcm_log``), stamped with the simulated time.
     """
 
     name: str = ""
@@ -292,6 +319,7 @@ class RunOptions:
     stop_on_collision: bool = False
     ignore_self_collision: bool = False
     end_at_rest_s: float | None = None
+    lcm_log: str | None = None
 
 
 def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, meshcat=None, planner=None, progress=None) -> SimulationReport:
@@ -319,6 +347,9 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
     simulator = Simulator(built.diagram)
     root = simulator.get_mutable_context()
     built.initialize(root)
+    recorder = None
+    if options.lcm_log is not None and built.lcm is not None:
+        recorder = LcmLogRecorder(built.lcm, options.lcm_log, clock=lambda: simulator.get_context().get_time())
     plant = built.handles.plant
     plant_context = plant.GetMyContextFromRoot(root)
     instance = built.handles.objects[task]
@@ -388,6 +419,8 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
         if refused_at is not None and t - refused_at >= AFTER_REFUSAL_S and not going_on:
             break
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    if recorder is not None:
+        recorder.close()
     if built.visualizer is not None:
         built.visualizer.StopRecording()
         built.visualizer.PublishRecording()
@@ -444,6 +477,9 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
         walls_held_s=float((status.get("walls") or {}).get("held_s", 0.0)),
         walls_held=int((status.get("walls") or {}).get("count", 0)),
         walls_contacts=walls_contacts,
+        supervisor=built.diagram.GetOutputPort("supervisor").Eval(root) if built.diagram.HasOutputPort("supervisor") else None,
+        driver=_driver_summary(built, root),
+        lcm_log={"path": str(recorder.path), "messages": dict(recorder.count)} if recorder is not None else None,
         details=details,
         plan_results=list(plans),
     )

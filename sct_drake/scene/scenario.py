@@ -16,6 +16,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 
 from sct_drake.errors import SctDrakeError, read_text_file
 from sct_drake.geometry.poses import Pose
+from sct_drake.scene.drivers import DriverConfig, Simulated, validate_driver
 from sct_drake.scene.joysticks import AutomatonJoystick, JoystickSource, joystick_task, validate_joystick
 from sct_drake.scene.obstacles import ObstacleSpec, validate_obstacles
 from sct_drake.scene.paths import (  # noqa: F401 (the scenario's path lookup, re-exported here)
@@ -191,6 +192,8 @@ class Scenario:
             planner's model is kinematic and does not read it.
         joystick: where the joystick's input comes from (``sct_drake.scene.joysticks``; default
             ``!AutomatonJoystick {}``).
+        driver: what the controller drives (``sct_drake.scene.drivers``; default ``!Simulated {}``,
+            the plant in the same diagram; ``!TorqueLcm {}`` or ``!PandaLcm {}`` an arm over LCM).
         allow_start_in_collision: accept a start configuration in which the robot touches the
             scene, the walls or itself (otherwise a one-line error names the pair); for experiments
             that study such starts.
@@ -207,6 +210,7 @@ class Scenario:
     obstacles: list[ObstacleSpec] = field(default_factory=list)
     plant_config: MultibodyPlantConfig = field(default_factory=default_plant_config)
     joystick: JoystickSource = field(default_factory=AutomatonJoystick)
+    driver: DriverConfig = field(default_factory=Simulated)
     control: ControlSettings = field(default_factory=ControlSettings)
     allow_start_in_collision: bool = False
     # Where the scenario came from, for error messages (set by the loader).
@@ -310,6 +314,7 @@ def validate_scenario(scenario: Scenario) -> None:
         resolve_model_path(scenario.virtual_walls_model, source=source, field_name="virtual_walls_model", packages=packages)
     _check_plant_config(scenario.plant_config, source=source)
     validate_joystick(scenario.joystick, source_name=source, packages=packages)
+    validate_driver(scenario.driver, source=source)
     try:
         validate_control_settings(scenario.control, source=source)
     except SctDrakeError as error:

@@ -153,13 +153,25 @@ class StateMachineSettings:
 
 
 @dataclass
+class SupervisorSettings:
+    """The supervisor between the controller and an LCM driver (``sct_drake.systems.supervisor``).
+
+    Fields:
+        max_tcp_speed (m/s): the tool centre point faster than this holds the arm (an assistive arm
+            near a person; the interpolator commands at most ``speeds.max_linear_speed``).
+    """
+
+    max_tcp_speed: float = 0.25
+
+
+@dataclass
 class ControlSettings:
     """The scenario's ``control`` block; every part optional, defaults as documented in each class.
 
     Fields: ``impedance`` (:class:`ImpedanceGains`), ``hand`` (:class:`HandGains`),
     ``state_machine`` (:class:`StateMachineSettings`), ``speeds`` (:class:`SpeedLimits`),
     ``tolerances`` (:class:`Tolerances`; a task template's transition tolerance overrides its
-    transition pair for that task).
+    transition pair for that task), ``supervisor`` (:class:`SupervisorSettings`).
     """
 
     impedance: ImpedanceGains = field(default_factory=ImpedanceGains)
@@ -167,6 +179,7 @@ class ControlSettings:
     state_machine: StateMachineSettings = field(default_factory=StateMachineSettings)
     speeds: SpeedLimits = field(default_factory=SpeedLimits)
     tolerances: Tolerances = field(default_factory=Tolerances)
+    supervisor: SupervisorSettings = field(default_factory=SupervisorSettings)
 
 
 #: Fields that may be zero (the others must be positive).

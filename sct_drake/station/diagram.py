@@ -11,12 +11,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role, SceneGraph
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from sct_drake.control.gains import impedance_gains_for
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.walls import WallGuard
+from sct_drake.scene.drivers import is_lcm
 from sct_drake.scene.joysticks import (
     NUM_BUTTONS,
     AutomatonJoystick,
@@ -27,8 +30,9 @@ from sct_drake.scene.joysticks import (
     joystick_task,
 )
 from sct_drake.scene.paths import ScenarioError, package_dirs, resolve_model_path
-from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant
+from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant, populate_plant
 from sct_drake.scene.scenario import Scenario
+from sct_drake.station.lcm_driver import MeasuredSceneState, add_controller_side, add_estop, add_lcm_interface, add_sim_driver
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
 from sct_drake.systems.guidance import NullspacePosture
@@ -109,6 +113,7 @@ class SharedControlDiagram:
     task: str  # the task the joystick source drives or is judged on
     joystick_end_s: float | None  # a recording's last sample (s); None for other sources
     visualizer: MeshcatVisualizer | None = None
+    lcm: object | None = None  # the DrakeLcm bus of an LCM driver
 
     def initialize(self, root_context) -> None:
         """Starts the interpolator and the commanded pose at the measured EE pose."""
@@ -128,7 +133,7 @@ class SharedControlDiagram:
 
 
 def MakeSharedControlDiagram(
-    scenario: Scenario, meshcat: Meshcat | None = None, *, planner=None, activation: str = "checked", record=None, page=None
+    scenario: Scenario, meshcat: Meshcat | None = None, *, planner=None, activation: str = "checked", record=None, page=None, sim_driver: bool = True
 ) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
@@ -151,15 +156,45 @@ def MakeSharedControlDiagram(
     impedance controller's null space holds the suggestion's configuration from the ``guide``
     press on (``NullspacePosture``), which a source with a ``guide`` output drives (the Automaton,
     the keyboard, the gamepad; exported as ``joystick_guide`` with ``!ExternalJoystick``).
+
+    With an LCM driver (``scenario.driver``, ``sct_drake.scene.drivers``) the controller reads the
+    robot's state from the driver's status and sends the supervisor's command
+    (``sct_drake.station.lcm_driver``); the scene it plans in is the scenario's, the objects where
+    it puts them. ``sim_driver``: the simulated driver (the plant behind the same messages) is in the
+    same diagram, on the driver's bus (``memq://`` for one process); without it the diagram drives
+    whatever answers on the bus (``sct-drake run``).
     """
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
-    handles, scene_graph = add_scene(builder, scenario)
-    plant = handles.plant
+    driver = scenario.driver
+    over_lcm = is_lcm(driver)
+    handles, scene_graph = add_scene(builder, scenario) if not over_lcm or sim_driver else (None, None)  # the simulated world
     control = make_control_plant(scenario)
     planner = planner or PlanningSubsystem(scenario)
     start_context = control.plant.CreateDefaultContext()
     X_start = control.end_effector_frame.CalcPoseInWorld(start_context)
+    if over_lcm:  # the controller knows the world from the status and the scenario, not from the plant
+        impedance_gains = impedance_gains_for(control, scenario.control.impedance)
+        model = populate_plant(MultibodyPlant(time_step=0.0), scenario)
+        lcm = add_lcm_interface(builder, driver.lcm_url)
+        robot_state, supervisor = add_controller_side(
+            builder, driver, lcm, model, control, period=impedance_gains.period, joint_damping=impedance_gains.joint_damping
+        )
+        measured = builder.AddNamedSystem("measured_scene", MeasuredSceneState(model))
+        builder.Connect(robot_state, measured.get_input_port())
+        plant_state, actuation_input = measured.GetOutputPort("plant_state"), supervisor.GetInputPort("actuation")
+        estop = add_estop(builder, driver.estop_channel, lcm)
+        builder.Connect(estop.GetOutputPort("estop"), supervisor.GetInputPort("estop"))
+        builder.Connect(estop.GetOutputPort("reset"), supervisor.GetInputPort("estop_reset"))
+        if handles is not None:
+            add_sim_driver(builder, driver, lcm, handles, joint_damping=impedance_gains.joint_damping)
+        handles = handles or model
+    else:
+        model, supervisor = handles, None
+        plant_state = handles.plant.get_state_output_port()
+        robot_state = handles.plant.get_state_output_port(handles.robot)
+        actuation_input = handles.plant.get_actuation_input_port(handles.robot)
+    plant = handles.plant
 
     joystick = builder.AddNamedSystem(
         "joystick", Joystick(max_linear_speed=scenario.control.speeds.max_linear_speed, max_angular_speed=scenario.control.speeds.max_angular_speed)
@@ -181,7 +216,7 @@ def MakeSharedControlDiagram(
         "shared_control",
         SharedControlStateMachine(
             planner,
-            handles,
+            model,
             initial_pose=X_start,
             activation=activation,
             settings=machine_settings,
@@ -197,7 +232,7 @@ def MakeSharedControlDiagram(
     )
     impedance = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
     hand = builder.AddNamedSystem("hand_controller", HandController(control))
-    actuation = builder.AddNamedSystem("robot_actuation", RobotActuation(handles))
+    actuation = builder.AddNamedSystem("robot_actuation", RobotActuation(model))
     if guidance or walls is not None:  # the suggestion's configuration when guided, the arm's while the walls hold it
         posture = builder.AddNamedSystem("nullspace_posture", NullspacePosture(scenario.robot.start_configuration, period=fsm.period))
         builder.Connect(fsm.GetOutputPort("status"), posture.GetInputPort("status"))
@@ -206,16 +241,25 @@ def MakeSharedControlDiagram(
 
     source_system = None
     if isinstance(choice, AutomatonJoystick):
-        source_system = builder.AddNamedSystem("automaton", Automaton(planner, handles, task))
+        source_system = builder.AddNamedSystem("automaton", Automaton(planner, model, task))
         builder.Connect(fsm.GetOutputPort("status"), source_system.GetInputPort("status"))
-        builder.Connect(plant.get_state_output_port(), source_system.GetInputPort("plant_state"))
+        builder.Connect(plant_state, source_system.GetInputPort("plant_state"))
     elif isinstance(choice, SimulatedUserJoystick):
         try:
             user = UserModel.of(choice.impairment, choice.seed)
         except ValueError as error:
             raise ScenarioError(f"{scenario.source}: field 'joystick.impairment': {error}") from None
         source_system = add_user(
-            builder, user, planner, handles, task, state_machine=fsm, joystick=joystick, hand=hand, shared_control=activation != "off"
+            builder,
+            user,
+            planner,
+            model,
+            task,
+            state_machine=fsm,
+            joystick=joystick,
+            hand=hand,
+            shared_control=activation != "off",
+            plant_state=plant_state,
         )
     elif isinstance(choice, RecordedJoystick):
         source_system = builder.AddNamedSystem("scripted_joystick", ScriptedJoystickSource(*script))
@@ -240,29 +284,35 @@ def MakeSharedControlDiagram(
     builder.Connect(joystick.GetOutputPort("axes"), fsm.GetInputPort("joystick_axes"))
     builder.Connect(joystick.GetOutputPort("twist"), fsm.GetInputPort("joystick_twist"))
     builder.Connect(joystick.GetOutputPort("abort"), fsm.GetInputPort("abort"))
-    builder.Connect(plant.get_state_output_port(), fsm.GetInputPort("plant_state"))
+    builder.Connect(plant_state, fsm.GetInputPort("plant_state"))
     builder.Connect(hand.GetOutputPort("hand_state"), fsm.GetInputPort("hand_state"))
     builder.Connect(fsm.GetOutputPort("commanded_pose"), interpolator.GetInputPort("commanded_pose"))
     if not (isinstance(choice, SimulatedUserJoystick) and activation == "off"):  # without shared control the user closes the hand
         builder.Connect(fsm.GetOutputPort("hand_command"), hand.GetInputPort("hand_command"))
-    robot_state = plant.get_state_output_port(handles.robot)
     builder.Connect(robot_state, impedance.GetInputPort("robot_state"))
     builder.Connect(robot_state, hand.GetInputPort("robot_state"))
     builder.Connect(interpolator.GetOutputPort("pose"), impedance.GetInputPort("desired_pose"))
     builder.Connect(posture.get_output_port(), impedance.GetInputPort("nullspace_posture"))
     builder.Connect(impedance.GetOutputPort("arm_torques"), actuation.GetInputPort("arm_torques"))
     builder.Connect(hand.GetOutputPort("finger_torques"), actuation.GetInputPort("finger_torques"))
-    builder.Connect(actuation.GetOutputPort("actuation"), plant.get_actuation_input_port(handles.robot))
-    add_obstacle_driver(builder, handles)
+    builder.Connect(actuation.GetOutputPort("actuation"), actuation_input)
     for name in ("reason", "status", "mode", "commanded_pose"):
         builder.ExportOutput(fsm.GetOutputPort(name), name)
-    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
-    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
-    visualizer = add_visualization(builder, scene_graph, meshcat) if meshcat is not None else None
+    if supervisor is not None:
+        builder.ExportOutput(supervisor.GetOutputPort("summary"), "supervisor")
+    if scene_graph is not None:  # the simulated world
+        add_obstacle_driver(builder, handles)
+        builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+        builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    else:
+        builder.ExportOutput(plant_state, "plant_state")
+    visualizer = add_visualization(builder, scene_graph, meshcat) if meshcat is not None and scene_graph is not None else None
     diagram = builder.Build()
     diagram.set_name("shared_control")
     end_s = float(script[0][-1]) if script is not None and len(script[0]) else None
-    return SharedControlDiagram(diagram, handles, scene_graph, planner, fsm, interpolator, joystick, source_system, task, end_s, visualizer)
+    return SharedControlDiagram(
+        diagram, handles, scene_graph, planner, fsm, interpolator, joystick, source_system, task, end_s, visualizer, lcm if over_lcm else None
+    )
 
 
 def recorded_samples(choice: RecordedJoystick, scenario: Scenario) -> tuple:

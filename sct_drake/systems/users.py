@@ -199,19 +199,29 @@ class GoalDirectedUser(LeafSystem):
 
 
 def add_user(
-    builder, user: UserModel, planner: Planner, handles: SceneHandles, task_id: str, *, state_machine, joystick, hand, shared_control: bool = True
+    builder,
+    user: UserModel,
+    planner: Planner,
+    handles: SceneHandles,
+    task_id: str,
+    *,
+    state_machine,
+    joystick,
+    hand,
+    shared_control: bool = True,
+    plant_state=None,
 ) -> ImpairedInput:
     """A :class:`GoalDirectedUser` and its :class:`ImpairedInput` in ``builder``, wired to the
     state machine's ``status``, the plant's state, the joystick's ``control_mode`` and the hand
     controller's ``hand_state``; without ``shared_control`` the user's hand button drives the hand
-    controller's ``hand_command``. Returns the ImpairedInput: its ``axes`` and ``buttons`` are the
-    joystick source's."""
+    controller's ``hand_command``. ``plant_state``: the port of the scene's state (default the
+    plant's). Returns the ImpairedInput: its ``axes`` and ``buttons`` are the joystick source's."""
     intent = builder.AddNamedSystem(
         "user", GoalDirectedUser(planner, handles, task_id, shared_control=shared_control, wait_s=LOOK_S + user.impairment.delay_s)
     )
     impaired = builder.AddNamedSystem("impaired_input", ImpairedInput(user.impairment, user.seed))
     builder.Connect(state_machine.GetOutputPort("status"), intent.GetInputPort("status"))
-    builder.Connect(handles.plant.get_state_output_port(), intent.GetInputPort("plant_state"))
+    builder.Connect(plant_state or handles.plant.get_state_output_port(), intent.GetInputPort("plant_state"))
     builder.Connect(joystick.GetOutputPort("control_mode"), intent.GetInputPort("control_mode"))
     builder.Connect(hand.GetOutputPort("hand_state"), intent.GetInputPort("hand_state"))
     for name in ("axes", "buttons", "hand"):

@@ -89,14 +89,14 @@ def test_the_command_line_turns_a_full_disk_under_an_output_file_into_one_line(m
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "diagrams/mug_table.svg")
 
     parser = cli.build_parser
-    monkeypatch.setattr(cli, "build_parser", lambda: _with_run(parser(), disk_full))
+    monkeypatch.setattr(cli, "build_parser", lambda only=None: _with_run(parser(only), disk_full))
     assert cli.main(["diagram", "mug_table"]) == 2
     assert capsys.readouterr().err == "sct-drake: error: cannot write diagrams/mug_table.svg: No space left on device\n"
 
     def a_bug(args):
         raise FileNotFoundError(errno.ENOENT, "No such file or directory", "models/x.urdf")
 
-    monkeypatch.setattr(cli, "build_parser", lambda: _with_run(parser(), a_bug))
+    monkeypatch.setattr(cli, "build_parser", lambda only=None: _with_run(parser(only), a_bug))
     with pytest.raises(FileNotFoundError):  # not about output: a bug keeps its traceback
         cli.main(["diagram", "mug_table"])
 

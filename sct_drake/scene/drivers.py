@@ -1,0 +1,100 @@
+"""What the shared-control diagram drives, as scenario data: a tagged union in the scenario's
+``driver`` field, in the way Drake's hardware-station scenarios name their model drivers.
+
+``driver: !Simulated {}`` (the default: the project's own MultibodyPlant in the same diagram),
+``!TorqueLcm {}`` (any torque-controlled arm behind Drake's ``lcmt_panda_command`` /
+``lcmt_panda_status`` messages, with their ``num_joints``: every actuated joint of the robot, the
+fingers included) or ``!PandaLcm {}`` (the same messages with drake-franka-driver's conventions:
+the driver adds gravity compensation itself, 1 kHz). ``sct-drake run`` builds the diagram against
+the LCM driver; ``sct-drake sim-driver`` stands in for the robot behind the same messages;
+``simulate --through-lcm`` runs both in one process over ``memq://``. (No postponed annotations:
+Drake's YAML loader reads the fields' types from the classes.)
+"""
+
+import math
+import typing
+from dataclasses import dataclass
+
+from sct_drake.scene.paths import ScenarioError
+
+
+@dataclass
+class Simulated:
+    """The project's MultibodyPlant, in the same diagram as the controller."""
+
+
+@dataclass
+class TorqueLcm:
+    """A joint-torque arm over LCM (``lcmt_panda_command`` with ``num_joint_torque`` torques in the
+    robot's actuator order; ``lcmt_panda_status`` with the robot's positions and velocities).
+
+    Fields:
+        lcm_url: the LCM bus (``memq://`` in one process; ``udpm://...`` on a lab's network).
+        command_channel, status_channel: the channels.
+        status_period_s (s): the driver publishes its status this often.
+        command_timeout_s (s): the driver holds the arm (gravity compensation and joint damping)
+            when no fresh command came for this long; the status reports it (``robot_mode`` 1).
+        stale_status_s (s): the supervisor holds when no fresh status came for this long.
+        driver_adds_gravity: the driver adds gravity compensation to every commanded torque (as
+            Franka's does); the controller then sends its torques without it.
+        estop_channel: an ``lcmt_drake_signal`` here with ``val[0]`` above 0.5 stops the arm (the
+            supervisor holds it until ``val[0]`` is released and ``val[1]`` resets it).
+    """
+
+    lcm_url: str = "memq://"
+    command_channel: str = "SCT_ARM_COMMAND"
+    status_channel: str = "SCT_ARM_STATUS"
+    status_period_s: float = 0.004
+    command_timeout_s: float = 0.02
+    stale_status_s: float = 0.008
+    driver_adds_gravity: bool = False
+    estop_channel: str = "SCT_ESTOP"
+
+
+@dataclass
+class PandaLcm(TorqueLcm):
+    """drake-franka-driver in torque mode: its channels, 1 kHz status, gravity added by the driver.
+    ``control_mode``: ``torque`` (the only one the impedance controller drives)."""
+
+    command_channel: str = "PANDA_COMMAND"
+    status_channel: str = "PANDA_STATUS"
+    status_period_s: float = 0.001
+    command_timeout_s: float = 0.02
+    stale_status_s: float = 0.003
+    driver_adds_gravity: bool = True
+    control_mode: str = "torque"
+
+
+#: The scenario's ``driver`` field: one of these, tagged ``!ClassName`` in YAML.
+DriverConfig = typing.Union[Simulated, TorqueLcm, PandaLcm]
+
+
+def is_lcm(driver) -> bool:
+    """Whether the driver is reached over LCM (not the plant in the same diagram)."""
+    return isinstance(driver, TorqueLcm)
+
+
+def validate_driver(driver, *, source: str) -> None:
+    """Raises :class:`ScenarioError` naming ``driver.<field>`` for a period or timeout that is not a
+    positive finite number, a timeout shorter than two status periods, an empty channel or URL, or
+    a control mode the controller cannot drive."""
+    if not is_lcm(driver):
+        return
+    where = f"{source}: field 'driver"
+    for name in ("status_period_s", "command_timeout_s", "stale_status_s"):
+        value = getattr(driver, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ScenarioError(f"{where}.{name}' must be a positive number of seconds, got {value}")
+    for name in ("stale_status_s", "command_timeout_s"):
+        if getattr(driver, name) < 2 * driver.status_period_s:
+            raise ScenarioError(
+                f"{where}.{name}' must be at least two status periods ({2 * driver.status_period_s:g} s), got {getattr(driver, name)}"
+            )
+    for name in ("lcm_url", "command_channel", "status_channel", "estop_channel"):
+        if not getattr(driver, name):
+            raise ScenarioError(f"{where}.{name}' is empty")
+    channels = [driver.command_channel, driver.status_channel, driver.estop_channel]
+    if len(set(channels)) < len(channels):
+        raise ScenarioError(f"{where}': the command, status and e-stop channels must differ, got {', '.join(channels)}")
+    if isinstance(driver, PandaLcm) and driver.control_mode != "torque":
+        raise ScenarioError(f"{where}.control_mode': the impedance controller drives 'torque' only, got '{driver.control_mode}'")

@@ -1,0 +1,317 @@
+"""An arm behind Drake's LCM driver convention: the controller's side (the driver's status in, the
+supervised command out) and a simulated driver that stands in for the robot (the plant behind the
+same messages, with the command timeout a real driver has).
+
+The messages are Drake's ``lcmt_panda_status`` and ``lcmt_panda_command`` (torque mode), packed and
+unpacked by Drake's C++ ``PandaStatusReceiver`` / ``PandaCommandSender`` on the controller's side
+and ``PandaCommandReceiver`` / ``PandaStatusSender`` on the driver's; ``num_joints`` is the robot's
+joint count (status) and actuator count (command). Both sides meet on one ``DrakeLcm`` bus:
+``memq://`` in one process (tests, ``simulate --through-lcm``), a UDP multicast URL between
+machines.
+"""
+
+from __future__ import annotations
+
+import math
+
+import drake
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.lcm import DrakeLcm
+from pydrake.manipulation import PandaCommandReceiver, PandaCommandSender, PandaControlMode, PandaStatusReceiver, PandaStatusSender
+from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
+
+from sct_drake.scene.drivers import TorqueLcm
+from sct_drake.scene.paths import ScenarioError
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.systems.scratch import declare_scratch
+from sct_drake.systems.supervisor import BRAKE_TIME_S, Supervisor, SupervisorLimits
+
+#: In simulated time, messages go out this long before (the status) and after (the command) each
+#: period's start (s): the controller's systems, updating as a period starts, read the status of
+#: the state they would read from the plant, and the driver applies their command from the next
+#: period on, as the plant in the same diagram would (one period from measurement to torque).
+MESSAGE_PHASE_S = 1e-4
+
+
+def add_lcm_interface(builder: DiagramBuilder, url: str) -> DrakeLcm:
+    """The bus, pumped by an ``LcmInterfaceSystem`` in ``builder`` (messages arrive in simulated time)."""
+    lcm = DrakeLcm(url)
+    builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
+    return lcm
+
+
+def robot_sizes(handles: SceneHandles) -> tuple[int, int]:
+    """``(joints, actuators)`` of the robot, whose joints must each have one degree of freedom."""
+    plant, robot = handles.plant, handles.robot
+    nq, nv = plant.num_positions(robot), plant.num_velocities(robot)
+    if nq != nv:
+        raise ScenarioError(
+            f"{handles.scenario.source}: field 'driver': the LCM drivers take robots of one-DOF joints ({nq} positions, {nv} velocities)"
+        )
+    return nq, len(plant.GetJointActuatorIndices(robot))
+
+
+class MessageUtime(LeafSystem):
+    """A Python-decoded LCM message in, its ``utime`` out (NaN until a message with joints arrived)."""
+
+    def __init__(self, lcm_type, count_field: str):
+        super().__init__()
+        self._count = count_field
+        self.DeclareAbstractInputPort("message", AbstractValue.Make(lcm_type()))
+        self.DeclareVectorOutputPort("utime", 1, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        message = self.get_input_port().Eval(context)
+        output.SetFromVector([float(message.utime) if getattr(message, self._count) > 0 else math.nan])
+
+
+class MeasuredSceneState(LeafSystem):
+    """The robot's measured state (from the driver's status) in, the scene's state out: the model
+    plant's default state (the objects where the scenario puts them: nothing perceives them) with
+    the robot's positions and velocities in place. For the state machine and the joystick sources,
+    which read the scene's state as the simulation plant gives it."""
+
+    def __init__(self, handles: SceneHandles):
+        super().__init__()
+        plant, robot = handles.plant, handles.robot
+        context = plant.CreateDefaultContext()
+        self._default = plant.GetPositionsAndVelocities(context).copy()
+        nx, nq = plant.num_multibody_states(), plant.num_positions()
+        self._q = plant.GetPositionsFromArray(robot, np.arange(nq, dtype=float)).astype(int)
+        self._v = nq + plant.GetVelocitiesFromArray(robot, np.arange(plant.num_velocities(), dtype=float)).astype(int)
+        self._n = len(self._q)
+        self.DeclareVectorInputPort("robot_state", 2 * self._n)
+        self.DeclareVectorOutputPort("plant_state", nx, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        x = self.get_input_port().Eval(context)
+        full = self._default.copy()
+        full[self._q], full[self._v] = x[: self._n], x[self._n :]
+        output.SetFromVector(full)
+
+
+def add_controller_side(
+    builder: DiagramBuilder, driver: TorqueLcm, lcm: DrakeLcm, model: SceneHandles, control: SceneHandles, *, period: float, joint_damping: float
+):
+    """The controller's end of the bus: status -> ``robot_state``; ``actuation`` -> supervisor ->
+    command. Returns ``(robot_state output port, supervisor)``; connect the controller's actuation
+    to the supervisor's ``actuation`` and the e-stop inputs."""
+    nq, n_act = robot_sizes(model)
+    status = builder.AddNamedSystem(
+        "status_subscriber",
+        LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_panda_status, lcm=lcm, use_cpp_serializer=True),
+    )
+    receiver = builder.AddNamedSystem("status_receiver", PandaStatusReceiver(nq))
+    builder.Connect(status.get_output_port(), receiver.get_input_port())
+    state = builder.AddNamedSystem("robot_state", Multiplexer([nq, nq]))
+    builder.Connect(receiver.GetOutputPort("position_measured"), state.get_input_port(0))
+    builder.Connect(receiver.GetOutputPort("velocity_measured"), state.get_input_port(1))
+    watched = builder.AddNamedSystem(
+        "status_watch", LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_panda_status, lcm=lcm)
+    )
+    utime = builder.AddNamedSystem("status_utime", MessageUtime(drake.lcmt_panda_status, "num_joints"))
+    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    limits = SupervisorLimits(stale_status_s=driver.stale_status_s, max_tcp_speed=control.scenario.control.supervisor.max_tcp_speed)
+    supervisor = builder.AddNamedSystem(
+        "supervisor", Supervisor(control, limits, period=period, joint_damping=joint_damping, driver_adds_gravity=driver.driver_adds_gravity)
+    )
+    builder.Connect(state.get_output_port(), supervisor.GetInputPort("robot_state"))
+    builder.Connect(utime.get_output_port(), supervisor.GetInputPort("status_utime"))
+    sender = builder.AddNamedSystem("command_sender", PandaCommandSender(n_act, PandaControlMode.kTorque))
+    builder.Connect(supervisor.GetOutputPort("command"), sender.GetInputPort("torque"))
+    publisher = builder.AddNamedSystem(
+        "command_publisher",
+        LcmPublisherSystem.Make(
+            channel=driver.command_channel,
+            lcm_type=drake.lcmt_panda_command,
+            lcm=lcm,
+            publish_period=period,
+            publish_offset=MESSAGE_PHASE_S,
+            use_cpp_serializer=True,
+        ),
+    )
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    return state.get_output_port(), supervisor
+
+
+class DriverWatchdog(LeafSystem):
+    """The simulated driver's command timeout. While a fresh command came within ``timeout`` the
+    commanded torques pass (plus gravity compensation where the driver adds it), clipped to the
+    effort limits; otherwise the driver holds: gravity compensation and joint damping. Checked
+    every ``period`` (the status period). ``summary``: the timeouts and the time held.
+
+    .. pydrake_system::
+
+        name: DriverWatchdog
+        input_ports:
+        - torque
+        - command_utime
+        - robot_state
+        output_ports:
+        - actuation
+        - summary
+    """
+
+    def __init__(self, handles: SceneHandles, *, period: float, timeout: float, joint_damping: float, adds_gravity: bool):
+        super().__init__()
+        plant, robot = handles.plant, handles.robot
+        self._plant, self._robot = plant, robot
+        n_act = len(plant.GetJointActuatorIndices(robot))
+        self._B = self._actuation_matrix(plant, robot)
+        self._effort = np.array([plant.get_joint_actuator(index).effort_limit() for index in plant.GetJointActuatorIndices(robot)])
+        self._period, self._timeout, self._damping, self._adds_gravity = period, timeout, float(joint_damping), bool(adds_gravity)
+        self._nq = plant.num_positions(robot)
+        self._velocities = plant.GetVelocitiesFromArray(robot, np.arange(plant.num_velocities(), dtype=float)).astype(int)
+        self._scratch = declare_scratch(self, "plant scratch", plant.CreateDefaultContext)
+        self._torque = self.DeclareVectorInputPort("torque", n_act)
+        self._utime = self.DeclareVectorInputPort("command_utime", 1)
+        self._state = self.DeclareVectorInputPort("robot_state", 2 * self._nq)
+        # [holding, last utime, time of the last fresh command, timeouts, time held]
+        self._flags = self.DeclareDiscreteState(np.array([1.0, np.nan, 0.0, 0.0, 0.0]))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort("actuation", n_act, self._calc_actuation)
+        self.DeclareAbstractOutputPort("summary", lambda: AbstractValue.Make({}), self._calc_summary, prerequisites_of_calc={self.all_state_ticket()})
+
+    @staticmethod
+    def _actuation_matrix(plant, robot) -> np.ndarray:
+        """The robot's joint velocities x its actuators: 1 where an actuator drives a joint."""
+        velocities = plant.GetVelocitiesFromArray(robot, np.arange(plant.num_velocities(), dtype=float)).astype(int)
+        actuators = [plant.get_joint_actuator(index) for index in plant.GetJointActuatorIndices(robot)]
+        B = np.zeros((len(velocities), len(actuators)))
+        row = {int(v): i for i, v in enumerate(velocities)}
+        for k, actuator in enumerate(actuators):
+            B[row[actuator.joint().velocity_start()], k] = 1.0
+        return B
+
+    def _compensation(self, context: Context) -> np.ndarray:
+        scratch = self._scratch(context)
+        x = self._state.Eval(context)
+        self._plant.SetPositions(scratch, self._robot, x[: self._nq])
+        gravity = self._plant.GetVelocitiesFromArray(self._robot, self._plant.CalcGravityGeneralizedForces(scratch))
+        return -self._B.T @ gravity, x[self._nq :]
+
+    def _update(self, context: Context, discrete_state) -> None:
+        t = context.get_time()
+        flags = context.get_discrete_state(self._flags).get_value().copy()
+        utime = float(self._utime.Eval(context)[0])
+        if math.isfinite(utime) and utime != flags[1]:
+            flags[1], flags[2] = utime, t
+        stale = math.isnan(flags[1]) or t - flags[2] > self._timeout + 1e-9
+        if stale and not flags[0] and not math.isnan(flags[1]):
+            flags[3] += 1  # a timeout: the commands stopped
+        flags[0] = 1.0 if stale else 0.0
+        flags[4] += self._period if stale else 0.0
+        discrete_state.get_mutable_vector(self._flags).SetFromVector(flags)
+
+    def _calc_actuation(self, context: Context, output: BasicVector) -> None:
+        compensation, v = self._compensation(context)
+        if context.get_discrete_state(self._flags).get_value()[0]:  # hold: brake (as a driver's stop does) and carry the arm
+            M = self._plant.CalcMassMatrix(self._scratch(context))[np.ix_(self._velocities, self._velocities)]
+            tau = compensation - self._B.T @ (M @ v) / BRAKE_TIME_S - self._damping * (self._B.T @ v)
+        else:
+            tau = self._torque.Eval(context) + (compensation if self._adds_gravity else 0.0)
+        output.SetFromVector(np.clip(tau, -self._effort, self._effort))
+
+    def _calc_summary(self, context: Context, output) -> None:
+        flags = context.get_discrete_state(self._flags).get_value()
+        output.set_value({"timeouts": int(flags[3]), "held_s": round(float(flags[4]), 6), "holding": bool(flags[0])})
+
+
+def add_sim_driver(builder: DiagramBuilder, driver: TorqueLcm, lcm: DrakeLcm, handles: SceneHandles, *, joint_damping: float) -> DriverWatchdog:
+    """The simulated driver: the plant of ``handles`` (in ``builder``) behind the driver's messages
+    at its rate: the command in, through the watchdog, to the robot's actuation; the status out
+    every ``driver.status_period_s``. Returns the watchdog."""
+    plant, robot = handles.plant, handles.robot
+    nq, n_act = robot_sizes(handles)
+    command = builder.AddNamedSystem(
+        "driver_command_subscriber",
+        LcmSubscriberSystem.Make(channel=driver.command_channel, lcm_type=drake.lcmt_panda_command, lcm=lcm, use_cpp_serializer=True),
+    )
+    receiver = builder.AddNamedSystem("driver_command_receiver", PandaCommandReceiver(n_act, PandaControlMode.kTorque))
+    builder.Connect(command.get_output_port(), receiver.GetInputPort("lcmt_panda_command"))
+    builder.Connect(
+        builder.AddNamedSystem("driver_no_position", ConstantVectorSource(np.zeros(n_act))).get_output_port(),
+        receiver.GetInputPort("position_measured"),
+    )
+    watched = builder.AddNamedSystem(
+        "driver_command_watch", LcmSubscriberSystem.Make(channel=driver.command_channel, lcm_type=drake.lcmt_panda_command, lcm=lcm)
+    )
+    utime = builder.AddNamedSystem("driver_command_utime", MessageUtime(drake.lcmt_panda_command, "num_joint_torque"))
+    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    watchdog = builder.AddNamedSystem(
+        "driver_watchdog",
+        DriverWatchdog(
+            handles,
+            period=driver.status_period_s,
+            timeout=driver.command_timeout_s,
+            joint_damping=joint_damping,
+            adds_gravity=driver.driver_adds_gravity,
+        ),
+    )
+    builder.Connect(receiver.GetOutputPort("torque"), watchdog.GetInputPort("torque"))
+    builder.Connect(utime.get_output_port(), watchdog.GetInputPort("command_utime"))
+    builder.Connect(plant.get_state_output_port(robot), watchdog.GetInputPort("robot_state"))
+    builder.Connect(watchdog.GetOutputPort("actuation"), plant.get_actuation_input_port(robot))
+    # The status: measured positions and velocities, the applied torques per joint, nothing external.
+    split = builder.AddNamedSystem("driver_state_split", Demultiplexer([nq, nq]))
+    builder.Connect(plant.get_state_output_port(robot), split.get_input_port())
+    per_joint = builder.AddNamedSystem("driver_joint_torques", MatrixGain(DriverWatchdog._actuation_matrix(plant, robot)))
+    builder.Connect(watchdog.GetOutputPort("actuation"), per_joint.get_input_port())
+    zeros = builder.AddNamedSystem("driver_zeros", ConstantVectorSource(np.zeros(nq)))
+    sender = builder.AddNamedSystem("driver_status_sender", PandaStatusSender(nq))
+    sources = {
+        "position_commanded": split.get_output_port(0),
+        "position_measured": split.get_output_port(0),
+        "velocity_commanded": zeros.get_output_port(),
+        "velocity_measured": split.get_output_port(1),
+        "acceleration_commanded": zeros.get_output_port(),
+        "torque_commanded": per_joint.get_output_port(),
+        "torque_measured": per_joint.get_output_port(),
+        "torque_external": zeros.get_output_port(),
+    }
+    for name, port in sources.items():
+        builder.Connect(port, sender.GetInputPort(name))
+    publisher = builder.AddNamedSystem(
+        "driver_status_publisher",
+        LcmPublisherSystem.Make(
+            channel=driver.status_channel,
+            lcm_type=drake.lcmt_panda_status,
+            lcm=lcm,
+            publish_period=driver.status_period_s,
+            publish_offset=driver.status_period_s - MESSAGE_PHASE_S,
+            use_cpp_serializer=True,
+        ),
+    )
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    return watchdog
+
+
+class EstopSignal(LeafSystem):
+    """An ``lcmt_drake_signal`` in, ``estop`` (``val[0]``) and ``reset`` (``val[1]``) out, 0 until
+    a signal came (a value that is not finite presses the e-stop)."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareAbstractInputPort("signal", AbstractValue.Make(drake.lcmt_drake_signal()))
+        self.DeclareVectorOutputPort("estop", 1, lambda context, out: out.SetFromVector([self._value(context, 0)]))
+        self.DeclareVectorOutputPort("reset", 1, lambda context, out: out.SetFromVector([self._value(context, 1)]))
+
+    def _value(self, context: Context, index: int) -> float:
+        signal = self.get_input_port().Eval(context)
+        if signal.dim <= index:
+            return 0.0
+        value = float(signal.val[index])
+        return value if math.isfinite(value) else (1.0 if index == 0 else 0.0)
+
+
+def add_estop(builder: DiagramBuilder, channel: str, lcm: DrakeLcm) -> EstopSignal:
+    """The e-stop channel's subscriber in ``builder`` and its :class:`EstopSignal` (returned)."""
+    subscriber = builder.AddNamedSystem("estop_subscriber", LcmSubscriberSystem.Make(channel=channel, lcm_type=drake.lcmt_drake_signal, lcm=lcm))
+    signal = EstopSignal()
+    signal.set_name("estop")
+    builder.AddSystem(signal)
+    builder.Connect(subscriber.get_output_port(), signal.get_input_port())
+    return signal
