@@ -44,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "and a simulated driver answers, both in this process over memq://",
     )
     parser.add_argument(
+        "--realtime", action="store_true", help="pace the simulation at real time (with --through-lcm: the controller's period as a real arm sees it)"
+    )
+    parser.add_argument(
         "--lcm-log", type=arguments.output_file, metavar="PATH", help="with --through-lcm: write every LCM message to PATH (LCM's log format)"
     )
     parser.add_argument(
@@ -109,7 +112,7 @@ def run(args) -> int:
         if abs(t * 10 - round(t * 10)) < 1e-6 and round(t * 10) % 10 == 0:
             log(f"  t = {t:4.1f} s  mode {status['mode']:<7} state {status['sct_state'] or '-'}")
 
-    watch = RunOptions(name=args.scenario, time_limit=args.time_limit, lcm_log=str(args.lcm_log) if args.lcm_log else None)
+    watch = RunOptions(name=args.scenario, time_limit=args.time_limit, lcm_log=str(args.lcm_log) if args.lcm_log else None, realtime=args.realtime)
     report = run_simulation(scenario, watch, meshcat=meshcat, planner=planner, progress=progress)
     if view is not None:
         view.close()

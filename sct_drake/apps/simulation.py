@@ -88,6 +88,8 @@ class SimulationReport:
     #: ({path, messages: {channel: count}}); None with the plant in the same diagram.
     supervisor: dict | None = None
     driver: dict | None = None
+    #: Over an LCM driver: the wall-clock time between the controller's periods, {p50, p99, max, n} ms.
+    period_ms: dict | None = None
     lcm_log: dict | None = None
     details: dict = field(default_factory=dict)
     #: The planner's results (``PlanResult``) of every activation request; not in the JSON.
@@ -310,6 +312,7 @@ class RunOptions:
             obstacles, a recording or guidance, whose inputs change on their own.
         lcm_log: with an LCM driver, every message on its bus is written to this LCM log
             (``sct_drake.station.lcm_log``), stamped with the simulated time.
+        realtime: pace the simulation at real time (a rehearsal of the real arm's timing).
     """
 
     name: str = ""
@@ -320,6 +323,7 @@ class RunOptions:
     ignore_self_collision: bool = False
     end_at_rest_s: float | None = None
     lcm_log: str | None = None
+    realtime: bool = False
 
 
 def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, meshcat=None, planner=None, progress=None) -> SimulationReport:
@@ -345,6 +349,8 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
     template = built.planner.tasks()[task].template
     success_spec = template.success
     simulator = Simulator(built.diagram)
+    if options.realtime:
+        simulator.set_target_realtime_rate(1.0)
     root = simulator.get_mutable_context()
     built.initialize(root)
     recorder = None
@@ -479,6 +485,7 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
         walls_contacts=walls_contacts,
         supervisor=built.diagram.GetOutputPort("supervisor").Eval(root) if built.diagram.HasOutputPort("supervisor") else None,
         driver=_driver_summary(built, root),
+        period_ms=built.diagram.GetSubsystemByName("period_watch").summary() if built.diagram.HasSubsystemNamed("period_watch") else None,
         lcm_log={"path": str(recorder.path), "messages": dict(recorder.count)} if recorder is not None else None,
         details=details,
         plan_results=list(plans),

@@ -115,9 +115,20 @@ class SharedControlDiagram:
     visualizer: MeshcatVisualizer | None = None
     lcm: object | None = None  # the DrakeLcm bus of an LCM driver
 
-    def initialize(self, root_context) -> None:
-        """Starts the interpolator and the commanded pose at the measured EE pose."""
-        plant_context = self.handles.plant.GetMyContextFromRoot(root_context)
+    def initialize(self, root_context, q_robot=None) -> None:
+        """Starts the interpolator and the commanded pose at the measured EE pose: the simulated
+        plant's, or, against a driver with no plant in the diagram, the pose at the robot's
+        positions ``q_robot`` (its first status; default the scenario's start)."""
+        if self.scene_graph is not None:
+            plant_context = self.handles.plant.GetMyContextFromRoot(root_context)
+        else:
+            plant_context = self.handles.plant.CreateDefaultContext()
+            if q_robot is not None:
+                self.handles.plant.SetPositions(plant_context, self.handles.robot, np.asarray(q_robot, dtype=float))
+            supervisor = self.diagram.GetSubsystemByName("supervisor")
+            supervisor.set_start(
+                supervisor.GetMyMutableContextFromRoot(root_context), self.handles.plant.GetPositions(plant_context, self.handles.robot)
+            )
         X = self.handles.end_effector_frame.CalcPoseInWorld(plant_context)
         self.interpolator.set_pose(self.interpolator.GetMyMutableContextFromRoot(root_context), X)
         self.state_machine.set_command(self.state_machine.GetMyMutableContextFromRoot(root_context), X)
@@ -133,7 +144,15 @@ class SharedControlDiagram:
 
 
 def MakeSharedControlDiagram(
-    scenario: Scenario, meshcat: Meshcat | None = None, *, planner=None, activation: str = "checked", record=None, page=None, sim_driver: bool = True
+    scenario: Scenario,
+    meshcat: Meshcat | None = None,
+    *,
+    planner=None,
+    activation: str = "checked",
+    record=None,
+    page=None,
+    sim_driver: bool = True,
+    lcm=None,
 ) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
@@ -162,7 +181,8 @@ def MakeSharedControlDiagram(
     (``sct_drake.station.lcm_driver``); the scene it plans in is the scenario's, the objects where
     it puts them. ``sim_driver``: the simulated driver (the plant behind the same messages) is in the
     same diagram, on the driver's bus (``memq://`` for one process); without it the diagram drives
-    whatever answers on the bus (``sct-drake run``).
+    whatever answers on the bus (``sct-drake run``). ``lcm``: the bus to use (a ``DrakeLcm``;
+    default a new one on the driver's ``lcm_url``).
     """
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
@@ -176,7 +196,7 @@ def MakeSharedControlDiagram(
     if over_lcm:  # the controller knows the world from the status and the scenario, not from the plant
         impedance_gains = impedance_gains_for(control, scenario.control.impedance)
         model = populate_plant(MultibodyPlant(time_step=0.0), scenario)
-        lcm = add_lcm_interface(builder, driver.lcm_url)
+        lcm = add_lcm_interface(builder, driver.lcm_url, lcm)
         robot_state, supervisor = add_controller_side(
             builder, driver, lcm, model, control, period=impedance_gains.period, joint_damping=impedance_gains.joint_damping
         )

@@ -13,6 +13,7 @@ machines.
 from __future__ import annotations
 
 import math
+import time
 
 import drake
 import numpy as np
@@ -36,9 +37,10 @@ from sct_drake.systems.supervisor import BRAKE_TIME_S, Supervisor, SupervisorLim
 MESSAGE_PHASE_S = 1e-4
 
 
-def add_lcm_interface(builder: DiagramBuilder, url: str) -> DrakeLcm:
-    """The bus, pumped by an ``LcmInterfaceSystem`` in ``builder`` (messages arrive in simulated time)."""
-    lcm = DrakeLcm(url)
+def add_lcm_interface(builder: DiagramBuilder, url: str, lcm: DrakeLcm | None = None) -> DrakeLcm:
+    """The bus (``lcm``, or a new one on ``url``), pumped by an ``LcmInterfaceSystem`` in
+    ``builder`` (messages arrive in simulated time)."""
+    lcm = lcm or DrakeLcm(url)
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     return lcm
 
@@ -93,6 +95,36 @@ class MeasuredSceneState(LeafSystem):
         output.SetFromVector(full)
 
 
+class PeriodWatch(LeafSystem):
+    """The wall-clock time between the controller's periods as the run goes: a measurement of the
+    process, not state of the diagram (a copied Context does not copy it). :meth:`summary` gives
+    ``{p50, p99, max, n}`` in ms; with the simulator paced at real time it is the controller's
+    period and its jitter, otherwise what a period costs."""
+
+    def __init__(self, period: float):
+        super().__init__()
+        self._last = None
+        self._intervals: list[float] = []
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._tick)
+
+    def _tick(self, context: Context) -> None:
+        now = time.perf_counter()
+        if self._last is not None:
+            self._intervals.append(now - self._last)
+        self._last = now
+
+    def summary(self) -> dict | None:
+        if not self._intervals:
+            return None
+        ms = np.asarray(self._intervals) * 1e3
+        return {
+            "p50": round(float(np.percentile(ms, 50)), 3),
+            "p99": round(float(np.percentile(ms, 99)), 3),
+            "max": round(float(ms.max()), 3),
+            "n": len(ms),
+        }
+
+
 def add_controller_side(
     builder: DiagramBuilder, driver: TorqueLcm, lcm: DrakeLcm, model: SceneHandles, control: SceneHandles, *, period: float, joint_damping: float
 ):
@@ -134,6 +166,7 @@ def add_controller_side(
         ),
     )
     builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    builder.AddNamedSystem("period_watch", PeriodWatch(period))
     return state.get_output_port(), supervisor
 
 

@@ -30,9 +30,12 @@ class SimDriverDiagram:
     driver: TorqueLcm
 
 
-def MakeSimDriverDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, lcm_url: str | None = None) -> SimDriverDiagram:
+def MakeSimDriverDiagram(
+    scenario: Scenario, meshcat: Meshcat | None = None, *, lcm_url: str | None = None, lcm: DrakeLcm | None = None
+) -> SimDriverDiagram:
     """The plant of ``scenario`` behind its driver's messages (``scenario.driver``; ``!TorqueLcm {}``
-    where it names none) on ``lcm_url`` (default the driver's), drawn in ``meshcat`` if given."""
+    where it names none) on ``lcm_url`` (default the driver's) or the bus ``lcm``, drawn in
+    ``meshcat`` if given."""
     scenario = resolve_start_pose(scenario)
     driver = scenario.driver if is_lcm(scenario.driver) else TorqueLcm()
     if lcm_url is not None:
@@ -41,7 +44,7 @@ def MakeSimDriverDiagram(scenario: Scenario, meshcat: Meshcat | None = None, *, 
         raise ScenarioError(f"{scenario.source}: field 'driver.lcm_url' is empty")
     builder = DiagramBuilder()
     handles, scene_graph = add_scene(builder, scenario)
-    lcm = add_lcm_interface(builder, driver.lcm_url)
+    lcm = add_lcm_interface(builder, driver.lcm_url, lcm)
     damping = impedance_gains_for(make_control_plant(scenario), scenario.control.impedance).joint_damping
     watchdog = add_sim_driver(builder, driver, lcm, handles, joint_damping=damping)
     add_obstacle_driver(builder, handles)

@@ -249,3 +249,73 @@ def test_the_estop_on_its_channel_stops_an_active_task_and_a_reset_lets_it_go_on
     simulator.AdvanceTo(12.0)
     status = built.diagram.GetOutputPort("status").Eval(root)
     assert built.diagram.GetOutputPort("supervisor").Eval(root)["holding"] == "none" and status["completed"]
+
+
+@pytest.mark.slow
+def test_the_controller_and_the_simulated_driver_as_two_diagrams_on_one_bus_complete_the_mug_task():
+    from pydrake.lcm import DrakeLcm
+
+    bus = DrakeLcm("memq://")  # one bus, two simulators: the two processes of a lab's rehearsal, in one
+    scenario = replace(MUG, driver=TorqueLcm())
+    robot_side = MakeSimDriverDiagram(scenario, lcm=bus)
+    controller = MakeSharedControlDiagram(scenario, sim_driver=False, lcm=bus)
+    robot_sim, control_sim = Simulator(robot_side.diagram), Simulator(controller.diagram)
+    plant_context = robot_side.handles.plant.GetMyContextFromRoot(robot_sim.get_mutable_context())
+    q0 = robot_side.handles.plant.GetPositions(plant_context, robot_side.handles.robot)
+    controller.initialize(control_sim.get_mutable_context(), q_robot=q0)
+    status = controller.diagram.GetOutputPort("status")
+    t = 0.0
+    while t < 12.0 and not status.Eval(control_sim.get_context())["completed"]:
+        t += 0.001
+        robot_sim.AdvanceTo(t)
+        control_sim.AdvanceTo(t)
+    assert status.Eval(control_sim.get_context())["completed"]
+    mug = robot_side.handles.plant.GetPositions(plant_context, robot_side.handles.objects["mug"])
+    start = robot_side.handles.plant.GetPositions(robot_side.handles.plant.CreateDefaultContext(), robot_side.handles.objects["mug"])
+    assert mug[6] - start[6] > 0.05  # the real mug (the driver's plant) was lifted, not the controller's idea of it
+    assert controller.diagram.GetOutputPort("supervisor").Eval(control_sim.get_context())["holds"] == 0
+
+
+@pytest.mark.slow
+def test_the_lcm_log_of_a_run_holds_both_streams_at_the_drivers_rate_every_command_within_the_limits(tmp_path, capsys):
+    import json
+
+    from sct_drake.cli import main
+    from sct_drake.station.lcm_log import read_log
+
+    log = tmp_path / "mug.lcmlog"
+    assert main(["simulate", "mug_table", "--through-lcm", "--lcm-log", str(log), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["success"] and report["lcm_log"]["path"] == str(log) and report["supervisor"]["holds"] == 0
+    assert report["period_ms"]["n"] > 1000
+    events = read_log(log)
+    driver = TorqueLcm()
+    status = [(t, drake.lcmt_panda_status.decode(data)) for t, channel, data in events if channel == driver.status_channel]
+    commands = [(t, drake.lcmt_panda_command.decode(data)) for t, channel, data in events if channel == driver.command_channel]
+    built = MakeSimDriverDiagram(MUG, lcm_url="memq://")
+    plant, robot = built.handles.plant, built.handles.robot
+    effort = np.array([plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices(robot)])
+    for stream, period in ((status, driver.status_period_s), (commands, 0.004)):
+        times = np.array([t for t, _ in stream]) * 1e-6
+        rate = (len(times) - 1) / (times[-1] - times[0])
+        assert abs(rate * period - 1.0) < 0.05
+    assert {message.num_joints for _, message in status} == {plant.num_positions(robot)}
+    assert {message.num_joint_torque for _, message in commands} == {len(effort)}
+    assert all(np.all(np.abs(message.joint_torque) <= effort + 1e-9) for _, message in commands)
+
+
+@pytest.mark.slow
+def test_run_without_a_driver_answering_says_so_in_one_line_and_sim_driver_alone_holds_the_arm(tmp_path, capsys):
+    import json
+
+    from sct_drake.cli import main
+
+    scenario = tmp_path / "mug_lcm.yaml"
+    scenario.write_text(open(MUG.source).read() + "\ndriver: !TorqueLcm {}\n")
+    assert main(["run", str(scenario), "--wait", "0.2"]) == 2
+    assert "no status on channel SCT_ARM_STATUS of memq:// within 0.2 s" in capsys.readouterr().err
+    assert main(["run", "mug_table"]) == 2
+    assert "run drives an arm over LCM" in capsys.readouterr().err
+    assert main(["sim-driver", str(scenario), "--duration", "0.3", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["holding"] and summary["timeouts"] == 0 and summary["held_s"] >= 0.29
