@@ -12,14 +12,24 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from pydrake.multibody.tree import PrismaticJoint
 from pydrake.systems.analysis import Simulator
 
+from sct_drake.apps.outcome import (
+    failure_reason,
+    grasp_closure,
+    grasp_is_real,
+    hand_normal_force,
+    hand_touches,
+    lift_succeeded,
+    object_height,
+    obstacle_contacts,
+    protected_contacts,
+    slide_joint,
+    unexpected_contacts,
+)
 from sct_drake.control.faults import add_counts
-from sct_drake.control.gains import held_still
 from sct_drake.control.hand import HAND_OPEN
 from sct_drake.planning.rollout import REST_SPEED_RAD_S
-from sct_drake.scene.plant import model_frame
 from sct_drake.scene.scenario import Scenario
 from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.station.lcm_log import LcmLogRecorder
@@ -31,12 +41,6 @@ AFTER_REFUSAL_S = 1.0
 DEFAULT_TIME_LIMIT_S = 40.0
 #: A run driven by a recording goes on this long (s) after its last sample.
 AFTER_RECORDING_S = 3.0
-#: A lift is a grasp only if every finger closed on the object: moved at least this fraction of
-#: the way from open to closed (an object wedged in the open hand moves no finger) ...
-MIN_GRASP_CLOSURE = 0.05
-#: ... and the fingers pressed on it, while it was held up, with a mean normal force of at least
-#: this many times its weight (friction carries it only if they squeeze).
-MIN_GRASP_FORCE_PER_WEIGHT = 1.0
 
 
 @dataclass
@@ -100,8 +104,11 @@ class SimulationReport:
         lines = []
         lines.append(f"task '{self.task}' of '{name}': activated {self.activated}, feasible {self.feasible}, success {self.success}")
         lines.append("states: " + " -> ".join(self.states) if self.states else "states: none (shared control stayed off)")
+        if self.states and self.states[-1] == "completed" and not self.success:
+            lines.append("the SCT ran to its last state, but the task's criterion was not met")
         if self.reason:
-            lines.append(f"reason: {self.reason['kind']}: {self.reason['detail']} ({', '.join(self.reason['bodies'])})")
+            bodies = f" ({', '.join(self.reason['bodies'])})" if self.reason.get("bodies") else ""
+            lines.append(f"reason: {self.reason['kind']}: {self.reason['detail']}{bodies}")
         for key in ("lift_height_m", "drawer_opening_m", "hand_released"):
             if key in self.details:
                 lines.append(f"{key}: {self.details[key]}")
@@ -138,64 +145,6 @@ class SimulationReport:
         return result
 
 
-def _object_height(plant, context, instance) -> float:
-    return float(model_frame(plant, instance).CalcPoseInWorld(context).translation()[2])
-
-
-def _slide_joint(plant, instance):
-    for index in plant.GetJointIndices(instance):
-        joint = plant.get_joint(index)
-        if isinstance(joint, PrismaticJoint):
-            return joint
-    return None
-
-
-def _contact_pairs(contact_results):
-    """(body A, body B) of every point contact."""
-    for i in range(contact_results.num_point_pair_contacts()):
-        info = contact_results.point_pair_contact_info(i)
-        yield info.bodyA_index(), info.bodyB_index()
-
-
-def unexpected_contacts(handles, contact_results, allowed, *, ignore_self_collision: bool = False) -> list[str]:
-    """Labels of contact pairs that involve the robot (with itself, the scene or the virtual walls)
-    and are not ``allowed`` (the expected contacts of the hand with the grasped body); with
-    ``ignore_self_collision`` the robot's contacts with itself are left out."""
-    robot = handles.robot_bodies
-    found = {
-        f"{handles.body_label(a)} / {handles.body_label(b)}"
-        for a, b in _contact_pairs(contact_results)
-        if (a in robot or b in robot) and frozenset((a, b)) not in allowed and not (ignore_self_collision and a in robot and b in robot)
-    }
-    return sorted(found)
-
-
-def obstacle_contacts(handles, contact_results) -> list[str]:
-    """Labels of the contact pairs of the robot with a moving obstacle (``sct_drake.scene.obstacles``)."""
-    robot, obstacles = handles.robot_bodies, handles.obstacle_bodies
-    return sorted(
-        {
-            f"{handles.body_label(a)} / {handles.body_label(b)}"
-            for a, b in _contact_pairs(contact_results)
-            if (a in robot and b in obstacles) or (b in robot and a in obstacles)
-        }
-    )
-
-
-def protected_contacts(handles, contact_results) -> list[str]:
-    """Labels of the contact pairs of any robot body with the virtual walls or the wheelchair (the
-    user's body and seat), which no mode may allow."""
-    plant, robot = handles.plant, handles.robot_bodies
-    protected = {body for instance in (handles.virtual_walls, handles.wheelchair) if instance is not None for body in plant.GetBodyIndices(instance)}
-    return sorted(
-        {
-            f"{handles.body_label(a)} / {handles.body_label(b)}"
-            for a, b in _contact_pairs(contact_results)
-            if (a in robot and b in protected) or (b in robot and a in protected)
-        }
-    )
-
-
 def _driver_summary(built, root_context) -> dict | None:
     """The simulated driver's summary, when the diagram holds one."""
     if not built.diagram.HasSubsystemNamed("driver_watchdog"):
@@ -211,56 +160,6 @@ def diagram_faults(diagram, root_context) -> dict:
         if system.HasOutputPort("faults"):
             total = add_counts(total, system.GetOutputPort("faults").Eval(system.GetMyContextFromRoot(root_context)))
     return dict(sorted(total.items()))
-
-
-def hand_normal_force(handles, contact_results, object_id: str) -> float:
-    """The sum of the normal forces (N) of the point contacts between the hand and the object."""
-    hand, target = handles.hand_bodies, handles.object_bodies(object_id)
-    total = 0.0
-    for i in range(contact_results.num_point_pair_contacts()):
-        info = contact_results.point_pair_contact_info(i)
-        a, b = info.bodyA_index(), info.bodyB_index()
-        if {a, b} & hand and {a, b} & target:
-            total += abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
-    return total
-
-
-def grasp_closure(handles, plant_context) -> list[float | None]:
-    """Per hand joint, the fraction of the way from ``hand_open`` to ``hand_closed`` it has moved
-    (radians or metres alike), then per finger joint that ``<mimic>``s one (its open and closed
-    positions those of the joint it follows, mapped by the mimic): a mimic whose constraint did
-    not hold it did not close. A joint the hand holds still (``hand_open`` equal to
-    ``hand_closed``, e.g. a distal phalanx kept straight) has no way to close: None."""
-    q = handles.plant.GetPositions(plant_context)
-    robot = handles.scenario.robot
-    opened, closed = np.array(robot.hand_open, dtype=float), np.array(robot.hand_closed, dtype=float)
-    positions = list(q[handles.hand_position_indices])
-    for mimic in handles.hand_mimics:
-        positions.append(q[mimic.joint.position_start()])
-        opened = np.append(opened, mimic.multiplier * opened[mimic.leader] + mimic.offset)
-        closed = np.append(closed, mimic.multiplier * closed[mimic.leader] + mimic.offset)
-    held = held_still(opened, closed)
-    span = np.where(held, 1.0, closed - opened)
-    return [None if still else float(v) for v, still in zip((np.array(positions) - opened) / span, held)]
-
-
-def grasp_is_real(closure: list[float | None], normal_force: float, weight: float) -> bool:
-    """Whether the fingers closed on the object (every one moved at least MIN_GRASP_CLOSURE of the
-    way) and squeezed it (a mean normal force of at least MIN_GRASP_FORCE_PER_WEIGHT times its
-    weight): an object wedged in an open hand, or resting on a finger, is no grasp. A joint held
-    still (closure None, :func:`grasp_closure`) is not judged."""
-    return all(c >= MIN_GRASP_CLOSURE for c in closure if c is not None) and normal_force >= MIN_GRASP_FORCE_PER_WEIGHT * weight
-
-
-def lift_succeeded(lift_height: float, height_m: float, closure: list[float | None], normal_force: float, weight: float) -> bool:
-    """A lift task's success: the object stayed at least ``height_m`` up and the grasp was real
-    (:func:`grasp_is_real`): an object carried wedged in an open hand is no success."""
-    return bool(lift_height >= height_m and grasp_is_real(closure, normal_force, weight))
-
-
-def _hand_touches(handles, contact_results, object_id: str) -> bool:
-    hand, target = handles.hand_bodies, handles.object_bodies(object_id)
-    return any({a, b} & hand and {a, b} & target for a, b in _contact_pairs(contact_results))
 
 
 class _RestWatch:
@@ -359,8 +258,8 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
     plant = built.handles.plant
     plant_context = plant.GetMyContextFromRoot(root)
     instance = built.handles.objects[task]
-    start_height = _object_height(plant, plant_context, instance)
-    slide = _slide_joint(plant, instance)
+    start_height = object_height(plant, plant_context, instance)
+    slide = slide_joint(plant, instance)
     status_port = built.diagram.GetOutputPort("status")
     contact_port = built.diagram.GetOutputPort("contact_results")
     if built.visualizer is not None:
@@ -408,7 +307,7 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
             refused_at = t
         if completed_at is not None:
             if success_spec["kind"] == "lift":
-                lift_minimum = min(lift_minimum, _object_height(plant, plant_context, instance) - start_height)
+                lift_minimum = min(lift_minimum, object_height(plant, plant_context, instance) - start_height)
                 held_forces.append(hand_normal_force(built.handles, contact_port.Eval(root), task))
                 if t - completed_at >= success_spec["hold_s"] - 1e-9:
                     break
@@ -453,12 +352,15 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
         details["grasped"] = grasp_is_real(grasp["closure"], grasp["normal_force_N"], weight)
         success = lift_succeeded(lift_minimum, success_spec["height_m"], grasp["closure"], grasp["normal_force_N"], weight)
     elif completed and success_spec["kind"] == "open":
-        released = built.hand_state(root) == HAND_OPEN and not _hand_touches(built.handles, contact_port.Eval(root), task)
+        released = built.hand_state(root) == HAND_OPEN and not hand_touches(built.handles, contact_port.Eval(root), task)
         details.update(drawer_opening_m=float(max_opening), hand_released=bool(released))
         success = bool(max_opening >= success_spec["distance_m"] and released)
     elif completed:
         success = True
     feasible = plans[0].feasible if plans else None
+    reason = plans[0].to_json()["reason"] if plans and not plans[0].feasible else None
+    if reason is None and not success:  # a run that failed says why, in the planner's reason format
+        reason = failure_reason(activated=bool(status["activations"]), details=details, grasp=grasp, spec=success_spec)
     return SimulationReport(
         scenario=options.name or scenario.source,
         task=task,
@@ -471,7 +373,7 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
         realtime_factor=float(t / wall) if wall > 0 else float("inf"),
         cpu_time_s=float(cpu),
         cpu_realtime_factor=float(t / cpu) if cpu > 0 else float("inf"),
-        reason=plans[0].to_json()["reason"] if plans and not plans[0].feasible else None,
+        reason=reason,
         faults=diagram_faults(built.diagram, root),
         grasp=grasp,
         activation_latency_s=status["activation_latency_s"],

@@ -79,6 +79,6 @@ def test_simulate_command_prints_the_design_json_with_both_realtime_factors(caps
     ],
 )
 def test_a_grasp_is_real_only_if_every_finger_closed_and_squeezed(closure, force, real):
-    from sct_drake.apps.simulation import grasp_is_real
+    from sct_drake.apps.outcome import grasp_is_real
 
     assert grasp_is_real(closure, force, weight=2.45) is real

@@ -226,9 +226,10 @@ def test_a_joint_stop_keeps_every_joint_in_its_limits_and_the_free_joints_on_the
         return
     # the stopped joints are at rest on a limit; the impulse acted on their rows only: the free
     # joints' rows of A v = rhs hold with the stopped joints' landing velocities
-    stopped = v == 0.0
+    # (a free joint may come to rest off its limits: zero velocity alone does not mark a stop)
     on_limit = np.isclose(q_next, lower) | np.isclose(q_next, upper)
-    assert stopped.any() and on_limit[stopped].all()
+    stopped = (v == 0.0) & on_limit
+    assert stopped.any()
     v_landing = v.copy()
     v_landing[stopped] = (q_next[stopped] - q[stopped]) / period
     free = ~stopped

@@ -16,7 +16,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from sct_drake.apps.simulation import MIN_GRASP_CLOSURE, grasp_closure, grasp_is_real, hand_normal_force, lift_succeeded
+from sct_drake.apps.outcome import MIN_GRASP_CLOSURE, grasp_closure, grasp_is_real, hand_normal_force, lift_succeeded
 from sct_drake.control.gains import REFERENCE_ERROR_M, finger_gains_for, impedance_gains_for
 from sct_drake.planning import PlanningModel, PlanningSubsystem
 from sct_drake.planning.grasp import aperture_reason, grasp_via_index, hand_aperture

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
-from sct_drake.apps.simulation import unexpected_contacts
+from sct_drake.apps.outcome import unexpected_contacts
 from sct_drake.planning.ik import solve_ik
 from sct_drake.planning.model import PlanningModel
 from sct_drake.scene.scenario import load_scenario

@@ -68,7 +68,7 @@ class _Watch:
     """The trial's success and failure checks on one diagram (docs/design-notes.md)."""
 
     def __init__(self, built, task_id: str, root):
-        from sct_drake.apps.simulation import _object_height, _slide_joint
+        from sct_drake.apps.outcome import object_height, slide_joint
 
         self.built, self.task_id, self.root = built, task_id, root
         handles = built.handles
@@ -77,9 +77,9 @@ class _Watch:
         self.template = built.planner.tasks()[task_id].template
         self.success = self.template.success
         self.instance = handles.objects[task_id]
-        self._height = lambda: _object_height(self.plant, self.plant_context, self.instance)
+        self._height = lambda: object_height(self.plant, self.plant_context, self.instance)
         self.start_height = self._height()
-        self.slide = _slide_joint(self.plant, self.instance)
+        self.slide = slide_joint(self.plant, self.instance)
         self.allowed = handles.expected_contacts(task_id, self.template.object_frame)
         self.lower, self.upper = handles.arm_position_limits()
         q = self._arm()
@@ -96,7 +96,7 @@ class _Watch:
         return self.plant.GetPositions(self.plant_context)[self.handles.arm_position_indices]
 
     def failure(self, t: float) -> tuple[str, str] | None:
-        from sct_drake.apps.simulation import unexpected_contacts
+        from sct_drake.apps.outcome import unexpected_contacts
 
         pairs = unexpected_contacts(self.handles, self.contacts_port.Eval(self.root), self.allowed, ignore_self_collision=True)
         if pairs:
@@ -115,7 +115,7 @@ class _Watch:
 
     def succeeded(self, t: float) -> tuple[bool, float | None]:
         """(success established, the time it began)."""
-        from sct_drake.apps.simulation import _hand_touches, grasp_closure, grasp_is_real, hand_normal_force
+        from sct_drake.apps.outcome import grasp_closure, grasp_is_real, hand_normal_force, hand_touches
 
         contacts = self.contacts_port.Eval(self.root)
         if self.success["kind"] == "lift":
@@ -130,7 +130,7 @@ class _Watch:
         if self.success["kind"] == "open":
             hand = self.hand_system.GetOutputPort("hand_state").Eval(self.hand_system.GetMyContextFromRoot(self.root))[0]
             opened = self.slide is not None and self.slide.get_translation(self.plant_context) >= self.success["distance_m"]
-            done = bool(opened and hand == HAND_OPEN and not _hand_touches(self.handles, contacts, self.task_id))
+            done = bool(opened and hand == HAND_OPEN and not hand_touches(self.handles, contacts, self.task_id))
             return done, t if done else None
         raise ValueError(f"study: no success criterion of kind '{self.success['kind']}'")
 
