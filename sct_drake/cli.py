@@ -36,6 +36,7 @@ COMMANDS = {
     "crossings": ("sct_drake.experiments.beyond.crossings", "randomized forearm crossings of the mug approach, with and without re-checks"),
     "study": ("sct_drake.experiments.study.study", "simulated users with impaired input: no shared control, SCTs by distance, the framework"),
     "reachability": ("sct_drake.apps.reachability_command", "build (once, cached) and describe the robot's reachability map"),
+    "setup": ("sct_drake.apps.setup_command", "derive a robot block (or, with --scene, a scenario) from a vendor's arm-and-hand model"),
     "run": ("sct_drake.apps.run_command", "drive an arm over LCM (the scenario's driver block), at real time"),
     "sim-driver": ("sct_drake.apps.sim_driver_command", "the scenario's plant behind its LCM driver's messages, at real time"),
 }

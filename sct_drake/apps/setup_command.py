@@ -1,0 +1,169 @@
+"""``sct-drake setup``: a vendor's model read into a ``robot:`` block (or, with ``--scene``, a whole
+scenario: that scene with its robot replaced), written with comments and loaded back to check it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from sct_drake.apps import arguments
+from sct_drake.apps.output import log
+from sct_drake.errors import OptionError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    parser.add_argument("model", help="the arm-and-hand URDF or SDF (a path or a package:// URI)")
+    parser.add_argument(
+        "--packages", nargs="+", default=[], metavar="NAME=DIR", help="packages the model refers to (package://NAME/...), each NAME=DIR"
+    )
+    parser.add_argument("--scene", type=arguments.nonempty, metavar="SCENARIO", help="write that scene's whole scenario with this robot in it")
+    parser.add_argument("--out", type=arguments.output_file, required=True, metavar="FILE.yaml", help="where to write the block (or the scenario)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.set_defaults(run=run)
+    return parser
+
+
+def _packages(items: list[str]) -> dict[str, Path]:
+    packages = {}
+    for item in items:
+        name, sep, directory = item.partition("=")
+        if not sep or not name or not directory:
+            raise OptionError(f"--packages {item}: expected NAME=DIR")
+        if not Path(directory).is_dir():
+            raise OptionError(f"--packages {item}: not a directory: {directory}")
+        packages[name] = Path(directory).resolve()
+    return packages
+
+
+def _relative(path: Path, out: Path) -> str:
+    try:
+        return os.path.relpath(path.resolve(), out.resolve().parent)
+    except ValueError:  # another drive
+        return str(path.resolve())
+
+
+def robot_yaml(block: dict, notes: dict, *, header: str) -> str:
+    """The ``robot:`` block as YAML text (flow-style values), each derived field with its comment."""
+    lines = [f"# {line}" for line in header.splitlines()] + ["robot:"]
+    for key, value in block.items():
+        if key in notes:
+            lines.append(f"  # {notes[key]}")
+        lines.append(f"  {key}: {json.dumps(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _replace_robot(scene_text: str, robot_text: str) -> str:
+    """``scene_text`` with its top-level ``robot:`` block (and the comments just above it) replaced."""
+    lines = scene_text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("robot:"))
+    end = next((i for i in range(start + 1, len(lines)) if lines[i] and not lines[i].startswith((" ", "#"))), len(lines))
+    return "\n".join(lines[:start] + robot_text.rstrip("\n").splitlines() + lines[end:]) + "\n"
+
+
+#: IK solutions of the start pose tried for a start the task is feasible from.
+START_CANDIDATES = 12
+
+
+def feasible_start(scenario):
+    """``(arm configuration or None, verdict in words)``: of the IK solutions of the scenario's
+    ``start_pose`` (the joints' centres, then seeded random configurations), the first from which
+    its task passes A1-A2."""
+    import numpy as np
+
+    from sct_drake.planning import PlanningSubsystem
+    from sct_drake.planning.arm_reach import joint_box
+    from sct_drake.planning.ik import resolve_start_pose, solve_ik
+
+    resolved = resolve_start_pose(scenario)
+    planner = PlanningSubsystem(resolved)
+    model = planner.model
+    task = planner.default_task()
+    arm = model.handles.arm_position_indices
+    q_default = model.plant.GetPositions(model.plant_context).copy()
+    X = scenario.robot.start_pose.to_rigid_transform()
+    lower, upper = joint_box(model.handles)
+    rng = np.random.default_rng(0)
+    candidates = [np.array(resolved.robot.start_configuration)] + [rng.uniform(lower, upper) for _ in range(START_CANDIDATES - 1)]
+    first = None
+    for index, seed in enumerate(candidates):
+        q = seed if index == 0 else solve_ik(model, X, seed, collision_free=True)
+        if q is None:
+            continue
+        q_full = q_default.copy()
+        q_full[arm] = q
+        result = planner.plan(task, q_full, refine_region=False)
+        if result.feasible:  # written to 6 decimals, kept inside the limits that rounding could cross
+            return np.clip(np.round(q, 6), lower + 1e-6, upper - 1e-6), f"feasible (IK solution {index + 1} of {len(candidates)})"
+        first = first or result
+    reason = first.to_json()["reason"] if first is not None else None
+    return None, "infeasible from every IK solution" + (f": {reason['kind']}: {reason['detail']}" if reason else "")
+
+
+def run(args) -> int:
+    from pydrake.math import RollPitchYaw
+
+    from sct_drake.planning.ik import resolve_start_pose
+    from sct_drake.planning.model import PlanningModel
+    from sct_drake.scene.paths import split_package_uri
+    from sct_drake.scene.plant import make_control_plant
+    from sct_drake.scene.robot_setup import derive_robot
+    from sct_drake.scene.scenario import load_scenario
+
+    out = Path(args.out)
+    packages = _packages(args.packages)
+    model_path = Path(args.model)
+    model = args.model if split_package_uri(args.model) is not None else str(model_path.resolve())
+    if split_package_uri(args.model) is None and not model_path.is_file():
+        raise OptionError(f"{args.model}: model file not found")
+    derived = derive_robot(model, packages=packages, source=args.model)
+    block = dict(derived.block)
+    if split_package_uri(args.model) is None:
+        block["model"] = _relative(model_path, out)
+    if packages:
+        block = {"model": block["model"], "packages": {name: _relative(path, out) for name, path in packages.items()}, **block}
+    header = f"Derived by sct-drake setup from {args.model}: check it with sct-drake check / simulate."
+    text = None
+    if args.scene:
+        scene = load_scenario(args.scene)
+        control = make_control_plant(resolve_start_pose(scene))
+        X = control.end_effector_frame.CalcPoseInWorld(control.plant.CreateDefaultContext())
+        block["mount_frame"] = scene.robot.mount_frame
+        block["mount_pose"] = {"xyz": list(scene.robot.mount_pose.xyz), "rpy_deg": list(scene.robot.mount_pose.rpy_deg)}
+        block.pop("start_configuration", None)
+        rpy = [round(float(v), 2) for v in RollPitchYaw(X.rotation()).vector() * 180 / 3.141592653589793]
+        block["start_pose"] = {"xyz": [round(float(v), 4) for v in X.translation()], "rpy_deg": rpy}
+        derived.notes["start_pose"] = f"the scene's own robot starts its hand here ({Path(scene.source).name}); solved by IK at load"
+        robot_text = robot_yaml(block, derived.notes, header=header)
+        text = _replace_robot(Path(scene.source).read_text(), robot_text)
+    else:
+        text = robot_yaml(block, derived.notes, header=header)
+    out.write_text(text)
+    log(f"setup: wrote {out}")
+    for line in derived.diagnostics:
+        log(f"  note: {line}")
+    result = {"out": str(out), "robot": block, "diagnostics": derived.diagnostics, "checked": None}
+    if args.scene:  # the written scenario loads; of the start pose's IK solutions, one the task is feasible from
+        try:
+            scenario = load_scenario(str(out))
+            PlanningModel(resolve_start_pose(scenario)).check_start()
+            chosen, verdict = feasible_start(scenario)
+            if chosen is not None:
+                block.pop("start_pose")
+                block["start_configuration"] = [float(v) for v in chosen]
+                derived.notes["start_configuration"] = (
+                    f"the IK of the scene's start pose ({Path(scene.source).name}'s own robot starts its hand there) "
+                    "from which the scene's task is feasible (A1-A2)"
+                )
+                out.write_text(_replace_robot(Path(scene.source).read_text(), robot_yaml(block, derived.notes, header=header)))
+                load_scenario(str(out))
+            result["checked"] = {"loads": True, "start": "solved, collision-free", "task": verdict}
+            log(f"  the scenario loads; its start is solved and free of collisions; the task from there: {verdict}")
+        except Exception as error:  # a user's model: say what failed, keep the file for editing
+            message = " ".join(str(error).split())
+            result["checked"] = {"loads": False, "error": message}
+            log(f"  the written scenario does not run as it is: {message}")
+    if args.json:
+        print(json.dumps(result))
+    return 0

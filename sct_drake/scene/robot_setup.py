@@ -1,0 +1,285 @@
+"""A vendor's arm-and-hand model read into a scenario's ``robot:`` block (``sct-drake setup``).
+
+From the model as shipped: the arm chain (base to the wrist, where the hand's moving joints
+branch off or a joint is named as a finger's), the hand's joints (``<mimic>`` followers folded into
+their leaders), open and closed from the joint limits (open: the limit that puts the fingertips
+farther from the grasp centre), squeeze from the effort limits (opposing sides balanced), the tool
+centre point (the centre of the fingertips' collision boxes at half-open, z along the approach
+from the wrist, x along the fingers' closing motion toward the thumb's side: the task templates'
+convention), link pairs
+that collide in nearly every sampled configuration (overlapping by design), and diagnostics with
+the remedy for what it cannot derive.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import PrismaticJoint
+from pydrake.systems.framework import DiagramBuilder
+
+from sct_drake.scene.actuators import _effort_limits_in_model, _mimics_in_model, actuator_effort_limit
+from sct_drake.scene.paths import ScenarioError, resolve_model_path
+from sct_drake.scene.plant import _add_model, make_parser
+
+#: Words in a joint's or its child link's name that make it a finger's.
+FINGER_WORDS = ("finger", "thumb", "gripper", "jaw", "knuckle", "claw", "hand")
+#: Configurations sampled for the self-collision matrix, and the share of them in which a pair
+#: must collide to be taken as overlapping by design.
+COLLISION_SAMPLES = 200
+ALWAYS_SHARE = 0.95
+#: A finger's squeeze is this share of its effort limit (the weaker side's; the other side balanced).
+SQUEEZE_SHARE = 0.5
+
+
+@dataclass
+class RobotDerivation:
+    """What :func:`derive_robot` found: ``block`` (the robot block's fields, in order), ``notes``
+    (field -> a comment for the YAML), ``diagnostics`` (what needs the user, each with its remedy)."""
+
+    block: dict
+    notes: dict = field(default_factory=dict)
+    diagnostics: list[str] = field(default_factory=list)
+
+
+def _fingerish(joint, plant) -> bool:
+    names = (joint.name().lower(), plant.get_body(joint.child_body().index()).name().lower())
+    return any(word in name for word in FINGER_WORDS for name in names)
+
+
+def derive_robot(model: str, *, packages: dict | None = None, source: str = "<setup>") -> RobotDerivation:
+    """The robot block of ``model`` (a path or ``package://`` URI; ``packages``: ``{name: dir}``)."""
+    packages = {name: resolve_dir for name, resolve_dir in (packages or {}).items()}
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    parser = make_parser(plant)
+    for name, directory in packages.items():
+        parser.package_map().Add(name, str(directory))
+    instance = _add_model(parser, model, source=source, field_name="model", packages=packages)
+    joints = [plant.get_joint(index) for index in plant.GetJointIndices(instance)]
+    children = {j.child_body().index() for j in joints}
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(instance)]
+    roots = [body for body in bodies if body.index() not in children]
+    if len(roots) != 1:
+        raise ScenarioError(f"{model}: expected one root link, found {len(roots)} ({', '.join(b.name() for b in roots)})")
+    root = roots[0]
+    plant.WeldFrames(plant.world_frame(), root.body_frame())
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+
+    by_parent: dict = {}
+    for joint in joints:
+        by_parent.setdefault(joint.parent_body().index(), []).append(joint)
+
+    def subtree_moving(body_index) -> list:
+        found = []
+        for joint in by_parent.get(body_index, []):
+            found += ([joint] if joint.num_velocities() == 1 else []) + subtree_moving(joint.child_body().index())
+        return found
+
+    # The arm: the single chain of moving joints from the root, up to where the hand branches off.
+    arm, body = [], root.index()
+    while True:
+        branches = [j for j in by_parent.get(body, []) if j.num_velocities() == 1 or subtree_moving(j.child_body().index())]
+        if len(branches) != 1:
+            break
+        joint = branches[0]
+        if joint.num_velocities() == 1:
+            if _fingerish(joint, plant):
+                break
+            arm.append(joint)
+        body = joint.child_body().index()
+    wrist = plant.get_body(arm[-1].child_body().index()) if arm else root
+    hand_all = subtree_moving(wrist.index())
+    path = resolve_model_path(model, source=source, field_name="model", packages=packages)
+    mimics = _mimics_in_model(path) if path.suffix.lower() == ".urdf" else {}
+    hand = [j for j in hand_all if j.name() not in mimics]  # a follower moves with its leader
+    others = [j for j in joints if j.num_velocities() > 1 or (j.num_positions() > 1)]
+    diagnostics = [f"joint '{j.name()}' has {j.num_velocities()} degrees of freedom: the framework takes 1-DOF joints only" for j in others]
+    if len(arm) < 6:
+        diagnostics.append(
+            f"the arm has {len(arm)} joints: a 6-D pose cannot be commanded freely; tasks are refused as 'singularity' "
+            "unless their region leaves the missing freedom free (not built: a task's free axes are not yet exploited)"
+        )
+    fixed_fingers = [
+        j.name() for j in joints if j.num_velocities() == 0 and _fingerish(j, plant) and j.parent_body().index() != plant.world_body().index()
+    ]
+    if not hand:
+        note = f" ({len(fixed_fingers)} finger joint(s) are fixed in the model: a rigid gripper)" if fixed_fingers else ""
+        diagnostics.append(f"no moving hand joint{note}: grasping tasks are refused with 'no_hand'; drawer tasks still run")
+
+    inspector = scene_graph.model_inspector()
+
+    def tip_centre(joint, approach: np.ndarray | None = None) -> np.ndarray | None:
+        """The world centre of the collision boxes of the most distal bodies below ``joint``; with
+        ``approach`` (a world direction), of their distal halves along it (the fingertips' pads)."""
+        leaves, stack = [], [joint.child_body().index()]
+        while stack:
+            index = stack.pop()
+            below = by_parent.get(index, [])
+            stack += [j.child_body().index() for j in below]
+            if not below:
+                leaves.append(index)
+        centres = []
+        for index in leaves or [joint.child_body().index()]:
+            for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
+                obb = inspector.GetObbInGeometryFrame(geometry)
+                X_BG = inspector.GetPoseInFrame(geometry)
+                X_WB = plant.EvalBodyPoseInWorld(plant_context, plant.get_body(index))
+                if obb is None:
+                    centres.append((X_WB @ X_BG).translation())
+                    continue
+                X_WO = X_WB @ X_BG @ obb.pose()
+                reach = 0.0 if approach is None else float(np.abs(X_WO.rotation().matrix().T @ approach) @ obb.half_width())
+                centres.append(X_WO.translation() + 0.5 * reach * (approach if approach is not None else 0.0))
+        return np.mean(centres, axis=0) if centres else None
+
+    def set_hand(values) -> None:
+        for joint, value in zip(hand, values):
+            joint.set_angle(plant_context, value) if not isinstance(joint, PrismaticJoint) else joint.set_translation(plant_context, value)
+
+    lower = np.array([j.position_lower_limits()[0] for j in hand])
+    upper = np.array([j.position_upper_limits()[0] for j in hand])
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    lower, upper = np.where(finite, lower, 0.0), np.where(finite, upper, 0.0)
+    block: dict = {"model": model, "base_frame": root.body_frame().name(), "mount_frame": "world", "arm_joints": [j.name() for j in arm]}
+    notes = {"arm_joints": f"the chain from {root.name()} to {wrist.name()}"}
+    X_W_wrist = plant.EvalBodyPoseInWorld(plant_context, wrist)
+    tips_missing = []
+    hand_open, hand_closed, squeeze = [], [], []
+    X_tcp = RigidTransform()
+    if hand:
+        set_hand((lower + upper) / 2)
+        tips = [tip_centre(j) for j in hand]
+        tips_missing = [j.name() for j, tip in zip(hand, tips) if tip is None]
+        have = [tip for tip in tips if tip is not None]
+        centre = np.mean(have, axis=0) if have else X_W_wrist.translation()
+        # Open: the limit at which the fingertip lies farther from the grasp centre.
+        for k, joint in enumerate(hand):
+            distances = []
+            for value in (lower[k], upper[k]):
+                middle = (lower + upper) / 2
+                middle[k] = value
+                set_hand(middle)
+                tip = tip_centre(joint)
+                distances.append(np.inf if tip is None else float(np.linalg.norm(tip - centre)))
+            opened, closed = (lower[k], upper[k]) if distances[0] >= distances[1] else (upper[k], lower[k])
+            hand_open.append(float(opened))
+            hand_closed.append(float(closed))
+        # The closing axis: the principal direction of the fingertips' closing motions.
+        motions = []
+        for k, joint in enumerate(hand):
+            middle = (lower + upper) / 2
+            set_hand(middle)
+            a = tip_centre(joint)
+            middle[k] = middle[k] + 0.05 * (hand_closed[k] - hand_open[k])
+            set_hand(middle)
+            b = tip_centre(joint)
+            if a is not None and b is not None and np.linalg.norm(b - a) > 1e-9:
+                motions.append((b - a) / np.linalg.norm(b - a))
+        set_hand((lower + upper) / 2)
+        z = centre - X_W_wrist.translation()
+        z = z / np.linalg.norm(z) if np.linalg.norm(z) > 1e-6 else X_W_wrist.rotation().col(2)
+        if motions:
+            M = sum(np.outer(m, m) for m in motions)
+            M = M - np.outer(z, z) * (z @ M @ z)
+            x = np.linalg.eigh(M)[1][:, -1]
+        else:
+            x = X_W_wrist.rotation().col(0)
+        x = x - (x @ z) * z
+        x = x / np.linalg.norm(x)
+        # The sign: toward the side with fewer fingers (the thumb), as the shipped hands have it;
+        # with as many on each side, toward the first finger.
+        sides = [1.0 if (tip - centre) @ x >= 0 else -1.0 for tip in (tip if tip is not None else centre for tip in tips)]
+        plus, minus = sides.count(1.0), sides.count(-1.0)
+        if plus > minus or (plus == minus and sides and sides[0] < 0):
+            x, sides = -x, [-side for side in sides]
+        # Vendors mount their hands square on the wrist: an axis within SNAP_DEG of one of the
+        # wrist link's axes is taken as that axis.
+        z = _snapped(z, X_W_wrist.rotation().matrix())
+        x = x - (x @ z) * z
+        x = _snapped(x / np.linalg.norm(x), X_W_wrist.rotation().matrix(), normal_to=z)
+        # The grasp centre: midway between the two sides' fingertip pads (the distal halves of
+        # their boxes along the approach; the mean of all tips leans toward the side with more fingers).
+        tips = [tip_centre(j, approach=z) for j in hand]
+        if have and plus and minus:
+            side_tips = {side: [tip for tip, s in zip(tips, sides) if tip is not None and s == side] for side in (1.0, -1.0)}
+            if side_tips[1.0] and side_tips[-1.0]:
+                centre = (np.mean(side_tips[1.0], axis=0) + np.mean(side_tips[-1.0], axis=0)) / 2
+        R_W_tcp = RotationMatrix(np.column_stack([x, np.cross(z, x), z]))
+        X_tcp = X_W_wrist.inverse() @ RigidTransform(R_W_tcp, centre)
+        # Squeeze: a share of the weaker side's effort, the fewer-fingered side pressing as the other.
+        declared = _effort_limits_in_model(path)
+        actuated = {plant.get_joint_actuator(i).joint().index() for i in plant.GetJointActuatorIndices()}
+        efforts = np.array([actuator_effort_limit(plant, j) if j.index() in actuated else declared.get(j.name(), np.nan) for j in hand], dtype=float)
+        efforts = np.where(np.isfinite(efforts) & (efforts > 0), efforts, 1.0)
+        base = SQUEEZE_SHARE * float(np.min(efforts))
+        count = {s: sides.count(s) for s in set(sides)}
+        most = max(count.values())
+        squeeze = [round(min(float(efforts[k]), base * most / count[sides[k]]), 3) for k in range(len(hand))]
+        notes["end_effector_offset"] = "the fingertips' centre at half-open; z: the approach from the wrist; x: the fingers' closing axis"
+        notes["hand_open"] = "per finger, the limit at which its tip lies farther from the grasp centre"
+        notes["hand_squeeze"] = f"{SQUEEZE_SHARE:g} of the weaker effort limit, the side with fewer fingers pressing as hard as the other"
+    if tips_missing:
+        diagnostics.append(f"fingers without collision geometry: {', '.join(tips_missing)}: they cannot grasp; add <collision> to their links")
+    bare = [b.name() for b in bodies if not plant.GetCollisionGeometriesForBody(b) and b.index() != root.index()]
+    if bare:
+        diagnostics.append(f"links without collision geometry (not checked for collisions): {', '.join(bare)}")
+    block.update(end_effector_frame=wrist.body_frame().name())
+    rpy = RollPitchYaw(X_tcp.rotation()).vector()
+    block["end_effector_offset"] = {
+        "xyz": [round(float(v), 4) for v in X_tcp.translation()],
+        "rpy_deg": [round(float(np.degrees(v)), 2) for v in rpy],
+    }
+    block.update(hand_joints=[j.name() for j in hand], hand_open=hand_open, hand_closed=hand_closed, hand_squeeze=squeeze)
+    arm_lower = np.array([j.position_lower_limits()[0] for j in arm])
+    arm_upper = np.array([j.position_upper_limits()[0] for j in arm])
+    start = np.where(np.isfinite(arm_lower) & np.isfinite(arm_upper), (arm_lower + arm_upper) / 2, 0.0)
+    block["start_configuration"] = [round(float(v), 3) for v in start]
+    notes["start_configuration"] = "the middle of each joint's range (with a scene, a start_pose replaces it)"
+    block["collision_filters"] = _overlapping_pairs(plant, scene_graph, diagram, context, arm + hand)
+    if block["collision_filters"]:
+        notes["collision_filters"] = f"link pairs in collision in at least {ALWAYS_SHARE:.0%} of {COLLISION_SAMPLES} sampled configurations"
+    return RobotDerivation(block=block, notes=notes, diagnostics=diagnostics)
+
+
+#: An approach or closing axis this close (degrees) to one of the wrist link's axes is snapped to it.
+SNAP_DEG = 10.0
+
+
+def _snapped(axis: np.ndarray, R_W_link: np.ndarray, *, normal_to: np.ndarray | None = None) -> np.ndarray:
+    """``axis`` (a unit vector, world), or the nearest of the link's six signed axes when it lies
+    within :data:`SNAP_DEG` of it (and, with ``normal_to``, that axis is normal to it)."""
+    best = max((sign * R_W_link[:, k] for k in range(3) for sign in (1.0, -1.0)), key=lambda candidate: float(candidate @ axis))
+    if normal_to is not None and abs(float(best @ normal_to)) > 1e-6:
+        return axis
+    return best if float(best @ axis) >= np.cos(np.radians(SNAP_DEG)) else axis
+
+
+def _overlapping_pairs(plant, scene_graph, diagram, context, joints) -> list[list[str]]:
+    """Robot link pairs that collide in nearly every configuration sampled within the limits."""
+    rng = np.random.default_rng(0)
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    query_port = scene_graph.get_query_output_port()
+    sg_context = scene_graph.GetMyContextFromRoot(context)
+    inspector = scene_graph.model_inspector()
+    counts: dict = {}
+    limits = [(j, j.position_lower_limits()[0], j.position_upper_limits()[0]) for j in joints]
+    for _ in range(COLLISION_SAMPLES):
+        for joint, lo, hi in limits:
+            lo, hi = (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (-np.pi, np.pi)
+            value = float(rng.uniform(lo, hi))
+            joint.set_translation(plant_context, value) if isinstance(joint, PrismaticJoint) else joint.set_angle(plant_context, value)
+        pairs = set()
+        for pair in query_port.Eval(sg_context).ComputePointPairPenetration():
+            a = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_A)).name()
+            b = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_B)).name()
+            pairs.add(tuple(sorted((a, b))))
+        for pair in pairs:
+            counts[pair] = counts.get(pair, 0) + 1
+    return [list(pair) for pair, n in sorted(counts.items()) if n >= ALWAYS_SHARE * COLLISION_SAMPLES]

@@ -1,0 +1,155 @@
+"""``sct-drake setup``: a vendor's model read into a robot block. On the shipped arms the derived
+block names what the hand-written one names; on small vendor-style models of the tests' own (a
+one-jaw gripper, a mimic pair, fixed fingers, a 5-DOF arm, a finger without collision geometry)
+it derives what it can and says what it cannot, never with a traceback."""
+
+import json
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw
+
+from sct_drake.scene.plant import make_control_plant
+from sct_drake.scene.robot_setup import derive_robot
+from sct_drake.scene.scenario import load_scenario
+
+
+def _link(name, box=(0.04, 0.04, 0.2), *, collision=True, z=0.1):
+    geometry = f'<geometry><box size="{box[0]} {box[1]} {box[2]}"/></geometry>'
+    visual = f'<visual><origin xyz="0 0 {z}"/>{geometry}</visual>'
+    coll = f'<collision><origin xyz="0 0 {z}"/>{geometry}</collision>' if collision else ""
+    return f'<link name="{name}"><inertial><mass value="0.5"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>{visual}{coll}</link>'
+
+
+def _joint(name, parent, child, *, kind="revolute", xyz=(0, 0, 0.2), axis=(0, 1, 0), lower=-2.0, upper=2.0, mimic=None):
+    limit = "" if kind == "fixed" else f'<limit lower="{lower}" upper="{upper}" effort="10" velocity="1"/>'
+    extra = f'<mimic joint="{mimic}"/>' if mimic else ""
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/><axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit}{extra}</joint>'
+    )
+
+
+def vendor_arm(tmp_path, *, arm_joints=6, gripper="two", finger_collision=True, name="arm"):
+    """A URDF: a chain of ``arm_joints`` revolute joints, then a gripper: ``two`` prismatic fingers
+    (``mimic``: the second mimics the first), ``one`` moving jaw beside a fixed one, or ``fixed``."""
+    links = [_link("base_link", (0.1, 0.1, 0.1), z=0.05)]
+    joints = []
+    parent = "base_link"
+    axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1), (0, 1, 0)]
+    for k in range(arm_joints):
+        links.append(_link(f"link_{k + 1}", (0.05, 0.05, 0.2)))
+        joints.append(_joint(f"joint_{k + 1}", parent, f"link_{k + 1}", axis=axes[k % len(axes)], xyz=(0, 0, 0.1 if k == 0 else 0.2)))
+        parent = f"link_{k + 1}"
+    links.append(_link("palm", (0.12, 0.06, 0.04), z=0.02))
+    joints.append(_joint("palm_mount", parent, "palm", kind="fixed"))
+    if gripper in ("two", "mimic"):
+        for side, sign in (("left", 1), ("right", -1)):
+            links.append(_link(f"finger_{side}", (0.02, 0.03, 0.08), collision=finger_collision, z=0.04))
+            joints.append(
+                _joint(
+                    f"finger_{side}_joint",
+                    "palm",
+                    f"finger_{side}",
+                    kind="prismatic",
+                    xyz=(0.05 * sign, 0, 0.04),
+                    axis=(-sign, 0, 0),
+                    lower=0.0,
+                    upper=0.04,
+                    mimic="finger_left_joint" if (gripper == "mimic" and side == "right") else None,
+                )
+            )
+    elif gripper == "one":
+        links.append(_link("jaw_fixed", (0.02, 0.03, 0.08), z=0.04))
+        joints.append(_joint("jaw_fixed_mount", "palm", "jaw_fixed", kind="fixed", xyz=(-0.05, 0, 0.04)))
+        links.append(_link("jaw_moving", (0.02, 0.03, 0.08), z=0.04))
+        joints.append(_joint("jaw_joint", "palm", "jaw_moving", kind="prismatic", xyz=(0.05, 0, 0.04), axis=(-1, 0, 0), lower=0.0, upper=0.08))
+    elif gripper == "fixed":
+        for side, sign in (("left", 1), ("right", -1)):
+            links.append(_link(f"finger_{side}", (0.02, 0.03, 0.08), z=0.04))
+            joints.append(_joint(f"finger_{side}_joint", "palm", f"finger_{side}", kind="fixed", xyz=(0.05 * sign, 0, 0.04)))
+    path = tmp_path / f"{name}.urdf"
+    path.write_text(f'<?xml version="1.0"?><robot name="{name}">' + "".join(links) + "".join(joints) + "</robot>")
+    return path
+
+
+@pytest.mark.parametrize("scenario_name", ["mug_table", "mug_table_jaco2"])
+def test_on_a_shipped_arm_the_derived_block_names_the_hand_written_ones_joints_and_its_tool_centre_point(scenario_name):
+    scenario = load_scenario(scenario_name)
+    derived = derive_robot(scenario.robot.model).block
+    assert derived["arm_joints"] == scenario.robot.arm_joints and derived["hand_joints"] == scenario.robot.hand_joints
+    # open and closed on the same sides as the hand-written block
+    assert np.all(
+        np.sign(np.subtract(derived["hand_closed"], derived["hand_open"]))
+        == np.sign(np.subtract(scenario.robot.hand_closed, scenario.robot.hand_open))
+    )
+    # the TCP: the same axes (the templates' convention), within 1 cm of the hand-chosen point
+    control = make_control_plant(scenario)
+    plant, context = control.plant, control.plant.CreateDefaultContext()
+    X_link_tcp = plant.GetFrameByName(derived["end_effector_frame"]).CalcPose(context, control.end_effector_frame).inverse()
+    offset = derived["end_effector_offset"]
+    R = RollPitchYaw(np.radians(offset["rpy_deg"])).ToRotationMatrix().matrix()
+    np.testing.assert_allclose(R, X_link_tcp.rotation().matrix(), atol=1e-6)
+    assert np.linalg.norm(np.array(offset["xyz"]) - X_link_tcp.translation()) < 0.01
+    # the thumb presses as hard as the two fingers facing it
+    squeeze = derived["hand_squeeze"]
+    assert squeeze[0] == pytest.approx(squeeze[1] + squeeze[2])
+
+
+def test_a_two_finger_gripper_gets_its_tcp_between_the_fingers_with_x_along_their_closing(tmp_path):
+    derived = derive_robot(str(vendor_arm(tmp_path)))
+    block = derived.block
+    assert block["arm_joints"] == [f"joint_{k}" for k in range(1, 7)] and block["hand_joints"] == ["finger_left_joint", "finger_right_joint"]
+    assert block["hand_open"] == [0.0, 0.0] and block["hand_closed"] == [0.04, 0.04]
+    assert block["end_effector_frame"] == "link_6" and abs(block["end_effector_offset"]["xyz"][0]) < 1e-6
+    R = RollPitchYaw(np.radians(block["end_effector_offset"]["rpy_deg"])).ToRotationMatrix().matrix()
+    assert abs(R[:, 0] @ [1, 0, 0]) == pytest.approx(1.0) and R[:, 2] @ [0, 0, 1] == pytest.approx(1.0)
+    assert derived.diagnostics == []
+
+
+def test_a_mimic_follower_is_folded_into_its_leader(tmp_path):
+    block = derive_robot(str(vendor_arm(tmp_path, gripper="mimic"))).block
+    assert block["hand_joints"] == ["finger_left_joint"]
+
+
+def test_a_one_jaw_gripper_gets_its_tcp_where_the_jaws_meet_not_at_the_flange(tmp_path):
+    block = derive_robot(str(vendor_arm(tmp_path, gripper="one"))).block
+    assert block["hand_joints"] == ["jaw_joint"] and block["arm_joints"][-1] == "joint_6"
+    x, _, z = block["end_effector_offset"]["xyz"]
+    assert z > 0.05  # out at the jaws, beyond the palm
+    assert -0.05 < x < 0.05
+
+
+def test_fixed_fingers_are_a_rigid_gripper_reported_not_a_crash(tmp_path):
+    derived = derive_robot(str(vendor_arm(tmp_path, gripper="fixed")))
+    assert derived.block["hand_joints"] == []
+    assert any("fixed in the model: a rigid gripper" in line for line in derived.diagnostics)
+
+
+def test_a_five_joint_arm_and_a_finger_without_collision_geometry_are_said_with_their_remedy(tmp_path):
+    derived = derive_robot(str(vendor_arm(tmp_path, arm_joints=5, finger_collision=False)))
+    assert len(derived.block["arm_joints"]) == 5
+    assert any("the arm has 5 joints" in line and "not 'singularity'" not in line for line in derived.diagnostics)
+    assert any("fingers without collision geometry: finger_left_joint, finger_right_joint" in line for line in derived.diagnostics)
+
+
+@pytest.mark.slow
+def test_setup_writes_a_scenario_that_loads_and_whose_task_is_feasible_from_its_start(tmp_path, capsys):
+    from sct_drake.cli import main
+
+    out = tmp_path / "jaco2_shelf.yaml"
+    assert main(["setup", "package://sct_drake_models/jaco2/jaco2.urdf", "--scene", "container_shelf_jaco2", "--out", str(out), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["checked"]["loads"] and result["checked"]["task"].startswith("feasible")
+    assert main(["simulate", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["success"] and report["reason"] is None
+
+
+def test_setup_refuses_a_bad_packages_item_and_a_missing_model_in_one_line(tmp_path, capsys):
+    from sct_drake.cli import main
+
+    assert main(["setup", str(tmp_path / "none.urdf"), "--out", str(tmp_path / "o.yaml")]) == 2
+    assert "model file not found" in capsys.readouterr().err
+    assert main(["setup", str(vendor_arm(tmp_path)), "--packages", "nodir", "--out", str(tmp_path / "o.yaml")]) == 2
+    assert "--packages nodir: expected NAME=DIR" in capsys.readouterr().err
