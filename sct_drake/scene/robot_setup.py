@@ -139,9 +139,24 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
                 centres.append(X_WO.translation() + 0.5 * reach * (approach if approach is not None else 0.0))
         return np.mean(centres, axis=0) if centres else None
 
+    # The followers move with their leaders (this plant does not enforce <mimic>): set by hand.
+    leader_of = {j.name(): mimics[j.name()] for j in hand_all if j.name() in mimics and mimics[j.name()][0] in {h.name() for h in hand}}
+    fingers = hand + [j for j in hand_all if j.name() in leader_of]  # every moving finger, followers last
+
+    def set_joint(joint, value) -> None:
+        joint.set_angle(plant_context, value) if not isinstance(joint, PrismaticJoint) else joint.set_translation(plant_context, value)
+
     def set_hand(values) -> None:
+        by_name = dict(zip((j.name() for j in hand), values))
         for joint, value in zip(hand, values):
-            joint.set_angle(plant_context, value) if not isinstance(joint, PrismaticJoint) else joint.set_translation(plant_context, value)
+            set_joint(joint, value)
+        for joint in fingers[len(hand) :]:
+            leader, multiplier, offset = leader_of[joint.name()]
+            set_joint(joint, multiplier * by_name[leader] + offset)
+
+    def leader_index(finger) -> int:
+        name = leader_of[finger.name()][0] if finger.name() in leader_of else finger.name()
+        return [j.name() for j in hand].index(name)
 
     lower = np.array([j.position_lower_limits()[0] for j in hand])
     upper = np.array([j.position_upper_limits()[0] for j in hand])
@@ -155,8 +170,8 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     X_tcp = RigidTransform()
     if hand:
         set_hand((lower + upper) / 2)
-        tips = [tip_centre(j) for j in hand]
-        tips_missing = [j.name() for j, tip in zip(hand, tips) if tip is None]
+        tips = [tip_centre(j) for j in fingers]
+        tips_missing = [j.name() for j, tip in zip(fingers, tips) if tip is None]
         have = [tip for tip in tips if tip is not None]
         centre = np.mean(have, axis=0) if have else X_W_wrist.translation()
         # Open: the limit at which the fingertip lies farther from the grasp centre.
@@ -173,13 +188,14 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
             hand_closed.append(float(closed))
         # The closing axis: the principal direction of the fingertips' closing motions.
         motions = []
-        for k, joint in enumerate(hand):
+        for finger in fingers:
+            k = leader_index(finger)
             middle = (lower + upper) / 2
             set_hand(middle)
-            a = tip_centre(joint)
+            a = tip_centre(finger)
             middle[k] = middle[k] + 0.05 * (hand_closed[k] - hand_open[k])
             set_hand(middle)
-            b = tip_centre(joint)
+            b = tip_centre(finger)
             if a is not None and b is not None and np.linalg.norm(b - a) > 1e-9:
                 motions.append((b - a) / np.linalg.norm(b - a))
         set_hand((lower + upper) / 2)
@@ -206,7 +222,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         x = _snapped(x / np.linalg.norm(x), X_W_wrist.rotation().matrix(), normal_to=z)
         # The grasp centre: midway between the two sides' fingertip pads (the distal halves of
         # their boxes along the approach; the mean of all tips leans toward the side with more fingers).
-        tips = [tip_centre(j, approach=z) for j in hand]
+        tips = [tip_centre(j, approach=z) for j in fingers]
         if have and plus and minus:
             side_tips = {side: [tip for tip, s in zip(tips, sides) if tip is not None and s == side] for side in (1.0, -1.0)}
             if side_tips[1.0] and side_tips[-1.0]:
@@ -221,7 +237,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         base = SQUEEZE_SHARE * float(np.min(efforts))
         count = {s: sides.count(s) for s in set(sides)}
         most = max(count.values())
-        squeeze = [round(min(float(efforts[k]), base * most / count[sides[k]]), 3) for k in range(len(hand))]
+        squeeze = [round(min(float(efforts[k]), base * most / count[sides[k]]), 3) for k in range(len(hand))]  # sides[k]: leader k's
         notes["end_effector_offset"] = "the fingertips' centre at half-open; z: the approach from the wrist; x: the fingers' closing axis"
         notes["hand_open"] = "per finger, the limit at which its tip lies farther from the grasp centre"
         notes["hand_squeeze"] = f"{SQUEEZE_SHARE:g} of the weaker effort limit, the side with fewer fingers pressing as hard as the other"
