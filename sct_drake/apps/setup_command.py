@@ -101,11 +101,59 @@ def feasible_start(scenario):
     return None, "infeasible from every IK solution" + (f": {reason['kind']}: {reason['detail']}" if reason else "")
 
 
+#: Where a scene's start pose is out of the arm's reach, it is drawn back toward the mount: these
+#: fractions of the way from the mount.
+BACK_OFF_FRACTIONS = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5)
+
+
+def _mount_position(scene):
+    from sct_drake.planning.ik import resolve_start_pose
+    from sct_drake.scene.plant import make_control_plant
+
+    control = make_control_plant(resolve_start_pose(scene))
+    return control.plant.GetFrameByName(scene.robot.base_frame).CalcPoseInWorld(control.plant.CreateDefaultContext()).translation()
+
+
+def find_start(scenario, *, X_mount):
+    """``(configuration or None, verdict, start_pose or None)``: the scene's start pose, or where
+    no collision-free IK reaches it, the same orientation drawn back toward the mount
+    (:data:`BACK_OFF_FRACTIONS`); of each pose's IK solutions the first from which the task is
+    feasible (:func:`feasible_start`). Without one, the first pose that solves (``start_pose``)."""
+    import dataclasses
+
+    import numpy as np
+
+    from sct_drake.geometry.poses import Pose
+    from sct_drake.planning.ik import resolve_start_pose
+    from sct_drake.scene.scenario import ScenarioError, replace
+
+    start = scenario.robot.start_pose
+    solved = None
+    verdict = "no collision-free IK of the start pose, nor of it drawn back toward the mount"
+    for fraction in BACK_OFF_FRACTIONS:
+        xyz = np.asarray(X_mount) + fraction * (np.asarray(start.xyz) - np.asarray(X_mount))
+        pose = Pose(xyz=[round(float(v), 4) for v in xyz], rpy_deg=list(start.rpy_deg))
+        candidate = replace(scenario, robot=dataclasses.replace(scenario.robot, start_pose=pose))
+        try:
+            resolve_start_pose(candidate)
+        except ScenarioError:
+            continue
+        if solved is None:
+            solved = {"xyz": pose.xyz, "rpy_deg": pose.rpy_deg}
+        chosen, verdict = feasible_start(candidate)
+        if chosen is not None:
+            return (
+                chosen,
+                verdict + ("" if fraction == 1.0 else f", the start pose drawn back to {fraction:.0%} of its distance from the mount"),
+                None,
+            )
+    return None, verdict, solved
+
+
 def run(args) -> int:
     from pydrake.math import RollPitchYaw
 
     from sct_drake.planning.ik import resolve_start_pose
-    from sct_drake.planning.model import PlanningModel
     from sct_drake.scene.paths import split_package_uri
     from sct_drake.scene.plant import make_control_plant
     from sct_drake.scene.robot_setup import derive_robot
@@ -144,22 +192,26 @@ def run(args) -> int:
     for line in derived.diagnostics:
         log(f"  note: {line}")
     result = {"out": str(out), "robot": block, "diagnostics": derived.diagnostics, "checked": None}
-    if args.scene:  # the written scenario loads; of the start pose's IK solutions, one the task is feasible from
+    if args.scene:  # the written scenario loads; a start the scene's task is feasible from
         try:
-            scenario = load_scenario(str(out))
-            PlanningModel(resolve_start_pose(scenario)).check_start()
-            chosen, verdict = feasible_start(scenario)
+            chosen, verdict, pose = find_start(load_scenario(str(out)), X_mount=_mount_position(scene))
+            if pose is not None:
+                block["start_pose"] = pose
             if chosen is not None:
                 block.pop("start_pose")
                 block["start_configuration"] = [float(v) for v in chosen]
                 derived.notes["start_configuration"] = (
-                    f"the IK of the scene's start pose ({Path(scene.source).name}'s own robot starts its hand there) "
-                    "from which the scene's task is feasible (A1-A2)"
+                    f"an IK solution of the hand pose {Path(scene.source).name}'s own robot starts at (drawn back toward the mount "
+                    "where this arm cannot reach it), from which the scene's task is feasible (A1-A2)"
                 )
-                out.write_text(_replace_robot(Path(scene.source).read_text(), robot_yaml(block, derived.notes, header=header)))
-                load_scenario(str(out))
-            result["checked"] = {"loads": True, "start": "solved, collision-free", "task": verdict}
-            log(f"  the scenario loads; its start is solved and free of collisions; the task from there: {verdict}")
+            out.write_text(_replace_robot(Path(scene.source).read_text(), robot_yaml(block, derived.notes, header=header)))
+            load_scenario(str(out))
+            result["checked"] = {
+                "loads": True,
+                "start": "solved, collision-free" if chosen is not None or pose is not None else "none",
+                "task": verdict,
+            }
+            log(f"  the scenario loads; the task from its start: {verdict}")
         except Exception as error:  # a user's model: say what failed, keep the file for editing
             message = " ".join(str(error).split())
             result["checked"] = {"loads": False, "error": message}

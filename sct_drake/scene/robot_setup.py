@@ -25,7 +25,7 @@ from sct_drake.scene.actuators import _effort_limits_in_model, _mimics_in_model,
 from sct_drake.scene.paths import ScenarioError, resolve_model_path
 from sct_drake.scene.plant import _add_model, make_parser
 
-#: Words in a joint's or its child link's name that make it a finger's.
+#: Words in a joint's name that make it a finger's.
 FINGER_WORDS = ("finger", "thumb", "gripper", "jaw", "knuckle", "claw", "hand")
 #: Configurations sampled for the self-collision matrix, and the share of them in which a pair
 #: must collide to be taken as overlapping by design.
@@ -46,8 +46,9 @@ class RobotDerivation:
 
 
 def _fingerish(joint, plant) -> bool:
-    names = (joint.name().lower(), plant.get_body(joint.child_body().index()).name().lower())
-    return any(word in name for word in FINGER_WORDS for name in names)
+    """Whether the joint's own name says it moves a finger (its child link's may name the gripper a
+    wrist joint carries: SO-100's ``wrist_roll`` turns the link ``gripper``)."""
+    return any(word in joint.name().lower() for word in FINGER_WORDS)
 
 
 def derive_robot(model: str, *, packages: dict | None = None, source: str = "<setup>") -> RobotDerivation:

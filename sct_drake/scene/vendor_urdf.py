@@ -66,6 +66,33 @@ def _drop_mechanical_reductions(root: ElementTree.Element) -> list[str]:
     return [f"dropped {dropped} <mechanicalReduction> (Drake ignores them)"] if dropped else []
 
 
+def _material_signature(material: ElementTree.Element) -> tuple:
+    colour = material.find("color")
+    texture = material.find("texture")
+    return (colour.get("rgba", "").split() if colour is not None else None, texture.get("filename") if texture is not None else None)
+
+
+def _rename_conflicting_materials(root: ElementTree.Element) -> list[str]:
+    """A named ``<material>`` defined again with another colour (Drake refuses the file) gets a
+    name of its own at each later definition, and the references inside that link follow it."""
+    seen: dict[str, tuple] = {m.get("name"): _material_signature(m) for m in root.findall("material") if m.get("name")}
+    renamed = 0
+    for link in root.iter("link"):
+        for visual in link.iter("visual"):
+            material = visual.find("material")
+            if material is None or not material.get("name") or (material.find("color") is None and material.find("texture") is None):
+                continue
+            name, signature = material.get("name"), _material_signature(material)
+            if name not in seen:
+                seen[name] = signature
+            elif seen[name] != signature:
+                renamed += 1
+                unique = f"{name}__{link.get('name')}_{renamed}"
+                material.set("name", unique)
+                seen[unique] = signature
+    return [f"renamed {renamed} <material> definition(s) that reuse a name with another colour"] if renamed else []
+
+
 def _add_collision_filters(root: ElementTree.Element, pairs: list[list[str]], *, source: str) -> list[str]:
     if not pairs:
         return []
@@ -97,5 +124,6 @@ def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] =
         _drop_world(root)
         + _drop_duplicate_transmissions(root)
         + _drop_mechanical_reductions(root)
+        + _rename_conflicting_materials(root)
         + _add_collision_filters(root, list(collision_filters), source=source)
     )

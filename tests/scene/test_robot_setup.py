@@ -153,3 +153,26 @@ def test_setup_refuses_a_bad_packages_item_and_a_missing_model_in_one_line(tmp_p
     assert "model file not found" in capsys.readouterr().err
     assert main(["setup", str(vendor_arm(tmp_path)), "--packages", "nodir", "--out", str(tmp_path / "o.yaml")]) == 2
     assert "--packages nodir: expected NAME=DIR" in capsys.readouterr().err
+
+
+def test_a_material_defined_again_with_another_colour_gets_a_name_of_its_own_and_the_same_colour_keeps_its_name():
+    import xml.etree.ElementTree as ElementTree
+
+    from sct_drake.scene.vendor_urdf import normalize
+
+    def visual(colour):
+        return f'<visual><geometry><box size="1 1 1"/></geometry><material name="carbon"><color rgba="{colour}"/></material></visual>'
+
+    links = [("a", "0.3 0.3 0.3 1"), ("b", "0.3 0.3 0.3 1"), ("c", "0.8 0.8 0.9 1"), ("d", "0.8 0.8 0.9 1")]
+    root = ElementTree.fromstring('<robot name="r">' + "".join(f'<link name="{n}">{visual(c)}</link>' for n, c in links) + "</robot>")
+    changed = normalize(root)  # Drake refuses the file as written: "Material 'carbon' was previously defined"
+    names = [link.find("visual/material").get("name") for link in root.iter("link")]
+    assert names[0] == names[1] == "carbon" and names[2] != "carbon" and names[3] != "carbon"
+    assert any("renamed 2 <material>" in line for line in changed)
+
+
+def test_a_wrist_joint_whose_child_link_is_named_gripper_stays_in_the_arm(tmp_path):
+    path = vendor_arm(tmp_path)
+    path.write_text(path.read_text().replace('name="link_6"', 'name="gripper_base"').replace('link="link_6"', 'link="gripper_base"'))
+    block = derive_robot(str(path)).block
+    assert block["arm_joints"][-1] == "joint_6" and block["hand_joints"] == ["finger_left_joint", "finger_right_joint"]
