@@ -144,6 +144,34 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     leader_of = {j.name(): mimics[j.name()] for j in hand_all if j.name() in mimics and mimics[j.name()][0] in {h.name() for h in hand}}
     fingers = hand + [j for j in hand_all if j.name() in leader_of]  # every moving finger, followers last
 
+    def fixed_jaw(approach: np.ndarray | None = None) -> np.ndarray | None:
+        """The pad of the wrist's rigid geometry (the wrist and what is welded to it) that reaches
+        farthest from the wrist: the fixed jaw of a one-jaw gripper (``approach``: as :func:`tip_centre`)."""
+        rigid, stack = [], [wrist.index()]
+        while stack:
+            index = stack.pop()
+            rigid.append(index)
+            stack += [j.child_body().index() for j in by_parent.get(index, []) if j.num_velocities() == 0]
+        origin = plant.EvalBodyPoseInWorld(plant_context, wrist).translation()
+        best, best_reach = None, -1.0
+        for index in rigid if len(rigid) == 1 else [i for i in rigid if i != wrist.index()]:
+            body = plant.get_body(index)
+            for geometry in plant.GetCollisionGeometriesForBody(body):
+                obb = inspector.GetObbInGeometryFrame(geometry)
+                if obb is None:
+                    continue
+                X_WO = plant.EvalBodyPoseInWorld(plant_context, body) @ inspector.GetPoseInFrame(geometry) @ obb.pose()
+                direction = approach if approach is not None else X_WO.translation() - origin
+                norm = float(np.linalg.norm(direction))
+                if norm < 1e-9:
+                    continue
+                direction = direction / norm
+                reach = float(np.abs(X_WO.rotation().matrix().T @ direction) @ obb.half_width())
+                pad = X_WO.translation() + 0.5 * reach * direction
+                if float(np.linalg.norm(pad - origin)) > best_reach:
+                    best, best_reach = pad, float(np.linalg.norm(pad - origin))
+        return best
+
     def set_joint(joint, value) -> None:
         joint.set_angle(plant_context, value) if not isinstance(joint, PrismaticJoint) else joint.set_translation(plant_context, value)
 
@@ -174,7 +202,9 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         tips = [tip_centre(j) for j in fingers]
         tips_missing = [j.name() for j, tip in zip(fingers, tips) if tip is None]
         have = [tip for tip in tips if tip is not None]
-        centre = np.mean(have, axis=0) if have else X_W_wrist.translation()
+        # One moving jaw: the other jaw is the wrist's own rigid geometry that reaches farthest out.
+        fixed = fixed_jaw() if len(fingers) == 1 else None
+        centre = np.mean(have + ([fixed] if fixed is not None else []), axis=0) if have else X_W_wrist.translation()
         # Open: the limit at which the fingertip lies farther from the grasp centre.
         for k, joint in enumerate(hand):
             distances = []
@@ -213,9 +243,12 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         # The sign: toward the side with fewer fingers (the thumb), as the shipped hands have it;
         # with as many on each side, toward the first finger.
         sides = [1.0 if (tip - centre) @ x >= 0 else -1.0 for tip in (tip if tip is not None else centre for tip in tips)]
-        plus, minus = sides.count(1.0), sides.count(-1.0)
+        fixed_side = None if fixed is None else (1.0 if (fixed - centre) @ x >= 0 else -1.0)
+        every = sides + ([fixed_side] if fixed_side is not None else [])
+        plus, minus = every.count(1.0), every.count(-1.0)
         if plus > minus or (plus == minus and sides and sides[0] < 0):
             x, sides = -x, [-side for side in sides]
+            fixed_side = None if fixed_side is None else -fixed_side
         # Vendors mount their hands square on the wrist: an axis within SNAP_DEG of one of the
         # wrist link's axes is taken as that axis.
         z = _snapped(z, X_W_wrist.rotation().matrix())
@@ -226,6 +259,8 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         tips = [tip_centre(j, approach=z) for j in fingers]
         if have and plus and minus:
             side_tips = {side: [tip for tip, s in zip(tips, sides) if tip is not None and s == side] for side in (1.0, -1.0)}
+            if fixed is not None:
+                side_tips[fixed_side].append(fixed_jaw(approach=z))
             if side_tips[1.0] and side_tips[-1.0]:
                 centre = (np.mean(side_tips[1.0], axis=0) + np.mean(side_tips[-1.0], axis=0)) / 2
         R_W_tcp = RotationMatrix(np.column_stack([x, np.cross(z, x), z]))

@@ -116,8 +116,9 @@ def test_a_one_jaw_gripper_gets_its_tcp_where_the_jaws_meet_not_at_the_flange(tm
     block = derive_robot(str(vendor_arm(tmp_path, gripper="one"))).block
     assert block["hand_joints"] == ["jaw_joint"] and block["arm_joints"][-1] == "joint_6"
     x, _, z = block["end_effector_offset"]["xyz"]
-    assert z > 0.05  # out at the jaws, beyond the palm
-    assert -0.05 < x < 0.05
+    assert z > 0.25  # out at the jaws, beyond the palm (0.2 out on link_6)
+    # midway between the fixed jaw (x = -0.05) and the moving one at half-open (x = 0.05 - 0.04)
+    assert x == pytest.approx(-0.02, abs=0.005)
 
 
 def test_fixed_fingers_are_a_rigid_gripper_reported_not_a_crash(tmp_path):
