@@ -14,12 +14,18 @@ from sct_drake.errors import OptionError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    parser.add_argument("model", help="the arm-and-hand URDF or SDF (a path or a package:// URI)")
+    parser.add_argument("model", nargs="?", help="the arm-and-hand URDF or SDF (a path or a package:// URI)")
+    parser.add_argument(
+        "--check",
+        type=arguments.nonempty,
+        metavar="FILE.yaml",
+        help="only the readiness table and the grasp self-test of a scenario (exit 0 when ready, 1 when not)",
+    )
     parser.add_argument(
         "--packages", nargs="+", default=[], metavar="NAME=DIR", help="packages the model refers to (package://NAME/...), each NAME=DIR"
     )
     parser.add_argument("--scene", type=arguments.nonempty, metavar="SCENARIO", help="write that scene's whole scenario with this robot in it")
-    parser.add_argument("--out", type=arguments.output_file, required=True, metavar="FILE.yaml", help="where to write the block (or the scenario)")
+    parser.add_argument("--out", type=arguments.output_file, metavar="FILE.yaml", help="where to write the block (or the scenario)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -150,15 +156,38 @@ def find_start(scenario, *, X_mount):
     return None, verdict, solved
 
 
+def _print_readiness(rows, *, to_json: bool, result: dict) -> bool:
+    ready = all(ok for _, ok, _ in rows)
+    result["readiness"] = [{"check": name, "ok": ok, "found": found} for name, ok, found in rows]
+    result["ready"] = ready
+    if not to_json:
+        width = max(len(name) for name, _, _ in rows)
+        for name, ok, found in rows:
+            print(f"{name:<{width}}  {'ok ' if ok else 'NO '} {found}")
+        print("ready" if ready else "not ready: see the rows marked NO")
+    return ready
+
+
 def run(args) -> int:
     from pydrake.math import RollPitchYaw
 
+    from sct_drake.apps.setup_check import readiness
     from sct_drake.planning.ik import resolve_start_pose
     from sct_drake.scene.paths import split_package_uri
     from sct_drake.scene.plant import make_control_plant
     from sct_drake.scene.robot_setup import derive_robot
     from sct_drake.scene.scenario import load_scenario
 
+    if args.check:
+        if args.model or args.out or args.scene:
+            raise OptionError("--check FILE.yaml takes no model, --out or --scene")
+        result = {"checked_file": args.check}
+        ready = _print_readiness(readiness(load_scenario(args.check)), to_json=args.json, result=result)
+        if args.json:
+            print(json.dumps(result))
+        return 0 if ready else 1
+    if not args.model or not args.out:
+        raise OptionError("setup needs a MODEL and --out FILE.yaml (or --check FILE.yaml)")
     out = Path(args.out)
     packages = _packages(args.packages)
     model_path = Path(args.model)
@@ -185,8 +214,11 @@ def run(args) -> int:
         derived.notes["start_pose"] = f"the scene's own robot starts its hand here ({Path(scene.source).name}); solved by IK at load"
         robot_text = robot_yaml(block, derived.notes, header=header)
         text = _replace_robot(Path(scene.source).read_text(), robot_text)
-    else:
-        text = robot_yaml(block, derived.notes, header=header)
+    else:  # the block alone, loadable on its own: the robot on the world, no walls
+        text = (
+            robot_yaml(block, derived.notes, header=header)
+            + "# No scene: the robot alone (sct-drake setup --scene S writes S with this robot in it).\nvirtual_walls: false\n"
+        )
     out.write_text(text)
     log(f"setup: wrote {out}")
     for line in derived.diagnostics:
@@ -216,6 +248,11 @@ def run(args) -> int:
             message = " ".join(str(error).split())
             result["checked"] = {"loads": False, "error": message}
             log(f"  the written scenario does not run as it is: {message}")
+    try:  # the self-test of what was written
+        _print_readiness(readiness(load_scenario(str(out))), to_json=args.json, result=result)
+    except Exception as error:  # the file stays for editing; say why it cannot be tested
+        result["readiness"], result["ready"] = None, False
+        log(f"  no self-test: {' '.join(str(error).split())}")
     if args.json:
         print(json.dumps(result))
     return 0

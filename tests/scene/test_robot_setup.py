@@ -177,3 +177,43 @@ def test_a_wrist_joint_whose_child_link_is_named_gripper_stays_in_the_arm(tmp_pa
     path.write_text(path.read_text().replace('name="link_6"', 'name="gripper_base"').replace('link="link_6"', 'link="gripper_base"'))
     block = derive_robot(str(path)).block
     assert block["arm_joints"][-1] == "joint_6" and block["hand_joints"] == ["finger_left_joint", "finger_right_joint"]
+
+
+@pytest.mark.parametrize("scenario_name", ["mug_table", "mug_table_jaco2"])
+def test_the_grasp_self_test_holds_the_mug_and_the_bottle_in_the_shipped_hands(scenario_name):
+    from sct_drake.apps.setup_check import grasp_self_test
+
+    for object_class in ("mug", "container"):
+        result = grasp_self_test(load_scenario(scenario_name), object_class)
+        assert result["held"] and result["slip_m"] < 0.005, result
+
+
+@pytest.mark.parametrize("rpy_deg", [[0, 0, 90], [90, 0, 0]])
+def test_the_grasp_self_test_catches_a_wrongly_oriented_tool_centre_point(rpy_deg):
+    import dataclasses
+
+    from sct_drake.apps.setup_check import grasp_self_test
+    from sct_drake.geometry.poses import Pose
+    from sct_drake.scene.scenario import replace
+
+    scenario = load_scenario("mug_table")
+    turned = replace(scenario, robot=dataclasses.replace(scenario.robot, end_effector_offset=Pose(xyz=[0, 0, 0], rpy_deg=rpy_deg)))
+    assert not grasp_self_test(turned, "container")["held"]
+
+
+def test_setup_check_prints_the_readiness_table_and_exits_0_when_ready_1_when_not(tmp_path, capsys):
+    from sct_drake.cli import main
+
+    assert main(["setup", "--check", "mug_table"]) == 0
+    out = capsys.readouterr().out
+    assert "grasp: container" in out and out.strip().endswith("ready")
+    wrong = tmp_path / "turned.yaml"
+    wrong.write_text(
+        open(load_scenario("mug_table").source)
+        .read()
+        .replace("  end_effector_frame: edan_tcp\n", "  end_effector_frame: edan_tcp\n  end_effector_offset: {xyz: [0, 0, 0], rpy_deg: [0, 0, 90]}\n")
+    )
+    assert main(["setup", "--check", str(wrong), "--json"]) == 1
+    result = json.loads(capsys.readouterr().out)
+    assert not result["ready"] and any(row["check"] == "grasp: container" and not row["ok"] for row in result["readiness"])
+    assert main(["setup", "--check", "mug_table", "--out", str(tmp_path / "x.yaml")]) == 2

@@ -1,0 +1,192 @@
+"""The grasp self-test of ``sct-drake setup --check``: the robot of a scenario in free space, the
+task's object placed in its open hand where the task template grasps it, the hand closed, the
+object let go and shaken; whether the hand holds it, and a readiness table.
+
+The object floats (a force carries its weight) while the hand closes, then hangs on the grasp
+alone for a second and is shaken (half its weight, sideways and up and down, at 2 Hz) for another.
+A wrongly oriented tool centre point shows here: the object is not between the fingers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
+
+from sct_drake.apps.outcome import grasp_closure, grasp_is_real, hand_normal_force
+from sct_drake.geometry.poses import Pose
+from sct_drake.planning.ik import resolve_start_pose
+from sct_drake.scene.plant import add_scene, make_control_plant
+from sct_drake.scene.scenario import SceneObject, replace
+from sct_drake.scene.tasks import template_for_class
+from sct_drake.systems.actuation import RobotActuation
+from sct_drake.systems.hand import HandController
+from sct_drake.systems.posture import JointPostureController
+
+#: The object of each graspable task class the self-test tries.
+PROBES = {"mug": "package://sct_drake_models/objects/mug.sdf", "container": "package://sct_drake_models/objects/container.sdf"}
+#: The phases (s): the hand closes with the object carried, then it hangs on the grasp, then it is shaken.
+CLOSE_S, HANG_S, SHAKE_S = 1.5, 1.0, 1.0
+SHAKE_HZ, SHAKE_SHARE = 2.0, 0.5
+#: The grasp holds when the object moved less than this in the hand's frame (m).
+MAX_SLIP_M = 0.01
+
+
+class _Carrier(LeafSystem):
+    """The force on the object: its weight carried while the hand closes, nothing while it hangs,
+    then a shake of ``SHAKE_SHARE`` of its weight."""
+
+    def __init__(self, body_index, weight: float):
+        super().__init__()
+        self._body, self._weight = body_index, weight
+        self.DeclareAbstractOutputPort("forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc)
+
+    def _calc(self, context, output) -> None:
+        t = context.get_time()
+        force = np.zeros(3)
+        if t < CLOSE_S:
+            force[2] = self._weight
+        elif t >= CLOSE_S + HANG_S:
+            phase = math.sin(2 * math.pi * SHAKE_HZ * (t - CLOSE_S - HANG_S))
+            force[:] = SHAKE_SHARE * self._weight * phase * np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0)
+        applied = ExternallyAppliedSpatialForce()
+        applied.body_index = self._body
+        applied.F_Bq_W = SpatialForce(np.zeros(3), force)
+        output.set_value([applied])
+
+
+def _probe_scenario(scenario, object_class: str):
+    """The robot alone on the world, with the probe object placed where the template grasps it at
+    the start configuration; None when the class has no grasp."""
+    template = template_for_class(object_class)
+    if template is None or template.success.get("kind") != "lift":
+        return None, None
+    grasp = template.via_index("grasp")
+    robot = dataclasses.replace(scenario.robot, mount_frame="world")
+    bare = replace(scenario, robot=robot, wheelchair_model="", virtual_walls=False, objects=[], obstacles=[])
+    bare = resolve_start_pose(bare)
+    control = make_control_plant(bare)
+    X_W_tcp = control.end_effector_frame.CalcPoseInWorld(control.plant.CreateDefaultContext())
+    bounds = template.bounds
+    b = np.array([(lo + hi) / 2 if abs(hi - lo) < 2 * math.pi else 0.0 for lo, hi in bounds])
+    X_task_ee = template.tsr(RigidTransform()).poses(b)[grasp]
+    probe = SceneObject(id="probe", object_class=object_class, model=PROBES[object_class], pose=Pose(), fixed=False)
+    placed = replace(bare, objects=[probe])
+    # The task frame in the model frame: the object built at the origin.
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from sct_drake.scene.plant import populate_plant
+
+    handles = populate_plant(MultibodyPlant(time_step=0.0), placed)
+    X_model_task = handles.frame_pose(handles.plant.CreateDefaultContext(), "probe", template.object_frame)
+    X_W_model = X_W_tcp @ X_task_ee.inverse() @ X_model_task.inverse()
+    rpy = RollPitchYaw(X_W_model.rotation()).vector()
+    pose = Pose(xyz=[float(v) for v in X_W_model.translation()], rpy_deg=[float(math.degrees(v)) for v in rpy])
+    return replace(placed, objects=[dataclasses.replace(probe, pose=pose)]), template
+
+
+def grasp_self_test(scenario, object_class: str) -> dict | None:
+    """``{class, held, closure, normal_force_N, object_weight_N, slip_m, dropped}`` of the self-test
+    with ``object_class`` in the hand of ``scenario``'s robot, or None when the class has no grasp."""
+    probe, template = _probe_scenario(scenario, object_class)
+    if probe is None:
+        return None
+    builder = DiagramBuilder()
+    handles, _ = add_scene(builder, probe)
+    plant = handles.plant
+    control = make_control_plant(probe)
+    posture = builder.AddNamedSystem("posture", JointPostureController(control))
+    desired = builder.AddNamedSystem("desired", ConstantVectorSource(plant.GetPositionsFromArray(handles.robot, plant.GetDefaultPositions())))
+    hand = builder.AddNamedSystem("hand", HandController(control))
+    builder.Connect(builder.AddNamedSystem("close", ConstantVectorSource([1.0])).get_output_port(), hand.GetInputPort("hand_command"))
+    robot_state = plant.get_state_output_port(handles.robot)
+    for system in (posture, hand):
+        builder.Connect(robot_state, system.GetInputPort("robot_state"))
+    builder.Connect(desired.get_output_port(), posture.GetInputPort("desired_positions"))
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(handles.robot)]
+    arm_of = {j.index(): k for k, j in enumerate(handles.arm_joints)}
+    select = np.zeros((len(handles.arm_joints), len(actuators)))
+    for column, actuator in enumerate(actuators):
+        if actuator.joint().index() in arm_of:
+            select[arm_of[actuator.joint().index()], column] = 1.0
+    arm = builder.AddNamedSystem("arm_torques", MatrixGain(select))
+    builder.Connect(posture.GetOutputPort("actuation"), arm.get_input_port())
+    actuation = builder.AddNamedSystem("actuation", RobotActuation(handles))
+    builder.Connect(arm.get_output_port(), actuation.GetInputPort("arm_torques"))
+    builder.Connect(hand.GetOutputPort("finger_torques"), actuation.GetInputPort("finger_torques"))
+    builder.Connect(actuation.GetOutputPort("actuation"), plant.get_actuation_input_port(handles.robot))
+    instance = handles.objects["probe"]
+    body = plant.get_body(plant.GetBodyIndices(instance)[0])
+    context = plant.CreateDefaultContext()
+    weight = float(plant.CalcTotalMass(context, [instance]) * np.linalg.norm(plant.gravity_field().gravity_vector()))
+    carrier = builder.AddNamedSystem("carrier", _Carrier(body.index(), weight))
+    builder.Connect(carrier.get_output_port(), plant.get_applied_spatial_force_input_port())
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant_context = plant.GetMyContextFromRoot(root)
+
+    def in_hand() -> np.ndarray:
+        return (handles.end_effector_frame.CalcPoseInWorld(plant_context).inverse() @ body.EvalPoseInWorld(plant_context)).translation()
+
+    simulator.AdvanceTo(CLOSE_S)
+    closed_at = in_hand()
+    forces = []
+    t = CLOSE_S
+    while t < CLOSE_S + HANG_S + SHAKE_S - 1e-9:
+        t += 0.05
+        simulator.AdvanceTo(t)
+        forces.append(hand_normal_force(handles, diagram.GetOutputPort("contact_results").Eval(root), "probe"))
+    slip = float(np.linalg.norm(in_hand() - closed_at))
+    closure = grasp_closure(handles, plant_context)
+    force = float(np.mean(forces)) if forces else 0.0
+    real = grasp_is_real(closure, force, weight)
+    return {
+        "class": object_class,
+        "held": bool(real and slip < MAX_SLIP_M),
+        "closure": closure,
+        "normal_force_N": round(force, 2),
+        "object_weight_N": round(weight, 3),
+        "slip_m": round(slip, 4),
+        "dropped": slip > 0.05,
+    }
+
+
+def readiness(scenario) -> list[tuple[str, bool, str]]:
+    """The readiness table: ``(check, ok, what it found)`` for the model, kinematics, the hand,
+    the start and each graspable task class's self-test."""
+    from sct_drake.planning.model import PlanningModel
+
+    robot = scenario.robot
+    rows = [("loads", True, f"{len(robot.arm_joints)} arm joints, {len(robot.hand_joints)} hand joints")]
+    rows.append(
+        ("kinematics", len(robot.arm_joints) >= 6, f"{len(robot.arm_joints)} arm joints" + ("" if len(robot.arm_joints) >= 6 else ": fewer than 6"))
+    )
+    rows.append(("hand", bool(robot.hand_joints), "a hand" if robot.hand_joints else "no hand joints: grasping tasks are refused"))
+    try:
+        PlanningModel(resolve_start_pose(scenario)).check_start()
+        rows.append(("start", True, "solved and free of collisions (the collision filters included)"))
+    except Exception as error:  # the user's scenario: the message says what
+        rows.append(("start", False, " ".join(str(error).split())))
+    if robot.hand_joints:
+        for object_class in PROBES:
+            result = grasp_self_test(scenario, object_class)
+            if result is not None:
+                closure = ", ".join(f"{c:.0%}" for c in result["closure"] if c is not None)
+                rows.append(
+                    (
+                        f"grasp: {object_class}",
+                        result["held"],
+                        f"closure {closure}; {result['normal_force_N']:.1f} N on {result['object_weight_N']:.2f} N; slip {result['slip_m'] * 1000:.1f} mm",
+                    )
+                )
+    return rows
