@@ -1,6 +1,7 @@
-"""The grasp self-test of ``sct-drake setup --check``: the robot of a scenario in free space, the
-task's object placed in its open hand where the task template grasps it, the hand closed, the
-object let go and shaken; whether the hand holds it, and a readiness table.
+"""The grasp self-test of ``sct-drake setup --check``: the robot of a scenario on its mount at its
+start, nothing else near, the task's object placed in its open hand where the task template
+grasps it, the hand closed, the object let go and shaken; whether the hand holds it, and a
+readiness table.
 
 The object floats (a force carries its weight) while the hand closes, then hangs on the grasp
 alone for a second and is shaken (half its weight, sideways and up and down, at 2 Hz) for another.
@@ -64,15 +65,15 @@ class _Carrier(LeafSystem):
 
 
 def _probe_scenario(scenario, object_class: str):
-    """The robot alone on the world, with the probe object placed where the template grasps it at
-    the start configuration; None when the class has no grasp."""
+    """The robot on its mount at the scenario's start configuration, the scene's objects, obstacles
+    and walls removed, and the probe object placed where the template grasps it; None when the
+    class has no grasp."""
     template = template_for_class(object_class)
     if template is None or template.success.get("kind") != "lift":
         return None, None
     grasp = template.via_index("grasp")
-    robot = dataclasses.replace(scenario.robot, mount_frame="world")
-    bare = replace(scenario, robot=robot, wheelchair_model="", virtual_walls=False, objects=[], obstacles=[])
-    bare = resolve_start_pose(bare)
+    # The robot where the scenario mounts it, at its start (solved in the scene), nothing else near.
+    bare = replace(resolve_start_pose(scenario), virtual_walls=False, objects=[], obstacles=[])
     control = make_control_plant(bare)
     X_W_tcp = control.end_effector_frame.CalcPoseInWorld(control.plant.CreateDefaultContext())
     bounds = template.bounds
@@ -179,7 +180,11 @@ def readiness(scenario) -> list[tuple[str, bool, str]]:
         rows.append(("start", False, " ".join(str(error).split())))
     if robot.hand_joints:
         for object_class in PROBES:
-            result = grasp_self_test(scenario, object_class)
+            try:
+                result = grasp_self_test(scenario, object_class)
+            except Exception as error:  # the scenario's robot cannot be set up for it: say why
+                rows.append((f"grasp: {object_class}", False, " ".join(str(error).split())))
+                continue
             if result is not None:
                 closure = ", ".join(f"{c:.0%}" for c in result["closure"] if c is not None)
                 rows.append(
