@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Joint, ModelInstanceIndex
 
-from sct_drake.scene.scenario import ScenarioError
+from sct_drake.scene.paths import ScenarioError
 
 
 @dataclass
@@ -156,3 +156,57 @@ def set_rotor_inertias(plant: MultibodyPlant, robot: ModelInstanceIndex, inertia
             raise ScenarioError(f"{source}: field '{field_name}': joint '{name}' is not commanded (list it in robot.arm_joints or robot.hand_joints)")
         actuators[0].set_default_rotor_inertia(float(inertia))
         actuators[0].set_default_gear_ratio(1.0)
+
+
+#: A listed follower's value agrees with its leader's within this (rad or m).
+MIMIC_TOLERANCE = 1e-3
+
+
+def fold_mimic_followers(scenario):
+    """``scenario`` with every listed hand joint that ``<mimic>``s another folded into it: dropped
+    when its leader is listed too (its open and closed values must follow the leader's), or
+    replaced by its leader (values converted, ``q_leader = (q - offset) / multiplier``) when the
+    leader is not listed. A listing as a vendor's users write it (both Panda fingers) is then
+    unambiguous; inconsistent values are a :class:`ScenarioError` naming the field."""
+    import dataclasses
+
+    from sct_drake.scene.paths import package_dirs, resolve_model_path
+
+    robot = scenario.robot
+    path = resolve_model_path(robot.model, source=scenario.source, field_name="robot.model", packages=package_dirs(scenario))
+    mimics = _mimics_in_model(path) if path.suffix.lower() == ".urdf" else {}
+    if not any(name in mimics for name in robot.hand_joints):
+        return scenario
+    names, opened, closed, squeeze = list(robot.hand_joints), list(robot.hand_open), list(robot.hand_closed), list(robot.hand_squeeze)
+    keep = []
+    for index, name in enumerate(names):
+        if name not in mimics:
+            keep.append(index)
+            continue
+        leader, multiplier, offset = mimics[name]
+        if leader in names:
+            k = names.index(leader)
+            for field_name, values in (("hand_open", opened), ("hand_closed", closed)):
+                expected = multiplier * values[k] + offset
+                if abs(values[index] - expected) > MIMIC_TOLERANCE:
+                    raise ScenarioError(
+                        f"{scenario.source}: field 'robot.{field_name}[{index}]': joint '{name}' mimics '{leader}' "
+                        f"(q = {multiplier:g} q_{leader} + {offset:g}), so it is {expected:g}, not {values[index]:g}; list '{leader}' only"
+                    )
+            continue  # folded: the leader commands it
+        if multiplier == 0:
+            raise ScenarioError(f"{scenario.source}: field 'robot.hand_joints[{index}]': joint '{name}' mimics '{leader}' with multiplier 0")
+        names[index] = leader
+        opened[index] = (opened[index] - offset) / multiplier
+        closed[index] = (closed[index] - offset) / multiplier
+        keep.append(index)
+    folded = dataclasses.replace(
+        robot,
+        hand_joints=[names[i] for i in keep],
+        hand_open=[opened[i] for i in keep],
+        hand_closed=[closed[i] for i in keep],
+        hand_squeeze=[squeeze[i] for i in keep],
+    )
+    copy = dataclasses.replace(scenario, robot=folded)
+    copy.source = scenario.source
+    return copy

@@ -16,6 +16,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 
 from sct_drake.errors import SctDrakeError, read_text_file
 from sct_drake.geometry.poses import Pose
+from sct_drake.scene.actuators import fold_mimic_followers
 from sct_drake.scene.drivers import DriverConfig, Simulated, validate_driver
 from sct_drake.scene.joysticks import AutomatonJoystick, JoystickSource, joystick_task, validate_joystick
 from sct_drake.scene.obstacles import ObstacleSpec, validate_obstacles
@@ -260,7 +261,7 @@ def _load(*, data: str, source: str) -> Scenario:
         raise ScenarioError(f"{source}: malformed scenario: " + (" ".join(str(error).split()) or type(error).__name__)) from None
     scenario.source = source
     validate_scenario(scenario)
-    return scenario
+    return fold_mimic_followers(scenario)
 
 
 def validate_scenario(scenario: Scenario) -> None:

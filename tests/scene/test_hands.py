@@ -206,14 +206,14 @@ def test_a_mimic_finger_follows_the_commanded_one_and_is_no_command_of_its_own(t
     assert force > 5 * weight and lift_succeeded(rise, 0.05, closure, force, weight)
 
 
-def test_a_mimic_listed_as_a_hand_joint_is_a_one_line_error_naming_it(tmp_path):
+def test_a_mimic_follower_listed_alone_commands_its_leader(tmp_path):
     scenario = gripper_scenario(tmp_path, mimic=True)
     text = Path(scenario.source).read_text().replace("hand_joints: [acme_finger_left_joint]", "hand_joints: [acme_finger_right_joint]")
     Path(scenario.source).write_text(text)
-    with pytest.raises(ScenarioError) as error:
-        make_control_plant(load_scenario(scenario.source))
-    message = str(error.value)
-    assert "robot.hand_joints[0]" in message and "acme_finger_right_joint' mimics 'acme_finger_left_joint'" in message and "\n" not in message
+    loaded = load_scenario(scenario.source)
+    assert loaded.robot.hand_joints == ["acme_finger_left_joint"]
+    control = make_control_plant(loaded)
+    assert [joint.name() for joint in control.hand_joints] == ["acme_finger_left_joint"] and control.hand_mimics
 
 
 def test_the_open_hand_aperture_is_measured_from_the_finger_geometry(tmp_path, planning_models):

@@ -217,3 +217,35 @@ def test_setup_check_prints_the_readiness_table_and_exits_0_when_ready_1_when_no
     result = json.loads(capsys.readouterr().out)
     assert not result["ready"] and any(row["check"] == "grasp: container" and not row["ok"] for row in result["readiness"])
     assert main(["setup", "--check", "mug_table", "--out", str(tmp_path / "x.yaml")]) == 2
+
+
+def _gripper_scenario(tmp_path, hand_block: str):
+    from sct_drake.scene.scenario import load_scenario_from_string
+
+    model = vendor_arm(tmp_path, gripper="mimic")
+    text = (
+        f"robot:\n  model: {model}\n  base_frame: base_link\n  mount_frame: world\n"
+        "  arm_joints: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]\n  end_effector_frame: link_6\n"
+        f"{hand_block}  start_configuration: [0, 0.3, 0.3, 0, 0.3, 0]\nvirtual_walls: false\n"
+    )
+    return load_scenario_from_string(text, source=str(tmp_path / "gripper.yaml"))
+
+
+def test_both_fingers_of_a_mimic_pair_listed_as_a_vendors_users_write_them_fold_into_the_leader(tmp_path):
+    both = "  hand_joints: [finger_left_joint, finger_right_joint]\n  hand_open: [0.0, 0.0]\n  hand_closed: [0.04, 0.04]\n  hand_squeeze: [5, 5]\n"
+    scenario = _gripper_scenario(tmp_path, both)
+    assert scenario.robot.hand_joints == ["finger_left_joint"] and scenario.robot.hand_closed == [0.04]
+    only_follower = "  hand_joints: [finger_right_joint]\n  hand_open: [0.0]\n  hand_closed: [0.04]\n  hand_squeeze: [5]\n"
+    assert _gripper_scenario(tmp_path, only_follower).robot.hand_joints == ["finger_left_joint"]
+
+
+def test_a_listed_follower_whose_values_do_not_follow_its_leader_is_refused_naming_the_field(tmp_path):
+    from sct_drake.scene.scenario import ScenarioError
+
+    inconsistent = (
+        "  hand_joints: [finger_left_joint, finger_right_joint]\n  hand_open: [0.0, 0.0]\n  hand_closed: [0.04, 0.02]\n  hand_squeeze: [5, 5]\n"
+    )
+    with pytest.raises(
+        ScenarioError, match=r"field 'robot.hand_closed\[1\]': joint 'finger_right_joint' mimics 'finger_left_joint'.*so it is 0.04, not 0.02"
+    ):
+        _gripper_scenario(tmp_path, inconsistent)
