@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -80,7 +81,9 @@ def convert_mesh(path: Path) -> Path:
             raise ValueError("no triangles")
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_suffix(f".{os.getpid()}.tmp")
-        partial.write_text(trimesh.exchange.obj.export_obj(mesh, include_texture=False, include_normals=True))
+        # Without normals: trimesh computes vertex normals in pure Python without scipy (36 s for a
+        # 56k-triangle mesh, against 0.2 s for the triangles alone); Drake and Meshcat need none.
+        partial.write_text(trimesh.exchange.obj.export_obj(mesh, include_texture=False, include_normals=False))
         os.replace(partial, target)
     except MeshError:
         raise
@@ -110,9 +113,22 @@ def loadable_model(
     digest = hashlib.sha256(model_path.read_bytes())
     if changes:  # the edits are part of what was loaded
         digest.update(repr(changes).encode() + repr([list(pair) for pair in collision_filters]).encode())
+    to_convert = list(
+        dict.fromkeys(
+            source
+            for source in (_resolve(reference, model_path, packages) for _, _, reference in references)
+            if source.suffix.lower() in CONVERTED_SUFFIXES and source.is_file() and not (cache_dir() / "meshes" / f"{_sha256(source)}.obj").is_file()
+        )
+    )
+    announced: set = set()
     for element, attribute, reference in references:
         source = _resolve(reference, model_path, packages)
         if source.suffix.lower() in CONVERTED_SUFFIXES:
+            if source in to_convert and source not in announced:  # once per mesh file: say how far it is
+                announced.add(source)
+                sys.stderr.write(
+                    f"sct-drake: converting {model_path.name}'s meshes once into the cache: {len(announced)}/{len(to_convert)} {source.name}\n"
+                )
             source = convert_mesh(source)
         elif not source.is_file():
             raise MeshError(f"{model_path}: mesh not found: {reference}")

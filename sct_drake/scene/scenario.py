@@ -84,7 +84,8 @@ class RobotSpec:
             point of the hand).
         hand_joints: the commanded finger joints, revolute or prismatic, any count (may be
             empty: no hand). A joint that ``<mimic>``s one of them follows it (a coupler
-            constraint; discrete SAP plants and continuous ones honour it) and is not listed.
+            constraint; discrete SAP plants and continuous ones honour it); listed, it is folded into
+            its leader when the scenario loads (``sct_drake.scene.actuators.fold_mimic_followers``).
         hand_open: finger joint positions of the open hand (rad, or m for a prismatic finger),
             one per hand joint.
         hand_closed: finger joint positions the closing command drives toward (rad or m); on an

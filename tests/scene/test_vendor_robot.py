@@ -270,7 +270,7 @@ def _mesh_arm(tmp_path, *, broken: bool = False):
     return package
 
 
-def test_a_vendor_urdf_with_stl_and_dae_meshes_loads_through_a_scenario_alone_and_converts_once(tmp_path, monkeypatch, caplog):
+def test_a_vendor_urdf_with_stl_and_dae_meshes_loads_through_a_scenario_alone_and_converts_once(tmp_path, monkeypatch, caplog, capfd):
     import logging
 
     from pydrake.geometry import Role
@@ -296,8 +296,12 @@ def test_a_vendor_urdf_with_stl_and_dae_meshes_loads_through_a_scenario_alone_an
     # and its logger is left as it was.
     assert not [record for record in caplog.records if record.name.startswith("trimesh")]
     assert logging.getLogger("trimesh").level == logging.DEBUG
+    progress = [line for line in capfd.readouterr().err.splitlines() if "meshes once into the cache" in line]
+    assert len(progress) == 2 and progress[-1].startswith("sct-drake: converting") and " 2/2 " in progress[-1]  # each mesh said once
+    assert all(" vn " not in line and not line.startswith("vn ") for line in converted[0].read_text().splitlines())  # no normals: fast
     stamps = [path.stat().st_mtime_ns for path in converted]
     PlanningModel(scenario)  # a second load reads the cache
+    assert "meshes once into the cache" not in capfd.readouterr().err
     assert [path.stat().st_mtime_ns for path in converted] == stamps
     assert (package / "meshes" / "link.stl").read_bytes() == original  # never converted in place
     np.testing.assert_array_equal(make_control_plant(scenario).arm_effort_limits(), 30.0)
