@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 from sct_drake.apps import arguments
 from sct_drake.apps.output import log
@@ -45,10 +46,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return parser
 
 
-def _format_bounds(bounds) -> list[str]:
+def _shown(row: int, lo: float, hi: float) -> str:
+    """``[lo, hi]`` with its unit: m for x y z, rad (and degrees) for the angles."""
+    if row < 3:
+        return f"[{lo:7.3f}, {hi:7.3f}] m"
+    return f"[{lo:7.3f}, {hi:7.3f}] rad ({math.degrees(lo):.0f} to {math.degrees(hi):.0f} deg)"
+
+
+def format_bounds(template, refined=None) -> list[str]:
+    """The free rows of a TSR's bounds with their units, the refined ones beside; the fixed rows
+    named in one line."""
     from sct_drake.geometry.tsr import ROW_NAMES
 
-    return [f"  {name:<5} [{lo:8.3f}, {hi:8.3f}]" for name, (lo, hi) in zip(ROW_NAMES, bounds)]
+    lines, fixed = [], []
+    for row, name in enumerate(ROW_NAMES):
+        lo, hi = template[row]
+        if lo == hi:
+            fixed.append(f"{name} {lo:g}")
+            continue
+        line = f"  {name:<5} {_shown(row, lo, hi)}"
+        if refined is not None:
+            line += f"  ->  {_shown(row, *refined[row])}"
+        lines.append(line)
+    if fixed:
+        lines.append("  fixed: " + ", ".join(fixed) + " (m, rad)")
+    return lines
 
 
 def run(args) -> int:
@@ -71,15 +93,14 @@ def run(args) -> int:
         return 0
     timing = report["timing_s"]
     if result.feasible:
+        grown = len(result.refinement.samples) - 1  # the roadmap's root is the entry of A1-A2's path
         print(
             f"task '{task}': feasible (A1-A2 {timing['feasibility'] * 1000:.1f} ms); refined in "
-            f"{timing['refinement'] * 1000:.1f} ms from {len(result.refinement.samples)} roadmap samples, "
+            f"{timing['refinement'] * 1000:.1f} ms from the entry and {grown} roadmap sample(s) (--samples {args.samples}), "
             f"SCT instantiated in {timing['instantiation'] * 1000:.2f} ms"
         )
-        print("template bounds:")
-        print("\n".join(_format_bounds(result.bounds)))
-        print("refined bounds:")
-        print("\n".join(_format_bounds(result.refinement.bounds)))
+        print("the task region's free bounds, template -> refined:")
+        print("\n".join(format_bounds(result.bounds, result.refinement.bounds)))
     else:
         reason = result.reason
         print(

@@ -17,7 +17,11 @@ from sct_drake.scene.scenario import DIAGRAMS_DIR, REPOSITORY_ROOT, load_scenari
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
-    parser.add_argument("--out", type=arguments.output_file, help="where to write the SVG (default: diagrams/<scenario>.svg)")
+    parser.add_argument(
+        "--out",
+        type=arguments.output_file,
+        help="where to write the SVG (default: diagrams/<scenario>.svg in a checkout, ./<scenario>.svg from an installed package)",
+    )
     parser.set_defaults(run=run)
     return parser
 

@@ -115,3 +115,18 @@ def test_help_loads_only_the_named_commands_module_and_not_drake(argv):
     )
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert loaded == "[]", loaded
+
+
+def test_check_prints_the_free_bounds_with_their_units_and_the_samples_it_used(capsys):
+    from sct_drake.cli import main
+
+    assert main(["check", "mug_table", "--samples", "6"]) == 0
+    out = capsys.readouterr().out
+    assert "from the entry and 6 roadmap sample(s) (--samples 6)" in out
+    lines = out.splitlines()
+    z = next(line for line in lines if line.strip().startswith("z "))
+    yaw = next(line for line in lines if line.strip().startswith("yaw "))
+    assert z.count(" m") == 2 and "->" in z  # template -> refined, in metres
+    assert "rad (" in yaw and "deg)" in yaw
+    assert any(line.strip() == "fixed: x 0, y 0, roll 0, pitch 0 (m, rad)" for line in lines)
+    assert not any(line.strip().startswith(("x ", "roll ")) for line in lines)  # fixed rows are not listed one by one
