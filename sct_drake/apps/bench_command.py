@@ -50,6 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="instead: the fallback search (check --suggest) on the infeasible "
         "starts, each suggestion simulated closed-loop (share suggested, share succeeded, search times)",
     )
+    parser.add_argument(
+        "--loop",
+        nargs="*",
+        metavar="SCENARIO",
+        help="instead: what the closed loop costs above the physics, on these scenarios (default: the closed-loop ones): "
+        "CPU per simulated second of the shared-control run and of the same plant driven by Drake's PidController alone",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -60,6 +67,22 @@ def run(args) -> int:
 
     for task in args.tasks:  # another robot's scenarios: an unknown one is refused before anything is printed
         scenario_path(TASKS[task].scenario + args.scenario_suffix)
+    if args.loop is not None:  # the closed loop against the plant alone
+        from sct_drake.experiments.table2.loop import LOOP_SCENARIOS, loop_bench
+
+        names = args.loop or list(LOOP_SCENARIOS)
+        for name in names:
+            scenario_path(name)  # an unknown one is refused before anything runs
+        log(f"bench --loop: {', '.join(names)}")
+        report = loop_bench(names, log=log)
+        if args.json:
+            print(json.dumps(report))
+        else:
+            print(f"{'scenario':<24} {'CPU s / sim s':>14} {'plant alone':>12} {'overhead':>9}")
+            for name, row in report["loop"].items():
+                print(f"{name:<24} {row['cpu_s_per_sim_s']:>14.3f} {row['plant_only_cpu_s_per_sim_s']:>12.3f} {row['overhead_ratio']:>8.1f}x")
+            print(f"median overhead: {report['overhead_ratio_median']:.1f}x")
+        return 0
     if args.suggest:  # the fallback search on the bench's infeasible starts
         from sct_drake.experiments.beyond.suggest import format_table as suggest_table
         from sct_drake.experiments.beyond.suggest import run_suggest_bench

@@ -288,3 +288,18 @@ def test_text_table_of_all_tasks_shows_the_paper_beside_ours(capsys):
         "of which B3-B4",
     ):
         assert label in text
+
+
+@pytest.mark.slow
+def test_bench_loop_times_the_closed_loop_against_the_same_plant_driven_by_drakes_pid_alone(capsys):
+    import json
+
+    from sct_drake.cli import main
+
+    assert main(["bench", "--loop", "drawer_v", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    row = report["loop"]["drawer_v"]
+    assert row["completed"] and row["sim_time_s"] > 4.0
+    assert row["overhead_ratio"] == pytest.approx(row["cpu_s_per_sim_s"] / row["plant_only_cpu_s_per_sim_s"], rel=0.02)
+    assert row["overhead_ratio"] > 1.0  # the Python systems cost above the physics
+    assert main(["bench", "--loop", "no_such_scene"]) == 2
