@@ -200,9 +200,9 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
     for k, ((t, suggestion), following) in enumerate(zip(offers, [t for t, _ in offers[1:]] + [activated_at])):
         path = f"explanation/suggestion_{k}"
         q_from = refusals[min(k, len(refusals) - 1)]
-        visualization.draw_suggestion(meshcat, planner.model, np.array(q_from), suggestion["q"], path=path, time_s=t)
+        nodes = visualization.draw_suggestion(meshcat, planner.model, np.array(q_from), suggestion["q"], path=path, time_s=t)
         if following is not None:
-            _hide_from(meshcat, path, following)
+            hide_from(meshcat, nodes, following)
     meshcat.PublishRecording()
     visualization.draw_tsr_samples(meshcat, planner.tasks()[report.task].tsr)
     visualization.frame_task(meshcat, _object_position(planner, report.task))
@@ -230,12 +230,13 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
     return story
 
 
-def _hide_from(meshcat, path: str, time_s: float) -> None:
-    """The nodes drawn under ``path`` hidden in the recording from ``time_s`` on."""
+def hide_from(meshcat, nodes: list[str], time_s: float) -> None:
+    """The drawn ``nodes`` (leaves) hidden in the recording from ``time_s`` on. Not their groups: a
+    group's only keyframe would hold for the whole replay, and the ghost would never show."""
     animation = meshcat.get_mutable_recording()
     frame = animation.frame(max(float(time_s), animation.start_time()))
-    for node in ("ghost", "arrow"):
-        animation.SetProperty(frame, f"/drake/{path}/{node}", "visible", False)
+    for node in nodes:
+        animation.SetProperty(frame, f"/drake/{node}", "visible", False)
 
 
 def _crossing_story(html: Path, *, log=print) -> dict:

@@ -174,13 +174,17 @@ def mark_point(meshcat: Meshcat, p_W, *, path: str = "explanation/collision_poin
         _set_visible(meshcat, f"/drake/{path}/{node}", True, time_s)
 
 
-def draw_suggestion(meshcat: Meshcat, model, q_full: np.ndarray, q_arm, *, path: str = "explanation/suggestion", time_s: float | None = None) -> None:
+def draw_suggestion(
+    meshcat: Meshcat, model, q_full: np.ndarray, q_arm, *, path: str = "explanation/suggestion", time_s: float | None = None
+) -> list[str]:
     """The fallback's suggestion (``sct_drake.planning.fallback``): a translucent ghost of the
     hand (the illustration geometry of every hand body, or of the EE's body if the robot has no
     hand) at arm configuration ``q_arm`` (the suggestion's ``q``), and an arrow from the hand
     where it is in ``q_full`` to the suggested EE position. ``model``: a ``PlanningModel`` of the
     scenario (a context of its own; the planner's is not touched). ``time_s``: shown from this
-    time of a recording on (publish it again afterwards). The demo and teleop call it."""
+    time of a recording on (publish it again afterwards). Returns the drawn nodes (the leaves:
+    their groups stay visible, so that hiding a leaf later hides only it). The demo and teleop
+    call it."""
     plant, handles = model.plant, model.handles
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.asarray(q_full, dtype=float))
@@ -214,6 +218,7 @@ def draw_suggestion(meshcat: Meshcat, model, q_full: np.ndarray, q_arm, *, path:
         nodes += [f"{path}/arrow/shaft", f"{path}/arrow/head"]
     for node in nodes:
         _set_visible(meshcat, f"/drake/{node}", True, time_s)
+    return nodes
 
 
 def ee_positions(model, q_full: np.ndarray, joint_path) -> np.ndarray:

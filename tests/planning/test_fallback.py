@@ -257,3 +257,51 @@ def test_draw_suggestion_puts_a_ghost_hand_and_an_arrow_in_meshcat(mug_bench, mu
     visualization.draw_suggestion(meshcat, mug_bench.model, q_full, result.suggestion.q)
     assert meshcat.HasPath("/drake/explanation/suggestion/ghost")
     assert meshcat.HasPath("/drake/explanation/suggestion/arrow/head") == (result.suggestion.displacement_m > 0.01)
+
+
+def test_in_a_replay_the_suggestion_is_shown_from_its_offer_and_hidden_after_with_its_groups_left_visible(mug_bench, mug_refusals, mug_suggestions):
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from sct_drake.apps.demo import hide_from
+    from sct_drake.station import visualization
+
+    class Recorded:
+        """A Meshcat whose recording's visibility keyframes are noted."""
+
+        def __init__(self):
+            self.meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=0))
+            self.meshcat.StartRecording()
+            self.keys = []  # (time, path, visible)
+            recording = self.meshcat.get_mutable_recording()
+            outer = self
+
+            class Animation:
+                def frame(self, t):
+                    return recording.frame(t)
+
+                def start_time(self):
+                    return recording.start_time()
+
+                def SetProperty(self, frame, path, name, value):
+                    outer.keys.append((frame, path, value))
+                    recording.SetProperty(frame, path, name, value)
+
+            self.animation = Animation()
+
+        def get_mutable_recording(self):
+            return self.animation
+
+        def __getattr__(self, name):
+            return getattr(self.meshcat, name)
+
+    recorded = Recorded()
+    (_, q_full, _), result = mug_refusals[0], mug_suggestions[0]
+    nodes = visualization.draw_suggestion(recorded, mug_bench.model, q_full, result.suggestion.q, time_s=1.0)
+    hide_from(recorded, nodes, 2.0)
+    assert nodes and all(node.split("/")[-1] not in ("ghost", "arrow") for node in nodes)  # leaves, not their groups
+    paths = {path for _, path, _ in recorded.keys}
+    assert not any(path.endswith(("/ghost", "/arrow")) for path in paths)  # a group's keyframe would hold for the whole replay
+    for node in nodes:
+        keys = sorted((frame, value) for frame, path, value in recorded.keys if path == f"/drake/{node}")
+        first, shown, hidden = keys[0], keys[1], keys[2]
+        assert (first[1], shown[1], hidden[1]) == (False, True, False) and first[0] < shown[0] < hidden[0]
