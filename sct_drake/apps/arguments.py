@@ -196,3 +196,13 @@ def module_main(add_arguments, prog: str, doc: str, argv=None) -> int:
         return args.run(args)
     except OptionError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
+
+
+def lcm_url(text: str) -> str:
+    """argparse type of an LCM URL: ``provider://...`` with a provider LCM has."""
+    from sct_drake.scene.drivers import lcm_url_problem
+
+    problem = lcm_url_problem(text)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
+    return text

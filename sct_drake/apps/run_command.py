@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument(
         "--duration", type=arguments.positive_seconds, default=60.0, help="seconds to run at most (default: %(default)s; Ctrl-C ends it)"
     )
-    parser.add_argument("--lcm-url", type=arguments.nonempty, metavar="URL", help="the LCM bus (default: the driver block's lcm_url)")
+    parser.add_argument("--lcm-url", type=arguments.lcm_url, metavar="URL", help="the LCM bus (default: the driver block's lcm_url)")
     parser.add_argument(
         "--wait",
         type=arguments.positive_seconds,

@@ -69,6 +69,20 @@ class PandaLcm(TorqueLcm):
 DriverConfig = typing.Union[Simulated, TorqueLcm, PandaLcm]
 
 
+#: LCM's transport providers (the URL's scheme).
+LCM_PROVIDERS = ("memq", "udpm", "mpudpm", "tcpq", "file")
+
+
+def lcm_url_problem(url: str) -> str | None:
+    """Why ``url`` is not an LCM URL (``provider://...`` with a provider LCM has), or None."""
+    provider, sep, _ = url.partition("://")
+    if not sep:
+        return f"'{url}' is not an LCM URL (provider://..., e.g. memq:// or udpm://239.255.76.67:7667?ttl=0)"
+    if provider not in LCM_PROVIDERS:
+        return f"unknown LCM provider '{provider}' in '{url}' (known: {', '.join(LCM_PROVIDERS)})"
+    return None
+
+
 def is_lcm(driver) -> bool:
     """Whether the driver is reached over LCM (not the plant in the same diagram)."""
     return isinstance(driver, TorqueLcm)
@@ -93,6 +107,9 @@ def validate_driver(driver, *, source: str) -> None:
     for name in ("lcm_url", "command_channel", "status_channel", "estop_channel"):
         if not getattr(driver, name):
             raise ScenarioError(f"{where}.{name}' is empty")
+    problem = lcm_url_problem(driver.lcm_url)
+    if problem:
+        raise ScenarioError(f"{where}.lcm_url': {problem}")
     channels = [driver.command_channel, driver.status_channel, driver.estop_channel]
     if len(set(channels)) < len(channels):
         raise ScenarioError(f"{where}': the command, status and e-stop channels must differ, got {', '.join(channels)}")

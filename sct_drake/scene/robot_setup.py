@@ -102,7 +102,9 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     hand = [j for j in hand_all if j.name() not in mimics]  # a follower moves with its leader
     others = [j for j in joints if j.num_velocities() > 1 or (j.num_positions() > 1)]
     diagnostics = [f"joint '{j.name()}' has {j.num_velocities()} degrees of freedom: the framework takes 1-DOF joints only" for j in others]
-    if len(arm) < 6:
+    if not arm:
+        diagnostics.append(f"no arm joint: no moving joint leads from {root.name()} to a hand; is this the arm's model?")
+    elif len(arm) < 6:
         diagnostics.append(
             f"the arm has {len(arm)} joints: a 6-D pose cannot be commanded freely; tasks are refused as 'singularity' "
             "unless their region leaves the missing freedom free (not built: a task's free axes are not yet exploited)"

@@ -76,6 +76,7 @@ SCENARIOS = {
     "joystick_times_back.yaml": mug(
         "time_step: 0.004\n", "time_step: 0.004\njoystick: !RecordedJoystick {times: [0.5, 0.0], axes: [[0, 0, 0], [0, 0, 0]]}\n"
     ),
+    "driver_bad_url.yaml": mug("time_step: 0.004\n", "time_step: 0.004\ndriver: !TorqueLcm {lcm_url: 'udpx://1'}\n"),
     "joystick_browser.yaml": mug("time_step: 0.004\n", "time_step: 0.004\njoystick: !BrowserJoystick {}\n"),
     "joystick_external.yaml": mug("time_step: 0.004\n", "time_step: 0.004\njoystick: !ExternalJoystick {}\n"),
     "joystick_no_input.yaml": mug("time_step: 0.004\n", "time_step: 0.004\njoystick: !BrowserJoystick {keyboard: false, gamepad: false}\n"),
@@ -325,6 +326,12 @@ CASES = [
         "a !BrowserJoystick needs a person (sct-drake teleop) or --joystick FILE.csv",
     ),
     ("simulate-external-joystick", ["simulate", "{tmp}/joystick_external.yaml"], "a !ExternalJoystick needs a person"),
+    ("sim-driver-bad-lcm-url", ["sim-driver", "mug_table", "--lcm-url", "foo://bar"], "unknown LCM provider 'foo' in 'foo://bar'"),
+    ("run-lcm-url-without-scheme", ["run", "mug_table", "--lcm-url", "nourl"], "'nourl' is not an LCM URL"),
+    ("simulate-lcm-log-alone", ["simulate", "mug_table", "--lcm-log", "{tmp}/x.lcmlog"], "--lcm-log needs --through-lcm"),
+    ("setup-no-model", ["setup", "--out", "{tmp}/o.yaml"], "setup needs a MODEL and --out FILE.yaml"),
+    ("setup-check-with-out", ["setup", "--check", "mug_table", "--out", "{tmp}/o.yaml"], "--check FILE.yaml takes no model, --out or --scene"),
+    ("driver-bad-url", ["simulate", "{tmp}/driver_bad_url.yaml"], "field 'driver.lcm_url': unknown LCM provider 'udpx'"),
     # --- the same scenario mistakes through every subcommand that takes a scenario
     *[
         (f"{command}-{name.split('.')[0]}", [command, f"{{tmp}}/{name}"], message)

@@ -249,3 +249,10 @@ def test_a_listed_follower_whose_values_do_not_follow_its_leader_is_refused_nami
         ScenarioError, match=r"field 'robot.hand_closed\[1\]': joint 'finger_right_joint' mimics 'finger_left_joint'.*so it is 0.04, not 0.02"
     ):
         _gripper_scenario(tmp_path, inconsistent)
+
+
+def test_a_model_without_moving_joints_is_said_not_to_be_an_arm(tmp_path):
+    path = tmp_path / "rock.urdf"
+    path.write_text('<robot name="rock"><link name="a"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link></robot>')
+    derived = derive_robot(str(path))
+    assert derived.block["arm_joints"] == [] and any(line.startswith("no arm joint") for line in derived.diagnostics)
