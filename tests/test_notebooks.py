@@ -156,3 +156,30 @@ def test_notebook_runs(path, tmp_path, monkeypatch, kernel_path):
     for expected in EXPECTED_HTML.get(path.stem, []):
         assert expected in html, f"{path.name}: '{expected}' not in the HTML outputs"
     assert f"rendered {EXPECTED_FIGURES.get(path.stem, 0)} figures" in text
+
+
+def test_the_rendered_notebook_in_docs_holds_every_markdown_and_code_cell_of_the_notebook():
+    notebook = NOTEBOOKS_DIR / "01_task_space_regions.ipynb"
+    rendered = (notebook.parent.parent / "docs" / "notebooks" / "01_task_space_regions.md").read_text()
+    nb = nbformat.read(notebook, as_version=4)
+    for cell in nb.cells:
+        assert cell.source in rendered, (
+            f"docs/notebooks/01_task_space_regions.md is out of date: re-run tests/render_notebook.py ({cell.source[:60]!r})"
+        )
+    assert "![figure 1](01_task_space_regions_figure_1.png)" in rendered
+    assert (notebook.parent.parent / "docs" / "notebooks" / "01_task_space_regions_figure_1.png").is_file()
+
+
+@pytest.mark.slow
+def test_render_notebook_writes_the_cells_their_text_outputs_and_the_figures(tmp_path, monkeypatch, kernel_path):
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from render_notebook import render
+
+    monkeypatch.setenv("SCT_DRAKE_NOTEBOOK_QUICK", "1")
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend: the figures come out as PNGs
+    if kernel_path is not None:
+        monkeypatch.setenv("JUPYTER_PATH", os.pathsep.join(filter(None, [kernel_path, os.environ.get("JUPYTER_PATH")])))
+    target = render(NOTEBOOKS_DIR / "01_task_space_regions.ipynb", tmp_path)
+    text = target.read_text()
+    assert "```python" in text and "![figure 1](" in text and (tmp_path / "01_task_space_regions_figure_1.png").stat().st_size > 1000
+    assert "via points:" in text  # a cell's printed output, fenced after it
