@@ -32,7 +32,7 @@ from sct_drake.scene.joysticks import (
 from sct_drake.scene.paths import ScenarioError, package_dirs, resolve_model_path
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant, populate_plant
 from sct_drake.scene.scenario import Scenario
-from sct_drake.station.lcm_driver import MeasuredSceneState, add_controller_side, add_estop, add_lcm_interface, add_sim_driver
+from sct_drake.station.lcm_driver import EstopFromAbort, MeasuredSceneState, add_controller_side, add_estop, add_lcm_interface, add_sim_driver
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
 from sct_drake.systems.guidance import NullspacePosture
@@ -204,7 +204,9 @@ def MakeSharedControlDiagram(
         builder.Connect(robot_state, measured.get_input_port())
         plant_state, actuation_input = measured.GetOutputPort("plant_state"), supervisor.GetInputPort("actuation")
         estop = add_estop(builder, driver.estop_channel, lcm)
-        builder.Connect(estop.GetOutputPort("estop"), supervisor.GetInputPort("estop"))
+        stop = builder.AddNamedSystem("estop_from_abort", EstopFromAbort())  # the channel's, or the abort button held
+        builder.Connect(estop.GetOutputPort("estop"), stop.GetInputPort("channel_estop"))
+        builder.Connect(stop.GetOutputPort("estop"), supervisor.GetInputPort("estop"))
         builder.Connect(estop.GetOutputPort("reset"), supervisor.GetInputPort("estop_reset"))
         if handles is not None:
             add_sim_driver(builder, driver, lcm, handles, joint_damping=impedance_gains.joint_damping)
@@ -304,6 +306,8 @@ def MakeSharedControlDiagram(
     builder.Connect(joystick.GetOutputPort("axes"), fsm.GetInputPort("joystick_axes"))
     builder.Connect(joystick.GetOutputPort("twist"), fsm.GetInputPort("joystick_twist"))
     builder.Connect(joystick.GetOutputPort("abort"), fsm.GetInputPort("abort"))
+    if over_lcm:
+        builder.Connect(joystick.GetOutputPort("abort"), stop.GetInputPort("abort"))
     builder.Connect(plant_state, fsm.GetInputPort("plant_state"))
     builder.Connect(hand.GetOutputPort("hand_state"), fsm.GetInputPort("hand_state"))
     builder.Connect(fsm.GetOutputPort("commanded_pose"), interpolator.GetInputPort("commanded_pose"))

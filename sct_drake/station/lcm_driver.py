@@ -348,3 +348,43 @@ def add_estop(builder: DiagramBuilder, channel: str, lcm: DrakeLcm) -> EstopSign
     builder.AddSystem(signal)
     builder.Connect(subscriber.get_output_port(), signal.get_input_port())
     return signal
+
+
+#: The joystick's abort button held this long (s) presses the e-stop (the person in the chair can
+#: stop the arm without the e-stop channel); a short press only aborts the task.
+ABORT_HOLD_ESTOP_S = 1.0
+
+
+class EstopFromAbort(LeafSystem):
+    """The e-stop the supervisor sees: the e-stop channel's, or the joystick's ``abort`` held for
+    :data:`ABORT_HOLD_ESTOP_S` (checked every ``period``). The supervisor latches it; a reset comes
+    from the channel.
+
+    .. pydrake_system::
+
+        name: EstopFromAbort
+        input_ports:
+        - channel_estop
+        - abort
+        output_ports:
+        - estop
+    """
+
+    def __init__(self, *, period: float = 0.01, hold_s: float = ABORT_HOLD_ESTOP_S):
+        super().__init__()
+        self._hold_s, self._period = hold_s, period
+        self._channel = self.DeclareVectorInputPort("channel_estop", 1)
+        self._abort = self.DeclareVectorInputPort("abort", 1)
+        self._held = self.DeclareDiscreteState(1)  # how long the abort has been held (s)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort("estop", 1, self._calc, prerequisites_of_calc={self.all_sources_ticket()})
+
+    def _update(self, context: Context, discrete_state) -> None:
+        held = float(context.get_discrete_state(self._held).get_value()[0])
+        pressed = float(self._abort.Eval(context)[0]) > 0.5
+        discrete_state.get_mutable_vector(self._held).SetFromVector([held + self._period if pressed else 0.0])
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        held = float(context.get_discrete_state(self._held).get_value()[0])
+        channel = float(self._channel.Eval(context)[0])
+        output.SetFromVector([1.0 if channel > 0.5 or held >= self._hold_s - 1e-9 else 0.0])

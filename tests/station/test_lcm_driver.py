@@ -319,3 +319,48 @@ def test_run_without_a_driver_answering_says_so_in_one_line_and_sim_driver_alone
     assert main(["sim-driver", str(scenario), "--duration", "0.3", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["holding"] and summary["timeouts"] == 0 and summary["held_s"] >= 0.29
+
+
+def test_the_abort_button_held_a_second_presses_the_estop_and_a_short_press_does_not():
+    from sct_drake.station.lcm_driver import ABORT_HOLD_ESTOP_S, EstopFromAbort
+
+    system = EstopFromAbort(period=0.01)
+    context = system.CreateDefaultContext()
+    system.GetInputPort("channel_estop").FixValue(context, [0.0])
+    system.GetInputPort("abort").FixValue(context, [1.0])
+    simulator = Simulator(system, context)
+    simulator.AdvanceTo(ABORT_HOLD_ESTOP_S * 0.5)
+    assert system.GetOutputPort("estop").Eval(context)[0] == 0.0  # a press: the task is aborted, the arm not stopped
+    simulator.AdvanceTo(ABORT_HOLD_ESTOP_S + 0.02)
+    assert system.GetOutputPort("estop").Eval(context)[0] == 1.0
+    system.GetInputPort("abort").FixValue(context, [0.0])
+    simulator.AdvanceTo(ABORT_HOLD_ESTOP_S + 0.05)
+    assert system.GetOutputPort("estop").Eval(context)[0] == 0.0  # released: the supervisor's latch keeps the stop
+    system.GetInputPort("channel_estop").FixValue(context, [1.0])
+    assert system.GetOutputPort("estop").Eval(context)[0] == 1.0  # the channel presses it at once
+
+
+@pytest.mark.slow
+def test_holding_abort_on_the_joystick_stops_the_arm_over_lcm_until_the_channel_resets_it():
+    driver = TorqueLcm()
+    built = MakeSharedControlDiagram(replace(MUG, driver=driver, joystick=ExternalJoystick()))
+    simulator = Simulator(built.diagram)
+    root = simulator.get_mutable_context()
+    built.initialize(root)
+    axes, buttons, guide = (built.diagram.GetInputPort(n) for n in ("joystick_axes", "joystick_buttons", "joystick_guide"))
+    axes.FixValue(root, [0.0, 0.0, 0.0])
+    guide.FixValue(root, [0.0])
+    buttons.FixValue(root, [0.0, 1.0])  # abort held
+    simulator.AdvanceTo(0.5)
+    assert built.diagram.GetOutputPort("supervisor").Eval(root)["holding"] == "none"
+    simulator.AdvanceTo(1.2)
+    summary = built.diagram.GetOutputPort("supervisor").Eval(root)
+    assert summary["holding"] == "estop" and summary["estops"] == 1
+    buttons.FixValue(root, [0.0, 0.0])
+    simulator.AdvanceTo(1.5)
+    assert built.diagram.GetOutputPort("supervisor").Eval(root)["holding"] == "estop"  # latched
+    message = drake.lcmt_drake_signal()
+    message.dim, message.val, message.coord = 2, [0.0, 1.0], ["estop", "reset"]
+    built.lcm.Publish(driver.estop_channel, message.encode())
+    simulator.AdvanceTo(1.7)
+    assert built.diagram.GetOutputPort("supervisor").Eval(root)["holding"] == "none"
