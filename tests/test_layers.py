@@ -27,7 +27,7 @@ LAYERS = {
 #: TSR module under its contract name.
 ROOT_MODULES = {"__init__.py", "errors.py", "cli.py", "tsr.py"}
 LEVEL = {name: level for level, names in enumerate(LAYERS.values()) for name in names}
-MAX_LINES = 500  # lines as ruff formats them (150 columns)
+MAX_LINES = 450  # lines as ruff formats them (150 columns)
 
 
 def _module_name(path: Path) -> str:

@@ -15,6 +15,7 @@ from sct_drake.scene.drivers import Simulated, TorqueLcm, is_lcm
 from sct_drake.scene.joysticks import AutomatonJoystick, BrowserJoystick, ExternalJoystick, RecordedJoystick
 from sct_drake.scene.scenario import load_scenario, replace, with_state_machine
 from sct_drake.station import live
+from sct_drake.station.hosts import host_address
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -51,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--host",
-        type=live.host_address,
+        type=host_address,
         metavar="ADDRESS",
         help="also serve the live view on ADDRESS (e.g. 0.0.0.0: every interface), behind a token printed "
         "in its URL; anyone who can reach it can see the scene (default: Meshcat on 127.0.0.1 only)",

@@ -28,10 +28,11 @@ from sct_drake.control.faults import add_counts
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scene.joysticks import BrowserJoystick
 from sct_drake.scene.scenario import Scenario, load_scenario, replace, with_state_machine
-from sct_drake.station import live, visualization
+from sct_drake.station import visualization
 from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.station.explanation import Caption, WatchedPlanner, describe_status
-from sct_drake.station.live import LOOPBACK, LiveGate, is_loopback, open_warning
+from sct_drake.station.hosts import LOOPBACK, host_address, is_loopback, open_warning
+from sct_drake.station.live import LiveGate
 from sct_drake.station.replay import Narration, with_overlay
 
 #: What each key does, as its control in the page is labelled (the default mode moves the hand in
@@ -367,7 +368,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--port", type=arguments.port, default=0, help="the page's port (default: any free port)")
     parser.add_argument(
         "--host",
-        type=live.host_address,
+        type=host_address,
         default=LOOPBACK,
         metavar="ADDRESS",
         help="listen on ADDRESS (e.g. 0.0.0.0: every interface, to drive from another device; anyone who can "

@@ -10,7 +10,6 @@ Its rules and threads: docs/design-notes.md (and docs/safety.md).
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import hmac
 import http
@@ -28,6 +27,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Response
 
 from sct_drake.errors import OptionError
+from sct_drake.station.hosts import LOOPBACK, is_loopback, is_wildcard, open_warning, url_host
 from sct_drake.station.live_input import (
     FRAME_OVERSIZED,
     FRAME_UNKNOWN_BUTTON,
@@ -38,8 +38,6 @@ from sct_drake.station.live_input import (
     decode_frame,
 )
 
-#: Where every server of the project listens unless told otherwise.
-LOOPBACK = "127.0.0.1"
 #: Largest websocket message the gate reads at all: beyond it the connection is closed (the page
 #: reconnects) and counted as oversized.
 MAX_MESSAGE_BYTES = 1024 * 1024
@@ -57,48 +55,6 @@ _WEBSOCKET_MESSAGE_TOO_BIG = 1009
 _quiet = logging.getLogger("sct_drake.station.live.websockets")
 _quiet.addHandler(logging.NullHandler())
 _quiet.propagate = False  # the gate counts what goes wrong; the websockets library's own log would only repeat it
-
-
-def is_loopback(host: str) -> bool:
-    """Whether ``host`` (an IP address or ``localhost``) can only be reached from this machine."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
-def _is_wildcard(host: str) -> bool:
-    try:
-        return ipaddress.ip_address(host).is_unspecified
-    except ValueError:
-        return False
-
-
-def host_address(text: str) -> str:
-    """argparse type of ``--host``: an IP address of this machine to listen on (``localhost``: 127.0.0.1)."""
-    if text == "localhost":
-        return LOOPBACK
-    try:
-        return str(ipaddress.ip_address(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"'{text}' is not an IP address (127.0.0.1: this machine only, the default; 0.0.0.0: every interface; or one of this machine's addresses)"
-        ) from None
-
-
-def open_warning(host: str, *, drives: bool) -> str:
-    """The one line said when a session listens beyond this machine."""
-    where = "every interface" if _is_wildcard(host) else host
-    text = f"warning: --host {host}: the page listens on {where}; anyone who can reach it can see the scene"
-    return text + (" (moving the arm still needs the token in the URL)" if drives else "")
-
-
-def _url_host(host: str) -> str:
-    if _is_wildcard(host):
-        return LOOPBACK
-    return f"[{host}]" if ":" in host else host
 
 
 class LiveGate:
@@ -147,7 +103,7 @@ class LiveGate:
     # -- what the session asks ------------------------------------------------------------------
     def web_url(self) -> str:
         """The address to open, token included."""
-        return f"http://{_url_host(self._host)}:{self._port}/?token={self.token}"
+        return f"http://{url_host(self._host)}:{self._port}/?token={self.token}"
 
     def port(self) -> int:
         return self._port
@@ -291,7 +247,7 @@ class LiveGate:
             return
         self._addresses = [sock.getsockname() for sock in server.sockets]
         self._port = self._addresses[0][1]
-        self._origins = frozenset(f"http://{name}:{self._port}" for name in {LOOPBACK, "localhost", _url_host(self._host)})
+        self._origins = frozenset(f"http://{name}:{self._port}" for name in {LOOPBACK, "localhost", url_host(self._host)})
         self._ready.set()
         await self._stop.wait()
         server.close(close_connections=True)  # a closing handshake each, then the sockets dropped
@@ -315,7 +271,7 @@ class LiveGate:
             return False
         if origin in self._origins:
             return True
-        if not _is_wildcard(self._host) or not host_header or origin != f"http://{host_header}":
+        if not is_wildcard(self._host) or not host_header or origin != f"http://{host_header}":
             return False
         name, _, port = host_header.rpartition(":")
         try:

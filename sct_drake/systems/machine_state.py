@@ -10,6 +10,7 @@ import dataclasses
 import enum
 from dataclasses import dataclass, field
 
+import numpy as np
 from pydrake.math import RigidTransform
 
 from sct_drake.systems.recheck import RecheckState
@@ -126,3 +127,24 @@ def after_walls_verdict(
     )
     # A stop puts the command where the arm is (once: then it holds there); a refused step keeps the previous command.
     return replace(state, X_command=X_measured if verdict.stop and not walls.stopped else X_before, walls=held)
+
+
+def refusals_with(state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> tuple:
+    """``state.refused`` with ``task_id`` (re)recorded at the EE position and object and obstacle positions now."""
+    record = (task_id, tuple(X_measured.translation()), tuple(map(tuple, objects)))
+    return tuple(r for r in state.refused if r[0] != task_id) + (record,)
+
+
+def refused_here(
+    state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray, *, retry_distance_m: float, move_m: float
+) -> bool:
+    """Whether ``task_id`` was refused with the EE within ``retry_distance_m`` of where it is and
+    every object and obstacle within ``move_m`` of where they are: not asked again."""
+    for refused_task, position, refused_objects in state.refused:
+        if refused_task != task_id:
+            continue
+        refused_objects = np.array(refused_objects).reshape(-1, 3)
+        moved = np.linalg.norm(X_measured.translation() - np.array(position)) >= retry_distance_m
+        scene_changed = refused_objects.shape != objects.shape or np.max(np.linalg.norm(refused_objects - objects, axis=1), initial=0.0) > move_m
+        return not (moved or scene_changed)
+    return False

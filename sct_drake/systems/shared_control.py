@@ -26,16 +26,10 @@ from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import SpeedLimits, StateMachineSettings
 from sct_drake.systems.activation import ActivationPolicy, record_update_time, update_time_summary
 from sct_drake.systems.guidance import Guidance, guide_pressed
-from sct_drake.systems.machine_state import MachineState, Mode, after_walls_verdict, replace
+from sct_drake.systems.machine_state import MachineState, Mode, after_walls_verdict, refusals_with, refused_here, replace
 from sct_drake.systems.planner import Planner
 from sct_drake.systems.recheck import Rechecker
 from sct_drake.systems.scratch import declare_scratch
-
-
-def _refusals_with(state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> tuple:
-    """``state.refused`` with ``task_id`` (re)recorded at the EE position and object and obstacle positions now."""
-    record = (task_id, tuple(X_measured.translation()), tuple(map(tuple, objects)))
-    return tuple(r for r in state.refused if r[0] != task_id) + (record,)
 
 
 def integrate_twist(X: RigidTransform, twist: np.ndarray, dt: float) -> RigidTransform:
@@ -293,7 +287,7 @@ class SharedControlStateMachine(LeafSystem):
                 state,
                 mode=Mode.DEFAULT,
                 visited=state.visited + ("aborted",),
-                refused=_refusals_with(state, task_id, X_measured, self._scene_positions(context)),
+                refused=refusals_with(state, task_id, X_measured, self._scene_positions(context)),
             )
             state = replace(state, recheck=rechecker.ended(now, state.recheck)) if rechecker else state
         elif state.mode is Mode.DEFAULT:
@@ -356,7 +350,9 @@ class SharedControlStateMachine(LeafSystem):
                 continue
             if task.tsr.distance(X_measured) > task.template.activation_distance:
                 continue
-            if self._refused_here(state, task_id, X_measured, objects):
+            if Guidance.holds(state.guidance, task_id) or refused_here(  # on its way to a suggestion: checked on arrival
+                state, task_id, X_measured, objects, retry_distance_m=self.settings.retry_distance_m, move_m=self.settings.recheck_move_m
+            ):
                 continue
             pending = None
             if self.activation == "always":  # ground truth of the evaluation: A1-A2 only predicts
@@ -372,7 +368,7 @@ class SharedControlStateMachine(LeafSystem):
                 return replace(
                     state,
                     reason=summary["reason"] | {"task": task_id, "failed_step": summary["failed_step"]},
-                    refused=_refusals_with(state, task_id, X_measured, objects),
+                    refused=refusals_with(state, task_id, X_measured, objects),
                 )
             first = result.sct.states[0]
             activated = replace(
@@ -390,21 +386,6 @@ class SharedControlStateMachine(LeafSystem):
             )
             return replace(activated, X_command=self._command_for(result.sct, activated))
         return state
-
-    def _refused_here(self, state: MachineState, task_id: str, X_measured: RigidTransform, objects: np.ndarray) -> bool:
-        if Guidance.holds(state.guidance, task_id):
-            return True  # on its way to the suggestion: checked on arrival
-        for refused_task, position, refused_objects in state.refused:
-            if refused_task != task_id:
-                continue
-            refused_objects = np.array(refused_objects).reshape(-1, 3)
-            moved = np.linalg.norm(X_measured.translation() - np.array(position)) >= self.settings.retry_distance_m
-            scene_changed = (
-                refused_objects.shape != objects.shape
-                or np.max(np.linalg.norm(refused_objects - objects, axis=1), initial=0.0) > self.settings.recheck_move_m
-            )
-            return not (moved or scene_changed)
-        return False
 
     def _active_step(self, axes: np.ndarray, hand: float, state: MachineState, X_measured: RigidTransform) -> MachineState:
         sct = state.sct

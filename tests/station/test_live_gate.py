@@ -33,7 +33,8 @@ from websockets.sync.client import connect
 from sct_drake.apps.teleop import KEY_LABELS, make_teleop, start_viewer
 from sct_drake.scene.scenario import load_scenario
 from sct_drake.station import visualization
-from sct_drake.station.live import MAX_MESSAGE_BYTES, LiveGate, host_address, open_warning
+from sct_drake.station.hosts import host_address, open_warning
+from sct_drake.station.live import MAX_MESSAGE_BYTES, LiveGate
 from sct_drake.station.live_input import (
     FRAME_MALFORMED,
     FRAME_OVERSIZED,
