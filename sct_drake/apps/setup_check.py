@@ -28,9 +28,9 @@ from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.scene.plant import add_scene, make_control_plant
 from sct_drake.scene.scenario import SceneObject, replace
 from sct_drake.scene.tasks import template_for_class
+from sct_drake.station.diagram import add_start_posture_hold
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.hand import HandController
-from sct_drake.systems.posture import JointPostureController
 
 #: The object of each graspable task class the self-test tries.
 PROBES = {"mug": "package://sct_drake_models/objects/mug.sdf", "container": "package://sct_drake_models/objects/container.sdf"}
@@ -104,14 +104,10 @@ def grasp_self_test(scenario, object_class: str) -> dict | None:
     handles, _ = add_scene(builder, probe)
     plant = handles.plant
     control = make_control_plant(probe)
-    posture = builder.AddNamedSystem("posture", JointPostureController(control))
-    desired = builder.AddNamedSystem("desired", ConstantVectorSource(plant.GetPositionsFromArray(handles.robot, plant.GetDefaultPositions())))
+    posture = add_start_posture_hold(builder, handles, control)
     hand = builder.AddNamedSystem("hand", HandController(control))
     builder.Connect(builder.AddNamedSystem("close", ConstantVectorSource([1.0])).get_output_port(), hand.GetInputPort("hand_command"))
-    robot_state = plant.get_state_output_port(handles.robot)
-    for system in (posture, hand):
-        builder.Connect(robot_state, system.GetInputPort("robot_state"))
-    builder.Connect(desired.get_output_port(), posture.GetInputPort("desired_positions"))
+    builder.Connect(plant.get_state_output_port(handles.robot), hand.GetInputPort("robot_state"))
     actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(handles.robot)]
     arm_of = {j.index(): k for k, j in enumerate(handles.arm_joints)}
     select = np.zeros((len(handles.arm_joints), len(actuators)))

@@ -112,14 +112,6 @@ def feasible_start(scenario):
 BACK_OFF_FRACTIONS = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5)
 
 
-def _mount_position(scene):
-    from sct_drake.planning.ik import resolve_start_pose
-    from sct_drake.scene.plant import make_control_plant
-
-    control = make_control_plant(resolve_start_pose(scene))
-    return control.plant.GetFrameByName(scene.robot.base_frame).CalcPoseInWorld(control.plant.CreateDefaultContext()).translation()
-
-
 def find_start(scenario, *, X_mount):
     """``(configuration or None, verdict, start_pose or None)``: the scene's start pose, or where
     no collision-free IK reaches it, the same orientation drawn back toward the mount
@@ -205,7 +197,9 @@ def run(args) -> int:
     if args.scene:
         scene = load_scenario(args.scene)
         control = make_control_plant(resolve_start_pose(scene))
-        X = control.end_effector_frame.CalcPoseInWorld(control.plant.CreateDefaultContext())
+        scene_context = control.plant.CreateDefaultContext()
+        X = control.end_effector_frame.CalcPoseInWorld(scene_context)
+        mount = control.plant.GetFrameByName(scene.robot.base_frame).CalcPoseInWorld(scene_context).translation()
         block["mount_frame"] = scene.robot.mount_frame
         block["mount_pose"] = {"xyz": list(scene.robot.mount_pose.xyz), "rpy_deg": list(scene.robot.mount_pose.rpy_deg)}
         block.pop("start_configuration", None)
@@ -226,7 +220,7 @@ def run(args) -> int:
     result = {"out": str(out), "robot": block, "diagnostics": derived.diagnostics, "checked": None}
     if args.scene:  # the written scenario loads; a start the scene's task is feasible from
         try:
-            chosen, verdict, pose = find_start(load_scenario(str(out)), X_mount=_mount_position(scene))
+            chosen, verdict, pose = find_start(load_scenario(str(out)), X_mount=mount)
             if pose is not None:
                 block["start_pose"] = pose
             if chosen is not None:

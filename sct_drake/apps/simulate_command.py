@@ -83,6 +83,8 @@ def run(args) -> int:
         recording = recorded_samples(source, scenario)
     if recording is not None:
         check_recording_plays(args.joystick or source.file or scenario.source, recording[0], args.time_limit)
+        named = args.joystick or source.file or "(inline)"
+        source = RecordedJoystick.of(*recording)  # read once: the diagram gets the samples, not the file again
     scenario = replace(scenario, joystick=dataclasses.replace(source, task=task))  # the flags, applied to the scenario
     if args.lcm_log and not args.through_lcm:
         raise OptionError("--lcm-log needs --through-lcm (without it no message is sent)")
@@ -101,7 +103,7 @@ def run(args) -> int:
     log(
         f"simulating '{args.scenario}': "
         + (
-            f"the recording {args.joystick or source.file or '(inline)'} drives the joystick"
+            f"the recording {named} drives the joystick"
             if recording is not None
             else "the Automaton drives the joystick"
             if isinstance(source, AutomatonJoystick)

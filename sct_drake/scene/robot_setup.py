@@ -53,7 +53,7 @@ def _fingerish(joint, plant) -> bool:
 
 def derive_robot(model: str, *, packages: dict | None = None, source: str = "<setup>") -> RobotDerivation:
     """The robot block of ``model`` (a path or ``package://`` URI; ``packages``: ``{name: dir}``)."""
-    packages = {name: resolve_dir for name, resolve_dir in (packages or {}).items()}
+    packages = dict(packages or {})
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     parser = make_parser(plant)

@@ -80,16 +80,23 @@ def add_obstacle_driver(builder: DiagramBuilder, handles: SceneHandles) -> Obsta
     return driver
 
 
+def add_start_posture_hold(builder: DiagramBuilder, handles: SceneHandles, control: SceneHandles) -> JointPostureController:
+    """A :class:`JointPostureController` in ``builder`` holding the robot of ``handles`` at its
+    start positions; its ``actuation`` is the caller's to connect."""
+    plant = handles.plant
+    controller = builder.AddNamedSystem("posture_controller", JointPostureController(control))
+    desired = builder.AddNamedSystem("desired_posture", ConstantVectorSource(plant.GetPositionsFromArray(handles.robot, plant.GetDefaultPositions())))
+    builder.Connect(plant.get_state_output_port(handles.robot), controller.GetInputPort("robot_state"))
+    builder.Connect(desired.get_output_port(), controller.GetInputPort("desired_positions"))
+    return controller
+
+
 def make_posture_hold_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltDiagram:
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
     handles, scene_graph = add_scene(builder, scenario)
     plant = handles.plant
-    control = make_control_plant(scenario)
-    controller = builder.AddNamedSystem("posture_controller", JointPostureController(control))
-    desired = builder.AddNamedSystem("desired_posture", ConstantVectorSource(plant.GetPositionsFromArray(handles.robot, plant.GetDefaultPositions())))
-    builder.Connect(plant.get_state_output_port(handles.robot), controller.GetInputPort("robot_state"))
-    builder.Connect(desired.get_output_port(), controller.GetInputPort("desired_positions"))
+    controller = add_start_posture_hold(builder, handles, make_control_plant(scenario))
     builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(handles.robot))
     add_obstacle_driver(builder, handles)
     visualizer = add_visualization(builder, scene_graph, meshcat) if meshcat is not None else None

@@ -240,12 +240,16 @@ class DriverWatchdog(LeafSystem):
         discrete_state.get_mutable_vector(self._flags).SetFromVector(flags)
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:
+        holding = context.get_discrete_state(self._flags).get_value()[0]
+        if not holding and not self._adds_gravity:  # the command as it came: no model evaluated per plant step
+            output.SetFromVector(np.clip(self._torque.Eval(context), -self._effort, self._effort))
+            return
         compensation, v = self._compensation(context)
-        if context.get_discrete_state(self._flags).get_value()[0]:  # hold: brake (as a driver's stop does) and carry the arm
+        if holding:  # hold: brake (as a driver's stop does) and carry the arm
             M = self._plant.CalcMassMatrix(self._scratch(context))[np.ix_(self._velocities, self._velocities)]
             tau = compensation - self._B.T @ (M @ v) / BRAKE_TIME_S - self._damping * (self._B.T @ v)
         else:
-            tau = self._torque.Eval(context) + (compensation if self._adds_gravity else 0.0)
+            tau = self._torque.Eval(context) + compensation
         output.SetFromVector(np.clip(tau, -self._effort, self._effort))
 
     def _calc_summary(self, context: Context, output) -> None:
