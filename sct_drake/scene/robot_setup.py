@@ -174,16 +174,13 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
                     best, best_reach = pad, float(np.linalg.norm(pad - origin))
         return best
 
-    def set_joint(joint, value) -> None:
-        joint.set_angle(plant_context, value) if not isinstance(joint, PrismaticJoint) else joint.set_translation(plant_context, value)
-
     def set_hand(values) -> None:
         by_name = dict(zip((j.name() for j in hand), values))
         for joint, value in zip(hand, values):
-            set_joint(joint, value)
+            _set_joint(joint, plant_context, value)
         for joint in fingers[len(hand) :]:
             leader, multiplier, offset = leader_of[joint.name()]
-            set_joint(joint, multiplier * by_name[leader] + offset)
+            _set_joint(joint, plant_context, multiplier * by_name[leader] + offset)
 
     def leader_index(finger) -> int:
         name = leader_of[finger.name()][0] if finger.name() in leader_of else finger.name()
@@ -296,7 +293,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     start = np.where(np.isfinite(arm_lower) & np.isfinite(arm_upper), (arm_lower + arm_upper) / 2, 0.0)
     block["start_configuration"] = [round(float(v), 3) for v in start]
     notes["start_configuration"] = "the middle of each joint's range (with a scene, a start_pose replaces it)"
-    block["collision_filters"] = _overlapping_pairs(plant, scene_graph, diagram, context, arm + hand)
+    block["collision_filters"] = _overlapping_pairs(plant, scene_graph, context, arm + hand)
     if block["collision_filters"]:
         notes["collision_filters"] = f"link pairs in collision in at least {ALWAYS_SHARE:.0%} of {COLLISION_SAMPLES} sampled configurations"
     return RobotDerivation(block=block, notes=notes, diagnostics=diagnostics)
@@ -315,7 +312,15 @@ def _snapped(axis: np.ndarray, R_W_link: np.ndarray, *, normal_to: np.ndarray | 
     return best if float(best @ axis) >= np.cos(np.radians(SNAP_DEG)) else axis
 
 
-def _overlapping_pairs(plant, scene_graph, diagram, context, joints) -> list[list[str]]:
+def _set_joint(joint, plant_context, value: float) -> None:
+    """A revolute joint's angle or a prismatic joint's translation."""
+    if isinstance(joint, PrismaticJoint):
+        joint.set_translation(plant_context, value)
+    else:
+        joint.set_angle(plant_context, value)
+
+
+def _overlapping_pairs(plant, scene_graph, context, joints) -> list[list[str]]:
     """Robot link pairs that collide in nearly every configuration sampled within the limits."""
     rng = np.random.default_rng(0)
     plant_context = plant.GetMyMutableContextFromRoot(context)
@@ -328,7 +333,7 @@ def _overlapping_pairs(plant, scene_graph, diagram, context, joints) -> list[lis
         for joint, lo, hi in limits:
             lo, hi = (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (-np.pi, np.pi)
             value = float(rng.uniform(lo, hi))
-            joint.set_translation(plant_context, value) if isinstance(joint, PrismaticJoint) else joint.set_angle(plant_context, value)
+            _set_joint(joint, plant_context, value)
         pairs = set()
         for pair in query_port.Eval(sg_context).ComputePointPairPenetration():
             a = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_A)).name()
