@@ -45,9 +45,9 @@ class _Carrier(LeafSystem):
     """The force on the object: its weight carried while the hand closes, nothing while it hangs,
     then a shake of ``SHAKE_SHARE`` of its weight."""
 
-    def __init__(self, body_index, weight: float):
+    def __init__(self, body_index, weight: float, p_BoBcm_B: np.ndarray):
         super().__init__()
-        self._body, self._weight = body_index, weight
+        self._body, self._weight, self._com = body_index, weight, np.asarray(p_BoBcm_B, dtype=float)
         self.DeclareAbstractOutputPort("forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc)
 
     def _calc(self, context, output) -> None:
@@ -60,6 +60,7 @@ class _Carrier(LeafSystem):
             force[:] = SHAKE_SHARE * self._weight * phase * np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0)
         applied = ExternallyAppliedSpatialForce()
         applied.body_index = self._body
+        applied.p_BoBq_B = self._com  # at the centre of mass: carried, not turned
         applied.F_Bq_W = SpatialForce(np.zeros(3), force)
         output.set_value([applied])
 
@@ -79,6 +80,7 @@ def _probe_scenario(scenario, object_class: str):
     bounds = template.bounds
     b = np.array([(lo + hi) / 2 if abs(hi - lo) < 2 * math.pi else 0.0 for lo, hi in bounds])
     X_task_ee = template.tsr(RigidTransform()).poses(b)[grasp]
+    bare, X_W_tcp = _upright(bare, X_W_tcp, X_task_ee)
     probe = SceneObject(id="probe", object_class=object_class, model=PROBES[object_class], pose=Pose(), fixed=False)
     placed = replace(bare, objects=[probe])
     # The task frame in the model frame: the object built at the origin.
@@ -94,12 +96,51 @@ def _probe_scenario(scenario, object_class: str):
     return replace(placed, objects=[dataclasses.replace(probe, pose=pose)]), template
 
 
+def _upright(bare, X_W_tcp: RigidTransform, X_task_ee: RigidTransform):
+    """``(scenario, TCP pose)`` with the arm turned (IK from its start, the TCP kept where it is)
+    so that the object stands in the hand as it stands in its task (upright, the grasp's
+    approach turned toward where the hand points at the start): the object's weight then loads
+    the grasp as it will in the task. Where no IK reaches that pose, the start itself."""
+    from sct_drake.planning.ik import solve_ik
+    from sct_drake.planning.model import PlanningModel
+
+    approach = X_W_tcp.rotation().col(2)
+    ahead = X_task_ee.rotation().col(2)  # the approach in the task frame
+    heading = np.array([approach[0], approach[1], 0.0])
+    if np.linalg.norm(heading) < 0.3 or np.linalg.norm(ahead[:2]) < 0.3:
+        return bare, X_W_tcp  # a hand that points up or down, or a grasp from above: as it is
+    yaw = math.atan2(heading[1], heading[0]) - math.atan2(ahead[1], ahead[0])
+    R_W_task = RollPitchYaw(0.0, 0.0, yaw).ToRotationMatrix()
+    X_W_goal = RigidTransform(R_W_task @ X_task_ee.rotation(), X_W_tcp.translation())
+    model = PlanningModel(bare)
+    q_start = model.handles.arm_positions(model.plant_context)
+    q = solve_ik(model, X_W_goal, q_start, collision_free=True)
+    if q is None:
+        return bare, X_W_tcp
+    turned = replace(bare, robot=dataclasses.replace(bare.robot, start_pose=None, start_configuration=[float(v) for v in q]))
+    control = make_control_plant(turned)
+    return turned, control.end_effector_frame.CalcPoseInWorld(control.plant.CreateDefaultContext())
+
+
+def _aperture(probe):
+    """The ``hand_aperture`` reason of the probe's task (the object wider than the open hand), or None."""
+    from sct_drake.planning.grasp import aperture_reason
+    from sct_drake.planning.model import PlanningModel
+
+    model = PlanningModel(probe)
+    task = model.tasks()["probe"]
+    return aperture_reason(model, task, task.tsr.poses(task.tsr.closest(model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context))))
+
+
 def grasp_self_test(scenario, object_class: str) -> dict | None:
     """``{class, held, closure, normal_force_N, object_weight_N, slip_m, dropped}`` of the self-test
     with ``object_class`` in the hand of ``scenario``'s robot, or None when the class has no grasp."""
     probe, template = _probe_scenario(scenario, object_class)
     if probe is None:
         return None
+    too_wide = _aperture(probe)
+    if too_wide is not None:  # no grasp to test: the planner refuses such tasks before activation
+        return {"class": object_class, "held": False, "fits": False, "reason": too_wide.detail}
     builder = DiagramBuilder()
     handles, _ = add_scene(builder, probe)
     plant = handles.plant
@@ -124,7 +165,7 @@ def grasp_self_test(scenario, object_class: str) -> dict | None:
     body = plant.get_body(plant.GetBodyIndices(instance)[0])
     context = plant.CreateDefaultContext()
     weight = float(plant.CalcTotalMass(context, [instance]) * np.linalg.norm(plant.gravity_field().gravity_vector()))
-    carrier = builder.AddNamedSystem("carrier", _Carrier(body.index(), weight))
+    carrier = builder.AddNamedSystem("carrier", _Carrier(body.index(), weight, body.CalcCenterOfMassInBodyFrame(context)))
     builder.Connect(carrier.get_output_port(), plant.get_applied_spatial_force_input_port())
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     diagram = builder.Build()
@@ -150,6 +191,7 @@ def grasp_self_test(scenario, object_class: str) -> dict | None:
     return {
         "class": object_class,
         "held": bool(real and slip < MAX_SLIP_M),
+        "fits": True,
         "closure": closure,
         "normal_force_N": round(force, 2),
         "object_weight_N": round(weight, 3),
@@ -181,7 +223,9 @@ def readiness(scenario) -> list[tuple[str, bool, str]]:
             except Exception as error:  # the scenario's robot cannot be set up for it: say why
                 rows.append((f"grasp: {object_class}", False, " ".join(str(error).split())))
                 continue
-            if result is not None:
+            if result is not None and not result["fits"]:
+                rows.append((f"grasp: {object_class}", False, f"does not fit: {result['reason'].replace('the probe ', f'the {object_class} ')}: {object_class} tasks are refused (hand_aperture)"))
+            elif result is not None:
                 closure = ", ".join(f"{c:.0%}" for c in result["closure"] if c is not None)
                 rows.append(
                     (

@@ -157,6 +157,14 @@ def _print_readiness(rows, *, to_json: bool, result: dict) -> bool:
         for name, ok, found in rows:
             print(f"{name:<{width}}  {'ok ' if ok else 'NO '} {found}")
         print("ready" if ready else "not ready: see the rows marked NO")
+        grasps = [(name.split(": ", 1)[1], ok) for name, ok, _ in rows if name.startswith("grasp: ")]
+        basics = all(ok for name, ok, _ in rows if not name.startswith("grasp: "))
+        if grasps and basics and not ready:
+            usable = [name for name, ok in grasps if ok]
+            print(f"ready for: {', '.join(usable) or 'no grasping task'}; not for: {', '.join(name for name, ok in grasps if not ok)}")
+    result["ready_for"] = [name.split(": ", 1)[1] for name, ok, _ in rows if name.startswith("grasp: ") and ok] if all(
+        ok for name, ok, _ in rows if not name.startswith("grasp: ")
+    ) else []
     return ready
 
 

@@ -37,6 +37,8 @@ class FingerLaw:
         self._closed = np.array(robot.hand_closed, dtype=float)
         self._squeeze = np.array(robot.hand_squeeze, dtype=float)
         self._negative_squeeze = -self._squeeze
+        #: Per finger, how far the set point moves in one control period (None: it jumps).
+        self._set_point_step = np.array(robot.hand_speed, dtype=float) * self.gains.control_period if robot.hand_speed else None
         # Gravity on a mimicking finger loads the joint it follows (virtual work: times the multiplier).
         self._mimics = [(mimic.leader, mimic.joint.velocity_start(), mimic.multiplier) for mimic in control.hand_mimics]
 
@@ -51,9 +53,26 @@ class FingerLaw:
         """The finger positions the command drives toward: closed for ``command >= 0.5``."""
         return self._closed if command >= 0.5 else self._open
 
-    def torques(self, context: Context, x: np.ndarray, command: float) -> np.ndarray:
+    @property
+    def rate_limited(self) -> bool:
+        """Whether the set point moves at the hand's speed (``robot.hand_speed``) or jumps."""
+        return self._set_point_step is not None
+
+    def next_set_point(self, set_point: np.ndarray, command: float, fingers: np.ndarray) -> np.ndarray:
+        """The PD's set point one control period on: toward the command's targets by at most the
+        hand's speed times the period (``robot.hand_speed``), or at the targets where the hand has
+        no speed. A set point not yet started (NaN) starts at the fingers' positions ``fingers``."""
+        targets = self.targets(command)
+        if self._set_point_step is None:
+            return targets
+        start = np.where(np.isfinite(set_point), set_point, fingers)
+        step = self._set_point_step
+        return start + np.minimum(np.maximum(targets - start, -step), step)
+
+    def torques(self, context: Context, x: np.ndarray, command: float, set_point: np.ndarray | None = None) -> np.ndarray:
         """Finger torques for robot state ``x`` and ``command``: gravity compensation plus the
-        torque-limited PD toward the commanded positions."""
+        torque-limited PD toward the commanded positions (or toward ``set_point``, where the hand's
+        speed moves it: :meth:`next_set_point`)."""
         q, v = x[: self._nq], x[self._nq :]
         self.plant.SetPositions(context, q)
         generalized = -self.plant.CalcGravityGeneralizedForces(context)
@@ -61,7 +80,8 @@ class FingerLaw:
         for leader, follower, multiplier in self._mimics:
             gravity[leader] += multiplier * generalized[follower]
         gains = self.finger_gains
-        tau = gains.stiffness * (self.targets(command) - q[self.hand_position_indices]) - gains.damping * v[self.hand_velocity_indices]
+        target = self.targets(command) if set_point is None else set_point
+        tau = gains.stiffness * (target - q[self.hand_position_indices]) - gains.damping * v[self.hand_velocity_indices]
         return gravity + np.minimum(np.maximum(tau, self._negative_squeeze), self._squeeze)
 
     def settle_step(self, latest: float, settled_for: float, command: float, x: np.ndarray) -> tuple[float, float, int]:

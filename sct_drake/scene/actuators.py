@@ -178,6 +178,7 @@ def fold_mimic_followers(scenario):
     if not any(name in mimics for name in robot.hand_joints):
         return scenario
     names, opened, closed, squeeze = list(robot.hand_joints), list(robot.hand_open), list(robot.hand_closed), list(robot.hand_squeeze)
+    speeds = list(robot.hand_speed)
     keep = []
     for index, name in enumerate(names):
         if name not in mimics:
@@ -199,6 +200,8 @@ def fold_mimic_followers(scenario):
         names[index] = leader
         opened[index] = (opened[index] - offset) / multiplier
         closed[index] = (closed[index] - offset) / multiplier
+        if speeds:
+            speeds[index] = speeds[index] / abs(multiplier)
         keep.append(index)
     folded = dataclasses.replace(
         robot,
@@ -206,6 +209,7 @@ def fold_mimic_followers(scenario):
         hand_open=[opened[i] for i in keep],
         hand_closed=[closed[i] for i in keep],
         hand_squeeze=[squeeze[i] for i in keep],
+        hand_speed=[speeds[i] for i in keep] if speeds else [],
     )
     copy = dataclasses.replace(scenario, robot=folded)
     copy.source = scenario.source

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -118,9 +120,11 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
 
     inspector = scene_graph.model_inspector()
 
-    def tip_centre(joint, approach: np.ndarray | None = None) -> np.ndarray | None:
+    def tip_centre(joint, approach: np.ndarray | None = None, inward: np.ndarray | None = None) -> np.ndarray | None:
         """The world centre of the collision boxes of the most distal bodies below ``joint``; with
-        ``approach`` (a world direction), of their distal halves along it (the fingertips' pads)."""
+        ``approach`` (a world direction), of their distal halves along it (the fingertips' pads).
+        ``inward`` (a world direction, for a parallel jaw: its closing motion): of those, only the
+        boxes whose faces meet the object (within :data:`PAD_FACE_M` of the innermost face)."""
         leaves, stack = [], [joint.child_body().index()]
         while stack:
             index = stack.pop()
@@ -128,7 +132,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
             stack += [j.child_body().index() for j in below]
             if not below:
                 leaves.append(index)
-        centres = []
+        centres, distal, proximal, inner = [], [], [], []
         for index in leaves or [joint.child_body().index()]:
             for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
                 obb = inspector.GetObbInGeometryFrame(geometry)
@@ -136,11 +140,29 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
                 X_WB = plant.EvalBodyPoseInWorld(plant_context, plant.get_body(index))
                 if obb is None:
                     centres.append((X_WB @ X_BG).translation())
+                    distal.append(0.0 if approach is None else float(centres[-1] @ approach))
+                    proximal.append(distal[-1])
+                    inner.append(0.0 if inward is None else float(centres[-1] @ inward))
                     continue
                 X_WO = X_WB @ X_BG @ obb.pose()
                 reach = 0.0 if approach is None else float(np.abs(X_WO.rotation().matrix().T @ approach) @ obb.half_width())
                 centres.append(X_WO.translation() + 0.5 * reach * (approach if approach is not None else 0.0))
-        return np.mean(centres, axis=0) if centres else None
+                along = 0.0 if approach is None else float(X_WO.translation() @ approach)
+                distal.append(along + reach)
+                proximal.append(along - reach)
+                inner.append(0.0 if inward is None else float(X_WO.translation() @ inward + np.abs(X_WO.rotation().matrix().T @ inward) @ obb.half_width()))
+        if not centres:
+            return None
+        if approach is None:
+            return np.mean(centres, axis=0)
+        # A fingertip built of several boxes (a screw mount and a sledge at its root, a rubber pad
+        # at its tip): its pads are the boxes that reach into the distal half of its length.
+        middle = (min(proximal) + max(distal)) / 2
+        pads = [k for k, d in enumerate(distal) if d > middle + 1e-9]
+        if inward is not None:  # a parallel jaw grasps with the faces that meet the object
+            innermost = max(inner[k] for k in pads)
+            pads = [k for k in pads if inner[k] >= innermost - PAD_FACE_M]
+        return np.mean([centres[k] for k in pads], axis=0)
 
     # The followers move with their leaders (this plant does not enforce <mimic>): set by hand.
     leader_of = {j.name(): mimics[j.name()] for j in hand_all if j.name() in mimics and mimics[j.name()][0] in {h.name() for h in hand}}
@@ -217,7 +239,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
             hand_open.append(float(opened))
             hand_closed.append(float(closed))
         # The closing axis: the principal direction of the fingertips' closing motions.
-        motions = []
+        motions, closing = [], {}
         for finger in fingers:
             k = leader_index(finger)
             middle = (lower + upper) / 2
@@ -228,6 +250,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
             b = tip_centre(finger)
             if a is not None and b is not None and np.linalg.norm(b - a) > 1e-9:
                 motions.append((b - a) / np.linalg.norm(b - a))
+                closing[finger.name()] = motions[-1]
         set_hand((lower + upper) / 2)
         z = centre - X_W_wrist.translation()
         z = z / np.linalg.norm(z) if np.linalg.norm(z) > 1e-6 else X_W_wrist.rotation().col(2)
@@ -255,7 +278,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         x = _snapped(x / np.linalg.norm(x), X_W_wrist.rotation().matrix(), normal_to=z)
         # The grasp centre: midway between the two sides' fingertip pads (the distal halves of
         # their boxes along the approach; the mean of all tips leans toward the side with more fingers).
-        tips = [tip_centre(j, approach=z) for j in fingers]
+        tips = [tip_centre(j, approach=z, inward=closing.get(j.name()) if isinstance(j, PrismaticJoint) else None) for j in fingers]
         if have and plus and minus:
             side_tips = {side: [tip for tip, s in zip(tips, sides) if tip is not None and s == side] for side in (1.0, -1.0)}
             if fixed is not None:
@@ -288,6 +311,10 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         "rpy_deg": [round(float(np.degrees(v)), 2) for v in rpy],
     }
     block.update(hand_joints=[j.name() for j in hand], hand_open=hand_open, hand_closed=hand_closed, hand_squeeze=squeeze)
+    speeds = [float(j.velocity_upper_limits()[0]) for j in hand]
+    if hand and all(math.isfinite(v) and v > 0 for v in speeds):
+        block["hand_speed"] = [round(v, 4) for v in speeds]
+        notes["hand_speed"] = "each finger's velocity limit in the model: the hand closes no faster"
     arm_lower = np.array([j.position_lower_limits()[0] for j in arm])
     arm_upper = np.array([j.position_upper_limits()[0] for j in arm])
     start = np.where(np.isfinite(arm_lower) & np.isfinite(arm_upper), (arm_lower + arm_upper) / 2, 0.0)
@@ -299,6 +326,8 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     return RobotDerivation(block=block, notes=notes, diagnostics=diagnostics)
 
 
+#: A parallel jaw's pads: its distal boxes whose inner faces lie within this of the innermost (m).
+PAD_FACE_M = 0.002
 #: An approach or closing axis this close (degrees) to one of the wrist link's axes is snapped to it.
 SNAP_DEG = 10.0
 

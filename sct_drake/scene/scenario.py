@@ -98,6 +98,11 @@ class RobotSpec:
         hand_squeeze: the torque limit of each finger's closing PD (Nm, or N for a prismatic
             finger), one per hand joint: the squeeze on a grasped object. Opposing fingers
             balance (a thumb facing two fingers squeezes twice as hard as each of them).
+        hand_speed: the fastest each finger's set point moves when the hand opens or closes
+            (rad/s, or m/s for a prismatic finger), one per hand joint: a real hand's closing
+            speed, as its model's velocity limit declares it (``sct-drake setup`` writes it).
+            Empty (the default): the set point jumps to open or closed and the fingers move as
+            fast as their torque limit drives them.
         packages: ``{name: directory}`` added to the parser's package map, so a vendor's model
             that refers to ``package://<name>/...`` loads as shipped (the directory holds the
             package's ``package.xml``, or is its root; relative to the scenario file);
@@ -143,6 +148,7 @@ class RobotSpec:
     hand_closed: list[float] = field(default_factory=list)
     start_configuration: list[float] = field(default_factory=list)
     hand_squeeze: list[float] = field(default_factory=list)
+    hand_speed: list[float] = field(default_factory=list)
     packages: dict[str, str] = field(default_factory=dict)
     mount_pose: Pose = field(default_factory=Pose)
     end_effector_offset: Pose = field(default_factory=Pose)
@@ -307,6 +313,11 @@ def validate_scenario(scenario: Scenario) -> None:
             raise ScenarioError(f"{source}: field 'robot.{name}' holds a value that is not finite")
     if robot.hand_aperture_m is not None and not (math.isfinite(robot.hand_aperture_m) and robot.hand_aperture_m > 0):
         raise ScenarioError(f"{source}: field 'robot.hand_aperture_m' must be a positive number of metres, got {robot.hand_aperture_m}")
+    if robot.hand_speed and len(robot.hand_speed) != len(robot.hand_joints):
+        raise ScenarioError(f"{source}: field 'robot.hand_speed' has {len(robot.hand_speed)} values for {len(robot.hand_joints)} hand joints")
+    for index, value in enumerate(robot.hand_speed):
+        if not (math.isfinite(value) and value > 0):
+            raise ScenarioError(f"{source}: field 'robot.hand_speed[{index}]' must be a positive speed (rad/s or m/s), got {value}")
     for index, value in enumerate(robot.hand_squeeze):
         if value < 0:
             raise ScenarioError(f"{source}: field 'robot.hand_squeeze[{index}]' must be >= 0 (a torque or force limit), got {value}")

@@ -112,6 +112,17 @@ def _add_collision_filters(root: ElementTree.Element, pairs: list[list[str]], *,
     return [f"filtered {len(pairs)} collision pair(s) of robot.collision_filters"]
 
 
+def _drop_safety_controllers(root: ElementTree.Element) -> list[str]:
+    """ROS's ``<safety_controller>`` soft limits: Drake ignores them with a warning per joint on
+    every load (the joint's ``<limit>`` stands)."""
+    dropped = 0
+    for joint in root.iter("joint"):
+        for element in joint.findall("safety_controller"):
+            joint.remove(element)
+            dropped += 1
+    return [f"dropped {dropped} <safety_controller> (Drake ignores them; the <limit>s stand)"] if dropped else []
+
+
 def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] = (), source: str = "<scenario>") -> list[str]:
     """Edits the URDF ``root`` in place (docs/design-notes.md); returns what it changed (empty: the
     file is fine as it is). An SDF (or anything but a URDF ``<robot>``) is left alone."""
@@ -124,6 +135,7 @@ def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] =
         _drop_world(root)
         + _drop_duplicate_transmissions(root)
         + _drop_mechanical_reductions(root)
+        + _drop_safety_controllers(root)
         + _rename_conflicting_materials(root)
         + _add_collision_filters(root, list(collision_filters), source=source)
     )

@@ -25,7 +25,9 @@ class HandController(LeafSystem):
     fingers, computed every ``gains.control_period`` and held. ``hand_state``:
     :data:`HAND_MOVING`, :data:`HAND_OPEN` or :data:`HAND_CLOSED` (settled on the latest command
     for ``gains.settle_time``: every finger still, or at its target), updated every
-    ``gains.period``. Gains: the scenario's ``control.hand``, per finger where it leaves them out
+    ``gains.period``. Where the robot declares a hand speed (``robot.hand_speed``) the PD's set
+    point moves toward open or closed at that speed (a discrete state, started at the fingers'
+    measured positions), as a real hand closes; otherwise it is the target itself. Gains: the scenario's ``control.hand``, per finger where it leaves them out
     (``sct_drake.control.gains``). A hand command that is not finite or not in [0, 1] is no
     command (the latest valid command stands); a non-finite robot state gives zero finger torques
     and holds the settle test; both are counted on ``faults``.
@@ -57,6 +59,7 @@ class HandController(LeafSystem):
         # discrete state: [latest command, time settled on it, reported hand state]
         self._settle_index = self.DeclareDiscreteState(np.array([0.0, 0.0, HAND_MOVING]))
         self._torque_index = self.DeclareDiscreteState(n)
+        self._set_point_index = self.DeclareDiscreteState(np.full(n, np.nan))  # NaN: not started
         # The held torques straight from the discrete state (Drake copies them: no Python call per step).
         self.DeclareStateOutputPort("finger_torques", self._torque_index)
         self.DeclarePeriodicDiscreteUpdateEvent(self.gains.control_period, 0.0, self._update_torques)
@@ -70,9 +73,10 @@ class HandController(LeafSystem):
     def targets(self, command: float) -> np.ndarray:
         return self.law.targets(command)
 
-    def compute_torques(self, x: np.ndarray, command: float, *, scratch=None) -> np.ndarray:
-        """Finger torques for robot state ``x`` and ``command`` (the law's; ``scratch``: its context)."""
-        return self.law.torques(self._scratch if scratch is None else scratch, x, command)
+    def compute_torques(self, x: np.ndarray, command: float, *, scratch=None, set_point: np.ndarray | None = None) -> np.ndarray:
+        """Finger torques for robot state ``x`` and ``command`` (the law's; ``scratch``: its
+        context; ``set_point``: the rate-limited set point, default the command's targets)."""
+        return self.law.torques(self._scratch if scratch is None else scratch, x, command, set_point)
 
     def _command(self, context: Context) -> tuple[float, bool]:
         """(the command in force, whether the input's sample was valid)."""
@@ -83,8 +87,14 @@ class HandController(LeafSystem):
 
     def _update_torques(self, context: Context, discrete_state) -> None:
         x = self._state_port.Eval(context)
+        command = self._command(context)[0]
+        set_point = None
+        if self.law.rate_limited and all_finite(x):
+            fingers = x[: self.law.plant.num_positions()][self.law.hand_position_indices]
+            set_point = self.law.next_set_point(context.get_discrete_state(self._set_point_index).get_value(), command, fingers)
+            discrete_state.get_mutable_vector(self._set_point_index).SetFromVector(set_point)
         torques = (
-            self.compute_torques(x, self._command(context)[0], scratch=self._context_scratch(context))
+            self.compute_torques(x, command, scratch=self._context_scratch(context), set_point=set_point)
             if all_finite(x)
             else np.zeros(self.law.num_fingers)
         )
