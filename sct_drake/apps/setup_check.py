@@ -224,7 +224,13 @@ def readiness(scenario) -> list[tuple[str, bool, str]]:
                 rows.append((f"grasp: {object_class}", False, " ".join(str(error).split())))
                 continue
             if result is not None and not result["fits"]:
-                rows.append((f"grasp: {object_class}", False, f"does not fit: {result['reason'].replace('the probe ', f'the {object_class} ')}: {object_class} tasks are refused (hand_aperture)"))
+                rows.append(
+                    (
+                        f"grasp: {object_class}",
+                        False,
+                        f"does not fit: {result['reason'].replace('the probe ', f'the {object_class} ')}: {object_class} tasks are refused (hand_aperture)",
+                    )
+                )
             elif result is not None:
                 closure = ", ".join(f"{c:.0%}" for c in result["closure"] if c is not None)
                 rows.append(

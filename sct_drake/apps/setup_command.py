@@ -162,9 +162,11 @@ def _print_readiness(rows, *, to_json: bool, result: dict) -> bool:
         if grasps and basics and not ready:
             usable = [name for name, ok in grasps if ok]
             print(f"ready for: {', '.join(usable) or 'no grasping task'}; not for: {', '.join(name for name, ok in grasps if not ok)}")
-    result["ready_for"] = [name.split(": ", 1)[1] for name, ok, _ in rows if name.startswith("grasp: ") and ok] if all(
-        ok for name, ok, _ in rows if not name.startswith("grasp: ")
-    ) else []
+    result["ready_for"] = (
+        [name.split(": ", 1)[1] for name, ok, _ in rows if name.startswith("grasp: ") and ok]
+        if all(ok for name, ok, _ in rows if not name.startswith("grasp: "))
+        else []
+    )
     return ready
 
 

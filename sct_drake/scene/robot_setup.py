@@ -13,9 +13,8 @@ the remedy for what it cannot derive.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -120,11 +119,12 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
 
     inspector = scene_graph.model_inspector()
 
-    def tip_centre(joint, approach: np.ndarray | None = None, inward: np.ndarray | None = None) -> np.ndarray | None:
+    def tip_centre(joint, approach: np.ndarray | None = None, inward: np.ndarray | None = None, face: np.ndarray | None = None) -> np.ndarray | None:
         """The world centre of the collision boxes of the most distal bodies below ``joint``; with
         ``approach`` (a world direction), of their distal halves along it (the fingertips' pads).
         ``inward`` (a world direction, for a parallel jaw: its closing motion): of those, only the
-        boxes whose faces meet the object (within :data:`PAD_FACE_M` of the innermost face)."""
+        boxes whose faces meet the object (within :data:`PAD_FACE_M` of the innermost face).
+        ``face`` (a world direction): the pad's face that way, not its centre (a jaw's surface)."""
         leaves, stack = [], [joint.child_body().index()]
         while stack:
             index = stack.pop()
@@ -147,10 +147,14 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
                 X_WO = X_WB @ X_BG @ obb.pose()
                 reach = 0.0 if approach is None else float(np.abs(X_WO.rotation().matrix().T @ approach) @ obb.half_width())
                 centres.append(X_WO.translation() + 0.5 * reach * (approach if approach is not None else 0.0))
+                if face is not None:
+                    centres[-1] = centres[-1] + float(np.abs(X_WO.rotation().matrix().T @ face) @ obb.half_width()) * face
                 along = 0.0 if approach is None else float(X_WO.translation() @ approach)
                 distal.append(along + reach)
                 proximal.append(along - reach)
-                inner.append(0.0 if inward is None else float(X_WO.translation() @ inward + np.abs(X_WO.rotation().matrix().T @ inward) @ obb.half_width()))
+                inner.append(
+                    0.0 if inward is None else float(X_WO.translation() @ inward + np.abs(X_WO.rotation().matrix().T @ inward) @ obb.half_width())
+                )
         if not centres:
             return None
         if approach is None:
@@ -168,7 +172,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     leader_of = {j.name(): mimics[j.name()] for j in hand_all if j.name() in mimics and mimics[j.name()][0] in {h.name() for h in hand}}
     fingers = hand + [j for j in hand_all if j.name() in leader_of]  # every moving finger, followers last
 
-    def fixed_jaw(approach: np.ndarray | None = None) -> np.ndarray | None:
+    def fixed_jaw(approach: np.ndarray | None = None, face: np.ndarray | None = None) -> np.ndarray | None:
         """The pad of the wrist's rigid geometry (the wrist and what is welded to it) that reaches
         farthest from the wrist: the fixed jaw of a one-jaw gripper (``approach``: as :func:`tip_centre`)."""
         rigid, stack = [], [wrist.index()]
@@ -192,6 +196,8 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
                 direction = direction / norm
                 reach = float(np.abs(X_WO.rotation().matrix().T @ direction) @ obb.half_width())
                 pad = X_WO.translation() + 0.5 * reach * direction
+                if face is not None:  # the jaw's surface that way (toward the moving jaw)
+                    pad = pad + float(np.abs(X_WO.rotation().matrix().T @ face) @ obb.half_width()) * face
                 if float(np.linalg.norm(pad - origin)) > best_reach:
                     best, best_reach = pad, float(np.linalg.norm(pad - origin))
         return best
@@ -282,7 +288,10 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         if have and plus and minus:
             side_tips = {side: [tip for tip, s in zip(tips, sides) if tip is not None and s == side] for side in (1.0, -1.0)}
             if fixed is not None:
-                side_tips[fixed_side].append(fixed_jaw(approach=z))
+                # One moving jaw against a fixed one: the centre lies midway between the jaws'
+                # facing surfaces (their boxes' centres would put it inside the thicker jaw).
+                side_tips[fixed_side].append(fixed_jaw(approach=z, face=fixed_side * x))
+                side_tips[-fixed_side] = [tip_centre(j, approach=z, face=-fixed_side * x) for j in fingers]
             if side_tips[1.0] and side_tips[-1.0]:
                 centre = (np.mean(side_tips[1.0], axis=0) + np.mean(side_tips[-1.0], axis=0)) / 2
         R_W_tcp = RotationMatrix(np.column_stack([x, np.cross(z, x), z]))

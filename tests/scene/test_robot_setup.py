@@ -256,3 +256,35 @@ def test_a_model_without_moving_joints_is_said_not_to_be_an_arm(tmp_path):
     path.write_text('<robot name="rock"><link name="a"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link></robot>')
     derived = derive_robot(str(path))
     assert derived.block["arm_joints"] == [] and any(line.startswith("no arm joint") for line in derived.diagnostics)
+
+
+def test_a_parallel_jaw_built_of_a_mount_and_a_rubber_pad_gets_its_tcp_at_the_pads_not_the_mean_of_its_boxes(tmp_path):
+    # Each finger as the Panda's: a wide screw mount at its root (set back from the object) and a
+    # rubber pad at its tip whose face meets the object; the pads span 0.06-0.08 along the approach.
+    path = vendor_arm(tmp_path)
+    text = path.read_text()
+    for side, sign in (("left", 1), ("right", -1)):
+        old = f'<link name="finger_{side}">'
+        start = text.index(old)
+        end = text.index("</link>", start) + len("</link>")
+        mount = '<collision><origin xyz="{x} 0 0.01"/><geometry><box size="0.02 0.04 0.02"/></geometry></collision>'.format(x=0.01 * sign)
+        pad = '<collision><origin xyz="0 0 0.07"/><geometry><box size="0.01 0.02 0.02"/></geometry></collision>'
+        inertial = '<inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>'
+        text = text[:start] + f'<link name="finger_{side}">{inertial}{mount}{pad}</link>' + text[end:]
+    path.write_text(text)
+    block = derive_robot(str(path)).block
+    # link_6's frame is 0.2 below the palm's; the fingers' frames 0.04 above it: the pads' distal
+    # halves are centred 0.2 + 0.04 + 0.075 out (the mean of all boxes would be 0.2 + 0.04 + 0.045).
+    assert block["end_effector_offset"]["xyz"][2] == pytest.approx(0.315, abs=0.002)
+    assert block["hand_speed"] == [1.0, 1.0]  # the fingers' velocity limits in the model
+
+
+def test_the_grasp_self_test_says_an_object_wider_than_the_open_hand_does_not_fit(tmp_path):
+    import dataclasses
+
+    from sct_drake.apps.setup_check import grasp_self_test
+
+    scenario = load_scenario("mug_table_jaco2")
+    narrow = dataclasses.replace(scenario, robot=dataclasses.replace(scenario.robot, hand_aperture_m=0.05))
+    result = grasp_self_test(narrow, "mug")
+    assert result["fits"] is False and not result["held"] and "50.00 mm" in result["reason"]

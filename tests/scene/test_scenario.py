@@ -153,3 +153,16 @@ def test_package_hard_codes_no_name_of_the_edan_model():
     # The robot is whatever the scenario names: no joint, link or frame name of the model in code.
     offenders = [p.name for p in PACKAGE_ROOT.rglob("*.py") if re.search(r"edan_", p.read_text())]
     assert offenders == []
+
+
+@pytest.mark.parametrize(
+    "speeds, message",
+    [
+        ([0.2, 0.2], "field 'robot.hand_speed' has 2 values for 3 hand joints"),
+        ([0.2, 0.0, 0.2], "field 'robot.hand_speed[1]' must be a positive speed"),
+    ],
+)
+def test_a_hand_speed_of_the_wrong_length_or_not_positive_is_refused_naming_the_field(speeds, message):
+    squeeze = "  hand_squeeze: [4.0, 2.0, 2.0]"
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        _load_modified(squeeze, f"{squeeze}\n  hand_speed: {speeds}")

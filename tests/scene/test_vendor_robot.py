@@ -344,3 +344,18 @@ def test_the_shoulder_grid_is_the_shoulder_placed_at_every_pair_of_mount_joint_v
     expected = np.array(expected)
     assert np.ptp(expected, axis=0).max() > 0.1  # the grid spans the shoulder's places
     np.testing.assert_allclose(reach.positions, expected, atol=1e-12)
+
+
+def test_ros_safety_controllers_are_dropped_from_the_cached_copy_and_said():
+    from xml.etree import ElementTree
+
+    from sct_drake.scene.vendor_urdf import normalize
+
+    root = ElementTree.fromstring(
+        '<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/><safety_controller soft_lower_limit="-0.9" soft_upper_limit="0.9" k_position="1" k_velocity="1"/>'
+        "</joint></robot>"
+    )
+    changes = normalize(root)
+    assert root.find("joint/safety_controller") is None and root.find("joint/limit") is not None
+    assert any("safety_controller" in change for change in changes)

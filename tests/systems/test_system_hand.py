@@ -211,3 +211,45 @@ def test_fingers_at_their_targets_count_as_settled_even_while_they_vibrate(setup
     stepper = HandStepper(setup, 1.0, setup.state(setup.closed + 0.005, vibrating))
     stepper.advance(SETTLE_TIME + 1.5 * PERIOD)
     assert stepper.hand_state() == HAND_CLOSED
+
+
+@pytest.fixture(scope="module")
+def speed_limited():
+    """The mug_table hand with a declared closing speed (``robot.hand_speed``, rad/s)."""
+    import dataclasses
+
+    scenario = load_scenario("mug_table")
+    scenario = dataclasses.replace(scenario, robot=dataclasses.replace(scenario.robot, hand_speed=[0.5, 0.5, 0.5]))
+    control = make_control_plant(scenario)
+    return HandController(control), control, scenario
+
+
+def test_with_a_hand_speed_the_set_point_moves_from_the_measured_fingers_by_at_most_speed_times_period_per_update(speed_limited):
+    hand, control, scenario = speed_limited
+    opened, closed = np.array(scenario.robot.hand_open), np.array(scenario.robot.hand_closed)
+    plant = control.plant
+    q = plant.GetDefaultPositions()
+    q[control.hand_position_indices] = opened
+    x = np.concatenate([q, np.zeros(plant.num_velocities())])
+    context = hand.CreateDefaultContext()
+    hand.GetInputPort("hand_command").FixValue(context, [1.0])
+    hand.GetInputPort("robot_state").FixValue(context, x)
+    simulator = Simulator(hand, context)
+    step = 0.5 * CONTROL_PERIOD
+    simulator.AdvanceTo(0.5 * CONTROL_PERIOD)  # the update at t = 0
+    set_point = context.get_discrete_state(2).get_value().copy()
+    np.testing.assert_allclose(set_point, opened + np.sign(closed - opened) * step, atol=1e-12)
+    simulator.AdvanceTo(10.5 * CONTROL_PERIOD)  # ten more updates
+    set_point = context.get_discrete_state(2).get_value().copy()
+    np.testing.assert_allclose(set_point, opened + np.sign(closed - opened) * 11 * step, atol=1e-12)
+    # The PD pulls toward the set point, not toward closed: far below the squeeze on the way.
+    tau = hand.GetOutputPort("finger_torques").Eval(context)
+    assert np.all(np.abs(tau) < np.array(scenario.robot.hand_squeeze))
+
+
+def test_with_a_hand_speed_the_set_point_stops_at_the_target_and_without_one_it_is_the_target(speed_limited, setup):
+    hand = speed_limited[0]
+    closed = hand.law.targets(1.0)
+    np.testing.assert_allclose(hand.law.next_set_point(closed - 1e-4, 1.0, closed), closed)
+    assert not setup.hand.law.rate_limited
+    np.testing.assert_allclose(setup.hand.law.next_set_point(np.full(3, np.nan), 1.0, setup.open), setup.closed)
