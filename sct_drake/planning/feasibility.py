@@ -245,6 +245,12 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     # A task that closes the hand needs a hand (a robot with no hand joints cannot grasp).
     if not connector.model.handles.hand_joints and any(state.until == "hand_closed" for state in task.template.states):
         return result(False, "A1", names[0], Reason("no_hand", f"the {task.template.name} task grasps, and the robot has no hand joints"), [])
+    # A 6-D pose needs six arm joints: with fewer the connect step's IK (which tracks every axis
+    # of the pose) is singular everywhere; serving such an arm within a region's free axes is not built.
+    joints = len(connector.model.handles.arm_joints)
+    if joints < 6:
+        detail = f"the arm has {joints} joints and the {task.template.name} task's poses need 6 (tasks within a region's free axes are not built)"
+        return result(False, "A1", names[0], Reason("too_few_joints", detail), [])
     # The start itself must be valid (a start in collision is infeasible at A1, whatever the entry:
     # it is refused before the entry is sought, and the result computes b_entry when asked).
     reason = connector.check_configuration(q_arm)

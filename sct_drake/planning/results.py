@@ -12,7 +12,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 @dataclass
 class Reason:
     """Why a path is infeasible: ``kind`` in {collision, joint_limit, unreachable, singularity}, or
-    ``no_hand`` (the task grasps and the robot has no hand)."""
+    ``no_hand`` (the task grasps and the robot has no hand), ``too_few_joints`` (fewer than 6 arm
+    joints)."""
 
     kind: str
     detail: str

@@ -107,8 +107,8 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         diagnostics.append(f"no arm joint: no moving joint leads from {root.name()} to a hand; is this the arm's model?")
     elif len(arm) < 6:
         diagnostics.append(
-            f"the arm has {len(arm)} joints: a 6-D pose cannot be commanded freely; tasks are refused as 'singularity' "
-            "unless their region leaves the missing freedom free (not built: a task's free axes are not yet exploited)"
+            f"the arm has {len(arm)} joints: a 6-D pose cannot be commanded freely; its tasks are refused as 'too_few_joints' "
+            "(serving them within a region's free axes is not built)"
         )
     fixed_fingers = [
         j.name() for j in joints if j.num_velocities() == 0 and _fingerish(j, plant) and j.parent_body().index() != plant.world_body().index()

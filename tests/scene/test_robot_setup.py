@@ -288,3 +288,19 @@ def test_the_grasp_self_test_says_an_object_wider_than_the_open_hand_does_not_fi
     narrow = dataclasses.replace(scenario, robot=dataclasses.replace(scenario.robot, hand_aperture_m=0.05))
     result = grasp_self_test(narrow, "mug")
     assert result["fits"] is False and not result["held"] and "50.00 mm" in result["reason"]
+
+
+def test_a_five_joint_arms_task_is_refused_as_too_few_joints_not_as_a_singularity(tmp_path):
+    from sct_drake.planning import PlanningSubsystem
+    from sct_drake.scene.scenario import load_scenario_from_string
+
+    path = vendor_arm(tmp_path, arm_joints=5)
+    block = derive_robot(str(path)).block
+    robot = "\n".join(f"  {key}: {json.dumps(value)}" for key, value in block.items())
+    scene = open(load_scenario("mug_table").source).read()
+    start, end = scene.index("robot:"), scene.index("\nwheelchair_model:")
+    text = scene[:start] + "robot:\n" + robot + '\n  mount_frame: "wheelchair::arm_mount"' + scene[end:]
+    text = text.replace('  mount_frame: "world"\n', "", 1)
+    planner = PlanningSubsystem(load_scenario_from_string(text, source=str(tmp_path / "five.yaml")), reachability=False)
+    reason = planner.plan_from_start().reason
+    assert reason.kind == "too_few_joints" and "5 joints" in reason.detail
