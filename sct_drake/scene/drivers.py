@@ -5,7 +5,10 @@
 ``!TorqueLcm {}`` (any torque-controlled arm behind Drake's ``lcmt_panda_command`` /
 ``lcmt_panda_status`` messages, with their ``num_joints``: every actuated joint of the robot, the
 fingers included) or ``!PandaLcm {}`` (the same messages with drake-franka-driver's conventions:
-the driver adds gravity compensation itself, 1 kHz). ``sct-drake run`` builds the diagram against
+the driver adds gravity compensation itself, 1 kHz) or ``!JacoLcm {}`` (a joint-velocity arm, a
+Kinova's, behind Drake's ``lcmt_jaco_command`` / ``lcmt_jaco_status``: arm joint velocities and
+finger positions commanded, 100 Hz; its controller is differential IK, not the impedance law).
+``sct-drake run`` builds the diagram against
 the LCM driver; ``sct-drake sim-driver`` stands in for the robot behind the same messages;
 ``simulate --through-lcm`` runs both in one process over ``memq://``. (No postponed annotations:
 Drake's YAML loader reads the fields' types from the classes.)
@@ -65,8 +68,38 @@ class PandaLcm(TorqueLcm):
     control_mode: str = "torque"
 
 
+@dataclass
+class JacoLcm:
+    """A joint-velocity arm over LCM, as Kinova's driver takes it: ``lcmt_jaco_command`` with the
+    arm's joint velocities (``num_joints``: the scenario's ``arm_joints``, in their order) and the
+    fingers' positions (``num_fingers``: its ``hand_joints``), ``lcmt_jaco_status`` with the measured
+    positions and velocities of both. The controller is differential IK on the interpolated pose
+    (``sct_drake.control.diff_ik``) and the hold is zero velocity.
+
+    Fields (those of :class:`TorqueLcm` mean the same), and:
+        max_joint_acceleration (rad/s^2): no commanded joint velocity changes faster (the
+            controller's limit and the supervisor's).
+        joint_speed_fraction: the controller commands at most this fraction of each joint's
+            velocity limit (the supervisor clips at the limit and holds on a measured speed above it).
+        tracking_gain (1/s): the pose error's gain (the twist commanded is this times the error).
+        null_space_gain (1/s): the redundant joints' pull toward the start configuration.
+    """
+
+    lcm_url: str = "memq://"
+    command_channel: str = "KINOVA_JACO_COMMAND"
+    status_channel: str = "KINOVA_JACO_STATUS"
+    status_period_s: float = 0.01
+    command_timeout_s: float = 0.05
+    stale_status_s: float = 0.03
+    estop_channel: str = "SCT_ESTOP"
+    max_joint_acceleration: float = 2.0
+    joint_speed_fraction: float = 0.8
+    tracking_gain: float = 10.0
+    null_space_gain: float = 1.0
+
+
 #: The scenario's ``driver`` field: one of these, tagged ``!ClassName`` in YAML.
-DriverConfig = typing.Union[Simulated, TorqueLcm, PandaLcm]
+DriverConfig = typing.Union[Simulated, TorqueLcm, PandaLcm, JacoLcm]
 
 
 #: LCM's transport providers (the URL's scheme).
@@ -85,7 +118,12 @@ def lcm_url_problem(url: str) -> str | None:
 
 def is_lcm(driver) -> bool:
     """Whether the driver is reached over LCM (not the plant in the same diagram)."""
-    return isinstance(driver, TorqueLcm)
+    return isinstance(driver, (TorqueLcm, JacoLcm))
+
+
+def is_velocity(driver) -> bool:
+    """Whether the driver takes joint velocities (its controller is differential IK)."""
+    return isinstance(driver, JacoLcm)
 
 
 def validate_driver(driver, *, source: str) -> None:
@@ -113,5 +151,16 @@ def validate_driver(driver, *, source: str) -> None:
     channels = [driver.command_channel, driver.status_channel, driver.estop_channel]
     if len(set(channels)) < len(channels):
         raise ScenarioError(f"{where}': the command, status and e-stop channels must differ, got {', '.join(channels)}")
+    if isinstance(driver, JacoLcm):
+        for name in ("max_joint_acceleration", "tracking_gain", "null_space_gain"):
+            value = getattr(driver, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ScenarioError(f"{where}.{name}' must be a positive number, got {value}")
+        if not (isinstance(driver.joint_speed_fraction, (int, float)) and 0 < driver.joint_speed_fraction <= 1):
+            raise ScenarioError(f"{where}.joint_speed_fraction' must be in (0, 1], got {driver.joint_speed_fraction}")
+        if driver.tracking_gain * driver.status_period_s > 1.0:
+            raise ScenarioError(
+                f"{where}.tracking_gain' times status_period_s must be at most 1 (a stable discrete loop), got {driver.tracking_gain * driver.status_period_s:g}"
+            )
     if isinstance(driver, PandaLcm) and driver.control_mode != "torque":
         raise ScenarioError(f"{where}.control_mode': the impedance controller drives 'torque' only, got '{driver.control_mode}'")

@@ -15,11 +15,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from sct_drake.control.diff_ik import DiffIkLaw
 from sct_drake.control.gains import impedance_gains_for
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.walls import WallGuard
-from sct_drake.scene.drivers import is_lcm
+from sct_drake.scene.drivers import is_lcm, is_velocity
 from sct_drake.scene.joysticks import (
     NUM_BUTTONS,
     AutomatonJoystick,
@@ -32,9 +33,12 @@ from sct_drake.scene.joysticks import (
 from sct_drake.scene.paths import ScenarioError, package_dirs, resolve_model_path
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant, populate_plant
 from sct_drake.scene.scenario import Scenario
+from sct_drake.station.jaco_sim_driver import add_jaco_sim_driver
 from sct_drake.station.lcm_driver import EstopFromAbort, MeasuredSceneState, add_controller_side, add_estop, add_lcm_interface, add_sim_driver
+from sct_drake.station.lcm_jaco import add_jaco_controller_side
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
+from sct_drake.systems.diff_ik import DiffIkController, FingerPositions
 from sct_drake.systems.guidance import NullspacePosture
 from sct_drake.systems.hand import HandController
 from sct_drake.systems.impedance import CartesianImpedanceController
@@ -194,7 +198,7 @@ def MakeSharedControlDiagram(
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
     driver = scenario.driver
-    over_lcm = is_lcm(driver)
+    over_lcm, velocity = is_lcm(driver), is_velocity(driver)
     handles, scene_graph = add_scene(builder, scenario) if not over_lcm or sim_driver else (None, None)  # the simulated world
     control = make_control_plant(scenario)
     planner = planner or PlanningSubsystem(scenario)
@@ -204,18 +208,24 @@ def MakeSharedControlDiagram(
         impedance_gains = impedance_gains_for(control, scenario.control.impedance)
         model = populate_plant(MultibodyPlant(time_step=0.0), scenario)
         lcm = add_lcm_interface(builder, driver.lcm_url, lcm)
-        robot_state, supervisor = add_controller_side(
-            builder, driver, lcm, model, control, period=impedance_gains.period, joint_damping=impedance_gains.joint_damping
-        )
+        if velocity:  # a joint-velocity arm: differential IK, the fingers' positions beside
+            robot_state, supervisor, finger_input = add_jaco_controller_side(builder, driver, lcm, model, control)
+        else:
+            robot_state, supervisor = add_controller_side(
+                builder, driver, lcm, model, control, period=impedance_gains.period, joint_damping=impedance_gains.joint_damping
+            )
         measured = builder.AddNamedSystem("measured_scene", MeasuredSceneState(model))
         builder.Connect(robot_state, measured.get_input_port())
-        plant_state, actuation_input = measured.GetOutputPort("plant_state"), supervisor.GetInputPort("actuation")
+        plant_state = measured.GetOutputPort("plant_state")
+        actuation_input = supervisor.GetInputPort("velocity" if velocity else "actuation")
         estop = add_estop(builder, driver.estop_channel, lcm)
         stop = builder.AddNamedSystem("estop_from_abort", EstopFromAbort())  # the channel's, or the abort button held
         builder.Connect(estop.GetOutputPort("estop"), stop.GetInputPort("channel_estop"))
         builder.Connect(stop.GetOutputPort("estop"), supervisor.GetInputPort("estop"))
         builder.Connect(estop.GetOutputPort("reset"), supervisor.GetInputPort("estop_reset"))
-        if handles is not None:
+        if handles is not None and velocity:
+            add_jaco_sim_driver(builder, driver, lcm, handles)
+        elif handles is not None:
             add_sim_driver(builder, driver, lcm, handles, joint_damping=impedance_gains.joint_damping)
         handles = handles or model
     else:
@@ -259,9 +269,12 @@ def MakeSharedControlDiagram(
     interpolator = builder.AddNamedSystem(
         "interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed, max_angular_speed=speeds.max_angular_speed)
     )
-    impedance = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
-    hand = builder.AddNamedSystem("hand_controller", HandController(control))
-    actuation = builder.AddNamedSystem("robot_actuation", RobotActuation(model))
+    if velocity:  # the interpolated pose tracked by differential IK; the fingers commanded their positions
+        arm = builder.AddNamedSystem("diff_ik_controller", DiffIkController(control, DiffIkLaw.for_driver(control, driver)))
+    else:
+        arm = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
+    hand = builder.AddNamedSystem("hand_controller", HandController(control))  # with a velocity arm: its settle test only
+    actuation = None if velocity else builder.AddNamedSystem("robot_actuation", RobotActuation(model))
     if guidance or walls is not None:  # the suggestion's configuration when guided, the arm's while the walls hold it
         posture = builder.AddNamedSystem("nullspace_posture", NullspacePosture(scenario.robot.start_configuration, period=fsm.period))
         builder.Connect(fsm.GetOutputPort("status"), posture.GetInputPort("status"))
@@ -320,13 +333,19 @@ def MakeSharedControlDiagram(
     builder.Connect(fsm.GetOutputPort("commanded_pose"), interpolator.GetInputPort("commanded_pose"))
     if not (isinstance(choice, SimulatedUserJoystick) and activation == "off"):  # without shared control the user closes the hand
         builder.Connect(fsm.GetOutputPort("hand_command"), hand.GetInputPort("hand_command"))
-    builder.Connect(robot_state, impedance.GetInputPort("robot_state"))
     builder.Connect(robot_state, hand.GetInputPort("robot_state"))
-    builder.Connect(interpolator.GetOutputPort("pose"), impedance.GetInputPort("desired_pose"))
-    builder.Connect(posture.get_output_port(), impedance.GetInputPort("nullspace_posture"))
-    builder.Connect(impedance.GetOutputPort("arm_torques"), actuation.GetInputPort("arm_torques"))
-    builder.Connect(hand.GetOutputPort("finger_torques"), actuation.GetInputPort("finger_torques"))
-    builder.Connect(actuation.GetOutputPort("actuation"), actuation_input)
+    if velocity:
+        fingers = builder.AddNamedSystem("finger_positions", FingerPositions(control, period=driver.status_period_s))
+        builder.Connect(fsm.GetOutputPort("hand_command"), fingers.GetInputPort("hand_command"))
+        builder.Connect(fingers.GetOutputPort("finger_positions"), finger_input)
+        builder.Connect(arm.GetOutputPort("arm_velocities"), actuation_input)
+    else:
+        builder.Connect(arm.GetOutputPort("arm_torques"), actuation.GetInputPort("arm_torques"))
+        builder.Connect(hand.GetOutputPort("finger_torques"), actuation.GetInputPort("finger_torques"))
+        builder.Connect(actuation.GetOutputPort("actuation"), actuation_input)
+    builder.Connect(robot_state, arm.GetInputPort("robot_state"))
+    builder.Connect(interpolator.GetOutputPort("pose"), arm.GetInputPort("desired_pose"))
+    builder.Connect(posture.get_output_port(), arm.GetInputPort("nullspace_posture"))
     for name in ("reason", "status", "mode", "commanded_pose"):
         builder.ExportOutput(fsm.GetOutputPort(name), name)
     if supervisor is not None:

@@ -50,51 +50,23 @@ class SupervisorLimits:
     position_margin: float = 0.05
 
 
-class Supervisor(LeafSystem):
-    """Judges the driver's status every ``period`` and passes the controller's ``actuation`` (the
-    robot's actuator order) or the hold.
+class StatusJudge(LeafSystem):
+    """The supervisors' common part: every ``period`` it judges the driver's status (none yet, stale,
+    non-finite, out of range, a joint or the TCP over its speed, the latched e-stop) and counts
+    what it did. A subclass declares its command input first, then calls :meth:`_declare_judging`,
+    and says in :meth:`_after_judging` what a period does with the reason found."""
 
-    Inputs: ``actuation``; ``robot_state`` (the robot's q, v as the status reports them);
-    ``status_utime`` (1: the status message's timestamp; a new value is a fresh status, NaN: no
-    status yet); ``estop`` (1: pressed above 0.5); ``estop_reset`` (1: above 0.5 releases a latched
-    e-stop once ``estop`` is released). Outputs: ``command`` (the actuation to send), ``summary``
-    (a dict), ``holding`` (1: the reason code in force).
-
-    .. pydrake_system::
-
-        name: Supervisor
-        input_ports:
-        - actuation
-        - robot_state
-        - status_utime
-        - estop
-        - estop_reset
-        output_ports:
-        - command
-        - summary
-        - holding
-    """
-
-    def __init__(self, control: SceneHandles, limits: SupervisorLimits, *, period: float, joint_damping: float, driver_adds_gravity: bool = False):
-        super().__init__()
+    def _declare_judging(self, control: SceneHandles, limits: SupervisorLimits, period: float, offset: float = 0.0) -> None:
         plant = control.plant
         self._plant = plant
         self._frame = control.end_effector_frame
         self.limits = limits
         self.period = period
-        self._damping = float(joint_damping)
-        self._adds_gravity = bool(driver_adds_gravity)
         self._nq, self._nv = plant.num_positions(), plant.num_velocities()
-        self._B = plant.MakeActuationMatrix()  # nv x n_act, 0/1 for the robot's 1-DOF joints
-        n_act = self._B.shape[1]
-        self._effort = np.array([plant.get_joint_actuator(index).effort_limit() for index in plant.GetJointActuatorIndices()])
         self._lower, self._upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
         self._arm_v = np.asarray(control.arm_velocity_indices, dtype=int)
         self._speed = plant.GetVelocityUpperLimits()[self._arm_v]  # the arm's joints: the fingers' speed harms no one
-        hand_velocities = {j.velocity_start() for j in control.hand_joints}
-        self._finger = np.array([any(self._B[i, k] and i in hand_velocities for i in range(self._nv)) for k in range(n_act)], dtype=bool)
         self._scratch = declare_scratch(self, "plant scratch", plant.CreateDefaultContext)
-        self._actuation = self.DeclareVectorInputPort("actuation", n_act)
         self._state = self.DeclareVectorInputPort("robot_state", self._nq + self._nv)
         self._utime = self.DeclareVectorInputPort("status_utime", 1)
         self._estop = self.DeclareVectorInputPort("estop", 1)
@@ -102,9 +74,13 @@ class Supervisor(LeafSystem):
         # [reason, last utime, time of the last fresh status, latched e-stop, holds, clipped, estops, stale time]
         self._flags = self.DeclareDiscreteState(np.array([1.0, np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
         self._valid_q = self.DeclareDiscreteState(plant.GetPositions(plant.CreateDefaultContext()))
-        self._fingers = self.DeclareDiscreteState(n_act)  # the last finger torques of a valid status
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self.DeclareVectorOutputPort("command", n_act, self._calc_command)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
+
+    def _declare_outputs(self, command_size: int, command_state: int | None = None) -> None:
+        if command_state is None:
+            self.DeclareVectorOutputPort("command", command_size, self._calc_command)
+        else:  # the command decided at the update, held
+            self.DeclareStateOutputPort("command", command_state)
         self.DeclareVectorOutputPort("holding", 1, lambda context, out: out.SetFromVector([self._flag(context, 0)]))
         self.DeclareAbstractOutputPort("summary", lambda: AbstractValue.Make({}), self._calc_summary, prerequisites_of_calc={self.all_state_ticket()})
 
@@ -114,14 +90,6 @@ class Supervisor(LeafSystem):
 
     def _flag(self, context: Context, index: int) -> float:
         return float(context.get_discrete_state(self._flags).get_value()[index])
-
-    def _gravity(self, context: Context, q: np.ndarray) -> np.ndarray:
-        """The actuation that compensates gravity at ``q`` (zero where the driver adds it)."""
-        if self._adds_gravity:
-            return np.zeros(self._B.shape[1])
-        scratch = self._scratch(context)
-        self._plant.SetPositions(scratch, q)
-        return -self._B.T @ self._plant.CalcGravityGeneralizedForces(scratch)
 
     def _problem(self, context: Context, t: float, x: np.ndarray, flags: np.ndarray) -> int:
         """The reason code of the status's fault (0: none); the freshness from ``flags``."""
@@ -163,14 +131,86 @@ class Supervisor(LeafSystem):
         if reason and not flags[0]:
             flags[4] += 1  # a hold begins
         flags[0] = reason
-        if reason in (0, REASONS.index("overspeed"), REASONS.index("tcp_overspeed"), REASONS.index("estop")) and np.all(np.isfinite(x)):
+        trusted = reason in (0, REASONS.index("overspeed"), REASONS.index("tcp_overspeed"), REASONS.index("estop")) and np.all(np.isfinite(x))
+        if trusted:
             discrete_state.get_mutable_vector(self._valid_q).SetFromVector(x[: self._nq])
+        self._after_judging(context, discrete_state, flags, reason, trusted)
+        discrete_state.get_mutable_vector(self._flags).SetFromVector(flags)
+
+    def _after_judging(self, context: Context, discrete_state, flags: np.ndarray, reason: int, trusted: bool) -> None:
+        """A subclass's part of the period (``flags[5]``: the periods it clipped); ``trusted``: the status is."""
+
+    def _calc_command(self, context: Context, output: BasicVector) -> None:
+        raise NotImplementedError
+
+    def _calc_summary(self, context: Context, output) -> None:
+        flags = context.get_discrete_state(self._flags).get_value()
+        output.set_value(
+            {
+                "holds": int(flags[4]),
+                "clipped": int(flags[5]),
+                "estops": int(flags[6]),
+                "stale_status_s": round(float(flags[7]), 6),
+                "holding": REASONS[int(flags[0])],
+            }
+        )
+
+
+class Supervisor(StatusJudge):
+    """Judges the driver's status every ``period`` and passes the controller's ``actuation`` (the
+    robot's actuator order) or the hold.
+
+    Inputs: ``actuation``; ``robot_state`` (the robot's q, v as the status reports them);
+    ``status_utime`` (1: the status message's timestamp; a new value is a fresh status, NaN: no
+    status yet); ``estop`` (1: pressed above 0.5); ``estop_reset`` (1: above 0.5 releases a latched
+    e-stop once ``estop`` is released). Outputs: ``command`` (the actuation to send), ``summary``
+    (a dict), ``holding`` (1: the reason code in force).
+
+    .. pydrake_system::
+
+        name: Supervisor
+        input_ports:
+        - actuation
+        - robot_state
+        - status_utime
+        - estop
+        - estop_reset
+        output_ports:
+        - command
+        - summary
+        - holding
+    """
+
+    def __init__(self, control: SceneHandles, limits: SupervisorLimits, *, period: float, joint_damping: float, driver_adds_gravity: bool = False):
+        super().__init__()
+        plant = control.plant
+        self._damping = float(joint_damping)
+        self._adds_gravity = bool(driver_adds_gravity)
+        self._B = plant.MakeActuationMatrix()  # nv x n_act, 0/1 for the robot's 1-DOF joints
+        n_act = self._B.shape[1]
+        self._effort = np.array([plant.get_joint_actuator(index).effort_limit() for index in plant.GetJointActuatorIndices()])
+        hand_velocities = {j.velocity_start() for j in control.hand_joints}
+        self._actuation = self.DeclareVectorInputPort("actuation", n_act)
+        self._declare_judging(control, limits, period)
+        self._finger = np.array([any(self._B[i, k] and i in hand_velocities for i in range(self._nv)) for k in range(n_act)], dtype=bool)
+        self._fingers = self.DeclareDiscreteState(n_act)  # the last finger torques of a valid status
+        self._declare_outputs(n_act)
+
+    def _gravity(self, context: Context, q: np.ndarray) -> np.ndarray:
+        """The actuation that compensates gravity at ``q`` (zero where the driver adds it)."""
+        if self._adds_gravity:
+            return np.zeros(self._B.shape[1])
+        scratch = self._scratch(context)
+        self._plant.SetPositions(scratch, q)
+        return -self._B.T @ self._plant.CalcGravityGeneralizedForces(scratch)
+
+    def _after_judging(self, context: Context, discrete_state, flags: np.ndarray, reason: int, trusted: bool) -> None:
+        if trusted:
             actuation = self._actuation.Eval(context)
             if np.any((np.abs(actuation) > self._effort) & ~self._finger):
                 flags[5] += 1  # the arm's torques clipped (a finger pressing at its limit is how a grasp holds)
             fingers = np.where(self._finger, np.clip(actuation, -self._effort, self._effort), 0.0)
             discrete_state.get_mutable_vector(self._fingers).SetFromVector(fingers)
-        discrete_state.get_mutable_vector(self._flags).SetFromVector(flags)
 
     def _calc_command(self, context: Context, output: BasicVector) -> None:
         q = context.get_discrete_state(self._valid_q).get_value()
@@ -197,15 +237,3 @@ class Supervisor(LeafSystem):
             self._plant.SetPositions(scratch, x[: self._nq])
             command = command + self._B.T @ self._plant.CalcGravityGeneralizedForces(scratch)  # the driver adds g(q)
         output.SetFromVector(command)
-
-    def _calc_summary(self, context: Context, output) -> None:
-        flags = context.get_discrete_state(self._flags).get_value()
-        output.set_value(
-            {
-                "holds": int(flags[4]),
-                "clipped": int(flags[5]),
-                "estops": int(flags[6]),
-                "stale_status_s": round(float(flags[7]), 6),
-                "holding": REASONS[int(flags[0])],
-            }
-        )
