@@ -57,6 +57,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="instead: what the closed loop costs above the physics, on these scenarios (default: the closed-loop ones): "
         "CPU per simulated second of the shared-control run and of the same plant driven by Drake's PidController alone",
     )
+    parser.add_argument(
+        "--controllers",
+        action="store_true",
+        help="instead: check's verdicts on the first --trials draws of each task's bench starts (on its scenario with --scenario-suffix, "
+        "whose driver is a joint-velocity arm's, e.g. _jaco2_velocity) under the impedance controller and under differential IK",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
@@ -82,6 +88,21 @@ def run(args) -> int:
             for name, row in report["loop"].items():
                 print(f"{name:<24} {row['cpu_s_per_sim_s']:>14.3f} {row['plant_only_cpu_s_per_sim_s']:>12.3f} {row['overhead_ratio']:>8.1f}x")
             print(f"median overhead: {report['overhead_ratio_median']:.1f}x")
+        return 0
+    if args.controllers:  # the controller-path layer under two controllers, on the same starts
+        from sct_drake.experiments.beyond.controllers import compare_controllers
+
+        reports = [
+            compare_controllers(task, TASKS[task].scenario + args.scenario_suffix, args.trials, seed=args.seed, log=log) for task in args.tasks
+        ]
+        if args.json:
+            print(json.dumps({"controllers": reports}))
+        else:
+            for report in reports:
+                print(
+                    f"{report['task']} on {report['scenario']}: {report['starts']} starts; feasible under impedance "
+                    f"{report['impedance']['feasible']}, under diff-IK {report['diff_ik']['feasible']}; agree on {report['agree']}"
+                )
         return 0
     if args.suggest:  # the fallback search on the bench's infeasible starts
         from sct_drake.experiments.beyond.suggest import format_table as suggest_table

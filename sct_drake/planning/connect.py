@@ -32,7 +32,7 @@ from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, r
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PhaseTimes
 from sct_drake.planning.results import ConnectResult, Reason  # noqa: F401 (re-exported: planning.connect.Reason)
-from sct_drake.planning.rollout import ControllerRollout
+from sct_drake.planning.rollout import controller_rollout
 from sct_drake.scene.settings import SpeedLimits, Tolerances
 
 #: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
@@ -376,9 +376,10 @@ class Connector:
             self.times.collision += time.perf_counter() - started
 
     def prepare_rollout(self) -> None:
-        """Builds the controller rollout (its control plant, some 50 ms) if not built yet."""
+        """Builds the rollout of the controller the scenario's driver runs (its control plant, some
+        50 ms) if not built yet."""
         if self._rollout is None:
-            self._rollout = ControllerRollout(self.model.handles.scenario, speeds=self.speeds)
+            self._rollout = controller_rollout(self.model.handles.scenario, speeds=self.speeds)
 
     def verify_on_controller_path(
         self,

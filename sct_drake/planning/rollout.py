@@ -1,4 +1,7 @@
-"""The impedance controller replayed on the robot's dynamics, without contact (paper sec. VI-D).
+"""The controller replayed on the robot, without contact (paper sec. VI-D): the impedance
+controller on the robot's dynamics, or, for a joint-velocity arm (``!JacoLcm``), differential IK on
+its kinematics (:class:`DiffIkRollout`); :func:`controller_rollout` picks the one the scenario's
+driver runs.
 
 A :class:`ControllerRollout` runs the runtime's own control law
 (:class:`~sct_drake.control.impedance.CartesianImpedanceLaw`, the scenario's gains and period) on the
@@ -12,10 +15,12 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
+from sct_drake.control.diff_ik import DiffIkLaw
 from sct_drake.control.impedance import CartesianImpedanceLaw
 from sct_drake.geometry import lapack
 from sct_drake.geometry.interpolation import interpolate_path_arrays
 from sct_drake.geometry.so3 import rotation_angle
+from sct_drake.scene.drivers import is_velocity
 from sct_drake.scene.plant import make_control_plant
 from sct_drake.scene.scenario import Scenario
 from sct_drake.scene.settings import SpeedLimits, Tolerances
@@ -153,3 +158,65 @@ class ControllerRollout:
 
     def _at_goal(self, x: np.ndarray, q: np.ndarray, X_goal: RigidTransform, tolerances: Tolerances) -> bool:
         return tolerances.at_goal(*self._errors(x, q, X_goal))
+
+
+class DiffIkRollout(ControllerRollout):
+    """Rolls a joint-velocity arm along an EE path under the runtime's differential IK
+    (:class:`~sct_drake.control.diff_ik.DiffIkLaw`, the driver block's gains, its status period):
+    the arm is taken to follow each commanded velocity within its period (the arm's own velocity
+    loop closes faster than the driver's rate), so ``q+ = q + h v`` with the law's limits keeping
+    it inside the joint limits. Same :meth:`run` as :class:`ControllerRollout`."""
+
+    def __init__(self, scenario: Scenario, *, speeds: SpeedLimits | None = None):
+        self.control = make_control_plant(scenario)
+        self.law = DiffIkLaw.for_driver(self.control, scenario.driver)
+        speeds = speeds or scenario.control.speeds
+        self.max_linear_speed = speeds.max_linear_speed
+        self.max_angular_speed = speeds.max_angular_speed
+        self._plant = self.control.plant
+        self._context = self.law.create_context()
+        self._arm_q = self.control.arm_position_indices
+        self._nq = self._plant.num_positions()
+
+    def run(self, X_start, X_goal, q_arm, q_hand, posture, *, every=5, settle_s=SETTLE_TIME_S, stop=None, until_at_goal=None):
+        period, law = self.law.period, self.law
+        positions, rotations = interpolate_path_arrays(
+            X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=period
+        )
+        steps = len(positions) + round(settle_s / period)
+        x = np.zeros(self._nq + self._plant.num_velocities())
+        q_full = self._plant.GetDefaultPositions()
+        q_full[self._arm_q] = q_arm
+        q_full[self.control.hand_position_indices] = q_hand
+        x[: self._nq] = q_full
+        q = np.array(q_arm, dtype=float)
+        v = np.zeros(len(q))
+        out = [q.copy()]
+        if stop is not None and stop(q):
+            steps = 0
+        last = len(positions) - 1
+        k_desired, X_desired = None, None
+        for step in range(steps):
+            k = min(step, last)
+            if k != k_desired:
+                X_desired, k_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k]), k
+            q_full[self._arm_q] = q
+            v = law.velocities(self._context, q_full, X_desired, posture, v)
+            q = q + period * v
+            if (step + 1) % every == 0 or step == steps - 1:
+                out.append(q.copy())
+                if stop is not None and stop(q):
+                    break
+                if step >= len(positions) and np.abs(v).max() < REST_SPEED_RAD_S:
+                    break
+                if until_at_goal is not None and step >= last and self._at_goal(x, q, X_goal, until_at_goal):
+                    break
+        return np.array(out), np.array(self._errors(x, q, X_goal))
+
+
+def controller_rollout(scenario: Scenario, *, speeds: SpeedLimits | None = None) -> ControllerRollout:
+    """The rollout of the controller the scenario's driver runs: differential IK for a
+    joint-velocity arm, the impedance controller otherwise."""
+    if is_velocity(scenario.driver):
+        return DiffIkRollout(scenario, speeds=speeds)
+    return ControllerRollout(scenario, speeds=speeds)

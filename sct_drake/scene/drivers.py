@@ -90,7 +90,7 @@ class JacoLcm:
     status_channel: str = "KINOVA_JACO_STATUS"
     status_period_s: float = 0.01
     command_timeout_s: float = 0.05
-    stale_status_s: float = 0.03
+    stale_status_s: float = 0.02
     estop_channel: str = "SCT_ESTOP"
     max_joint_acceleration: float = 2.0
     joint_speed_fraction: float = 0.8

@@ -234,3 +234,24 @@ def test_a_joint_stop_keeps_every_joint_in_its_limits_and_the_free_joints_on_the
     v_landing[stopped] = (q_next[stopped] - q[stopped]) / period
     free = ~stopped
     assert np.allclose((A @ v_landing - rhs)[free], 0.0, atol=1e-7)
+
+
+def test_a_joint_velocity_driver_gets_the_diff_ik_rollout_and_it_reaches_a_free_goal():
+    from sct_drake.planning.rollout import DiffIkRollout, controller_rollout
+
+    scenario = load_scenario("container_shelf_jaco2_velocity")
+    rollout = controller_rollout(scenario)
+    assert isinstance(rollout, DiffIkRollout)
+    assert type(controller_rollout(load_scenario("container_shelf_jaco2"))) is ControllerRollout
+    model = PlanningModel(scenario)
+    connector = Connector(model)
+    q_full = model.plant.GetDefaultPositions()
+    connector.set_configuration(q_full)
+    q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
+    X = connector.end_effector_pose()
+    X_goal = RigidTransform(X.rotation(), X.translation() + [0.0, -0.03, 0.04])
+    configurations, error = rollout.run(X, X_goal, q_arm, q_hand, q_arm, settle_s=2.0)
+    assert Tolerances().at_goal(*error)
+    steps = np.abs(np.diff(configurations, axis=0)) / (rollout.law.period * 5)  # every 5 periods
+    assert np.all(steps <= rollout.law.max_speeds[None, :] + 1e-9)  # never faster than the law's limits
+    assert _rolled_pose(rollout, configurations[-1], q_hand).translation() == pytest.approx(X_goal.translation(), abs=5e-3)
