@@ -39,6 +39,7 @@ COMMANDS = {
     "setup": ("sct_drake.apps.setup_command", "derive a robot block (or, with --scene, a scenario) from a vendor's arm-and-hand model"),
     "run": ("sct_drake.apps.run_command", "drive an arm over LCM (the scenario's driver block), at real time"),
     "sim-driver": ("sct_drake.apps.sim_driver_command", "the scenario's plant behind its LCM driver's messages, at real time"),
+    "replay": ("sct_drake.apps.replay_command", "an LCM log of a run as a Meshcat replay, its driver streams decoded"),
 }
 
 
