@@ -35,6 +35,7 @@ def diagram_svg(scenario_name: str) -> tuple[str, str]:
     # Drake names nodes by process-wide system ids; number them in order of appearance instead.
     ids: dict[str, str] = {}
     text = re.sub(r"(?<=[s_r])\d+", lambda m: ids.setdefault(m.group(0), str(len(ids))), text)
+    text = re.sub(r"drakelcminterface\d+", "drakelcminterface", text)  # an LCM bus is named by its address
     lines = text.splitlines()
     # Drake lists edges in an unspecified order; sort the edge lines so the source is stable.
     edges = sorted(line for line in lines if "->" in line)
