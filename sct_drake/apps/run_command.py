@@ -12,7 +12,7 @@ import time
 from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 from sct_drake.errors import OptionError
-from sct_drake.scene.drivers import is_lcm
+from sct_drake.scene.drivers import is_lcm, is_velocity
 from sct_drake.scene.scenario import load_scenario, replace
 
 #: Wall seconds to wait for the driver's first status before giving up.
@@ -36,12 +36,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return parser
 
 
-def wait_for_status(bus, channel: str, seconds: float):
-    """The first ``lcmt_panda_status`` on ``channel`` within ``seconds`` (wall), or None."""
+def wait_for_status(bus, channel: str, seconds: float, lcm_type=None):
+    """The first status (an ``lcm_type``, default ``lcmt_panda_status``) on ``channel`` within
+    ``seconds`` (wall), or None."""
     import drake
 
+    lcm_type = lcm_type or drake.lcmt_panda_status
     received = []
-    bus.Subscribe(channel, lambda data: received.append(drake.lcmt_panda_status.decode(data)))
+    bus.Subscribe(channel, lambda data: received.append(lcm_type.decode(data)))
     deadline = time.monotonic() + seconds
     while not received and time.monotonic() < deadline:
         bus.HandleSubscriptions(50)
@@ -57,7 +59,7 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     if not is_lcm(scenario.driver):
         raise OptionError(
-            f"{scenario.source}: field 'driver': run drives an arm over LCM (!TorqueLcm, !PandaLcm); this scenario has none (simulate runs it)"
+            f"{scenario.source}: field 'driver': run drives an arm over LCM (!TorqueLcm, !PandaLcm, !JacoLcm); this scenario has none (simulate runs it)"
         )
     if args.lcm_url:
         scenario = replace(scenario, driver=dataclasses.replace(scenario.driver, lcm_url=args.lcm_url))
@@ -65,7 +67,12 @@ def run(args) -> int:
     planner = PlanningSubsystem(scenario)
     built = MakeSharedControlDiagram(scenario, planner=planner, sim_driver=False)
     log(f"run '{args.scenario}': waiting for the driver's status on {driver.status_channel} ({driver.lcm_url})")
-    first = wait_for_status(built.lcm, driver.status_channel, args.wait)
+    import drake
+
+    from sct_drake.station.log_replay import status_positions
+
+    status_type = drake.lcmt_jaco_status if is_velocity(driver) else drake.lcmt_panda_status
+    first = wait_for_status(built.lcm, driver.status_channel, args.wait, status_type)
     if first is None:
         raise OptionError(
             f"no status on channel {driver.status_channel} of {driver.lcm_url} within {args.wait:g} s: is the driver (or sct-drake sim-driver) running?"
@@ -73,7 +80,7 @@ def run(args) -> int:
     simulator = Simulator(built.diagram)
     simulator.set_target_realtime_rate(1.0)
     root = simulator.get_mutable_context()
-    built.initialize(root, q_robot=list(first.joint_position))
+    built.initialize(root, q_robot=status_positions(first, built.handles))
     status_port, supervisor_port = built.diagram.GetOutputPort("status"), built.diagram.GetOutputPort("supervisor")
     last, t = None, 0.0
     try:

@@ -247,3 +247,39 @@ def test_commands_that_stop_coming_make_the_simulated_kinova_driver_hold_within_
         simulator.AdvanceTo(simulator.get_context().get_time() + period)
     assert simulator.get_context().get_time() - stopped_at <= driver.command_timeout_s + 2 * period
     assert summary.Eval(root)["timeouts"] == 1
+
+
+@pytest.mark.slow
+def test_run_and_sim_driver_as_two_diagrams_on_one_bus_complete_the_container_task_through_jaco_messages():
+    import threading
+
+    from pydrake.lcm import DrakeLcm
+
+    from sct_drake.apps.run_command import wait_for_status
+    from sct_drake.station.log_replay import status_positions
+
+    bus = DrakeLcm("memq://")  # one bus, two simulators: sct-drake run and sct-drake sim-driver, in one process
+    robot_side = MakeSimDriverDiagram(VELOCITY, lcm=bus)
+    controller = MakeSharedControlDiagram(VELOCITY, sim_driver=False, lcm=bus)
+    robot_sim, control_sim = Simulator(robot_side.diagram), Simulator(controller.diagram)
+    plant_context = robot_side.handles.plant.GetMyContextFromRoot(robot_sim.get_mutable_context())
+    q0 = robot_side.handles.plant.GetPositions(plant_context, robot_side.handles.robot)
+    waiting = threading.Thread(target=lambda: first.append(wait_for_status(bus, "KINOVA_JACO_STATUS", 5.0, drake.lcmt_jaco_status)))
+    first = []
+    waiting.start()
+    robot_sim.AdvanceTo(0.02)  # the driver's first statuses
+    waiting.join()
+    np.testing.assert_allclose(status_positions(first[0], controller.handles), q0, atol=1e-6)  # run's start: the status's positions
+    controller.initialize(control_sim.get_mutable_context(), q_robot=status_positions(first[0], controller.handles))
+    status = controller.diagram.GetOutputPort("status")
+    t = 0.02
+    control_sim.AdvanceTo(t)
+    while t < 15.0 and not status.Eval(control_sim.get_context())["completed"]:
+        t += 0.005
+        robot_sim.AdvanceTo(t)
+        control_sim.AdvanceTo(t)
+    assert status.Eval(control_sim.get_context())["completed"]
+    container = robot_side.handles.objects["container"]
+    lifted = robot_side.handles.plant.GetPositions(plant_context, container)[6]
+    start = robot_side.handles.plant.GetPositions(robot_side.handles.plant.CreateDefaultContext(), container)[6]
+    assert lifted - start > 0.05  # the driver's container was lifted
