@@ -12,7 +12,7 @@ import time
 from sct_drake.apps import arguments
 from sct_drake.apps.output import log
 from sct_drake.errors import OptionError
-from sct_drake.scene.drivers import is_lcm, is_velocity
+from sct_drake.scene.drivers import is_lcm
 from sct_drake.scene.scenario import load_scenario, replace
 
 #: Wall seconds to wait for the driver's first status before giving up.
@@ -55,11 +55,12 @@ def run(args) -> int:
 
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.station.diagram import MakeSharedControlDiagram
+    from sct_drake.station.log_replay import message_types, status_positions
 
     scenario = load_scenario(args.scenario)
     if not is_lcm(scenario.driver):
         raise OptionError(
-            f"{scenario.source}: field 'driver': run drives an arm over LCM (!TorqueLcm, !PandaLcm, !JacoLcm); this scenario has none (simulate runs it)"
+            f"{scenario.source}: field 'driver': run drives an arm over LCM (!TorqueLcm, !PandaLcm, !IiwaLcm, !JacoLcm); this scenario has none (simulate runs it)"
         )
     if args.lcm_url:
         scenario = replace(scenario, driver=dataclasses.replace(scenario.driver, lcm_url=args.lcm_url))
@@ -67,11 +68,7 @@ def run(args) -> int:
     planner = PlanningSubsystem(scenario)
     built = MakeSharedControlDiagram(scenario, planner=planner, sim_driver=False)
     log(f"run '{args.scenario}': waiting for the driver's status on {driver.status_channel} ({driver.lcm_url})")
-    import drake
-
-    from sct_drake.station.log_replay import status_positions
-
-    status_type = drake.lcmt_jaco_status if is_velocity(driver) else drake.lcmt_panda_status
+    status_type = message_types(driver)[0]
     first = wait_for_status(built.lcm, driver.status_channel, args.wait, status_type)
     if first is None:
         raise OptionError(

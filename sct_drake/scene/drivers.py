@@ -5,7 +5,8 @@
 ``!TorqueLcm {}`` (any torque-controlled arm behind Drake's ``lcmt_panda_command`` /
 ``lcmt_panda_status`` messages, with their ``num_joints``: every actuated joint of the robot, the
 fingers included) or ``!PandaLcm {}`` (the same messages with drake-franka-driver's conventions:
-the driver adds gravity compensation itself, 1 kHz) or ``!JacoLcm {}`` (a joint-velocity arm, a
+the driver adds gravity compensation itself, 1 kHz), ``!IiwaLcm {}`` (drake-iiwa-driver's
+``lcmt_iiwa_*`` messages, 200 Hz, the torques as feed-forward) or ``!JacoLcm {}`` (a joint-velocity arm, a
 Kinova's, behind Drake's ``lcmt_jaco_command`` / ``lcmt_jaco_status``: arm joint velocities and
 finger positions commanded, 100 Hz; its controller is differential IK, not the impedance law).
 ``sct-drake run`` builds the diagram against
@@ -69,6 +70,27 @@ class PandaLcm(TorqueLcm):
 
 
 @dataclass
+class IiwaLcm(TorqueLcm):
+    """drake-iiwa-driver's messages (``lcmt_iiwa_command`` / ``lcmt_iiwa_status``, 200 Hz, KUKA's
+    controller adding gravity compensation) with the impedance controller's torques:
+    ``control_mode`` ``position_and_torque`` (the torques as feed-forward on KUKA's joint impedance,
+    the commanded positions the measured ones, so that its spring holds nothing against the
+    torques) or ``torque``. ``num_joints``: every joint of the robot (torques per joint)."""
+
+    command_channel: str = "IIWA_COMMAND"
+    status_channel: str = "IIWA_STATUS"
+    status_period_s: float = 0.005
+    command_timeout_s: float = 0.02
+    stale_status_s: float = 0.01
+    driver_adds_gravity: bool = True
+    control_mode: str = "position_and_torque"
+
+
+#: The control modes of :class:`IiwaLcm` the impedance controller can drive.
+IIWA_CONTROL_MODES = ("position_and_torque", "torque")
+
+
+@dataclass
 class JacoLcm:
     """A joint-velocity arm over LCM, as Kinova's driver takes it: ``lcmt_jaco_command`` with the
     arm's joint velocities (``num_joints``: the scenario's ``arm_joints``, in their order) and the
@@ -99,7 +121,7 @@ class JacoLcm:
 
 
 #: The scenario's ``driver`` field: one of these, tagged ``!ClassName`` in YAML.
-DriverConfig = typing.Union[Simulated, TorqueLcm, PandaLcm, JacoLcm]
+DriverConfig = typing.Union[Simulated, TorqueLcm, PandaLcm, IiwaLcm, JacoLcm]
 
 
 #: LCM's transport providers (the URL's scheme).
@@ -162,5 +184,7 @@ def validate_driver(driver, *, source: str) -> None:
             raise ScenarioError(
                 f"{where}.tracking_gain' times status_period_s must be at most 1 (a stable discrete loop), got {driver.tracking_gain * driver.status_period_s:g}"
             )
+    if isinstance(driver, IiwaLcm) and driver.control_mode not in IIWA_CONTROL_MODES:
+        raise ScenarioError(f"{where}.control_mode': !IiwaLcm takes {' or '.join(IIWA_CONTROL_MODES)}, got '{driver.control_mode}'")
     if isinstance(driver, PandaLcm) and driver.control_mode != "torque":
         raise ScenarioError(f"{where}.control_mode': the impedance controller drives 'torque' only, got '{driver.control_mode}'")

@@ -20,7 +20,7 @@ from sct_drake.control.gains import impedance_gains_for
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.walls import WallGuard
-from sct_drake.scene.drivers import is_lcm, is_velocity
+from sct_drake.scene.drivers import IiwaLcm, is_lcm, is_velocity
 from sct_drake.scene.joysticks import (
     NUM_BUTTONS,
     AutomatonJoystick,
@@ -35,6 +35,7 @@ from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant, p
 from sct_drake.scene.scenario import Scenario
 from sct_drake.station.jaco_sim_driver import add_jaco_sim_driver
 from sct_drake.station.lcm_driver import EstopFromAbort, MeasuredSceneState, add_controller_side, add_estop, add_lcm_interface, add_sim_driver
+from sct_drake.station.lcm_iiwa import add_iiwa_controller_side, add_iiwa_sim_driver
 from sct_drake.station.lcm_jaco import add_jaco_controller_side
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
@@ -210,8 +211,9 @@ def MakeSharedControlDiagram(
         lcm = add_lcm_interface(builder, driver.lcm_url, lcm)
         if velocity:  # a joint-velocity arm: differential IK, the fingers' positions beside
             robot_state, supervisor, finger_input = add_jaco_controller_side(builder, driver, lcm, model, control)
-        else:
-            robot_state, supervisor = add_controller_side(
+        else:  # a torque arm: Panda's messages, or the iiwa's
+            add_side = add_iiwa_controller_side if isinstance(driver, IiwaLcm) else add_controller_side
+            robot_state, supervisor = add_side(
                 builder, driver, lcm, model, control, period=impedance_gains.period, joint_damping=impedance_gains.joint_damping
             )
         measured = builder.AddNamedSystem("measured_scene", MeasuredSceneState(model))
@@ -226,7 +228,8 @@ def MakeSharedControlDiagram(
         if handles is not None and velocity:
             add_jaco_sim_driver(builder, driver, lcm, handles)
         elif handles is not None:
-            add_sim_driver(builder, driver, lcm, handles, joint_damping=impedance_gains.joint_damping)
+            add_driver = add_iiwa_sim_driver if isinstance(driver, IiwaLcm) else add_sim_driver
+            add_driver(builder, driver, lcm, handles, joint_damping=impedance_gains.joint_damping)
         handles = handles or model
     else:
         model, supervisor = handles, None

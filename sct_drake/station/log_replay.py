@@ -20,7 +20,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from sct_drake.control.diff_ik import speed_problem
 from sct_drake.errors import OptionError
-from sct_drake.scene.drivers import TorqueLcm, is_lcm, is_velocity
+from sct_drake.scene.drivers import IiwaLcm, TorqueLcm, is_lcm, is_velocity
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant
 from sct_drake.scene.scenario import Scenario
 from sct_drake.station.diagram import add_visualization
@@ -60,9 +60,12 @@ def driver_of(scenario: Scenario):
     return scenario.driver if is_lcm(scenario.driver) else TorqueLcm()
 
 
-def _types(driver):
+def message_types(driver):
+    """``(status type, command type)`` of the driver block's messages."""
     if is_velocity(driver):
         return drake.lcmt_jaco_status, drake.lcmt_jaco_command
+    if isinstance(driver, IiwaLcm):
+        return drake.lcmt_iiwa_status, drake.lcmt_iiwa_command
     return drake.lcmt_panda_status, drake.lcmt_panda_command
 
 
@@ -96,6 +99,8 @@ def status_positions(message, handles: SceneHandles) -> np.ndarray:
         from sct_drake.station.lcm_jaco import status_positions as jaco_positions
 
         return jaco_positions(message, handles)
+    if isinstance(message, drake.lcmt_iiwa_status):
+        return np.asarray(message.joint_position_measured, dtype=float)
     return np.asarray(message.joint_position, dtype=float)
 
 
@@ -129,12 +134,19 @@ def command_limits(statuses, commands, scenario: Scenario, driver) -> dict:
     return {"commands": len(commands), "outside_limits": broken, **{f"max_{k}_ratio": round(r, 6) for k, r in worst.items()}}
 
 
+def command_count(driver) -> str:
+    """The command message's field that counts its joints (or torques)."""
+    if is_velocity(driver):
+        return "num_joints"
+    return "num_torques" if isinstance(driver, IiwaLcm) else "num_joint_torque"
+
+
 def log_report(events, scenario: Scenario, *, path) -> dict:
     """The driver's streams in ``events`` (``status``, ``command``: messages, rate, joint counts;
     ``limits`` for a joint-velocity arm) and the driver's own rate; an :class:`OptionError` when
     the log has no status on the driver's status channel."""
     driver = driver_of(scenario)
-    status_type, command_type = _types(driver)
+    status_type, command_type = message_types(driver)
     statuses = decoded(events, driver.status_channel, status_type, path=path)
     if not statuses:
         channels = sorted({name for _, name, _ in events})
@@ -145,9 +157,7 @@ def log_report(events, scenario: Scenario, *, path) -> dict:
         "driver": type(driver).__name__,
         "driver_rate_hz": round(1.0 / driver.status_period_s, 3),
         "status": {"channel": driver.status_channel, **stream(statuses, joints)},
-        "command": {"channel": driver.command_channel, **stream(commands, joints if is_velocity(driver) else "num_joint_torque")}
-        if commands
-        else None,
+        "command": {"channel": driver.command_channel, **stream(commands, command_count(driver))} if commands else None,
     }
     if is_velocity(driver) and commands:
         report["limits"] = command_limits(statuses, commands, scenario, driver)

@@ -11,13 +11,14 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sct_drake.control.gains import impedance_gains_for
 from sct_drake.planning.ik import resolve_start_pose
-from sct_drake.scene.drivers import JacoLcm, TorqueLcm, is_lcm, is_velocity
+from sct_drake.scene.drivers import IiwaLcm, JacoLcm, TorqueLcm, is_lcm, is_velocity
 from sct_drake.scene.paths import ScenarioError
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant
 from sct_drake.scene.scenario import Scenario
 from sct_drake.station.diagram import add_obstacle_driver, add_visualization
 from sct_drake.station.jaco_sim_driver import JacoDriverLoop, add_jaco_sim_driver
 from sct_drake.station.lcm_driver import DriverWatchdog, add_lcm_interface, add_sim_driver
+from sct_drake.station.lcm_iiwa import add_iiwa_sim_driver
 
 
 @dataclass
@@ -50,7 +51,8 @@ def MakeSimDriverDiagram(
         watchdog = add_jaco_sim_driver(builder, driver, lcm, handles)
     else:
         damping = impedance_gains_for(make_control_plant(scenario), scenario.control.impedance).joint_damping
-        watchdog = add_sim_driver(builder, driver, lcm, handles, joint_damping=damping)
+        add_driver = add_iiwa_sim_driver if isinstance(driver, IiwaLcm) else add_sim_driver
+        watchdog = add_driver(builder, driver, lcm, handles, joint_damping=damping)
     add_obstacle_driver(builder, handles)
     builder.ExportOutput(handles.plant.get_state_output_port(), "plant_state")
     builder.ExportOutput(watchdog.GetOutputPort("summary"), "driver")

@@ -10,7 +10,7 @@ import pytest
 from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 
-from sct_drake.scene.drivers import PandaLcm, TorqueLcm
+from sct_drake.scene.drivers import IiwaLcm, PandaLcm, TorqueLcm
 from sct_drake.scene.joysticks import ExternalJoystick
 from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string, replace
 from sct_drake.station.diagram import MakeSharedControlDiagram
@@ -156,7 +156,16 @@ def _ee_path(scenario, until: float, *, step: float = 0.1):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "driver"), [("mug_table", TorqueLcm()), ("mug_table", PandaLcm()), ("container_shelf_jaco2", TorqueLcm())])
+@pytest.mark.parametrize(
+    ("name", "driver"),
+    [
+        ("mug_table", TorqueLcm()),
+        ("mug_table", PandaLcm()),
+        ("mug_table", IiwaLcm()),
+        ("mug_table", IiwaLcm(control_mode="torque")),
+        ("container_shelf_jaco2", TorqueLcm()),
+    ],
+)
 def test_a_run_through_the_driver_follows_the_run_with_the_plant_in_the_diagram_within_5_mm(name, driver):
     scenario = load_scenario(name)
     direct, direct_states, _, _ = _ee_path(scenario, 6.0)

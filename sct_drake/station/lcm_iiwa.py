@@ -1,0 +1,142 @@
+"""A torque-controlled arm behind drake-iiwa-driver's messages (``lcmt_iiwa_command`` /
+``lcmt_iiwa_status``), packed and unpacked by pydrake's ``IiwaCommandSender`` /
+``IiwaStatusReceiver`` on the controller's side and ``IiwaCommandReceiver`` / ``IiwaStatusSender``
+on the simulated driver's. The controller is the impedance law through the torque supervisor
+(``sct_drake.station.lcm_driver``); KUKA's controller adds gravity compensation, so the command
+leaves it out. ``num_joints``: every joint of the robot, torques per joint (the actuators' torques
+mapped onto their joints). In ``position_and_torque`` mode the commanded positions are the
+measured ones: KUKA's joint impedance then holds nothing against the torques (the simulated
+driver applies the torques only, as a zero joint stiffness would).
+"""
+
+from __future__ import annotations
+
+import drake
+import numpy as np
+from pydrake.manipulation import IiwaCommandReceiver, IiwaCommandSender, IiwaStatusReceiver, IiwaStatusSender, ParseIiwaControlMode
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
+
+from sct_drake.scene.drivers import IiwaLcm
+from sct_drake.scene.plant import SceneHandles
+from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog, MessageUtime, PeriodWatch, robot_sizes
+from sct_drake.systems.supervisor import Supervisor, SupervisorLimits
+
+#: The driver block's control modes by Drake's names (``ParseIiwaControlMode``).
+DRAKE_MODE = {"position_and_torque": "position_and_torque", "torque": "torque_only"}
+
+
+def control_mode(driver: IiwaLcm):
+    """Drake's ``IiwaControlMode`` of the driver block's ``control_mode``."""
+    return ParseIiwaControlMode(DRAKE_MODE[driver.control_mode])
+
+
+def add_iiwa_controller_side(
+    builder: DiagramBuilder, driver: IiwaLcm, lcm, model: SceneHandles, control: SceneHandles, *, period: float, joint_damping: float
+):
+    """The controller's end of an iiwa bus: status -> ``robot_state``; ``actuation`` -> supervisor
+    -> joint torques (and, in ``position_and_torque``, the measured positions) -> command. Returns
+    ``(robot_state output port, supervisor)``, as ``add_controller_side`` does."""
+    nq, _ = robot_sizes(model)
+    mode = control_mode(driver)
+    status = builder.AddNamedSystem(
+        "status_subscriber",
+        LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_iiwa_status, lcm=lcm, use_cpp_serializer=True),
+    )
+    receiver = builder.AddNamedSystem("status_receiver", IiwaStatusReceiver(nq))
+    builder.Connect(status.get_output_port(), receiver.get_input_port())
+    state = builder.AddNamedSystem("robot_state", Multiplexer([nq, nq]))
+    builder.Connect(receiver.GetOutputPort("position_measured"), state.get_input_port(0))
+    builder.Connect(receiver.GetOutputPort("velocity_estimated"), state.get_input_port(1))
+    watched = builder.AddNamedSystem(
+        "status_watch", LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_iiwa_status, lcm=lcm)
+    )
+    utime = builder.AddNamedSystem("status_utime", MessageUtime(drake.lcmt_iiwa_status, "num_joints"))
+    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    limits = SupervisorLimits(stale_status_s=driver.stale_status_s, max_tcp_speed=control.scenario.control.supervisor.max_tcp_speed)
+    supervisor = builder.AddNamedSystem(
+        "supervisor", Supervisor(control, limits, period=period, joint_damping=joint_damping, driver_adds_gravity=driver.driver_adds_gravity)
+    )
+    builder.Connect(state.get_output_port(), supervisor.GetInputPort("robot_state"))
+    builder.Connect(utime.get_output_port(), supervisor.GetInputPort("status_utime"))
+    per_joint = builder.AddNamedSystem("command_joint_torques", MatrixGain(DriverWatchdog._actuation_matrix(model.plant, model.robot)))
+    builder.Connect(supervisor.GetOutputPort("command"), per_joint.get_input_port())
+    sender = builder.AddNamedSystem("command_sender", IiwaCommandSender(num_joints=nq, control_mode=mode))
+    builder.Connect(per_joint.get_output_port(), sender.GetInputPort("torque"))
+    if sender.HasInputPort("position"):
+        builder.Connect(receiver.GetOutputPort("position_measured"), sender.GetInputPort("position"))
+    publisher = builder.AddNamedSystem(
+        "command_publisher",
+        LcmPublisherSystem.Make(
+            channel=driver.command_channel,
+            lcm_type=drake.lcmt_iiwa_command,
+            lcm=lcm,
+            publish_period=period,
+            publish_offset=MESSAGE_PHASE_S,
+            use_cpp_serializer=True,
+        ),
+    )
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    builder.AddNamedSystem("period_watch", PeriodWatch(period))
+    return state.get_output_port(), supervisor
+
+
+def add_iiwa_sim_driver(builder: DiagramBuilder, driver: IiwaLcm, lcm, handles: SceneHandles, *, joint_damping: float) -> DriverWatchdog:
+    """The simulated iiwa driver: the plant of ``handles`` behind the iiwa messages, the joint
+    torques through the watchdog (gravity added, the command timeout) to the actuation, the status
+    out every ``driver.status_period_s``. Returns the watchdog."""
+    plant, robot = handles.plant, handles.robot
+    nq, _ = robot_sizes(handles)
+    B = DriverWatchdog._actuation_matrix(plant, robot)  # joints x actuators
+    command = builder.AddNamedSystem(
+        "driver_command_subscriber",
+        LcmSubscriberSystem.Make(channel=driver.command_channel, lcm_type=drake.lcmt_iiwa_command, lcm=lcm, use_cpp_serializer=True),
+    )
+    receiver = builder.AddNamedSystem("driver_command_receiver", IiwaCommandReceiver(num_joints=nq, control_mode=control_mode(driver)))
+    builder.Connect(command.get_output_port(), receiver.GetInputPort("lcmt_iiwa_command"))
+    split = builder.AddNamedSystem("driver_state_split", Demultiplexer([nq, nq]))
+    builder.Connect(plant.get_state_output_port(robot), split.get_input_port())
+    builder.Connect(split.get_output_port(0), receiver.GetInputPort("position_measured"))
+    watched = builder.AddNamedSystem(
+        "driver_command_watch", LcmSubscriberSystem.Make(channel=driver.command_channel, lcm_type=drake.lcmt_iiwa_command, lcm=lcm)
+    )
+    utime = builder.AddNamedSystem("driver_command_utime", MessageUtime(drake.lcmt_iiwa_command, "num_torques"))  # no positions in torque mode
+    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    to_actuators = builder.AddNamedSystem("driver_actuator_torques", MatrixGain(B.T))
+    builder.Connect(receiver.GetOutputPort("torque"), to_actuators.get_input_port())
+    watchdog = builder.AddNamedSystem(
+        "driver_watchdog",
+        DriverWatchdog(handles, period=driver.status_period_s, timeout=driver.command_timeout_s, joint_damping=joint_damping, adds_gravity=True),
+    )
+    builder.Connect(to_actuators.get_output_port(), watchdog.GetInputPort("torque"))
+    builder.Connect(utime.get_output_port(), watchdog.GetInputPort("command_utime"))
+    builder.Connect(plant.get_state_output_port(robot), watchdog.GetInputPort("robot_state"))
+    builder.Connect(watchdog.GetOutputPort("actuation"), plant.get_actuation_input_port(robot))
+    per_joint = builder.AddNamedSystem("driver_joint_torques", MatrixGain(B))
+    builder.Connect(watchdog.GetOutputPort("actuation"), per_joint.get_input_port())
+    sender = builder.AddNamedSystem("driver_status_sender", IiwaStatusSender(nq))
+    zeros = builder.AddNamedSystem("driver_zeros", ConstantVectorSource(np.zeros(nq)))
+    sources = {
+        "position_commanded": split.get_output_port(0),
+        "position_measured": split.get_output_port(0),
+        "velocity_estimated": split.get_output_port(1),
+        "torque_commanded": per_joint.get_output_port(),
+        "torque_measured": per_joint.get_output_port(),
+        "torque_external": zeros.get_output_port(),
+    }
+    for name, port in sources.items():
+        builder.Connect(port, sender.GetInputPort(name))
+    publisher = builder.AddNamedSystem(
+        "driver_status_publisher",
+        LcmPublisherSystem.Make(
+            channel=driver.status_channel,
+            lcm_type=drake.lcmt_iiwa_status,
+            lcm=lcm,
+            publish_period=driver.status_period_s,
+            publish_offset=driver.status_period_s - MESSAGE_PHASE_S,
+            use_cpp_serializer=True,
+        ),
+    )
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    return watchdog
