@@ -9,7 +9,8 @@ stays held) until the fault is gone; the e-stop latches until it is
 released and reset. Otherwise the controller's torques pass, clipped to the actuators' effort
 limits. ``driver_adds_gravity``: the driver adds gravity compensation itself (Franka), so the
 command leaves it out. What it did is counted (``summary``: holds, clipped, estops,
-stale_status_s, the reason in force).
+stale_status_s, the reason in force). The judging is :class:`StatusJudge`'s, which the joint-velocity
+arm's supervisor (``sct_drake.systems.velocity_supervisor``) shares.
 """
 
 from __future__ import annotations
