@@ -66,7 +66,8 @@ def run(args) -> int:
         scenario = replace(scenario, driver=dataclasses.replace(scenario.driver, lcm_url=args.lcm_url))
     driver = scenario.driver
     planner = PlanningSubsystem(scenario)
-    built = MakeSharedControlDiagram(scenario, planner=planner, sim_driver=False)
+    # A real driver reads a command's utime against its own clock (sct_drake.station.lcm_stamp).
+    built = MakeSharedControlDiagram(scenario, planner=planner, sim_driver=False, command_clock="wall")
     log(f"run '{args.scenario}': waiting for the driver's status on {driver.status_channel} ({driver.lcm_url})")
     status_type = message_types(driver)[0]
     first = wait_for_status(built.lcm, driver.status_channel, args.wait, status_type)

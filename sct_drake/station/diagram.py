@@ -165,6 +165,7 @@ def MakeSharedControlDiagram(
     page=None,
     sim_driver: bool = True,
     lcm=None,
+    command_clock: str = "diagram",
 ) -> SharedControlDiagram:
     """The shared-control system of the paper as one Drake diagram.
 
@@ -194,7 +195,9 @@ def MakeSharedControlDiagram(
     it puts them. ``sim_driver``: the simulated driver (the plant behind the same messages) is in the
     same diagram, on the driver's bus (``memq://`` for one process); without it the diagram drives
     whatever answers on the bus (``sct-drake run``). ``lcm``: the bus to use (a ``DrakeLcm``;
-    default a new one on the driver's ``lcm_url``).
+    default a new one on the driver's ``lcm_url``). ``command_clock``: how commands are stamped,
+    ``diagram`` (its time; a rerun is identical) or ``wall`` (the wall clock since the epoch, as
+    a real arm's driver reads them: ``sct-drake run``; ``sct_drake.station.lcm_stamp``).
     """
     scenario = resolve_start_pose(scenario)
     builder = DiagramBuilder()
@@ -210,11 +213,18 @@ def MakeSharedControlDiagram(
         model = populate_plant(MultibodyPlant(time_step=0.0), scenario)
         lcm = add_lcm_interface(builder, driver.lcm_url, lcm)
         if velocity:  # a joint-velocity arm: differential IK, the fingers' positions beside
-            robot_state, supervisor, finger_input = add_jaco_controller_side(builder, driver, lcm, model, control)
+            robot_state, supervisor, finger_input = add_jaco_controller_side(builder, driver, lcm, model, control, command_clock=command_clock)
         else:  # a torque arm: Panda's messages, or the iiwa's
             add_side = add_iiwa_controller_side if isinstance(driver, IiwaLcm) else add_controller_side
             robot_state, supervisor = add_side(
-                builder, driver, lcm, model, control, period=impedance_gains.period, joint_damping=impedance_gains.joint_damping
+                builder,
+                driver,
+                lcm,
+                model,
+                control,
+                period=impedance_gains.period,
+                joint_damping=impedance_gains.joint_damping,
+                command_clock=command_clock,
             )
         measured = builder.AddNamedSystem("measured_scene", MeasuredSceneState(model))
         builder.Connect(robot_state, measured.get_input_port())

@@ -27,6 +27,7 @@ from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Matr
 from sct_drake.scene.drivers import TorqueLcm
 from sct_drake.scene.paths import ScenarioError
 from sct_drake.scene.plant import SceneHandles
+from sct_drake.station.lcm_stamp import PandaTorqueCommandPacker
 from sct_drake.systems.scratch import declare_scratch
 from sct_drake.systems.supervisor import BRAKE_TIME_S, Supervisor, SupervisorLimits
 
@@ -126,11 +127,21 @@ class PeriodWatch(LeafSystem):
 
 
 def add_controller_side(
-    builder: DiagramBuilder, driver: TorqueLcm, lcm: DrakeLcm, model: SceneHandles, control: SceneHandles, *, period: float, joint_damping: float
+    builder: DiagramBuilder,
+    driver: TorqueLcm,
+    lcm: DrakeLcm,
+    model: SceneHandles,
+    control: SceneHandles,
+    *,
+    period: float,
+    joint_damping: float,
+    command_clock: str = "diagram",
 ):
     """The controller's end of the bus: status -> ``robot_state``; ``actuation`` -> supervisor ->
-    command. Returns ``(robot_state output port, supervisor)``; connect the controller's actuation
-    to the supervisor's ``actuation`` and the e-stop inputs."""
+    command, stamped by ``command_clock`` (``diagram``: Drake's ``PandaCommandSender``; ``wall``:
+    for a real driver, ``sct_drake.station.lcm_stamp``). Returns ``(robot_state output port,
+    supervisor)``; connect the controller's actuation to the supervisor's ``actuation`` and the
+    e-stop inputs."""
     nq, n_act = robot_sizes(model)
     status = builder.AddNamedSystem(
         "status_subscriber",
@@ -152,7 +163,10 @@ def add_controller_side(
     )
     builder.Connect(state.get_output_port(), supervisor.GetInputPort("robot_state"))
     builder.Connect(utime.get_output_port(), supervisor.GetInputPort("status_utime"))
-    sender = builder.AddNamedSystem("command_sender", PandaCommandSender(n_act, PandaControlMode.kTorque))
+    wall = command_clock == "wall"
+    sender = builder.AddNamedSystem(
+        "command_sender", PandaTorqueCommandPacker(n_act, clock="wall") if wall else PandaCommandSender(n_act, PandaControlMode.kTorque)
+    )
     builder.Connect(supervisor.GetOutputPort("command"), sender.GetInputPort("torque"))
     publisher = builder.AddNamedSystem(
         "command_publisher",
@@ -162,7 +176,7 @@ def add_controller_side(
             lcm=lcm,
             publish_period=period,
             publish_offset=MESSAGE_PHASE_S,
-            use_cpp_serializer=True,
+            use_cpp_serializer=not wall,
         ),
     )
     builder.Connect(sender.get_output_port(), publisher.get_input_port())

@@ -21,6 +21,7 @@ from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Matr
 from sct_drake.scene.drivers import IiwaLcm
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog, MessageUtime, PeriodWatch, robot_sizes
+from sct_drake.station.lcm_stamp import IiwaCommandPacker
 from sct_drake.systems.supervisor import Supervisor, SupervisorLimits
 
 #: The driver block's control modes by Drake's names (``ParseIiwaControlMode``).
@@ -33,7 +34,15 @@ def control_mode(driver: IiwaLcm):
 
 
 def add_iiwa_controller_side(
-    builder: DiagramBuilder, driver: IiwaLcm, lcm, model: SceneHandles, control: SceneHandles, *, period: float, joint_damping: float
+    builder: DiagramBuilder,
+    driver: IiwaLcm,
+    lcm,
+    model: SceneHandles,
+    control: SceneHandles,
+    *,
+    period: float,
+    joint_damping: float,
+    command_clock: str = "diagram",
 ):
     """The controller's end of an iiwa bus: status -> ``robot_state``; ``actuation`` -> supervisor
     -> joint torques (and, in ``position_and_torque``, the measured positions) -> command. Returns
@@ -62,7 +71,13 @@ def add_iiwa_controller_side(
     builder.Connect(utime.get_output_port(), supervisor.GetInputPort("status_utime"))
     per_joint = builder.AddNamedSystem("command_joint_torques", MatrixGain(DriverWatchdog._actuation_matrix(model.plant, model.robot)))
     builder.Connect(supervisor.GetOutputPort("command"), per_joint.get_input_port())
-    sender = builder.AddNamedSystem("command_sender", IiwaCommandSender(num_joints=nq, control_mode=mode))
+    wall = command_clock == "wall"  # a real driver's clock (sct_drake.station.lcm_stamp)
+    sender = builder.AddNamedSystem(
+        "command_sender",
+        IiwaCommandPacker(nq, with_position=driver.control_mode == "position_and_torque", clock="wall")
+        if wall
+        else IiwaCommandSender(num_joints=nq, control_mode=mode),
+    )
     builder.Connect(per_joint.get_output_port(), sender.GetInputPort("torque"))
     if sender.HasInputPort("position"):
         builder.Connect(receiver.GetOutputPort("position_measured"), sender.GetInputPort("position"))
@@ -74,7 +89,7 @@ def add_iiwa_controller_side(
             lcm=lcm,
             publish_period=period,
             publish_offset=MESSAGE_PHASE_S,
-            use_cpp_serializer=True,
+            use_cpp_serializer=not wall,
         ),
     )
     builder.Connect(sender.get_output_port(), publisher.get_input_port())

@@ -23,6 +23,7 @@ from sct_drake.scene.drivers import JacoLcm
 from sct_drake.scene.paths import ScenarioError
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, PeriodWatch, robot_sizes
+from sct_drake.station.lcm_stamp import command_utime
 from sct_drake.systems.supervisor import SupervisorLimits
 from sct_drake.systems.velocity_supervisor import VelocitySupervisor
 
@@ -74,18 +75,19 @@ class JacoStatusReceiver(LeafSystem):
 
 class JacoCommandSender(LeafSystem):
     """``joint_velocity`` (the arm's) and ``finger_position`` in, an ``lcmt_jaco_command`` stamped
-    with the context's time (us) out."""
+    by ``clock`` (``sct_drake.station.lcm_stamp``: the diagram's time, or the wall clock for a
+    real driver) out."""
 
-    def __init__(self, num_joints: int, num_fingers: int):
+    def __init__(self, num_joints: int, num_fingers: int, *, clock: str = "diagram"):
         super().__init__()
-        self._joints, self._fingers = num_joints, num_fingers
+        self._joints, self._fingers, self._clock = num_joints, num_fingers, clock
         self.DeclareVectorInputPort("joint_velocity", num_joints)
         self.DeclareVectorInputPort("finger_position", num_fingers)
         self.DeclareAbstractOutputPort("lcmt_jaco_command", lambda: AbstractValue.Make(drake.lcmt_jaco_command()), self._calc)
 
     def _calc(self, context: Context, output) -> None:
         message = drake.lcmt_jaco_command()
-        message.utime = int(round(context.get_time() * 1e6))
+        message.utime = command_utime(context, self._clock)
         message.num_joints = self._joints
         message.joint_position = [0.0] * self._joints  # a velocity command: positions unused
         message.joint_velocity = [float(v) for v in self.GetInputPort("joint_velocity").Eval(context)]
@@ -155,7 +157,9 @@ class JacoStatusSender(LeafSystem):
         output.set_value(message)
 
 
-def add_jaco_controller_side(builder: DiagramBuilder, driver: JacoLcm, lcm, model: SceneHandles, control: SceneHandles):
+def add_jaco_controller_side(
+    builder: DiagramBuilder, driver: JacoLcm, lcm, model: SceneHandles, control: SceneHandles, *, command_clock: str = "diagram"
+):
     """The controller's end of a Kinova bus: status -> ``robot_state``; joint velocities ->
     :class:`VelocitySupervisor` -> command (with the fingers' positions). Returns ``(robot_state
     output port, supervisor, the sender's finger_position input)``; connect the controller's
@@ -175,7 +179,7 @@ def add_jaco_controller_side(builder: DiagramBuilder, driver: JacoLcm, lcm, mode
     )
     builder.Connect(receiver.GetOutputPort("robot_state"), supervisor.GetInputPort("robot_state"))
     builder.Connect(receiver.GetOutputPort("utime"), supervisor.GetInputPort("status_utime"))
-    sender = builder.AddNamedSystem("command_sender", JacoCommandSender(len(arm), len(fingers)))
+    sender = builder.AddNamedSystem("command_sender", JacoCommandSender(len(arm), len(fingers), clock=command_clock))
     builder.Connect(supervisor.GetOutputPort("command"), sender.GetInputPort("joint_velocity"))
     publisher = builder.AddNamedSystem(
         "command_publisher",

@@ -261,13 +261,15 @@ def test_the_estop_on_its_channel_stops_an_active_task_and_a_reset_lets_it_go_on
 
 
 @pytest.mark.slow
-def test_the_controller_and_the_simulated_driver_as_two_diagrams_on_one_bus_complete_the_mug_task():
+@pytest.mark.parametrize("clock", ["diagram", "wall"])
+def test_the_controller_and_the_simulated_driver_as_two_diagrams_on_one_bus_complete_the_mug_task(clock):
     from pydrake.lcm import DrakeLcm
 
     bus = DrakeLcm("memq://")  # one bus, two simulators: the two processes of a lab's rehearsal, in one
     scenario = replace(MUG, driver=TorqueLcm())
     robot_side = MakeSimDriverDiagram(scenario, lcm=bus)
-    controller = MakeSharedControlDiagram(scenario, sim_driver=False, lcm=bus)
+    # "wall": stamped as sct-drake run stamps them for a real driver (sct_drake.station.lcm_stamp)
+    controller = MakeSharedControlDiagram(scenario, sim_driver=False, lcm=bus, command_clock=clock)
     robot_sim, control_sim = Simulator(robot_side.diagram), Simulator(controller.diagram)
     plant_context = robot_side.handles.plant.GetMyContextFromRoot(robot_sim.get_mutable_context())
     q0 = robot_side.handles.plant.GetPositions(plant_context, robot_side.handles.robot)

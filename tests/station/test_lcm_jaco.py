@@ -260,7 +260,7 @@ def test_run_and_sim_driver_as_two_diagrams_on_one_bus_complete_the_container_ta
 
     bus = DrakeLcm("memq://")  # one bus, two simulators: sct-drake run and sct-drake sim-driver, in one process
     robot_side = MakeSimDriverDiagram(VELOCITY, lcm=bus)
-    controller = MakeSharedControlDiagram(VELOCITY, sim_driver=False, lcm=bus)
+    controller = MakeSharedControlDiagram(VELOCITY, sim_driver=False, lcm=bus, command_clock="wall")  # as run stamps them
     robot_sim, control_sim = Simulator(robot_side.diagram), Simulator(controller.diagram)
     plant_context = robot_side.handles.plant.GetMyContextFromRoot(robot_sim.get_mutable_context())
     q0 = robot_side.handles.plant.GetPositions(plant_context, robot_side.handles.robot)
