@@ -13,8 +13,6 @@ is) and the fingers keep their last commanded positions (a held object stays hel
 
 from __future__ import annotations
 
-import math
-
 import drake
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -24,7 +22,7 @@ from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from sct_drake.control.gains import finger_gains_for
 from sct_drake.scene.drivers import JacoLcm
 from sct_drake.scene.plant import SceneHandles, make_control_plant
-from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog
+from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog, command_timeout_step
 from sct_drake.station.lcm_jaco import JacoCommandReceiver, JacoStatusSender, robot_split
 from sct_drake.systems.scratch import declare_scratch
 
@@ -90,16 +88,11 @@ class JacoDriverLoop(LeafSystem):
 
     def _update(self, context: Context, discrete_state) -> None:
         t = context.get_time()
-        flags = context.get_discrete_state(self._flags).get_value().copy()
-        utime = float(self._utime.Eval(context)[0])
-        if math.isfinite(utime) and utime != flags[1]:
-            flags[1], flags[2] = utime, t
-        stale = math.isnan(flags[1]) or t - flags[2] > self._timeout + 1e-9
-        if stale and not flags[0] and not math.isnan(flags[1]):
-            flags[3] += 1  # a timeout: the commands stopped
-        flags[0] = 1.0 if stale else 0.0
-        flags[4] += self._period if stale else 0.0
+        flags = command_timeout_step(
+            context.get_discrete_state(self._flags).get_value(), self._utime.Eval(context)[0], t, self._timeout, self._period
+        )
         discrete_state.get_mutable_vector(self._flags).SetFromVector(flags)
+        stale = bool(flags[0])
         q = self._state.Eval(context)[: self._n]
         reference = context.get_discrete_state(self._reference).get_value()
         reference = np.where(np.isfinite(reference), reference, q[self._arm])

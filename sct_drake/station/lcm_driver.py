@@ -126,6 +126,43 @@ class PeriodWatch(LeafSystem):
         }
 
 
+def add_status_side(
+    builder: DiagramBuilder,
+    driver,
+    lcm: DrakeLcm,
+    model: SceneHandles,
+    control: SceneHandles,
+    status_type,
+    receiver,
+    velocity_port: str,
+    *,
+    period: float,
+    joint_damping: float,
+):
+    """A torque arm's status end of the bus: the status (decoded by Drake's ``receiver`` of
+    ``status_type``; its velocity output ``velocity_port``) -> ``robot_state`` and the
+    :class:`Supervisor` judging it. Returns ``(robot_state multiplexer, receiver, supervisor)``."""
+    nq, _ = robot_sizes(model)
+    status = builder.AddNamedSystem(
+        "status_subscriber", LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=status_type, lcm=lcm, use_cpp_serializer=True)
+    )
+    receiver = builder.AddNamedSystem("status_receiver", receiver)
+    builder.Connect(status.get_output_port(), receiver.get_input_port())
+    state = builder.AddNamedSystem("robot_state", Multiplexer([nq, nq]))
+    builder.Connect(receiver.GetOutputPort("position_measured"), state.get_input_port(0))
+    builder.Connect(receiver.GetOutputPort(velocity_port), state.get_input_port(1))
+    watched = builder.AddNamedSystem("status_watch", LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=status_type, lcm=lcm))
+    utime = builder.AddNamedSystem("status_utime", MessageUtime(status_type, "num_joints"))
+    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    limits = SupervisorLimits(stale_status_s=driver.stale_status_s, max_tcp_speed=control.scenario.control.supervisor.max_tcp_speed)
+    supervisor = builder.AddNamedSystem(
+        "supervisor", Supervisor(control, limits, period=period, joint_damping=joint_damping, driver_adds_gravity=driver.driver_adds_gravity)
+    )
+    builder.Connect(state.get_output_port(), supervisor.GetInputPort("robot_state"))
+    builder.Connect(utime.get_output_port(), supervisor.GetInputPort("status_utime"))
+    return state, receiver, supervisor
+
+
 def add_controller_side(
     builder: DiagramBuilder,
     driver: TorqueLcm,
@@ -143,26 +180,18 @@ def add_controller_side(
     supervisor)``; connect the controller's actuation to the supervisor's ``actuation`` and the
     e-stop inputs."""
     nq, n_act = robot_sizes(model)
-    status = builder.AddNamedSystem(
-        "status_subscriber",
-        LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_panda_status, lcm=lcm, use_cpp_serializer=True),
+    state, _, supervisor = add_status_side(
+        builder,
+        driver,
+        lcm,
+        model,
+        control,
+        drake.lcmt_panda_status,
+        PandaStatusReceiver(nq),
+        "velocity_measured",
+        period=period,
+        joint_damping=joint_damping,
     )
-    receiver = builder.AddNamedSystem("status_receiver", PandaStatusReceiver(nq))
-    builder.Connect(status.get_output_port(), receiver.get_input_port())
-    state = builder.AddNamedSystem("robot_state", Multiplexer([nq, nq]))
-    builder.Connect(receiver.GetOutputPort("position_measured"), state.get_input_port(0))
-    builder.Connect(receiver.GetOutputPort("velocity_measured"), state.get_input_port(1))
-    watched = builder.AddNamedSystem(
-        "status_watch", LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_panda_status, lcm=lcm)
-    )
-    utime = builder.AddNamedSystem("status_utime", MessageUtime(drake.lcmt_panda_status, "num_joints"))
-    builder.Connect(watched.get_output_port(), utime.get_input_port())
-    limits = SupervisorLimits(stale_status_s=driver.stale_status_s, max_tcp_speed=control.scenario.control.supervisor.max_tcp_speed)
-    supervisor = builder.AddNamedSystem(
-        "supervisor", Supervisor(control, limits, period=period, joint_damping=joint_damping, driver_adds_gravity=driver.driver_adds_gravity)
-    )
-    builder.Connect(state.get_output_port(), supervisor.GetInputPort("robot_state"))
-    builder.Connect(utime.get_output_port(), supervisor.GetInputPort("status_utime"))
     wall = command_clock == "wall"
     sender = builder.AddNamedSystem(
         "command_sender", PandaTorqueCommandPacker(n_act, clock="wall") if wall else PandaCommandSender(n_act, PandaControlMode.kTorque)
@@ -182,6 +211,23 @@ def add_controller_side(
     builder.Connect(sender.get_output_port(), publisher.get_input_port())
     builder.AddNamedSystem("period_watch", PeriodWatch(period))
     return state.get_output_port(), supervisor
+
+
+def command_timeout_step(flags: np.ndarray, utime: float, t: float, timeout: float, period: float) -> np.ndarray:
+    """A simulated driver's command timeout, one status period on: ``flags`` ``[holding, last
+    utime, time of the last fresh command, timeouts, time held]`` after a command stamped
+    ``utime`` (NaN: none yet) at time ``t``. A command is fresh when its ``utime`` changed; with
+    none fresh for ``timeout`` the driver holds (a timeout counted once per hold)."""
+    flags = np.array(flags, dtype=float)
+    utime = float(utime)
+    if math.isfinite(utime) and utime != flags[1]:
+        flags[1], flags[2] = utime, t
+    stale = math.isnan(flags[1]) or t - flags[2] > timeout + 1e-9
+    if stale and not flags[0] and not math.isnan(flags[1]):
+        flags[3] += 1  # a timeout: the commands stopped
+    flags[0] = 1.0 if stale else 0.0
+    flags[4] += period if stale else 0.0
+    return flags
 
 
 class DriverWatchdog(LeafSystem):
@@ -241,16 +287,9 @@ class DriverWatchdog(LeafSystem):
         return -self._B.T @ gravity, x[self._nq :]
 
     def _update(self, context: Context, discrete_state) -> None:
-        t = context.get_time()
-        flags = context.get_discrete_state(self._flags).get_value().copy()
-        utime = float(self._utime.Eval(context)[0])
-        if math.isfinite(utime) and utime != flags[1]:
-            flags[1], flags[2] = utime, t
-        stale = math.isnan(flags[1]) or t - flags[2] > self._timeout + 1e-9
-        if stale and not flags[0] and not math.isnan(flags[1]):
-            flags[3] += 1  # a timeout: the commands stopped
-        flags[0] = 1.0 if stale else 0.0
-        flags[4] += self._period if stale else 0.0
+        flags = command_timeout_step(
+            context.get_discrete_state(self._flags).get_value(), self._utime.Eval(context)[0], context.get_time(), self._timeout, self._period
+        )
         discrete_state.get_mutable_vector(self._flags).SetFromVector(flags)
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:

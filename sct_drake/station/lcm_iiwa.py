@@ -16,13 +16,12 @@ import numpy as np
 from pydrake.manipulation import IiwaCommandReceiver, IiwaCommandSender, IiwaStatusReceiver, IiwaStatusSender, ParseIiwaControlMode
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
-from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, MatrixGain
 
 from sct_drake.scene.drivers import IiwaLcm
 from sct_drake.scene.plant import SceneHandles
-from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog, MessageUtime, PeriodWatch, robot_sizes
+from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog, MessageUtime, PeriodWatch, add_status_side, robot_sizes
 from sct_drake.station.lcm_stamp import IiwaCommandPacker
-from sct_drake.systems.supervisor import Supervisor, SupervisorLimits
 
 #: The driver block's control modes by Drake's names (``ParseIiwaControlMode``).
 DRAKE_MODE = {"position_and_torque": "position_and_torque", "torque": "torque_only"}
@@ -49,26 +48,18 @@ def add_iiwa_controller_side(
     ``(robot_state output port, supervisor)``, as ``add_controller_side`` does."""
     nq, _ = robot_sizes(model)
     mode = control_mode(driver)
-    status = builder.AddNamedSystem(
-        "status_subscriber",
-        LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_iiwa_status, lcm=lcm, use_cpp_serializer=True),
+    state, receiver, supervisor = add_status_side(
+        builder,
+        driver,
+        lcm,
+        model,
+        control,
+        drake.lcmt_iiwa_status,
+        IiwaStatusReceiver(nq),
+        "velocity_estimated",
+        period=period,
+        joint_damping=joint_damping,
     )
-    receiver = builder.AddNamedSystem("status_receiver", IiwaStatusReceiver(nq))
-    builder.Connect(status.get_output_port(), receiver.get_input_port())
-    state = builder.AddNamedSystem("robot_state", Multiplexer([nq, nq]))
-    builder.Connect(receiver.GetOutputPort("position_measured"), state.get_input_port(0))
-    builder.Connect(receiver.GetOutputPort("velocity_estimated"), state.get_input_port(1))
-    watched = builder.AddNamedSystem(
-        "status_watch", LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=drake.lcmt_iiwa_status, lcm=lcm)
-    )
-    utime = builder.AddNamedSystem("status_utime", MessageUtime(drake.lcmt_iiwa_status, "num_joints"))
-    builder.Connect(watched.get_output_port(), utime.get_input_port())
-    limits = SupervisorLimits(stale_status_s=driver.stale_status_s, max_tcp_speed=control.scenario.control.supervisor.max_tcp_speed)
-    supervisor = builder.AddNamedSystem(
-        "supervisor", Supervisor(control, limits, period=period, joint_damping=joint_damping, driver_adds_gravity=driver.driver_adds_gravity)
-    )
-    builder.Connect(state.get_output_port(), supervisor.GetInputPort("robot_state"))
-    builder.Connect(utime.get_output_port(), supervisor.GetInputPort("status_utime"))
     per_joint = builder.AddNamedSystem("command_joint_torques", MatrixGain(DriverWatchdog._actuation_matrix(model.plant, model.robot)))
     builder.Connect(supervisor.GetOutputPort("command"), per_joint.get_input_port())
     wall = command_clock == "wall"  # a real driver's clock (sct_drake.station.lcm_stamp)
