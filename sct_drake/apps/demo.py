@@ -33,6 +33,8 @@ from sct_drake.station.replay import Narration, with_overlay
 #: How far back (along the approach) and up the demo's arm starts from the scenario's start (m).
 APPROACH_BACK_M = 0.12
 APPROACH_UP_M = 0.05
+#: A replay shorter than this (s) opens paused at its decision: it would be over before the page has loaded.
+SHORT_REPLAY_S = 5.0
 
 
 def backed_off(scenario: Scenario, *, back_m: float = APPROACH_BACK_M, up_m: float = APPROACH_UP_M) -> Scenario:
@@ -52,6 +54,14 @@ def backed_off(scenario: Scenario, *, back_m: float = APPROACH_BACK_M, up_m: flo
 
 def _object_position(planner, task_id: str) -> np.ndarray:
     return planner.tasks()[task_id].tsr.X_0w.translation()
+
+
+def frame_story(meshcat, planner, task_id: str) -> None:
+    """The task's object in its own colour and the camera on it and the hand where it starts."""
+    model = planner.model
+    visualization.tint_task_objects(meshcat, model, [task_id])
+    p_hand = model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context).translation()
+    visualization.frame_task(meshcat, _object_position(planner, task_id), p_hand=p_hand)
 
 
 def _narrated_run(
@@ -115,7 +125,7 @@ def run_demo(html: Path, *, log=print) -> dict:
         lift_height_m=report.details.get("lift_height_m"),
         realtime_factor=report.realtime_factor,
     )
-    visualization.frame_task(meshcat, _object_position(planner, report.task))
+    frame_story(meshcat, planner, report.task)
     html.parent.mkdir(parents=True, exist_ok=True)
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
     summary["html"] = str(html)
@@ -148,9 +158,11 @@ def run_demo(html: Path, *, log=print) -> dict:
             visualization.draw_suggestion(meshcat_2, planner_2.model, q_refused, fallback.suggestion.q, time_s=_refusal_time(narration_2))
             meshcat_2.PublishRecording()
         narration_2.say((_refusal_time(narration_2) or 0.0) + 0.5, Caption("Default mode: the fallback searched nearby", words))
-    visualization.frame_task(meshcat_2, _object_position(planner_2, refusal.task))
+    frame_story(meshcat_2, planner_2, refusal.task)
     refusal_html = html.with_name(html.stem + "_sideboard" + html.suffix)
-    refusal_html.write_text(with_overlay(meshcat_2.StaticHtml(), narration_2))
+    refused_at = _refusal_time(narration_2)
+    start_s = refused_at + 0.05 if refused_at is not None and refusal.sim_time_s < SHORT_REPLAY_S else None
+    refusal_html.write_text(with_overlay(meshcat_2.StaticHtml(), narration_2, start_s=start_s))
     summary["sideboard"] = {
         "activated": refusal.activated,
         "feasible": refusal.feasible,
@@ -197,6 +209,11 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
     activated_at = next((entry.time_s for entry in narration.entries if entry.caption.kind == "active"), None)
     refusals = [q for q, result in planner.requests if not result.feasible]  # the hand where each search started
     refused = next((result for _, result in planner.requests if not result.feasible), None)
+    refused_at = _refusal_time(narration)
+    if refused is not None and refused.reason is not None and refused.reason.bodies and refused_at is not None:
+        # The refusal moment: the bodies of its reason red until the task activates.
+        model = planner.model
+        visualization.highlight_bodies(meshcat, refused.reason.bodies, model.plant, model.scene_graph, time_s=refused_at, until_s=activated_at)
     for k, ((t, suggestion), following) in enumerate(zip(offers, [t for t, _ in offers[1:]] + [activated_at])):
         path = f"explanation/suggestion_{k}"
         q_from = refusals[min(k, len(refusals) - 1)]
@@ -205,7 +222,7 @@ def _suggestion_story(html: Path, *, log=print) -> dict:
             hide_from(meshcat, nodes, following)
     meshcat.PublishRecording()
     visualization.draw_tsr_samples(meshcat, planner.tasks()[report.task].tsr)
-    visualization.frame_task(meshcat, _object_position(planner, report.task))
+    frame_story(meshcat, planner, report.task)
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
     first = offers[0][1] if offers else None
     story = {
@@ -245,16 +262,36 @@ def _crossing_story(html: Path, *, log=print) -> dict:
     the forearm has left, and the task is completed. Its replay goes to ``html``."""
     arguments.check_output_file(html, "--html (the crossing's replay)")
     log("[+] mug_table_crossing: a forearm crosses the approach while the task is active (re-checks at 5 Hz)")
-    legend = ["the forearm crosses at 0.1 m/s; the caption says PAUSED while a re-check fails", "blue dots: entry poses sampled from the mug's TSR"]
+    legend = [
+        "the forearm crosses at 0.1 m/s; the caption says PAUSED while a re-check fails",
+        "red: the bodies of the failed re-check; blue dots: entry poses sampled from the mug's TSR",
+    ]
+    pauses: list[list] = []  # [start, end, bodies] of every pause
+
+    def on_status(t, status):
+        paused = status.get("paused")
+        if paused is None:
+            if pauses and pauses[-1][1] is None:
+                pauses[-1][1] = t
+            return
+        if not pauses or pauses[-1][1] is not None:
+            pauses.append([t, None, set()])
+        pauses[-1][2].update((paused.get("reason") or {}).get("bodies") or ())
+
     meshcat, planner, narration, report = _narrated_run(
         load_scenario("mug_table_crossing"),
         "mug_table_crossing",
         "mug_table_crossing: paused for the forearm, resumed after it left",
         legend,
         log=log,
+        on_status=on_status,
     )
+    for start, end, bodies in pauses:  # the pause's moments: the bodies of its reason red
+        start = next((entry.time_s for entry in narration.entries if entry.caption.kind == "paused" and entry.time_s >= start - 0.2), start)
+        visualization.highlight_bodies(meshcat, sorted(bodies), planner.model.plant, planner.model.scene_graph, time_s=start, until_s=end)
+    meshcat.PublishRecording()
     visualization.draw_tsr_samples(meshcat, planner.tasks()[report.task].tsr)
-    visualization.frame_task(meshcat, _object_position(planner, report.task))
+    frame_story(meshcat, planner, report.task)
     html.write_text(with_overlay(meshcat.StaticHtml(), narration))
     rechecks = report.rechecks or {}
     paused = next((entry.caption for entry in narration.entries if entry.caption.kind == "paused"), None)

@@ -20,11 +20,14 @@ _MEASURE = re.compile(r"(?:by|within) ([\d.]+ mm)")
 @dataclass(frozen=True)
 class Caption:
     """One line of the page: ``headline`` (the mode and state), ``detail`` (why, or what next) and
-    ``kind``: default, checking, active, refused, completed, aborted, paused, guiding or walls."""
+    ``kind``: default, checking, active, refused, completed, aborted, paused, guiding or walls.
+    ``about``: what the reason is about in a few words (a pause's obstacle, "the forearm"), for the
+    timeline's merged lines."""
 
     headline: str
     detail: str = ""
     kind: str = "default"
+    about: str = ""
 
 
 def words(name: str) -> list[str]:
@@ -136,6 +139,20 @@ def _collision_sentence(detail: str, bodies: list[str], handles) -> str:
     return text
 
 
+def reason_subject(reason, handles=None) -> str:
+    """The body of a reason that is not the robot's (the obstacle: "the forearm"), in words; the
+    first body if all are the robot's, "" if the reason names none."""
+    reason = _as_dict(reason)
+    labels = _LABEL.findall(reason.get("detail", "")) or list(reason.get("bodies") or ())
+    if not labels:
+        return ""
+    if handles is None:
+        return body_phrase(labels[-1])  # a reason names the robot's body first
+    robot = handles.plant.GetModelInstanceName(handles.robot)
+    others = [label for label in labels if label.partition("::")[0] != robot]
+    return body_phrase((others or labels)[0], handles)
+
+
 def describe_reason(reason, failed_step: str | None = None, handles=None, *, via: str | None = None) -> str:
     """The reason of a refusal (``{kind, detail, bodies}`` or a planner ``Reason``) as a sentence,
     with the failed step first. ``via``: the via point the failing connection was heading to."""
@@ -181,6 +198,7 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
             f"PAUSED: {task} task, state '{status.get('sct_state')}': the arm holds",
             f"re-check failed: {why}; it goes on when a re-check passes (or abort)",
             "paused",
+            about=reason_subject(paused.get("reason") or {}, handles),
         )
     if status.get("mode") == "ACTIVE":
         task = status.get("task") or task
@@ -198,11 +216,11 @@ def describe_status(status: dict, handles=None, *, task: str | None = None, plan
         return Caption("DEFAULT: the virtual walls hold the arm", f"moving on would bring {body} {near} {wall}; move another way to go on", "walls")
     if reason:
         refused = reason.get("task") or task
-        headline = f"DEFAULT: shared control stays off for the {refused}"
+        headline = f"REFUSED: shared control stays off for the {refused}"
         if latency is not None:
             headline += f" (checked in {latency * 1e3:.0f} ms)"
         why = describe_reason(reason, reason.get("failed_step"), handles, via=(plan or {}).get("failed_via"))
-        return _with_guidance(Caption(headline, why, "refused"), status, refused)
+        return _with_guidance(Caption(headline, why, "refused", about=reason_subject(reason, handles)), status, refused)
     if visited and visited[-1] == "completed":
         done = visited[:-1]
         while "completed" in done:

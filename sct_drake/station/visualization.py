@@ -20,11 +20,14 @@ TSR_COLOR = Rgba(0.2, 0.5, 1.0, 0.6)
 REFINED_COLOR = Rgba(0.0, 0.75, 0.3, 1.0)  # green: not the red of a refusal, nor the mug's
 PATH_COLOR = Rgba(1.0, 0.8, 0.0, 1.0)
 HIGHLIGHT_COLOR = Rgba(1.0, 0.0, 0.0, 1.0)
+TASK_OBJECT_COLOR = Rgba(0.6, 0.35, 0.95, 1.0)  # the task's object: violet, not the red of a reason
 POINT_COLOR = Rgba(1.0, 0.0, 1.0, 1.0)
 GHOST_COLOR = Rgba(0.2, 0.85, 1.0, 0.35)  # the suggested hand: translucent cyan
 ARROW_COLOR = Rgba(0.2, 0.85, 1.0, 1.0)
 #: The node under a body's Meshcat path that holds the red copies of its geometry.
 HIGHLIGHT_NODE = "sct_drake_highlight"
+#: The node under a task object's body that holds its copies in the task's colour.
+TASK_NODE = "sct_drake_task_object"
 #: Environment variable with a ``web_url_pattern`` for Meshcat behind a proxy (``{host}``, ``{port}``).
 URL_PATTERN_VARIABLE = "SCT_DRAKE_MESHCAT_URL"
 
@@ -85,14 +88,17 @@ def draw_path(meshcat: Meshcat, positions: np.ndarray, *, path: str = "planning/
         _polyline(meshcat, path, np.asarray(positions), PATH_COLOR, width=4.0)
 
 
-def _set_visible(meshcat: Meshcat, path: str, visible: bool, time_s: float | None) -> None:
-    """``visible`` now, and with ``time_s`` from that time of the recording on (the opposite before)."""
+def _set_visible(meshcat: Meshcat, path: str, visible: bool, time_s: float | None, until_s: float | None = None) -> None:
+    """``visible`` now, and with ``time_s`` from that time of the recording on (the opposite before,
+    and again from ``until_s`` on if given)."""
     meshcat.SetProperty(path, "visible", visible)
     if time_s is not None:
         animation = meshcat.get_mutable_recording()
         frame = animation.frame(max(float(time_s), animation.start_time()))
         animation.SetProperty(0, path, "visible", not visible)
         animation.SetProperty(frame, path, "visible", visible)
+        if until_s is not None:
+            animation.SetProperty(max(animation.frame(float(until_s)), frame + 1), path, "visible", not visible)
 
 
 def _body_geometries(plant, scene_graph, label: str):
@@ -112,24 +118,46 @@ def _body_geometries(plant, scene_graph, label: str):
 
 
 def highlight_bodies(
-    meshcat: Meshcat, labels: list[str], plant, scene_graph, *, prefix: str = "illustration", time_s: float | None = None, on: bool = True
+    meshcat: Meshcat,
+    labels: list[str],
+    plant,
+    scene_graph,
+    *,
+    prefix: str = "illustration",
+    time_s: float | None = None,
+    until_s: float | None = None,
+    on: bool = True,
+    color: Rgba = HIGHLIGHT_COLOR,
+    node: str = HIGHLIGHT_NODE,
 ) -> None:
     """Draws the bodies named ``model::body`` red (``on=False``: as they were). ``plant`` and
     ``scene_graph``: a plant built from the scenario that Meshcat shows (the planning model's
-    will do: the same names). ``time_s``: red from this time of the recording on (publish the
-    recording again afterwards: ``meshcat.PublishRecording()``)."""
+    will do: the same names). ``time_s``: red from this time of the recording on, and ``until_s``
+    as they were again from then on (publish the recording again afterwards:
+    ``meshcat.PublishRecording()``). ``color`` and ``node``: another colour, in copies under another node."""
     for label in labels:
         found = _body_geometries(plant, scene_graph, label)
         if found is None:
             continue
         body_path, geometries = found
         for leaf, shape, X_FG in geometries:
-            copy = f"/drake/{prefix}/{body_path}/{HIGHLIGHT_NODE}/{leaf}"
+            copy = f"/drake/{prefix}/{body_path}/{node}/{leaf}"
             if on:
-                meshcat.SetObject(copy, shape, HIGHLIGHT_COLOR)
+                meshcat.SetObject(copy, shape, color)
                 meshcat.SetTransform(copy, X_FG)
-            _set_visible(meshcat, f"/drake/{prefix}/{body_path}/{leaf}", not on, time_s)
-            _set_visible(meshcat, copy, on, time_s)
+            _set_visible(meshcat, f"/drake/{prefix}/{body_path}/{leaf}", not on, time_s, until_s)
+            _set_visible(meshcat, copy, on, time_s, until_s)
+
+
+def tint_task_objects(meshcat: Meshcat, model, object_ids) -> None:
+    """The bodies of the task objects ``object_ids`` drawn in :data:`TASK_OBJECT_COLOR` (copies
+    that move with them, as :func:`highlight_bodies` draws): red stays for the bodies of a reason.
+    ``model``: a ``PlanningModel`` of the scenario shown."""
+    handles = model.handles
+    labels = [
+        handles.body_label(index) for object_id in object_ids if object_id in handles.objects for index in sorted(handles.object_bodies(object_id))
+    ]
+    highlight_bodies(meshcat, labels, model.plant, model.scene_graph, color=TASK_OBJECT_COLOR, node=TASK_NODE)
 
 
 def collision_point(model, q_full: np.ndarray, q_arm: np.ndarray | None, labels: list[str]) -> np.ndarray | None:
@@ -270,12 +298,27 @@ def clear_plan(meshcat: Meshcat, planner, plan) -> None:
 
 
 def frame_task(
-    meshcat: Meshcat, p_target, *, p_from=(0.0, 0.0, 0.9), distance: float = 1.15, azimuth_deg: float = -45.0, elevation_deg: float = 28.0
+    meshcat: Meshcat,
+    p_target,
+    *,
+    p_hand=None,
+    p_from=(0.0, 0.0, 0.9),
+    distance: float | None = None,
+    azimuth_deg: float = -45.0,
+    elevation_deg: float = 28.0,
 ) -> None:
     """Points the camera at ``p_target`` (the task's object), from ``distance`` behind it as seen
     from ``p_from`` (the user in the wheelchair), turned ``azimuth_deg`` about the vertical and
-    raised ``elevation_deg``: the object, the hand and the arm fill the view."""
+    raised ``elevation_deg``. With ``p_hand`` (where the hand starts) the camera looks at the middle
+    of the hand and the object, as close as frames both (a grasp and a lift of a few cm stay
+    visible); default distance without it 1.15 m."""
     p_target, p_from = np.asarray(p_target, dtype=float), np.asarray(p_from, dtype=float)
+    if p_hand is not None:
+        p_hand = np.asarray(p_hand, dtype=float)
+        if distance is None:  # the pair spans about half of the view's width
+            distance = float(np.clip(0.45 + 2.0 * np.linalg.norm(p_hand - p_target), 0.6, 1.2))
+        p_target = (p_target + p_hand) / 2.0
+    distance = 1.15 if distance is None else distance
     back = p_from - p_target
     heading = np.arctan2(back[1], back[0]) + np.radians(azimuth_deg)
     elevation = np.radians(elevation_deg)

@@ -131,7 +131,7 @@ def test_a_refusal_is_shown_in_words_with_the_bodies_red_and_the_point_marked(me
     session = make_teleop(load_scenario("container_sideboard"), meshcat, page=gate, back_off=False)
     session.advance(0.3)
     text = _page_text(session)
-    assert text.startswith("DEFAULT: shared control stays off for the container")
+    assert text.startswith("REFUSED: shared control stays off for the container")
     assert "A1: the hand's finger would hit the shelf's sideboard" in text
     assert meshcat.HasPath(f"/drake/illustration/shelf/sideboard/{HIGHLIGHT_NODE}/shelf/sideboard_visual")
     assert meshcat.HasPath("/drake/explanation/collision_point/ball")

@@ -1,12 +1,18 @@
 """The demo's HTML replays render offline in a real headless Chromium: the scene, not a blank page;
-the refusal replay shows the bodies of the reason red and says the reason in words; a snapshot of
-teleop mid-task shows the refined constraints.
+the refusal replay shows the bodies of the reason red, its REFUSED headline in its colour and the
+reason in words; the suggestion replay at the offer shows the ghost and its arrow (the whole path
+of each visible in the page's scene tree, cyan pixels on screen) and the refused bodies red; the
+crossing replay at its pause shows PAUSED in its colour, one merged line for the pause and the
+forearm red; a snapshot of teleop mid-task shows the refined constraints.
 
-With ``SCT_DRAKE_UPDATE_FIGURES=1`` the screenshots of the refusal replay and of teleop mid-task
-are also written to ``diagrams/figures/`` (``refusal_replay.png``, ``teleop_mid_task.png``).
+With ``SCT_DRAKE_UPDATE_FIGURES=1`` the screenshots are also written to ``diagrams/figures/``
+(``refusal_replay.png``, ``suggestion_replay.png``, ``crossing_pause.png``, ``teleop_mid_task.png``).
 """
 
+import html as html_lib
+import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -51,7 +57,7 @@ def demo_run(tmp_path_factory):
 FIGURES = Path(__file__).resolve().parent.parent.parent / "diagrams" / "figures"
 
 
-def _chromium(html: Path, *arguments: str) -> subprocess.CompletedProcess:
+def _chromium(html: Path, *arguments: str, fragment: str | None = None) -> subprocess.CompletedProcess:
     if not CHROMIUM:
         message = "Chromium is not installed: apt-get install chromium (.ci/run does; with CI set this fails)"
         if os.environ.get("CI"):
@@ -59,16 +65,19 @@ def _chromium(html: Path, *arguments: str) -> subprocess.CompletedProcess:
         pytest.skip(message)
     with tempfile.TemporaryDirectory() as profile:
         return subprocess.run(
-            [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *arguments, html.as_uri()], capture_output=True, text=True, timeout=120
+            [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *arguments, html.as_uri() + (f"#{fragment}" if fragment else "")],
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
 
 
-def _screenshot(html: Path, png: Path, *, figure: str | None = None) -> np.ndarray:
+def _screenshot(html: Path, png: Path, *, figure: str | None = None, at_s: float | None = None) -> np.ndarray:
     """The page as Chromium shows it (``figure``: also kept as ``diagrams/figures/<figure>``
-    with ``SCT_DRAKE_UPDATE_FIGURES`` set)."""
+    with ``SCT_DRAKE_UPDATE_FIGURES`` set; ``at_s``: a replay opened paused at that time)."""
     import matplotlib.image
 
-    _chromium(html, f"--screenshot={png}")
+    _chromium(html, f"--screenshot={png}", fragment=f"t={at_s}" if at_s is not None else None)
     assert png.is_file(), "Chromium wrote no screenshot"
     if figure and os.environ.get("SCT_DRAKE_UPDATE_FIGURES"):
         shutil.copyfile(png, FIGURES / figure)
@@ -111,6 +120,103 @@ def _overlay_text(html: Path) -> str:
     return " ".join(" ".join(parser.parts).split())
 
 
+#: What the page's scene tree has under a path at a replay time: every leaf below it with whether
+#: it and each of its ancestors is visible (null until the replay is at that time).
+_PROBE = """
+(function () {
+  const root = %(root)s, at = %(at)s;
+  if (!(viewer.animator.duration > 0 && Math.abs(viewer.animator.time - at) < 1e-3)) { return null; }
+  function leaves(node, chain, out, name) {
+    const names = Object.keys(node.children);
+    chain = chain.concat([node.object.visible]);
+    if (!names.length) { out[name] = chain.every((v) => v) && node.object.children.every((c) => c.visible); }
+    names.forEach((child) => leaves(node.children[child], chain, out, name + "/" + child));
+  }
+  let node = viewer.scene_tree, chain = [];
+  for (const part of root) { chain.push(node.object.visible); node = node.children[part]; if (!node) { return {}; } }
+  const out = {};
+  leaves(node, chain, out, "");
+  return JSON.stringify(out);
+})()
+"""
+
+
+def _evaluate(html: Path, expression: str, *, fragment: str, wait_s: float = 60.0):
+    """The value of the JavaScript ``expression`` in the page Chromium shows (through its DevTools
+    protocol on loopback), once it is not null."""
+    import time
+    import urllib.request
+
+    from websockets.sync.client import connect
+
+    if not CHROMIUM:
+        _chromium(html, "--dump-dom")  # skips, or fails with CI set
+    flags = [flag for flag in CHROMIUM_FLAGS if not flag.startswith("--timeout")]
+    with tempfile.TemporaryDirectory() as profile:
+        browser = subprocess.Popen(
+            [
+                CHROMIUM,
+                *flags,
+                f"--user-data-dir={profile}",
+                "--remote-debugging-port=0",
+                "--remote-debugging-address=127.0.0.1",
+                f"{html.as_uri()}#{fragment}",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            deadline = time.monotonic() + wait_s
+            active = Path(profile) / "DevToolsActivePort"
+            while not active.is_file() or not active.read_text().strip():
+                assert time.monotonic() < deadline and browser.poll() is None, "Chromium opened no DevTools port"
+                time.sleep(0.2)
+            port = active.read_text().split()[0]
+            while True:
+                pages = [
+                    target for target in json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=10)) if target["type"] == "page"
+                ]
+                if pages:
+                    break
+                assert time.monotonic() < deadline, "no page in Chromium"
+                time.sleep(0.2)
+            with connect(pages[0]["webSocketDebuggerUrl"], max_size=None) as devtools:
+                for number in range(1, 10_000):
+                    devtools.send(
+                        json.dumps({"id": number, "method": "Runtime.evaluate", "params": {"expression": expression, "returnByValue": True}})
+                    )
+                    while (answer := json.loads(devtools.recv(timeout=30))).get("id") != number:
+                        pass
+                    value = answer.get("result", {}).get("result", {}).get("value")
+                    if value is not None:
+                        return value
+                    assert time.monotonic() < deadline, f"no value after {wait_s} s: {answer}"
+                    time.sleep(0.5)
+        finally:
+            browser.terminate()
+            browser.wait(timeout=30)
+
+
+def _visible_leaves(html: Path, root: str, at_s: float) -> dict:
+    """``{leaf: visible}`` under Meshcat path ``root`` of the replay ``html`` opened at ``at_s``:
+    visible if the leaf and every group above it is, in the page's scene tree."""
+    script = _PROBE % {"root": json.dumps([part for part in root.split("/") if part]), "at": json.dumps(at_s)}
+    return {leaf.removesuffix("/<object>"): shown for leaf, shown in json.loads(_evaluate(html, script, fragment=f"t={at_s}")).items()}
+
+
+def _entries(html: Path) -> list[dict]:
+    """The captions of a replay, as its page holds them."""
+    match = re.search(r'data-entries="([^"]*)"', html.read_text())
+    return json.loads(html_lib.unescape(match.group(1)))
+
+
+def _box(pixels: np.ndarray, hex_color: str, tolerance: float = 0.06) -> int:
+    """How many pixels of the caption box (the top left of the page) have the colour ``#rrggbb``."""
+    rgb = np.array([int(hex_color[k : k + 2], 16) / 255.0 for k in (1, 3, 5)])
+    region = pixels[: pixels.shape[0] // 2, : pixels.shape[1] // 2]
+    return int((np.abs(region - rgb).max(axis=-1) < tolerance).sum())
+
+
 def test_demo_ends_with_the_summary_and_the_replay_files(demo_run):
     run, html = demo_run
     assert run.returncode == 0, run.stderr[-2000:]
@@ -129,7 +235,7 @@ def test_replay_screenshot_shows_the_robot_the_wheelchair_and_the_mug(demo_run, 
     red, green, blue = pixels[..., 0], pixels[..., 1], pixels[..., 2]
     # Not a blank page: many distinct colours.
     assert len(np.unique((pixels * 31).astype(int).reshape(-1, 3), axis=0)) > 200
-    mug = (red > 0.6) & (green < 0.3) & (blue < 0.3)  # the red mug
+    mug = (red > 0.45) & (blue > 0.75) & (green < 0.45) & (blue - green > 0.35)  # the task's object: violet
     robot = (blue > 0.4) & (red < 0.35) & (blue - red > 0.2)  # the arm's blue joints
     wheels = (red < 0.08) & (green < 0.08) & (blue < 0.08)  # the black wheels
     assert mug.sum() > 50, "no mug pixels"
@@ -137,7 +243,9 @@ def test_replay_screenshot_shows_the_robot_the_wheelchair_and_the_mug(demo_run, 
     assert wheels.sum() > 2000, "no wheelchair pixels"
 
 
-def test_sideboard_replay_screenshot_shows_the_bodies_of_the_reason_in_red(demo_run, tmp_path):
+def test_sideboard_replay_opens_paused_at_the_refusal_with_the_bodies_red_and_the_refused_headline_in_its_colour(demo_run, tmp_path):
+    from sct_drake.station.replay import KIND_COLORS
+
     _, html = demo_run
     pixels = _screenshot(html.with_name("replay_sideboard.html"), tmp_path / "sideboard.png", figure="refusal_replay.png")
     red, green, blue = pixels[..., 0], pixels[..., 1], pixels[..., 2]
@@ -145,13 +253,46 @@ def test_sideboard_replay_screenshot_shows_the_bodies_of_the_reason_in_red(demo_
     assert highlighted.sum() > 3000, f"{highlighted.sum()} red pixels"
     pin = (red > 0.8) & (green < 0.2) & (blue > 0.8)  # the magenta collision point
     assert pin.sum() > 20, "no collision point"
+    assert _box(pixels, KIND_COLORS["refused"]) > 1500, "no REFUSED badge in its colour"
 
 
 def test_sideboard_replay_page_says_the_failed_step_and_the_reason_in_words(demo_run):
     _, html = demo_run
     text = _overlay_text(html.with_name("replay_sideboard.html"))
-    assert "DEFAULT: shared control stays off for the container" in text
+    assert "REFUSED: shared control stays off for the container" in text
     assert "A1: the hand's finger would hit the shelf's sideboard" in text
+    assert "opened paused at" in text and "Open Controls (top right) > Animations" in text
+
+
+def test_suggestion_replay_at_the_offer_shows_the_ghost_and_its_arrow_and_the_refused_bodies_red(demo_run, tmp_path):
+    _, html = demo_run
+    page = html.with_name("replay_suggestion.html")
+    offer = next(entry["t"] for entry in _entries(page) if entry["kind"] == "guiding") + 0.3
+    leaves = _visible_leaves(page, "drake/explanation/suggestion_0", offer)
+    assert any(leaf.startswith("/ghost/") for leaf in leaves) and {"/arrow/shaft", "/arrow/head"} <= set(leaves), leaves
+    assert all(leaves.values()), f"hidden at the offer: {[leaf for leaf, shown in leaves.items() if not shown]}"
+    pixels = _screenshot(page, tmp_path / "suggestion.png", figure="suggestion_replay.png", at_s=offer)
+    red, green, blue = (pixels[:, 530:, k] for k in range(3))  # right of the caption box (its blue ACTIVE badge)
+    cyan = (blue > 0.6) & (green > 0.6) & (blue - red > 0.15) & (green - red > 0.1) & (abs(blue - green) < 0.2)  # the ghost, not the TSR's blue
+    assert cyan.sum() > 3000, f"{cyan.sum()} cyan pixels"
+    red, green, blue = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    assert ((red > 0.8) & (green < 0.2) & (blue < 0.2)).sum() > 2000, "the refused bodies are not red"
+
+
+def test_crossing_replay_at_the_pause_shows_paused_in_its_colour_one_line_for_the_pause_and_the_forearm_red(demo_run, tmp_path):
+    from sct_drake.station.replay import KIND_COLORS
+
+    _, html = demo_run
+    page = html.with_name("replay_crossing.html")
+    paused = [entry["t"] for entry in _entries(page) if entry["kind"] == "paused"]
+    assert len(paused) > 3  # the reason's distance changes at nearly every re-check
+    pixels = _screenshot(page, tmp_path / "crossing.png", figure="crossing_pause.png", at_s=(paused[0] + paused[-1]) / 2)
+    assert _box(pixels, KIND_COLORS["paused"]) > 1200, "no PAUSED badge in its colour"
+    red, green, blue = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    assert ((red > 0.8) & (green < 0.2) & (blue < 0.2)).sum() > 2000, "the bodies of the failed re-check are not red"
+    text = _overlay_text(page)
+    merged = re.findall(r"\d+\.\d-\d+\.\d s PAUSED: \d+ re-checks failed, the forearm", text)
+    assert len(merged) == 1 and text.count("PAUSED:") == 1, text
 
 
 def test_mug_replay_page_says_the_mode_the_states_and_the_completion(demo_run):
@@ -169,8 +310,9 @@ def test_mug_replay_page_says_the_mode_the_states_and_the_completion(demo_run):
 def test_crossing_replay_page_says_the_pause_its_reason_and_the_completion(demo_run):
     _, html = demo_run
     text = _overlay_text(html.with_name("replay_crossing.html"))
-    for said in ("PAUSED: mug task, state 'approach': the arm holds", "re-check failed: the hand", "DEFAULT: the mug task was completed"):
-        assert said in text
+    assert "DEFAULT: the mug task was completed" in text and "re-checks failed, the forearm" in text
+    paused = next(entry for entry in _entries(html.with_name("replay_crossing.html")) if entry["kind"] == "paused")
+    assert paused["headline"] == "PAUSED: mug task, state 'approach': the arm holds" and paused["detail"].startswith("re-check failed: the hand")
 
 
 def test_teleop_snapshot_mid_task_shows_the_refined_constraints(tmp_path):

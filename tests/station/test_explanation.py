@@ -115,7 +115,10 @@ def test_the_status_captions_say_the_mode_the_state_a_refusal_and_a_completion(h
     }
     refused = describe_status(_status(reason=reason, activation_latency_s=0.005), handles)
     assert refused == Caption(
-        "DEFAULT: shared control stays off for the container (checked in 5 ms)", "A1: the hand's finger would hit the shelf's sideboard", "refused"
+        "REFUSED: shared control stays off for the container (checked in 5 ms)",
+        "A1: the hand's finger would hit the shelf's sideboard",
+        "refused",
+        about="the shelf's sideboard",
     )
     done = describe_status(_status(completed=1, visited=["approach", "lift", "completed"]), task="mug")
     assert done == Caption("DEFAULT: the mug task was completed", "approach > lift > completed", "completed")

@@ -39,7 +39,7 @@ def test_the_overlay_puts_every_caption_into_the_page():
     narration = Narration(title="demo", legend=["red: the bodies of the reason"])
     narration.say(0.0, Caption("DEFAULT: you move the hand", "near an object, ..."))
     narration.say(
-        1.5, Caption("DEFAULT: shared control stays off for the container", "A1: the hand's finger would hit the shelf's sideboard", "refused")
+        1.5, Caption("REFUSED: shared control stays off for the container", "A1: the hand's finger would hit the shelf's sideboard", "refused")
     )
     page = with_overlay(PAGE, narration)
     assert page.index(f'id="{OVERLAY_ID}"') < page.rindex("</body>")
@@ -48,6 +48,36 @@ def test_the_overlay_puts_every_caption_into_the_page():
     assert "viewer.animator" in page  # the captions follow the animation's time
     with pytest.raises(ValueError, match="no </body>"):
         with_overlay("<html></html>", narration)
+
+
+def test_the_timeline_merges_a_run_of_paused_captions_into_one_line_with_the_failed_rechecks_and_the_obstacle():
+    narration = Narration()
+    narration.say(0.0, Caption("DEFAULT: you move the hand"), rechecks=0)
+    narration.say(1.0, Caption("ACTIVE: mug task, state 'approach'", "activated", "active"), rechecks=0)
+    for k, (t, part) in enumerate([(1.1, "finger"), (1.4, "thumb"), (4.2, "finger")]):
+        narration.say(
+            t,
+            Caption("PAUSED: mug task, state 'approach': the arm holds", f"the hand's {part} would hit the forearm", "paused", about="the forearm"),
+            rechecks=3 + 5 * k,
+        )
+    narration.say(7.4, Caption("ACTIVE: mug task, state 'approach'", "activated", "active"), rechecks=14)
+    rows = narration.timeline()
+    assert [row["text"] for row in rows] == [
+        "  0.0 s  DEFAULT: you move the hand",
+        "  1.0 s  ACTIVE: mug task, state 'approach'",
+        "1.1-7.4 s PAUSED: 11 re-checks failed, the forearm",
+        "  7.4 s  ACTIVE: mug task, state 'approach'",
+    ]
+    assert (rows[2]["first"], rows[2]["last"]) == (2, 4)  # the row is "now" for each of the three captions
+
+
+def test_a_replay_opened_at_a_moment_is_paused_there_and_says_how_to_scrub():
+    narration = Narration()
+    narration.say(0.0, Caption("REFUSED: shared control stays off for the container", "A1: ...", "refused"))
+    page = with_overlay(PAGE, narration, start_s=0.05)
+    assert 'data-start="0.050"' in page and "opened paused at 0.1 s" in page and "Open Controls (top right) &gt; Animations" in page
+    assert "animator.seek(start)" in page and "#&]t=" in page  # #t=SECONDS in the address opens it at another moment
+    assert 'data-start=""' in with_overlay(PAGE, narration)
 
 
 def test_a_caption_holds_until_the_next_and_repeats_are_dropped():
