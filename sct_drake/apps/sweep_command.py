@@ -34,11 +34,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument(
+        "--figure-from",
+        type=arguments.nonempty,
+        metavar="FILE.csv",
+        help="run no trials: draw the experiment's figure (Fig. 8 or Fig. 9) from the rows of FILE.csv, a trial log such as "
+        "diagrams/figures/drawer_v_trials.csv, into --out (a directory, or a FILE.png)",
+    )
     parser.set_defaults(run=run)
     return parser
 
 
+def figure_from(experiment: str, csv_path: str, out: str | None) -> str:
+    """The experiment's figure drawn from the trial log ``csv_path`` (no trial runs) into ``out``:
+    a ``.png`` path, or a directory (default ``results/<experiment>/``) that gets the figure's name."""
+    import csv
+
+    from sct_drake.experiments.table1.figures import write_plots
+    from sct_drake.experiments.table1.metrics import valid_rows
+
+    source = Path(csv_path)
+    try:
+        with source.open(newline="") as file:
+            rows = list(csv.DictReader(file))
+    except OSError as error:
+        raise arguments.OptionError(f"--figure-from {source}: cannot read it ({error.strerror or error})") from None
+    kinds = {row.get("experiment") for row in rows}
+    if not rows or kinds != {experiment}:
+        raise arguments.OptionError(
+            f"--figure-from {source}: not a {experiment} trial log (experiments: {', '.join(sorted(map(str, kinds))) or 'none'})"
+        )
+    target = Path(out) if out else Path("results") / experiment
+    directory, name = (target.parent, target.name) if target.suffix == ".png" else (target, None)
+    arguments.check_output_directory(directory, "--out")
+    written = write_plots(experiment, valid_rows(rows), directory, log=log, name=name)
+    if not written:
+        raise arguments.OptionError("--figure-from needs matplotlib (pip install 'sct-drake[plots]')")
+    return written[0]
+
+
 def run(args) -> int:
+    if getattr(args, "figure_from", None):
+        print(f"plot: {figure_from(args.experiment, args.figure_from, args.out)}")
+        return 0
     from sct_drake.experiments.table1.metrics import format_metrics
     from sct_drake.experiments.table1.sweep import default_out, run_sweep
 

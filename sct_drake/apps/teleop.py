@@ -24,6 +24,7 @@ from pydrake.systems.analysis import Simulator
 from sct_drake.apps import arguments
 from sct_drake.apps.demo import backed_off
 from sct_drake.apps.simulation import diagram_faults
+from sct_drake.apps.teleop_text import HELP_LINES, KEY_LABELS, KEYS_TABLE, LAG_SHOWN_S, LEGEND, NOTICE_S, summary_line
 from sct_drake.control.faults import add_counts
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.scene.joysticks import BrowserJoystick
@@ -33,41 +34,8 @@ from sct_drake.station.diagram import MakeSharedControlDiagram
 from sct_drake.station.explanation import Caption, WatchedPlanner, describe_status
 from sct_drake.station.hosts import LOOPBACK, host_address, is_loopback, open_warning
 from sct_drake.station.live import LiveGate
-from sct_drake.station.replay import Narration, with_overlay
-
-#: What each key does, as its control in the page is labelled (the default mode moves the hand in
-#: the world frame: x forward from the wheelchair, y to the left, z up).
-KEY_LABELS = {
-    "KeyW": "W: forward +x (rotate: roll +)",
-    "KeyS": "S: back -x (rotate: roll -)",
-    "KeyA": "A: left +y (rotate: pitch +)",
-    "KeyD": "D: right -y (rotate: pitch -)",
-    "KeyE": "E: up +z (rotate: yaw +)",
-    "KeyQ": "Q: down -z (rotate: yaw -)",
-    "KeyM": "M: switch move / rotate",
-    "KeyX": "X: abort the task",
-    "KeyG": "G: guide to the suggestion (then W)",
-}
-HELP_LINES = [
-    "In a task: W/S go on / back,",
-    "A/D and E/Q slide in its region.",
-    "Refused: the cyan ghost is where it would work;",
-    "G guides the hand there while W is held.",
-    "Gamepad: left stick = W/S, A/D;",
-    "right stick up/down = E/Q;",
-    "button 0 = M, 1 = X, 2 = G.",
-]
-LEGEND = [
-    "blue dots: the task's TSR samples; green lines: its refined constraints",
-    "yellow: the path A1-A2 planned; red: the bodies of a refusal, magenta pin: where they meet",
-]
-KEYS_HELP = (
-    "keys: W/S forward/back, A/D left/right, E/Q up/down (in rotate mode roll, pitch, yaw; in a task W/S go on/back "
-    "and A/D, E/Q slide in the region), M switches move/rotate, X aborts the task; after a refusal G guides the hand "
-    "to the suggested place (the cyan ghost) while W is held; a gamepad works too "
-    "(left stick W/S A/D, right stick E/Q, buttons 0 = M, 1 = X, 2 = G). Open the page's controls to see them."
-)
-
+from sct_drake.station.live_page import CAPTIONS_PATH
+from sct_drake.station.replay import Narration, overlay_html, with_overlay
 
 #: How far back along the hand's approach axis and how far up (m) the arm is tried, in turn, when the
 #: scenario starts within a task's activation distance.
@@ -107,7 +75,8 @@ class TeleopSession:
     to date (:meth:`advance`). ``meshcat`` draws; ``page`` is where the input comes from (a
     :class:`~sct_drake.station.live.LiveGate` in front of ``meshcat``; default ``meshcat`` itself, whose
     own input has no access control: tests on this machine). The page's controls (keys, help,
-    status lines) are added through ``page``."""
+    status lines) are added through ``page``; a :class:`~sct_drake.station.live.LiveGate` page also
+    shows the caption box (:mod:`sct_drake.station.live_page`), open from the start."""
 
     def __init__(self, scenario: Scenario, meshcat: Meshcat, *, page=None, record=None, planner=None, back_off: bool = True):
         planner = planner or PlanningSubsystem(scenario)
@@ -124,12 +93,15 @@ class TeleopSession:
         self.built = MakeSharedControlDiagram(scenario, meshcat, planner=self.planner, record=record, page=self.page)
         self.diagram = self.built.diagram
         self._recorder = self.diagram.GetSubsystemByName("joystick_recorder") if record is not None else None
-        for line in HELP_LINES:
-            self.page.AddButton(line)
         self.simulator = Simulator(self.diagram)
         self.context = self.simulator.get_mutable_context()
         self.built.initialize(self.context)
-        self.status_lines: list[str] = []  # the status as the page shows it, line by line
+        self.status_lines: list[str] = []  # the caption as text, line by line (the log's and the tests')
+        self.lag_s = 0.0  # how far the session is behind real time (set by its loop)
+        self.max_lag_s = 0.0
+        self.latencies_s: list[float] = []  # every activation request to ACTIVE (or refused), wall s
+        self._notice_until = -1.0  # "nothing to abort" shown until this simulated time
+        self._x_clicks = 0  # the X presses seen so far
         self._caption = None
         self._drawn = None  # the plan result drawn
         self._mode = "DEFAULT"
@@ -137,8 +109,12 @@ class TeleopSession:
         self._ghost = None  # the suggestion drawn
         X = self.built.handles.end_effector_frame.CalcPoseInWorld(self.built.handles.plant.GetMyContextFromRoot(self.context))
         nearest = min(self.planner.tasks().values(), key=lambda task: task.tsr.distance(X))
-        visualization.frame_task(meshcat, nearest.tsr.X_0w.translation(), distance=0.9)
+        visualization.frame_task(meshcat, nearest.tsr.X_0w.translation(), p_hand=X.translation(), shift=0.25)
+        if hasattr(self.page, "overlay"):  # the caption box in the live page, fed by _publish
+            self.page.overlay.set_html(overlay_html(self.narration, live_url=CAPTIONS_PATH, help_lines=HELP_LINES))
+        self.simulator.Initialize()  # the visualizer draws the scene anew at its initialization: tinted after it
         self.diagram.ForcedPublish(self.context)
+        visualization.tint_task_objects(meshcat, self.planner.model, list(self.planner.tasks()))
         self.update_page()
 
     # -- what the page says ---------------------------------------------------------------------
@@ -152,14 +128,33 @@ class TeleopSession:
 
     def _show(self, caption) -> None:
         if caption != self._caption:
-            visualization.show_status(self.page, f"{caption.headline}\n{caption.detail}", previous=self.status_lines)
+            self.status_lines[:] = visualization.status_lines(f"{caption.headline}\n{caption.detail}")
             self.narration.say(self.context.get_time(), caption)
             self._caption = caption
+            self._publish()
+
+    def _publish(self) -> None:
+        """The captions to the live page's box (nothing waits for the browser: it fetches them)."""
+        if hasattr(self.page, "overlay"):
+            self.page.overlay.publish(self.narration.to_json(), self.narration.timeline(), self.lag_text())
+
+    def lag_text(self) -> str:
+        """The line that says the session is behind real time, and by how much ("" if it keeps up)."""
+        if self.lag_s <= LAG_SHOWN_S:
+            return ""
+        return f"behind real time by {self.lag_s:.1f} s: this machine simulates slower than the clock (the arm moves slower than asked)"
+
+    def set_lag(self, lag_s: float) -> None:
+        """How far (wall s) the simulation is behind real time, from the session's loop."""
+        shown = self.lag_text()
+        self.lag_s, self.max_lag_s = float(lag_s), max(self.max_lag_s, float(lag_s))
+        if self.lag_text() != shown:
+            self._publish()
 
     def _checking(self, task_id: str) -> None:
-        """The planner was asked (inside the state machine's update): say so before it answers."""
+        """The planner was asked (inside the state machine's update): say so. Nothing here waits for
+        the browser: the time of this check is the activation latency the caption reports."""
         self._show(Caption(f"checking the {task_id} task...", "A1-A2: can the hand get there from here?", "checking"))
-        self.meshcat.Flush()
 
     def update_page(self) -> None:
         """The caption of the current status, and the drawings of the plan in force."""
@@ -176,8 +171,13 @@ class TeleopSession:
             visualization.draw_plan(self.meshcat, self.planner, latest, q_full)
             self._drawn = latest
         self._draw_suggestion(status.get("suggestion"))
+        if len(plans) > len(self.latencies_s) and status["activation_latency_s"] is not None:
+            self.latencies_s.append(float(status["activation_latency_s"]))
         self._mode = status["mode"]
         self._task = status.get("task") or self._task
+        if self.context.get_time() < self._notice_until and status["mode"] == "DEFAULT":
+            self._show(Caption("DEFAULT: nothing to abort", "X aborts an active task; no task is active", "default"))
+            return
         self._show(describe_status(status, self.built.handles, task=self._task, plan=self.planner.latest_json(), control_mode=self.control_mode()))
 
     def _draw_suggestion(self, suggestion: dict | None) -> None:
@@ -190,14 +190,24 @@ class TeleopSession:
             visualization.draw_suggestion(self.meshcat, self.planner.model, np.array(self.planner.requests[-1][0]), suggestion["q"])
         self._ghost = suggestion
 
+    def _abort_clicks(self) -> int:
+        name = KEY_LABELS["KeyX"]
+        return self.page.GetButtonClicks(name) if name in self.page.GetButtonNames() else 0
+
     def advance(self, dt: float) -> None:
-        """Simulates ``dt`` more seconds, then brings the page up to date."""
+        """Simulates ``dt`` more seconds, then brings the page up to date (an X pressed while no task
+        was active: "nothing to abort" for :data:`NOTICE_S`)."""
+        active = self._mode == "ACTIVE"
         self.simulator.AdvanceTo(self.context.get_time() + dt)
+        clicks = self._abort_clicks()
+        if clicks > self._x_clicks and not active and self.status()["mode"] == "DEFAULT":
+            self._notice_until = self.context.get_time() + NOTICE_S
+        self._x_clicks = clicks
         self.update_page()
 
     def static_html(self) -> str:
         """The page now, as a self-contained snapshot with the session's captions over it."""
-        return with_overlay(self.meshcat.StaticHtml(), self.narration)
+        return with_overlay(self.meshcat.StaticHtml(), self.narration, help_lines=HELP_LINES)
 
     def summary(self, wall_s: float, *, ended: str) -> dict:
         """What the session did: ``ended`` (why), wall and simulated seconds, tasks completed,
@@ -211,6 +221,9 @@ class TeleopSession:
             "sim_s": round(self.context.get_time(), 3),
             "tasks_completed": int(status["completed"]),
             "activations": int(status["activations"]),
+            "checks": len(self.latencies_s),
+            "activation_latency_ms": [round(value * 1e3, 1) for value in self.latencies_s],
+            "max_behind_real_time_s": round(self.max_lag_s, 3),
             "faults": dict(sorted(faults.items())),
             "refused_connections": self.page.refused() if hasattr(self.page, "refused") else {},
         }
@@ -228,20 +241,6 @@ def make_teleop(scenario: Scenario, meshcat: Meshcat, *, page=None, record=None,
     the scenario (default: built here); ``back_off``: start back from a start within a task's
     activation distance."""
     return TeleopSession(scenario, meshcat, page=page, record=record, planner=planner, back_off=back_off)
-
-
-def _counts(counts: dict) -> str:
-    return ", ".join(f"{kind} {count}" for kind, count in counts.items()) or "none"
-
-
-def summary_line(summary: dict) -> str:
-    """The one line a session ends with."""
-    completed = summary["tasks_completed"]
-    return (
-        f"teleop ended ({summary['ended']}) after {summary['wall_s']:.1f} s ({summary['sim_s']:.1f} s simulated): "
-        f"{completed} task{'' if completed == 1 else 's'} completed, {summary['activations']} activations; "
-        f"faults: {_counts(summary['faults'])}; refused connections: {_counts(summary['refused_connections'])}"
-    )
 
 
 class _StopRequests:
@@ -312,14 +311,16 @@ def run_teleop(
             if record is not None:
                 log(f"recording the joystick to {record}")
             log(f"open {gate.web_url()} in a browser")
-            log(KEYS_HELP)
+            log(KEYS_TABLE)
             start = time.monotonic()
+            ended = "an error"
             try:
                 ended = _drive(session, gate, requests, lambda: duration is None or time.monotonic() - start < duration, log)
             except KeyboardInterrupt:  # a second signal while the session was ending
                 ended = "SIGINT"
-            summary = session.summary(time.monotonic() - start, ended=ended)
-            log(summary_line(summary))
+            finally:  # whatever ended it, the summary
+                summary = session.summary(time.monotonic() - start, ended=ended)
+                log(summary_line(summary))
             return summary
         finally:
             if session is not None:
@@ -344,9 +345,12 @@ def _drive(session: TeleopSession, gate: LiveGate, requests: _StopRequests, time
     while (why := ending()) is None and gate.GetNumActiveConnections() == 0:
         requests.event.wait(0.1)
     session.simulator.set_target_realtime_rate(1.0)
+    session.simulator.ResetStatistics()  # real time from here (not from the session's start: no catching up)
+    wall_0, sim_0 = time.monotonic(), session.context.get_time()
     last, connected = None, True
     while why is None:
         session.advance(0.1)
+        session.set_lag((time.monotonic() - wall_0) - (session.context.get_time() - sim_0))
         if session._caption != last:
             last = session._caption
             log(f"{last.headline}: {last.detail}" if last.detail else last.headline)
@@ -358,12 +362,13 @@ def _drive(session: TeleopSession, gate: LiveGate, requests: _StopRequests, time
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``sct-drake teleop``; its help ends with the keys (:data:`KEYS_HELP`)."""
+    """The options of ``sct-drake teleop``; its help ends with the keys (:data:`KEYS_TABLE`)."""
     parser.description = (
         "Interactive shared control in the browser: open the printed URL (its token is what lets the page "
         "drive the arm). The session ends on --duration, Ctrl-C or SIGTERM with a one-line summary."
     )
-    parser.epilog = KEYS_HELP[0].upper() + KEYS_HELP[1:]
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter  # the keys' table as it is
+    parser.epilog = KEYS_TABLE
     parser.add_argument("scenario", help="scenario name (diagrams/NAME.yaml) or file")
     parser.add_argument("--port", type=arguments.port, default=0, help="the page's port (default: any free port)")
     parser.add_argument(

@@ -37,6 +37,7 @@ from sct_drake.station.live_input import (
     Gamepad,
     decode_frame,
 )
+from sct_drake.station.live_page import CAPTIONS_PATH, PageOverlay
 
 #: Largest websocket message the gate reads at all: beyond it the connection is closed (the page
 #: reconnects) and counted as oversized.
@@ -78,6 +79,7 @@ class LiveGate:
         self._requested_port = int(port)
         self.token = token or secrets.token_urlsafe(24)
         self._max_frame = int(max_frame_bytes)
+        self.overlay = PageOverlay()  # the session's caption box in the page, and its captions
         self._lock = threading.Lock()
         self._clicks: dict[str, int] = {}
         self._gamepad = Gamepad()
@@ -293,12 +295,20 @@ class LiveGate:
                     return self._refuse(connection, "bad_origin")
                 return None  # the websocket handshake goes on: _handle
             page = parts.path in PAGE_PATHS
-            if page and not self._token_ok(parts.query):
+            if (page or parts.path == CAPTIONS_PATH) and not self._token_ok(parts.query):
                 return self._refuse(connection, "page_without_token")
+            if parts.path == CAPTIONS_PATH:
+                return self._captions(connection)
             return await self._proxy(connection, parts.path, page=page)
         except Exception:  # noqa: BLE001
             self._count(GATE_ERROR)
             return connection.respond(http.HTTPStatus.INTERNAL_SERVER_ERROR, "Internal error\n")
+
+    def _captions(self, connection):
+        body = self.overlay.payload()
+        headers = Headers({"Content-Type": "application/json", "Content-Length": str(len(body)), "Cache-Control": "no-store"})
+        headers["X-Content-Type-Options"] = "nosniff"
+        return Response(200, "OK", headers, body)
 
     async def _proxy(self, connection, path: str, *, page: bool):
         """Drake's answer to ``GET path`` (no query: the token stays here)."""
@@ -309,6 +319,8 @@ class LiveGate:
         except Exception:  # noqa: BLE001
             self._count(UPSTREAM_UNAVAILABLE)
             return connection.respond(http.HTTPStatus.BAD_GATEWAY, "The viewer is not available\n")
+        if page:  # Drake's page with the session's caption box
+            body = self.overlay.inject(body)
         out = Headers()
         out["Content-Length"] = str(len(body))
         out["Cache-Control"] = "no-store" if page else headers.get("cache-control", "no-cache")

@@ -120,6 +120,7 @@ _STYLE = f"""
 #{OVERLAY_ID} {{ position: fixed; left: 12px; top: 12px; max-width: 500px; max-height: calc(100vh - 40px); z-index: 10;
   padding: 10px 14px; background: rgba(22, 24, 30, 0.84); color: #f4f4f4; border-left: 6px solid #9aa4b2; border-radius: 6px;
   font: 14px/1.35 system-ui, -apple-system, "Segoe UI", sans-serif; pointer-events: none; box-sizing: border-box; }}
+#{OVERLAY_ID}.live {{ top: 56px; }}  /* below the live page's frame-rate panel */
 #{OVERLAY_ID} .title {{ font-size: 12px; color: #b8c0cc; }}
 #{OVERLAY_ID} .headline {{ font-size: 17px; font-weight: 600; margin-top: 2px; }}
 #{OVERLAY_ID} .badge {{ display: inline-block; padding: 1px 8px; margin-right: 6px; border-radius: 4px; color: #111;
@@ -194,6 +195,10 @@ _SCRIPT = """
         t = animator.time;
       }
     } catch (e) {}
+    render(t);
+    requestAnimationFrame(tick);
+  }
+  function render(t) {
     let index = 0;
     entries.forEach((entry, k) => { if (entry.t <= t + 1e-6) { index = k; } });
     if (index !== shown && entries.length) {
@@ -201,11 +206,10 @@ _SCRIPT = """
       show(entries[index]);
       mark(index);
     }
-    requestAnimationFrame(tick);
   }
   function poll() {  // a live session: its captions come from the gate
     fetch(live + window.location.search, {cache: "no-store"}).then((r) => r.json()).then((data) => {
-      entries = data.entries; rows = data.rows; fill(); shown = -1;
+      entries = data.entries; rows = data.rows; fill(); shown = -1; render(Infinity);
       extra.textContent = data.extra || "";
       extra.style.display = data.extra ? "block" : "none";
     }).catch(() => {}).finally(() => setTimeout(poll, 300));
@@ -238,9 +242,10 @@ def overlay_html(narration: Narration, *, start_s: float | None = None, live_url
         "data-live": live_url or "",
     }
     attributes = " ".join(f'{name}="{escape(value)}"' for name, value in attributes.items())
+    live_class = ' class="live"' if live_url else ""
     return (
         f"<style>{_STYLE}</style>\n"
-        f'<div id="{OVERLAY_ID}" {attributes}>'
+        f'<div id="{OVERLAY_ID}"{live_class} {attributes}>'
         f'<div class="title">{escape(narration.title)}</div>'
         f'<div class="headline">{escape(last["headline"])}</div><div class="detail">{escape(last["detail"])}</div>'
         '<div class="extra" style="display: none"></div>'

@@ -194,9 +194,9 @@ def collision_point(model, q_full: np.ndarray, q_arm: np.ndarray | None, labels:
 def mark_point(meshcat: Meshcat, p_W, *, path: str = "explanation/collision_point", time_s: float | None = None) -> None:
     """A magenta ball with a pin standing on it at ``p_W`` (shown from ``time_s`` of the recording on)."""
     p_W = np.asarray(p_W, dtype=float)
-    meshcat.SetObject(f"{path}/ball", Sphere(0.016), POINT_COLOR)
+    meshcat.SetObject(f"{path}/ball", Sphere(0.02), POINT_COLOR)
     meshcat.SetTransform(f"{path}/ball", RigidTransform(p_W))
-    meshcat.SetObject(f"{path}/pin", Cylinder(0.003, 0.12), POINT_COLOR)
+    meshcat.SetObject(f"{path}/pin", Cylinder(0.005, 0.12), POINT_COLOR)
     meshcat.SetTransform(f"{path}/pin", RigidTransform(p_W + [0.0, 0.0, 0.06]))
     for node in ("ball", "pin"):
         _set_visible(meshcat, f"/drake/{path}/{node}", True, time_s)
@@ -306,6 +306,7 @@ def frame_task(
     distance: float | None = None,
     azimuth_deg: float = -45.0,
     elevation_deg: float = 28.0,
+    shift: float = 0.1,
 ) -> None:
     """Points the camera at ``p_target`` (the task's object), from ``distance`` behind it as seen
     from ``p_from`` (the user in the wheelchair), turned ``azimuth_deg`` about the vertical and
@@ -323,7 +324,11 @@ def frame_task(
     heading = np.arctan2(back[1], back[0]) + np.radians(azimuth_deg)
     elevation = np.radians(elevation_deg)
     offset = distance * np.array([np.cos(elevation) * np.cos(heading), np.cos(elevation) * np.sin(heading), np.sin(elevation)])
-    meshcat.SetCameraPose(p_target + offset, p_target)
+    # Camera and target moved to the left by ``shift`` of the distance: the scene sits right of the
+    # middle, beside the caption box (top left), not under it.
+    left = np.cross([0.0, 0.0, 1.0], -offset / np.linalg.norm(offset))
+    left = shift * distance * left / max(np.linalg.norm(left), 1e-9)
+    meshcat.SetCameraPose(p_target + offset + left, p_target + left)
 
 
 def frame_scene(meshcat: Meshcat, target=(0.75, -0.45, 0.75), camera=(-0.35, -2.1, 1.55)) -> None:

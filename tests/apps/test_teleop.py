@@ -3,6 +3,7 @@ end-effector and drive a task to completion, and the page says what each key doe
 robot decides. The sessions here take their input through a ``LiveGate`` (``gate.inject``: the
 checks a browser's frame goes through); ``tests/station/test_live_gate.py`` connects real websockets."""
 
+import json
 import re
 import subprocess
 import sys
@@ -86,8 +87,8 @@ def test_the_controls_say_what_each_key_and_gamepad_button_does(meshcat, gate):
     make_teleop(load_scenario("container_sideboard"), meshcat, page=gate, back_off=False)
     names = meshcat.GetButtonNames()  # as the page shows them
     assert set(KEY_LABELS.values()) <= set(names)
-    assert set(HELP_LINES) <= set(names)
-    assert any("Gamepad" in name for name in names)
+    assert not set(HELP_LINES) & set(names)  # the help is in the caption box, not dummy buttons
+    assert any("gamepad" in line for line in HELP_LINES)
     assert not [name for name in names if name.startswith("joystick ")]  # no raw "joystick KeyW"
     assert set(gate.GetButtonNames()) == set(names)  # every control's clicks are counted by the gate, none by Meshcat
 
@@ -100,6 +101,48 @@ def test_the_page_says_default_before_any_input_when_the_start_is_backed_out_of_
     assert _page_text(session).startswith("DEFAULT: you move the hand")
     assert not any("ACTIVE" in line for line in meshcat.GetButtonNames())
     assert session.planner.requests == []  # nothing was checked before the user drove there
+
+
+def test_x_with_no_task_active_says_there_is_nothing_to_abort_and_changes_nothing(meshcat, gate):
+    session = make_teleop(load_scenario("mug_table"), meshcat, page=gate)
+    session.advance(0.3)
+    press_key(gate, "KeyX")
+    session.advance(0.3)
+    assert _page_text(session).startswith("DEFAULT: nothing to abort") and "no task is active" in _page_text(session)
+    assert session.status()["mode"] == "DEFAULT" and "aborted" not in session.status()["visited"]
+    session.advance(2.5)  # the notice goes, the status caption is back
+    assert _page_text(session).startswith("DEFAULT: you move the hand")
+
+
+def test_the_checks_caption_waits_for_no_browser(meshcat, gate):
+    """The activation latency is the check's own time: showing "checking..." flushes nothing to the
+    browser (a slow page would otherwise count in it)."""
+
+    class NoFlush:
+        def __init__(self, meshcat):
+            self._meshcat = meshcat
+
+        def Flush(self):
+            raise AssertionError("the check waited for the browser")
+
+        def __getattr__(self, name):
+            return getattr(self._meshcat, name)
+
+    session = make_teleop(load_scenario("mug_table"), meshcat, page=gate, back_off=False)
+    session.meshcat = NoFlush(meshcat)
+    session.advance(0.5)  # within the activation distance: checked and activated
+    assert session.status()["mode"] == "ACTIVE" and session.latencies_s == [session.status()["activation_latency_s"]]
+
+
+def test_the_caption_says_when_the_session_falls_behind_real_time_and_by_how_much(meshcat, gate):
+    session = make_teleop(load_scenario("mug_table"), meshcat, page=gate)
+    session.set_lag(0.1)
+    assert session.lag_text() == ""
+    session.set_lag(1.26)
+    assert session.lag_text().startswith("behind real time by 1.3 s")
+    assert json.loads(gate.overlay.payload())["extra"] == session.lag_text()
+    session.set_lag(0.0)
+    assert json.loads(gate.overlay.payload())["extra"] == "" and session.summary(1.0, ended="test")["max_behind_real_time_s"] == 1.26
 
 
 @pytest.mark.slow

@@ -141,67 +141,80 @@ _PROBE = """
 """
 
 
-def _evaluate(html: Path, expression: str, *, fragment: str, wait_s: float = 60.0):
-    """The value of the JavaScript ``expression`` in the page Chromium shows (through its DevTools
-    protocol on loopback), once it is not null."""
-    import time
-    import urllib.request
+class _DevTools:
+    """A headless Chromium showing ``url``, driven through its DevTools protocol (on loopback)."""
 
-    from websockets.sync.client import connect
+    def __init__(self, url: str, wait_s: float = 60.0):
+        self.url, self.wait_s = url, wait_s
 
-    if not CHROMIUM:
-        _chromium(html, "--dump-dom")  # skips, or fails with CI set
-    flags = [flag for flag in CHROMIUM_FLAGS if not flag.startswith("--timeout")]
-    with tempfile.TemporaryDirectory() as profile:
-        browser = subprocess.Popen(
-            [
-                CHROMIUM,
-                *flags,
-                f"--user-data-dir={profile}",
-                "--remote-debugging-port=0",
-                "--remote-debugging-address=127.0.0.1",
-                f"{html.as_uri()}#{fragment}",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        try:
-            deadline = time.monotonic() + wait_s
-            active = Path(profile) / "DevToolsActivePort"
-            while not active.is_file() or not active.read_text().strip():
-                assert time.monotonic() < deadline and browser.poll() is None, "Chromium opened no DevTools port"
-                time.sleep(0.2)
-            port = active.read_text().split()[0]
-            while True:
-                pages = [
-                    target for target in json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=10)) if target["type"] == "page"
-                ]
-                if pages:
-                    break
-                assert time.monotonic() < deadline, "no page in Chromium"
-                time.sleep(0.2)
-            with connect(pages[0]["webSocketDebuggerUrl"], max_size=None) as devtools:
-                for number in range(1, 10_000):
-                    devtools.send(
-                        json.dumps({"id": number, "method": "Runtime.evaluate", "params": {"expression": expression, "returnByValue": True}})
-                    )
-                    while (answer := json.loads(devtools.recv(timeout=30))).get("id") != number:
-                        pass
-                    value = answer.get("result", {}).get("result", {}).get("value")
-                    if value is not None:
-                        return value
-                    assert time.monotonic() < deadline, f"no value after {wait_s} s: {answer}"
-                    time.sleep(0.5)
-        finally:
-            browser.terminate()
-            browser.wait(timeout=30)
+    def __enter__(self) -> "_DevTools":
+        import time
+        import urllib.request
+
+        from websockets.sync.client import connect
+
+        if not CHROMIUM:
+            _chromium(Path(__file__), "--dump-dom")  # skips, or fails with CI set
+        flags = [flag for flag in CHROMIUM_FLAGS if not flag.startswith("--timeout")]
+        self._profile = tempfile.TemporaryDirectory()
+        profile = self._profile.name
+        arguments = [f"--user-data-dir={profile}", "--remote-debugging-port=0", "--remote-debugging-address=127.0.0.1", self.url]
+        self._browser = subprocess.Popen([CHROMIUM, *flags, *arguments], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + self.wait_s
+        active = Path(profile) / "DevToolsActivePort"
+        while not active.is_file() or not active.read_text().strip():
+            assert time.monotonic() < deadline and self._browser.poll() is None, "Chromium opened no DevTools port"
+            time.sleep(0.2)
+        port = active.read_text().split()[0]
+        while not (pages := [t for t in json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=10)) if t["type"] == "page"]):
+            assert time.monotonic() < deadline, "no page in Chromium"
+            time.sleep(0.2)
+        self._connect = connect(pages[0]["webSocketDebuggerUrl"], max_size=None)
+        self._socket = self._connect.__enter__()
+        self._number = 0
+        return self
+
+    def call(self, method: str, **params) -> dict:
+        self._number += 1
+        self._socket.send(json.dumps({"id": self._number, "method": method, "params": params}))
+        while (answer := json.loads(self._socket.recv(timeout=60))).get("id") != self._number:
+            pass
+        return answer.get("result", {})
+
+    def evaluate(self, expression: str, wait_s: float | None = None):
+        """The value of the JavaScript ``expression`` once it is not null (asserts it comes)."""
+        import time
+
+        deadline = time.monotonic() + (wait_s or self.wait_s)
+        while (value := self.call("Runtime.evaluate", expression=expression, returnByValue=True).get("result", {}).get("value")) is None:
+            assert time.monotonic() < deadline, f"no value of {expression[:200]}"
+            time.sleep(0.5)
+        return value
+
+    def screenshot(self, png: Path, *, figure: str | None = None) -> np.ndarray:
+        import base64
+
+        import matplotlib.image
+
+        png.write_bytes(base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"]))
+        if figure and os.environ.get("SCT_DRAKE_UPDATE_FIGURES"):
+            shutil.copyfile(png, FIGURES / figure)
+        return matplotlib.image.imread(str(png))[:, :, :3]
+
+    def __exit__(self, *exc) -> None:
+        self._connect.__exit__(None, None, None)
+        self._browser.terminate()
+        self._browser.wait(timeout=30)
+        self._profile.cleanup()
 
 
 def _visible_leaves(html: Path, root: str, at_s: float) -> dict:
     """``{leaf: visible}`` under Meshcat path ``root`` of the replay ``html`` opened at ``at_s``:
     visible if the leaf and every group above it is, in the page's scene tree."""
     script = _PROBE % {"root": json.dumps([part for part in root.split("/") if part]), "at": json.dumps(at_s)}
-    return {leaf.removesuffix("/<object>"): shown for leaf, shown in json.loads(_evaluate(html, script, fragment=f"t={at_s}")).items()}
+    with _DevTools(f"{html.as_uri()}#t={at_s}") as page:
+        leaves = json.loads(page.evaluate(script))
+    return {leaf.removesuffix("/<object>"): shown for leaf, shown in leaves.items()}
 
 
 def _entries(html: Path) -> list[dict]:
@@ -331,6 +344,37 @@ def test_teleop_snapshot_mid_task_shows_the_refined_constraints(tmp_path):
     constraints = (green - np.maximum(red, blue)) > 0.15  # the refined constraints: nothing else in the scene is green
     assert constraints.sum() > 300, f"{constraints.sum()} pixels of the refined constraints"
     assert "ACTIVE: mug task, state 'pre_grasp'" in _overlay_text(html)
+
+
+_HEADLINE = "(document.querySelector('#sct-drake-explanation .headline') || {}).textContent || null"
+
+
+def test_live_teleop_shows_its_caption_box_from_the_start_default_then_active_with_the_state(tmp_path):
+    """The live page (through the gate) shows the session's caption box open over the scene: DEFAULT
+    at first, and mid-task the ACTIVE badge in its colour with the SCT state (a screenshot's pixels)."""
+    from meshcat_input import drive_teleop
+
+    from sct_drake.apps.teleop import make_teleop, start_viewer
+    from sct_drake.scene.scenario import load_scenario
+    from sct_drake.station.live import LiveGate
+    from sct_drake.station.replay import KIND_COLORS
+
+    meshcat = start_viewer()
+    with LiveGate(meshcat) as gate:
+        session = make_teleop(load_scenario("mug_table"), meshcat, page=gate)
+        with _DevTools(gate.web_url()) as page:
+            first = page.evaluate(f"(t => t && t.startsWith('DEFAULT') ? t : null)({_HEADLINE})")
+            assert first.startswith("DEFAULTyou move the hand")  # the badge, then the words
+            drive_teleop(session, "mug", lambda s: s["sct_state"] == "pre_grasp")
+            mid = page.evaluate(f"(t => t && t.includes('pre_grasp') ? t : null)({_HEADLINE})")
+            assert mid == "ACTIVEmug task, state 'pre_grasp'"
+            page.evaluate("new Promise(done => setTimeout(() => done(1), 1500))")  # the scene catches up
+            pixels = page.screenshot(tmp_path / "live.png", figure="teleop_live.png")
+            text = page.evaluate("document.getElementById('sct-drake-explanation').innerText")
+    assert "keys: W/S forward/back" in text and "checking the mug task" in text  # the keys, and the timeline
+    assert _box(pixels, KIND_COLORS["active"]) > 800, "no ACTIVE badge in its colour"
+    panel = (np.abs(pixels[60:300, 20:480] - np.array([0.12, 0.13, 0.16])).max(axis=-1) < 0.08).mean()
+    assert panel > 0.3, f"the caption box is not open over the scene ({panel:.0%} of its area)"
 
 
 def test_the_live_teleop_page_connects_through_the_gate_in_chromium(tmp_path):

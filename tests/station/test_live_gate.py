@@ -10,6 +10,7 @@ websocket client (the ``websockets`` sync client) on loopback.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import re
@@ -226,6 +227,24 @@ def test_the_page_is_served_only_with_the_token(session):
             urllib.request.urlopen(url, timeout=10)
         assert refusal.value.code == 403
     assert gate.refused() == {"page_without_token": 2}
+
+
+def test_the_page_carries_the_sessions_caption_box_and_its_captions_come_with_the_token_only(session):
+    from sct_drake.station.live_page import CAPTIONS_PATH
+    from sct_drake.station.replay import OVERLAY_ID
+
+    gate = session.gate
+    with urllib.request.urlopen(gate.web_url(), timeout=10) as response:
+        page = response.read().decode()
+    assert page.index(f'id="{OVERLAY_ID}"') < page.rindex("</body>") and f'data-live="{CAPTIONS_PATH}"' in page
+    assert "keys: W/S forward/back" in page  # the keys in the box, not in Meshcat's collapsed panel
+    with urllib.request.urlopen(f"http://127.0.0.1:{gate.port()}{CAPTIONS_PATH}?token={gate.token}", timeout=10) as response:
+        captions = json.loads(response.read())
+        assert response.headers["Content-Type"] == "application/json"
+    assert captions["entries"][-1]["headline"].startswith("DEFAULT: you move the hand") and captions["rows"]
+    with pytest.raises(urllib.error.HTTPError) as refusal:
+        urllib.request.urlopen(f"http://127.0.0.1:{gate.port()}{CAPTIONS_PATH}", timeout=10)
+    assert refusal.value.code == 403
 
 
 def test_a_websocket_without_the_token_is_refused_and_moves_nothing(session):
@@ -568,13 +587,15 @@ def test_teleop_help_lists_the_keys():
     text = " ".join(run.stdout.split())
     assert run.returncode == 0
     for words in (
-        "W/S forward/back",
-        "A/D left/right",
-        "E/Q up/down",
-        "M switches move/rotate",
-        "X aborts the task",
-        "G guides",
+        "W / S forward +x / back -x",
+        "A / D left +y / right -y",
+        "E / Q up +z / down -z",
+        "M switch move / rotate",
+        "X abort the active task",
+        "G after a refusal: guide the hand",
+        "buttons 0 = M, 1 = X, 2 = G",
         "--host ADDRESS",
         "--overwrite",
     ):
         assert words in text, words
+    assert "\n  W / S " in run.stdout  # a table, one key a line
