@@ -215,11 +215,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "--time-limit", type=arguments.positive_seconds, default=DEFAULT_TIME_LIMIT_S, help="simulated s per trial (default: %(default)s)"
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument(
+        "--figures-from",
+        metavar="FILE.json",
+        help="run no trials: draw the figures again from a study report (diagrams/figures/study_metrics.json) into --out",
+    )
     parser.set_defaults(run=run)
     return parser
 
 
 def run(args) -> int:
+    if getattr(args, "figures_from", None):
+        from sct_drake.experiments.study.stats import figures_from
+
+        print("".join(f"figure: {p}\n" for p in figures_from(args.figures_from, args.out)), end="")
+        return 0
     try:
         report = run_study(
             tasks=args.tasks,

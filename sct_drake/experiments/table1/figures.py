@@ -125,17 +125,18 @@ def plot_fig8(rows: Sequence[dict], path: Path) -> Path:
         )
     m = compute_metrics(rows)
     agg = ", ".join(f"{x:g}" for x in xs) if xs else "-"
+    scenarios = ", ".join(sorted({str(row.get("scenario")) for row in rows if row.get("scenario")})) or "drawer_v"
     spread = np.nanmin(success) if np.isfinite(success).any() else float("nan"), np.nanmax(success) if np.isfinite(success).any() else float("nan")
     fig.suptitle(
         f"The prediction matched the outcome in {_share(m['accuracy'])} of {m['trials']} trials, in cells where the task "
         f"succeeded in {spread[0]:.0f}-{spread[1]:.0f}% of them\n"
-        f"Drawer-V sweep: {m['trials']} trials ({m['failed']} failed), aggregated over x = {agg} m; recall {format_ratio(m['recall'])}, "
+        f"Drawer-V sweep on {scenarios}: {m['trials']} trials ({m['failed']} failed), aggregated over x = {agg} m; recall {format_ratio(m['recall'])}, "
         f"precision {format_ratio(m['precision'])} (failure is the positive class: FP a success predicted to fail, FN a failure "
         "predicted to succeed)",
         fontsize=9,
     )
     white = Patch(
-        facecolor="white", edgecolor="0.4", label="no trials: the arm reaches no activation pose for the bar there, so the sweep has no cell"
+        facecolor="white", edgecolor="0.4", label="white: no trials, the arm reaches no activation pose for the bar there, so the sweep ran none"
     )
     fig.legend(handles=[white], loc="outside lower center", fontsize=8, frameon=False)
     fig.savefig(path, dpi=120)
@@ -225,7 +226,7 @@ def plot_fig9(rows: Sequence[dict], path: Path) -> Path:
     tp, fn, fp = counts[(True, True)], counts[(True, False)], counts[(False, True)]
     fig.suptitle(
         f"A1-A2 flagged {tp} of the {tp + fn} failed activations and raised {fp} false alarm{'' if fp == 1 else 's'} in {m['trials']} trials\n"
-        "Mug sweep: where the hand was when the task was asked for (offset from the nominal activation pose), "
+        f"Mug sweep on {', '.join(sorted({str(row.get('scenario')) for row in rows if row.get('scenario')})) or 'mug_table'}: where the hand was when the task was asked for (offset from the nominal activation pose), "
         "colour = what happened, marker = what A1-A2 predicted",
         fontsize=9,
     )
