@@ -467,6 +467,11 @@ CASES = [
     ("bench-unknown-task", ["bench", "--tasks", "mug", "teapot"], "invalid choice: 'teapot'"),
     # --- sweep
     ("sweep-unknown-experiment", ["sweep", "drawer-h"], "invalid choice: 'drawer-h'"),
+    ("sweep-figure-from-missing", ["sweep", "mug", "--figure-from", "{tmp}/no_such.csv"], "--figure-from {tmp}/no_such.csv: cannot read it"),
+    ("sweep-figure-from-other-experiment", ["sweep", "mug", "--figure-from", "{tmp}/other_experiment/trials.csv"], "not a mug trial log"),
+    ("sweep-figure-from-empty", ["sweep", "mug", "--figure-from", ""], "argument --figure-from: must not be empty"),
+    ("study-figures-from-not-a-report", ["study", "--figures-from", "{tmp}/a_file.txt"], "not a study report"),
+    ("diagram-unknown-level", ["diagram", "mug_table", "--level", "plant"], "argument --level: invalid choice: 'plant'"),
     ("sweep-trials-zero", ["sweep", "mug", "--trials", "0"], "argument --trials: must be >= 1, got 0"),
     ("sweep-trials-huge", ["sweep", "mug", "--trials", "100000000000000000000"], "argument --trials: must be at most 100000"),
     ("bench-trials-huge", ["bench", "--trials", "1000001"], "must be at most 100000"),
