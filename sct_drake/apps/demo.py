@@ -157,7 +157,7 @@ def run_demo(html: Path, *, log=print) -> dict:
         if fallback.suggestion is not None:
             visualization.draw_suggestion(meshcat_2, planner_2.model, q_refused, fallback.suggestion.q, time_s=_refusal_time(narration_2))
             meshcat_2.PublishRecording()
-        narration_2.say((_refusal_time(narration_2) or 0.0) + 0.5, Caption("Default mode: the fallback searched nearby", words))
+        narration_2.say((_refusal_time(narration_2) or 0.0) + 0.5, Caption("DEFAULT: the fallback searched nearby", words))
     frame_story(meshcat_2, planner_2, refusal.task)
     refusal_html = html.with_name(html.stem + "_sideboard" + html.suffix)
     refused_at = _refusal_time(narration_2)

@@ -232,7 +232,7 @@ def overlay_html(narration: Narration, *, start_s: float | None = None, live_url
     last = entries[-1] if entries else {"headline": "", "detail": "", "kind": "default"}
     legend = "".join(f"<div>{escape(line)}</div>" for line in narration.legend)
     if help_lines is None:
-        help_lines = [f"opened paused at {start_s:.1f} s; " + SCRUB_HELP] if start_s is not None else [SCRUB_HELP]
+        help_lines = [f"opened paused at {start_s:.2f} s; " + SCRUB_HELP] if start_s is not None else [SCRUB_HELP]
     helps = "".join(f"<div>{escape(line)}</div>" for line in help_lines)
     attributes = {
         "data-entries": json.dumps(entries),

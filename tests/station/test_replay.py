@@ -75,7 +75,7 @@ def test_a_replay_opened_at_a_moment_is_paused_there_and_says_how_to_scrub():
     narration = Narration()
     narration.say(0.0, Caption("REFUSED: shared control stays off for the container", "A1: ...", "refused"))
     page = with_overlay(PAGE, narration, start_s=0.05)
-    assert 'data-start="0.050"' in page and "opened paused at 0.1 s" in page and "Open Controls (top right) &gt; Animations" in page
+    assert 'data-start="0.050"' in page and "opened paused at 0.05 s" in page and "Open Controls (top right) &gt; Animations" in page
     assert "animator.seek(start)" in page and "#&]t=" in page  # #t=SECONDS in the address opens it at another moment
     assert 'data-start=""' in with_overlay(PAGE, narration)
 
