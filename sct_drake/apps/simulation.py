@@ -339,6 +339,8 @@ def run_simulation(scenario: Scenario, options: RunOptions | None = None, *, mes
         "stuck_in": None if completed or not status["activations"] else status["sct_state"],
         "at_rest_s": rested_at,
     }
+    if built.world is not None:  # the simulated world's drawn mismatch (scenario.mismatch)
+        details["mismatch"] = built.world.drawn
     success = False
     grasp = None
     if completed and success_spec["kind"] == "lift":

@@ -33,9 +33,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="run the experiment on another scenario of its task, e.g. another robot's (drawer_v_jaco2); "
         "default: drawer_v / mug_table; output default results/<experiment>-<scenario>/",
     )
+    parser.add_argument(
+        "--mismatch",
+        type=mismatch_option,
+        metavar="LEVEL|FILE",
+        help="model mismatch of the ground truth's world only: none (default), moderate, severe, or a YAML file of a "
+        "mismatch block overriding a level's parameters (sct_drake.scene.mismatch); the predictions are unchanged",
+    )
+    parser.add_argument(
+        "--driver",
+        choices=("automaton", "user"),
+        default="automaton",
+        help="who drives the ground truth: the Automaton (default) or the simulated goal-directed user without impairment",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
     return parser
+
+
+def mismatch_option(text: str):
+    """``--mismatch``: a level's name, or a YAML file holding a mismatch block (one-line errors)."""
+    from sct_drake.errors import SctDrakeError, read_text_file
+    from sct_drake.scene.mismatch import LEVELS, Mismatch, load_mismatch
+
+    if text in LEVELS:
+        return Mismatch(level=text)
+    if not text.endswith((".yaml", ".yml")):
+        raise argparse.ArgumentTypeError(f"unknown level '{text}' (levels: {', '.join(LEVELS)}; or a .yaml file of a mismatch block)")
+    try:
+        return load_mismatch(read_text_file(Path(text), what="mismatch block (YAML)"), source=text)
+    except SctDrakeError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def run(args) -> int:
@@ -43,12 +71,21 @@ def run(args) -> int:
     from sct_drake.experiments.table1.sweep import default_out, run_sweep
 
     trials = args.trials if args.trials is not None else SWEEP_DEFAULT_TRIALS[args.experiment]
-    out = Path(args.out) if args.out else default_out(args.experiment, args.scenario)
+    out = Path(args.out) if args.out else default_out(args.experiment, args.scenario, args.mismatch, args.driver)
     if args.scheduler and args.workers != 1:
         log(f"sweep: --workers {args.workers} is ignored with --scheduler (the cluster has its own workers)")
     try:
         report = run_sweep(
-            args.experiment, trials, workers=args.workers, scheduler=args.scheduler, out=out, seed=args.seed, log=log, scenario=args.scenario
+            args.experiment,
+            trials,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            out=out,
+            seed=args.seed,
+            log=log,
+            scenario=args.scenario,
+            mismatch=args.mismatch,
+            driver=args.driver,
         )
     except KeyboardInterrupt:
         return 130

@@ -44,4 +44,26 @@ def counts(values) -> dict:
     return dict(sorted(tally.items()))
 
 
-__all__ = ["counts", "median", "ratio", "summarize"]
+#: The normal quantile of a two-sided 95 % interval.
+Z_95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float] | None:
+    """The Wilson score interval of a binomial proportion ``successes / n`` (two-sided, ``z`` the
+    normal quantile; 95 % by default); None for ``n = 0``. Always within [0, 1] and containing the
+    proportion, unlike the normal (Wald) interval."""
+    if n <= 0:
+        return None
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in 0..{n}, got {successes}")
+    p = successes / n
+    denominator = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denominator
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / denominator
+    # The exact ends at 0 and n successes (0 and 1), kept against rounding.
+    low = 0.0 if successes == 0 else min(p, max(0.0, centre - half))
+    high = 1.0 if successes == n else max(p, min(1.0, centre + half))
+    return low, high
+
+
+__all__ = ["counts", "median", "ratio", "summarize", "wilson_interval"]

@@ -85,6 +85,19 @@ class FeasibilityResult:
         return self._b_entry
 
 
+def kinematic_verdict(result: FeasibilityResult) -> bool:
+    """Whether the kinematic layer alone (the paper's A1-A2 on the kinematic path, without the
+    controller-path layer) finds the task feasible, read from the layered ``result`` without a
+    second check: a failure of the kinematic layer is kept in ``kinematic_reason`` where the
+    controller layer then decided; a refusal by the controller layer of a chain that passed
+    kinematically (a segment near an obstacle or riding a limit) is a pass for it."""
+    if result.kinematic_reason is not None:
+        return False
+    if result.decided_by == "kinematic":
+        return bool(result.feasible)
+    return True
+
+
 @dataclass(frozen=True)
 class Margins:
     """How close to passing a kinematic failure must be to be confirmed on the controller's path

@@ -19,6 +19,7 @@ from sct_drake.geometry.poses import Pose
 from sct_drake.scene.actuators import fold_mimic_followers
 from sct_drake.scene.drivers import DriverConfig, Simulated, validate_driver
 from sct_drake.scene.joysticks import AutomatonJoystick, JoystickSource, joystick_task, validate_joystick
+from sct_drake.scene.mismatch import Mismatch, validate_mismatch
 from sct_drake.scene.obstacles import ObstacleSpec, validate_obstacles
 from sct_drake.scene.paths import (  # noqa: F401 (the scenario's path lookup, re-exported here)
     DEFAULT_SCENARIO,
@@ -202,6 +203,8 @@ class Scenario:
         control: gains, speeds and tolerances of the runtime systems and the planner
             (:class:`sct_drake.scene.settings.ControlSettings`); every field optional, with the
             documented defaults.
+        mismatch: how the simulated world differs from the scenario's model (``sct_drake.scene.mismatch``;
+            default ``level: none``): the ground truth's world only, never the planner's model.
     """
 
     robot: RobotSpec = field(default_factory=RobotSpec)
@@ -215,6 +218,7 @@ class Scenario:
     driver: DriverConfig = field(default_factory=Simulated)
     control: ControlSettings = field(default_factory=ControlSettings)
     allow_start_in_collision: bool = False
+    mismatch: Mismatch = field(default_factory=Mismatch)
     # Where the scenario came from, for error messages (set by the loader).
     source: str = "<string>"
 
@@ -317,6 +321,7 @@ def validate_scenario(scenario: Scenario) -> None:
     _check_plant_config(scenario.plant_config, source=source)
     validate_joystick(scenario.joystick, source_name=source, packages=packages)
     validate_driver(scenario.driver, source=source)
+    validate_mismatch(scenario.mismatch, source=source)
     try:
         validate_control_settings(scenario.control, source=source)
     except SctDrakeError as error:

@@ -29,10 +29,12 @@ from sct_drake.scene.joysticks import (
     SimulatedUserJoystick,
     joystick_task,
 )
+from sct_drake.scene.mismatch import is_none, world_scenario
 from sct_drake.scene.paths import ScenarioError, package_dirs, resolve_model_path
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant, populate_plant
 from sct_drake.scene.scenario import Scenario
 from sct_drake.station.lcm_driver import EstopFromAbort, MeasuredSceneState, add_controller_side, add_estop, add_lcm_interface, add_sim_driver
+from sct_drake.station.mismatch import WorldMismatch, add_world_mismatch
 from sct_drake.systems.actuation import RobotActuation
 from sct_drake.systems.automaton import Automaton
 from sct_drake.systems.guidance import NullspacePosture
@@ -121,6 +123,7 @@ class SharedControlDiagram:
     joystick_end_s: float | None  # a recording's last sample (s); None for other sources
     visualizer: MeshcatVisualizer | None = None
     lcm: object | None = None  # the DrakeLcm bus of an LCM driver
+    world: WorldMismatch | None = None  # the simulated world's mismatch (scenario.mismatch), if any
 
     def initialize(self, root_context, q_robot=None) -> None:
         """Starts the interpolator and the commanded pose at the measured EE pose: the simulated
@@ -136,6 +139,8 @@ class SharedControlDiagram:
             supervisor.set_start(
                 supervisor.GetMyMutableContextFromRoot(root_context), self.handles.plant.GetPositions(plant_context, self.handles.robot)
             )
+        if self.world is not None:  # the world's drawn inertias and damping, in its context only
+            self.world.apply(self.handles.plant, plant_context)
         X = self.handles.end_effector_frame.CalcPoseInWorld(plant_context)
         self.interpolator.set_pose(self.interpolator.GetMyMutableContextFromRoot(root_context), X)
         self.state_machine.set_command(self.state_machine.GetMyMutableContextFromRoot(root_context), X)
@@ -195,7 +200,11 @@ def MakeSharedControlDiagram(
     builder = DiagramBuilder()
     driver = scenario.driver
     over_lcm = is_lcm(driver)
-    handles, scene_graph = add_scene(builder, scenario) if not over_lcm or sim_driver else (None, None)  # the simulated world
+    mismatched = not is_none(scenario.mismatch)
+    if mismatched and over_lcm:
+        raise ScenarioError(f"{scenario.source}: field 'mismatch': a mismatched world is simulated with driver !Simulated only")
+    # The simulated world: its objects where the mismatch puts them (the planner's stay where the scenario says).
+    handles, scene_graph = add_scene(builder, world_scenario(scenario)) if not over_lcm or sim_driver else (None, None)
     control = make_control_plant(scenario)
     planner = planner or PlanningSubsystem(scenario)
     start_context = control.plant.CreateDefaultContext()
@@ -320,11 +329,18 @@ def MakeSharedControlDiagram(
     builder.Connect(fsm.GetOutputPort("commanded_pose"), interpolator.GetInputPort("commanded_pose"))
     if not (isinstance(choice, SimulatedUserJoystick) and activation == "off"):  # without shared control the user closes the hand
         builder.Connect(fsm.GetOutputPort("hand_command"), hand.GetInputPort("hand_command"))
-    builder.Connect(robot_state, impedance.GetInputPort("robot_state"))
-    builder.Connect(robot_state, hand.GetInputPort("robot_state"))
+    world = None
+    measured, arm_torques = robot_state, impedance.GetOutputPort("arm_torques")
+    if mismatched:  # the world's actuators and encoders (sct_drake.station.mismatch)
+        world = add_world_mismatch(
+            builder, scenario, handles, scene_graph, period=impedance.gains.period, arm_torques=arm_torques, robot_state=robot_state
+        )
+        measured, arm_torques = world.robot_state, world.arm_torques
+    builder.Connect(measured, impedance.GetInputPort("robot_state"))
+    builder.Connect(measured, hand.GetInputPort("robot_state"))
     builder.Connect(interpolator.GetOutputPort("pose"), impedance.GetInputPort("desired_pose"))
     builder.Connect(posture.get_output_port(), impedance.GetInputPort("nullspace_posture"))
-    builder.Connect(impedance.GetOutputPort("arm_torques"), actuation.GetInputPort("arm_torques"))
+    builder.Connect(arm_torques, actuation.GetInputPort("arm_torques"))
     builder.Connect(hand.GetOutputPort("finger_torques"), actuation.GetInputPort("finger_torques"))
     builder.Connect(actuation.GetOutputPort("actuation"), actuation_input)
     for name in ("reason", "status", "mode", "commanded_pose"):
@@ -342,7 +358,7 @@ def MakeSharedControlDiagram(
     diagram.set_name("shared_control")
     end_s = float(script[0][-1]) if script is not None and len(script[0]) else None
     return SharedControlDiagram(
-        diagram, handles, scene_graph, planner, fsm, interpolator, joystick, source_system, task, end_s, visualizer, lcm if over_lcm else None
+        diagram, handles, scene_graph, planner, fsm, interpolator, joystick, source_system, task, end_s, visualizer, lcm if over_lcm else None, world
     )
 
 

@@ -70,6 +70,45 @@ def compute_metrics(rows: Iterable[dict]) -> dict:
     }
 
 
+def metric_intervals(metrics: dict) -> dict:
+    """Wilson 95 % intervals (``experiments.statistics.wilson_interval``) of a
+    :func:`compute_metrics` result's accuracy, recall and precision: ``{name: [low, high] or None}``."""
+    from sct_drake.experiments.statistics import wilson_interval
+
+    counts = {
+        "accuracy": (metrics["tp"] + metrics["tn"], metrics["trials"]),
+        "recall": (metrics["tp"], metrics["failed"]),
+        "precision": (metrics["tp"], metrics["predicted_fail"]),
+    }
+    intervals = {}
+    for name, (k, n) in counts.items():
+        interval = wilson_interval(k, n)
+        intervals[name] = None if interval is None else [round(interval[0], 4), round(interval[1], 4)]
+    return intervals
+
+
+def kinematic_rows(rows: Iterable[dict]) -> list[dict]:
+    """The rows with the kinematic-only predictor's verdict as ``predicted_fail`` (rows of a CSV
+    recorded before it existed are left out)."""
+    return [dict(row, predicted_fail=row["kinematic_predicted_fail"]) for row in rows if str(row.get("kinematic_predicted_fail", "")).strip()]
+
+
+def agreement(rows_a: Iterable[dict], rows_b: Iterable[dict], column: str = "failed") -> dict:
+    """How often two sweeps of the same trials agree on ``column`` (the ground truth by default):
+    ``{trials, agree, share, a_only, b_only}`` over the trial ids both hold (``a_only``: true in a only)."""
+    a = {row["trial_id"]: parse_bool(row.get(column)) for row in rows_a}
+    b = {row["trial_id"]: parse_bool(row.get(column)) for row in rows_b}
+    common = sorted(set(a) & set(b))
+    agree = sum(a[k] == b[k] for k in common)
+    return {
+        "trials": len(common),
+        "agree": agree,
+        "share": _ratio(agree, len(common)),
+        "a_only": sum(bool(a[k]) and not b[k] for k in common),
+        "b_only": sum(bool(b[k]) and not a[k] for k in common),
+    }
+
+
 def valid_rows(rows: Iterable[dict]) -> list[dict]:
     """The rows that are trials of the metrics: all but those whose ``valid`` column is false
     (a trial that found no start configuration: no SCT was activated, nothing was predicted)."""
@@ -144,6 +183,18 @@ def format_metrics(experiment: str, report: dict) -> str:
         f"{fmt(paper['accuracy']):>9}{fmt(paper['recall']):>9}{fmt(paper['precision']):>10}",
         f"confusion: TP {report['tp']}  FP {report['fp']}  TN {report['tn']}  FN {report['fn']}; failure share {fmt(report['failure_share'])}",
     ]
+    intervals = report.get("intervals")
+    if intervals:
+        shown = lambda i: "-" if i is None else f"[{i[0]:.3f}, {i[1]:.3f}]"  # noqa: E731
+        lines.append("95 % Wilson intervals: " + ", ".join(f"{name} {shown(intervals[name])}" for name in ("accuracy", "recall", "precision")))
+    kinematic = report.get("kinematic")
+    if kinematic and kinematic.get("trials"):
+        lines.append(
+            f"kinematic-only predictor: accuracy {fmt(kinematic['accuracy'])} recall {fmt(kinematic['recall'])} "
+            f"precision {fmt(kinematic['precision'])} (TP {kinematic['tp']} FP {kinematic['fp']} TN {kinematic['tn']} FN {kinematic['fn']})"
+        )
+    if report.get("mismatch") and report["mismatch"]["level"] != "none" or report.get("driver", "automaton") != "automaton":
+        lines.append(f"ground truth: mismatch {report['mismatch']['level']}, driver {report.get('driver', 'automaton')}")
     if report.get("invalid"):
         lines.append(f"not counted: {report['invalid']} trials without a start configuration (valid = False)")
     if report.get("errors"):

@@ -10,6 +10,7 @@ re-exported here. Outputs, resuming and errors: docs/design-notes.md.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sys
@@ -33,10 +34,16 @@ METRICS_NAME = "metrics.json"
 TrialFunction = Callable[[object], dict]
 
 
-def default_out(experiment: str, scenario: str | None = None) -> Path:
-    """``results/<experiment>/`` (or ``results/<experiment>-<scenario>/`` on another scenario),
+def default_out(experiment: str, scenario: str | None = None, mismatch=None, driver: str = "automaton") -> Path:
+    """``results/<experiment>/`` (or ``results/<experiment>-<scenario>/`` on another scenario;
+    ``-mismatch-<level>`` with a mismatch other than none, ``-user`` with the user as driver),
     relative to the working directory."""
-    return Path("results") / (experiment if scenario is None else f"{experiment}-{Path(scenario).stem}")
+    name = experiment if scenario is None else f"{experiment}-{Path(scenario).stem}"
+    if mismatch is not None and mismatch.level != "none":
+        name += f"-mismatch-{mismatch.level}"
+    if driver != "automaton":
+        name += f"-{driver}"
+    return Path("results") / name
 
 
 def default_specs(experiment: str, n_trials: int, seed: int, progress=None, scenario: str | None = None) -> list:
@@ -54,10 +61,15 @@ def default_specs(experiment: str, n_trials: int, seed: int, progress=None, scen
     raise OptionError(f"unknown experiment '{experiment}' (experiments: {', '.join(EXPERIMENTS)})")
 
 
-def default_trial_function() -> TrialFunction:
+def default_trial_function(mismatch=None, driver: str = "automaton") -> TrialFunction:
+    """``trial.run_trial``, with the world's ``mismatch`` and the ground truth's ``driver`` when
+    given (a ``functools.partial``: picklable for the worker processes)."""
     from sct_drake.experiments.table1.trial import run_trial
+    from sct_drake.scene.mismatch import Mismatch
 
-    return run_trial
+    if (mismatch is None or mismatch == Mismatch()) and driver == "automaton":
+        return run_trial
+    return functools.partial(run_trial, mismatch=mismatch, driver=driver)
 
 
 def prepare_out(out: str | os.PathLike) -> Path:
@@ -89,6 +101,8 @@ def run_sweep(
     progress_stream=None,
     on_result: Callable[[dict, int, int], None] | None = None,
     scenario: str | None = None,
+    mismatch=None,
+    driver: str = "automaton",
 ) -> dict:
     """Run (or resume) a sweep; write ``OUT/trials.csv``, ``OUT/metrics.json`` and the figure.
 
@@ -100,7 +114,11 @@ def run_sweep(
     ``plots``, ``errors`` (trials that raised: ``[{trial_id, error}]``), ``ran`` (trials run now),
     ``scenario``: run the experiment on another scenario of its task (another robot), e.g.
     ``drawer_v_jaco2``; its default output folder is ``results/<experiment>-<scenario>``.
-    ``resumed`` (trials found in the CSV) and ``complete``. Raises ``OptionError`` on bad input,
+    ``resumed`` (trials found in the CSV) and ``complete``. ``mismatch`` (a
+    ``scene.mismatch.Mismatch``; default none) is the ground truth's world, ``driver`` who drives it
+    (``trial.DRIVERS``); the report then also holds ``mismatch`` (the level, its values and
+    draws), ``driver``, ``intervals`` (Wilson 95 % of accuracy, recall, precision) and ``kinematic``
+    (the kinematic-only predictor's metrics and intervals on the same trials). Raises ``OptionError`` on bad input,
     ``KeyboardInterrupt`` when interrupted (the finished trials are in the CSV).
     """
     if experiment not in EXPERIMENTS:
@@ -120,7 +138,13 @@ def run_sweep(
         from sct_drake.scene.scenario import scenario_path
 
         scenario_path(scenario)  # an unknown scenario is refused before any work
-    out_dir = prepare_out(default_out(experiment, scenario) if out is None else out)
+    from sct_drake.experiments.table1.trial import DRIVERS
+    from sct_drake.scene.mismatch import Mismatch
+
+    if driver not in DRIVERS:
+        raise OptionError(f"--driver must be one of {', '.join(DRIVERS)}, got '{driver}'")
+    mismatch = mismatch or Mismatch()
+    out_dir = prepare_out(default_out(experiment, scenario, mismatch, driver) if out is None else out)
     _refuse_unwritable_outputs(out_dir, experiment)
     with OutLock(out_dir):  # one sweep at a time in out_dir; refused at once, before any work
         client = connect_dask(scheduler, log=emit) if scheduler is not None else None  # fail before any work
@@ -141,6 +165,8 @@ def run_sweep(
                 progress_stream,
                 on_result,
                 scenario,
+                mismatch,
+                driver,
             )
         finally:
             if client is not None:
@@ -163,9 +189,14 @@ def _run_sweep(
     progress_stream,
     on_result,
     scenario=None,
+    mismatch=None,
+    driver="automaton",
 ) -> dict:
+    from sct_drake.experiments.table1.metrics import kinematic_rows, metric_intervals
+    from sct_drake.scene.mismatch import described
+
     trial_log = TrialLog(out_dir / CSV_NAME, log=emit)
-    trial_log.refuse_other_sweep(experiment, seed)  # before the specs, which may take a while to draw
+    trial_log.refuse_other_sweep(experiment, seed, mismatch=mismatch.level, driver=driver)  # before the specs, which may take a while to draw
     if specs is None:  # drawn once, then read from out_dir's cache
         specs = cached_specs(out_dir, experiment, n_trials, seed, default_specs, emit, stream=progress_stream, progress=progress, scenario=scenario)
     specs = list(specs)
@@ -174,7 +205,8 @@ def _run_sweep(
     if duplicates:
         raise ValueError(f"duplicated trial ids in the spec list: {', '.join(duplicates[:5])}")
     if trial_function is None:
-        trial_function = default_trial_function()
+        plain = mismatch == type(mismatch)() and driver == "automaton"
+        trial_function = default_trial_function() if plain else default_trial_function(mismatch, driver)
 
     recorded = trial_log.recorded_ids
     wanted = set(ids)
@@ -186,7 +218,8 @@ def _run_sweep(
     pending = [spec for spec in specs if spec.trial_id not in recorded]
     resumed = len(specs) - len(pending)
     where = f"dask scheduler {scheduler}" if scheduler else f"{workers} local worker process{'es' if workers > 1 else ''}"
-    emit(f"sweep {experiment}: {len(specs)} trials (seed {seed}), {resumed} already in {trial_log.path}, {len(pending)} to run on {where}")
+    world = "" if mismatch.level == "none" and driver == "automaton" else f", mismatch {mismatch.level}, driver {driver}"
+    emit(f"sweep {experiment}: {len(specs)} trials (seed {seed}{world}), {resumed} already in {trial_log.path}, {len(pending)} to run on {where}")
 
     bar = Progress(len(specs), resumed, stream=progress_stream, enabled=progress)
     errors: list[dict] = []
@@ -232,6 +265,11 @@ def _run_sweep(
     report = {"experiment": experiment, "seed": seed}
     report.update(metrics_report(experiment, rows))
     report["invalid"] = len(recorded_rows) - len(rows)
+    report["mismatch"] = described(mismatch)
+    report["driver"] = driver
+    report["intervals"] = metric_intervals(report)
+    kinematic = kinematic_rows(rows)
+    report["kinematic"] = dict(compute_metrics(kinematic), intervals=metric_intervals(compute_metrics(kinematic)))
     report.update(
         {
             "specs": len(specs),

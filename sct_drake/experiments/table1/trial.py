@@ -18,8 +18,10 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sct_drake.errors import OptionError
 from sct_drake.experiments.table1.metrics import at_rest_note
+from sct_drake.planning.feasibility import kinematic_verdict
 from sct_drake.planning.model import PlanningModel
-from sct_drake.scene.joysticks import AutomatonJoystick
+from sct_drake.scene.joysticks import AutomatonJoystick, SimulatedUserJoystick
+from sct_drake.scene.mismatch import Mismatch, nominal, world_scenario
 from sct_drake.scene.scenario import Pose, load_scenario, replace
 
 #: Simulated seconds a trial may take to complete its SCT.
@@ -62,6 +64,9 @@ MUG_NEAR_LIMIT_SEED = (-0.206, 1.045, 1.873, 1.207, -2.010, -0.088, 1.136, 0.499
 #: The starts of the mug sweep: the paper's protocol, "the robot was initialized on an initial
 #: fixed seed configuration" (sec. VI-B), the near-limit one.
 MUG_STARTS = ("near_limit",)
+#: Who drives the ground truth's trial: the Automaton (the nearest-entry path that A1-A2 check) or
+#: the simulated goal-directed user without impairment (``sct_drake.systems.users``).
+DRIVERS = ("automaton", "user")
 #: The scenario each experiment's specs are drawn in.
 EXPERIMENT_SCENARIOS = {"drawer-v": "drawer_v", "mug": "mug_table"}
 
@@ -260,8 +265,25 @@ def _pose_string(X: RigidTransform) -> str:
     return json.dumps({"xyz": np.round(X.translation(), 5).tolist(), "rpy": np.round(RollPitchYaw(X.rotation()).vector(), 5).tolist()})
 
 
-def run_trial(spec: TrialSpec) -> dict:
-    """Runs one trial and returns its CSV row (see docs/design-notes.md for ground truth)."""
+def ground_truth_scenario(scenario, mismatch: Mismatch | None, seed: int, driver: str, task_id: str):
+    """The scenario the ground truth simulates: ``mismatch`` (its draws from the trial's ``seed``)
+    in the world, driven by ``driver`` (:data:`DRIVERS`) on ``task_id``."""
+    if driver not in DRIVERS:
+        raise OptionError(f"--driver must be one of {', '.join(DRIVERS)}, got '{driver}'")
+    joystick = AutomatonJoystick(task=task_id) if driver == "automaton" else SimulatedUserJoystick(impairment="none", seed=int(seed), task=task_id)
+    block = dataclasses.replace(mismatch or Mismatch(), seed=int(seed))
+    return replace(scenario, joystick=joystick, mismatch=block)
+
+
+def run_trial(spec: TrialSpec, mismatch: Mismatch | None = None, driver: str = "automaton") -> dict:
+    """Runs one trial and returns its CSV row (see docs/design-notes.md for ground truth).
+
+    ``mismatch``: the simulated world's (``sct_drake.scene.mismatch``), drawn from the trial's seed
+    (the row's ``mismatch_seed``); the prediction is made on the scenario's model all the same. The
+    task of the ground truth is placed where the world has the object (a pose error is the
+    predictor's perception error). ``driver``: who drives the ground truth (:data:`DRIVERS`). The
+    row has both verdicts: ``predicted_fail`` (the layered predictor) and
+    ``kinematic_predicted_fail`` (the kinematic layer alone, read from the same check)."""
     from sct_drake.apps.simulation import RunOptions, run_simulation
 
     started = time.perf_counter()
@@ -278,11 +300,15 @@ def run_trial(spec: TrialSpec) -> dict:
         "cell_z": spec.cell[2],
         "start": spec.start,
         "object_xyz": json.dumps([round(v, 5) for v in spec.object_xyz]),
+        "mismatch": (mismatch or Mismatch()).level,
+        "mismatch_seed": spec.seed,
+        "driver": driver,
     }
     if q_arm is None:
         row.update(
             valid=False,
             predicted_fail=True,
+            kinematic_predicted_fail=True,
             prediction_step="",
             decided_by="",
             prediction_reason="no IK solution for the activation pose",
@@ -295,6 +321,7 @@ def run_trial(spec: TrialSpec) -> dict:
             sim_time_s=0.0,
             states="",
             wall_time_s=time.perf_counter() - started,
+            mismatch_drawn="",
         )
         return row
     scenario = _scenario_for(spec, q_arm)
@@ -316,7 +343,11 @@ def run_trial(spec: TrialSpec) -> dict:
         ignore_self_collision=mug,
         end_at_rest_s=AT_REST_END_S,
     )
-    report = run_simulation(replace(scenario, joystick=AutomatonJoystick(task=task_id)), watch, planner=planner)
+    truth = ground_truth_scenario(scenario, mismatch, spec.seed, driver, task_id)
+    world = world_scenario(truth)
+    # The ground truth's SCT on the objects where the world has them (the prediction's stay nominal).
+    truth_planner = planner if world is truth else PlanningSubsystem(nominal(world))
+    report = run_simulation(truth, watch, planner=truth_planner)
     details = report.details
     collision = details.get("collision")
     # Mug (sec. VI-B): "regardless of any minor self-collision" (not watched); touching the virtual
@@ -334,6 +365,7 @@ def run_trial(spec: TrialSpec) -> dict:
     row.update(
         valid=True,
         predicted_fail=not f.feasible,
+        kinematic_predicted_fail=not kinematic_verdict(f),
         prediction_step=f.failed_step or "",
         decided_by=f.decided_by,
         prediction_reason="" if f.reason is None else f"{f.reason.kind}: {f.reason.detail} [{', '.join(f.reason.bodies)}]",
@@ -346,5 +378,6 @@ def run_trial(spec: TrialSpec) -> dict:
         sim_time_s=report.sim_time_s,
         states=" > ".join(report.states),
         wall_time_s=time.perf_counter() - started,
+        mismatch_drawn=json.dumps(details["mismatch"]) if "mismatch" in details else "",
     )
     return row

@@ -137,9 +137,16 @@ class TrialLog:
             self._rewrite()
             self._log(f"repaired {self.path}: dropped {', '.join(self.repaired)}; {len(self.rows)} rows kept")
 
-    def refuse_other_sweep(self, experiment: str, seed: int) -> None:
-        """:class:`OptionError` if a recorded row is of another experiment or ``--seed``."""
+    def refuse_other_sweep(self, experiment: str, seed: int, *, mismatch: str = "none", driver: str = "automaton") -> None:
+        """:class:`OptionError` if a recorded row is of another experiment, ``--seed``,
+        ``--mismatch`` level or ``--driver`` (a row without the column: none, the Automaton)."""
         for row in self.rows:
+            for column, wanted, default in (("mismatch", mismatch, "none"), ("driver", driver, "automaton")):
+                if (row.get(column) or default) != wanted:
+                    raise OptionError(
+                        f"{self.path} was recorded with --{column} {row.get(column) or default}, not {wanted}; "
+                        f"use the same to resume or another --out"
+                    )
             if row.get("experiment") and row["experiment"] != experiment:
                 raise OptionError(f"{self.path} holds '{row['experiment']}' trials, not '{experiment}'; use another --out")
             if row.get("sweep_seed", "") != "" and row["sweep_seed"] != str(seed):
