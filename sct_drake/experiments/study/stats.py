@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sct_drake.experiments.statistics import counts, median
+from sct_drake.experiments.statistics import counts, median, wilson_interval
 from sct_drake.experiments.table1.trial_log import parse_bool, parse_float
 
 Z95 = 1.959963984540054
@@ -27,15 +27,8 @@ DIFFERENCES = (("distance_only", "full"), ("default_only", "full"))
 SUCCESS_PNG, TIME_PNG = "study_success.png", "study_time.png"
 
 
-def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float] | None:
-    """The Wilson score interval of ``successes / n``; None for n = 0."""
-    if n <= 0:
-        return None
-    p = successes / n
-    denominator = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denominator
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
+#: The Wilson score interval of ``successes / n`` (None for n = 0): the experiments' one.
+wilson = wilson_interval
 
 
 def newcombe(k1: int, n1: int, k2: int, n2: int, z: float = Z95) -> dict | None:
