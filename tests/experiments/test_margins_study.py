@@ -43,3 +43,13 @@ def test_a_folder_that_is_not_a_sweep_s_output_is_a_one_line_error_with_status_2
     assert study.main([str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(tmp_path) in err[0] and "trials.csv" in err[0]
+
+
+def test_the_calibration_set_names_the_seeds_and_the_world_the_margins_are_chosen_on(tmp_path):
+    from sct_drake.experiments.table1.margins import calibration_set
+
+    old, new = tmp_path / "old", tmp_path / "new"
+    old.mkdir(), new.mkdir()
+    (old / "trials.csv").write_text("trial_id,sweep_seed,predicted_fail,failed\na,0,True,True\n")
+    (new / "trials.csv").write_text("trial_id,sweep_seed,mismatch,driver,predicted_fail,failed\nb,2,moderate,automaton,True,False\n")
+    assert calibration_set([old, new]) == {"seeds": [0, 2], "mismatch": ["moderate", "none"], "drivers": ["automaton"]}

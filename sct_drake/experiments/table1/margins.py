@@ -4,7 +4,9 @@
 output folders. Each trial's A1-A2 runs twice (:meth:`Margins.kinematic_only`,
 :meth:`Margins.every_measured`), from which the verdict under any margins of
 :data:`PENETRATIONS_M` x :data:`DEVIATIONS_M` follows; rows go to ``SWEEP_DIR/margins.jsonl``
-(resumable). The method: docs/design-notes.md.
+(resumable). The sweeps are the *calibration set* (:func:`calibration_set`: their seeds, mismatch
+level and driver, named in the report): margins chosen on them are to be reported on other seeds.
+The method: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -136,6 +138,20 @@ def format_cells(name: str, cells: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def calibration_set(folders) -> dict:
+    """What a study's margins are chosen on: the sweeps' seeds, mismatch levels and drivers, read
+    from their trial logs (a log without the column: mismatch none, the Automaton). A report of
+    Table I should then come from seeds outside ``seeds``."""
+    seeds, levels, drivers = set(), set(), set()
+    for folder in folders:
+        with open(Path(folder) / "trials.csv", newline="") as handle:
+            for row in csv.DictReader(handle):
+                seeds.add(int(row.get("sweep_seed") or 0))
+                levels.add(row.get("mismatch") or "none")
+                drivers.add(row.get("driver") or "automaton")
+    return {"seeds": sorted(seeds), "mismatch": sorted(levels), "drivers": sorted(drivers)}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sct_drake.experiments.table1.margins", description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", type=Path, help="output folders of finished sweeps")
@@ -151,11 +167,16 @@ def main(argv=None) -> int:
         report[str(folder)] = summarize(rows)
         every.extend(rows)
     report["all"] = summarize(every)
+    chosen_on = calibration_set(args.folders)
     if args.json:
-        print(json.dumps(report))
+        print(json.dumps(dict(report, calibration=chosen_on)))
     else:
         for name, cells in report.items():
             print(format_cells(name, cells))
+        print(
+            f"calibration set (margins chosen here; report Table I on other seeds): seeds {', '.join(map(str, chosen_on['seeds']))}, "
+            f"mismatch {', '.join(chosen_on['mismatch'])}, driver {', '.join(chosen_on['drivers'])}"
+        )
     return 0
 
 
