@@ -70,6 +70,8 @@ def plot_levels(rows: list[dict], path: Path, title: str = "") -> Path:
     predictor, Wilson 95 % intervals as error bars, the paper's simulation and real-robot values
     as dashed lines."""
     levels = list(dict.fromkeys(row["level"] for row in rows))
+    lows = [row["intervals"][metric][0] for row in rows for metric in METRICS if row["intervals"][metric] is not None]
+    bottom = min([0.6] + [int(low * 20) / 20 - 0.05 for low in lows])  # every interval in view, in steps of 0.05
     fig, axes = _figure(11.0, 3.6, len(METRICS))
     for ax, metric in zip(axes, METRICS):
         for offset, (predictor, label) in zip((-0.06, 0.06), PREDICTORS.items()):
@@ -85,7 +87,7 @@ def plot_levels(rows: list[dict], path: Path, title: str = "") -> Path:
         ax.set_xlim(-0.5, len(levels) - 0.5)
         ax.set_xlabel("mismatch level (ground truth's world)")
         ax.set_title(metric)
-        ax.set_ylim(0.6, 1.01)
+        ax.set_ylim(bottom, 1.01)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("value (95 % Wilson interval)")
     axes[-1].legend(loc="lower left", fontsize=7)
