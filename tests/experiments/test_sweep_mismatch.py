@@ -110,3 +110,15 @@ def test_a_mismatched_sweep_records_its_draws_and_both_verdicts(tmp_path):
         drawn = json.loads(row["mismatch_drawn"])
         assert drawn["seed"] == spec.seed and len(drawn["mass_scale"]) == 9 and drawn["delay_periods"] == 1
         assert row["kinematic_predicted_fail"] in ("True", "False")
+
+
+@pytest.mark.slow
+def test_the_user_driver_under_shared_control_gives_the_automaton_s_trial():
+    # With the SCT activated at once, the goal-directed user pushes along the active constraint
+    # as the Automaton does (docs/results.md, Table I under model mismatch): the same run.
+    ((spec, row),) = _committed([30])
+    result = run_trial(spec, driver="user")
+    assert result["driver"] == "user"
+    for column in ("failed", "ground_truth_reason", "states"):
+        assert str(result[column]) == row[column]
+    assert float(result["sim_time_s"]) == pytest.approx(float(row["sim_time_s"]))
