@@ -107,3 +107,13 @@ def test_an_override_of_zero_turns_one_parameter_off(field):
         built.initialize(root)
         world = built.handles.plant.GetMyContextFromRoot(root)
         assert all(body.get_mass(world) == body.default_mass() for body in mismatched_links(built.handles))
+
+
+def test_a_mismatched_world_over_an_lcm_driver_is_a_one_line_error_naming_the_field():
+    from sct_drake.scene.drivers import TorqueLcm
+    from sct_drake.scene.paths import ScenarioError
+
+    scenario = replace(load_scenario("drawer_v"), driver=TorqueLcm(lcm_url="memq://"), mismatch=Mismatch(level="moderate"))
+    with pytest.raises(ScenarioError, match="field 'mismatch'") as error:
+        MakeSharedControlDiagram(scenario, activation="always")
+    assert "\n" not in str(error.value)
