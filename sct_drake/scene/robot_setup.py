@@ -310,6 +310,14 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         notes["hand_squeeze"] = f"{SQUEEZE_SHARE:g} of the weaker effort limit, the side with fewer fingers pressing as hard as the other"
     if tips_missing:
         diagnostics.append(f"fingers without collision geometry: {', '.join(tips_missing)}: they cannot grasp; add <collision> to their links")
+    concave = _concave_meshes(plant, inspector, _below(wrist.index(), by_parent)) if hand else []
+    if concave:
+        diagnostics.append(
+            "hand links with concave collision meshes: "
+            + ", ".join(f"{name} (its convex hull {ratio:.1f}x its volume)" for name, ratio in concave)
+            + ": Drake's point contact uses a mesh's convex hull, which fills the space between the jaws, so an object there "
+            "cannot be grasped; give these links convex pieces (a convex decomposition, e.g. CoACD's, one <collision> per piece)"
+        )
     bare = [b.name() for b in bodies if not plant.GetCollisionGeometriesForBody(b) and b.index() != root.index()]
     if bare:
         diagnostics.append(f"links without collision geometry (not checked for collisions): {', '.join(bare)}")
@@ -380,3 +388,49 @@ def _overlapping_pairs(plant, scene_graph, context, joints) -> list[list[str]]:
         for pair in pairs:
             counts[pair] = counts.get(pair, 0) + 1
     return [list(pair) for pair, n in sorted(counts.items()) if n >= ALWAYS_SHARE * COLLISION_SAMPLES]
+
+
+#: A collision mesh whose convex hull exceeds its own volume by this factor is concave for contact.
+CONCAVE_HULL_RATIO = 1.3
+
+
+def _below(body_index, by_parent) -> list:
+    """``body_index`` and every body below it."""
+    found, stack = [], [body_index]
+    while stack:
+        index = stack.pop()
+        found.append(index)
+        stack += [j.child_body().index() for j in by_parent.get(index, [])]
+    return found
+
+
+def _concave_meshes(plant, inspector, body_indices) -> list[tuple[str, float]]:
+    """``(link, hull volume / mesh volume)`` of the bodies' mesh collision geometries whose convex
+    hull (what Drake's point contact collides) exceeds the mesh by :data:`CONCAVE_HULL_RATIO`."""
+    import io
+
+    import trimesh
+    from pydrake.geometry import Mesh
+
+    found = []
+    for index in body_indices:
+        body = plant.get_body(index)
+        for geometry in plant.GetCollisionGeometriesForBody(body):
+            shape = inspector.GetShape(geometry)
+            if not isinstance(shape, Mesh):
+                continue
+            try:
+                source = shape.source()
+                if source.is_path():
+                    mesh = trimesh.load(str(source.path()), force="mesh")
+                else:  # parsed from the cached copy's text: the mesh file held in memory
+                    contents = source.in_memory().mesh_file.contents()
+                    mesh = trimesh.load(io.BytesIO(contents if isinstance(contents, bytes) else contents.encode()), file_type=source.extension()[1:], force="mesh")
+                volume = abs(float(mesh.volume)) * float(np.prod(shape.scale3()))
+                hull = shape.GetConvexHull()
+            except Exception:  # a mesh that cannot be measured is not judged
+                continue
+            hull_volume = sum(hull.area(f) * float(hull.face_normal(f) @ hull.element_centroid(f)) for f in range(hull.num_faces())) / 3.0
+            if volume > 1e-12 and hull_volume / volume > CONCAVE_HULL_RATIO:
+                found.append((body.name(), hull_volume / volume))
+    return found

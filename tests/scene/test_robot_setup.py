@@ -304,3 +304,35 @@ def test_a_five_joint_arms_task_is_refused_as_too_few_joints_not_as_a_singularit
     planner = PlanningSubsystem(load_scenario_from_string(text, source=str(tmp_path / "five.yaml")), reachability=False)
     reason = planner.plan_from_start().reason
     assert reason.kind == "too_few_joints" and "5 joints" in reason.detail
+
+
+def _l_shaped_obj(path):
+    """A closed L-shaped prism (a housing and a plate, as a one-jaw gripper's fixed jaw): its
+    convex hull is some 1.6 times its volume."""
+    outline = [(0.0, 0.0), (0.1, 0.0), (0.1, 0.02), (0.02, 0.02), (0.02, 0.06), (0.0, 0.06)]
+    vertices = [(x - 0.03, y, z) for y in (-0.015, 0.015) for x, z in outline]
+    faces = []
+    for k in range(1, 5):  # both L faces: a fan from the corner, which sees every vertex
+        faces += [(0, k + 1, k), (6, 6 + k, 6 + k + 1)]
+    for k in range(6):  # the sides
+        a, b = k, (k + 1) % 6
+        faces += [(a, b, 6 + b), (a, 6 + b, 6 + a)]
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in vertices) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces))
+    return path
+
+
+def test_a_jaw_whose_collision_mesh_is_concave_is_said_with_the_remedy_and_a_box_is_not(tmp_path):
+    path = vendor_arm(tmp_path, gripper="one")
+    assert not any("concave" in line for line in derive_robot(str(path)).diagnostics)
+    mesh = _l_shaped_obj(tmp_path / "jaw.obj")
+    text = path.read_text()
+    start = text.index('<link name="jaw_fixed">')
+    end = text.index("</link>", start)
+    link = text[start:end]
+    collision = link[link.index("<collision>") : link.index("</collision>") + len("</collision>")]
+    text = text[:start] + link.replace(collision, f'<collision><geometry><mesh filename="{mesh}"/></geometry></collision>') + text[end:]
+    path.write_text(text)
+    concave = [line for line in derive_robot(str(path)).diagnostics if "concave" in line]
+    assert len(concave) == 1 and "jaw_fixed" in concave[0] and "convex decomposition" in concave[0]
+    ratio = float(concave[0].split("its convex hull ")[1].split("x")[0])
+    assert 1.4 < ratio < 1.8
