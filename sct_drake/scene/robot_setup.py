@@ -425,7 +425,9 @@ def _concave_meshes(plant, inspector, body_indices) -> list[tuple[str, float]]:
                     mesh = trimesh.load(str(source.path()), force="mesh")
                 else:  # parsed from the cached copy's text: the mesh file held in memory
                     contents = source.in_memory().mesh_file.contents()
-                    mesh = trimesh.load(io.BytesIO(contents if isinstance(contents, bytes) else contents.encode()), file_type=source.extension()[1:], force="mesh")
+                    mesh = trimesh.load(
+                        io.BytesIO(contents if isinstance(contents, bytes) else contents.encode()), file_type=source.extension()[1:], force="mesh"
+                    )
                 volume = abs(float(mesh.volume)) * float(np.prod(shape.scale3()))
                 hull = shape.GetConvexHull()
             except Exception:  # a mesh that cannot be measured is not judged
