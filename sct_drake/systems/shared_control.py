@@ -184,6 +184,7 @@ class SharedControlStateMachine(LeafSystem):
         status = {
             "mode": state.mode.name,
             "activations": state.activations,
+            "checks": len(state.plans),
             "completed": state.completed,
             "visited": list(state.visited),
             "reason": state.reason,

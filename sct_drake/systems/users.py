@@ -5,6 +5,12 @@ impairments (:mod:`sct_drake.systems.impairments`).
 the object and its grasp region, the on-screen status, the mode indicator, the hand state). With
 shared control it drives as the Automaton does; without it, it walks through the template's states
 by hand, translating and rotating toward each via pose and pressing the hand button.
+Like a person it slows down near its targets, corrects the grasp along the region's free axes
+when the target drifts from the grasp it chose, and after a refusal moves the hand and retries
+(up to :data:`RETRY_BUDGET` more refusals; then it gives up), or, when the fallback offers a
+suggestion, accepts it (``guide``) and pushes on while the guidance takes it there. Its memory
+(:class:`UserMemory`) records what the study measures: mode switches, the time spent switching,
+the time it used the free axes, the refusals it saw, whether it gave up.
 How it drives in each condition: docs/design-notes.md.
 """
 
@@ -36,16 +42,38 @@ ROTATION_GAIN = 2.0
 #: A mode-switch press is held this long (s); the user looks again after LOOK_S + its delay.
 PRESS_S = 0.1
 LOOK_S = 0.5
+#: Refusals after the first that the user retries (then it gives up).
+RETRY_BUDGET = 2
+#: After a refusal the user moves the hand to the entry's approach line, this far before the entry,
+#: with the entry's orientation, and tries again there.
+RETRY_PULL_BACK_M = 0.08
+#: In active mode: progress deflection per metre (or per rad) to the target, from MIN_DEFLECTION to 1
+#: (slows down near the target), and free-axis deflection per unit of the free row's error.
+ACTIVE_GAIN = 8.0
+FREE_GAIN = 5.0
+#: Smallest free-row error (m or rad) the user corrects.
+FREE_DEAD_BAND = 0.01
 
 
 @dataclass(frozen=True)
 class UserMemory:
     """The user's memory: the template state it works on (no shared control), the via poses of
-    the grasp it chose (frozen once the entry was reached; 4x4 matrices), its last mode press."""
+    the grasp it chose (frozen once the entry was reached; 4x4 matrices), its last mode press,
+    and its record of the trial (module docstring)."""
 
     phase: int = 0
     poses: tuple = ()
     last_press: float = -np.inf
+    refusals: int = 0  # refusals seen (the status's checks less its activations)
+    retry_pose: tuple | None = None  # 4x4 of the pose it retries from (after a refusal)
+    preferred_b: tuple | None = None  # the region coordinates of the grasp it chose at activation
+    gave_up: bool = False
+    last_mode: int | None = None
+    mode_switches: int = 0  # control mode changes seen (intended or not)
+    presses: int = 0  # intended mode presses
+    switching_s: float = 0.0  # time spent waiting for / making a mode switch
+    free_axis_s: float = 0.0  # active time with a free axis pushed
+    guided: bool = False  # accepted a fallback suggestion
 
 
 @dataclass(frozen=True)
@@ -95,6 +123,7 @@ class GoalDirectedUser(LeafSystem):
         - axes
         - buttons
         - hand
+        - guide
     """
 
     def __init__(self, planner: Planner, handles: SceneHandles, task_id: str, *, shared_control: bool = True, wait_s: float = LOOK_S):
@@ -112,6 +141,7 @@ class GoalDirectedUser(LeafSystem):
         self.DeclareVectorOutputPort("axes", 3, self._calc_axes)
         self.DeclareVectorOutputPort("buttons", NUM_BUTTONS, self._calc_buttons)
         self.DeclareVectorOutputPort("hand", 1, self._calc_hand)
+        self.DeclareVectorOutputPort("guide", 1, self._calc_guide)
         self.DeclarePeriodicUnrestrictedUpdateEvent(PERIOD_S, 0.0, self._update)
 
     def memory(self, context: Context) -> UserMemory:
@@ -133,18 +163,66 @@ class GoalDirectedUser(LeafSystem):
             self._last_seen = (key, q, X, self._planner.tasks_at(q)[self._task_id])
         return self._last_seen[1:]
 
+    def _guidance_phase(self, status: dict) -> str | None:
+        guidance = status.get("guidance") if status.get("mode") == "DEFAULT" else None
+        return guidance.get("phase") if guidance and guidance.get("task") == self._task_id else None
+
+    @staticmethod
+    def _drive_to(target: RigidTransform, X: RigidTransform, template) -> tuple[np.ndarray, int, bool]:
+        """(axes, mode, reached) toward a full pose by hand: translation first, rotation within COARSE_M."""
+        position_error = target.translation() - X.translation()
+        rotation_error = _rotation_vector(target.rotation(), X.rotation())
+        position_ok = np.linalg.norm(position_error) <= TOLERANCE_FRACTION * template.position_tolerance
+        rotation_ok = np.linalg.norm(rotation_error) <= TOLERANCE_FRACTION * template.rotation_tolerance
+        if not rotation_ok and np.linalg.norm(position_error) <= COARSE_M:
+            return _toward(rotation_error, ROTATION_GAIN), ROTATION, False
+        axes = np.zeros(3) if position_ok else _toward(position_error, APPROACH_GAIN)
+        return axes, TRANSLATION, bool(position_ok and rotation_ok)
+
+    def _active_axes(self, status: dict, X: RigidTransform, task, memory: UserMemory) -> np.ndarray:
+        """Active mode: the progress axis, slower near the state's target, and the free axes toward
+        the grasp chosen at activation when the target has drifted from it."""
+        axes = np.array([1.0, 0.0, 0.0])
+        target = status.get("target")
+        if not isinstance(target, RigidTransform):
+            return axes
+        distance = max(
+            float(np.linalg.norm(target.translation() - X.translation())), float(np.linalg.norm(_rotation_vector(target.rotation(), X.rotation())))
+        )
+        axes[0] = float(np.clip(ACTIVE_GAIN * distance, MIN_DEFLECTION, 1.0))
+        if memory.preferred_b is not None:
+            widths = task.tsr.bounds[:, 1] - task.tsr.bounds[:, 0]
+            free = np.flatnonzero(widths > 1e-12)[:2]
+            error = (np.asarray(memory.preferred_b) - task.tsr.closest(target))[free]
+            error = np.where(np.abs(error) < FREE_DEAD_BAND, 0.0, error)
+            axes[1 : 1 + len(free)] = np.clip(FREE_GAIN * error, -1.0, 1.0)
+        return axes
+
     def intent(self, context: Context, memory: UserMemory) -> tuple[np.ndarray, int | None, float, bool]:
         """(axes, the control mode wanted or None, hand button, the current state reached)."""
         status = self._status.Eval(context)
         if self.shared_control:
+            if memory.gave_up or status.get("completed"):
+                return np.zeros(3), None, 0.0, False
             if status.get("mode") == "ACTIVE":
+                q, X, task = self._seen(context)
+                return self._active_axes(status, X, task, memory), None, 0.0, False
+            if status.get("mode") != "DEFAULT":
+                return np.zeros(3), None, 0.0, False
+            phase = self._guidance_phase(status)
+            if phase == "guiding":  # the guidance takes the hand to the suggestion while the user pushes
                 return np.array([1.0, 0.0, 0.0]), None, 0.0, False
-            if status.get("mode") == "DEFAULT" and not status.get("completed") and status.get("reason") is None:
-                q, X = self._pose(context)
-                task = self._planner.tasks_at(q)[self._task_id]
+            if phase in ("searching", "offered"):
+                return np.zeros(3), None, 0.0, False
+            if status.get("reason") is None:
+                q, X, task = self._seen(context)
                 entry = task.tsr.poses(task.tsr.closest(X))[0]
                 return np.clip(APPROACH_GAIN * (entry.translation() - X.translation()), -1.0, 1.0), TRANSLATION, 0.0, False
-            return np.zeros(3), None, 0.0, False
+            if memory.retry_pose is None:  # refused: it looks, then moves the hand
+                return np.zeros(3), None, 0.0, False
+            q, X, task = self._seen(context)
+            axes, mode, reached = self._drive_to(RigidTransform(np.asarray(memory.retry_pose)), X, task.template)
+            return axes, mode, 0.0, reached
         q, X, task = self._seen(context)
         states = task.template.states
         if memory.phase >= len(states):
@@ -157,16 +235,8 @@ class GoalDirectedUser(LeafSystem):
         if state.until == "hand_open":
             return np.zeros(3), None, hand, hand_state == HAND_OPEN
         poses = [RigidTransform(m) for m in memory.poses] if memory.poses else task.tsr.poses(task.tsr.closest(X))
-        target = poses[state.to_via]
-        position_error = target.translation() - X.translation()
-        rotation_error = _rotation_vector(target.rotation(), X.rotation())
-        tolerances = task.template
-        position_ok = np.linalg.norm(position_error) <= TOLERANCE_FRACTION * tolerances.position_tolerance
-        rotation_ok = np.linalg.norm(rotation_error) <= TOLERANCE_FRACTION * tolerances.rotation_tolerance
-        if not rotation_ok and np.linalg.norm(position_error) <= COARSE_M:
-            return _toward(rotation_error, ROTATION_GAIN), ROTATION, hand, False
-        axes = np.zeros(3) if position_ok else _toward(position_error, APPROACH_GAIN)
-        return axes, TRANSLATION, hand, bool(position_ok and rotation_ok)
+        axes, mode, reached = self._drive_to(poses[state.to_via], X, task.template)
+        return axes, mode, hand, reached
 
     def _wrong_mode(self, context: Context, wanted: int | None) -> bool:
         return wanted is not None and int(round(float(self._mode.Eval(context)[0]))) != wanted
@@ -183,13 +253,61 @@ class GoalDirectedUser(LeafSystem):
     def _calc_hand(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector([self.intent(context, self.memory(context))[2]])
 
+    def _calc_guide(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector([1.0 if self.shared_control and self._guidance_phase(self._status.Eval(context)) == "offered" else 0.0])
+
+    def _retry_pose(self, context: Context, refusals: int) -> np.ndarray:
+        """The pose it retries from: the nearest entry's, ``refusals`` x RETRY_PULL_BACK_M back along its approach."""
+        q, X, task = self._seen(context)
+        poses = task.tsr.poses(task.tsr.closest(X))
+        approach = poses[1].translation() - poses[0].translation() if len(poses) > 1 else np.zeros(3)
+        norm = float(np.linalg.norm(approach))
+        approach = approach / norm if norm > 1e-9 else poses[0].rotation().matrix()[:, 2]
+        return RigidTransform(poses[0].rotation(), poses[0].translation() - RETRY_PULL_BACK_M * max(refusals, 1) * approach).GetAsMatrix4()
+
+    def _record(self, context: Context, memory: UserMemory, wanted: int | None) -> UserMemory:
+        """The study's record: mode switches seen, time switching, free-axis time, refusals, giving up."""
+        status = self._status.Eval(context)
+        mode = int(round(float(self._mode.Eval(context)[0])))
+        changes = {}
+        if memory.last_mode is not None and mode != memory.last_mode:
+            changes["mode_switches"] = memory.mode_switches + 1
+        changes["last_mode"] = mode
+        if self._wrong_mode(context, wanted):
+            changes["switching_s"] = memory.switching_s + PERIOD_S
+        if not self.shared_control:
+            return replace(memory, **changes)
+        if status.get("mode") == "ACTIVE":
+            if memory.preferred_b is None:
+                q, X, task = self._seen(context)
+                changes["preferred_b"] = tuple(task.tsr.closest(X))
+            axes, _, _, _ = self.intent(context, memory)
+            if np.any(np.abs(axes[1:]) > 0):
+                changes["free_axis_s"] = memory.free_axis_s + PERIOD_S
+            changes["retry_pose"] = None
+        refusals = int(status.get("checks", 0)) - int(status.get("activations", 0))
+        if refusals > memory.refusals:  # a new refusal: retry within the budget, else give up
+            changes["refusals"] = refusals
+            changes["retry_pose"] = None
+            changes["gave_up"] = refusals > 1 + RETRY_BUDGET
+        elif status.get("mode") == "DEFAULT" and status.get("reason") is not None and memory.retry_pose is None and not memory.gave_up:
+            phase = self._guidance_phase(status)
+            if phase is None or phase == "none":  # no suggestion (or no fallback): move the hand
+                changes["retry_pose"] = tuple(map(tuple, self._retry_pose(context, memory.refusals)))
+            elif phase in ("offered", "guiding"):
+                changes["guided"] = True
+        return replace(memory, **changes)
+
     def _update(self, context: Context, state) -> None:
         memory = self.memory(context)
         _, wanted, _, reached = self.intent(context, memory)
         now = context.get_time()
         if self._wrong_mode(context, wanted) and now - memory.last_press >= self.wait_s:
-            memory = replace(memory, last_press=now)
-        if reached:
+            memory = replace(memory, last_press=now, presses=memory.presses + 1)
+        memory = self._record(context, memory, wanted)
+        if reached and self.shared_control:  # at the retry pose and still refused: nothing left to try
+            memory = replace(memory, gave_up=True)
+        elif reached:
             poses = memory.poses
             if not poses:  # the entry reached: this grasp's via poses, frozen in the world
                 q, X, task = self._seen(context)
@@ -228,4 +346,6 @@ def add_user(
         builder.Connect(intent.GetOutputPort(name), impaired.GetInputPort(f"intended_{name}"))
     if not shared_control:
         builder.Connect(impaired.GetOutputPort("hand"), hand.GetInputPort("hand_command"))
+    else:  # accepting a suggestion is a deliberate press (the fallback's guide button)
+        builder.Connect(intent.GetOutputPort("guide"), state_machine.GetInputPort("guide"))
     return impaired
