@@ -1,13 +1,14 @@
 """The simulated-user study's statistics and figures.
 
-Per cell (impairment level x condition, per task and pooled over the tasks): the success rate
-with its 95% Wilson score interval (:func:`wilson`), the median time to complete of the
-successes, the mean futile time per trial (time spent on trials that failed), the median input
-effort, the median freedom left and the failure reasons. Differences of success rates between
-conditions, (b) - (c) and (a) - (c), with Newcombe's hybrid score interval (:func:`newcombe`,
-Newcombe 1998, Stat. Med. 17:873, method 10). The conditions share their starts and user seeds,
-so the trials are paired; this interval treats them as independent samples, which for positively
-correlated outcomes makes it wider than a paired one (conservative).
+Never pooled over start types: per start type (feasible / infeasible), impairment level and
+condition, a cell holds the success rate with its 95% Wilson interval (:func:`wilson`) and a
+bootstrap one over the starts, the median time to success, mode switches, the share of time spent
+switching, the intended effort (from the intended input, not the tremor), the futile time,
+collisions and their bodies, the refusals and what followed them, the free-axis time and the
+freedom left. Per pair of conditions, on the same starts: the paired success difference with its
+cluster-bootstrap interval (``diff_ci``) and the exact McNemar p-value (``mcnemar_p``)
+(:mod:`.paired`). Newcombe's unpaired interval (:func:`newcombe`, Newcombe 1998, Stat. Med. 17:873,
+method 10) is kept for comparison. The calibration check: :func:`calibration`.
 """
 
 from __future__ import annotations
@@ -18,13 +19,24 @@ from pathlib import Path
 import numpy as np
 
 from sct_drake.experiments.statistics import counts, median
+from sct_drake.experiments.study.paired import cluster_bootstrap, median_ci, paired_difference
 from sct_drake.experiments.table1.trial_log import parse_bool, parse_float
 
 Z95 = 1.959963984540054
-CONDITION_ORDER = ("default_only", "distance_only", "full")
-CONDITION_LABELS = {"default_only": "(a) no shared control", "distance_only": "(b) SCT by distance", "full": "(c) full framework"}
-DIFFERENCES = (("distance_only", "full"), ("default_only", "full"))
+CONDITION_ORDER = ("default_only", "distance_only", "full", "fallback")
+CONDITION_LABELS = {
+    "default_only": "(a) no shared control",
+    "distance_only": "(b) SCT by distance",
+    "full": "(c) full framework",
+    "fallback": "(d) full + fallback",
+}
+DIFFERENCES = tuple((a, b) for i, a in enumerate(CONDITION_ORDER) for b in CONDITION_ORDER[i + 1 :])
+START_TYPES = ("feasible", "infeasible")
 SUCCESS_PNG, TIME_PNG = "study_success.png", "study_time.png"
+#: The calibration: able-bodied JACO users spend 17.4% of the execution time in mode switches
+#: (Herlant, Holladay & Srinivasa, HRI 2016); the band the unimpaired user without shared control
+#: must fall in (chosen: +-7.5 percentage points, about the spread between their tasks).
+HERLANT_SWITCH_SHARE, CALIBRATION_BAND = 0.174, (0.10, 0.25)
 
 
 def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float] | None:
@@ -50,88 +62,177 @@ def newcombe(k1: int, n1: int, k2: int, n2: int, z: float = Z95) -> dict | None:
     return {"difference": difference, "ci95": [lower, upper]}
 
 
-def _cell(rows: list[dict]) -> dict:
+def _f(row, key):
+    return parse_float(row.get(key))
+
+
+def _clusters(rows: list[dict], key=None) -> list[list]:
+    """Rows (or ``key(row)``) grouped by start (task, start): the bootstrap's clusters."""
+    grouped: dict = {}
+    for row in rows:
+        grouped.setdefault((row["task"], row["start"]), []).append(row if key is None else key(row))
+    return [grouped[k] for k in sorted(grouped)]
+
+
+def _mean(values):
+    values = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.mean(values)) if values else None
+
+
+def _cell(rows: list[dict], seed: int = 0) -> dict:
     n = len(rows)
-    wins = [r for r in rows if parse_bool(r.get("success"))]
+    won = [parse_bool(r.get("success")) for r in rows]
+    wins = [r for r, w in zip(rows, won) if w]
     k = len(wins)
-    futile = [parse_float(r.get("futile_s")) or 0.0 for r in rows]
     interval = wilson(k, n)
+    boot = cluster_bootstrap(_clusters(rows, lambda r: bool(parse_bool(r.get("success")))), lambda xs: sum(xs) / len(xs), seed=seed)
+    effort, effort_ci = median_ci(_clusters(rows, lambda r: _f(r, "intended_effort")), seed=seed)
+    time_s, time_ci = median_ci(_clusters(wins, lambda r: _f(r, "time_s")), seed=seed)
+    refused = [r for r in rows if (_f(r, "refusals") or 0) > 0]
+    after = [r for r in refused if parse_bool(r.get("success"))]
+    collided = [r for r in rows if r.get("reason") == "collision"]
+    futile = _mean(_f(r, "futile_s") for r in rows)
     return {
         "n": n,
+        "clusters": len(_clusters(rows)),
         "successes": k,
+        "success": k / n if n else None,
+        "success_ci": list(interval) if interval else None,
+        "success_ci_bootstrap": list(boot) if boot else None,
+        "time_to_success_s": time_s,
+        "time_to_success_ci": time_ci,
+        "mode_switches": _mean(_f(r, "mode_switches") for r in rows),
+        "switch_time_share": _mean(_f(r, "switch_time_share") for r in rows),
+        "intended_effort": effort,
+        "intended_effort_ci": effort_ci,
+        "futile_time_s": futile,
+        "collisions": len(collided),
+        "collision_bodies": counts(r.get("collision_bodies") or r.get("detail") for r in collided),
+        "refused_trials": len(refused),
+        "success_after_refusal": len(after),
+        "time_to_success_after_refusal_s": median(_f(r, "time_s") for r in after),
+        "guided_trials": sum(1 for r in rows if parse_bool(r.get("guided"))),
+        "free_axis_s": _mean(_f(r, "free_axis_s") for r in rows),
+        "freedom": median(_f(r, "freedom") for r in rows),
+        "reasons": counts(r.get("reason") for r, w in zip(rows, won) if not w),
+        # the names the figures read
         "success_rate": k / n if n else None,
         "ci95": list(interval) if interval else None,
-        "median_time_s": median(parse_float(r.get("time_s")) for r in wins),
-        "mean_futile_s": float(np.mean(futile)) if n else None,
-        "median_effort": median(parse_float(r.get("effort")) for r in rows),
-        "median_freedom": median(parse_float(r.get("freedom")) for r in rows),
-        "reasons": counts(r.get("reason") for r in rows if not parse_bool(r.get("success"))),
+        "median_time_s": time_s,
+        "mean_futile_s": futile,
     }
 
 
-def _cells(rows: list[dict]) -> dict:
-    """``{impairment: {condition: cell}}`` of ``rows``."""
-    grouped: dict = {}
-    for row in rows:
-        grouped.setdefault(row["impairment"], {}).setdefault(row["condition"], []).append(row)
-    return {level: {c: _cell(grouped[level][c]) for c in CONDITION_ORDER if c in grouped[level]} for level in grouped}
+def _start_type(row) -> str:
+    return "feasible" if parse_bool(row.get("start_feasible")) else "infeasible"
 
 
-def _differences(cells: dict) -> dict:
+def _pairs(rows: list[dict], seed: int) -> dict:
+    """``{"first - second": paired_difference}`` on the (task, start, user) both conditions ran."""
+    by_key = {(r["task"], r["start"], str(r.get("user", 0)), r["condition"]): bool(parse_bool(r.get("success"))) for r in rows}
     out = {}
-    for level, by_condition in cells.items():
-        for first, second in DIFFERENCES:
-            if first in by_condition and second in by_condition:
-                a, b = by_condition[first], by_condition[second]
-                out.setdefault(level, {})[f"{first} - {second}"] = newcombe(a["successes"], a["n"], b["successes"], b["n"])
+    for first, second in DIFFERENCES:
+        clusters: dict = {}
+        for task, start, user, condition in by_key:
+            if condition == first and (task, start, user, second) in by_key:
+                clusters.setdefault((task, start), []).append((by_key[(task, start, user, first)], by_key[(task, start, user, second)]))
+        if clusters:
+            out[f"{first} - {second}"] = paired_difference([clusters[k] for k in sorted(clusters)], seed=seed)
     return out
 
 
-def summarize_study(rows: list[dict], levels: list[str]) -> dict:
-    """Cells and differences, pooled over the tasks (``all``) and per task, levels in ``levels``' order."""
+def calibration(cells: dict) -> dict | None:
+    """The unimpaired user without shared control: its share of time in mode switches on the
+    successful trials of the feasible starts against Herlant et al. (HRI 2016)."""
+    cell = cells.get("feasible", {}).get("none", {}).get("default_only")
+    if not cell:
+        return None
+    share = cell.get("switch_time_share_successes")
+    return {
+        "measured": share,
+        "published": HERLANT_SWITCH_SHARE,
+        "band": list(CALIBRATION_BAND),
+        "within": share is not None and CALIBRATION_BAND[0] <= share <= CALIBRATION_BAND[1],
+        "source": "Herlant, Holladay & Srinivasa, HRI 2016: 17.4% of execution time in mode switches (able-bodied, JACO)",
+    }
 
-    def ordered(cells):
-        return {level: cells[level] for level in levels if level in cells}
 
-    report = {"trials": len(rows), "pooled": {}, "per_task": {}}
-    pooled = ordered(_cells(rows))
-    report["pooled"] = {"cells": pooled, "differences": _differences(pooled)}
-    for task in sorted({r["task"] for r in rows}):
-        cells = ordered(_cells([r for r in rows if r["task"] == task]))
-        report["per_task"][task] = {"cells": cells, "differences": _differences(cells)}
+def summarize_study(rows: list[dict], levels: list[str], seed: int = 0) -> dict:
+    """Cells and paired differences per start type and level, levels in ``levels``' order; the
+    success per task; the calibration check."""
+    report = {"trials": len(rows), "clusters": len({(r["task"], r["start"]) for r in rows}), "cells": {}, "pairs": {}, "per_task": {}}
+    for kind in START_TYPES:
+        typed = [r for r in rows if _start_type(r) == kind]
+        for level in levels:
+            at = [r for r in typed if r["impairment"] == level]
+            if not at:
+                continue
+            cells = {c: _cell([r for r in at if r["condition"] == c], seed) for c in CONDITION_ORDER if any(r["condition"] == c for r in at)}
+            base = [r for r in at if r["condition"] == "default_only" and parse_bool(r.get("success"))]
+            if "default_only" in cells:
+                cells["default_only"]["switch_time_share_successes"] = _mean(_f(r, "switch_time_share") for r in base)
+            report["cells"].setdefault(kind, {})[level] = cells
+            report["pairs"].setdefault(kind, {})[level] = _pairs(at, seed)
+            for task in sorted({r["task"] for r in at}):
+                report["per_task"].setdefault(task, {}).setdefault(kind, {})[level] = {
+                    c: {
+                        "n": len(x := [r for r in at if r["task"] == task and r["condition"] == c]),
+                        "successes": sum(bool(parse_bool(r.get("success"))) for r in x),
+                    }
+                    for c in CONDITION_ORDER
+                    if any(r["condition"] == c for r in at)
+                }
+    report["calibration"] = calibration(report["cells"])
     return report
 
 
 def format_summary(report: dict) -> str:
-    """The pooled cells as a text table."""
-    lines = [
-        f"{'impairment':<10} {'condition':<24} {'n':>4} {'success':>8} {'95% CI':>15} {'time s':>7} {'futile s':>9} {'effort':>7} {'freedom':>8}"
-    ]
-    for level, by_condition in report["pooled"]["cells"].items():
-        for condition, cell in by_condition.items():
-            ci = cell["ci95"] or [math.nan, math.nan]
-            fmt = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
-            lines.append(
-                f"{level:<10} {CONDITION_LABELS[condition]:<24} {cell['n']:>4} {fmt(cell['success_rate'], 2):>8} "
-                f"{f'[{ci[0]:.2f}, {ci[1]:.2f}]':>15} {fmt(cell['median_time_s']):>7} {fmt(cell['mean_futile_s']):>9} "
-                f"{fmt(cell['median_effort']):>7} {fmt(cell['median_freedom'], 3):>8}"
-            )
-        for name, diff in report["pooled"]["differences"].get(level, {}).items():
-            if diff:
-                lines.append(f"{'':<10} {name:<24} {diff['difference']:+.2f} [{diff['ci95'][0]:+.2f}, {diff['ci95'][1]:+.2f}]")
+    """The cells per start type as a text table, then the paired differences."""
+    fmt = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+    lines = []
+    for kind, by_level in report["cells"].items():
+        lines.append(f"{kind} starts")
+        lines.append(
+            f"{'impairment':<19} {'condition':<22} {'n':>4} {'success':>7} {'95% CI':>13} {'t s':>5} {'switch':>6} {'share':>5} {'effort':>6} {'futile':>6} {'refused>ok':>10}"
+        )
+        for level, by_condition in by_level.items():
+            for condition, cell in by_condition.items():
+                ci = cell["success_ci"] or [math.nan, math.nan]
+                lines.append(
+                    f"{level:<19} {CONDITION_LABELS[condition]:<22} {cell['n']:>4} {fmt(cell['success'], 2):>7} "
+                    f"{f'[{ci[0]:.2f},{ci[1]:.2f}]':>13} {fmt(cell['time_to_success_s']):>5} {fmt(cell['mode_switches']):>6} "
+                    f"{fmt(cell['switch_time_share'], 2):>5} {fmt(cell['intended_effort']):>6} {fmt(cell['futile_time_s']):>6} "
+                    f"{cell['success_after_refusal']:>4}/{cell['refused_trials']:<5}"
+                )
+            for name, d in report["pairs"].get(kind, {}).get(level, {}).items():
+                if d["diff"] is not None:
+                    ci = d["diff_ci"] or [math.nan, math.nan]
+                    lines.append(
+                        f"{'':<19} {name:<36} {d['diff']:+.2f} [{ci[0]:+.2f}, {ci[1]:+.2f}] discordant {d['discordant']} McNemar p={d['mcnemar_p']:.3g}"
+                    )
+    cal = report.get("calibration")
+    if cal:
+        lines.append(
+            f"calibration: switch-time share of the unimpaired user without shared control {fmt(cal['measured'], 3)} "
+            f"vs {cal['published']} (band {cal['band']}): {'within' if cal['within'] else 'NOT within'}"
+        )
     return "\n".join(lines)
 
 
-def write_figures(report: dict, out_dir: Path) -> list[str]:
+def write_figures(report: dict, out_dir: Path, start_type: str = "feasible") -> list[str]:
     """Success rate (Wilson intervals) and times (median time to complete, mean futile time) by
-    condition and impairment, pooled over the tasks: two PNG files in ``out_dir``."""
+    condition and impairment on the starts of ``start_type``, pooled over the tasks: two PNG files
+    in ``out_dir`` (``_infeasible`` added to their names for the infeasible starts)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cells = report["pooled"]["cells"]
+    cells = report["cells"].get(start_type, {})
+    if not cells:
+        return []
     levels = list(cells)
+    suffix = "" if start_type == "feasible" else f"_{start_type}"
     width = 0.8 / len(CONDITION_ORDER)
     x = np.arange(len(levels))
     paths = []
@@ -142,15 +243,15 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
         rate = np.array([np.nan if r is None else r for r in rates])
         low = np.array([0 if c is None else r - c[0] for r, c in zip(np.nan_to_num(rate), cis)])
         high = np.array([0 if c is None else c[1] - r for r, c in zip(np.nan_to_num(rate), cis)])
-        axis.bar(x + (i - 1) * width, rate, width, yerr=[low, high], capsize=3, label=CONDITION_LABELS[condition])
+        axis.bar(x + (i - (len(CONDITION_ORDER) - 1) / 2) * width, rate, width, yerr=[low, high], capsize=3, label=CONDITION_LABELS[condition])
     axis.set_xticks(x, levels)
     axis.set_ylim(0, 1.05)
     axis.set_xlabel("impairment")
     axis.set_ylabel("success rate (95% Wilson CI)")
     axis.legend(fontsize=8)
-    axis.set_title(f"Simulated users: success ({report['trials']} trials)")
+    axis.set_title(f"Simulated users: success, {start_type} starts ({report['trials']} trials)")
     figure.tight_layout()
-    path = out_dir / SUCCESS_PNG
+    path = out_dir / SUCCESS_PNG.replace(".png", f"{suffix}.png")
     figure.savefig(path, dpi=120)
     plt.close(figure)
     paths.append(str(path))
@@ -161,13 +262,18 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     ):
         for i, condition in enumerate(CONDITION_ORDER):
             values = [cells[level].get(condition, {}).get(key) for level in levels]
-            panel.bar(x + (i - 1) * width, [np.nan if v is None else v for v in values], width, label=CONDITION_LABELS[condition])
+            panel.bar(
+                x + (i - (len(CONDITION_ORDER) - 1) / 2) * width,
+                [np.nan if v is None else v for v in values],
+                width,
+                label=CONDITION_LABELS[condition],
+            )
         panel.set_xticks(x, levels)
         panel.set_xlabel("impairment")
         panel.set_ylabel(label)
     axes[0].legend(fontsize=8)
     figure.tight_layout()
-    path = out_dir / TIME_PNG
+    path = out_dir / TIME_PNG.replace(".png", f"{suffix}.png")
     figure.savefig(path, dpi=120)
     plt.close(figure)
     paths.append(str(path))

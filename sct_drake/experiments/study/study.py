@@ -1,10 +1,11 @@
 """``sct-drake study``: what shared control buys a user with impaired input.
 
-Run: ``sct-drake study [--tasks ...] [--starts 3] [--users 4] [--impairment none moderate severe]
-[--workers K] [--scheduler ADDR] [--out DIR] [--seed 0] [--time-limit 60] [--json]``. Every
-combination of task, start, user, impairment level and condition is one trial
-(:mod:`.study_trial`), run on the sweep runner into ``OUT/trials.csv`` (resumable); the statistics
-(:mod:`.study_stats`) go to ``OUT/study.json`` with two figures. Details: docs/design-notes.md.
+Run: ``sct-drake study [--tasks ...] [--starts 18] [--users 1] [--impairment none moderate severe
+...] [--workers K] [--scheduler ADDR] [--out DIR] [--seed 0] [--time-limit 40] [--json]``. Every
+combination of task, start (``--starts`` feasible and as many infeasible, :mod:`.starts`), user,
+impairment level and condition is one trial (:mod:`.trial`); a deterministic level gets one user.
+Trials run on the sweep runner (Dask) into ``OUT/trials.csv`` (resumable); the statistics
+(:mod:`.stats`, :mod:`.paired`) go to ``OUT/study.json`` with four figures. Details: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -19,42 +20,18 @@ import numpy as np
 
 from sct_drake.apps import arguments
 from sct_drake.errors import OptionError
+from sct_drake.experiments.study.starts import draw_starts
 from sct_drake.experiments.study.trial import CONDITIONS, DEFAULT_TIME_LIMIT_S, StudySpec
+from sct_drake.systems.impairment_models import COMBINED, LEVELS, types_on
 
 TASK_KEYS = ("mug", "container", "drawer_h")
-LEVEL_NAMES = ("none", "moderate", "severe")
-MAX_DRAWS_PER_START = 40
+LEVEL_NAMES = tuple(LEVELS)
 STARTS_NAME, CSV_NAME, REPORT_NAME = "starts.json", "trials.csv", "study.json"
 
 
-def draw_starts(task: str, n: int, seed: int, log=print) -> list[dict]:
-    """The first ``n`` feasible and ``n`` infeasible valid bench starts of ``task``."""
-    from sct_drake.experiments.table2.bench import TASKS, TaskBench
-
-    bench = TaskBench(TASKS[task])
-    found = {True: [], False: []}
-    for draws, draw in enumerate(bench.draws(seed), start=1):
-        if draws > MAX_DRAWS_PER_START * 2 * n or all(len(v) >= n for v in found.values()):
-            break
-        if draw.q_arm is None:
-            continue
-        trial = bench.run_trial(draw, classify_only=True)
-        if not trial.start_valid or len(found[trial.feasible]) >= n:
-            continue
-        found[trial.feasible].append(
-            {
-                "start": f"{'feasible' if trial.feasible else 'infeasible'}_{len(found[trial.feasible])}",
-                "feasible": bool(trial.feasible),
-                "draw": draw.index,
-                "q_arm": [float(v) for v in draw.q_arm],
-                "failed_step": trial.failed_step,
-                "reason": trial.reason_kind,
-            }
-        )
-    for kind, starts in found.items():
-        if len(starts) < n:
-            log(f"study: {task}: only {len(starts)} {'feasible' if kind else 'infeasible'} starts of {n} in the draws")
-    return found[True] + found[False]
+def deterministic(level: str) -> bool:
+    """Whether the user model of ``level`` draws no random number (replicate users would be copies)."""
+    return not types_on(LEVELS[level]) or set(types_on(LEVELS[level])) <= {"range", "delay", "fatigue"}
 
 
 def cached_starts(out_dir: Path, tasks: list[str], n: int, seed: int, log) -> dict:
@@ -89,6 +66,8 @@ def study_specs(starts: dict, users: int, levels: list[str], seed: int, time_lim
         for start in task_starts:
             for user in range(users):
                 for level in levels:
+                    if user > 0 and deterministic(level):  # no copies of a deterministic user
+                        continue
                     for condition in CONDITIONS:
                         specs.append(
                             StudySpec(
@@ -103,6 +82,7 @@ def study_specs(starts: dict, users: int, levels: list[str], seed: int, time_lim
                                 user_seed(seed, task, start["start"], user),
                                 user,
                                 time_limit_s,
+                                float(start.get("check_latency_s", 0.0)),
                             )
                         )
     return specs
@@ -111,8 +91,8 @@ def study_specs(starts: dict, users: int, levels: list[str], seed: int, time_lim
 def run_study(
     *,
     tasks=None,
-    starts: int = 3,
-    users: int = 4,
+    starts: int = 18,
+    users: int = 1,
     levels=None,
     workers: int = 1,
     scheduler: str | None = None,
@@ -132,7 +112,7 @@ def run_study(
     from sct_drake.experiments.table1.trial_log import TrialLog, complete_row
 
     emit = log or (lambda message: print(message, file=sys.stderr, flush=True))
-    tasks, levels = list(dict.fromkeys(tasks or TASK_KEYS)), list(dict.fromkeys(levels or LEVEL_NAMES))
+    tasks, levels = list(dict.fromkeys(tasks or TASK_KEYS)), list(dict.fromkeys(levels or COMBINED))
     for value, name in ((starts, "--starts"), (users, "--users"), (workers, "--workers")):
         if int(value) < 1:
             raise OptionError(f"{name} must be >= 1, got {value}")
@@ -179,7 +159,7 @@ def run_study(
                 client.close()
         wanted = {spec.trial_id for spec in specs}
         rows = [row for row in trial_log.rows if row["trial_id"] in wanted]
-        report = summarize_study(rows, levels) | {
+        report = summarize_study(rows, levels, int(seed)) | {
             "seed": seed,
             "specs": len(specs),
             "ran": len(ran),
@@ -193,7 +173,7 @@ def run_study(
             "out": str(out_dir),
             "csv": str(trial_log.path),
         }
-        report["figures"] = write_figures(report, out_dir) if figures and rows else []
+        report["figures"] = [p for kind in ("feasible", "infeasible") for p in write_figures(report, out_dir, kind)] if figures and rows else []
         (out_dir / REPORT_NAME).write_text(json.dumps(report, indent=1) + "\n")
         report["table"] = format_summary(report)
         return report
@@ -203,10 +183,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``sct-drake study`` (and of ``python -m sct_drake.experiments.study.study``)."""
     parser.add_argument("--tasks", nargs="+", choices=TASK_KEYS, default=list(TASK_KEYS), help="bench tasks (default: all)")
     parser.add_argument(
-        "--starts", type=arguments.positive_int, default=3, help="feasible and as many infeasible starts per task (default: %(default)s)"
+        "--starts", type=arguments.positive_int, default=18, help="feasible and as many infeasible starts per task (default: %(default)s)"
     )
-    parser.add_argument("--users", type=arguments.positive_int, default=4, help="simulated users (seeds) per start (default: %(default)s)")
-    parser.add_argument("--impairment", nargs="+", choices=LEVEL_NAMES, default=list(LEVEL_NAMES), help="impairment levels (default: all)")
+    parser.add_argument(
+        "--users",
+        type=arguments.positive_int,
+        default=1,
+        help="simulated users (seeds) per start, one at a deterministic level (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--impairment",
+        nargs="+",
+        choices=LEVEL_NAMES,
+        default=list(COMBINED),
+        help="impairment levels: none, moderate, severe and the single-type <type>_moderate (default: the combined)",
+    )
     parser.add_argument("--workers", type=arguments.positive_int, default=1, help="local worker processes (default: %(default)s)")
     parser.add_argument("--scheduler", type=arguments.nonempty, metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
     parser.add_argument("--out", default="results/study", help="output directory, resumed if it holds a trials.csv (default: %(default)s)")

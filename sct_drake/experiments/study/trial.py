@@ -1,10 +1,14 @@
 """One trial of the simulated-user study: a simulated user, one condition, one start.
 
 Conditions (:data:`CONDITIONS`): ``default_only`` (a, no shared control), ``distance_only`` (b, the SCT
-activated by distance alone) and ``full`` (c, the framework). A trial ends at success, a collision,
-a joint limit, a refusal, getting stuck or the time limit (checked every :data:`CHECK_S`), and
-measures ``futile_s``, ``effort``, ``freedom``, ``activations`` and ``aborts``.
-The conditions, end criteria and measures in detail: docs/design-notes.md.
+activated by distance alone), ``full`` (c, the framework) and ``fallback`` (d, the framework with
+the fallback's suggestion and guidance on). The user starts outside the activation distance. One
+stopping rule for every condition: the trial ends at success, at the common time budget
+(``time_limit_s``), at a collision or a joint limit, or when the user gives up (the same rule: no
+progress, the EE within :data:`STUCK_M` for :data:`STUCK_S`; or, after a refusal, its retry budget
+spent). A refusal does not end a trial. The trial's clock is the simulated time plus the real
+latency of each feasibility check (the start's measured A1-A2 time, ``check_latency_s``: the arm
+holds while a check runs). The measures: docs/design-notes.md.
 """
 
 from __future__ import annotations
@@ -18,15 +22,16 @@ from pydrake.systems.analysis import Simulator
 
 from sct_drake.control.hand import HAND_OPEN
 from sct_drake.scene.joysticks import SimulatedUserJoystick
-from sct_drake.scene.scenario import load_scenario, replace
+from sct_drake.scene.scenario import load_scenario, replace, with_state_machine
 
-CONDITIONS = {"default_only": "off", "distance_only": "always", "full": "checked"}
+CONDITIONS = {"default_only": "off", "distance_only": "always", "full": "checked", "fallback": "checked"}
+#: The conditions with the fallback's suggestion and guidance on.
+GUIDED = ("fallback",)
 CHECK_S = 0.05
 JOINT_LIMIT_MARGIN_RAD = 0.01
 STUCK_M, STUCK_S = 0.01, 10.0
-AFTER_REFUSAL_S = 1.0
-DEFAULT_TIME_LIMIT_S = 60.0
-REASONS = ("collision", "joint limit", "refused", "stuck", "time out")
+DEFAULT_TIME_LIMIT_S = 40.0
+REASONS = ("collision", "joint limit", "gave up", "stuck", "time out")
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,7 @@ class StudySpec:
     seed: int  # the user's seed: the same for every condition and level of a (task, start, user)
     user: int = 0
     time_limit_s: float = DEFAULT_TIME_LIMIT_S
+    check_latency_s: float = 0.0  # the start's measured A1-A2 wall time, charged per check
     experiment: str = "study"
 
 
@@ -143,7 +149,7 @@ def run_study_trial(spec: StudySpec) -> dict:
     started = time.perf_counter()
     if spec.condition not in CONDITIONS:
         raise ValueError(f"unknown condition '{spec.condition}' (conditions: {', '.join(CONDITIONS)})")
-    scenario = start_scenario(spec)
+    scenario = with_state_machine(start_scenario(spec), guidance=spec.condition in GUIDED)
     planner = PlanningSubsystem(scenario)
     task_id = next(t for t, task in planner.tasks().items() if task.template.name == spec.task)
     scenario = replace(scenario, joystick=SimulatedUserJoystick(impairment=spec.impairment, seed=spec.seed, task=task_id))
@@ -154,36 +160,46 @@ def run_study_trial(spec: StudySpec) -> dict:
     watch = _Watch(built, task_id, root)
     status_port = built.diagram.GetOutputPort("status")
     impaired = built.diagram.GetSubsystemByName("impaired_input")
-    success, began, reason, detail, refused_at = False, None, "time out", "", None
-    t = 0.0
-    while t < spec.time_limit_s - 1e-9:
-        t = min(t + CHECK_S, spec.time_limit_s)
+    user = built.diagram.GetSubsystemByName("user")
+    user_context = user.GetMyContextFromRoot(root)
+    success, began, reason, detail = False, None, "time out", ""
+    t, checks, refusals, last_refusal, first_verdict = 0.0, 0, 0, None, None
+    clock = 0.0  # simulated time + charged check latency
+    while clock < spec.time_limit_s - 1e-9:
+        t += CHECK_S
         simulator.AdvanceTo(t)
         status = status_port.Eval(root)
+        new_checks = int(status.get("checks", 0))
+        refused_now = new_checks - int(status.get("activations", 0))
+        if new_checks > checks and first_verdict is None:
+            first_verdict = "refused" if refused_now > 0 else "activated"
+        checks = new_checks
+        clock = t + checks * spec.check_latency_s
+        if refused_now > refusals:
+            refusals, last_refusal = refused_now, clock
         done, began = watch.succeeded(t)
         if done:
             success, reason, detail = True, "", ""
+            began = began + checks * spec.check_latency_s
             break
         failure = watch.failure(t)
         if failure is not None:
             reason, detail = failure
+            reason = "gave up" if reason == "stuck" else reason
             break
-        if status.get("reason") is not None and status.get("mode") == "DEFAULT":
-            refused_at = t if refused_at is None else refused_at
-            if t - refused_at >= AFTER_REFUSAL_S - 1e-9:
-                why = status["reason"]
-                reason, detail = "refused", f"{why.get('failed_step')}: {why.get('kind')}"
-                t = refused_at
-                break
-        else:
-            refused_at = None
+        if user.memory(user_context).gave_up:
+            reason, detail = "gave up", f"after {refusals} refusal{'s' if refusals != 1 else ''}"
+            break
+    clock = min(clock, spec.time_limit_s) if not success else clock
     if reason == "time out" and not success:
         detail = f"{spec.time_limit_s:g} s"
+    memory = user.memory(user_context)
     plans = built.plans(root)
     template_bounds = built.planner.tasks()[task_id].tsr.bounds
     freedom = None if spec.condition == "default_only" else (1.0 if spec.condition == "distance_only" else freedom_left(plans, template_bounds))
     visited = list(status.get("visited", []))
-    effort = float(impaired.GetOutputPort("effort").Eval(impaired.GetMyContextFromRoot(root))[0])
+    port = lambda name: float(impaired.GetOutputPort(name).Eval(impaired.GetMyContextFromRoot(root))[0])  # noqa: E731
+    trial_time = float(began) if success else float(clock)
     return {
         "trial_id": spec.trial_id,
         "experiment": spec.experiment,
@@ -200,10 +216,25 @@ def run_study_trial(spec: StudySpec) -> dict:
         "predicted_fail": not spec.start_feasible,
         "reason": reason if not success else "",
         "detail": detail,
+        "collision_bodies": detail if reason == "collision" else "",
         "time_s": float(began) if success else None,
-        "futile_s": 0.0 if success else float(t),
-        "sim_time_s": float(t),
-        "effort": effort,
+        "futile_s": (float(last_refusal) if last_refusal is not None else 0.0) if success else float(clock),
+        "sim_time_s": float(clock),
+        "checks": checks,
+        "charged_latency_s": checks * spec.check_latency_s,
+        "first_check": first_verdict or "",
+        "refusals": refusals,
+        "retried": bool(refusals > 0 and (success or refusals > 1 or memory.retry_pose is not None)),
+        "success_after_refusal": bool(success and refusals > 0),
+        "guided": bool(memory.guided),
+        "gave_up": bool(memory.gave_up) or reason == "gave up",
+        "effort": port("effort"),
+        "intended_effort": port("intended_effort"),
+        "mode_switches": int(memory.mode_switches),
+        "mode_presses": int(memory.presses),
+        "switching_s": float(memory.switching_s),
+        "switch_time_share": float(memory.switching_s / trial_time) if trial_time > 0 else 0.0,
+        "free_axis_s": float(memory.free_axis_s),
         "freedom": freedom,
         "activations": int(status.get("activations", 0)),
         "aborts": visited.count("aborted"),
