@@ -53,6 +53,8 @@ ACTIVE_GAIN = 8.0
 FREE_GAIN = 5.0
 #: Smallest free-row error (m or rad) the user corrects.
 FREE_DEAD_BAND = 0.01
+#: How often (s) the user compares the target's grasp with the one it chose.
+FREE_LOOK_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,8 @@ class UserMemory:
     switching_s: float = 0.0  # time spent waiting for / making a mode switch
     free_axis_s: float = 0.0  # active time with a free axis pushed
     guided: bool = False  # accepted a fallback suggestion
+    free_axes: tuple = (0.0, 0.0)  # the free-axis deflection it holds (looked at every FREE_LOOK_S)
+    free_look: float = -np.inf
 
 
 @dataclass(frozen=True)
@@ -190,12 +194,7 @@ class GoalDirectedUser(LeafSystem):
             float(np.linalg.norm(target.translation() - X.translation())), float(np.linalg.norm(_rotation_vector(target.rotation(), X.rotation())))
         )
         axes[0] = float(np.clip(ACTIVE_GAIN * distance, MIN_DEFLECTION, 1.0))
-        if memory.preferred_b is not None:
-            widths = task.tsr.bounds[:, 1] - task.tsr.bounds[:, 0]
-            free = np.flatnonzero(widths > 1e-12)[:2]
-            error = (np.asarray(memory.preferred_b) - task.tsr.closest(target))[free]
-            error = np.where(np.abs(error) < FREE_DEAD_BAND, 0.0, error)
-            axes[1 : 1 + len(free)] = np.clip(FREE_GAIN * error, -1.0, 1.0)
+        axes[1:3] = memory.free_axes
         return axes
 
     def intent(self, context: Context, memory: UserMemory) -> tuple[np.ndarray, int | None, float, bool]:
@@ -281,10 +280,22 @@ class GoalDirectedUser(LeafSystem):
             if memory.preferred_b is None:
                 q, X, task = self._seen(context)
                 changes["preferred_b"] = tuple(task.tsr.closest(X))
-            axes, _, _, _ = self.intent(context, memory)
-            if np.any(np.abs(axes[1:]) > 0):
+            target = status.get("target")
+            preferred = changes.get("preferred_b", memory.preferred_b)
+            if isinstance(target, RigidTransform) and context.get_time() - memory.free_look >= FREE_LOOK_S - 1e-9:
+                q, X, task = self._seen(context)
+                widths = task.tsr.bounds[:, 1] - task.tsr.bounds[:, 0]
+                free = np.flatnonzero(widths > 1e-12)[:2]
+                error = (np.asarray(preferred) - task.tsr.closest(target))[free]
+                error = np.where(np.abs(error) < FREE_DEAD_BAND, 0.0, error)
+                held = np.zeros(2)
+                held[: len(free)] = np.clip(FREE_GAIN * error, -1.0, 1.0)
+                changes.update(free_axes=tuple(float(v) for v in held), free_look=context.get_time())
+            if np.any(np.abs(changes.get("free_axes", memory.free_axes)) > 0):
                 changes["free_axis_s"] = memory.free_axis_s + PERIOD_S
             changes["retry_pose"] = None
+        else:
+            changes.update(free_axes=(0.0, 0.0), preferred_b=None)
         refusals = int(status.get("checks", 0)) - int(status.get("activations", 0))
         if refusals > memory.refusals:  # a new refusal: retry within the budget, else give up
             changes["refusals"] = refusals

@@ -28,33 +28,50 @@ def test_newcombe_difference_interval_matches_the_paper():
     assert result["ci95"] == [pytest.approx(0.0524, abs=1e-4), pytest.approx(0.3339, abs=1e-4)]
 
 
-def _row(condition, level, success, task="mug", time_s=5.0):
+def _row(condition, level, success, task="mug", time_s=5.0, start="feasible_0", feasible=True, **extra):
     return {
-        "trial_id": f"{task}{condition}{level}{success}{time_s}",
+        "trial_id": f"{task}{start}{condition}{level}",
         "task": task,
+        "start": start,
+        "start_feasible": str(feasible),
+        "user": "0",
         "condition": condition,
         "impairment": level,
         "success": str(success),
         "time_s": str(time_s) if success else "",
         "futile_s": "0.0" if success else "12.0",
-        "effort": "3.0",
+        "intended_effort": "3.0",
+        "mode_switches": "2",
+        "switch_time_share": "0.1",
         "freedom": "0.5",
-        "reason": "" if success else "stuck",
-    }
+        "reason": "" if success else "gave up",
+    } | extra
 
 
-def test_the_summary_has_a_cell_per_level_and_condition_and_the_two_differences():
-    rows = [_row(c, "severe", s, time_s=t) for c in CONDITIONS for s, t in ((True, 4.0), (True, 6.0), (False, 0))]
-    rows += [_row("full", "severe", True, time_s=8.0)]
+def test_the_summary_keeps_start_types_apart_and_pairs_every_two_conditions_on_the_same_starts():
+    rows = []
+    for k in range(4):
+        for condition in CONDITIONS:
+            rows.append(_row(condition, "severe", condition != "default_only" or k == 0, start=f"feasible_{k}", time_s=4.0 + k))
+            rows.append(_row(condition, "severe", condition == "fallback", start=f"infeasible_{k}", feasible=False))
     report = summarize_study(rows, ["none", "severe"])
-    cells = report["pooled"]["cells"]["severe"]
-    assert list(report["pooled"]["cells"]) == ["severe"]
-    assert cells["full"]["n"] == 4 and cells["full"]["successes"] == 3 and cells["full"]["median_time_s"] == 6.0
-    assert cells["default_only"]["reasons"] == {"stuck": 1} and cells["default_only"]["mean_futile_s"] == 4.0
-    differences = report["pooled"]["differences"]["severe"]
-    assert set(differences) == {"distance_only - full", "default_only - full"}
-    assert differences["distance_only - full"]["difference"] == pytest.approx(2 / 3 - 3 / 4)
-    assert report["per_task"]["mug"]["cells"]["severe"]["full"]["n"] == 4
+    assert set(report["cells"]) == {"feasible", "infeasible"} and report["clusters"] == 8
+    feasible, infeasible = report["cells"]["feasible"]["severe"], report["cells"]["infeasible"]["severe"]
+    assert feasible["full"]["n"] == 4 and feasible["full"]["successes"] == 4 and feasible["full"]["time_to_success_s"] == 5.5
+    assert feasible["default_only"]["successes"] == 1 and infeasible["full"]["successes"] == 0 and infeasible["fallback"]["successes"] == 4
+    assert infeasible["full"]["reasons"] == {"gave up": 4} and infeasible["full"]["futile_time_s"] == 12.0
+    pairs = report["pairs"]["feasible"]["severe"]
+    assert len(pairs) == 6
+    assert pairs["default_only - full"]["diff"] == pytest.approx(-0.75) and pairs["default_only - full"]["discordant"] == [0, 3]
+    assert pairs["default_only - full"]["mcnemar_p"] == pytest.approx(0.25)
+    assert report["pairs"]["infeasible"]["severe"]["full - fallback"]["diff"] == pytest.approx(-1.0)
+    assert report["per_task"]["mug"]["feasible"]["severe"]["full"] == {"n": 4, "successes": 4}
+    assert report["calibration"] is None  # no unimpaired level
+    calibrated = summarize_study(
+        [_row("default_only", "none", True, switch_time_share="0.2"), _row("default_only", "none", False, start="feasible_1")], ["none"]
+    )
+    assert calibrated["calibration"]["measured"] == pytest.approx(0.2) and calibrated["calibration"]["published"] == 0.174
+    assert calibrated["calibration"]["within"]
 
 
 class _Plan:
@@ -76,14 +93,16 @@ def test_freedom_left_is_the_width_ratio_product_on_the_templates_free_rows():
 STARTS = {"mug": [{"start": "feasible_0", "feasible": True, "q_arm": [0.0] * 8}, {"start": "infeasible_0", "feasible": False, "q_arm": [0.1] * 8}]}
 
 
-def test_every_condition_and_level_meets_the_same_user_on_the_same_start():
-    specs = study.study_specs(STARTS, 2, ["none", "severe"], 0, 30.0)
-    assert len(specs) == 2 * 2 * 2 * 3 and len({s.trial_id for s in specs}) == len(specs)
+def test_every_condition_and_level_meets_the_same_user_on_the_same_start_and_a_deterministic_level_one_user():
+    specs = study.study_specs(STARTS, 2, ["none", "severe", "delay_moderate"], 0, 30.0)
+    # 2 starts x 4 conditions x (none: 1 user, severe: 2 users, delay (deterministic): 1 user)
+    assert len(specs) == 2 * 4 * (1 + 2 + 1) and len({s.trial_id for s in specs}) == len(specs)
     by_user = {}
     for spec in specs:
         by_user.setdefault((spec.start, spec.user), set()).add(spec.seed)
     assert all(len(seeds) == 1 for seeds in by_user.values())
     assert len({seeds.pop() for seeds in by_user.values()}) == 4
+    assert {s.user for s in specs if s.impairment in ("none", "delay_moderate")} == {0}
 
 
 def _fake_trial(spec):
@@ -91,6 +110,8 @@ def _fake_trial(spec):
         "success": spec.condition == "full",
         "failed": spec.condition != "full",
         "predicted_fail": not spec.start_feasible,
+        "start_feasible": spec.start_feasible,
+        "user": spec.user,
         "task": spec.task,
         "condition": spec.condition,
         "impairment": spec.impairment,
@@ -108,12 +129,12 @@ def test_a_rerun_runs_only_the_missing_trials_and_another_seed_is_refused(tmp_pa
         tasks=["mug"], starts=1, users=1, levels=["none"], out=tmp_path, trial_function=_fake_trial, progress=False, log=lambda m: None, figures=False
     )
     first = study.run_study(**kwargs)
-    assert first["complete"] and first["pooled"]["cells"]["none"]["full"]["success_rate"] == 1.0
+    assert first["complete"] and first["cells"]["feasible"]["none"]["full"]["success"] == 1.0
     lines = (tmp_path / "trials.csv").read_text().splitlines()
     (tmp_path / "trials.csv").write_text("\n".join(lines[:-2]) + "\n")  # two trials lost
     again = study.run_study(**kwargs)
-    assert again["complete"] and again["ran"] == 2 and first["ran"] == 6
-    assert json.loads((tmp_path / "study.json").read_text())["trials"] == 6
+    assert again["complete"] and again["ran"] == 2 and first["ran"] == 8
+    assert json.loads((tmp_path / "study.json").read_text())["trials"] == 8
     with pytest.raises(OptionError, match="--seed"):
         study.run_study(**kwargs | {"seed": 1})
 
@@ -144,23 +165,29 @@ def test_an_out_that_is_a_file_is_one_line_and_exit_status_2(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_small_study_runs_end_to_end_with_figures(tmp_path):
-    """1 task, a feasible and an infeasible start, 1 user, levels none and severe, 3 conditions:
-    12 short simulations."""
-    report = study.run_study(
-        tasks=["mug"], starts=1, users=1, levels=["none", "severe"], out=tmp_path, time_limit_s=20.0, progress=False, log=lambda m: None
-    )
-    assert report["complete"] and report["trials"] == 12 and not report["errors"]
-    cells = report["pooled"]["cells"]
-    assert set(cells) == {"none", "severe"} and all(set(c) == set(CONDITIONS) for c in cells.values())
-    for level in cells.values():
-        for cell in level.values():
-            assert cell["n"] == 2 and 0.0 <= cell["ci95"][0] <= cell["ci95"][1] <= 1.0
-    rows = [json.loads(json.dumps(r)) for r in _csv_rows(tmp_path / "trials.csv")]
-    full_infeasible = [r for r in rows if r["condition"] == "full" and r["start_feasible"] == "False"]
-    assert all(r["reason"] == "refused" and float(r["futile_s"]) < 2.0 for r in full_infeasible)
-    assert all(math.isfinite(float(r["effort"])) for r in rows)
-    assert all((tmp_path / name).stat().st_size > 0 for name in ("study_success.png", "study_time.png", "study.json"))
+def test_a_small_study_runs_end_to_end_and_a_rerun_with_the_same_seed_is_identical(tmp_path):
+    """1 task, a feasible and an infeasible start, 1 user, level severe, 4 conditions: 8
+    simulations, twice (the second in another directory with the same starts)."""
+    kwargs = dict(tasks=["mug"], starts=1, users=1, levels=["severe"], time_limit_s=25.0, progress=False, log=lambda m: None, workers=2)
+    report = study.run_study(out=tmp_path / "a", **kwargs)
+    assert report["complete"] and report["trials"] == 8 and not report["errors"]
+    cells = report["cells"]
+    assert set(cells) == {"feasible", "infeasible"} and all(set(c["severe"]) == set(CONDITIONS) for c in cells.values())
+    for kind in cells.values():
+        for cell in kind["severe"].values():
+            assert cell["n"] == 1 and 0.0 <= cell["success_ci"][0] <= cell["success_ci"][1] <= 1.0
+    rows = _csv_rows(tmp_path / "a" / "trials.csv")
+    refused = [r for r in rows if r["condition"] in ("full", "fallback") and r["start_feasible"] == "False"]
+    assert all(r["reason"] != "refused" and int(r["refusals"]) >= 1 for r in refused)  # a refusal does not end a trial
+    assert all(math.isfinite(float(r["intended_effort"])) for r in rows)
+    assert all((tmp_path / "a" / name).stat().st_size > 0 for name in ("study_success.png", "study_time_infeasible.png", "study.json"))
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "starts.json").write_text((tmp_path / "a" / "starts.json").read_text())
+    study.run_study(out=tmp_path / "b", **kwargs)
+    again = {r["trial_id"]: r for r in _csv_rows(tmp_path / "b" / "trials.csv")}
+    for row in rows:
+        other = again[row["trial_id"]]
+        assert {k: v for k, v in row.items() if k != "wall_time_s"} == {k: v for k, v in other.items() if k != "wall_time_s"}
 
 
 def _csv_rows(path):
