@@ -85,6 +85,8 @@ def study_specs(starts: dict, users: int, levels: list[str], seed: int, time_lim
                                 float(start.get("check_latency_s", 0.0)),
                             )
                         )
+    # The k-th starts of every task and kind first: a run cut short holds whole starts of every task.
+    specs.sort(key=lambda spec: int(spec.start.rsplit("_", 1)[1]))
     return specs
 
 
