@@ -78,6 +78,7 @@ class UserMemory:
     guided: bool = False  # accepted a fallback suggestion
     free_axes: tuple = (0.0, 0.0)  # the free-axis deflection it holds (looked at every FREE_LOOK_S)
     free_look: float = -np.inf
+    wrong_since: float | None = None  # when it saw that the control mode is not the one it wants
 
 
 @dataclass(frozen=True)
@@ -313,7 +314,11 @@ class GoalDirectedUser(LeafSystem):
         memory = self.memory(context)
         _, wanted, _, reached = self.intent(context, memory)
         now = context.get_time()
-        if self._wrong_mode(context, wanted) and now - memory.last_press >= self.wait_s:
+        if not self._wrong_mode(context, wanted):
+            memory = replace(memory, wrong_since=None) if memory.wrong_since is not None else memory
+        elif memory.wrong_since is None:  # it sees the mode is wrong: it looks before it presses
+            memory = replace(memory, wrong_since=now)
+        elif now - memory.wrong_since >= self.wait_s - 1e-9 and now - memory.last_press >= self.wait_s:
             memory = replace(memory, last_press=now, presses=memory.presses + 1)
         memory = self._record(context, memory, wanted)
         if reached and self.shared_control:  # at the retry pose and still refused: nothing left to try

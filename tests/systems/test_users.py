@@ -12,7 +12,7 @@ from sct_drake.scene.scenario import load_scenario
 from sct_drake.systems.automaton import APPROACH_GAIN
 from sct_drake.systems.impairments import PERIOD_S
 from sct_drake.systems.joystick import MODE_SWITCH_BUTTON, ROTATION, TRANSLATION
-from sct_drake.systems.users import MIN_DEFLECTION, PRESS_S, RETRY_BUDGET, GoalDirectedUser, UserMemory, UserModel
+from sct_drake.systems.users import LOOK_S, MIN_DEFLECTION, PRESS_S, RETRY_BUDGET, GoalDirectedUser, UserMemory, UserModel
 
 
 def test_an_unknown_level_is_refused():
@@ -121,9 +121,9 @@ def test_it_counts_the_mode_switches_it_sees_and_the_time_it_waits_for_one(plann
     _update(user, context, 5 * PERIOD_S)
     assert user.memory(context).mode_switches == 0 and user.memory(context).switching_s == 0.0
     user.GetInputPort("control_mode").FixValue(context, [float(ROTATION)])
-    memory = _update(user, context, 10 * PERIOD_S)
+    memory = _update(user, context, LOOK_S + 10 * PERIOD_S)
     assert memory.mode_switches == 1
-    assert memory.switching_s == pytest.approx(10 * PERIOD_S, abs=1.5 * PERIOD_S)
+    assert memory.switching_s == pytest.approx(LOOK_S + 10 * PERIOD_S, abs=1.5 * PERIOD_S)  # the look included
     assert memory.presses == 1
 
 
@@ -131,10 +131,12 @@ def test_in_the_wrong_control_mode_it_moves_no_axis_and_presses_the_mode_switch_
     user, context = _user(planner, control_mode=ROTATION)
     assert np.all(_eval(user, context)[0] == 0.0)
     memory = _update(user, context)
-    assert memory.last_press == pytest.approx(0.0)
+    assert memory.wrong_since == pytest.approx(0.0) and memory.last_press == -np.inf  # it looks first
+    memory = _update(user, context, LOOK_S)
+    assert memory.last_press == pytest.approx(LOOK_S) and memory.presses == 1
     assert _eval(user, context)[1][MODE_SWITCH_BUTTON] == 1.0
     _update(user, context, PRESS_S + 0.05)  # still the wrong mode: it waits before pressing again
-    assert user.memory(context).last_press == pytest.approx(0.0)
+    assert user.memory(context).last_press == pytest.approx(LOOK_S)
     assert _eval(user, context)[1][MODE_SWITCH_BUTTON] == 0.0
 
 
