@@ -66,8 +66,8 @@ class BrowserJoystick:
 @dataclass
 class SimulatedUserJoystick:
     """A simulated person (``sct_drake.systems.users``) completing ``task``: ``impairment`` is a level
-    of ``sct_drake.systems.impairments`` (``none``, ``moderate``, ``severe``), ``seed`` draws their
-    deviations."""
+    of ``sct_drake.systems.impairment_models`` (``none``, ``moderate``, ``severe`` or a single-type
+    ``<type>_moderate``), ``seed`` draws their deviations."""
 
     impairment: str = "none"
     seed: int = 0
