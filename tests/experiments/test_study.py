@@ -9,6 +9,7 @@ import pytest
 from sct_drake.cli import main
 from sct_drake.errors import OptionError
 from sct_drake.experiments.study import study
+from sct_drake.experiments.study.starts import OUTSIDE_MARGIN_M
 from sct_drake.experiments.study.stats import newcombe, summarize_study, wilson
 from sct_drake.experiments.study.trial import CONDITIONS, freedom_left
 
@@ -180,6 +181,9 @@ def test_a_small_study_runs_end_to_end_and_a_rerun_with_the_same_seed_is_identic
     refused = [r for r in rows if r["condition"] in ("full", "fallback") and r["start_feasible"] == "False"]
     assert all(r["reason"] != "refused" and int(r["refusals"]) >= 1 for r in refused)  # a refusal does not end a trial
     assert all(math.isfinite(float(r["intended_effort"])) for r in rows)
+    starts = json.loads((tmp_path / "a" / "starts.json").read_text())["tasks"]["mug"]
+    assert all(start["start_distance_m"] >= 0.25 + OUTSIDE_MARGIN_M - 1e-9 for start in starts)  # outside the activation distance
+    assert all(int(r["checks"]) >= 1 and float(r["charged_latency_s"]) > 0 for r in rows if r["condition"] != "default_only")
     assert all((tmp_path / "a" / name).stat().st_size > 0 for name in ("study_success.png", "study_time_infeasible.png", "study.json"))
     (tmp_path / "b").mkdir()
     (tmp_path / "b" / "starts.json").write_text((tmp_path / "a" / "starts.json").read_text())
