@@ -241,8 +241,8 @@ def write_figures(report: dict, out_dir: Path, start_type: str = "feasible") -> 
         rates = [cells[level].get(condition, {}).get("success_rate") for level in levels]
         cis = [cells[level].get(condition, {}).get("ci95") for level in levels]
         rate = np.array([np.nan if r is None else r for r in rates])
-        low = np.array([0 if c is None else r - c[0] for r, c in zip(np.nan_to_num(rate), cis)])
-        high = np.array([0 if c is None else c[1] - r for r, c in zip(np.nan_to_num(rate), cis)])
+        low = np.array([0 if c is None else max(r - c[0], 0.0) for r, c in zip(np.nan_to_num(rate), cis)])
+        high = np.array([0 if c is None else max(c[1] - r, 0.0) for r, c in zip(np.nan_to_num(rate), cis)])
         axis.bar(x + (i - (len(CONDITION_ORDER) - 1) / 2) * width, rate, width, yerr=[low, high], capsize=3, label=CONDITION_LABELS[condition])
     axis.set_xticks(x, levels)
     axis.set_ylim(0, 1.05)
