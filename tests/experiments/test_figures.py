@@ -74,11 +74,16 @@ def test_fig9_is_small_multiples_of_2d_projections_and_its_legend_says_failure_i
 
 def test_the_study_figures_say_their_takeaway_and_why_each_condition_lies_where_it_does(tmp_path, drawn):
     report = json.loads((FIGURES / "study_metrics.json").read_text())
-    stats.write_figures(report, tmp_path)
-    success, times = drawn[-2:]
-    assert "(c) lies below (b) because" in success.get_suptitle() and "refused" in success.get_suptitle()
-    assert "refused: A1-A2 predicted the task infeasible" in success.axes[0].get_xlabel()
-    assert times.get_suptitle().startswith("(c) full framework wastes the least time on failing trials")
+    for start_type in ("feasible", "infeasible"):
+        written = stats.write_figures(report, tmp_path, start_type)
+        success, times = drawn[-2:]
+        suffix = "" if start_type == "feasible" else "_infeasible"
+        assert [Path(path).name for path in written] == [f"study_success{suffix}.png", f"study_time{suffix}.png"]
+        title = success.get_suptitle()
+        assert title.startswith(f"{start_type.capitalize()} starts. Under severe impairment") and "succeeds most" in title
+        assert "main failure reason (share of the failures): (a)" in title  # why each condition lies where it does
+        assert "refused: A1-A2 predicted the task infeasible" in success.axes[0].get_xlabel()
+        assert "wastes the least time on failing trials" in times.get_suptitle()
 
 
 def test_figure_from_draws_from_a_committed_trial_log_and_refuses_another_experiments(tmp_path):
