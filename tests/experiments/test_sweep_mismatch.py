@@ -113,12 +113,13 @@ def test_a_mismatched_sweep_records_its_draws_and_both_verdicts(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_user_driver_under_shared_control_gives_the_automaton_s_trial():
-    # With the SCT activated at once, the goal-directed user pushes along the active constraint
-    # as the Automaton does (docs/results.md, Table I under model mismatch): the same run.
+def test_the_user_driver_keeps_the_prediction_and_drives_the_ground_truth_itself():
+    # The prediction does not depend on who drives; the ground truth is the user's own run. On
+    # this trial it reaches the Automaton's outcome through the same states, at its own pace
+    # (docs/results.md, Table I under model mismatch: 398 of 400 trials agree).
     ((spec, row),) = _committed([30])
     result = run_trial(spec, driver="user")
     assert result["driver"] == "user"
-    for column in ("failed", "ground_truth_reason", "states"):
+    for column in ("predicted_fail", "prediction_step", "failed", "ground_truth_reason", "states"):
         assert str(result[column]) == row[column]
-    assert float(result["sim_time_s"]) == pytest.approx(float(row["sim_time_s"]))
+    assert float(result["sim_time_s"]) != pytest.approx(float(row["sim_time_s"]))  # the user's own pace, not the Automaton's
