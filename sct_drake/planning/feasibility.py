@@ -23,7 +23,7 @@ from sct_drake.scene.tasks import Task
 
 #: A kinematic failure within these margins is confirmed on the controller's path (module
 #: docstring). Chosen by the threshold study (``sct_drake.experiments.table1.margins`` on the Drawer-V
-#: sweeps of seeds 0 and 2, 800 trials; the README's Table I section): precision rises with the
+#: sweeps of seeds 0 and 2, 800 trials; docs/results.md, Table I): precision rises with the
 #: deviation margin up to 6 cm and not beyond (no controller verdict overturned a refusal more
 #: than 5.2 cm off), and with the penetration margin up to 1 cm; at 2 cm the controller passed
 #: a 1-2 cm collision that the simulated robot made. Seed 1 was held out.
@@ -104,7 +104,7 @@ class Margins:
     (the layered verdicts of docs/design-notes.md): a penetration of at most ``penetration_m``, a
     joint at its limit or a tracking failure with the EE at most ``deviation_m`` off the path, a
     manipulability of at least ``manipulability_fraction`` of the floor. The defaults are the
-    module's ``CONFIRM_*`` values (chosen by the study in the README, Table I)."""
+    module's ``CONFIRM_*`` values (chosen by the margin study in docs/results.md, Table I)."""
 
     penetration_m: float = CONFIRM_PENETRATION_M
     deviation_m: float = CONFIRM_DEVIATION_M

@@ -147,7 +147,7 @@ def test_the_state_machine_runs_on_any_planner_of_the_protocol():
 
 
 def test_default_gains_are_the_numbers_the_figures_were_measured_with():
-    # The README's figures were measured with these (800 N/m, 40 Nm/rad, 8 Nm/rad, 2 and 1 Nm s/rad;
+    # The figures of docs/results.md were measured with these (800 N/m, 40 Nm/rad, 8 Nm/rad, 2 and 1 Nm s/rad;
     # 6 Nm/rad, 0.15 Nm s/rad on the fingers): derived from the EDAN-like arm, they stay within 0.5 %.
     from sct_drake.control.gains import finger_gains_for, impedance_gains_for
 
