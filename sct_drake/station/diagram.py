@@ -35,7 +35,8 @@ from sct_drake.scene.paths import ScenarioError, package_dirs, resolve_model_pat
 from sct_drake.scene.plant import SceneHandles, add_scene, make_control_plant, populate_plant
 from sct_drake.scene.scenario import Scenario
 from sct_drake.station.jaco_sim_driver import add_jaco_sim_driver
-from sct_drake.station.lcm_driver import EstopFromAbort, MeasuredSceneState, add_controller_side, add_estop, add_lcm_interface, add_sim_driver
+from sct_drake.station.lcm_driver import MeasuredSceneState, add_controller_side, add_lcm_interface, add_sim_driver
+from sct_drake.station.lcm_estop import EstopFromAbort, add_estop
 from sct_drake.station.lcm_iiwa import add_iiwa_controller_side, add_iiwa_sim_driver
 from sct_drake.station.lcm_jaco import add_jaco_controller_side
 from sct_drake.station.mismatch import WorldMismatch, add_world_mismatch

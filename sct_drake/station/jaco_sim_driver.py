@@ -17,12 +17,12 @@ import drake
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
-from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.lcm import LcmSubscriberSystem
 
 from sct_drake.control.gains import finger_gains_for
 from sct_drake.scene.drivers import JacoLcm
 from sct_drake.scene.plant import SceneHandles, make_control_plant
-from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog, command_timeout_step
+from sct_drake.station.lcm_driver import DriverWatchdog, add_status_publisher, command_timeout_step
 from sct_drake.station.lcm_jaco import JacoCommandReceiver, JacoStatusSender, robot_split
 from sct_drake.systems.scratch import declare_scratch
 
@@ -147,18 +147,6 @@ def add_jaco_sim_driver(builder: DiagramBuilder, driver: JacoLcm, lcm, handles: 
     builder.Connect(receiver.GetOutputPort("utime"), loop.GetInputPort("command_utime"))
     builder.Connect(plant.get_state_output_port(robot), loop.GetInputPort("robot_state"))
     builder.Connect(loop.GetOutputPort("actuation"), plant.get_actuation_input_port(robot))
-    sender = builder.AddNamedSystem("driver_status_sender", JacoStatusSender(handles))
-    builder.Connect(plant.get_state_output_port(robot), sender.GetInputPort("robot_state"))
-    builder.Connect(loop.GetOutputPort("actuation"), sender.GetInputPort("actuation"))
-    publisher = builder.AddNamedSystem(
-        "driver_status_publisher",
-        LcmPublisherSystem.Make(
-            channel=driver.status_channel,
-            lcm_type=drake.lcmt_jaco_status,
-            lcm=lcm,
-            publish_period=driver.status_period_s,
-            publish_offset=driver.status_period_s - MESSAGE_PHASE_S,
-        ),
-    )
-    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    sources = {"robot_state": plant.get_state_output_port(robot), "actuation": loop.GetOutputPort("actuation")}
+    add_status_publisher(builder, driver, lcm, drake.lcmt_jaco_status, JacoStatusSender(handles), sources, use_cpp_serializer=False)
     return loop

@@ -126,6 +126,37 @@ class PeriodWatch(LeafSystem):
         }
 
 
+def add_utime_watch(builder: DiagramBuilder, prefix: str, channel: str, lcm_type, count_field: str, lcm: DrakeLcm):
+    """A Python-decoded subscriber of ``channel`` (``<prefix>_watch``) and the ``utime`` of its
+    messages (``<prefix>_utime``, :class:`MessageUtime`); returns the latter."""
+    watched = builder.AddNamedSystem(f"{prefix}_watch", LcmSubscriberSystem.Make(channel=channel, lcm_type=lcm_type, lcm=lcm))
+    utime = builder.AddNamedSystem(f"{prefix}_utime", MessageUtime(lcm_type, count_field))
+    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    return utime
+
+
+def add_status_publisher(builder: DiagramBuilder, driver, lcm: DrakeLcm, lcm_type, sender, sources: dict, *, use_cpp_serializer: bool = True) -> None:
+    """A simulated driver's status: ``sources`` (``{input port name: output port}``) into the
+    status ``sender`` (Drake's C++ one; a Python one with ``use_cpp_serializer=False``),
+    published on the driver's status channel every ``status_period_s``, phased just before the
+    controller's period (:data:`MESSAGE_PHASE_S`)."""
+    sender = builder.AddNamedSystem("driver_status_sender", sender)
+    for name, port in sources.items():
+        builder.Connect(port, sender.GetInputPort(name))
+    publisher = builder.AddNamedSystem(
+        "driver_status_publisher",
+        LcmPublisherSystem.Make(
+            channel=driver.status_channel,
+            lcm_type=lcm_type,
+            lcm=lcm,
+            publish_period=driver.status_period_s,
+            publish_offset=driver.status_period_s - MESSAGE_PHASE_S,
+            use_cpp_serializer=use_cpp_serializer,
+        ),
+    )
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+
+
 def add_status_side(
     builder: DiagramBuilder,
     driver,
@@ -151,9 +182,7 @@ def add_status_side(
     state = builder.AddNamedSystem("robot_state", Multiplexer([nq, nq]))
     builder.Connect(receiver.GetOutputPort("position_measured"), state.get_input_port(0))
     builder.Connect(receiver.GetOutputPort(velocity_port), state.get_input_port(1))
-    watched = builder.AddNamedSystem("status_watch", LcmSubscriberSystem.Make(channel=driver.status_channel, lcm_type=status_type, lcm=lcm))
-    utime = builder.AddNamedSystem("status_utime", MessageUtime(status_type, "num_joints"))
-    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    utime = add_utime_watch(builder, "status", driver.status_channel, status_type, "num_joints", lcm)
     limits = SupervisorLimits(stale_status_s=driver.stale_status_s, max_tcp_speed=control.scenario.control.supervisor.max_tcp_speed)
     supervisor = builder.AddNamedSystem(
         "supervisor", Supervisor(control, limits, period=period, joint_damping=joint_damping, driver_adds_gravity=driver.driver_adds_gravity)
@@ -326,11 +355,7 @@ def add_sim_driver(builder: DiagramBuilder, driver: TorqueLcm, lcm: DrakeLcm, ha
         builder.AddNamedSystem("driver_no_position", ConstantVectorSource(np.zeros(n_act))).get_output_port(),
         receiver.GetInputPort("position_measured"),
     )
-    watched = builder.AddNamedSystem(
-        "driver_command_watch", LcmSubscriberSystem.Make(channel=driver.command_channel, lcm_type=drake.lcmt_panda_command, lcm=lcm)
-    )
-    utime = builder.AddNamedSystem("driver_command_utime", MessageUtime(drake.lcmt_panda_command, "num_joint_torque"))
-    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    utime = add_utime_watch(builder, "driver_command", driver.command_channel, drake.lcmt_panda_command, "num_joint_torque", lcm)
     watchdog = builder.AddNamedSystem(
         "driver_watchdog",
         DriverWatchdog(
@@ -351,7 +376,6 @@ def add_sim_driver(builder: DiagramBuilder, driver: TorqueLcm, lcm: DrakeLcm, ha
     per_joint = builder.AddNamedSystem("driver_joint_torques", MatrixGain(DriverWatchdog._actuation_matrix(plant, robot)))
     builder.Connect(watchdog.GetOutputPort("actuation"), per_joint.get_input_port())
     zeros = builder.AddNamedSystem("driver_zeros", ConstantVectorSource(np.zeros(nq)))
-    sender = builder.AddNamedSystem("driver_status_sender", PandaStatusSender(nq))
     sources = {
         "position_commanded": split.get_output_port(0),
         "position_measured": split.get_output_port(0),
@@ -362,86 +386,5 @@ def add_sim_driver(builder: DiagramBuilder, driver: TorqueLcm, lcm: DrakeLcm, ha
         "torque_measured": per_joint.get_output_port(),
         "torque_external": zeros.get_output_port(),
     }
-    for name, port in sources.items():
-        builder.Connect(port, sender.GetInputPort(name))
-    publisher = builder.AddNamedSystem(
-        "driver_status_publisher",
-        LcmPublisherSystem.Make(
-            channel=driver.status_channel,
-            lcm_type=drake.lcmt_panda_status,
-            lcm=lcm,
-            publish_period=driver.status_period_s,
-            publish_offset=driver.status_period_s - MESSAGE_PHASE_S,
-            use_cpp_serializer=True,
-        ),
-    )
-    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    add_status_publisher(builder, driver, lcm, drake.lcmt_panda_status, PandaStatusSender(nq), sources)
     return watchdog
-
-
-class EstopSignal(LeafSystem):
-    """An ``lcmt_drake_signal`` in, ``estop`` (``val[0]``) and ``reset`` (``val[1]``) out, 0 until
-    a signal came (a value that is not finite presses the e-stop)."""
-
-    def __init__(self):
-        super().__init__()
-        self.DeclareAbstractInputPort("signal", AbstractValue.Make(drake.lcmt_drake_signal()))
-        self.DeclareVectorOutputPort("estop", 1, lambda context, out: out.SetFromVector([self._value(context, 0)]))
-        self.DeclareVectorOutputPort("reset", 1, lambda context, out: out.SetFromVector([self._value(context, 1)]))
-
-    def _value(self, context: Context, index: int) -> float:
-        signal = self.get_input_port().Eval(context)
-        if signal.dim <= index:
-            return 0.0
-        value = float(signal.val[index])
-        return value if math.isfinite(value) else (1.0 if index == 0 else 0.0)
-
-
-def add_estop(builder: DiagramBuilder, channel: str, lcm: DrakeLcm) -> EstopSignal:
-    """The e-stop channel's subscriber in ``builder`` and its :class:`EstopSignal` (returned)."""
-    subscriber = builder.AddNamedSystem("estop_subscriber", LcmSubscriberSystem.Make(channel=channel, lcm_type=drake.lcmt_drake_signal, lcm=lcm))
-    signal = EstopSignal()
-    signal.set_name("estop")
-    builder.AddSystem(signal)
-    builder.Connect(subscriber.get_output_port(), signal.get_input_port())
-    return signal
-
-
-#: The joystick's abort button held this long (s) presses the e-stop (the person in the chair can
-#: stop the arm without the e-stop channel); a short press only aborts the task.
-ABORT_HOLD_ESTOP_S = 1.0
-
-
-class EstopFromAbort(LeafSystem):
-    """The e-stop the supervisor sees: the e-stop channel's, or the joystick's ``abort`` held for
-    :data:`ABORT_HOLD_ESTOP_S` (checked every ``period``). The supervisor latches it; a reset comes
-    from the channel.
-
-    .. pydrake_system::
-
-        name: EstopFromAbort
-        input_ports:
-        - channel_estop
-        - abort
-        output_ports:
-        - estop
-    """
-
-    def __init__(self, *, period: float = 0.01, hold_s: float = ABORT_HOLD_ESTOP_S):
-        super().__init__()
-        self._hold_s, self._period = hold_s, period
-        self._channel = self.DeclareVectorInputPort("channel_estop", 1)
-        self._abort = self.DeclareVectorInputPort("abort", 1)
-        self._held = self.DeclareDiscreteState(1)  # how long the abort has been held (s)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self.DeclareVectorOutputPort("estop", 1, self._calc, prerequisites_of_calc={self.all_sources_ticket()})
-
-    def _update(self, context: Context, discrete_state) -> None:
-        held = float(context.get_discrete_state(self._held).get_value()[0])
-        pressed = float(self._abort.Eval(context)[0]) > 0.5
-        discrete_state.get_mutable_vector(self._held).SetFromVector([held + self._period if pressed else 0.0])
-
-    def _calc(self, context: Context, output: BasicVector) -> None:
-        held = float(context.get_discrete_state(self._held).get_value()[0])
-        channel = float(self._channel.Eval(context)[0])
-        output.SetFromVector([1.0 if channel > 0.5 or held >= self._hold_s - 1e-9 else 0.0])

@@ -20,7 +20,15 @@ from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Matr
 
 from sct_drake.scene.drivers import IiwaLcm
 from sct_drake.scene.plant import SceneHandles
-from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, DriverWatchdog, MessageUtime, PeriodWatch, add_status_side, robot_sizes
+from sct_drake.station.lcm_driver import (
+    MESSAGE_PHASE_S,
+    DriverWatchdog,
+    PeriodWatch,
+    add_status_publisher,
+    add_status_side,
+    add_utime_watch,
+    robot_sizes,
+)
 from sct_drake.station.lcm_stamp import IiwaCommandPacker
 
 #: The driver block's control modes by Drake's names (``ParseIiwaControlMode``).
@@ -104,11 +112,8 @@ def add_iiwa_sim_driver(builder: DiagramBuilder, driver: IiwaLcm, lcm, handles: 
     split = builder.AddNamedSystem("driver_state_split", Demultiplexer([nq, nq]))
     builder.Connect(plant.get_state_output_port(robot), split.get_input_port())
     builder.Connect(split.get_output_port(0), receiver.GetInputPort("position_measured"))
-    watched = builder.AddNamedSystem(
-        "driver_command_watch", LcmSubscriberSystem.Make(channel=driver.command_channel, lcm_type=drake.lcmt_iiwa_command, lcm=lcm)
-    )
-    utime = builder.AddNamedSystem("driver_command_utime", MessageUtime(drake.lcmt_iiwa_command, "num_torques"))  # no positions in torque mode
-    builder.Connect(watched.get_output_port(), utime.get_input_port())
+    # "num_torques": there are no positions in torque mode
+    utime = add_utime_watch(builder, "driver_command", driver.command_channel, drake.lcmt_iiwa_command, "num_torques", lcm)
     to_actuators = builder.AddNamedSystem("driver_actuator_torques", MatrixGain(B.T))
     builder.Connect(receiver.GetOutputPort("torque"), to_actuators.get_input_port())
     watchdog = builder.AddNamedSystem(
@@ -121,7 +126,6 @@ def add_iiwa_sim_driver(builder: DiagramBuilder, driver: IiwaLcm, lcm, handles: 
     builder.Connect(watchdog.GetOutputPort("actuation"), plant.get_actuation_input_port(robot))
     per_joint = builder.AddNamedSystem("driver_joint_torques", MatrixGain(B))
     builder.Connect(watchdog.GetOutputPort("actuation"), per_joint.get_input_port())
-    sender = builder.AddNamedSystem("driver_status_sender", IiwaStatusSender(nq))
     zeros = builder.AddNamedSystem("driver_zeros", ConstantVectorSource(np.zeros(nq)))
     sources = {
         "position_commanded": split.get_output_port(0),
@@ -131,18 +135,5 @@ def add_iiwa_sim_driver(builder: DiagramBuilder, driver: IiwaLcm, lcm, handles: 
         "torque_measured": per_joint.get_output_port(),
         "torque_external": zeros.get_output_port(),
     }
-    for name, port in sources.items():
-        builder.Connect(port, sender.GetInputPort(name))
-    publisher = builder.AddNamedSystem(
-        "driver_status_publisher",
-        LcmPublisherSystem.Make(
-            channel=driver.status_channel,
-            lcm_type=drake.lcmt_iiwa_status,
-            lcm=lcm,
-            publish_period=driver.status_period_s,
-            publish_offset=driver.status_period_s - MESSAGE_PHASE_S,
-            use_cpp_serializer=True,
-        ),
-    )
-    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    add_status_publisher(builder, driver, lcm, drake.lcmt_iiwa_status, IiwaStatusSender(nq), sources)
     return watchdog

@@ -14,7 +14,8 @@ from sct_drake.scene.drivers import IiwaLcm, PandaLcm, TorqueLcm
 from sct_drake.scene.joysticks import ExternalJoystick
 from sct_drake.scene.scenario import ScenarioError, load_scenario, load_scenario_from_string, replace
 from sct_drake.station.diagram import MakeSharedControlDiagram
-from sct_drake.station.lcm_driver import DriverWatchdog, EstopSignal, MeasuredSceneState, MessageUtime
+from sct_drake.station.lcm_driver import DriverWatchdog, MeasuredSceneState, MessageUtime
+from sct_drake.station.lcm_estop import EstopSignal
 from sct_drake.station.sim_driver import MakeSimDriverDiagram
 
 MUG = load_scenario("mug_table")
@@ -333,7 +334,7 @@ def test_run_without_a_driver_answering_says_so_in_one_line_and_sim_driver_alone
 
 
 def test_the_abort_button_held_a_second_presses_the_estop_and_a_short_press_does_not():
-    from sct_drake.station.lcm_driver import ABORT_HOLD_ESTOP_S, EstopFromAbort
+    from sct_drake.station.lcm_estop import ABORT_HOLD_ESTOP_S, EstopFromAbort
 
     system = EstopFromAbort(period=0.01)
     context = system.CreateDefaultContext()
