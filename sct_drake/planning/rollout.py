@@ -108,7 +108,7 @@ class ControllerRollout:
         the rollout early (for instance at the first collision). ``until_at_goal``: the rollout
         also ends once the desired pose has arrived and the EE is within these tolerances of
         ``X_goal`` (the SCT's own transition rule, checked with the configurations returned)."""
-        plant, context = self._plant, self._context
+        plant = self._plant
         period = self.law.period
         positions, rotations = interpolate_path_arrays(
             X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=period
@@ -124,21 +124,13 @@ class ControllerRollout:
         out = [q.copy()]
         if stop is not None and stop(q):
             steps = 0  # the start itself ends it
-        implicit_damping, arm_q, arm_v, arm_v_in_x = self._implicit_damping, self._arm_q, self._arm_v, self._arm_v_in_x
-        lower, upper, law = self._lower, self._upper, self.law
         last = len(positions) - 1
         k_desired, X_desired = None, None
         for step in range(steps):
             k = min(step, last)
             if k != k_desired:  # the desired pose moves along the path, then holds
                 X_desired, k_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k]), k
-            x[arm_q] = q
-            x[arm_v_in_x] = v
-            # The runtime law, held for one period, and the arm's M and gravity torques at x.
-            tau, M, gravity = law.torques_and_dynamics(context, x, X_desired, posture)
-            bias = plant.CalcBiasTerm(context)[arm_v] + gravity  # C v - tau_g
-            # (M + h D) v+ = M v + h (tau - bias - D v) + h D v = M v + h (tau - bias): implicit joint damping.
-            q, v = semi_implicit_step(M + implicit_damping, M @ v + period * (tau - bias), q, period, lower, upper)
+            q, v = self._advance(x, q, v, X_desired, posture)
             if (step + 1) % every == 0 or step == steps - 1:
                 out.append(q.copy())
                 if stop is not None and stop(q):
@@ -148,6 +140,18 @@ class ControllerRollout:
                 if until_at_goal is not None and step >= last and self._at_goal(x, q, X_goal, until_at_goal):
                     break  # the transition would fire here
         return np.array(out), np.array(self._errors(x, q, X_goal))
+
+    def _advance(self, x: np.ndarray, q: np.ndarray, v: np.ndarray, X_desired: RigidTransform, posture: np.ndarray):
+        """One period of the arm under the runtime law from ``(q, v)`` (``x``: the plant's state,
+        its arm entries set here): the next ``(q, v)``."""
+        x[self._arm_q] = q
+        x[self._arm_v_in_x] = v
+        # The runtime law, held for one period, and the arm's M and gravity torques at x.
+        tau, M, gravity = self.law.torques_and_dynamics(self._context, x, X_desired, posture)
+        bias = self._plant.CalcBiasTerm(self._context)[self._arm_v] + gravity  # C v - tau_g
+        # (M + h D) v+ = M v + h (tau - bias - D v) + h D v = M v + h (tau - bias): implicit joint damping.
+        period = self.law.period
+        return semi_implicit_step(M + self._implicit_damping, M @ v + period * (tau - bias), q, period, self._lower, self._upper)
 
     def _errors(self, x: np.ndarray, q: np.ndarray, X_goal: RigidTransform) -> tuple[float, float]:
         """The EE's (position, rotation) error from ``X_goal`` with the arm at ``q`` (sets the context)."""
@@ -178,40 +182,12 @@ class DiffIkRollout(ControllerRollout):
         self._arm_q = self.control.arm_position_indices
         self._nq = self._plant.num_positions()
 
-    def run(self, X_start, X_goal, q_arm, q_hand, posture, *, every=5, settle_s=SETTLE_TIME_S, stop=None, until_at_goal=None):
-        period, law = self.law.period, self.law
-        positions, rotations = interpolate_path_arrays(
-            X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=period
-        )
-        steps = len(positions) + round(settle_s / period)
-        x = np.zeros(self._nq + self._plant.num_velocities())
-        q_full = self._plant.GetDefaultPositions()
-        q_full[self._arm_q] = q_arm
-        q_full[self.control.hand_position_indices] = q_hand
-        x[: self._nq] = q_full
-        q = np.array(q_arm, dtype=float)
-        v = np.zeros(len(q))
-        out = [q.copy()]
-        if stop is not None and stop(q):
-            steps = 0
-        last = len(positions) - 1
-        k_desired, X_desired = None, None
-        for step in range(steps):
-            k = min(step, last)
-            if k != k_desired:
-                X_desired, k_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k]), k
-            q_full[self._arm_q] = q
-            v = law.velocities(self._context, q_full, X_desired, posture, v)
-            q = q + period * v
-            if (step + 1) % every == 0 or step == steps - 1:
-                out.append(q.copy())
-                if stop is not None and stop(q):
-                    break
-                if step >= len(positions) and np.abs(v).max() < REST_SPEED_RAD_S:
-                    break
-                if until_at_goal is not None and step >= last and self._at_goal(x, q, X_goal, until_at_goal):
-                    break
-        return np.array(out), np.array(self._errors(x, q, X_goal))
+    def _advance(self, x: np.ndarray, q: np.ndarray, v: np.ndarray, X_desired: RigidTransform, posture: np.ndarray):
+        """One period of the velocity arm: the law's velocities from ``v`` (the last command), and
+        ``q+ = q + h v``."""
+        x[self._arm_q] = q
+        v = self.law.velocities(self._context, x[: self._nq], X_desired, posture, v)
+        return q + self.law.period * v, v
 
 
 def controller_rollout(scenario: Scenario, *, speeds: SpeedLimits | None = None) -> ControllerRollout:

@@ -90,7 +90,7 @@ class HandController(LeafSystem):
         command = self._command(context)[0]
         set_point = None
         if self.law.rate_limited and all_finite(x):
-            fingers = x[: self.law.plant.num_positions()][self.law.hand_position_indices]
+            fingers = x[self.law.hand_position_indices]  # positions lead the state vector
             set_point = self.law.next_set_point(context.get_discrete_state(self._set_point_index).get_value(), command, fingers)
             discrete_state.get_mutable_vector(self._set_point_index).SetFromVector(set_point)
         torques = (
