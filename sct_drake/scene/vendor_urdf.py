@@ -56,6 +56,21 @@ def _drop_duplicate_transmissions(root: ElementTree.Element) -> list[str]:
     return [f"dropped the transmissions {dropped} (a second one on a joint)"] if dropped else []
 
 
+def _drop_unusable_transmissions(root: ElementTree.Element) -> list[str]:
+    """Transmissions Drake cannot use: another type than ``SimpleTransmission`` (a wrist's
+    differential: Drake ignores it with a warning), or one naming a joint the file does not have
+    (an arm cut from a whole robot: Drake refuses the file). Their joints get actuators from their
+    effort limits, as any joint without a transmission does."""
+    joints = {joint.get("name") for joint in root.findall("joint")}
+    dropped = []
+    for transmission in root.findall("transmission"):
+        named = [joint.get("name") for joint in transmission.findall("joint")]
+        if not _transmission_type(transmission).endswith("SimpleTransmission") or any(name not in joints for name in named):
+            root.remove(transmission)
+            dropped.append(transmission.get("name") or "?")
+    return [f"dropped the transmissions {dropped} (not a SimpleTransmission, or of a joint the file lacks)"] if dropped else []
+
+
 def _drop_mechanical_reductions(root: ElementTree.Element) -> list[str]:
     dropped = 0
     for actuator in root.iter("actuator"):
@@ -123,6 +138,30 @@ def _drop_safety_controllers(root: ElementTree.Element) -> list[str]:
     return [f"dropped {dropped} <safety_controller> (Drake ignores them; the <limit>s stand)"] if dropped else []
 
 
+def _drop_mimics_of_fixed_joints(root: ElementTree.Element) -> list[str]:
+    """A ``<mimic>`` inside a ``fixed`` joint (a vendor that welded a gripper's followers but kept
+    their couplings): Drake refuses the file ("has 0 DOF cannot mimic"); a weld has nothing to couple."""
+    dropped = []
+    for joint in root.iter("joint"):
+        if joint.get("type") == "fixed":
+            for element in joint.findall("mimic"):
+                joint.remove(element)
+                dropped.append(joint.get("name") or "?")
+    return [f"dropped the <mimic> of the fixed joints {dropped} (a weld has nothing to couple)"] if dropped else []
+
+
+def _drop_joint_friction(root: ElementTree.Element) -> list[str]:
+    """A joint's ``<dynamics friction>``: Drake's plant has no joint friction and warns once per
+    joint on every load (the ``damping`` stands)."""
+    dropped = 0
+    for joint in root.iter("joint"):
+        for dynamics in joint.findall("dynamics"):
+            if float(dynamics.get("friction", "0") or 0.0) != 0.0:
+                del dynamics.attrib["friction"]
+                dropped += 1
+    return [f"dropped the friction of {dropped} joint(s) (Drake's plant has none; their damping stands)"] if dropped else []
+
+
 def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] = (), source: str = "<scenario>") -> list[str]:
     """Edits the URDF ``root`` in place (docs/design-notes.md); returns what it changed (empty: the
     file is fine as it is). An SDF (or anything but a URDF ``<robot>``) is left alone."""
@@ -133,9 +172,12 @@ def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] =
     ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
     return (
         _drop_world(root)
+        + _drop_unusable_transmissions(root)
         + _drop_duplicate_transmissions(root)
         + _drop_mechanical_reductions(root)
         + _drop_safety_controllers(root)
+        + _drop_mimics_of_fixed_joints(root)
+        + _drop_joint_friction(root)
         + _rename_conflicting_materials(root)
         + _add_collision_filters(root, list(collision_filters), source=source)
     )
