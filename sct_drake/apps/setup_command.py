@@ -24,6 +24,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument(
         "--packages", nargs="+", default=[], metavar="NAME=DIR", help="packages the model refers to (package://NAME/...), each NAME=DIR"
     )
+    parser.add_argument(
+        "--arm",
+        type=arguments.nonempty,
+        metavar="JOINT",
+        help="a whole robot's arm to take: its first joint (the model is cut at the link it hangs from)",
+    )
     parser.add_argument("--scene", type=arguments.nonempty, metavar="SCENARIO", help="write that scene's whole scenario with this robot in it")
     parser.add_argument("--out", type=arguments.output_file, metavar="FILE.yaml", help="where to write the block (or the scenario)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -171,6 +177,7 @@ def _print_readiness(rows, *, to_json: bool, result: dict) -> bool:
 
 
 def run(args) -> int:
+    import numpy as np
     from pydrake.math import RollPitchYaw
 
     from sct_drake.apps.setup_check import readiness
@@ -196,7 +203,7 @@ def run(args) -> int:
     model = args.model if split_package_uri(args.model) is not None else str(model_path.resolve())
     if split_package_uri(args.model) is None and not model_path.is_file():
         raise OptionError(f"{args.model}: model file not found")
-    derived = derive_robot(model, packages=packages, source=args.model)
+    derived = derive_robot(model, packages=packages, source=args.model, arm=args.arm)
     block = dict(derived.block)
     if split_package_uri(args.model) is None:
         block["model"] = _relative(model_path, out)
@@ -212,6 +219,12 @@ def run(args) -> int:
         mount = control.plant.GetFrameByName(scene.robot.base_frame).CalcPoseInWorld(scene_context).translation()
         block["mount_frame"] = scene.robot.mount_frame
         block["mount_pose"] = {"xyz": list(scene.robot.mount_pose.xyz), "rpy_deg": list(scene.robot.mount_pose.rpy_deg)}
+        if derived.shoulder_in_base is not None:  # an arm cut out of a whole robot: its shoulder where the scene's arm is mounted
+            R = RollPitchYaw(np.radians(scene.robot.mount_pose.rpy_deg)).ToRotationMatrix().matrix()
+            block["mount_pose"]["xyz"] = [
+                round(float(v), 4) for v in np.asarray(scene.robot.mount_pose.xyz) - R @ np.asarray(derived.shoulder_in_base)
+            ]
+            derived.notes["mount_pose"] = "the arm's first joint where the scene's own arm is mounted (the rest of the robot is cut away)"
         block.pop("start_configuration", None)
         rpy = [round(float(v), 2) for v in RollPitchYaw(X.rotation()).vector() * 180 / 3.141592653589793]
         block["start_pose"] = {"xyz": [round(float(v), 4) for v in X.translation()], "rpy_deg": rpy}

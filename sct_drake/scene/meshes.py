@@ -95,18 +95,24 @@ def convert_mesh(path: Path) -> Path:
 
 
 def loadable_model(
-    model_path: Path, packages: dict[str, Path], *, collision_filters: list[list[str]] = (), scenario_source: str = "<scenario>"
+    model_path: Path,
+    packages: dict[str, Path],
+    *,
+    collision_filters: list[list[str]] = (),
+    scenario_source: str = "<scenario>",
+    cut_at: tuple | None = None,
 ) -> Path:
     """``model_path`` itself, or a cached copy whose STL/DAE meshes are OBJ conversions and whose
     URDF is what :func:`sct_drake.scene.vendor_urdf.normalize` makes of it (``collision_filters``: the
-    scenario's ``robot.collision_filters``)."""
+    scenario's ``robot.collision_filters``; ``cut_at``: the arm's base link and first joint, to cut
+    one arm out of a whole robot)."""
     if model_path.suffix.lower() not in (".urdf", ".sdf", ".xml"):
         return model_path
     try:
         tree = ElementTree.parse(model_path)
     except (ElementTree.ParseError, OSError):
         return model_path  # Drake's parser reports what is wrong with the file itself
-    changes = normalize(tree.getroot(), collision_filters=collision_filters, source=scenario_source)
+    changes = normalize(tree.getroot(), collision_filters=collision_filters, source=scenario_source, cut_at=cut_at)
     references = list(_mesh_elements(tree.getroot()))
     if not changes and not any(Path(reference).suffix.lower() in CONVERTED_SUFFIXES for _, _, reference in references):
         return model_path

@@ -164,7 +164,15 @@ def _parse(parser: Parser, path) -> list[ModelInstanceIndex]:
 
 
 def _add_model(
-    parser: Parser, uri: str, *, source: str, field_name: str, packages: dict, name: str | None = None, collision_filters: list[list[str]] = ()
+    parser: Parser,
+    uri: str,
+    *,
+    source: str,
+    field_name: str,
+    packages: dict,
+    name: str | None = None,
+    collision_filters: list[list[str]] = (),
+    cut_at: tuple | None = None,
 ) -> ModelInstanceIndex:
     """Adds one model (``packages``: :func:`~sct_drake.scene.scenario.package_dirs` of the scenario;
     ``collision_filters``: the robot's ``robot.collision_filters``). With ``name`` (an object's or
@@ -173,7 +181,7 @@ def _add_model(
     (the robot's, the wheelchair's) is a :class:`ScenarioError` naming the id field."""
     original = resolve_model_path(uri, source=source, field_name=field_name, packages=packages)
     # STL/DAE meshes converted once, a vendor URDF's world link and duplicate transmissions dropped
-    path = loadable_model(original, packages, collision_filters=collision_filters, scenario_source=source)
+    path = loadable_model(original, packages, collision_filters=collision_filters, scenario_source=source, cut_at=cut_at)
     plant = parser.plant()
     if name is not None and plant.HasModelInstanceNamed(name):
         field_id = field_name.rsplit(".", 1)[0] + ".id"
@@ -186,8 +194,9 @@ def _add_model(
     try:
         instances = _parse(parser, path)
     except Exception as error:  # Drake's parser reports problems as RuntimeError
-        message = " ".join(str(error).replace(str(path), str(original)).split())[:300]
-        raise ScenarioError(f"{original}: cannot parse model: {message}") from None
+        message = " ".join(str(error).split())
+        copy = f" (its lines as in the cached copy {path})" if path != original else ""
+        raise ScenarioError(f"{original}: cannot parse model{copy}: {message}") from None
     finally:
         parser.SetAutoRenaming(renaming)
     if len(instances) != 1:
@@ -255,7 +264,13 @@ def populate_plant(plant: MultibodyPlant, scenario: Scenario, *, parser: Parser 
         plant.WeldFrames(plant.world_frame(), model_frame(plant, walls))
 
     robot = _add_model(
-        parser, robot_spec.model, source=source, field_name="robot.model", packages=packages, collision_filters=robot_spec.collision_filters
+        parser,
+        robot_spec.model,
+        source=source,
+        field_name="robot.model",
+        packages=packages,
+        collision_filters=robot_spec.collision_filters,
+        cut_at=(robot_spec.base_frame, tuple(robot_spec.arm_joints)),  # one arm of a whole robot
     )
     base = _frame(plant, robot_spec.base_frame, robot, source=source, field_name="robot.base_frame")
     if robot_spec.mount_frame == "world":

@@ -23,15 +23,13 @@ from pydrake.multibody.tree import PrismaticJoint
 from pydrake.systems.framework import DiagramBuilder
 
 from sct_drake.scene.actuators import _effort_limits_in_model, _mimics_in_model, actuator_effort_limit
+from sct_drake.scene.arm_cut import ALWAYS_SHARE, COLLISION_SAMPLES, overlapping_pairs, set_joint, shoulder_mount_offset
 from sct_drake.scene.paths import ScenarioError, resolve_model_path
 from sct_drake.scene.plant import _add_model, make_parser
+from sct_drake.scene.vendor_urdf import arm_base_link
 
 #: Words in a joint's name that make it a finger's.
 FINGER_WORDS = ("finger", "thumb", "gripper", "jaw", "knuckle", "claw", "hand")
-#: Configurations sampled for the self-collision matrix, and the share of them in which a pair
-#: must collide to be taken as overlapping by design.
-COLLISION_SAMPLES = 200
-ALWAYS_SHARE = 0.95
 #: A finger's squeeze is this share of its effort limit (the weaker side's; the other side balanced).
 SQUEEZE_SHARE = 0.5
 
@@ -39,11 +37,14 @@ SQUEEZE_SHARE = 0.5
 @dataclass
 class RobotDerivation:
     """What :func:`derive_robot` found: ``block`` (the robot block's fields, in order), ``notes``
-    (field -> a comment for the YAML), ``diagnostics`` (what needs the user, each with its remedy)."""
+    (field -> a comment for the YAML), ``diagnostics`` (what needs the user, each with its remedy),
+    ``shoulder_in_base``: the first arm joint's place in ``base_frame`` where the arm was cut out of
+    a whole robot (mounted there, not at the robot's torso), else None."""
 
     block: dict
     notes: dict = field(default_factory=dict)
     diagnostics: list[str] = field(default_factory=list)
+    shoulder_in_base: list | None = None
 
 
 def _fingerish(joint, plant) -> bool:
@@ -52,15 +53,18 @@ def _fingerish(joint, plant) -> bool:
     return any(word in joint.name().lower() for word in FINGER_WORDS)
 
 
-def derive_robot(model: str, *, packages: dict | None = None, source: str = "<setup>") -> RobotDerivation:
-    """The robot block of ``model`` (a path or ``package://`` URI; ``packages``: ``{name: dir}``)."""
+def derive_robot(model: str, *, packages: dict | None = None, source: str = "<setup>", arm: str | None = None) -> RobotDerivation:
+    """The robot block of ``model`` (a path or ``package://`` URI; ``packages``: ``{name: dir}``;
+    ``arm``: the first joint of the arm to take out of a whole robot, cut at the link it hangs from)."""
     packages = dict(packages or {})
+    path = resolve_model_path(model, source=source, field_name="model", packages=packages)
+    cut_at = (arm_base_link(path, arm, source=source), (arm,)) if arm else None
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     parser = make_parser(plant)
     for name, directory in packages.items():
         parser.package_map().Add(name, str(directory))
-    instance = _add_model(parser, model, source=source, field_name="model", packages=packages)
+    instance = _add_model(parser, model, source=source, field_name="model", packages=packages, cut_at=cut_at)
     joints = [plant.get_joint(index) for index in plant.GetJointIndices(instance)]
     children = {j.child_body().index() for j in joints}
     bodies = [plant.get_body(index) for index in plant.GetBodyIndices(instance)]
@@ -98,13 +102,14 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         body = joint.child_body().index()
     wrist = plant.get_body(arm[-1].child_body().index()) if arm else root
     hand_all = subtree_moving(wrist.index())
-    path = resolve_model_path(model, source=source, field_name="model", packages=packages)
     mimics = _mimics_in_model(path) if path.suffix.lower() == ".urdf" else {}
     hand = [j for j in hand_all if j.name() not in mimics]  # a follower moves with its leader
     others = [j for j in joints if j.num_velocities() > 1 or (j.num_positions() > 1)]
     diagnostics = [f"joint '{j.name()}' has {j.num_velocities()} degrees of freedom: the framework takes 1-DOF joints only" for j in others]
     if not arm:
-        diagnostics.append(f"no arm joint: no moving joint leads from {root.name()} to a hand; is this the arm's model?")
+        diagnostics.append(
+            f"no arm joint: no single chain of moving joints leads from {root.name()} to a hand; a whole robot's arm: name its first joint with --arm"
+        )
     elif len(arm) < 6:
         diagnostics.append(
             f"the arm has {len(arm)} joints: a 6-D pose cannot be commanded freely; its tasks are refused as 'too_few_joints' "
@@ -205,10 +210,10 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     def set_hand(values) -> None:
         by_name = dict(zip((j.name() for j in hand), values))
         for joint, value in zip(hand, values):
-            _set_joint(joint, plant_context, value)
+            set_joint(joint, plant_context, value)
         for joint in fingers[len(hand) :]:
             leader, multiplier, offset = leader_of[joint.name()]
-            _set_joint(joint, plant_context, multiplier * by_name[leader] + offset)
+            set_joint(joint, plant_context, multiplier * by_name[leader] + offset)
 
     def leader_index(finger) -> int:
         name = leader_of[finger.name()][0] if finger.name() in leader_of else finger.name()
@@ -337,10 +342,13 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     start = np.where(np.isfinite(arm_lower) & np.isfinite(arm_upper), (arm_lower + arm_upper) / 2, 0.0)
     block["start_configuration"] = [round(float(v), 3) for v in start]
     notes["start_configuration"] = "the middle of each joint's range (with a scene, a start_pose replaces it)"
-    block["collision_filters"] = _overlapping_pairs(plant, scene_graph, context, arm + hand)
+    by_name = {j.name(): j for j in hand}
+    followers = [(j, by_name[mimics[j.name()][0]], *mimics[j.name()][1:]) for j in hand_all if j.name() in mimics and mimics[j.name()][0] in by_name]
+    block["collision_filters"] = overlapping_pairs(plant, scene_graph, context, arm + hand, followers)
     if block["collision_filters"]:
         notes["collision_filters"] = f"link pairs in collision in at least {ALWAYS_SHARE:.0%} of {COLLISION_SAMPLES} sampled configurations"
-    return RobotDerivation(block=block, notes=notes, diagnostics=diagnostics)
+    shoulder = shoulder_mount_offset(plant, plant_context, inspector, root.body_frame(), arm[0]) if cut_at and arm else None
+    return RobotDerivation(block=block, notes=notes, diagnostics=diagnostics, shoulder_in_base=None if shoulder is None else shoulder.tolist())
 
 
 #: A parallel jaw's pads: its distal boxes whose inner faces lie within this of the innermost (m).
@@ -356,38 +364,6 @@ def _snapped(axis: np.ndarray, R_W_link: np.ndarray, *, normal_to: np.ndarray | 
     if normal_to is not None and abs(float(best @ normal_to)) > 1e-6:
         return axis
     return best if float(best @ axis) >= np.cos(np.radians(SNAP_DEG)) else axis
-
-
-def _set_joint(joint, plant_context, value: float) -> None:
-    """A revolute joint's angle or a prismatic joint's translation."""
-    if isinstance(joint, PrismaticJoint):
-        joint.set_translation(plant_context, value)
-    else:
-        joint.set_angle(plant_context, value)
-
-
-def _overlapping_pairs(plant, scene_graph, context, joints) -> list[list[str]]:
-    """Robot link pairs that collide in nearly every configuration sampled within the limits."""
-    rng = np.random.default_rng(0)
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    query_port = scene_graph.get_query_output_port()
-    sg_context = scene_graph.GetMyContextFromRoot(context)
-    inspector = scene_graph.model_inspector()
-    counts: dict = {}
-    limits = [(j, j.position_lower_limits()[0], j.position_upper_limits()[0]) for j in joints]
-    for _ in range(COLLISION_SAMPLES):
-        for joint, lo, hi in limits:
-            lo, hi = (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (-np.pi, np.pi)
-            value = float(rng.uniform(lo, hi))
-            _set_joint(joint, plant_context, value)
-        pairs = set()
-        for pair in query_port.Eval(sg_context).ComputePointPairPenetration():
-            a = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_A)).name()
-            b = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_B)).name()
-            pairs.add(tuple(sorted((a, b))))
-        for pair in pairs:
-            counts[pair] = counts.get(pair, 0) + 1
-    return [list(pair) for pair, n in sorted(counts.items()) if n >= ALWAYS_SHARE * COLLISION_SAMPLES]
 
 
 #: A collision mesh whose convex hull exceeds its own volume by this factor is concave for contact.

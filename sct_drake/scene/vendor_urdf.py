@@ -162,16 +162,81 @@ def _drop_joint_friction(root: ElementTree.Element) -> list[str]:
     return [f"dropped the friction of {dropped} joint(s) (Drake's plant has none; their damping stands)"] if dropped else []
 
 
-def normalize(root: ElementTree.Element, *, collision_filters: list[list[str]] = (), source: str = "<scenario>") -> list[str]:
+def _cut_arm(root: ElementTree.Element, cut_at: tuple | None, *, source: str) -> list[str]:
+    """One arm out of a whole robot (a humanoid's, a mobile manipulator's): ``cut_at`` = (the link
+    the arm is mounted on, the arm's joints: the one that hangs from the link is its first). Where that link is not the file's root, only it
+    (its frame and inertia: its shapes are the rest of the robot's body) and what lies outboard of
+    the first joint are kept, also where the link is the root but other parts move; the rest (a
+    base, a torso, a head, the other arm) is dropped with its transmissions. An arm's own model (the link is its root and nothing outside the arm moves) is
+    left as it is."""
+    if cut_at is None:
+        return []
+    base, arm = cut_at
+    joints = {joint.get("name"): joint for joint in root.findall("joint")}
+    children = {joint.find("child").get("link") for joint in joints.values() if joint.find("child") is not None}
+    links = {link.get("name"): link for link in root.findall("link")}
+    hanging = [name for name in arm if name in joints and joints[name].find("parent") is not None and joints[name].find("parent").get("link") == base]
+    if base not in links or not hanging:
+        return []  # names the scenario's checks report, or an arm not mounted on its base_frame
+    first = hanging[0]
+    joint = joints[first]
+    by_parent: dict[str, list] = {}
+    for candidate in joints.values():
+        by_parent.setdefault(candidate.find("parent").get("link"), []).append(candidate)
+    kept_links, kept_joints, stack = {base}, {first}, [joint.find("child").get("link")]
+    while stack:
+        link = stack.pop()
+        kept_links.add(link)
+        for child in by_parent.get(link, []):
+            kept_joints.add(child.get("name"))
+            stack.append(child.find("child").get("link"))
+    moving_elsewhere = [name for name, j in joints.items() if name not in kept_joints and j.get("type") not in ("fixed", None)]
+    if base not in children and not moving_elsewhere:
+        return []  # an arm's own model: nothing else moves, nothing to cut
+    if joint.find("parent") is None or joint.find("parent").get("link") != base:
+        raise ScenarioError(
+            f"{source}: field 'robot.arm_joints[0]': joint '{first}' does not hang from the base_frame '{base}', where the robot is cut"
+        )
+    for name, link in links.items():
+        if name not in kept_links:
+            root.remove(link)
+    for name, candidate in joints.items():
+        if name not in kept_joints:
+            root.remove(candidate)
+    for element in [*links[base].findall("visual"), *links[base].findall("collision")]:
+        links[base].remove(element)
+    for transmission in root.findall("transmission"):
+        if any(j.get("name") not in kept_joints for j in transmission.findall("joint")):
+            root.remove(transmission)
+    for gazebo in root.findall("gazebo"):
+        if gazebo.get("reference") and gazebo.get("reference") not in kept_links | kept_joints:
+            root.remove(gazebo)
+    return [f"cut the arm from '{first}' out of the robot: kept {len(kept_links)} of {len(links)} links, '{base}' without its shapes"]
+
+
+def arm_base_link(path, joint: str, *, source: str) -> str:
+    """The link that the joint ``joint`` of the URDF at ``path`` hangs from: the base of the arm
+    that begins with it (``sct-drake setup --arm``)."""
+    for element in ElementTree.parse(path).getroot().findall("joint"):
+        if element.get("name") == joint and element.find("parent") is not None:
+            return element.find("parent").get("link")
+    raise ScenarioError(f"{source}: --arm: no joint '{joint}' in the model")
+
+
+def normalize(
+    root: ElementTree.Element, *, collision_filters: list[list[str]] = (), source: str = "<scenario>", cut_at: tuple | None = None
+) -> list[str]:
     """Edits the URDF ``root`` in place (docs/design-notes.md); returns what it changed (empty: the
-    file is fine as it is). An SDF (or anything but a URDF ``<robot>``) is left alone."""
+    file is fine as it is). An SDF (or anything but a URDF ``<robot>``) is left alone.
+    ``cut_at``: (``robot.base_frame``, ``robot.arm_joints``), see :func:`_cut_arm`."""
     if root.tag != "robot":
         if collision_filters:
             raise ScenarioError(f"{source}: field 'robot.collision_filters' needs a URDF robot model (declare the filters in the SDF itself)")
         return []
     ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
     return (
-        _drop_world(root)
+        _cut_arm(root, cut_at, source=source)
+        + _drop_world(root)
         + _drop_unusable_transmissions(root)
         + _drop_duplicate_transmissions(root)
         + _drop_mechanical_reductions(root)

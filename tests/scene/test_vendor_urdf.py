@@ -78,7 +78,7 @@ def test_a_differential_transmission_and_joint_friction_are_dropped_without_drak
 
 
 def test_a_file_drake_loads_cleanly_is_left_as_it_is():
-    text = _urdf().replace(CUT_ARM[CUT_ARM.index("  <transmission name=\"wrist") :].split("</transmission>")[0] + "</transmission>\n", "")
+    text = _urdf().replace(CUT_ARM[CUT_ARM.index('  <transmission name="wrist') :].split("</transmission>")[0] + "</transmission>\n", "")
     assert "wrist_trans" not in text
     _, changes = _fixed(text)
     assert changes == []
@@ -88,5 +88,9 @@ def test_the_followers_of_a_hand_are_read_from_movable_joints_only(tmp_path):
     from sct_drake.scene.actuators import _mimics_in_model
 
     path = tmp_path / "arm.urdf"
-    path.write_text(_urdf(mimic='<mimic joint="grip" multiplier="1"/>').replace('name="grip" type="revolute">', 'name="grip" type="revolute"><mimic joint="shoulder"/>'))
+    path.write_text(
+        _urdf(mimic='<mimic joint="grip" multiplier="1"/>').replace(
+            'name="grip" type="revolute">', 'name="grip" type="revolute"><mimic joint="shoulder"/>'
+        )
+    )
     assert _mimics_in_model(path) == {"grip": ("shoulder", 1.0, 0.0)}  # not the weld 'pad_weld'
