@@ -128,3 +128,10 @@ def test_a_trial_that_comes_to_rest_short_of_its_goal_ends_there_with_the_verdic
     assert " > ".join(full.states) == row["states"] and full.details["stuck_in"] == row["states"].split(" > ")[-1]
     rested = run_simulation(scenario, dataclasses.replace(watch, end_at_rest_s=AT_REST_END_S), planner=planner)
     assert rested.details["at_rest_s"] is not None and rested.sim_time_s == pytest.approx(rested.details["at_rest_s"] + AT_REST_END_S, abs=0.051)
+
+
+def test_a_ground_truth_that_never_activated_says_so_not_stuck_in_none():
+    from sct_drake.experiments.table1.trial import _stuck
+
+    assert _stuck({"stuck_in": None}) == "never activated (held in default mode)"
+    assert _stuck({"stuck_in": "grasp"}) == "no transition from grasp"

@@ -356,11 +356,11 @@ def run_trial(spec: TrialSpec, mismatch: Mismatch | None = None, driver: str = "
         failed, reason = True, f"collision: {', '.join(collision['pairs'])}"
     elif mug:  # grasped and lifted
         failed = not report.success
-        reason = "" if report.success else "not lifted" if details.get("completed") else f"stuck in {details.get('stuck_in')}"
+        reason = "" if report.success else "not lifted" if details.get("completed") else _stuck(details)
     else:
         failed = not details.get("completed")
         rested = "" if details.get("at_rest_s") is None else at_rest_note(details["at_rest_s"])
-        reason = "" if details.get("completed") else f"unreachable: no transition from {details.get('stuck_in')} within {TIME_LIMIT_S:.0f} s{rested}"
+        reason = "" if details.get("completed") else f"unreachable: {_stuck(details)} within {TIME_LIMIT_S:.0f} s{rested}"
     f = prediction.feasibility
     row.update(
         valid=True,
@@ -381,3 +381,11 @@ def run_trial(spec: TrialSpec, mismatch: Mismatch | None = None, driver: str = "
         mismatch_drawn=json.dumps(details["mismatch"]) if "mismatch" in details else "",
     )
     return row
+
+
+def _stuck(details: dict) -> str:
+    """Where a ground-truth run that did not complete stopped: the SCT state it stayed in, or, where
+    no SCT became active (the arm held short of the activation distance, e.g. by the walls guard),
+    that."""
+    state = details.get("stuck_in")
+    return f"no transition from {state}" if state else "never activated (held in default mode)"
