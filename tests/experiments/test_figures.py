@@ -95,3 +95,23 @@ def test_figure_from_draws_from_a_committed_trial_log_and_refuses_another_experi
         figure_from("mug", str(tmp_path / "missing.csv"), str(tmp_path))
     with pytest.raises(OptionError, match="not a study report"):
         stats.figures_from(FIGURES / "mug_trials.csv", tmp_path)
+
+
+def test_the_study_tables_hold_a_row_per_level_and_condition_with_the_reports_own_numbers(tmp_path):
+    from sct_drake.experiments.study.tables import ablation_levels, combined_levels, markdown_tables
+
+    report = json.loads((FIGURES / "study_metrics.json").read_text())
+    text = markdown_tables(report)
+    levels = combined_levels(report)
+    rows = [
+        line
+        for line in text.splitlines()
+        if line.startswith("| ") and not line.startswith("| level") and not line.startswith("| impairment") and " - " not in line.split("|")[2]
+    ]
+    assert len(rows) == 2 * 4 * len(levels) + len(ablation_levels(report))
+    cell = report["cells"]["infeasible"][levels[-1]]["fallback"]
+    assert f"| {levels[-1]} | (d) | {cell['n']} | {cell['successes']} = {cell['success']:.2f} " in text
+    pair = report["pairs"]["feasible"][levels[-1]]["default_only - full"]
+    assert f"| {levels[-1]} | (a) - (c) | {pair['diff']:+.2f} | [{pair['diff_ci'][0]:+.2f}, {pair['diff_ci'][1]:+.2f}] |" in text
+    written = stats.figures_from(FIGURES / "study_metrics.json", tmp_path)
+    assert (tmp_path / "study_tables.md").read_text() == text and str(tmp_path / "study_tables.md") in written

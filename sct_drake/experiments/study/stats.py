@@ -340,7 +340,7 @@ def write_figures(report: dict, out_dir: Path, start_type: str = "feasible") -> 
 
 def figures_from(metrics_path, out_dir) -> list[str]:
     """The study's figures drawn again from a written report (``study_metrics.json``, no trial
-    runs) into ``out_dir``; ``OptionError`` naming the file if it is not one."""
+    runs) into ``out_dir``, and its Markdown tables (``study_tables.md``); ``OptionError`` naming the file if it is not one."""
     import json
 
     from sct_drake.errors import OptionError
@@ -351,6 +351,10 @@ def figures_from(metrics_path, out_dir) -> list[str]:
         report["cells"]["feasible"], report["trials"]
     except (OSError, ValueError, KeyError, TypeError) as error:
         raise OptionError(f"--figures-from {path}: not a study report ({getattr(error, 'strerror', None) or error})") from None
+    from sct_drake.experiments.study.tables import markdown_tables
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return [path for start_type in report["cells"] for path in write_figures(report, out, start_type)]
+    tables = out / "study_tables.md"
+    tables.write_text(markdown_tables(report))
+    return [path for start_type in report["cells"] for path in write_figures(report, out, start_type)] + [str(tables)]
