@@ -88,6 +88,14 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
             found += ([joint] if joint.num_velocities() == 1 else []) + subtree_moving(joint.child_body().index())
         return found
 
+    def nearest_moving(body_index) -> list:
+        """The moving joints first met below ``body_index``: two or more are the fingers of a hand (a
+        joint named as a gripper's that carries them is the wrist: Alex's ``RightGripperYaw``)."""
+        found = []
+        for joint in by_parent.get(body_index, []):
+            found += [joint] if joint.num_velocities() == 1 else nearest_moving(joint.child_body().index())
+        return found
+
     # The arm: the single chain of moving joints from the root, up to where the hand branches off.
     arm, body = [], root.index()
     while True:
@@ -96,7 +104,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
             break
         joint = branches[0]
         if joint.num_velocities() == 1:
-            if _fingerish(joint, plant):
+            if _fingerish(joint, plant) and len(nearest_moving(joint.child_body().index())) < 2:  # a finger carries no fingers
                 break
             arm.append(joint)
         body = joint.child_body().index()

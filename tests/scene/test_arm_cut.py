@@ -118,3 +118,21 @@ def test_the_shoulder_offset_takes_the_lowest_point_over_the_first_joints_range(
 def test_a_mimic_follower_overlapping_its_leader_by_design_is_filtered_where_it_follows_it(tmp_path):
     block = derive_robot(str(two_armed(tmp_path)), arm="r_joint_1").block
     assert ["r_finger_a", "r_finger_b"] in block["collision_filters"]  # sampled apart, they overlap in about 3 of 4 samples only
+
+
+def test_a_joint_named_as_a_grippers_that_carries_the_fingers_is_the_wrist_not_a_finger(tmp_path):
+    # Alex's SAKE hand: the arm's last joint is 'RightGripperYaw', the two fingers hang below it.
+    links, joints, parent = [_link("base", (0.1, 0.1, 0.1), 0.05)], [], "base"
+    axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]
+    for k, name in enumerate(["j1", "j2", "j3", "j4", "j5", "gripper_yaw"]):
+        links.append(_link(f"l{k}"))
+        joints.append(_joint(name, parent, f"l{k}", axis=axes[k]))
+        parent = f"l{k}"
+    for finger, x in (("a", 0.04), ("b", -0.04)):
+        links.append(_link(f"finger_{finger}", (0.02, 0.03, 0.08), 0.04))
+        joints.append(_joint(f"gripper_{finger}_joint", parent, f"finger_{finger}", xyz=(x, 0, 0.2), axis=(0, 1, 0), lower=-1.0, upper=0.3))
+    path = tmp_path / "yaw.urdf"
+    path.write_text('<?xml version="1.0"?><robot name="yaw">' + "".join(links) + "".join(joints) + "</robot>")
+    block = derive_robot(str(path)).block
+    assert block["arm_joints"][-1] == "gripper_yaw" and len(block["arm_joints"]) == 6
+    assert block["hand_joints"] == ["gripper_a_joint", "gripper_b_joint"]
