@@ -60,8 +60,9 @@ def all_finite(*arrays) -> bool:
     magnitude also reads as not finite (its square overflows): no physical value of the loop is
     near it."""
     for array in arrays:
-        if type(array) is np.ndarray:  # the array's own dot (1-D) or vdot (any shape, no copy)
-            square = array.dot(array) if array.ndim == 1 else np.vdot(array, array)
+        if type(array) is np.ndarray:  # the array's own dot, on a view in memory order (no copy)
+            flat = array if array.ndim == 1 else array.ravel(order="K")
+            square = flat.dot(flat)
         else:
             flat = np.ravel(array)
             square = flat @ flat

@@ -52,7 +52,7 @@ def relative_axis_angle(R_a: np.ndarray, R_b: np.ndarray) -> tuple[float, np.nda
     R_ab = R_a.T @ R_b
     skew_vector = 0.5 * np.array([R_ab[2, 1] - R_ab[1, 2], R_ab[0, 2] - R_ab[2, 0], R_ab[1, 0] - R_ab[0, 1]])
     sin_theta = float(np.linalg.norm(skew_vector))
-    cos_theta = float(np.clip(0.5 * (np.trace(R_ab) - 1.0), -1.0, 1.0))
+    cos_theta = min(max(0.5 * (R_ab[0, 0] + R_ab[1, 1] + R_ab[2, 2] - 1.0), -1.0), 1.0)  # the trace, on three floats
     theta = math.atan2(sin_theta, cos_theta)
     if theta < _ANGLE_EPSILON:
         return 0.0, np.array([1.0, 0.0, 0.0])

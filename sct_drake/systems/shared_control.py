@@ -240,7 +240,7 @@ class SharedControlStateMachine(LeafSystem):
         """(axes, twist, abort pressed, hand state, fault kinds) with bad samples as no command."""
         faults = []
         axes, twist = self._axes_port.Eval(context), self._twist_port.Eval(context)
-        if checked_axes(axes)[1] is not None or not all_finite(twist) or np.any(np.abs(twist) > self._twist_limits):
+        if checked_axes(axes)[1] is not None or not all_finite(twist) or (np.abs(twist) > self._twist_limits).any():
             axes, twist = np.zeros(3), np.zeros(6)
             faults.append(COMMAND_NONFINITE)
         abort = float(self._abort_port.Eval(context)[0])

@@ -44,6 +44,15 @@ def test_all_finite_agrees_with_numpy_on_every_entry(values):
     assert all_finite(array.reshape(-1, 1), np.zeros(2)) == bool(np.isfinite(array).all())
 
 
+@given(st.integers(0, 11), st.sampled_from([np.nan, np.inf, -np.inf]))
+def test_a_bad_entry_of_a_matrix_in_any_memory_order_is_not_finite(entry, bad):
+    matrix = np.zeros((4, 3))
+    assert all_finite(matrix) and all_finite(np.asfortranarray(matrix)) and all_finite(matrix.T[:, ::2])
+    matrix.flat[entry] = bad
+    assert not all_finite(matrix) and not all_finite(np.asfortranarray(matrix)) and not all_finite(matrix.T)
+    assert all_finite(matrix[:, ::2]) == bool(np.isfinite(matrix[:, ::2]).all())  # a strided view: only its own entries
+
+
 @given(st.integers(0, 2), st.sampled_from([np.nan, np.inf, -np.inf]))
 def test_a_pose_with_a_bad_translation_entry_is_not_finite(row, bad):
     translation = np.zeros(3)

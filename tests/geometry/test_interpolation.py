@@ -19,6 +19,7 @@ from sct_drake.geometry.interpolation import (
     slerp_pose,
     step_toward,
 )
+from sct_drake.geometry.so3 import relative_axis_angle
 
 pose_strategy = poses(0.5)
 
@@ -46,6 +47,18 @@ def test_rotation_angle_is_the_angle_of_the_relative_rotation(axis, angle):
     R_b = R_a @ RotationMatrix(AngleAxis(angle, axis / np.linalg.norm(axis)))
     assert rotation_angle(R_a, R_b) == pytest.approx(angle, abs=1e-9)
     assert rotation_angle(R_b, R_a) == pytest.approx(angle, abs=1e-9)
+
+
+@SETTINGS
+@given(X_a=pose_strategy, X_b=pose_strategy)
+def test_the_relative_axis_angle_is_the_one_of_the_trace_and_the_skew_part(X_a, X_b):
+    R_a, R_b = X_a.rotation().matrix(), X_b.rotation().matrix()
+    R_ab = R_a.T @ R_b
+    skew = 0.5 * np.array([R_ab[2, 1] - R_ab[1, 2], R_ab[0, 2] - R_ab[2, 0], R_ab[1, 0] - R_ab[0, 1]])
+    expected = math.atan2(float(np.linalg.norm(skew)), float(np.clip(0.5 * (np.trace(R_ab) - 1.0), -1.0, 1.0)))
+    theta, axis = relative_axis_angle(R_a, R_b)
+    assert theta == (expected if expected >= 1e-15 else 0.0)  # the same operations: bit for bit
+    np.testing.assert_allclose(R_a @ AngleAxis(theta, axis).rotation(), R_b, atol=1e-9)
 
 
 def test_rotation_angle_is_accurate_near_zero_and_near_pi():
