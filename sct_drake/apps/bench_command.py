@@ -84,9 +84,12 @@ def run(args) -> int:
         if args.json:
             print(json.dumps(report))
         else:
-            print(f"{'scenario':<24} {'CPU s / sim s':>14} {'plant alone':>12} {'overhead':>9}")
+            print(f"{'scenario':<24} {'CPU s / sim s':>14} {'plant alone':>12} {'overhead':>9} {'+1 Python no-op':>16}")
             for name, row in report["loop"].items():
-                print(f"{name:<24} {row['cpu_s_per_sim_s']:>14.3f} {row['plant_only_cpu_s_per_sim_s']:>12.3f} {row['overhead_ratio']:>8.1f}x")
+                print(
+                    f"{name:<24} {row['cpu_s_per_sim_s']:>14.3f} {row['plant_only_cpu_s_per_sim_s']:>12.3f} {row['overhead_ratio']:>8.1f}x"
+                    f" {row['python_floor_ratio']:>15.2f}x"
+                )
             print(f"median overhead: {report['overhead_ratio_median']:.1f}x")
         return 0
     if args.controllers:  # the controller-path layer under two controllers, on the same starts

@@ -8,7 +8,9 @@ the planner's ``ControllerRollout`` (``sct_drake.planning.rollout``) both call
 
 its damping scaled down where ``period * lambda_max(M^-1 B)`` exceeds ``gains.max_discrete_damping``
 (a cheap bound first, :meth:`CartesianImpedanceLaw.rate_bound`), torques clipped to effort limits.
-The terms, the bound's derivation and the caller-owned context: docs/design-notes.md.
+The terms, the bound's derivation and the caller-owned context: docs/design-notes.md. The opt-in
+multi-rate form (``gains.model_period``, :meth:`CartesianImpedanceLaw.torques_held`) holds the
+terms that need the mass matrix, ``N`` and the scaled ``B``, between its model updates.
 """
 
 from __future__ import annotations
@@ -38,6 +40,21 @@ def as_slice(indices) -> slice | np.ndarray:
 
 #: The bound must stay this far below the limit to skip the eigenvalues (rounding of the bound).
 _BOUND_MARGIN = 1e-6
+
+
+class HeldModel:
+    """The held terms of the multi-rate law (:meth:`CartesianImpedanceLaw.torques_held`): the
+    null-space projector and the joint-space damping as scaled, and when they were made (s; None:
+    never). Its user keeps one per run (the controller: per Context)."""
+
+    def __init__(self):
+        self.terms: tuple[np.ndarray, np.ndarray] | None = None
+        self.time: float | None = None
+
+    def due(self, now: float, model_period: float, period: float) -> bool:
+        """Whether the terms are to be made again at ``now``: none yet, a model period on (to half a
+        control period: the periods' rounding), or time went back (a new run in the context)."""
+        return self.terms is None or self.time is None or now < self.time or now >= self.time + model_period - 0.5 * period
 
 
 class CartesianImpedanceLaw:
@@ -88,10 +105,39 @@ class CartesianImpedanceLaw:
         """Arm torques at state ``x`` (the control plant's positions and velocities)."""
         return self.torques_and_dynamics(context, x, X_desired, q_posture)[0]
 
-    def torques_and_dynamics(self, context: Context, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray):
+    def torques_held(self, context: Context, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, held: HeldModel, refresh: bool):
+        """The multi-rate law's arm torques at state ``x``: with ``refresh`` (or no terms held yet)
+        the full law (:meth:`torques`), whose ``N`` and ``B`` (as scaled) it keeps in ``held``;
+        otherwise the same law with the held ``N`` and ``B``, and the pose, the Jacobian and
+        gravity at ``x``: ``tau = g(q) + J^T K e + N_held K_n (q_n - q) - B_held v``."""
+        if refresh or held.terms is None:
+            tau, _, _ = self.torques_and_dynamics(context, x, X_desired, q_posture, keep=held)
+            return tau
+        null_projector, B = held.terms
+        plant = self.plant
+        plant.SetPositions(context, x[: self._nq])  # position terms only: the velocities stay as they were
+        X = plant.CalcRelativeTransform(context, self._world, self._frame)
+        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, self._origin, self._world, self._world)[:, self._arm_v]
+        gravity = -plant.CalcGravityGeneralizedForces(context)[self._arm_v]
+        posture_torque = self.gains.null_space_stiffness * (q_posture - x[self._arm_q])
+        tau = gravity + J.T @ (self._stiffness * self._pose_error(X, X_desired)) + null_projector @ posture_torque - B @ x[self._arm_v_in_x]
+        return np.minimum(np.maximum(tau, self._lower_limits), self.effort_limits)
+
+    def _pose_error(self, X: RigidTransform, X_desired: RigidTransform) -> np.ndarray:
+        """(rotation vector, position) of the pose error, written in place (the law's own array)."""
+        T, T_desired = X.GetAsMatrix4(), X_desired.GetAsMatrix4()
+        error = self._error
+        rotation_vector_into(error, T_desired[:3, :3], T[:3, :3])
+        np.subtract(T_desired[:3, 3], T[:3, 3], out=error[3:])
+        return error
+
+    def torques_and_dynamics(
+        self, context: Context, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, *, keep: HeldModel | None = None
+    ):
         """(the arm torques, the arm's mass matrix, its gravity-compensating torques) at state
         ``x``: the rollout integrates the arm with the same M and g (computed once). The context
-        is left at ``x`` (positions and velocities), for the caller's further dynamics."""
+        is left at ``x`` (positions and velocities), for the caller's further dynamics. ``keep``:
+        where to hold ``N`` and the velocity feedback's ``B`` as scaled (the multi-rate law)."""
         X, J, M, gravity, M_inv, null_projector, S = self._dynamics(context, x)
         v_arm = x[self._arm_v_in_x]
         gains = self.gains
@@ -103,6 +149,8 @@ class CartesianImpedanceLaw:
             self._scaled_last = rate > gains.max_discrete_damping
         if not self._scaled_last and self._bound_below_limit(M_inv, S):  # scale 1: -B v = -S v - d_n N v
             tau_feedback = null_projector @ (posture_torque - gains.null_space_damping * v_arm) - S @ v_arm
+            if keep is not None:
+                keep.terms = (null_projector, self._damping(null_projector, S))
         else:
             if B is None:
                 B = self._damping(null_projector, S)
@@ -111,11 +159,9 @@ class CartesianImpedanceLaw:
             scale = limit / rate if rate > limit else 1.0
             self._scaled_last = rate > limit
             tau_feedback = null_projector @ posture_torque - scale * (B @ v_arm)
-        T, T_desired = X.GetAsMatrix4(), X_desired.GetAsMatrix4()
-        error = self._error  # (rotation vector, position) of the pose error, written in place
-        rotation_vector_into(error, T_desired[:3, :3], T[:3, :3])
-        np.subtract(T_desired[:3, 3], T[:3, 3], out=error[3:])
-        tau = gravity + J.T @ (self._stiffness * error) + tau_feedback
+            if keep is not None:
+                keep.terms = (null_projector, scale * B)
+        tau = gravity + J.T @ (self._stiffness * self._pose_error(X, X_desired)) + tau_feedback
         return np.minimum(np.maximum(tau, self._lower_limits), self.effort_limits), M, gravity
 
     def hold_torques(self, context: Context, x: np.ndarray) -> np.ndarray:

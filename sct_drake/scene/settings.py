@@ -64,6 +64,11 @@ class ImpedanceGains:
         period (s): the controller is digital, torques computed every period and held.
         max_discrete_damping: largest ``period * lambda_max(M^-1 B)`` of the velocity feedback
             before it is scaled down (explicit damping held one period is stable below 2).
+        model_period (s): opt-in multi-rate law. ``None`` (the default): the whole law every
+            ``period``. A multiple of ``period``: the terms that need the mass matrix (the
+            null-space projector, the Cartesian damping and its rate scaling) are recomputed at
+            this period and held in between, while the EE pose, the Jacobian, gravity and the
+            feedback are evaluated every ``period`` (docs/design-notes.md).
     """
 
     translational_stiffness: float | None = None
@@ -74,6 +79,7 @@ class ImpedanceGains:
     joint_damping: float | None = None
     period: float = 0.004
     max_discrete_damping: float = 1.0
+    model_period: float | None = None
 
 
 @dataclass
@@ -226,5 +232,12 @@ def validate_control_settings(settings: ControlSettings, *, source: str) -> None
         raise SctDrakeError(
             f"{source}: field 'control.impedance.max_discrete_damping' must be below 2 (the stability limit), got {impedance.max_discrete_damping}"
         )
+    if impedance.model_period is not None:
+        ratio = impedance.model_period / impedance.period
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise SctDrakeError(
+                f"{source}: field 'control.impedance.model_period' must be a whole multiple of control.impedance.period"
+                f" ({impedance.period} s), got {impedance.model_period}"
+            )
     if settings.hand.period < settings.hand.control_period:
         raise SctDrakeError(f"{source}: field 'control.hand.period' must be at least control.hand.control_period")

@@ -8,7 +8,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.control.faults import COMMAND_NONFINITE, STATE_NONFINITE, TORQUE_NONFINITE, all_finite, counts_dict, pose_is_finite
-from sct_drake.control.impedance import CartesianImpedanceLaw
+from sct_drake.control.impedance import CartesianImpedanceLaw, HeldModel
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import ImpedanceGains
 from sct_drake.systems.scratch import declare_scratch
@@ -23,6 +23,11 @@ class CartesianImpedanceController(LeafSystem):
     period holds zero torque until the first update at t = 0). The dynamics come from the
     controller's own robot-only plant (``make_control_plant``) in a scratch context of this system,
     fully overwritten at every evaluation (no state is carried in it).
+
+    With ``gains.model_period`` set (opt-in; default None) the law is multi-rate
+    (:meth:`CartesianImpedanceLaw.torques_held`): its mass-matrix terms are made every
+    ``model_period``, at the first update and whenever time goes back, and held (per Context) in
+    between.
 
     The torque stage is the last guard of the loop (``sct_drake.control.faults``): a desired pose or
     posture with a non-finite entry, or torques that come out non-finite, give the
@@ -63,32 +68,51 @@ class CartesianImpedanceController(LeafSystem):
             "faults", lambda: AbstractValue.Make({}), self._calc_faults, prerequisites_of_calc={self.discrete_state_ticket(self._fault_index)}
         )
         self.DeclarePeriodicDiscreteUpdateEvent(self.gains.period, 0.0, self._update)
+        self._held = declare_scratch(self, "held model terms", HeldModel) if self.gains.model_period is not None else None
 
-    def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, *, scratch=None) -> np.ndarray:
-        """The law's torques at robot state ``x``."""
-        return self.law.torques(self._scratch if scratch is None else scratch, x, X_desired, q_posture)
+    def compute(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, *, scratch=None, held=None) -> np.ndarray:
+        """The law's torques at robot state ``x`` (``held``: ``(HeldModel, refresh)`` for the
+        multi-rate law; None: the full law)."""
+        scratch = self._scratch if scratch is None else scratch
+        if held is None:
+            return self.law.torques(scratch, x, X_desired, q_posture)
+        return self.law.torques_held(scratch, x, X_desired, q_posture, *held)
 
     def damping_rate(self, q: np.ndarray) -> float:
         """``period * lambda_max(M^-1 B)`` of the unscaled velocity feedback at ``q``."""
         return self.law.damping_rate(self._scratch, q)
 
-    def checked_torques(self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, *, scratch=None) -> tuple[np.ndarray, str | None]:
+    def checked_torques(
+        self, x: np.ndarray, X_desired: RigidTransform, q_posture: np.ndarray, *, scratch=None, held=None
+    ) -> tuple[np.ndarray, str | None]:
         """``(torques, fault)``: the law's torques, or the guard's replacement and the fault's kind
-        (``scratch``: the law's context to work in; default the helpers' own)."""
+        (``scratch``: the law's context to work in; default the helpers' own; ``held``: as in
+        :meth:`compute`)."""
         scratch = self._scratch if scratch is None else scratch
         if not all_finite(x):
             return np.zeros(len(self.effort_limits)), STATE_NONFINITE
         if not (pose_is_finite(X_desired) and all_finite(q_posture)):
             return self.law.hold_torques(scratch, x), COMMAND_NONFINITE
-        torques = self.compute(x, X_desired, q_posture, scratch=scratch)
+        torques = self.compute(x, X_desired, q_posture, scratch=scratch, held=held)
         if not all_finite(torques):
             return self.law.hold_torques(scratch, x), TORQUE_NONFINITE
         return torques, None
 
     def _update(self, context: Context, discrete_state) -> None:
+        held = None
+        if self._held is not None:
+            model = self._held(context)
+            now = context.get_time()
+            held = (model, model.due(now, self.gains.model_period, self.gains.period))
         torques, fault = self.checked_torques(
-            self._state_port.Eval(context), self._pose_port.Eval(context), self._posture_port.Eval(context), scratch=self._context_scratch(context)
+            self._state_port.Eval(context),
+            self._pose_port.Eval(context),
+            self._posture_port.Eval(context),
+            scratch=self._context_scratch(context),
+            held=held,
         )
+        if held is not None and held[1] and fault is None:  # made at this update (after a fault: made again at the next)
+            held[0].time = context.get_time()
         discrete_state.get_mutable_vector(self._torque_index).SetFromVector(torques)
         if fault is not None:
             counts = context.get_discrete_state(self._fault_index).get_value().copy()

@@ -302,4 +302,7 @@ def test_bench_loop_times_the_closed_loop_against_the_same_plant_driven_by_drake
     assert row["completed"] and row["sim_time_s"] > 4.0
     assert row["overhead_ratio"] == pytest.approx(row["cpu_s_per_sim_s"] / row["plant_only_cpu_s_per_sim_s"], rel=0.02)
     assert row["overhead_ratio"] > 1.0  # the Python systems cost above the physics
+    # The floor: one no-op Python system at the plant's rate costs something, and less than ours.
+    assert row["python_floor_ratio"] == pytest.approx(row["python_floor_cpu_s_per_sim_s"] / row["plant_only_cpu_s_per_sim_s"], rel=0.02)
+    assert row["python_floor_ratio"] < row["overhead_ratio"]
     assert main(["bench", "--loop", "no_such_scene"]) == 2

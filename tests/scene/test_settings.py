@@ -60,6 +60,8 @@ def test_control_overrides_reach_the_controller_the_rollout_the_connector_and_th
         ("  impedance: {translational_stiffness: -1.0}\n", "control.impedance.translational_stiffness"),
         ("  impedance: {period: 0.0}\n", "control.impedance.period"),
         ("  impedance: {max_discrete_damping: 2.5}\n", "control.impedance.max_discrete_damping"),
+        ("  impedance: {model_period: 0.01}\n", "control.impedance.model_period"),  # not a multiple of 4 ms
+        ("  impedance: {model_period: 0.002}\n", "control.impedance.model_period"),  # below the period
         ("  hand: {finger_stiffness: .nan}\n", "control.hand.finger_stiffness"),
         ("  speeds: {max_angular_speed: .inf}\n", "control.speeds.max_angular_speed"),
         ("  tolerances: {transition_position_m: 0.0}\n", "control.tolerances.transition_position_m"),

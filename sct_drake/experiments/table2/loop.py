@@ -4,7 +4,10 @@ Per scenario: the shared-control run (the Automaton, every system of the diagram
 plant-only loop of the same scene (the same MultibodyPlant, contact model and time step) for the
 same simulated time, its robot driven by Drake's C++ ``PidController`` along the joint trajectory
 the shared-control run took. Both are timed by the process's CPU clock; ``overhead_ratio`` is
-CPU per simulated second of the closed loop over that of the plant-only loop.
+CPU per simulated second of the closed loop over that of the plant-only loop. A third loop, the
+plant-only one with one Python LeafSystem that does nothing in a periodic update at the plant's
+time step, is the floor of any design with a Python system at the plant's rate
+(``python_floor_*``).
 """
 
 from __future__ import annotations
@@ -48,8 +51,20 @@ def closed_loop(scenario, *, time_limit: float = 40.0):
     return cpu, t, np.array(times), np.array(positions), completed_at is not None
 
 
-def plant_only_cpu(scenario, times: np.ndarray, positions: np.ndarray) -> float:
-    """CPU seconds of the plant-only loop over ``times[-1]`` simulated seconds."""
+def _no_op_system(period: float):
+    """A Python LeafSystem whose periodic discrete update at ``period`` does nothing: what one
+    Python system at that rate costs the Simulator (the pydrake trampoline, its event), no work."""
+    from pydrake.systems.framework import LeafSystem
+
+    system = LeafSystem()
+    system.DeclareDiscreteState(1)
+    system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, lambda context, discrete_state: None)
+    return system
+
+
+def plant_only_cpu(scenario, times: np.ndarray, positions: np.ndarray, *, python_no_op: bool = False) -> float:
+    """CPU seconds of the plant-only loop over ``times[-1]`` simulated seconds (``python_no_op``:
+    with one no-op Python system updated at the plant's time step)."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.controllers import PidController
     from pydrake.systems.framework import DiagramBuilder
@@ -76,6 +91,8 @@ def plant_only_cpu(scenario, times: np.ndarray, positions: np.ndarray) -> float:
     builder.Connect(desired.get_output_port(), pid.get_input_port_desired_state())
     builder.Connect(pid.get_output_port_control(), to_actuators.get_input_port())
     builder.Connect(to_actuators.get_output_port(), plant.get_actuation_input_port(robot))
+    if python_no_op:
+        builder.AddNamedSystem("python_no_op", _no_op_system(plant.time_step()))
     diagram = builder.Build()
     simulator = Simulator(diagram)
     cpu = time.process_time()
@@ -85,7 +102,8 @@ def plant_only_cpu(scenario, times: np.ndarray, positions: np.ndarray) -> float:
 
 def loop_bench(names=LOOP_SCENARIOS, *, log=print) -> dict:
     """``{loop: {scenario: {sim_time_s, completed, cpu_s_per_sim_s, realtime_factor_by_cpu,
-    plant_only_cpu_s_per_sim_s, overhead_ratio}}, overhead_ratio_median}``."""
+    plant_only_cpu_s_per_sim_s, overhead_ratio, python_floor_cpu_s_per_sim_s,
+    python_floor_ratio}}, overhead_ratio_median}``."""
     from sct_drake.scene.scenario import load_scenario
 
     results = {}
@@ -93,6 +111,7 @@ def loop_bench(names=LOOP_SCENARIOS, *, log=print) -> dict:
         scenario = load_scenario(name)
         cpu, sim, times, positions, completed = closed_loop(scenario)
         plant_cpu = plant_only_cpu(scenario, times, positions)
+        floor_cpu = plant_only_cpu(scenario, times, positions, python_no_op=True)
         results[name] = {
             "sim_time_s": round(sim, 3),
             "completed": completed,
@@ -100,10 +119,13 @@ def loop_bench(names=LOOP_SCENARIOS, *, log=print) -> dict:
             "realtime_factor_by_cpu": round(sim / cpu, 3),
             "plant_only_cpu_s_per_sim_s": round(plant_cpu / sim, 4),
             "overhead_ratio": round(cpu / plant_cpu, 2),
+            "python_floor_cpu_s_per_sim_s": round(floor_cpu / sim, 4),
+            "python_floor_ratio": round(floor_cpu / plant_cpu, 2),
         }
         row = results[name]
         log(
             f"  {name}: {row['cpu_s_per_sim_s']:.3f} CPU s per simulated s; the plant alone {row['plant_only_cpu_s_per_sim_s']:.3f}: x{row['overhead_ratio']:.1f}"
+            f" (with one no-op Python system at its rate: x{row['python_floor_ratio']:.2f})"
         )
     ratios = [r["overhead_ratio"] for r in results.values()]
     return {"loop": results, "overhead_ratio_median": float(np.median(ratios)) if ratios else None}
