@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.systems.framework import Context
 
 from sct_drake.control.gains import finger_gains_for
+from sct_drake.control.gravity import GravityForces
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import HandGains
 
@@ -24,8 +25,11 @@ HAND_CLOSED = 2
 class FingerLaw:
     """Finger torques (gravity compensation + torque-limited PD) and the settle test of one hand."""
 
-    def __init__(self, control: SceneHandles, gains: HandGains | None = None):
+    def __init__(self, control: SceneHandles, gains: HandGains | None = None, *, gravity: GravityForces | None = None):
+        """``gravity``: gravity's forces shared with another controller of the same plant (the
+        arm's; None: computed here every call)."""
         self.gains = gains or HandGains()
+        self._gravity = gravity
         #: Per finger: stiffness, damping, settled speed, at-target distance (the finger's units).
         self.finger_gains = finger_gains_for(control, self.gains)
         self.plant = control.plant
@@ -74,8 +78,11 @@ class FingerLaw:
         torque-limited PD toward the commanded positions (or toward ``set_point``, where the hand's
         speed moves it: :meth:`next_set_point`)."""
         q, v = x[: self._nq], x[self._nq :]
-        self.plant.SetPositions(context, q)
-        generalized = -self.plant.CalcGravityGeneralizedForces(context)
+        if self._gravity is None:
+            self.plant.SetPositions(context, q)
+            generalized = -self.plant.CalcGravityGeneralizedForces(context)
+        else:
+            generalized = -self._gravity.at(context, q)
         gravity = generalized[self.hand_velocity_indices]
         for leader, follower, multiplier in self._mimics:
             gravity[leader] += multiplier * generalized[follower]

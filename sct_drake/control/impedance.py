@@ -23,6 +23,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context
 
 from sct_drake.control.gains import impedance_gains_for
+from sct_drake.control.gravity import GravityForces
 from sct_drake.geometry import lapack
 from sct_drake.geometry.so3 import rotation_vector_into
 from sct_drake.scene.plant import SceneHandles
@@ -60,10 +61,13 @@ class HeldModel:
 class CartesianImpedanceLaw:
     """The impedance law (docs/design-notes.md) of one robot with one set of gains."""
 
-    def __init__(self, control: SceneHandles, gains: ImpedanceGains | None = None):
+    def __init__(self, control: SceneHandles, gains: ImpedanceGains | None = None, *, gravity: GravityForces | None = None):
+        """``gravity``: gravity's forces shared with another controller of the same plant (the
+        hand's; None: computed here every call)."""
         self.gains = gains = impedance_gains_for(control, gains)  # None fields: derived from the robot
         plant = control.plant
         self.plant = plant
+        self._gravity = gravity
         self._frame = control.end_effector_frame
         self._world = plant.world_frame()
         self._nq = nq = plant.num_positions()
@@ -118,10 +122,17 @@ class CartesianImpedanceLaw:
         plant.SetPositions(context, x[: self._nq])  # position terms only: the velocities stay as they were
         X = plant.CalcRelativeTransform(context, self._world, self._frame)
         J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, self._origin, self._world, self._world)[:, self._arm_v]
-        gravity = -plant.CalcGravityGeneralizedForces(context)[self._arm_v]
+        gravity = -self._gravity_forces(context, x[: self._nq])[self._arm_v]
         posture_torque = self.gains.null_space_stiffness * (q_posture - x[self._arm_q])
         tau = gravity + J.T @ (self._stiffness * self._pose_error(X, X_desired)) + null_projector @ posture_torque - B @ x[self._arm_v_in_x]
         return np.minimum(np.maximum(tau, self._lower_limits), self.effort_limits)
+
+    def _gravity_forces(self, context: Context, q: np.ndarray) -> np.ndarray:
+        """Gravity's generalized forces at ``q``, the context's positions already set to it (the
+        shared result where there is one: ``sct_drake.control.gravity``)."""
+        if self._gravity is None:
+            return self.plant.CalcGravityGeneralizedForces(context)
+        return self._gravity.at(context, q, positions_set=True)
 
     def _pose_error(self, X: RigidTransform, X_desired: RigidTransform) -> np.ndarray:
         """(rotation vector, position) of the pose error, written in place (the law's own array)."""
@@ -232,7 +243,7 @@ class CartesianImpedanceLaw:
         X = plant.CalcRelativeTransform(context, self._world, self._frame)
         J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, self._frame, self._origin, self._world, self._world)[:, arm_v]
         M = plant.CalcMassMatrix(context)[self._arm_vv]
-        gravity = -plant.CalcGravityGeneralizedForces(context)[arm_v]
+        gravity = -self._gravity_forces(context, x[: self._nq])[arm_v]
         Jt = J.T
         # One factorisation gives M^-1 and M^-1 J^T together: M [M^-1, M^-1 J^T] = [I, J^T].
         rhs = self._identity_and_Jt

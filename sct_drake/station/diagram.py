@@ -17,6 +17,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from sct_drake.control.diff_ik import DiffIkLaw
 from sct_drake.control.gains import impedance_gains_for
+from sct_drake.control.gravity import GravityForces
 from sct_drake.planning import PlanningSubsystem
 from sct_drake.planning.ik import resolve_start_pose
 from sct_drake.planning.walls import WallGuard
@@ -292,11 +293,12 @@ def MakeSharedControlDiagram(
     interpolator = builder.AddNamedSystem(
         "interpolator", SlerpInterpolator(initial_pose=X_start, max_linear_speed=speeds.max_linear_speed, max_angular_speed=speeds.max_angular_speed)
     )
+    gravity = GravityForces(control.plant)  # computed once per 4 ms for the arm's law and the fingers' PD
     if velocity:  # the interpolated pose tracked by differential IK; the fingers commanded their positions
         arm = builder.AddNamedSystem("diff_ik_controller", DiffIkController(control, DiffIkLaw.for_driver(control, driver)))
     else:
-        arm = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control))
-    hand = builder.AddNamedSystem("hand_controller", HandController(control))  # with a velocity arm: its settle test only
+        arm = builder.AddNamedSystem("impedance_controller", CartesianImpedanceController(control, gravity=gravity))
+    hand = builder.AddNamedSystem("hand_controller", HandController(control, gravity=gravity))  # with a velocity arm: its settle test only
     actuation = None if velocity else builder.AddNamedSystem("robot_actuation", RobotActuation(model))
     if guidance or walls is not None:  # the suggestion's configuration when guided, the arm's while the walls hold it
         posture = builder.AddNamedSystem("nullspace_posture", NullspacePosture(scenario.robot.start_configuration, period=fsm.period))

@@ -8,6 +8,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from sct_drake.control.faults import HAND_COMMAND_INVALID, STATE_NONFINITE, all_finite, counts_dict
+from sct_drake.control.gravity import GravityForces
 from sct_drake.control.hand import HAND_CLOSED, HAND_MOVING, HAND_OPEN, FingerLaw
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import HandGains
@@ -46,9 +47,10 @@ class HandController(LeafSystem):
 
     FAULT_KINDS = (HAND_COMMAND_INVALID, STATE_NONFINITE)
 
-    def __init__(self, control: SceneHandles, gains: HandGains | None = None):
+    def __init__(self, control: SceneHandles, gains: HandGains | None = None, *, gravity: GravityForces | None = None):
+        """``gravity``: gravity's forces shared with the arm's controller (the law's)."""
         super().__init__()
-        self.law = FingerLaw(control, gains or control.scenario.control.hand)
+        self.law = FingerLaw(control, gains or control.scenario.control.hand, gravity=gravity)
         self.gains = self.law.gains
         self._scratch = self.law.create_context()  # for the context-free helper below (tests, tools)
         self._context_scratch = declare_scratch(self, "law scratch", self.law.create_context)  # a run's, per Context

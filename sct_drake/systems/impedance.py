@@ -8,6 +8,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Context, LeafSystem
 
 from sct_drake.control.faults import COMMAND_NONFINITE, STATE_NONFINITE, TORQUE_NONFINITE, all_finite, counts_dict, pose_is_finite
+from sct_drake.control.gravity import GravityForces
 from sct_drake.control.impedance import CartesianImpedanceLaw, HeldModel
 from sct_drake.scene.plant import SceneHandles
 from sct_drake.scene.settings import ImpedanceGains
@@ -48,9 +49,10 @@ class CartesianImpedanceController(LeafSystem):
 
     FAULT_KINDS = (STATE_NONFINITE, COMMAND_NONFINITE, TORQUE_NONFINITE)
 
-    def __init__(self, control: SceneHandles, gains: ImpedanceGains | None = None):
+    def __init__(self, control: SceneHandles, gains: ImpedanceGains | None = None, *, gravity: GravityForces | None = None):
+        """``gravity``: gravity's forces shared with the hand's controller (the law's)."""
         super().__init__()
-        self.law = CartesianImpedanceLaw(control, gains or control.scenario.control.impedance)
+        self.law = CartesianImpedanceLaw(control, gains or control.scenario.control.impedance, gravity=gravity)
         self.gains = self.law.gains
         self._scratch = self.law.create_context()  # for the context-free helpers below (tests, tools)
         self._context_scratch = declare_scratch(self, "law scratch", self.law.create_context)  # a run's, per Context
