@@ -7,49 +7,34 @@ import pytest
 from pydrake.geometry import SceneGraph  # noqa: F401  (the plant's geometry below)
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
+from urdf_parts import INERTIA, joint, link
 
 from sct_drake.scene.arm_cut import shoulder_mount_offset
 from sct_drake.scene.robot_setup import derive_robot
 from sct_drake.scene.scenario import ScenarioError
-
-INERTIA = '<inertial><mass value="0.5"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
-
-
-def _link(name, size=(0.05, 0.05, 0.2), z=0.1):
-    geometry = f'<geometry><box size="{size[0]} {size[1]} {size[2]}"/></geometry>'
-    return f'<link name="{name}">{INERTIA}<visual><origin xyz="0 0 {z}"/>{geometry}</visual><collision><origin xyz="0 0 {z}"/>{geometry}</collision></link>'
-
-
-def _joint(name, parent, child, *, kind="revolute", xyz=(0, 0, 0.2), axis=(0, 1, 0), lower=-2.0, upper=2.0, mimic=None):
-    limit = "" if kind == "fixed" else f'<limit lower="{lower}" upper="{upper}" effort="10" velocity="1"/>'
-    extra = f'<mimic joint="{mimic}"/>' if mimic else ""
-    return (
-        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/>'
-        f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit}{extra}</joint>'
-    )
 
 
 def two_armed(tmp_path, *, shoulder_below=0.0):
     """A torso with a head and two 6-joint arms, each with a two-finger gripper whose second
     finger ``<mimic>``s the first and overlaps it by design wherever it follows it.
     ``shoulder_below``: how far each arm's first link reaches below its joint (m)."""
-    links, joints = [_link("torso", (0.3, 0.3, 0.6), 0.3), _link("head", (0.1, 0.1, 0.1), 0.05)], []
-    joints.append(_joint("head_joint", "torso", "head", xyz=(0, 0, 0.65), axis=(0, 0, 1)))
+    links, joints = [link("torso", (0.3, 0.3, 0.6), z=0.3), link("head", (0.1, 0.1, 0.1), z=0.05)], []
+    joints.append(joint("head_joint", "torso", "head", xyz=(0, 0, 0.65), axis=(0, 0, 1)))
     axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]
     for side, y in (("l", 0.25), ("r", -0.25)):
         parent = "torso"
         for k in range(6):
             child = f"{side}_link_{k + 1}"
             first = k == 0
-            links.append(_link(child, (0.05, 0.05, 0.2 + shoulder_below * first), 0.1 - shoulder_below / 2 * first))
-            joints.append(_joint(f"{side}_joint_{k + 1}", parent, child, axis=axes[k], xyz=(0, y, 0.5) if first else (0, 0, 0.2)))
+            links.append(link(child, (0.05, 0.05, 0.2 + shoulder_below * first), z=0.1 - shoulder_below / 2 * first))
+            joints.append(joint(f"{side}_joint_{k + 1}", parent, child, axis=axes[k], xyz=(0, y, 0.5) if first else (0, 0, 0.2)))
             parent = child
-        links.append(_link(f"{side}_palm", (0.12, 0.06, 0.04), 0.02))
-        joints.append(_joint(f"{side}_palm_mount", parent, f"{side}_palm", kind="fixed"))
+        links.append(link(f"{side}_palm", (0.12, 0.06, 0.04), z=0.02))
+        joints.append(joint(f"{side}_palm_mount", parent, f"{side}_palm", kind="fixed"))
         for finger, dy, mimic in (("a", 0.0, None), ("b", 0.02, f"{side}_finger_a_joint")):
-            links.append(_link(f"{side}_finger_{finger}", (0.02, 0.03, 0.08), 0.04))
+            links.append(link(f"{side}_finger_{finger}", (0.02, 0.03, 0.08), z=0.04))
             joints.append(
-                _joint(
+                joint(
                     f"{side}_finger_{finger}_joint",
                     f"{side}_palm",
                     f"{side}_finger_{finger}",
@@ -99,7 +84,7 @@ def test_the_shoulder_offset_takes_the_lowest_point_over_the_first_joints_range(
     # A first link 0.3 long along its x, turning about the base's x: it reaches 0.3 below its joint at +-90 degrees.
     urdf = (
         f'<robot name="r"><link name="base"/><link name="upper">{INERTIA}<collision><origin xyz="0.0 0.15 0"/><geometry><box size="0.02 0.3 0.02"/></geometry></collision></link>'
-        + _joint("shoulder", "base", "upper", xyz=(0, 0, 0.4), axis=(1, 0, 0), lower=-1.5707963, upper=1.5707963)
+        + joint("shoulder", "base", "upper", xyz=(0, 0, 0.4), axis=(1, 0, 0), lower=-1.5707963, upper=1.5707963)
         + "</robot>"
     )
     Parser(plant).AddModelsFromString(urdf, "urdf")
@@ -122,15 +107,15 @@ def test_a_mimic_follower_overlapping_its_leader_by_design_is_filtered_where_it_
 
 def test_a_joint_named_as_a_grippers_that_carries_the_fingers_is_the_wrist_not_a_finger(tmp_path):
     # Alex's SAKE hand: the arm's last joint is 'RightGripperYaw', the two fingers hang below it.
-    links, joints, parent = [_link("base", (0.1, 0.1, 0.1), 0.05)], [], "base"
+    links, joints, parent = [link("base", (0.1, 0.1, 0.1), z=0.05)], [], "base"
     axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]
     for k, name in enumerate(["j1", "j2", "j3", "j4", "j5", "gripper_yaw"]):
-        links.append(_link(f"l{k}"))
-        joints.append(_joint(name, parent, f"l{k}", axis=axes[k]))
+        links.append(link(f"l{k}"))
+        joints.append(joint(name, parent, f"l{k}", axis=axes[k]))
         parent = f"l{k}"
     for finger, x in (("a", 0.04), ("b", -0.04)):
-        links.append(_link(f"finger_{finger}", (0.02, 0.03, 0.08), 0.04))
-        joints.append(_joint(f"gripper_{finger}_joint", parent, f"finger_{finger}", xyz=(x, 0, 0.2), axis=(0, 1, 0), lower=-1.0, upper=0.3))
+        links.append(link(f"finger_{finger}", (0.02, 0.03, 0.08), z=0.04))
+        joints.append(joint(f"gripper_{finger}_joint", parent, f"finger_{finger}", xyz=(x, 0, 0.2), axis=(0, 1, 0), lower=-1.0, upper=0.3))
     path = tmp_path / "yaw.urdf"
     path.write_text('<?xml version="1.0"?><robot name="yaw">' + "".join(links) + "".join(joints) + "</robot>")
     block = derive_robot(str(path)).block
