@@ -66,6 +66,7 @@ def run(args) -> int:
     from pydrake.geometry import Meshcat, MeshcatParams
 
     from sct_drake.apps.simulation import RunOptions, run_simulation
+    from sct_drake.experiments.table2.loop import host_reference
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.station.diagram import recorded_samples
     from sct_drake.systems.recording import check_recording_plays, load_recording
@@ -123,13 +124,15 @@ def run(args) -> int:
         Path(args.html).write_text(meshcat.StaticHtml())  # checked writable by arguments.output_file before the run
         log(f"replay written to {args.html}")
     result = report.to_json()
+    # This host's pace beside ours: the same plant alone (no Python systems), held at its start.
+    reference = host_reference(scenario)
     if args.json:
-        print(json.dumps(result))
+        print(json.dumps({**result, "host_reference_cpu_realtime_factor": None if reference is None else round(reference, 2)}))
         return 0
     for line in report.summary_lines(args.scenario):
         print(line)
     print(
         f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f} "
-        f"({report.cpu_realtime_factor:.1f} by CPU time)"
+        f"({report.cpu_realtime_factor:.1f} by CPU time)" + ("" if reference is None else f"; this host runs the plant alone at {reference:.1f}")
     )
     return 0

@@ -56,7 +56,7 @@ def test_container_sideboard_is_never_activated_and_the_reason_is_reported(repor
     assert report.reason["kind"] == "collision" and "shelf::sideboard" in report.reason["bodies"]
 
 
-def test_simulate_command_prints_the_design_json_with_both_realtime_factors(capsys):
+def test_simulate_command_prints_the_design_json_with_both_realtime_factors_and_the_hosts_reference(capsys):
     assert main(["simulate", "drawer_v", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     for key in ("activated", "feasible", "success", "states", "sim_time_s", "wall_time_s", "realtime_factor", "reason"):
@@ -64,6 +64,8 @@ def test_simulate_command_prints_the_design_json_with_both_realtime_factors(caps
     assert result["success"] and result["realtime_factor"] > 0
     # The CPU-time realtime factor: the same simulated time over the process's CPU time.
     assert result["cpu_time_s"] > 0 and result["cpu_realtime_factor"] == pytest.approx(result["sim_time_s"] / result["cpu_time_s"])
+    # This host's pace beside it: the same plant alone, which costs less than the whole loop.
+    assert result["host_reference_cpu_realtime_factor"] > result["cpu_realtime_factor"]
 
 
 @pytest.mark.parametrize(

@@ -62,9 +62,10 @@ def _no_op_system(period: float):
     return system
 
 
-def plant_only_cpu(scenario, times: np.ndarray, positions: np.ndarray, *, python_no_op: bool = False) -> float:
-    """CPU seconds of the plant-only loop over ``times[-1]`` simulated seconds (``python_no_op``:
-    with one no-op Python system updated at the plant's time step)."""
+def plant_only_cpu(scenario, times: np.ndarray, positions: np.ndarray | None, *, python_no_op: bool = False) -> float:
+    """CPU seconds of the plant-only loop over ``times[-1]`` simulated seconds (``positions``
+    None: the robot held at its start; ``python_no_op``: with one no-op Python system updated at
+    the plant's time step)."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.controllers import PidController
     from pydrake.systems.framework import DiagramBuilder
@@ -79,6 +80,8 @@ def plant_only_cpu(scenario, times: np.ndarray, positions: np.ndarray, *, python
     handles, _ = add_scene(builder, scenario)
     plant, robot = handles.plant, handles.robot
     n = plant.num_positions(robot)
+    if positions is None:  # held at the start
+        positions = np.tile(plant.GetPositionsFromArray(robot, plant.GetDefaultPositions()), (len(times), 1))
     trajectory = PiecewisePolynomial.FirstOrderHold(times, positions.T)
     desired = builder.AddNamedSystem("desired", TrajectorySource(trajectory, output_derivative_order=1))
     kp = np.full(n, 100.0)
@@ -129,3 +132,15 @@ def loop_bench(names=LOOP_SCENARIOS, *, log=print) -> dict:
         )
     ratios = [r["overhead_ratio"] for r in results.values()]
     return {"loop": results, "overhead_ratio_median": float(np.median(ratios)) if ratios else None}
+
+
+#: Simulated seconds of :func:`host_reference`'s loop.
+HOST_REFERENCE_S = 2.0
+
+
+def host_reference(scenario) -> float:
+    """This host's pace on the scenario's plant alone: the realtime factor by CPU of the
+    plant-only loop (Drake's ``PidController`` holding the robot at its start) over
+    :data:`HOST_REFERENCE_S`, what ``simulate`` prints beside its own factor."""
+    cpu = plant_only_cpu(scenario, np.array([0.0, HOST_REFERENCE_S]), None)
+    return HOST_REFERENCE_S / cpu if cpu > 0 else float("inf")
