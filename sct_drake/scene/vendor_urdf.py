@@ -162,12 +162,13 @@ def _drop_joint_friction(root: ElementTree.Element) -> list[str]:
     return [f"dropped the friction of {dropped} joint(s) (Drake's plant has none; their damping stands)"] if dropped else []
 
 
-def _cut_arm(root: ElementTree.Element, cut_at: tuple | None, *, source: str) -> list[str]:
-    """One arm out of a whole robot (a humanoid's, a mobile manipulator's): ``cut_at`` = (the link
-    the arm is mounted on, the arm's joints: the one that hangs from the link is its first). Where that link is not the file's root, only it
-    (its frame and inertia: its shapes are the rest of the robot's body) and what lies outboard of
-    the first joint are kept, also where the link is the root but other parts move; the rest (a
-    base, a torso, a head, the other arm) is dropped with its transmissions. An arm's own model (the link is its root and nothing outside the arm moves) is
+def _cut_arm(root: ElementTree.Element, cut_at: tuple | None) -> list[str]:
+    """One arm out of a whole robot (a humanoid's, a mobile manipulator's). ``cut_at`` = (the link
+    the arm is mounted on, the arm's joints: the one that hangs from the link is its first). Where
+    that link has a parent, or other parts of the robot move, only the link (its frame and
+    inertia: its shapes are the rest of the robot's body) and what lies outboard of the first
+    joint are kept; the rest (a base, a torso, a head, the other arm) is dropped with its
+    transmissions. An arm's own model (the link is its root and nothing outside the arm moves) is
     left as it is."""
     if cut_at is None:
         return []
@@ -193,10 +194,6 @@ def _cut_arm(root: ElementTree.Element, cut_at: tuple | None, *, source: str) ->
     moving_elsewhere = [name for name, j in joints.items() if name not in kept_joints and j.get("type") not in ("fixed", None)]
     if base not in children and not moving_elsewhere:
         return []  # an arm's own model: nothing else moves, nothing to cut
-    if joint.find("parent") is None or joint.find("parent").get("link") != base:
-        raise ScenarioError(
-            f"{source}: field 'robot.arm_joints[0]': joint '{first}' does not hang from the base_frame '{base}', where the robot is cut"
-        )
     for name, link in links.items():
         if name not in kept_links:
             root.remove(link)
@@ -235,8 +232,8 @@ def normalize(
         return []
     ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
     return (
-        _cut_arm(root, cut_at, source=source)
-        + _drop_world(root)
+        _drop_world(root)  # first: a Gazebo world link is no robot to cut the arm from
+        + _cut_arm(root, cut_at)
         + _drop_unusable_transmissions(root)
         + _drop_duplicate_transmissions(root)
         + _drop_mechanical_reductions(root)
