@@ -1,8 +1,13 @@
 """A joint-space posture law: PD on every robot joint plus gravity compensation, saturated.
 
 Stiffness defaults to a fraction of each actuator's peak torque per radian of error and damping to
-a fraction of the stiffness: stiff enough to hold the start posture within millimetres, soft
-enough for the fingers' small inertia at the simulation time step.
+a fraction of the stiffness: stiff enough to hold the start posture within millimetres. Both are
+bounded by the joint's own inertia (``I = 1 / (M^-1)_ii``, the other joints free) at the
+simulation's time step ``h``, because the plant applies the law's torque over a whole step
+(explicit feedback): with ``a = D h / I`` and ``c = K h^2 / I``
+the step is stable for ``a < 2`` and ``c < 4 - 2a``, and the bounds ``a <= 1`` (the velocity's
+error gone in one step, no ringing) and ``c <= 1`` keep it so. A vendor's light wrist or finger
+(Alex's 0.25 kg gripper yaw: ``a`` was 5.3) rang up to NaN without them.
 """
 
 from __future__ import annotations
@@ -14,6 +19,9 @@ from sct_drake.scene.plant import SceneHandles
 
 STIFFNESS_PER_EFFORT = 2.0  # (Nm/rad) / Nm
 DAMPING_PER_STIFFNESS = 0.05  # s
+#: Largest ``D h / I`` and ``K h^2 / I`` of a joint (module docstring).
+MAX_STEP_DAMPING = 1.0
+MAX_STEP_STIFFNESS = 1.0
 
 
 class JointPostureLaw:
@@ -28,8 +36,13 @@ class JointPostureLaw:
         self._actuation_matrix = plant.MakeActuationMatrix()  # tau = B u
         self.effort_limits = np.array([plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices()])
         effort_per_velocity = self._actuation_matrix @ self.effort_limits  # actuators are one per joint here
-        self.stiffness = np.asarray(stiffness) if stiffness is not None else STIFFNESS_PER_EFFORT * effort_per_velocity
-        self.damping = np.asarray(damping) if damping is not None else DAMPING_PER_STIFFNESS * self.stiffness
+        stiffness = np.asarray(stiffness) if stiffness is not None else STIFFNESS_PER_EFFORT * effort_per_velocity
+        damping = np.asarray(damping) if damping is not None else DAMPING_PER_STIFFNESS * stiffness
+        # Stable at the plant's step (module docstring): the joint's inertia at the start posture.
+        h = control.scenario.plant_config.time_step if control.scenario is not None else 0.0
+        inertia = 1.0 / np.diag(np.linalg.inv(plant.CalcMassMatrix(plant.CreateDefaultContext())))  # each joint's, the others free
+        self.stiffness = np.minimum(stiffness, MAX_STEP_STIFFNESS * inertia / h**2) if h > 0 else stiffness
+        self.damping = np.minimum(damping, MAX_STEP_DAMPING * inertia / h) if h > 0 else damping
 
     def create_context(self) -> Context:
         return self.plant.CreateDefaultContext()
