@@ -132,6 +132,34 @@ def _aperture(probe):
     return aperture_reason(model, task, task.tsr.poses(task.tsr.closest(model.handles.end_effector_frame.CalcPoseInWorld(model.plant_context))))
 
 
+#: Deeper than this (m), the object placed at the TCP overlaps the open hand: the TCP is too near it.
+OVERLAP_M = 0.001
+
+
+def _overlap(handles, plant_context, body, instance) -> dict | None:
+    """``{link, depth_mm}`` of the deepest robot link the object placed at the TCP lies inside at
+    the start (the hand open), or None."""
+    plant = handles.plant
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    inspector = query.inspector()
+    robot = set(plant.GetBodyIndices(handles.robot))
+    deepest = None
+    for pair in query.ComputePointPairPenetration():
+        a, b = (plant.GetBodyFromFrameId(inspector.GetFrameId(g)) for g in (pair.id_A, pair.id_B))
+        other = b if a.index() == body.index() else a if b.index() == body.index() else None
+        if other is not None and other.index() in robot and pair.depth > OVERLAP_M and (deepest is None or pair.depth > deepest[1]):
+            deepest = (other.name(), pair.depth)
+    return None if deepest is None else {"link": deepest[0], "depth_mm": round(deepest[1] * 1000, 1)}
+
+
+def _overlap_text(overlap: dict | None) -> str:
+    return (
+        ""
+        if overlap is None
+        else f"; placed at the TCP, the object lies {overlap['depth_mm']:.1f} mm inside {overlap['link']}: the TCP is too near the hand for it"
+    )
+
+
 def grasp_self_test(scenario, object_class: str) -> dict | None:
     """``{class, held, closure, normal_force_N, object_weight_N, slip_m, dropped}`` of the self-test
     with ``object_class`` in the hand of ``scenario``'s robot, or None when the class has no grasp."""
@@ -176,7 +204,13 @@ def grasp_self_test(scenario, object_class: str) -> dict | None:
     def in_hand() -> np.ndarray:
         return (handles.end_effector_frame.CalcPoseInWorld(plant_context).inverse() @ body.EvalPoseInWorld(plant_context)).translation()
 
-    simulator.AdvanceTo(CLOSE_S)
+    overlap = _overlap(handles, plant_context, body, instance)
+    try:
+        simulator.AdvanceTo(CLOSE_S)
+    except RuntimeError as error:  # SceneGraph's non-finite pose: the hand or the object was thrown
+        if "non-finite" not in str(error):
+            raise
+        raise RuntimeError(f"the simulation diverged (a non-finite pose within {CLOSE_S:.1f} s of closing){_overlap_text(overlap)}") from None
     closed_at = in_hand()
     forces = []
     t = CLOSE_S
@@ -197,6 +231,7 @@ def grasp_self_test(scenario, object_class: str) -> dict | None:
         "object_weight_N": round(weight, 3),
         "slip_m": round(slip, 4),
         "dropped": slip > 0.05,
+        "overlap": overlap,
     }
 
 
@@ -237,7 +272,8 @@ def readiness(scenario) -> list[tuple[str, bool, str]]:
                     (
                         f"grasp: {object_class}",
                         result["held"],
-                        f"closure {closure}; {result['normal_force_N']:.1f} N on {result['object_weight_N']:.2f} N; slip {result['slip_m'] * 1000:.1f} mm",
+                        f"closure {closure}; {result['normal_force_N']:.1f} N on {result['object_weight_N']:.2f} N; slip {result['slip_m'] * 1000:.1f} mm"
+                        + _overlap_text(result["overlap"]),
                     )
                 )
     return rows

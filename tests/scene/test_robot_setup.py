@@ -171,6 +171,25 @@ def test_the_grasp_self_test_holds_the_mug_and_the_bottle_in_the_shipped_hands(s
     for object_class in ("mug", "container"):
         result = grasp_self_test(load_scenario(scenario_name), object_class)
         assert result["held"] and result["slip_m"] < 0.005, result
+        assert result["overlap"] is None  # the object fits the open hand at the TCP
+
+
+def test_the_grasp_self_test_says_where_an_object_at_a_tcp_too_near_the_palm_lies_inside_the_hand():
+    import dataclasses
+
+    from sct_drake.apps.setup_check import grasp_self_test, readiness
+    from sct_drake.geometry.poses import Pose
+    from sct_drake.scene.scenario import replace
+
+    scenario = load_scenario("mug_table")
+    offset = scenario.robot.end_effector_offset
+    # The TCP 6 cm back along its approach axis (z), into the palm.
+    back = Pose(xyz=list(np.asarray(offset.xyz) - offset.to_rigid_transform().rotation().col(2) * 0.06), rpy_deg=list(offset.rpy_deg))
+    deep = replace(scenario, robot=dataclasses.replace(scenario.robot, end_effector_offset=back))
+    result = grasp_self_test(deep, "container")
+    assert result["overlap"] is not None and result["overlap"]["depth_mm"] > 1.0 and result["overlap"]["link"].startswith("edan_")
+    row = dict((check, found) for check, _, found in readiness(deep))["grasp: container"]
+    assert f"lies {result['overlap']['depth_mm']:.1f} mm inside {result['overlap']['link']}: the TCP is too near the hand" in row
 
 
 @pytest.mark.parametrize("rpy_deg", [[0, 0, 90], [90, 0, 0]])
