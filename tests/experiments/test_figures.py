@@ -13,6 +13,7 @@ import pytest
 from sct_drake.apps.sweep_command import figure_from
 from sct_drake.errors import OptionError
 from sct_drake.experiments.study import stats
+from sct_drake.experiments.study.ablation_figure import figures_from
 from sct_drake.experiments.table1 import figures
 from sct_drake.experiments.table1.metrics import valid_rows
 
@@ -94,7 +95,7 @@ def test_figure_from_draws_from_a_committed_trial_log_and_refuses_another_experi
     with pytest.raises(OptionError, match="cannot read it"):
         figure_from("mug", str(tmp_path / "missing.csv"), str(tmp_path))
     with pytest.raises(OptionError, match="not a study report"):
-        stats.figures_from(FIGURES / "mug_trials.csv", tmp_path)
+        figures_from(FIGURES / "mug_trials.csv", tmp_path)
 
 
 def test_the_study_tables_hold_a_row_per_level_and_condition_with_the_reports_own_numbers(tmp_path):
@@ -113,5 +114,28 @@ def test_the_study_tables_hold_a_row_per_level_and_condition_with_the_reports_ow
     assert f"| {levels[-1]} | (d) | {cell['n']} | {cell['successes']} = {cell['success']:.2f} " in text
     pair = report["pairs"]["feasible"][levels[-1]]["default_only - full"]
     assert f"| {levels[-1]} | (a) - (c) | {pair['diff']:+.2f} | [{pair['diff_ci'][0]:+.2f}, {pair['diff_ci'][1]:+.2f}] |" in text
-    written = stats.figures_from(FIGURES / "study_metrics.json", tmp_path)
+    written = figures_from(FIGURES / "study_metrics.json", tmp_path)
     assert (tmp_path / "study_tables.md").read_text() == text and str(tmp_path / "study_tables.md") in written
+
+
+def test_the_ablation_figure_names_the_type_that_costs_the_unassisted_user_most_and_leaves_the_main_figures_alone(tmp_path, drawn):
+    import copy
+
+    from sct_drake.experiments.study.ablation_figure import write_ablation_figure
+
+    report = json.loads((FIGURES / "study_metrics.json").read_text())
+    assert write_ablation_figure({**report, "levels": [level for level in report["levels"] if "_" not in level]}, tmp_path) == []
+    # Two ablation types made from the report's own cells: 'delay' as hard as the severe level, 'tremor' as the unimpaired one.
+    for start_type in ("feasible", "infeasible"):
+        report["cells"][start_type]["tremor_moderate"] = copy.deepcopy(report["cells"][start_type]["none"])
+        report["cells"][start_type]["delay_moderate"] = copy.deepcopy(report["cells"][start_type]["severe"])
+    report["levels"] = [*report["levels"], "tremor_moderate", "delay_moderate"]
+    [path] = write_ablation_figure(report, tmp_path)
+    figure = drawn[-1]
+    severe = report["cells"]["feasible"]["severe"]
+    assert figure.get_suptitle().startswith(
+        f"Single-type ablation: delay alone costs the user without shared control the most ({severe['default_only']['success']:.0%}"
+    )
+    assert [label.get_text() for label in figure.axes[1].get_xticklabels()] == ["none", "tremor", "delay"]
+    stats.write_figures(report, tmp_path, "feasible")
+    assert [label.get_text() for label in drawn[-2].axes[0].get_xticklabels()] == ["none", "severe"]  # the combined levels only

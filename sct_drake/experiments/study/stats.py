@@ -253,7 +253,10 @@ def write_figures(report: dict, out_dir: Path, start_type: str = "feasible") -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cells = report["cells"].get(start_type, {})
+    from sct_drake.experiments.study.tables import combined_levels
+
+    # The combined levels here; the single-type ablation has a figure of its own (ablation_figure.py).
+    cells = {level: cell for level, cell in report["cells"].get(start_type, {}).items() if level in combined_levels(report)}
     if not cells:
         return []
     levels = list(cells)
@@ -336,25 +339,3 @@ def write_figures(report: dict, out_dir: Path, start_type: str = "feasible") -> 
     plt.close(figure)
     paths.append(str(path))
     return paths
-
-
-def figures_from(metrics_path, out_dir) -> list[str]:
-    """The study's figures drawn again from a written report (``study_metrics.json``, no trial
-    runs) into ``out_dir``, and its Markdown tables (``study_tables.md``); ``OptionError`` naming the file if it is not one."""
-    import json
-
-    from sct_drake.errors import OptionError
-
-    path = Path(metrics_path)
-    try:
-        report = json.loads(path.read_text())
-        report["cells"]["feasible"], report["trials"]
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        raise OptionError(f"--figures-from {path}: not a study report ({getattr(error, 'strerror', None) or error})") from None
-    from sct_drake.experiments.study.tables import markdown_tables
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    tables = out / "study_tables.md"
-    tables.write_text(markdown_tables(report))
-    return [path for start_type in report["cells"] for path in write_figures(report, out, start_type)] + [str(tables)]

@@ -109,6 +109,7 @@ def run_study(
     """Run (or resume) the study (docs/design-notes.md); returns the report of ``OUT/study.json``."""
     from sct_drake.experiments.outdir import OutLock
     from sct_drake.experiments.runner import Progress, SigtermAsInterrupt, connect_dask, run_dask, run_local
+    from sct_drake.experiments.study.ablation_figure import write_ablation_figure
     from sct_drake.experiments.study.stats import format_summary, summarize_study, write_figures
     from sct_drake.experiments.study.trial import run_study_trial
     from sct_drake.experiments.table1.trial_log import TrialLog, complete_row
@@ -175,7 +176,11 @@ def run_study(
             "out": str(out_dir),
             "csv": str(trial_log.path),
         }
-        report["figures"] = [p for kind in ("feasible", "infeasible") for p in write_figures(report, out_dir, kind)] if figures and rows else []
+        report["figures"] = (
+            [p for kind in ("feasible", "infeasible") for p in write_figures(report, out_dir, kind)] + write_ablation_figure(report, out_dir)
+            if figures and rows
+            else []
+        )
         (out_dir / REPORT_NAME).write_text(json.dumps(report, indent=1) + "\n")
         report["table"] = format_summary(report)
         return report
@@ -219,7 +224,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     if getattr(args, "figures_from", None):
-        from sct_drake.experiments.study.stats import figures_from
+        from sct_drake.experiments.study.ablation_figure import figures_from
 
         print("".join(f"figure: {p}\n" for p in figures_from(args.figures_from, args.out)), end="")
         return 0
