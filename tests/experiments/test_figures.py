@@ -124,7 +124,8 @@ def test_the_ablation_figure_names_the_type_that_costs_the_unassisted_user_most_
     from sct_drake.experiments.study.ablation_figure import write_ablation_figure
 
     report = json.loads((FIGURES / "study_metrics.json").read_text())
-    assert write_ablation_figure({**report, "levels": [level for level in report["levels"] if "_" not in level]}, tmp_path) == []
+    report["levels"] = [level for level in report["levels"] if "_" not in level]  # the combined levels alone
+    assert write_ablation_figure(report, tmp_path) == []
     # Two ablation types made from the report's own cells: 'delay' as hard as the severe level, 'tremor' as the unimpaired one.
     for start_type in ("feasible", "infeasible"):
         report["cells"][start_type]["tremor_moderate"] = copy.deepcopy(report["cells"][start_type]["none"])
@@ -138,4 +139,6 @@ def test_the_ablation_figure_names_the_type_that_costs_the_unassisted_user_most_
     )
     assert [label.get_text() for label in figure.axes[1].get_xticklabels()] == ["none", "tremor", "delay"]
     stats.write_figures(report, tmp_path, "feasible")
-    assert [label.get_text() for label in drawn[-2].axes[0].get_xticklabels()] == ["none", "severe"]  # the combined levels only
+    assert [label.get_text() for label in drawn[-2].axes[0].get_xticklabels()] == [
+        level for level in ("none", "moderate", "severe") if level in report["levels"]
+    ]
