@@ -157,6 +157,25 @@ def add_status_publisher(builder: DiagramBuilder, driver, lcm: DrakeLcm, lcm_typ
     builder.Connect(sender.get_output_port(), publisher.get_input_port())
 
 
+def add_command_publisher(builder: DiagramBuilder, driver, lcm: DrakeLcm, lcm_type, sender, *, period: float, use_cpp_serializer: bool) -> None:
+    """The controller's command: the ``sender``'s message published on the driver's command
+    channel every ``period``, phased just after the status (:data:`MESSAGE_PHASE_S`; a C++
+    sender's message with ``use_cpp_serializer``), and the :class:`PeriodWatch` of that period."""
+    publisher = builder.AddNamedSystem(
+        "command_publisher",
+        LcmPublisherSystem.Make(
+            channel=driver.command_channel,
+            lcm_type=lcm_type,
+            lcm=lcm,
+            publish_period=period,
+            publish_offset=MESSAGE_PHASE_S,
+            use_cpp_serializer=use_cpp_serializer,
+        ),
+    )
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    builder.AddNamedSystem("period_watch", PeriodWatch(period))
+
+
 def add_status_side(
     builder: DiagramBuilder,
     driver,
@@ -226,19 +245,7 @@ def add_controller_side(
         "command_sender", PandaTorqueCommandPacker(n_act, clock="wall") if wall else PandaCommandSender(n_act, PandaControlMode.kTorque)
     )
     builder.Connect(supervisor.GetOutputPort("command"), sender.GetInputPort("torque"))
-    publisher = builder.AddNamedSystem(
-        "command_publisher",
-        LcmPublisherSystem.Make(
-            channel=driver.command_channel,
-            lcm_type=drake.lcmt_panda_command,
-            lcm=lcm,
-            publish_period=period,
-            publish_offset=MESSAGE_PHASE_S,
-            use_cpp_serializer=not wall,
-        ),
-    )
-    builder.Connect(sender.get_output_port(), publisher.get_input_port())
-    builder.AddNamedSystem("period_watch", PeriodWatch(period))
+    add_command_publisher(builder, driver, lcm, drake.lcmt_panda_command, sender, period=period, use_cpp_serializer=not wall)
     return state.get_output_port(), supervisor
 
 

@@ -15,20 +15,12 @@ import drake
 import numpy as np
 from pydrake.manipulation import IiwaCommandReceiver, IiwaCommandSender, IiwaStatusReceiver, IiwaStatusSender, ParseIiwaControlMode
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.lcm import LcmSubscriberSystem
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, MatrixGain
 
 from sct_drake.scene.drivers import IiwaLcm
 from sct_drake.scene.plant import SceneHandles
-from sct_drake.station.lcm_driver import (
-    MESSAGE_PHASE_S,
-    DriverWatchdog,
-    PeriodWatch,
-    add_status_publisher,
-    add_status_side,
-    add_utime_watch,
-    robot_sizes,
-)
+from sct_drake.station.lcm_driver import DriverWatchdog, add_command_publisher, add_status_publisher, add_status_side, add_utime_watch, robot_sizes
 from sct_drake.station.lcm_stamp import IiwaCommandPacker
 
 #: The driver block's control modes by Drake's names (``ParseIiwaControlMode``).
@@ -80,19 +72,7 @@ def add_iiwa_controller_side(
     builder.Connect(per_joint.get_output_port(), sender.GetInputPort("torque"))
     if sender.HasInputPort("position"):
         builder.Connect(receiver.GetOutputPort("position_measured"), sender.GetInputPort("position"))
-    publisher = builder.AddNamedSystem(
-        "command_publisher",
-        LcmPublisherSystem.Make(
-            channel=driver.command_channel,
-            lcm_type=drake.lcmt_iiwa_command,
-            lcm=lcm,
-            publish_period=period,
-            publish_offset=MESSAGE_PHASE_S,
-            use_cpp_serializer=not wall,
-        ),
-    )
-    builder.Connect(sender.get_output_port(), publisher.get_input_port())
-    builder.AddNamedSystem("period_watch", PeriodWatch(period))
+    add_command_publisher(builder, driver, lcm, drake.lcmt_iiwa_command, sender, period=period, use_cpp_serializer=not wall)
     return state.get_output_port(), supervisor
 
 

@@ -17,12 +17,12 @@ import drake
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
-from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.lcm import LcmSubscriberSystem
 
 from sct_drake.scene.drivers import JacoLcm
 from sct_drake.scene.paths import ScenarioError
 from sct_drake.scene.plant import SceneHandles
-from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, PeriodWatch, robot_sizes
+from sct_drake.station.lcm_driver import MESSAGE_PHASE_S, add_command_publisher, robot_sizes
 from sct_drake.station.lcm_stamp import command_utime
 from sct_drake.systems.supervisor import SupervisorLimits
 from sct_drake.systems.velocity_supervisor import VelocitySupervisor
@@ -181,18 +181,7 @@ def add_jaco_controller_side(
     builder.Connect(receiver.GetOutputPort("utime"), supervisor.GetInputPort("status_utime"))
     sender = builder.AddNamedSystem("command_sender", JacoCommandSender(len(arm), len(fingers), clock=command_clock))
     builder.Connect(supervisor.GetOutputPort("command"), sender.GetInputPort("joint_velocity"))
-    publisher = builder.AddNamedSystem(
-        "command_publisher",
-        LcmPublisherSystem.Make(
-            channel=driver.command_channel,
-            lcm_type=drake.lcmt_jaco_command,
-            lcm=lcm,
-            publish_period=driver.status_period_s,
-            publish_offset=MESSAGE_PHASE_S,
-        ),
-    )
-    builder.Connect(sender.get_output_port(), publisher.get_input_port())
-    builder.AddNamedSystem("period_watch", PeriodWatch(driver.status_period_s))
+    add_command_publisher(builder, driver, lcm, drake.lcmt_jaco_command, sender, period=driver.status_period_s, use_cpp_serializer=False)
     return receiver.GetOutputPort("robot_state"), supervisor, sender.GetInputPort("finger_position")
 
 
