@@ -136,7 +136,7 @@ def _aperture(probe):
 OVERLAP_M = 0.001
 
 
-def _overlap(handles, plant_context, body, instance) -> dict | None:
+def _overlap(handles, plant_context, body) -> dict | None:
     """``{link, depth_mm}`` of the deepest robot link the object placed at the TCP lies inside at
     the start (the hand open), or None."""
     plant = handles.plant
@@ -204,7 +204,7 @@ def grasp_self_test(scenario, object_class: str) -> dict | None:
     def in_hand() -> np.ndarray:
         return (handles.end_effector_frame.CalcPoseInWorld(plant_context).inverse() @ body.EvalPoseInWorld(plant_context)).translation()
 
-    overlap = _overlap(handles, plant_context, body, instance)
+    overlap = _overlap(handles, plant_context, body)
     try:
         simulator.AdvanceTo(CLOSE_S)
     except RuntimeError as error:  # SceneGraph's non-finite pose: the hand or the object was thrown

@@ -220,7 +220,7 @@ def run(args) -> int:
         block["mount_frame"] = scene.robot.mount_frame
         block["mount_pose"] = {"xyz": list(scene.robot.mount_pose.xyz), "rpy_deg": list(scene.robot.mount_pose.rpy_deg)}
         if derived.shoulder_in_base is not None:  # an arm cut out of a whole robot: its shoulder where the scene's arm is mounted
-            R = RollPitchYaw(np.radians(scene.robot.mount_pose.rpy_deg)).ToRotationMatrix().matrix()
+            R = scene.robot.mount_pose.to_rigid_transform().rotation().matrix()
             block["mount_pose"]["xyz"] = [
                 round(float(v), 4) for v in np.asarray(scene.robot.mount_pose.xyz) - R @ np.asarray(derived.shoulder_in_base)
             ]

@@ -127,12 +127,12 @@ def run(args) -> int:
     # This host's pace beside ours: the same plant alone (no Python systems), held at its start.
     reference = host_reference(scenario)
     if args.json:
-        print(json.dumps({**result, "host_reference_cpu_realtime_factor": None if reference is None else round(reference, 2)}))
+        print(json.dumps({**result, "host_reference_cpu_realtime_factor": round(reference, 2)}))
         return 0
     for line in report.summary_lines(args.scenario):
         print(line)
     print(
         f"simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.2f} s: realtime factor {report.realtime_factor:.1f} "
-        f"({report.cpu_realtime_factor:.1f} by CPU time)" + ("" if reference is None else f"; this host runs the plant alone at {reference:.1f}")
+        f"({report.cpu_realtime_factor:.1f} by CPU time); this host runs the plant alone at {reference:.1f}"
     )
     return 0

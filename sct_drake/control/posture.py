@@ -39,10 +39,10 @@ class JointPostureLaw:
         stiffness = np.asarray(stiffness) if stiffness is not None else STIFFNESS_PER_EFFORT * effort_per_velocity
         damping = np.asarray(damping) if damping is not None else DAMPING_PER_STIFFNESS * stiffness
         # Stable at the plant's step (module docstring): the joint's inertia at the start posture.
-        h = control.scenario.plant_config.time_step if control.scenario is not None else 0.0
+        h = control.scenario.plant_config.time_step  # > 0: the scenario's plant_config is discrete
         inertia = 1.0 / np.diag(np.linalg.inv(plant.CalcMassMatrix(plant.CreateDefaultContext())))  # each joint's, the others free
-        self.stiffness = np.minimum(stiffness, MAX_STEP_STIFFNESS * inertia / h**2) if h > 0 else stiffness
-        self.damping = np.minimum(damping, MAX_STEP_DAMPING * inertia / h) if h > 0 else damping
+        self.stiffness = np.minimum(stiffness, MAX_STEP_STIFFNESS * inertia / h**2)
+        self.damping = np.minimum(damping, MAX_STEP_DAMPING * inertia / h)
 
     def create_context(self) -> Context:
         return self.plant.CreateDefaultContext()

@@ -75,9 +75,9 @@ def shoulder_mount_offset(plant, plant_context, inspector, base_frame, first_joi
     return shoulder - np.array([0.0, 0.0, max(0.0, shoulder[2] - lowest)])
 
 
-def overlapping_pairs(plant, scene_graph, context, joints, followers=()) -> list[list[str]]:
+def overlapping_pairs(plant, scene_graph, context, joints, *, follow=None) -> list[list[str]]:
     """Robot link pairs that collide in nearly every configuration sampled within the limits
-    (``followers``: ``(joint, leader, multiplier, offset)`` of ``<mimic>`` joints, set from their leader)."""
+    (``follow``: called after each sample, it puts the ``<mimic>`` followers where their leaders are)."""
     rng = np.random.default_rng(0)
     plant_context = plant.GetMyMutableContextFromRoot(context)
     query_port = scene_graph.get_query_output_port()
@@ -90,8 +90,8 @@ def overlapping_pairs(plant, scene_graph, context, joints, followers=()) -> list
             lo, hi = (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (-np.pi, np.pi)
             value = float(rng.uniform(lo, hi))
             set_joint(joint, plant_context, value)
-        for joint, leader, multiplier, offset in followers:
-            set_joint(joint, plant_context, multiplier * leader.GetOnePosition(plant_context) + offset)
+        if follow is not None:
+            follow()
         pairs = set()
         for pair in query_port.Eval(sg_context).ComputePointPairPenetration():
             a = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_A)).name()

@@ -215,13 +215,18 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
                     best, best_reach = pad, float(np.linalg.norm(pad - origin))
         return best
 
-    def set_hand(values) -> None:
-        by_name = dict(zip((j.name() for j in hand), values))
-        for joint, value in zip(hand, values):
-            set_joint(joint, plant_context, value)
+    hand_by_name = {j.name(): j for j in hand}
+
+    def set_followers() -> None:
+        """Every follower where its leader's position in the context puts it."""
         for joint in fingers[len(hand) :]:
             leader, multiplier, offset = leader_of[joint.name()]
-            set_joint(joint, plant_context, multiplier * by_name[leader] + offset)
+            set_joint(joint, plant_context, multiplier * hand_by_name[leader].GetOnePosition(plant_context) + offset)
+
+    def set_hand(values) -> None:
+        for joint, value in zip(hand, values):
+            set_joint(joint, plant_context, value)
+        set_followers()
 
     def leader_index(finger) -> int:
         name = leader_of[finger.name()][0] if finger.name() in leader_of else finger.name()
@@ -350,9 +355,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     start = np.where(np.isfinite(arm_lower) & np.isfinite(arm_upper), (arm_lower + arm_upper) / 2, 0.0)
     block["start_configuration"] = [round(float(v), 3) for v in start]
     notes["start_configuration"] = "the middle of each joint's range (with a scene, a start_pose replaces it)"
-    by_name = {j.name(): j for j in hand}
-    followers = [(j, by_name[mimics[j.name()][0]], *mimics[j.name()][1:]) for j in hand_all if j.name() in mimics and mimics[j.name()][0] in by_name]
-    block["collision_filters"] = overlapping_pairs(plant, scene_graph, context, arm + hand, followers)
+    block["collision_filters"] = overlapping_pairs(plant, scene_graph, context, arm + hand, follow=set_followers)
     if block["collision_filters"]:
         notes["collision_filters"] = f"link pairs in collision in at least {ALWAYS_SHARE:.0%} of {COLLISION_SAMPLES} sampled configurations"
     shoulder = shoulder_mount_offset(plant, plant_context, inspector, root.body_frame(), arm[0]) if cut_at and arm else None
