@@ -235,6 +235,31 @@ def grasp_self_test(scenario, object_class: str) -> dict | None:
     }
 
 
+def holds_itself(scenario) -> tuple[str, bool, str]:
+    """The ``statics`` row: whether each arm joint's effort limit holds the arm's own weight at
+    its start (a counterbalanced arm, the PR2's, has springs its model lacks: at the limits its
+    URDF gives, it sags under its own weight, and no grasp or task can be held)."""
+    from sct_drake.scene.actuators import actuator_effort_limit
+
+    control = make_control_plant(resolve_start_pose(scenario))
+    plant = control.plant
+    gravity = -plant.CalcGravityGeneralizedForces(plant.CreateDefaultContext())
+    short = []
+    for joint in control.arm_joints:
+        need, limit = abs(float(gravity[joint.velocity_start()])), actuator_effort_limit(plant, joint)
+        if need > limit:
+            unit = "N" if joint.type_name() == "prismatic" else "Nm"
+            short.append(f"{need:.1f} {unit} at {joint.name()} (limit {limit:g} {unit})")
+    if not short:
+        return ("statics", True, "the effort limits hold the arm's weight at its start")
+    return (
+        "statics",
+        False,
+        f"the arm's own weight at its start needs {', '.join(short)}: it sags under its weight. A counterbalanced arm's springs "
+        "are not in its model: model them, or give the joints the limits the arm holds with",
+    )
+
+
 def readiness(scenario) -> list[tuple[str, bool, str]]:
     """The readiness table: ``(check, ok, what it found)`` for the model, kinematics, the hand,
     the start and each graspable task class's self-test."""
@@ -251,6 +276,8 @@ def readiness(scenario) -> list[tuple[str, bool, str]]:
         rows.append(("start", True, "solved and free of collisions (the collision filters included)"))
     except Exception as error:  # the user's scenario: the message says what
         rows.append(("start", False, " ".join(str(error).split())))
+    else:
+        rows.append(holds_itself(scenario))
     if robot.hand_joints:
         for object_class in PROBES:
             try:

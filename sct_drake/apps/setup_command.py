@@ -31,6 +31,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="a whole robot's arm to take: its first joint (the model is cut at the link it hangs from)",
     )
     parser.add_argument("--scene", type=arguments.nonempty, metavar="SCENARIO", help="write that scene's whole scenario with this robot in it")
+    parser.add_argument(
+        "--srdf",
+        type=arguments.nonempty,
+        metavar="FILE.srdf",
+        help="the vendor's SRDF whose disabled collision pairs become filters (default: ../srdf/ beside a URDF)",
+    )
+    parser.add_argument(
+        "--fit-reach", action="store_true", help="with --scene: move the scene's furniture and objects toward the arm until its task is within reach"
+    )
     parser.add_argument("--out", type=arguments.output_file, metavar="FILE.yaml", help="where to write the block (or the scenario)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(run=run)
@@ -76,12 +85,14 @@ def _replace_robot(scene_text: str, robot_text: str) -> str:
 
 #: IK solutions of the start pose tried for a start the task is feasible from.
 START_CANDIDATES = 12
+#: A start with a joint nearer its limit than this (rad or m) is tried after those without.
+START_LIMIT_MARGIN = 0.1
 
 
 def feasible_start(scenario):
-    """``(arm configuration or None, verdict in words)``: of the IK solutions of the scenario's
-    ``start_pose`` (the joints' centres, then seeded random configurations), the first from which
-    its task passes A1-A2."""
+    """``(arm configuration or None, verdict in words, the reason's kind or None)``: of the IK
+    solutions of the scenario's ``start_pose`` (the joints' centres, then seeded random
+    configurations), the first from which its task passes A1-A2."""
     import numpy as np
 
     from sct_drake.planning import PlanningSubsystem
@@ -98,19 +109,23 @@ def feasible_start(scenario):
     lower, upper = joint_box(model.handles)
     rng = np.random.default_rng(0)
     candidates = [np.array(resolved.robot.start_configuration)] + [rng.uniform(lower, upper) for _ in range(START_CANDIDATES - 1)]
+    solutions = [(index, seed if index == 0 else solve_ik(model, X, seed, collision_free=True)) for index, seed in enumerate(candidates)]
+    # Starts with every joint clear of its limits first: a joint at its limit at the start leaves
+    # the controller no room there (Talos's wrist at its stop stalled the lift short of its goal).
+    solutions = sorted(
+        ((index, q) for index, q in solutions if q is not None),
+        key=lambda item: float(np.min(np.minimum(item[1] - lower, upper - item[1]))) < START_LIMIT_MARGIN,
+    )
     first = None
-    for index, seed in enumerate(candidates):
-        q = seed if index == 0 else solve_ik(model, X, seed, collision_free=True)
-        if q is None:
-            continue
+    for index, q in solutions:
         q_full = q_default.copy()
         q_full[arm] = q
         result = planner.plan(task, q_full, refine_region=False)
         if result.feasible:  # written to 6 decimals, kept inside the limits that rounding could cross
-            return np.clip(np.round(q, 6), lower + 1e-6, upper - 1e-6), f"feasible (IK solution {index + 1} of {len(candidates)})"
+            return np.clip(np.round(q, 6), lower + 1e-6, upper - 1e-6), f"feasible (IK solution {index + 1} of {len(candidates)})", None
         first = first or result
     reason = first.to_json()["reason"] if first is not None else None
-    return None, "infeasible from every IK solution" + (f": {reason['kind']}: {reason['detail']}" if reason else "")
+    return None, "infeasible from every IK solution" + (f": {reason['kind']}: {reason['detail']}" if reason else ""), reason and reason["kind"]
 
 
 #: Where a scene's start pose is out of the arm's reach, it is drawn back toward the mount: these
@@ -119,7 +134,7 @@ BACK_OFF_FRACTIONS = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5)
 
 
 def find_start(scenario, *, X_mount):
-    """``(configuration or None, verdict, start_pose or None)``: the scene's start pose, or where
+    """``(configuration or None, verdict, start_pose or None, the reason's kind or None)``: the scene's start pose, or where
     no collision-free IK reaches it, the same orientation drawn back toward the mount
     (:data:`BACK_OFF_FRACTIONS`); of each pose's IK solutions the first from which the task is
     feasible (:func:`feasible_start`). Without one, the first pose that solves (``start_pose``)."""
@@ -134,6 +149,7 @@ def find_start(scenario, *, X_mount):
     start = scenario.robot.start_pose
     solved = None
     verdict = "no collision-free IK of the start pose, nor of it drawn back toward the mount"
+    kind = None
     for fraction in BACK_OFF_FRACTIONS:
         xyz = np.asarray(X_mount) + fraction * (np.asarray(start.xyz) - np.asarray(X_mount))
         pose = Pose(xyz=[round(float(v), 4) for v in xyz], rpy_deg=list(start.rpy_deg))
@@ -144,14 +160,57 @@ def find_start(scenario, *, X_mount):
             continue
         if solved is None:
             solved = {"xyz": pose.xyz, "rpy_deg": pose.rpy_deg}
-        chosen, verdict = feasible_start(candidate)
+        chosen, verdict, kind = feasible_start(candidate)
         if chosen is not None:
             return (
                 chosen,
                 verdict + ("" if fraction == 1.0 else f", the start pose drawn back to {fraction:.0%} of its distance from the mount"),
                 None,
+                None,
             )
-    return None, verdict, solved
+    return None, verdict, solved, kind
+
+
+def _add_srdf_filters(derived, srdf) -> None:
+    """The vendor's SRDF's disabled pairs (MoveIt's self-collision matrix, from the real meshes)
+    added to the sampled collision filters: Drake collides a mesh's convex hull, so links whose
+    meshes never meet can touch in Drake (Talos's forearm and wrist sensor)."""
+    from sct_drake.scene.vendor_urdf import srdf_disabled_pairs
+
+    if srdf is None:
+        return
+    sampled = derived.block.get("collision_filters", [])
+    vendor = srdf_disabled_pairs(srdf, derived.links)
+    merged = sorted({tuple(pair) for pair in sampled} | {tuple(pair) for pair in vendor})
+    if len(merged) > len(sampled):
+        derived.block["collision_filters"] = [list(pair) for pair in merged]
+        own = f"the {len(vendor)} pairs of the arm that the vendor's {Path(srdf).name} disables"
+        derived.notes["collision_filters"] = derived.notes["collision_filters"] + "; and " + own if "collision_filters" in derived.notes else own
+
+
+def fit_reach(scene, block: dict, notes: dict, *, header: str, out: Path, X_mount):
+    """``setup --fit-reach``: the scene's objects (and the start pose with them) moved toward the
+    arm in steps until its task is no longer out of reach (or the most is moved); writes each try
+    to ``out``. Returns ``(scene text, configuration, verdict, start_pose, shift in m)``."""
+    import numpy as np
+
+    from sct_drake.apps.setup_mount import MOST_SHIFT_M, SHIFT_STEP_M, shifted_scene_text, toward_arm
+    from sct_drake.scene.scenario import load_scenario
+
+    direction = toward_arm(scene, X_mount)
+    original = Path(scene.source).read_text()
+    start = list(block["start_pose"]["xyz"])
+    shift, kind, text = 0.0, "unreachable", original
+    chosen = verdict = pose = None
+    while kind == "unreachable" and shift < MOST_SHIFT_M - 1e-9 and direction.any():
+        shift = round(shift + SHIFT_STEP_M, 4)
+        text = shifted_scene_text(original, shift * direction)
+        block["start_pose"]["xyz"] = [round(start[0] + shift * direction[0], 4), round(start[1] + shift * direction[1], 4), start[2]]
+        notes["start_pose"] = f"the scene's own robot starts its hand here, moved {shift:.2f} m with the scene (--fit-reach)"
+        out.write_text(_replace_robot(text, robot_yaml(block, notes, header=header)))
+        chosen, verdict, pose, kind = find_start(load_scenario(str(out)), X_mount=X_mount)
+    text = f"# The scene's furniture and objects moved {shift:.2f} m toward the arm, within its reach (sct-drake setup --fit-reach).\n" + text
+    return text, chosen, verdict + f"; the scene moved {shift:.2f} m toward the arm", pose, float(np.round(shift, 4))
 
 
 def _print_readiness(rows, *, to_json: bool, result: dict) -> bool:
@@ -186,6 +245,7 @@ def run(args) -> int:
     from sct_drake.scene.plant import make_control_plant
     from sct_drake.scene.robot_setup import derive_robot
     from sct_drake.scene.scenario import load_scenario
+    from sct_drake.scene.vendor_urdf import vendor_srdf
 
     if args.check:
         if args.model or args.out or args.scene:
@@ -204,6 +264,7 @@ def run(args) -> int:
     if split_package_uri(args.model) is None and not model_path.is_file():
         raise OptionError(f"{args.model}: model file not found")
     derived = derive_robot(model, packages=packages, source=args.model, arm=args.arm)
+    _add_srdf_filters(derived, args.srdf or (None if split_package_uri(args.model) is not None else vendor_srdf(model_path)))
     block = dict(derived.block)
     if split_package_uri(args.model) is None:
         block["model"] = _relative(model_path, out)
@@ -237,13 +298,28 @@ def run(args) -> int:
             + "# No scene: the robot alone (sct-drake setup --scene S writes S with this robot in it).\nvirtual_walls: false\n"
         )
     out.write_text(text)
+    if args.scene and derived.shoulder_in_base is not None:  # a wide shoulder clear of the mount's body, not its plane only
+        from sct_drake.apps.setup_mount import shoulder_lift_clear_of_mount
+
+        lift = shoulder_lift_clear_of_mount(load_scenario(str(out)))
+        if lift > 0.0:
+            block["mount_pose"]["xyz"][2] = round(block["mount_pose"]["xyz"][2] + lift, 4)
+            derived.notes["mount_pose"] += f", raised {lift:.3f} m more for the first link to clear {scene.robot.mount_frame.partition('::')[0]}"
+            text = _replace_robot(Path(scene.source).read_text(), robot_yaml(block, derived.notes, header=header))
+            out.write_text(text)
     log(f"setup: wrote {out}")
     for line in derived.diagnostics:
         log(f"  note: {line}")
     result = {"out": str(out), "robot": block, "diagnostics": derived.diagnostics, "checked": None}
     if args.scene:  # the written scenario loads; a start the scene's task is feasible from
+        scene_text = Path(scene.source).read_text()
         try:
-            chosen, verdict, pose = find_start(load_scenario(str(out)), X_mount=mount)
+            chosen, verdict, pose, kind = find_start(load_scenario(str(out)), X_mount=mount)
+            if args.fit_reach and chosen is None and kind == "unreachable":
+                scene_text, chosen, verdict, pose, shift = fit_reach(scene, block, derived.notes, header=header, out=out, X_mount=mount)
+                result["scene_moved_m"] = shift
+            elif kind == "unreachable":
+                verdict += " (--fit-reach moves the scene within this arm's reach)"
             if pose is not None:
                 block["start_pose"] = pose
             if chosen is not None:
@@ -253,7 +329,7 @@ def run(args) -> int:
                     f"an IK solution of the hand pose {Path(scene.source).name}'s own robot starts at (drawn back toward the mount "
                     "where this arm cannot reach it), from which the scene's task is feasible (A1-A2)"
                 )
-            out.write_text(_replace_robot(Path(scene.source).read_text(), robot_yaml(block, derived.notes, header=header)))
+            out.write_text(_replace_robot(scene_text, robot_yaml(block, derived.notes, header=header)))
             load_scenario(str(out))
             result["checked"] = {
                 "loads": True,

@@ -21,10 +21,11 @@ from sct_drake.planning.arm_reach import joint_box
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.reachability_map import cached_map, planner_map, shell_only
 from sct_drake.scene.scenario import Scenario, ScenarioError, replace
+from sct_drake.scene.settings import PLANNER_CLEARANCE_M
 
 POSITION_TOLERANCE_M = 1e-4
 ORIENTATION_TOLERANCE_RAD = 1e-3
-MINIMUM_CLEARANCE_M = 0.005
+MINIMUM_CLEARANCE_M = PLANNER_CLEARANCE_M
 #: Each planning model's reach map (``reachability.planner_map``: its robot's shell), made on first use.
 _REACH_MAPS = weakref.WeakKeyDictionary()
 

@@ -75,9 +75,12 @@ def shoulder_mount_offset(plant, plant_context, inspector, base_frame, first_joi
     return shoulder - np.array([0.0, 0.0, max(0.0, shoulder[2] - lowest)])
 
 
-def overlapping_pairs(plant, scene_graph, context, joints, *, follow=None) -> list[list[str]]:
-    """Robot link pairs that collide in nearly every configuration sampled within the limits
-    (``follow``: called after each sample, it puts the ``<mimic>`` followers where their leaders are)."""
+def overlapping_pairs(plant, scene_graph, context, joints, *, follow=None, near: float = 0.0) -> list[list[str]]:
+    """Robot link pairs that collide, or lie nearer than ``near`` (m), in nearly every configuration
+    sampled within the limits (``follow``: called after each sample, it puts the ``<mimic>``
+    followers where their leaders are). ``near``: the planner's clearance, which a pair that sits
+    that close by design (two links joined through a shapeless one: the PR2's elbow and forearm)
+    would deny every inverse kinematics."""
     rng = np.random.default_rng(0)
     plant_context = plant.GetMyMutableContextFromRoot(context)
     query_port = scene_graph.get_query_output_port()
@@ -93,7 +96,11 @@ def overlapping_pairs(plant, scene_graph, context, joints, *, follow=None) -> li
         if follow is not None:
             follow()
         pairs = set()
-        for pair in query_port.Eval(sg_context).ComputePointPairPenetration():
+        query = query_port.Eval(sg_context)
+        found = query.ComputeSignedDistancePairwiseClosestPoints(near) if near > 0 else query.ComputePointPairPenetration()
+        for pair in found:
+            if near > 0 and pair.distance >= near:
+                continue
             a = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_A)).name()
             b = plant.GetBodyFromFrameId(inspector.GetFrameId(pair.id_B)).name()
             pairs.add(tuple(sorted((a, b))))

@@ -50,10 +50,11 @@ def package_dirs(scenario) -> dict[str, Path]:
 
 
 def split_package_uri(uri: str) -> tuple[str, str] | None:
-    """``(package name, path inside it)`` of a ``package://NAME/...`` URI, else None."""
+    """``(package name, path inside it)`` of a ``package://NAME/...`` URI, else None. A third
+    slash (``package:///NAME/...``, as PAL's Talos files write their meshes) is read as the same."""
     if not uri.startswith("package://"):
         return None
-    name, _, rest = uri[len("package://") :].partition("/")
+    name, _, rest = uri[len("package://") :].lstrip("/").partition("/")
     return name, rest
 
 

@@ -26,6 +26,7 @@ from sct_drake.scene.actuators import _effort_limits_in_model, _mimics_in_model,
 from sct_drake.scene.arm_cut import ALWAYS_SHARE, COLLISION_SAMPLES, overlapping_pairs, set_joint, shoulder_mount_offset
 from sct_drake.scene.paths import ScenarioError, resolve_model_path
 from sct_drake.scene.plant import _add_model, make_parser
+from sct_drake.scene.settings import PLANNER_CLEARANCE_M
 from sct_drake.scene.vendor_urdf import arm_base_link
 
 #: Words in a joint's name that make it a finger's.
@@ -45,6 +46,8 @@ class RobotDerivation:
     notes: dict = field(default_factory=dict)
     diagnostics: list[str] = field(default_factory=list)
     shoulder_in_base: list | None = None
+    #: The names of the model's links (after a cut: the arm's and its base's).
+    links: list[str] = field(default_factory=list)
 
 
 def _fingerish(joint, plant) -> bool:
@@ -81,6 +84,16 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     by_parent: dict = {}
     for joint in joints:
         by_parent.setdefault(joint.parent_body().index(), []).append(joint)
+
+    def subtree_bodies(body_index) -> list:
+        """``body_index`` and every body below it."""
+        found = [body_index]
+        for joint in by_parent.get(body_index, []):
+            found += subtree_bodies(joint.child_body().index())
+        return found
+
+    def has_shapes(body_index) -> bool:
+        return bool(plant.GetCollisionGeometriesForBody(plant.get_body(body_index)))
 
     def subtree_moving(body_index) -> list:
         found = []
@@ -138,13 +151,13 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         ``inward`` (a world direction, for a parallel jaw: its closing motion): of those, only the
         boxes whose faces meet the object (within :data:`PAD_FACE_M` of the innermost face).
         ``face`` (a world direction): the pad's face that way, not its centre (a jaw's surface)."""
-        leaves, stack = [], [joint.child_body().index()]
-        while stack:
-            index = stack.pop()
-            below = by_parent.get(index, [])
-            stack += [j.child_body().index() for j in below]
-            if not below:
-                leaves.append(index)
+        # The most distal bodies with shapes: a bare frame welded beyond a fingertip (the PR2's
+        # ``l_finger_tip_frame`` on its right tip) is no fingertip.
+        leaves = [
+            index
+            for index in subtree_bodies(joint.child_body().index())
+            if has_shapes(index) and not any(has_shapes(below) for below in subtree_bodies(index)[1:])
+        ]
         centres, distal, proximal, inner = [], [], [], []
         for index in leaves or [joint.child_body().index()]:
             for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
@@ -288,7 +301,7 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         x = x / np.linalg.norm(x)
         # The sign: toward the side with fewer fingers (the thumb), as the shipped hands have it;
         # with as many on each side, toward the first finger.
-        sides = [1.0 if (tip - centre) @ x >= 0 else -1.0 for tip in (tip if tip is not None else centre for tip in tips)]
+        sides = [0.0 if tip is None else 1.0 if (tip - centre) @ x >= 0 else -1.0 for tip in tips]  # 0: no shapes (a linkage bar)
         fixed_side = None if fixed is None else (1.0 if (fixed - centre) @ x >= 0 else -1.0)
         every = sides + ([fixed_side] if fixed_side is not None else [])
         plus, minus = every.count(1.0), every.count(-1.0)
@@ -320,14 +333,22 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         efforts = np.array([actuator_effort_limit(plant, j) if j.index() in actuated else declared.get(j.name(), np.nan) for j in hand], dtype=float)
         efforts = np.where(np.isfinite(efforts) & (efforts > 0), efforts, 1.0)
         base = SQUEEZE_SHARE * float(np.min(efforts))
-        count = {s: sides.count(s) for s in set(sides)}
-        most = max(count.values())
-        squeeze = [round(min(float(efforts[k]), base * most / count[sides[k]]), 3) for k in range(len(hand))]  # sides[k]: leader k's
+        count = {s: sides.count(s) for s in set(sides) if s != 0.0}
+        most = max(count.values(), default=1)
+        squeeze = [round(min(float(efforts[k]), base * most / count.get(sides[k], most)), 3) for k in range(len(hand))]  # sides[k]: leader k's
         notes["end_effector_offset"] = "the fingertips' centre at half-open; z: the approach from the wrist; x: the fingers' closing axis"
         notes["hand_open"] = "per finger, the limit at which its tip lies farther from the grasp centre"
         notes["hand_squeeze"] = f"{SQUEEZE_SHARE:g} of the weaker effort limit, the side with fewer fingers pressing as hard as the other"
     if tips_missing:
-        diagnostics.append(f"fingers without collision geometry: {', '.join(tips_missing)}: they cannot grasp; add <collision> to their links")
+        bare_fingers = [name for name in tips_missing if name in hand_by_name]
+        bare_followers = [name for name in tips_missing if name not in hand_by_name]
+        if bare_fingers:
+            diagnostics.append(f"fingers without collision geometry: {', '.join(bare_fingers)}: they cannot grasp; add <collision> to their links")
+        if bare_followers:
+            diagnostics.append(
+                f"<mimic> followers without collision geometry: {', '.join(bare_followers)}: a linkage bar needs none; "
+                "a finger does (add <collision> to its links)"
+            )
     concave = _concave_meshes(plant, inspector, _below(wrist.index(), by_parent)) if hand else []
     if concave:
         diagnostics.append(
@@ -355,11 +376,15 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     start = np.where(np.isfinite(arm_lower) & np.isfinite(arm_upper), (arm_lower + arm_upper) / 2, 0.0)
     block["start_configuration"] = [round(float(v), 3) for v in start]
     notes["start_configuration"] = "the middle of each joint's range (with a scene, a start_pose replaces it)"
-    block["collision_filters"] = overlapping_pairs(plant, scene_graph, context, arm + hand, follow=set_followers)
+    block["collision_filters"] = overlapping_pairs(plant, scene_graph, context, arm + hand, follow=set_followers, near=PLANNER_CLEARANCE_M)
     if block["collision_filters"]:
-        notes["collision_filters"] = f"link pairs in collision in at least {ALWAYS_SHARE:.0%} of {COLLISION_SAMPLES} sampled configurations"
+        notes["collision_filters"] = (
+            f"link pairs in collision, or nearer than the planner's {PLANNER_CLEARANCE_M * 1000:g} mm clearance, "
+            f"in at least {ALWAYS_SHARE:.0%} of {COLLISION_SAMPLES} sampled configurations"
+        )
     shoulder = shoulder_mount_offset(plant, plant_context, inspector, root.body_frame(), arm[0]) if cut_at and arm else None
-    return RobotDerivation(block=block, notes=notes, diagnostics=diagnostics, shoulder_in_base=None if shoulder is None else shoulder.tolist())
+    shoulder_in_base = None if shoulder is None else shoulder.tolist()
+    return RobotDerivation(block, notes, diagnostics, shoulder_in_base, links=[body.name() for body in bodies])
 
 
 #: A parallel jaw's pads: its distal boxes whose inner faces lie within this of the innermost (m).

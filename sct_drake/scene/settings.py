@@ -13,6 +13,11 @@ from dataclasses import dataclass, field, fields
 from sct_drake.errors import SctDrakeError
 from sct_drake.geometry.speeds import SpeedLimits  # the interpolator's own; a scenario's control.speeds
 
+#: The clearance (m) the planner's inverse kinematics keeps between every pair of bodies it checks
+#: (``sct_drake.planning.ik``); a robot link pair nearer than this by design blocks every solve
+#: unless it is filtered (``sct_drake.scene.arm_cut.overlapping_pairs``).
+PLANNER_CLEARANCE_M = 0.005
+
 
 @dataclass
 class Tolerances:

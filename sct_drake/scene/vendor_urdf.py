@@ -9,6 +9,7 @@ docs/design-notes.md.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
+from pathlib import Path
 
 from sct_drake.scene.scenario import ScenarioError
 
@@ -162,6 +163,32 @@ def _drop_joint_friction(root: ElementTree.Element) -> list[str]:
     return [f"dropped the friction of {dropped} joint(s) (Drake's plant has none; their damping stands)"] if dropped else []
 
 
+def _widen_mimic_follower_limits(root: ElementTree.Element) -> list[str]:
+    """A ``<mimic>`` follower whose own ``<limit>`` excludes where its leader drives it (the PR2
+    gripper's parallel links: multiplier -1 on a leader in [0, 0.548], the follower's limit
+    [0, 0.548]): the follower starts outside its limits, which makes every inverse kinematics
+    infeasible and fights the coupling in simulation. Its limits are widened to that range."""
+    joints = {joint.get("name"): joint for joint in root.findall("joint")}
+    widened = []
+    for name, joint in joints.items():
+        mimic, limit = joint.find("mimic"), joint.find("limit")
+        leader = joints.get(mimic.get("joint")) if mimic is not None else None
+        if leader is None or limit is None or leader.find("limit") is None or joint.get("type") not in ("revolute", "prismatic"):
+            continue
+        try:
+            lo, hi = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
+            leader_lo, leader_hi = float(leader.find("limit").get("lower", "0")), float(leader.find("limit").get("upper", "0"))
+            multiplier, offset = float(mimic.get("multiplier", "1")), float(mimic.get("offset", "0"))
+        except ValueError:
+            continue  # the parser names a bad number
+        driven = sorted((multiplier * leader_lo + offset, multiplier * leader_hi + offset))
+        if driven[0] < lo - 1e-9 or driven[1] > hi + 1e-9:
+            limit.set("lower", repr(min(lo, driven[0])))
+            limit.set("upper", repr(max(hi, driven[1])))
+            widened.append(name)
+    return [f"widened the limits of the <mimic> followers {widened} to the range their leaders drive them through"] if widened else []
+
+
 def _cut_arm(root: ElementTree.Element, cut_at: tuple | None) -> list[str]:
     """One arm out of a whole robot (a humanoid's, a mobile manipulator's). ``cut_at`` = (the link
     the arm is mounted on, the arm's joints: the one that hangs from the link is its first). Where
@@ -240,6 +267,34 @@ def normalize(
         + _drop_safety_controllers(root)
         + _drop_mimics_of_fixed_joints(root)
         + _drop_joint_friction(root)
+        + _widen_mimic_follower_limits(root)
         + _rename_conflicting_materials(root)
         + _add_collision_filters(root, list(collision_filters), source=source)
     )
+
+
+def vendor_srdf(model_path) -> Path | None:
+    """The SRDF (MoveIt's semantic description) a ROS description package keeps beside a URDF:
+    ``../srdf/<the URDF's name>.srdf``, or the only SRDF there; None without one."""
+    folder = Path(model_path).resolve().parent.parent / "srdf"
+    same = folder / (Path(model_path).stem + ".srdf")
+    if same.is_file():
+        return same
+    found = sorted(folder.glob("*.srdf")) if folder.is_dir() else []
+    return found[0] if len(found) == 1 else None
+
+
+def srdf_disabled_pairs(path, links) -> list[list[str]]:
+    """The link pairs an SRDF's ``<disable_collisions>`` names (the self-collision matrix MoveIt's
+    Setup Assistant wrote for the vendor's real meshes), both links among ``links``; sorted."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError) as error:
+        raise ScenarioError(f"{path}: not a readable SRDF: {error}") from None
+    names = set(links)
+    pairs = {
+        tuple(sorted((element.get("link1"), element.get("link2"))))
+        for element in root.iter("disable_collisions")
+        if element.get("link1") in names and element.get("link2") in names and element.get("link1") != element.get("link2")
+    }
+    return [list(pair) for pair in sorted(pairs)]

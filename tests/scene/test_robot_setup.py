@@ -15,9 +15,11 @@ from sct_drake.scene.robot_setup import derive_robot
 from sct_drake.scene.scenario import load_scenario
 
 
-def vendor_arm(tmp_path, *, arm_joints=6, gripper="two", finger_collision=True, name="arm"):
+def vendor_arm(tmp_path, *, arm_joints=6, gripper="two", finger_collision=True, name="arm", bare_frames=False):
     """A URDF: a chain of ``arm_joints`` revolute joints, then a gripper: ``two`` prismatic fingers
-    (``mimic``: the second mimics the first), ``one`` moving jaw beside a fixed one, or ``fixed``."""
+    (``mimic``: the second mimics the first), ``one`` moving jaw beside a fixed one, or ``fixed``.
+    ``bare_frames``: a link without shapes welded beyond the right fingertip and a shapeless
+    linkage bar following the left finger (the PR2's gripper has both)."""
     links = [link("base_link", (0.1, 0.1, 0.1), z=0.05)]
     joints = []
     parent = "base_link"
@@ -42,6 +44,22 @@ def vendor_arm(tmp_path, *, arm_joints=6, gripper="two", finger_collision=True, 
                     lower=0.0,
                     upper=0.04,
                     mimic="finger_left_joint" if (gripper == "mimic" and side == "right") else None,
+                )
+            )
+        if bare_frames:
+            links.append('<link name="finger_right_tip_frame"/><link name="linkage_bar"/>')
+            joints.append(joint("tip_frame_weld", "finger_right", "finger_right_tip_frame", kind="fixed", xyz=(0, 0, 0.08)))
+            joints.append(
+                joint(
+                    "linkage_joint",
+                    "palm",
+                    "linkage_bar",
+                    kind="prismatic",
+                    xyz=(0.03, 0, 0.02),
+                    axis=(-1, 0, 0),
+                    lower=0.0,
+                    upper=0.04,
+                    mimic="finger_left_joint",
                 )
             )
     elif gripper == "one":
@@ -117,6 +135,15 @@ def test_a_five_joint_arm_and_a_finger_without_collision_geometry_are_said_with_
     assert len(derived.block["arm_joints"]) == 5
     assert any("the arm has 5 joints" in line and "not 'singularity'" not in line for line in derived.diagnostics)
     assert any("fingers without collision geometry: finger_left_joint, finger_right_joint" in line for line in derived.diagnostics)
+
+
+def test_a_bare_frame_beyond_a_fingertip_and_a_shapeless_linkage_bar_leave_the_tcp_where_the_pads_are(tmp_path):
+    plain = derive_robot(str(vendor_arm(tmp_path, gripper="mimic", name="plain")))
+    framed = derive_robot(str(vendor_arm(tmp_path, gripper="mimic", name="framed", bare_frames=True)))
+    assert framed.block["end_effector_offset"] == plain.block["end_effector_offset"]
+    assert framed.block["hand_joints"] == ["finger_left_joint"]
+    assert not any(line.startswith("fingers without collision geometry") for line in framed.diagnostics)
+    assert any("followers without collision geometry: linkage_joint" in line for line in framed.diagnostics)
 
 
 @pytest.mark.slow

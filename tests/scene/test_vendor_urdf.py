@@ -94,3 +94,26 @@ def test_the_followers_of_a_hand_are_read_from_movable_joints_only(tmp_path):
         )
     )
     assert _mimics_in_model(path) == {"grip": ("shoulder", 1.0, 0.0)}  # not the weld 'pad_weld'
+
+
+MIRRORED_FOLLOWER = """<robot name="gripper">
+  <link name="palm"/><link name="left"/><link name="right"/>
+  <joint name="left_joint" type="revolute"><parent link="palm"/><child link="left"/><axis xyz="0 0 1"/>
+    <limit lower="0" upper="0.5" effort="10" velocity="1"/></joint>
+  <joint name="right_joint" type="revolute"><parent link="palm"/><child link="right"/><axis xyz="0 0 1"/>
+    <limit lower="{lower}" upper="0.5" effort="10" velocity="1"/><mimic joint="left_joint" multiplier="-1" offset="0"/></joint>
+</robot>"""
+
+
+def test_a_mimic_follower_whose_limits_exclude_where_its_leader_drives_it_is_widened_and_said():
+    root = ElementTree.fromstring(MIRRORED_FOLLOWER.format(lower="0"))
+    changes = normalize(root)
+    limits = {j.get("name"): (float(j.find("limit").get("lower")), float(j.find("limit").get("upper"))) for j in root.findall("joint")}
+    assert limits["right_joint"] == (-0.5, 0.5)  # -1 x [0, 0.5], with its own range kept
+    assert limits["left_joint"] == (0.0, 0.5)
+    assert any("right_joint" in change and "widened" in change for change in changes)
+
+
+def test_a_mimic_follower_within_its_limits_is_left_as_it_is():
+    root = ElementTree.fromstring(MIRRORED_FOLLOWER.format(lower="-0.5"))
+    assert normalize(root) == []
