@@ -239,14 +239,12 @@ def holds_itself(scenario) -> tuple[str, bool, str]:
     """The ``statics`` row: whether each arm joint's effort limit holds the arm's own weight at
     its start (a counterbalanced arm, the PR2's, has springs its model lacks: at the limits its
     URDF gives, it sags under its own weight, and no grasp or task can be held)."""
-    from sct_drake.scene.actuators import actuator_effort_limit
-
     control = make_control_plant(resolve_start_pose(scenario))
     plant = control.plant
     gravity = -plant.CalcGravityGeneralizedForces(plant.CreateDefaultContext())
     short = []
-    for joint in control.arm_joints:
-        need, limit = abs(float(gravity[joint.velocity_start()])), actuator_effort_limit(plant, joint)
+    for joint, limit in zip(control.arm_joints, control.arm_effort_limits()):
+        need = abs(float(gravity[joint.velocity_start()]))
         if need > limit:
             unit = "N" if joint.type_name() == "prismatic" else "Nm"
             short.append(f"{need:.1f} {unit} at {joint.name()} (limit {limit:g} {unit})")

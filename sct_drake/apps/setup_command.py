@@ -188,29 +188,26 @@ def _add_srdf_filters(derived, srdf) -> None:
         derived.notes["collision_filters"] = derived.notes["collision_filters"] + "; and " + own if "collision_filters" in derived.notes else own
 
 
-def fit_reach(scene, block: dict, notes: dict, *, header: str, out: Path, X_mount):
+def fit_reach(scene, scene_text: str, block: dict, notes: dict, *, header: str, out: Path, X_mount):
     """``setup --fit-reach``: the scene's objects (and the start pose with them) moved toward the
     arm in steps until its task is no longer out of reach (or the most is moved); writes each try
     to ``out``. Returns ``(scene text, configuration, verdict, start_pose, shift in m)``."""
-    import numpy as np
-
     from sct_drake.apps.setup_mount import MOST_SHIFT_M, SHIFT_STEP_M, shifted_scene_text, toward_arm
     from sct_drake.scene.scenario import load_scenario
 
     direction = toward_arm(scene, X_mount)
-    original = Path(scene.source).read_text()
     start = list(block["start_pose"]["xyz"])
-    shift, kind, text = 0.0, "unreachable", original
+    shift, kind, text = 0.0, "unreachable", scene_text
     chosen = verdict = pose = None
     while kind == "unreachable" and shift < MOST_SHIFT_M - 1e-9 and direction.any():
         shift = round(shift + SHIFT_STEP_M, 4)
-        text = shifted_scene_text(original, shift * direction)
+        text = shifted_scene_text(scene_text, shift * direction)
         block["start_pose"]["xyz"] = [round(start[0] + shift * direction[0], 4), round(start[1] + shift * direction[1], 4), start[2]]
         notes["start_pose"] = f"the scene's own robot starts its hand here, moved {shift:.2f} m with the scene (--fit-reach)"
         out.write_text(_replace_robot(text, robot_yaml(block, notes, header=header)))
         chosen, verdict, pose, kind = find_start(load_scenario(str(out)), X_mount=X_mount)
     text = f"# The scene's furniture and objects moved {shift:.2f} m toward the arm, within its reach (sct-drake setup --fit-reach).\n" + text
-    return text, chosen, verdict + f"; the scene moved {shift:.2f} m toward the arm", pose, float(np.round(shift, 4))
+    return text, chosen, verdict + f"; the scene moved {shift:.2f} m toward the arm", pose, shift
 
 
 def _print_readiness(rows, *, to_json: bool, result: dict) -> bool:
@@ -291,7 +288,8 @@ def run(args) -> int:
         block["start_pose"] = {"xyz": [round(float(v), 4) for v in X.translation()], "rpy_deg": rpy}
         derived.notes["start_pose"] = f"the scene's own robot starts its hand here ({Path(scene.source).name}); solved by IK at load"
         robot_text = robot_yaml(block, derived.notes, header=header)
-        text = _replace_robot(Path(scene.source).read_text(), robot_text)
+        scene_text = Path(scene.source).read_text()
+        text = _replace_robot(scene_text, robot_text)
     else:  # the block alone, loadable on its own: the robot on the world, no walls
         text = (
             robot_yaml(block, derived.notes, header=header)
@@ -305,18 +303,16 @@ def run(args) -> int:
         if lift > 0.0:
             block["mount_pose"]["xyz"][2] = round(block["mount_pose"]["xyz"][2] + lift, 4)
             derived.notes["mount_pose"] += f", raised {lift:.3f} m more for the first link to clear {scene.robot.mount_frame.partition('::')[0]}"
-            text = _replace_robot(Path(scene.source).read_text(), robot_yaml(block, derived.notes, header=header))
-            out.write_text(text)
+            out.write_text(_replace_robot(scene_text, robot_yaml(block, derived.notes, header=header)))
     log(f"setup: wrote {out}")
     for line in derived.diagnostics:
         log(f"  note: {line}")
     result = {"out": str(out), "robot": block, "diagnostics": derived.diagnostics, "checked": None}
     if args.scene:  # the written scenario loads; a start the scene's task is feasible from
-        scene_text = Path(scene.source).read_text()
         try:
             chosen, verdict, pose, kind = find_start(load_scenario(str(out)), X_mount=mount)
             if args.fit_reach and chosen is None and kind == "unreachable":
-                scene_text, chosen, verdict, pose, shift = fit_reach(scene, block, derived.notes, header=header, out=out, X_mount=mount)
+                scene_text, chosen, verdict, pose, shift = fit_reach(scene, scene_text, block, derived.notes, header=header, out=out, X_mount=mount)
                 result["scene_moved_m"] = shift
             elif kind == "unreachable":
                 verdict += " (--fit-reach moves the scene within this arm's reach)"

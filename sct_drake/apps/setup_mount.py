@@ -18,10 +18,8 @@ import re
 
 import numpy as np
 
+from sct_drake.scene.arm_cut import JOINT_SAMPLES, joint_range
 from sct_drake.scene.settings import PLANNER_CLEARANCE_M
-
-#: Positions of the first joint checked, evenly over its range (as arm_cut's JOINT_SAMPLES).
-JOINT_SAMPLES = 16
 
 #: Clearance kept above the deepest contact (the planner's own and as much again: a start the
 #: planner's IK can keep clear of the mount), and the most the shoulder is raised.
@@ -29,10 +27,11 @@ MARGIN_M = 2 * PLANNER_CLEARANCE_M
 MOST_M = 0.5
 
 
-def _first_link_depth(model, body_index, mount_bodies: set, first_joint, values) -> float:
-    """The deepest penetration of the first link into the mount's bodies over ``values`` of the first joint."""
-    deepest = 0.0
-    for value in values:
+def _first_link_depth(model, mount_bodies: set, first_joint) -> float:
+    """The deepest penetration of the first joint's link into the mount's bodies over the joint's
+    range (:data:`JOINT_SAMPLES` positions, evenly)."""
+    body_index, deepest = first_joint.child_body().index(), 0.0
+    for value in np.linspace(*joint_range(first_joint), JOINT_SAMPLES):
         q = model.plant.GetPositions(model.plant_context).copy()
         q[first_joint.position_start()] = value
         model.set_positions(q)
@@ -52,19 +51,16 @@ def shoulder_lift_clear_of_mount(scenario) -> float:
     from sct_drake.planning.model import PlanningModel
     from sct_drake.scene.scenario import replace
 
+    if "::" not in scenario.robot.mount_frame:
+        return 0.0  # mounted on the world: nothing to clear
+    mount_model = scenario.robot.mount_frame.partition("::")[0]
     raised = 0.0
     while True:
         pose = scenario.robot.mount_pose
         moved = Pose(xyz=[pose.xyz[0], pose.xyz[1], pose.xyz[2] + raised], rpy_deg=list(pose.rpy_deg))
         model = PlanningModel(replace(scenario, robot=dataclasses.replace(scenario.robot, mount_pose=moved, start_pose=None)))
-        plant, handles = model.plant, model.handles
-        first = handles.arm_joints[0]
-        if "::" not in scenario.robot.mount_frame:
-            return 0.0  # mounted on the world: nothing to clear
-        mount_bodies = set(plant.GetBodyIndices(plant.GetModelInstanceByName(scenario.robot.mount_frame.partition("::")[0])))
-        lower, upper = first.position_lower_limits()[0], first.position_upper_limits()[0]
-        lower, upper = (lower, upper) if np.isfinite(lower) and np.isfinite(upper) else (-np.pi, np.pi)
-        depth = _first_link_depth(model, first.child_body().index(), mount_bodies, first, np.linspace(lower, upper, JOINT_SAMPLES))
+        mount_bodies = set(model.plant.GetBodyIndices(model.plant.GetModelInstanceByName(mount_model)))
+        depth = _first_link_depth(model, mount_bodies, model.handles.arm_joints[0])
         if depth == 0.0 or raised >= MOST_M:
             return raised
         raised = min(MOST_M, raised + depth + MARGIN_M)

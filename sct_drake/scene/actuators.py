@@ -66,8 +66,13 @@ def _actuators_of(plant: MultibodyPlant, joint: Joint) -> list:
 def _mimics_in_model(path) -> dict[str, tuple[str, float, float]]:
     """``{joint: (the joint it mimics, multiplier, offset)}`` of the URDF's ``<mimic>`` elements
     (none of a ``fixed`` joint: the cached copy drops those, ``sct_drake.scene.vendor_urdf``)."""
+    return mimics_of(_joint_elements(path))
+
+
+def mimics_of(joint_elements) -> dict[str, tuple[str, float, float]]:
+    """:func:`_mimics_in_model` of parsed ``<joint>`` elements (ValueError on a bad number)."""
     mimics = {}
-    for joint in _joint_elements(path):
+    for joint in joint_elements:
         mimic = joint.find("mimic")
         if mimic is not None and mimic.get("joint") and joint.get("type") != "fixed":
             mimics[joint.get("name")] = (mimic.get("joint"), float(mimic.get("multiplier", 1.0)), float(mimic.get("offset", 0.0)))

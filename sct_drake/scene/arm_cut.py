@@ -20,6 +20,12 @@ ALWAYS_SHARE = 0.95
 JOINT_SAMPLES = 16
 
 
+def joint_range(joint) -> tuple[float, float]:
+    """A 1-DOF joint's limits, or one turn where either is infinite (a continuous joint)."""
+    lower, upper = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
+    return (float(lower), float(upper)) if np.isfinite(lower) and np.isfinite(upper) else (-np.pi, np.pi)
+
+
 def set_joint(joint, plant_context, value: float) -> None:
     """A revolute joint's angle or a prismatic joint's translation."""
     if isinstance(joint, PrismaticJoint):
@@ -54,8 +60,7 @@ def shoulder_mount_offset(plant, plant_context, inspector, base_frame, first_joi
     the base's z)."""
     shoulder = first_joint.frame_on_child().CalcPose(plant_context, base_frame).translation()
     body = first_joint.child_body()
-    lower, upper = first_joint.position_lower_limits()[0], first_joint.position_upper_limits()[0]
-    lower, upper = (lower, upper) if np.isfinite(lower) and np.isfinite(upper) else (-np.pi, np.pi)
+    lower, upper = joint_range(first_joint)
     points = []
     for geometry in plant.GetCollisionGeometriesForBody(body):
         local = _shape_points(inspector.GetShape(geometry))
@@ -87,10 +92,9 @@ def overlapping_pairs(plant, scene_graph, context, joints, *, follow=None, near:
     sg_context = scene_graph.GetMyContextFromRoot(context)
     inspector = scene_graph.model_inspector()
     counts: dict = {}
-    limits = [(j, j.position_lower_limits()[0], j.position_upper_limits()[0]) for j in joints]
+    limits = [(j, *joint_range(j)) for j in joints]
     for _ in range(COLLISION_SAMPLES):
         for joint, lo, hi in limits:
-            lo, hi = (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (-np.pi, np.pi)
             value = float(rng.uniform(lo, hi))
             set_joint(joint, plant_context, value)
         if follow is not None:

@@ -85,13 +85,6 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
     for joint in joints:
         by_parent.setdefault(joint.parent_body().index(), []).append(joint)
 
-    def subtree_bodies(body_index) -> list:
-        """``body_index`` and every body below it."""
-        found = [body_index]
-        for joint in by_parent.get(body_index, []):
-            found += subtree_bodies(joint.child_body().index())
-        return found
-
     def has_shapes(body_index) -> bool:
         return bool(plant.GetCollisionGeometriesForBody(plant.get_body(body_index)))
 
@@ -155,8 +148,8 @@ def derive_robot(model: str, *, packages: dict | None = None, source: str = "<se
         # ``l_finger_tip_frame`` on its right tip) is no fingertip.
         leaves = [
             index
-            for index in subtree_bodies(joint.child_body().index())
-            if has_shapes(index) and not any(has_shapes(below) for below in subtree_bodies(index)[1:])
+            for index in _below(joint.child_body().index(), by_parent)
+            if has_shapes(index) and not any(has_shapes(below) for below in _below(index, by_parent) if below != index)
         ]
         centres, distal, proximal, inner = [], [], [], []
         for index in leaves or [joint.child_body().index()]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+from sct_drake.scene.actuators import mimics_of
 from sct_drake.scene.scenario import ScenarioError
 
 DRAKE_NAMESPACE = "http://drake.mit.edu"
@@ -170,15 +171,18 @@ def _widen_mimic_follower_limits(root: ElementTree.Element) -> list[str]:
     infeasible and fights the coupling in simulation. Its limits are widened to that range."""
     joints = {joint.get("name"): joint for joint in root.findall("joint")}
     widened = []
-    for name, joint in joints.items():
-        mimic, limit = joint.find("mimic"), joint.find("limit")
-        leader = joints.get(mimic.get("joint")) if mimic is not None else None
+    try:
+        mimics = mimics_of(joints.values())
+    except ValueError:
+        return []  # a bad number: the parser names it
+    for name, (leader_name, multiplier, offset) in mimics.items():
+        joint, leader = joints[name], joints.get(leader_name)
+        limit = joint.find("limit")
         if leader is None or limit is None or leader.find("limit") is None or joint.get("type") not in ("revolute", "prismatic"):
             continue
         try:
             lo, hi = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
             leader_lo, leader_hi = float(leader.find("limit").get("lower", "0")), float(leader.find("limit").get("upper", "0"))
-            multiplier, offset = float(mimic.get("multiplier", "1")), float(mimic.get("offset", "0"))
         except ValueError:
             continue  # the parser names a bad number
         driven = sorted((multiplier * leader_lo + offset, multiplier * leader_hi + offset))

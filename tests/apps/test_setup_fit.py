@@ -102,36 +102,14 @@ def test_an_unreadable_srdf_is_a_one_line_error_naming_the_file(tmp_path):
 
 
 def _arm_file(tmp_path, *, start_joint_2: float):
-    """A 6-joint arm of 0.5 kg links (10 Nm joints), two fingers; a scenario of it alone whose
-    second joint starts at ``start_joint_2`` (1.57: the arm straight out, 2.5 kg at up to 1.2 m)."""
-    from urdf_parts import joint, link
+    """The tests' 6-joint arm of 0.5 kg links (10 Nm joints) with two fingers, alone; its second
+    joint starts at ``start_joint_2`` (1.57: the arm straight out, 4 kg out to 1.1 m)."""
+    from urdf_parts import gripper_arm
 
     from sct_drake.apps.setup_command import robot_yaml
     from sct_drake.scene.robot_setup import derive_robot
 
-    links, joints, parent = [link("base_link", (0.1, 0.1, 0.1), z=0.05)], [], "base_link"
-    axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]
-    for k in range(6):
-        links.append(link(f"link_{k + 1}", (0.05, 0.05, 0.2)))
-        joints.append(joint(f"joint_{k + 1}", parent, f"link_{k + 1}", axis=axes[k], xyz=(0, 0, 0.1 if k == 0 else 0.2)))
-        parent = f"link_{k + 1}"
-    for side, sign in (("left", 1), ("right", -1)):
-        links.append(link(f"finger_{side}", (0.02, 0.03, 0.08), z=0.04))
-        joints.append(
-            joint(
-                f"finger_{side}_joint",
-                parent,
-                f"finger_{side}",
-                kind="prismatic",
-                xyz=(0.05 * sign, 0, 0.2),
-                axis=(-sign, 0, 0),
-                lower=0.0,
-                upper=0.04,
-            )
-        )
-    model = tmp_path / "arm.urdf"
-    model.write_text('<?xml version="1.0"?><robot name="arm">' + "".join(links) + "".join(joints) + "</robot>")
-    block = dict(derive_robot(str(model)).block)
+    block = dict(derive_robot(str(gripper_arm(tmp_path))).block)
     block["start_configuration"] = [0.0, start_joint_2, 0.0, 0.0, 0.0, 0.0]
     path = tmp_path / "arm.yaml"
     path.write_text(robot_yaml(block, {}, header="a test arm") + "virtual_walls: false\n")

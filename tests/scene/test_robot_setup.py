@@ -8,72 +8,11 @@ import json
 import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw
-from urdf_parts import joint, link
+from urdf_parts import gripper_arm
 
 from sct_drake.scene.plant import make_control_plant
 from sct_drake.scene.robot_setup import derive_robot
 from sct_drake.scene.scenario import load_scenario
-
-
-def vendor_arm(tmp_path, *, arm_joints=6, gripper="two", finger_collision=True, name="arm", bare_frames=False):
-    """A URDF: a chain of ``arm_joints`` revolute joints, then a gripper: ``two`` prismatic fingers
-    (``mimic``: the second mimics the first), ``one`` moving jaw beside a fixed one, or ``fixed``.
-    ``bare_frames``: a link without shapes welded beyond the right fingertip and a shapeless
-    linkage bar following the left finger (the PR2's gripper has both)."""
-    links = [link("base_link", (0.1, 0.1, 0.1), z=0.05)]
-    joints = []
-    parent = "base_link"
-    axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1), (0, 1, 0)]
-    for k in range(arm_joints):
-        links.append(link(f"link_{k + 1}", (0.05, 0.05, 0.2)))
-        joints.append(joint(f"joint_{k + 1}", parent, f"link_{k + 1}", axis=axes[k % len(axes)], xyz=(0, 0, 0.1 if k == 0 else 0.2)))
-        parent = f"link_{k + 1}"
-    links.append(link("palm", (0.12, 0.06, 0.04), z=0.02))
-    joints.append(joint("palm_mount", parent, "palm", kind="fixed"))
-    if gripper in ("two", "mimic"):
-        for side, sign in (("left", 1), ("right", -1)):
-            links.append(link(f"finger_{side}", (0.02, 0.03, 0.08), collision=finger_collision, z=0.04))
-            joints.append(
-                joint(
-                    f"finger_{side}_joint",
-                    "palm",
-                    f"finger_{side}",
-                    kind="prismatic",
-                    xyz=(0.05 * sign, 0, 0.04),
-                    axis=(-sign, 0, 0),
-                    lower=0.0,
-                    upper=0.04,
-                    mimic="finger_left_joint" if (gripper == "mimic" and side == "right") else None,
-                )
-            )
-        if bare_frames:
-            links.append('<link name="finger_right_tip_frame"/><link name="linkage_bar"/>')
-            joints.append(joint("tip_frame_weld", "finger_right", "finger_right_tip_frame", kind="fixed", xyz=(0, 0, 0.08)))
-            joints.append(
-                joint(
-                    "linkage_joint",
-                    "palm",
-                    "linkage_bar",
-                    kind="prismatic",
-                    xyz=(0.03, 0, 0.02),
-                    axis=(-1, 0, 0),
-                    lower=0.0,
-                    upper=0.04,
-                    mimic="finger_left_joint",
-                )
-            )
-    elif gripper == "one":
-        links.append(link("jaw_fixed", (0.02, 0.03, 0.08), z=0.04))
-        joints.append(joint("jaw_fixed_mount", "palm", "jaw_fixed", kind="fixed", xyz=(-0.05, 0, 0.04)))
-        links.append(link("jaw_moving", (0.02, 0.03, 0.08), z=0.04))
-        joints.append(joint("jaw_joint", "palm", "jaw_moving", kind="prismatic", xyz=(0.05, 0, 0.04), axis=(-1, 0, 0), lower=0.0, upper=0.08))
-    elif gripper == "fixed":
-        for side, sign in (("left", 1), ("right", -1)):
-            links.append(link(f"finger_{side}", (0.02, 0.03, 0.08), z=0.04))
-            joints.append(joint(f"finger_{side}_joint", "palm", f"finger_{side}", kind="fixed", xyz=(0.05 * sign, 0, 0.04)))
-    path = tmp_path / f"{name}.urdf"
-    path.write_text(f'<?xml version="1.0"?><robot name="{name}">' + "".join(links) + "".join(joints) + "</robot>")
-    return path
 
 
 @pytest.mark.parametrize("scenario_name", ["mug_table", "mug_table_jaco2"])
@@ -100,7 +39,7 @@ def test_on_a_shipped_arm_the_derived_block_names_the_hand_written_ones_joints_a
 
 
 def test_a_two_finger_gripper_gets_its_tcp_between_the_fingers_with_x_along_their_closing(tmp_path):
-    derived = derive_robot(str(vendor_arm(tmp_path)))
+    derived = derive_robot(str(gripper_arm(tmp_path)))
     block = derived.block
     assert block["arm_joints"] == [f"joint_{k}" for k in range(1, 7)] and block["hand_joints"] == ["finger_left_joint", "finger_right_joint"]
     assert block["hand_open"] == [0.0, 0.0] and block["hand_closed"] == [0.04, 0.04]
@@ -111,12 +50,12 @@ def test_a_two_finger_gripper_gets_its_tcp_between_the_fingers_with_x_along_thei
 
 
 def test_a_mimic_follower_is_folded_into_its_leader(tmp_path):
-    block = derive_robot(str(vendor_arm(tmp_path, gripper="mimic"))).block
+    block = derive_robot(str(gripper_arm(tmp_path, gripper="mimic"))).block
     assert block["hand_joints"] == ["finger_left_joint"]
 
 
 def test_a_one_jaw_gripper_gets_its_tcp_where_the_jaws_meet_not_at_the_flange(tmp_path):
-    block = derive_robot(str(vendor_arm(tmp_path, gripper="one"))).block
+    block = derive_robot(str(gripper_arm(tmp_path, gripper="one"))).block
     assert block["hand_joints"] == ["jaw_joint"] and block["arm_joints"][-1] == "joint_6"
     x, _, z = block["end_effector_offset"]["xyz"]
     assert z > 0.25  # out at the jaws, beyond the palm (0.2 out on link_6)
@@ -125,21 +64,21 @@ def test_a_one_jaw_gripper_gets_its_tcp_where_the_jaws_meet_not_at_the_flange(tm
 
 
 def test_fixed_fingers_are_a_rigid_gripper_reported_not_a_crash(tmp_path):
-    derived = derive_robot(str(vendor_arm(tmp_path, gripper="fixed")))
+    derived = derive_robot(str(gripper_arm(tmp_path, gripper="fixed")))
     assert derived.block["hand_joints"] == []
     assert any("fixed in the model: a rigid gripper" in line for line in derived.diagnostics)
 
 
 def test_a_five_joint_arm_and_a_finger_without_collision_geometry_are_said_with_their_remedy(tmp_path):
-    derived = derive_robot(str(vendor_arm(tmp_path, arm_joints=5, finger_collision=False)))
+    derived = derive_robot(str(gripper_arm(tmp_path, arm_joints=5, finger_collision=False)))
     assert len(derived.block["arm_joints"]) == 5
     assert any("the arm has 5 joints" in line and "not 'singularity'" not in line for line in derived.diagnostics)
     assert any("fingers without collision geometry: finger_left_joint, finger_right_joint" in line for line in derived.diagnostics)
 
 
 def test_a_bare_frame_beyond_a_fingertip_and_a_shapeless_linkage_bar_leave_the_tcp_where_the_pads_are(tmp_path):
-    plain = derive_robot(str(vendor_arm(tmp_path, gripper="mimic", name="plain")))
-    framed = derive_robot(str(vendor_arm(tmp_path, gripper="mimic", name="framed", bare_frames=True)))
+    plain = derive_robot(str(gripper_arm(tmp_path, gripper="mimic", name="plain")))
+    framed = derive_robot(str(gripper_arm(tmp_path, gripper="mimic", name="framed", bare_frames=True)))
     assert framed.block["end_effector_offset"] == plain.block["end_effector_offset"]
     assert framed.block["hand_joints"] == ["finger_left_joint"]
     assert not any(line.startswith("fingers without collision geometry") for line in framed.diagnostics)
@@ -164,7 +103,7 @@ def test_setup_refuses_a_bad_packages_item_and_a_missing_model_in_one_line(tmp_p
 
     assert main(["setup", str(tmp_path / "none.urdf"), "--out", str(tmp_path / "o.yaml")]) == 2
     assert "model file not found" in capsys.readouterr().err
-    assert main(["setup", str(vendor_arm(tmp_path)), "--packages", "nodir", "--out", str(tmp_path / "o.yaml")]) == 2
+    assert main(["setup", str(gripper_arm(tmp_path)), "--packages", "nodir", "--out", str(tmp_path / "o.yaml")]) == 2
     assert "--packages nodir: expected NAME=DIR" in capsys.readouterr().err
 
 
@@ -185,7 +124,7 @@ def test_a_material_defined_again_with_another_colour_gets_a_name_of_its_own_and
 
 
 def test_a_wrist_joint_whose_child_link_is_named_gripper_stays_in_the_arm(tmp_path):
-    path = vendor_arm(tmp_path)
+    path = gripper_arm(tmp_path)
     path.write_text(path.read_text().replace('name="link_6"', 'name="gripper_base"').replace('link="link_6"', 'link="gripper_base"'))
     block = derive_robot(str(path)).block
     assert block["arm_joints"][-1] == "joint_6" and block["hand_joints"] == ["finger_left_joint", "finger_right_joint"]
@@ -253,7 +192,7 @@ def test_setup_check_prints_the_readiness_table_and_exits_0_when_ready_1_when_no
 def _gripper_scenario(tmp_path, hand_block: str):
     from sct_drake.scene.scenario import load_scenario_from_string
 
-    model = vendor_arm(tmp_path, gripper="mimic")
+    model = gripper_arm(tmp_path, gripper="mimic")
     text = (
         f"robot:\n  model: {model}\n  base_frame: base_link\n  mount_frame: world\n"
         "  arm_joints: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]\n  end_effector_frame: link_6\n"
@@ -292,7 +231,7 @@ def test_a_model_without_moving_joints_is_said_not_to_be_an_arm(tmp_path):
 def test_a_parallel_jaw_built_of_a_mount_and_a_rubber_pad_gets_its_tcp_at_the_pads_not_the_mean_of_its_boxes(tmp_path):
     # Each finger as the Panda's: a wide screw mount at its root (set back from the object) and a
     # rubber pad at its tip whose face meets the object; the pads span 0.06-0.08 along the approach.
-    path = vendor_arm(tmp_path)
+    path = gripper_arm(tmp_path)
     text = path.read_text()
     for side, sign in (("left", 1), ("right", -1)):
         old = f'<link name="finger_{side}">'
@@ -325,7 +264,7 @@ def test_a_five_joint_arms_task_is_refused_as_too_few_joints_not_as_a_singularit
     from sct_drake.planning import PlanningSubsystem
     from sct_drake.scene.scenario import load_scenario_from_string
 
-    path = vendor_arm(tmp_path, arm_joints=5)
+    path = gripper_arm(tmp_path, arm_joints=5)
     block = derive_robot(str(path)).block
     robot = "\n".join(f"  {key}: {json.dumps(value)}" for key, value in block.items())
     scene = open(load_scenario("mug_table").source).read()
@@ -353,7 +292,7 @@ def _l_shaped_obj(path):
 
 
 def test_a_jaw_whose_collision_mesh_is_concave_is_said_with_the_remedy_and_a_box_is_not(tmp_path):
-    path = vendor_arm(tmp_path, gripper="one")
+    path = gripper_arm(tmp_path, gripper="one")
     assert not any("concave" in line for line in derive_robot(str(path)).diagnostics)
     mesh = _l_shaped_obj(tmp_path / "jaw.obj")
     text = path.read_text()
