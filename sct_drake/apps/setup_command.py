@@ -109,15 +109,22 @@ def feasible_start(scenario):
     lower, upper = joint_box(model.handles)
     rng = np.random.default_rng(0)
     candidates = [np.array(resolved.robot.start_configuration)] + [rng.uniform(lower, upper) for _ in range(START_CANDIDATES - 1)]
-    solutions = [(index, seed if index == 0 else solve_ik(model, X, seed, collision_free=True)) for index, seed in enumerate(candidates)]
-    # Starts with every joint clear of its limits first: a joint at its limit at the start leaves
-    # the controller no room there (Talos's wrist at its stop stalled the lift short of its goal).
-    solutions = sorted(
-        ((index, q) for index, q in solutions if q is not None),
-        key=lambda item: float(np.min(np.minimum(item[1] - lower, upper - item[1]))) < START_LIMIT_MARGIN,
-    )
+
+    def solutions():
+        """The IK solutions in the order they are tried: each with every joint clear of its limits
+        as it is solved, the others after them all (a joint at its limit at the start leaves the
+        controller no room there: Talos's wrist at its stop stalled the lift short of its goal)."""
+        near = []
+        for index, seed in enumerate(candidates):
+            q = seed if index == 0 else solve_ik(model, X, seed, collision_free=True)
+            if q is not None and float(np.min(np.minimum(q - lower, upper - q))) < START_LIMIT_MARGIN:
+                near.append((index, q))
+            elif q is not None:
+                yield index, q
+        yield from near
+
     first = None
-    for index, q in solutions:
+    for index, q in solutions():
         q_full = q_default.copy()
         q_full[arm] = q
         result = planner.plan(task, q_full, refine_region=False)
