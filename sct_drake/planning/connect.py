@@ -32,7 +32,7 @@ from sct_drake.planning.kinematics import (  # noqa: F401 (the IK's constants, r
 from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.phases import PhaseTimes
 from sct_drake.planning.results import ConnectResult, Reason  # noqa: F401 (re-exported: planning.connect.Reason)
-from sct_drake.planning.rollout import controller_rollout
+from sct_drake.planning.rollout import Payload, controller_rollout
 from sct_drake.scene.settings import SpeedLimits, Tolerances
 
 #: Sampling of the interpolator path for checking (s of interpolator time per waypoint).
@@ -375,6 +375,14 @@ class Connector:
         finally:
             self.times.collision += time.perf_counter() - started
 
+    def held_payload(self, object_id: str, X_held: RigidTransform, X_lift_off: RigidTransform) -> Payload:
+        """Object ``object_id`` held with the tool centre point at ``X_held``, where the planning
+        context has the object: its mass, its centre of mass in the EE frame, and that point's
+        height with the EE at ``X_lift_off`` (the grasp, where the object rests on its support)."""
+        instances = [self.model.handles.objects[object_id]]
+        p_EC = X_held.inverse() @ self._plant.CalcCenterOfMassPositionInWorld(self._context, instances)
+        return Payload(float(self._plant.CalcTotalMass(self._context, instances)), p_EC, float((X_lift_off @ p_EC)[2]))
+
     def prepare_rollout(self) -> None:
         """Builds the rollout of the controller the scenario's driver runs (its control plant, some
         50 ms) if not built yet."""
@@ -391,6 +399,7 @@ class Connector:
         settle_s: float | None = None,
         tolerances: Tolerances | None = None,
         until_at_goal: bool = False,
+        payload: Payload | None = None,
     ):
         """Checks the arm's path under the impedance controller (sec. VI-D): the rollout's
         configurations for collisions. Without ``tolerances`` reaching the via point stays the
@@ -399,7 +408,8 @@ class Connector:
         Drawer-V trials into false positives) and the Reason (or None) is returned. With
         ``tolerances`` (the confirming layer of ``feasibility``, after a marginal kinematic
         failure) the EE must also end within the transition tolerance after ``settle_s``, and
-        ``(reason, the rollout's last configuration)`` is returned."""
+        ``(reason, the rollout's last configuration)`` is returned. ``payload``: the object held
+        in the hand on this segment (:class:`~sct_drake.planning.rollout.Payload`)."""
         self.prepare_rollout()
         q_before = self.arm()
         extra = {} if settle_s is None else {"settle_s": settle_s}
@@ -416,10 +426,13 @@ class Connector:
             return reason is not None
 
         started, collision_before = time.perf_counter(), self.times.collision
-        configurations, error = self._rollout.run(X_start, X_goal, q_start, self._q[self._hand_q], self._posture, stop=collides, **extra)
+        configurations, error = self._rollout.run(
+            X_start, X_goal, q_start, self._q[self._hand_q], self._posture, stop=collides, payload=payload, **extra
+        )
         self.times.rollout += time.perf_counter() - started - (self.times.collision - collision_before)  # its collision checks counted apart
         reason = found[0] if found else None
         if reason is None and tolerances is not None and not tolerances.at_goal(float(error[0]), float(error[1])):
-            reason = Reason("unreachable", f"EE {error[0] * 1000:.0f} mm / {error[1]:.2f} rad from the via point on the controller's path", [])
+            held = "" if payload is None else f", {payload.mass_kg:.2f} kg held in the hand"
+            reason = Reason("unreachable", f"EE {error[0] * 1000:.0f} mm / {error[1]:.2f} rad from the via point on the controller's path{held}", [])
         self.set_arm(q_before)
         return reason if tolerances is None else (reason, configurations[-1])

@@ -19,6 +19,7 @@ from pydrake.math import RigidTransform
 
 from sct_drake.planning.connect import MIN_MANIPULABILITY, VERIFY_NEAR_M, Connector, Reason
 from sct_drake.planning.grasp import aperture_reason
+from sct_drake.planning.rollout import Payload
 from sct_drake.scene.tasks import Task
 
 #: A kinematic failure within these margins is confirmed on the controller's path (module
@@ -136,15 +137,38 @@ def marginal(reason: Reason | None, margins: Margins | None = None) -> bool:
     return False
 
 
+def held_payload(
+    connector: Connector, task: Task, poses: list[RigidTransform], via_index: int, X_held: RigidTransform | None = None
+) -> Payload | None:
+    """The object the arm carries on its path to via point ``via_index``: in a task that lifts its
+    object, on the paths after the hand closed (``TaskTemplate.carried``), the object's weight at
+    its centre of mass as the hand holds it, the hand at the grasp via point of ``poses`` (or at
+    ``X_held``, where it holds the object now), lifted off its support above the height it has
+    with the hand at that grasp via point. None on other paths."""
+    carried = task.template.carried()
+    if carried is None or via_index not in carried[1]:
+        return None
+    X_grasp = poses[carried[0]]
+    return connector.held_payload(task.object_id, X_grasp if X_held is None else X_held, X_grasp)
+
+
 def confirm_on_controller_path(connector: Connector, task: Task, segments: list[tuple], q_start: np.ndarray):
-    """Rolls ``segments`` ([(X_start, X_goal, allowed, via index)]) out on the controller's path,
-    each from where the previous ended. Returns ``(reason or None, via index it failed at or
-    None, the rollout's configuration at the end of each segment)``."""
+    """Rolls ``segments`` ([(X_start, X_goal, allowed, via index, payload)]) out on the
+    controller's path, each from where the previous ended, the payload (:func:`held_payload`, or
+    None) in the hand. Returns ``(reason or None, via index it failed at or None, the rollout's
+    configuration at the end of each segment)``."""
     q = np.asarray(q_start, dtype=float)
     ends = []
-    for X_start, X_goal, allowed, via_index in segments:
+    for X_start, X_goal, allowed, via_index, payload in segments:
         reason, q = connector.verify_on_controller_path(
-            X_start, X_goal, q, allowed=allowed, settle_s=CONFIRM_SETTLE_S, tolerances=task.tolerances, until_at_goal=CONFIRM_UNTIL_AT_GOAL
+            X_start,
+            X_goal,
+            q,
+            allowed=allowed,
+            settle_s=CONFIRM_SETTLE_S,
+            tolerances=task.tolerances,
+            until_at_goal=CONFIRM_UNTIL_AT_GOAL,
+            payload=payload,
         )
         if reason is not None:
             return reason, via_index, ends
@@ -239,7 +263,10 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
     def confirm(first_via: int, q_from, kinematic_path, via_q_before, kinematic_reason):
         """The controller layer from segment ``first_via`` (0: A1) to the last via point."""
         starts = [X_activation] + poses[:-1]
-        chain = [(starts[k], poses[k], allowed_contacts(connector, task, k), k) for k in range(first_via, len(poses))]
+        chain = [
+            (starts[k], poses[k], allowed_contacts(connector, task, k), k, held_payload(connector, task, poses, k))
+            for k in range(first_via, len(poses))
+        ]
         reason, failed, ends = confirm_on_controller_path(connector, task, chain, q_from)
         if reason is not None:
             return result(
@@ -336,9 +363,16 @@ def check_feasibility(connector: Connector, task: Task, q_full: np.ndarray, *, m
                 settle_s=CONFIRM_SETTLE_S,
                 tolerances=task.tolerances,
                 until_at_goal=CONFIRM_UNTIL_AT_GOAL,
+                payload=held_payload(connector, task, poses, segment.via_index),
             )
         elif connector.passes_near(segment.q_path, VERIFY_NEAR_M, allowed=segment.allowed):
-            reason = connector.verify_on_controller_path(segment.X_start, segment.X_goal, segment.q_start, allowed=segment.allowed)
+            reason = connector.verify_on_controller_path(
+                segment.X_start,
+                segment.X_goal,
+                segment.q_start,
+                allowed=segment.allowed,
+                payload=held_payload(connector, task, poses, segment.via_index),
+            )
         if reason is not None:
             step = "A1" if segment.via_index == 0 else "A2"
             return result(

@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from sct_drake.planning.connect import Connector, Reason
-from sct_drake.planning.feasibility import allowed_contacts, confirm_on_controller_path, marginal
+from sct_drake.planning.feasibility import allowed_contacts, confirm_on_controller_path, held_payload, marginal
 from sct_drake.planning.instantiation import SharedControlTemplate, instantiate
 from sct_drake.scene.tasks import Task
 
@@ -159,7 +159,11 @@ def recheck_remaining(
             obstacle = bool(set(result.reason.bodies) & obstacle_labels)
             if obstacle or not marginal(result.reason):  # an obstacle in the way is no marginal verdict
                 return False, names[k], result.reason
-            chain = [(starts[j - first_via], poses[j], held | allowed_contacts(connector, task, j), j) for j in range(k, len(poses))]
+            X_held = X if grasped else None  # the object in the hand now, where it holds it
+            chain = [
+                (starts[j - first_via], poses[j], held | allowed_contacts(connector, task, j), j, held_payload(connector, task, poses, j, X_held))
+                for j in range(k, len(poses))
+            ]
             confirmed, failed, ends = confirm_on_controller_path(connector, task, chain, q)
             if confirmed is not None:
                 return False, names[failed], confirmed

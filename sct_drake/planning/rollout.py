@@ -7,13 +7,18 @@ A :class:`ControllerRollout` runs the runtime's own control law
 (:class:`~sct_drake.control.impedance.CartesianImpedanceLaw`, the scenario's gains and period) on the
 robot-only control plant behind a desired pose moving along the interpolator's slerp path, and
 integrates the arm's forward dynamics (semi-implicit Euler, joint limits as stops). Contact is not
-simulated: the caller checks the configurations for collisions. Why: docs/design-notes.md.
+simulated: the caller checks the configurations for collisions. A held object (:class:`Payload`)
+hangs its weight on the hand, as the grasped bottle does on the simulated arm: the impedance law
+does not compensate it, so the arm sags by about ``weight / stiffness``. Why: docs/design-notes.md.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.tree import JacobianWrtVariable
 
 from sct_drake.control.diff_ik import DiffIkLaw
 from sct_drake.control.impedance import CartesianImpedanceLaw
@@ -31,6 +36,31 @@ SETTLE_TIME_S = 0.6
 #: than this (rad/s): held for the longest settle of the planner (4 s) it moves the EE of a 1 m
 #: arm by under a millimetre.
 REST_SPEED_RAD_S = 2e-4
+
+
+#: Over this rise (m) of the held object's centre of mass above its lift-off height, its weight
+#: passes from its support to the hand (a ramp, not a step: a step would chatter at the lift-off
+#: in the discrete rollout). At 1 mm the support is stiffer than any arm's Cartesian spring.
+LIFT_OFF_RAMP_M = 0.001
+
+
+@dataclass(frozen=True)
+class Payload:
+    """An object held in the hand: its mass (kg), its centre of mass in the tool centre point's
+    frame (m), and the world height (m) of that centre of mass where the object rests on its
+    support (``lift_off_z``; None: it hangs in the hand already). Its weight acts at that point of
+    the hand once the hand has lifted it off (:data:`LIFT_OFF_RAMP_M`); below that its support
+    carries it. Its inertia is left out (the arm moves it slowly)."""
+
+    mass_kg: float
+    p_EC: np.ndarray
+    lift_off_z: float | None = None
+
+    def carried_share(self, z: float) -> float:
+        """The share of the weight on the hand with the centre of mass at height ``z``."""
+        if self.lift_off_z is None:
+            return 1.0
+        return min(max((z - self.lift_off_z) / LIFT_OFF_RAMP_M, 0.0), 1.0)
 
 
 def semi_implicit_step(
@@ -86,6 +116,8 @@ class ControllerRollout:
         self._arm_v_in_x = self._nq + np.asarray(self._arm_v, dtype=int)
         # (M + h D) v+ = M v + h (tau - bias): the URDF joint damping D, implicitly, at the law's period.
         self._implicit_damping = np.diag(self._damping * self.law.period)
+        self._gravity_vector = plant.gravity_field().gravity_vector()
+        self._payload: Payload | None = None
 
     def run(
         self,
@@ -99,6 +131,7 @@ class ControllerRollout:
         settle_s: float = SETTLE_TIME_S,
         stop=None,
         until_at_goal: Tolerances | None = None,
+        payload: Payload | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Arm configurations every ``every`` controller periods from ``q_arm`` (at rest) while the
         desired pose moves from ``X_start`` to ``X_goal`` and then holds; and the final EE error
@@ -107,8 +140,10 @@ class ControllerRollout:
         it would stay there). ``stop(q) -> bool``, called on every configuration returned, ends
         the rollout early (for instance at the first collision). ``until_at_goal``: the rollout
         also ends once the desired pose has arrived and the EE is within these tolerances of
-        ``X_goal`` (the SCT's own transition rule, checked with the configurations returned)."""
+        ``X_goal`` (the SCT's own transition rule, checked with the configurations returned).
+        ``payload``: an object held in the hand all the way, its weight on the arm."""
         plant = self._plant
+        self._payload = payload
         period = self.law.period
         positions, rotations = interpolate_path_arrays(
             X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=period
@@ -149,6 +184,15 @@ class ControllerRollout:
         # The runtime law, held for one period, and the arm's M and gravity torques at x.
         tau, M, gravity = self.law.torques_and_dynamics(self._context, x, X_desired, posture)
         bias = self._plant.CalcBiasTerm(self._context)[self._arm_v] + gravity  # C v - tau_g
+        payload = self._payload
+        if payload is not None:  # the held weight, J_C^T m g at its centre of mass (not compensated), once lifted off
+            frame, world = self.control.end_effector_frame, self._plant.world_frame()
+            share = payload.carried_share(float(self._plant.CalcPointsPositions(self._context, frame, payload.p_EC, world)[2, 0]))
+            if share > 0.0:
+                J_C = self._plant.CalcJacobianTranslationalVelocity(self._context, JacobianWrtVariable.kV, frame, payload.p_EC, world, world)[
+                    :, self._arm_v
+                ]
+                bias = bias - J_C.T @ (share * payload.mass_kg * self._gravity_vector)
         # (M + h D) v+ = M v + h (tau - bias - D v) + h D v = M v + h (tau - bias): implicit joint damping.
         period = self.law.period
         return semi_implicit_step(M + self._implicit_damping, M @ v + period * (tau - bias), q, period, self._lower, self._upper)
@@ -169,7 +213,8 @@ class DiffIkRollout(ControllerRollout):
     (:class:`~sct_drake.control.diff_ik.DiffIkLaw`, the driver block's gains, its status period):
     the arm is taken to follow each commanded velocity within its period (the arm's own velocity
     loop closes faster than the driver's rate), so ``q+ = q + h v`` with the law's limits keeping
-    it inside the joint limits. Same :meth:`run` as :class:`ControllerRollout`."""
+    it inside the joint limits. Same :meth:`run` as :class:`ControllerRollout`; a ``payload`` does
+    not move it (the arm's own position loop holds the weight)."""
 
     def __init__(self, scenario: Scenario, *, speeds: SpeedLimits | None = None):
         self.control = make_control_plant(scenario)

@@ -185,6 +185,21 @@ class TaskTemplate:
                 return index
         raise KeyError(name)
 
+    def carried(self) -> tuple[int, frozenset[int]] | None:
+        """For a task that lifts its object (success ``lift``): the via point where the hand closes
+        on it, and the via points the arm then heads to with it held (the states after the
+        ``hand_closed`` transition, hand closed). None for other tasks (a drawer is pulled, not
+        carried)."""
+        if self.success["kind"] != "lift":
+            return None
+        grasp, carried = None, set()
+        for state in self.states:
+            if grasp is not None and state.hand == "closed" and state.to_via != state.from_via:
+                carried.add(state.to_via)
+            if state.until == "hand_closed" and grasp is None:
+                grasp = state.to_via
+        return None if grasp is None else (grasp, frozenset(carried))
+
     def tsr(self, X_0w: RigidTransform) -> TaskSpaceRegion:
         """The template's TSR placed at the object frame pose ``X_0w`` (eq. 7)."""
         return TaskSpaceRegion(X_0w, self.bounds, self.offsets, name=self.name)

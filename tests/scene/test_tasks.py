@@ -144,3 +144,14 @@ def test_template_with_an_unknown_field_is_refused():
 def test_missing_template_file_is_named(tmp_path):
     with pytest.raises(ValueError, match="task template not found: .*nothing.yaml"):
         tasks.load_template(tmp_path / "nothing.yaml")
+
+
+@pytest.mark.parametrize("name", ["mug", "container"])
+def test_a_lift_task_carries_its_object_from_the_grasp_to_the_post_grasp(name):
+    template = tasks.template(name)
+    assert template.carried() == (template.via_index("grasp"), frozenset({template.via_index("post_grasp")}))
+
+
+@pytest.mark.parametrize("name", ["drawer_h", "drawer_v"])
+def test_a_drawer_task_carries_nothing(name):
+    assert tasks.template(name).carried() is None
