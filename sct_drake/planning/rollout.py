@@ -40,7 +40,8 @@ REST_SPEED_RAD_S = 2e-4
 
 #: Over this rise (m) of the held object's centre of mass above its lift-off height, its weight
 #: passes from its support to the hand (a ramp, not a step: a step would chatter at the lift-off
-#: in the discrete rollout). At 1 mm the support is stiffer than any arm's Cartesian spring.
+#: in the discrete rollout). 1 mm: a twentieth of the 2 cm transition tolerance, so where the arm
+#: ends in the ramp moves a verdict by at most that.
 LIFT_OFF_RAMP_M = 0.001
 
 

@@ -180,7 +180,7 @@ def test_keyboard_interrupt_inside_a_worker_stops_the_sweep(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_signal_to_a_sweep_process_then_rerun(tmp_path, signum):
-    n = 48  # 0.15 s each on 2 workers: seconds left to run when the signal comes, even on a loaded machine
+    n = 160  # 0.15 s each on 2 workers: 12 s left to run when the signal comes, even on a loaded machine (48 ran out under a study on both cores)
     process = subprocess.Popen(
         [sys.executable, str(HERE / "sweep_fakes.py"), str(tmp_path), str(n)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
