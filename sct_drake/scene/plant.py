@@ -31,6 +31,7 @@ from sct_drake.scene.actuators import (
     set_rotor_inertias,
 )
 from sct_drake.scene.meshes import loadable_model
+from sct_drake.scene.parser_warnings import say_once
 from sct_drake.scene.obstacles import add_obstacles
 from sct_drake.scene.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
 
@@ -141,6 +142,7 @@ class SceneHandles:
 
 
 def make_parser(plant: MultibodyPlant, parser: Parser | None = None) -> Parser:
+    say_once()  # a model's parser warnings once per process, not once per parse
     parser = parser or Parser(plant)
     if not parser.package_map().Contains("sct_drake_models"):
         parser.package_map().AddPackageXml(str(MODELS_DIR / "package.xml"))
