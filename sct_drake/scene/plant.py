@@ -31,8 +31,8 @@ from sct_drake.scene.actuators import (
     set_rotor_inertias,
 )
 from sct_drake.scene.meshes import loadable_model
-from sct_drake.scene.parser_warnings import say_once
 from sct_drake.scene.obstacles import add_obstacles
+from sct_drake.scene.parser_warnings import say_once
 from sct_drake.scene.scenario import MODELS_DIR, Scenario, ScenarioError, package_dirs, resolve_model_path
 
 
