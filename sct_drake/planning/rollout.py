@@ -118,7 +118,6 @@ class ControllerRollout:
         # (M + h D) v+ = M v + h (tau - bias): the URDF joint damping D, implicitly, at the law's period.
         self._implicit_damping = np.diag(self._damping * self.law.period)
         self._gravity_vector = plant.gravity_field().gravity_vector()
-        self._payload: Payload | None = None
 
     def run(
         self,
@@ -144,7 +143,6 @@ class ControllerRollout:
         ``X_goal`` (the SCT's own transition rule, checked with the configurations returned).
         ``payload``: an object held in the hand all the way, its weight on the arm."""
         plant = self._plant
-        self._payload = payload
         period = self.law.period
         positions, rotations = interpolate_path_arrays(
             X_start, X_goal, max_linear_speed=self.max_linear_speed, max_angular_speed=self.max_angular_speed, time_step=period
@@ -166,7 +164,7 @@ class ControllerRollout:
             k = min(step, last)
             if k != k_desired:  # the desired pose moves along the path, then holds
                 X_desired, k_desired = RigidTransform(RotationMatrix(rotations[k]), positions[k]), k
-            q, v = self._advance(x, q, v, X_desired, posture)
+            q, v = self._advance(x, q, v, X_desired, posture, payload)
             if (step + 1) % every == 0 or step == steps - 1:
                 out.append(q.copy())
                 if stop is not None and stop(q):
@@ -177,15 +175,14 @@ class ControllerRollout:
                     break  # the transition would fire here
         return np.array(out), np.array(self._errors(x, q, X_goal))
 
-    def _advance(self, x: np.ndarray, q: np.ndarray, v: np.ndarray, X_desired: RigidTransform, posture: np.ndarray):
+    def _advance(self, x: np.ndarray, q: np.ndarray, v: np.ndarray, X_desired: RigidTransform, posture: np.ndarray, payload: Payload | None):
         """One period of the arm under the runtime law from ``(q, v)`` (``x``: the plant's state,
-        its arm entries set here): the next ``(q, v)``."""
+        its arm entries set here), ``payload`` in the hand: the next ``(q, v)``."""
         x[self._arm_q] = q
         x[self._arm_v_in_x] = v
         # The runtime law, held for one period, and the arm's M and gravity torques at x.
         tau, M, gravity = self.law.torques_and_dynamics(self._context, x, X_desired, posture)
         bias = self._plant.CalcBiasTerm(self._context)[self._arm_v] + gravity  # C v - tau_g
-        payload = self._payload
         if payload is not None:  # the held weight, J_C^T m g at its centre of mass (not compensated), once lifted off
             frame, world = self.control.end_effector_frame, self._plant.world_frame()
             share = payload.carried_share(float(self._plant.CalcPointsPositions(self._context, frame, payload.p_EC, world)[2, 0]))
@@ -228,9 +225,9 @@ class DiffIkRollout(ControllerRollout):
         self._arm_q = self.control.arm_position_indices
         self._nq = self._plant.num_positions()
 
-    def _advance(self, x: np.ndarray, q: np.ndarray, v: np.ndarray, X_desired: RigidTransform, posture: np.ndarray):
+    def _advance(self, x: np.ndarray, q: np.ndarray, v: np.ndarray, X_desired: RigidTransform, posture: np.ndarray, payload: Payload | None):
         """One period of the velocity arm: the law's velocities from ``v`` (the last command), and
-        ``q+ = q + h v``."""
+        ``q+ = q + h v`` (a ``payload`` does not move it: the arm's position loop holds it)."""
         x[self._arm_q] = q
         v = self.law.velocities(self._context, x[: self._nq], X_desired, posture, v)
         return q + self.law.period * v, v

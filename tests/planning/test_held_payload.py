@@ -7,22 +7,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform
+from rollout_parts import at_default_start, rolled_pose
 
-from sct_drake.planning.connect import Connector
 from sct_drake.planning.feasibility import check_feasibility, held_payload
-from sct_drake.planning.model import PlanningModel
 from sct_drake.planning.rollout import LIFT_OFF_RAMP_M, ControllerRollout, Payload, controller_rollout
-from sct_drake.scene.scenario import load_scenario
 from sct_drake.scene.tasks import tasks_for_scenario
 
 
 @pytest.fixture(scope="module")
 def mug_table():
-    scenario = load_scenario("mug_table")
-    model = PlanningModel(scenario)
-    connector = Connector(model)
-    q_full = model.plant.GetDefaultPositions()
-    connector.set_configuration(q_full)
+    scenario, model, connector, q_full = at_default_start("mug_table")
     return scenario, model, connector, ControllerRollout(scenario), q_full
 
 
@@ -31,14 +25,7 @@ def _settled_drop(rollout, connector, q_full, model, payload):
     q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
     X = connector.end_effector_pose()
     configurations, _ = rollout.run(X, X, q_arm, q_hand, q_arm, settle_s=6.0, payload=payload)
-    plant = rollout.control.plant
-    context = plant.CreateDefaultContext()
-    q = plant.GetDefaultPositions()
-    q[rollout.control.arm_position_indices] = configurations[-1]
-    q[rollout.control.hand_position_indices] = q_hand
-    plant.SetPositions(context, q)
-    X_end = rollout.control.end_effector_frame.CalcPoseInWorld(context)
-    return X.translation() - X_end.translation()
+    return X.translation() - rolled_pose(rollout, configurations[-1], q_hand).translation()
 
 
 @pytest.mark.parametrize("mass_kg", [1.0, 2.5])
@@ -85,11 +72,7 @@ def test_no_payload_and_a_massless_one_roll_out_the_same(mug_table):
 
 
 def test_a_velocity_arm_holds_a_payload_without_sagging():
-    scenario = load_scenario("container_shelf_jaco2_velocity")
-    model = PlanningModel(scenario)
-    connector = Connector(model)
-    q_full = model.plant.GetDefaultPositions()
-    connector.set_configuration(q_full)
+    scenario, model, connector, q_full = at_default_start("container_shelf_jaco2_velocity")
     rollout = controller_rollout(scenario)
     drop = _settled_drop(rollout, connector, q_full, model, Payload(2.0, np.zeros(3)))
     assert np.abs(drop).max() < 1e-3

@@ -6,6 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydrake.math import RigidTransform
+from rollout_parts import at_default_start, rolled_pose
 
 from sct_drake.experiments.table1 import trial
 from sct_drake.planning import PlanningSubsystem
@@ -19,23 +20,8 @@ from sct_drake.scene.settings import Tolerances
 
 @pytest.fixture(scope="module")
 def mug_table():
-    scenario = load_scenario("mug_table")
-    model = PlanningModel(scenario)
-    connector = Connector(model)
-    q_full = model.plant.GetDefaultPositions()
-    connector.set_configuration(q_full)
-    rollout = ControllerRollout(scenario)
-    return model, connector, rollout, q_full
-
-
-def _rolled_pose(rollout, q_arm, q_hand):
-    plant = rollout.control.plant
-    context = plant.CreateDefaultContext()
-    q = plant.GetDefaultPositions()
-    q[rollout.control.arm_position_indices] = q_arm
-    q[rollout.control.hand_position_indices] = q_hand
-    plant.SetPositions(context, q)
-    return rollout.control.end_effector_frame.CalcPoseInWorld(context)
+    scenario, model, connector, q_full = at_default_start("mug_table")
+    return model, connector, ControllerRollout(scenario), q_full
 
 
 def test_rollout_holding_the_start_pose_stays_at_the_start(mug_table):
@@ -96,7 +82,7 @@ def test_a_rollout_until_the_transition_ends_at_the_first_check_after_arrival_wi
     arrived = -(-steps // every)  # out[k] follows step k * every - 1: the first with the desired pose at the goal
 
     def at_goal(q):
-        X_q = _rolled_pose(rollout, q, q_hand)
+        X_q = rolled_pose(rollout, q, q_hand)
         return tolerances.at_goal(float(np.linalg.norm(X_q.translation() - X_goal.translation())), rotation_angle(X_goal.rotation(), X_q.rotation()))
 
     assert len(early) - 1 >= arrived and at_goal(early[-1])
@@ -110,10 +96,10 @@ def test_rollout_follows_a_10_cm_move_to_within_the_transition_tolerances(mug_ta
     X_goal = RigidTransform(X.rotation(), X.translation() + [0.10, 0.0, -0.03])
     configurations, (position_error, rotation_error) = rollout.run(X, X_goal, q_arm, q_hand, q_arm)
     assert Tolerances().at_goal(position_error, rotation_error)
-    X_end = _rolled_pose(rollout, configurations[-1], q_hand)
+    X_end = rolled_pose(rollout, configurations[-1], q_hand)
     assert np.linalg.norm(X_end.translation() - X_goal.translation()) == pytest.approx(position_error, abs=1e-9)
     # the EE moves along the path: half way through, it is between start and goal
-    X_mid = _rolled_pose(rollout, configurations[len(configurations) // 3], q_hand)
+    X_mid = rolled_pose(rollout, configurations[len(configurations) // 3], q_hand)
     assert X.translation()[0] + 0.01 < X_mid.translation()[0] < X_goal.translation()[0]
 
 
@@ -239,14 +225,10 @@ def test_a_joint_stop_keeps_every_joint_in_its_limits_and_the_free_joints_on_the
 def test_a_joint_velocity_driver_gets_the_diff_ik_rollout_and_it_reaches_a_free_goal():
     from sct_drake.planning.rollout import DiffIkRollout, controller_rollout
 
-    scenario = load_scenario("container_shelf_jaco2_velocity")
+    scenario, model, connector, q_full = at_default_start("container_shelf_jaco2_velocity")
     rollout = controller_rollout(scenario)
     assert isinstance(rollout, DiffIkRollout)
     assert type(controller_rollout(load_scenario("container_shelf_jaco2"))) is ControllerRollout
-    model = PlanningModel(scenario)
-    connector = Connector(model)
-    q_full = model.plant.GetDefaultPositions()
-    connector.set_configuration(q_full)
     q_arm, q_hand = connector.arm(), q_full[model.handles.hand_position_indices]
     X = connector.end_effector_pose()
     X_goal = RigidTransform(X.rotation(), X.translation() + [0.0, -0.03, 0.04])
@@ -254,4 +236,4 @@ def test_a_joint_velocity_driver_gets_the_diff_ik_rollout_and_it_reaches_a_free_
     assert Tolerances().at_goal(*error)
     steps = np.abs(np.diff(configurations, axis=0)) / (rollout.law.period * 5)  # every 5 periods
     assert np.all(steps <= rollout.law.max_speeds[None, :] + 1e-9)  # never faster than the law's limits
-    assert _rolled_pose(rollout, configurations[-1], q_hand).translation() == pytest.approx(X_goal.translation(), abs=5e-3)
+    assert rolled_pose(rollout, configurations[-1], q_hand).translation() == pytest.approx(X_goal.translation(), abs=5e-3)
